@@ -1,0 +1,28 @@
+"""User-facing errors: each carries one sentence that says what is wrong and what to do.
+
+The CLI prints ``tkc: error: <message>`` and exits non-zero for any :class:`TkcError`;
+anything else is a bug in tkc or a plugin and keeps its traceback.
+"""
+from __future__ import annotations
+
+
+class TkcError(Exception):
+    """Base class of errors shown to the user as a single sentence (exit code 2)."""
+
+    exit_code = 2
+
+
+class ConfigError(TkcError):
+    """A config value, override or plugin name is wrong."""
+
+
+class InputError(TkcError):
+    """An input file (demonstration, image, keypoints, checkpoint) is missing or invalid."""
+
+
+class SafetyError(TkcError):
+    """A computed motion exceeds a configured bound, or a step is not confident enough."""
+
+
+class HardwareError(TkcError):
+    """The sensor or the robot failed; the loop has stopped."""

@@ -1,0 +1,135 @@
+"""The five plugin contracts. A plugin is a class (or factory) registered under an entry-point
+group (``tkc.descriptor``, ``tkc.correspondence``, ``tkc.solver``, ``tkc.sensor``,
+``tkc.robot``); the registry calls it with the options of its config node as keyword
+arguments, plus ``context=`` (:class:`tkc.registry.BuildContext`) if it accepts one.
+"""
+from __future__ import annotations
+
+import abc
+from typing import Sequence
+
+import numpy as np
+
+from tkc.types import DenseDescriptors, Image, Matches, Pose2D
+
+
+class DescriptorModel(abc.ABC):
+    """f^D: image -> dense descriptors on a known pixel grid."""
+
+    #: name printed in tables; set by the registry to the entry-point name.
+    name: str = ""
+
+    @abc.abstractmethod
+    def describe(self, images: Sequence[Image]) -> list[DenseDescriptors]:
+        """Describe a batch of uint8 ``[H, W, 3]`` RGB images (all of one size)."""
+
+    def describe_one(self, image: Image) -> DenseDescriptors:
+        return self.describe([image])[0]
+
+
+class Correspondence(abc.ABC):
+    """f^C: goal descriptors, current descriptors, goal keypoints -> current keypoints."""
+
+    name: str = ""
+
+    @abc.abstractmethod
+    def match(self, goal: DenseDescriptors, current: DenseDescriptors, goal_uv: np.ndarray) -> Matches:
+        """Find each goal keypoint ``goal_uv`` ``[K, 2]`` (u, v pixels) in ``current``."""
+
+
+class DisplacementSolver(abc.ABC):
+    """Keypoint pairs in the gripper plane (mm) -> rigid motion of the object."""
+
+    name: str = ""
+    #: fewest keypoint pairs the solver needs.
+    min_points: int = 2
+
+    @abc.abstractmethod
+    def solve(self, goal_mm: np.ndarray, current_mm: np.ndarray, scores: np.ndarray) -> tuple[Pose2D, float]:
+        """Return ``(T, rms_mm)`` with ``current_mm ~ T.apply(goal_mm)``; inputs ``[K, 2]``, ``[K]``."""
+
+
+class Sensor(abc.ABC):
+    """A tactile camera: context manager, ``capture()`` gives the newest frame."""
+
+    name: str = ""
+
+    def connect(self) -> None:
+        """Open the device (idempotent)."""
+
+    def disconnect(self) -> None:
+        """Release the device (idempotent)."""
+
+    @abc.abstractmethod
+    def capture(self) -> Image:
+        """The newest frame, uint8 ``[H, W, 3]`` RGB, after the adapter's crop and resize."""
+
+    def __enter__(self) -> "Sensor":
+        self.connect()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.disconnect()
+
+
+class Robot(abc.ABC):
+    """A gripper that can release, shift in its own plane, and re-grasp.
+
+    All motion is relative to the current gripper frame; safety bounds are enforced by the
+    loop before a command reaches ``move_relative`` and may be enforced again by the adapter.
+    """
+
+    name: str = ""
+    #: True for real hardware: refused under a parallel launcher.
+    is_hardware: bool = False
+
+    def connect(self) -> None:
+        """Connect (idempotent)."""
+
+    def disconnect(self) -> None:
+        """Disconnect (idempotent)."""
+
+    @abc.abstractmethod
+    def grasp(self, width_mm: float) -> None:
+        """Close the gripper on the object at the demonstrated width; raise HardwareError on failure."""
+
+    @abc.abstractmethod
+    def release(self) -> None:
+        """Open the gripper."""
+
+    @abc.abstractmethod
+    def move_relative(self, command: Pose2D) -> None:
+        """Move the gripper by ``command`` expressed in its current frame (mm, deg)."""
+
+    def gripper_width_mm(self) -> float | None:
+        """Current finger opening in mm, if known."""
+        return None
+
+    def __enter__(self) -> "Robot":
+        self.connect()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.disconnect()
+
+
+class Demonstrable(abc.ABC):
+    """Optional robot capability: put the gripper at the demonstrated grasp, then start a
+    trial from a perturbed grasp (the simulator; a real robot is demonstrated by hand)."""
+
+    @abc.abstractmethod
+    def go_to_demonstration(self) -> None:
+        """Grasp exactly at the demonstrated pose."""
+
+    @abc.abstractmethod
+    def start_trial(self) -> None:
+        """Release and re-grasp at the trial's initial offset."""
+
+
+class GroundTruth(abc.ABC):
+    """Optional capability of simulators and recorded datasets: the true dP.
+    Only logged and scored; the pipeline never reads it."""
+
+    @abc.abstractmethod
+    def true_offset(self) -> Pose2D:
+        """The gripper's true offset from the demonstrated grasp (mm, deg)."""

@@ -1,0 +1,160 @@
+"""Data types exchanged between tkc's stages.
+
+Conventions (see docs/conventions.md):
+  * Images are ``np.ndarray`` uint8 ``[H, W, 3]`` RGB as the sensor adapter delivers them.
+  * Pixel coordinates are ``(u, v) = (column, row)`` in that image, float, pixel centres at
+    integers.
+  * Gripper-plane coordinates are ``(x_mm, z_mm)`` in the gripper frame, angles ``theta_deg``
+    counter-clockwise about the sensor normal, with the rotation centre at the origin.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+import torch
+
+Image = np.ndarray  # uint8 [H, W, 3] RGB
+
+
+@dataclass
+class DenseDescriptors:
+    """Dense descriptors of one image on a separable pixel grid.
+
+    Attributes:
+        desc: ``[C, h, w]`` float tensor; cell ``(iy, ix)`` describes the pixel
+            ``(u[ix], v[iy])`` of the source image.
+        u: ``[w]`` float tensor, column (pixel u) of each grid column, increasing.
+        v: ``[h]`` float tensor, row (pixel v) of each grid row, increasing.
+        image_size: ``(H, W)`` of the source image in pixels.
+        image: the source image, kept for image-based correspondences and pictures.
+    """
+
+    desc: torch.Tensor
+    u: torch.Tensor
+    v: torch.Tensor
+    image_size: tuple[int, int]
+    image: Image | None = None
+
+    @property
+    def grid_shape(self) -> tuple[int, int]:
+        return int(self.desc.shape[1]), int(self.desc.shape[2])
+
+    def nearest_cell(self, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Grid cell nearest to each pixel.
+
+        Args:
+            uv: ``[K, 2]`` pixel coordinates (u, v).
+        Returns:
+            ``(iy, ix)`` int arrays of shape ``[K]``.
+        """
+        uv = np.asarray(uv, dtype=np.float64).reshape(-1, 2)
+        u = self.u.detach().cpu().double().numpy()
+        v = self.v.detach().cpu().double().numpy()
+        ix = np.abs(u[None, :] - uv[:, :1]).argmin(axis=1)
+        iy = np.abs(v[None, :] - uv[:, 1:2]).argmin(axis=1)
+        return iy, ix
+
+    def at(self, uv: np.ndarray) -> torch.Tensor:
+        """Descriptors ``[K, C]`` of the cells nearest to pixels ``uv`` ``[K, 2]``."""
+        iy, ix = self.nearest_cell(uv)
+        return self.desc[:, torch.as_tensor(iy), torch.as_tensor(ix)].T
+
+
+@dataclass
+class Matches:
+    """Correspondences for K goal keypoints.
+
+    Attributes:
+        goal_uv: ``[K, 2]`` goal keypoints (u, v) in pixels.
+        current_uv: ``[K, 2]`` matched locations in the current image, pixels.
+        scores: ``[K]`` confidence in [0, 1] (cosine similarity for ``argmax``); higher is better.
+        heatmaps: optional ``[K, h, w]`` similarity maps on the current descriptor grid.
+    """
+
+    goal_uv: np.ndarray
+    current_uv: np.ndarray
+    scores: np.ndarray
+    heatmaps: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class Pose2D:
+    """A rigid transform in the gripper plane: rotate by ``theta_deg`` then translate.
+
+    Maps a point ``p`` (mm) to ``R(theta) p + (x_mm, z_mm)``. Used for the displacement dP
+    (the gripper's offset from the demonstrated grasp) and for relative motion commands.
+    """
+
+    x_mm: float = 0.0
+    z_mm: float = 0.0
+    theta_deg: float = 0.0
+
+    @property
+    def norm_mm(self) -> float:
+        return math.hypot(self.x_mm, self.z_mm)
+
+    def matrix(self) -> np.ndarray:
+        """3x3 homogeneous matrix."""
+        t = math.radians(self.theta_deg)
+        c, s = math.cos(t), math.sin(t)
+        return np.array([[c, -s, self.x_mm], [s, c, self.z_mm], [0.0, 0.0, 1.0]])
+
+    @staticmethod
+    def from_matrix(m: np.ndarray) -> "Pose2D":
+        return Pose2D(float(m[0, 2]), float(m[1, 2]), math.degrees(math.atan2(m[1, 0], m[0, 0])))
+
+    def compose(self, other: "Pose2D") -> "Pose2D":
+        """``self * other``: apply ``other`` first, then ``self``."""
+        return Pose2D.from_matrix(self.matrix() @ other.matrix())
+
+    def inverse(self) -> "Pose2D":
+        return Pose2D.from_matrix(np.linalg.inv(self.matrix()))
+
+    def apply(self, pts: np.ndarray) -> np.ndarray:
+        """Transform points ``[N, 2]`` (mm)."""
+        m = self.matrix()
+        return np.asarray(pts, dtype=np.float64) @ m[:2, :2].T + m[:2, 2]
+
+    def as_dict(self) -> dict[str, float]:
+        return asdict(self)
+
+
+@dataclass
+class Estimate:
+    """Everything one call of the pipeline produces for a current image.
+
+    Attributes:
+        matches: the correspondences in pixels.
+        transform: object motion in the gripper plane, goal -> current (mm, deg).
+        displacement: dP, the gripper's offset from the demonstrated grasp (= transform^-1).
+        command: the relative gripper motion that undoes dP (= transform).
+        residual_mm: RMS distance of the fitted keypoints, mm.
+        confident: False when a score or the residual is below the configured confidence.
+        timings_s: seconds per stage.
+    """
+
+    matches: Matches
+    transform: Pose2D
+    displacement: Pose2D
+    command: Pose2D
+    residual_mm: float
+    confident: bool = True
+    reason: str = ""
+    timings_s: dict[str, float] = field(default_factory=dict)
+
+    def record(self) -> dict[str, Any]:
+        """A JSON-serialisable summary."""
+        return {
+            "goal_uv": np.round(self.matches.goal_uv, 3).tolist(),
+            "current_uv": np.round(self.matches.current_uv, 3).tolist(),
+            "scores": np.round(self.matches.scores, 4).tolist(),
+            "displacement": self.displacement.as_dict(),
+            "command": self.command.as_dict(),
+            "residual_mm": round(self.residual_mm, 4),
+            "confident": self.confident,
+            "reason": self.reason,
+            "timings_s": {k: round(v, 4) for k, v in self.timings_s.items()},
+        }
