@@ -1,0 +1,153 @@
+"""The demonstration artifact: goal image, K keypoints, gripper width, sensor calibration.
+
+On disk (format version 1), a folder::
+
+    DEMO/
+      demo.json   {"format": "tkc-demo", "version": 1, "task": "gear",
+                   "keypoints_uv": [[u, v], ...], "gripper_width_mm": 30.0,
+                   "calibration": {...}, "image": "goal.png", "source": "sim", "created": ISO-8601}
+      goal.png    the goal image, RGB, exactly as the sensor adapter delivered it
+
+Keypoints are (u, v) = (column, row) pixels of goal.png.
+"""
+from __future__ import annotations
+
+import datetime as _dt
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from tkc.errors import InputError
+from tkc.geometry import SensorCalibration
+from tkc.types import Image
+
+FORMAT = "tkc-demo"
+VERSION = 1
+
+
+def read_image(path: str | Path) -> Image:
+    """Read an image file as uint8 ``[H, W, 3]`` RGB, or raise InputError."""
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(f"image {str(p)!r} does not exist; check the path")
+    img = cv2.imread(str(p), cv2.IMREAD_COLOR)
+    if img is None:
+        raise InputError(f"image {str(p)!r} could not be read as an image; give a PNG or JPEG file")
+    return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+
+
+def write_image(path: str | Path, image: Image) -> None:
+    """Write a uint8 RGB image (PNG by extension)."""
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    if not cv2.imwrite(str(path), cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_RGB2BGR)):
+        raise InputError(f"could not write image {str(path)!r}; check that the folder is writable")
+
+
+def check_keypoints(keypoints_uv: Any, image_size: tuple[int, int], what: str = "keypoints") -> np.ndarray:
+    """Validate keypoints ``[K, 2]`` (u, v) against an image size ``(H, W)``."""
+    try:
+        kp = np.asarray(keypoints_uv, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError(f"{what} must be a list of [u, v] pixel pairs, got {keypoints_uv!r}") from None
+    if kp.ndim != 2 or kp.shape[1] != 2 or len(kp) == 0:
+        raise InputError(f"{what} must be a list of [u, v] pixel pairs, got {keypoints_uv!r}")
+    h, w = image_size
+    bad = [i for i, (u, v) in enumerate(kp) if not (0 <= u <= w - 1 and 0 <= v <= h - 1)]
+    if bad:
+        raise InputError(
+            f"{what} {[kp[i].tolist() for i in bad]} lie outside the {w}x{h} image; "
+            f"u must be in [0, {w - 1}] and v in [0, {h - 1}]"
+        )
+    return kp
+
+
+@dataclass
+class Demonstration:
+    """A demonstrated grasp.
+
+    Attributes:
+        image: goal image, uint8 ``[H, W, 3]`` RGB.
+        keypoints_uv: ``[K, 2]`` goal keypoints (u, v) in pixels.
+        gripper_width_mm: demonstrated finger opening, mm.
+        calibration: the sensor calibration in force when it was recorded.
+        task: task name.
+        source: "sim", "robot" or free text.
+    """
+
+    image: Image
+    keypoints_uv: np.ndarray
+    gripper_width_mm: float
+    calibration: SensorCalibration = field(default_factory=SensorCalibration)
+    task: str = ""
+    source: str = ""
+    created: str = ""
+
+    def __post_init__(self) -> None:
+        self.keypoints_uv = check_keypoints(self.keypoints_uv, self.image.shape[:2])
+
+    @property
+    def image_size(self) -> tuple[int, int]:
+        return int(self.image.shape[0]), int(self.image.shape[1])
+
+    def save(self, folder: str | Path) -> Path:
+        """Write ``demo.json`` and ``goal.png`` into ``folder`` (created)."""
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        write_image(folder / "goal.png", self.image)
+        meta = {
+            "format": FORMAT,
+            "version": VERSION,
+            "task": self.task,
+            "keypoints_uv": np.round(self.keypoints_uv, 3).tolist(),
+            "gripper_width_mm": float(self.gripper_width_mm),
+            "calibration": self.calibration.as_dict(),
+            "image": "goal.png",
+            "source": self.source,
+            "created": self.created or _dt.datetime.now().isoformat(timespec="seconds"),
+        }
+        (folder / "demo.json").write_text(json.dumps(meta, indent=2))
+        return folder
+
+    @staticmethod
+    def load(folder: str | Path) -> "Demonstration":
+        """Read a demonstration folder (or its demo.json), or raise InputError."""
+        p = Path(folder)
+        if p.is_file() and p.name == "demo.json":
+            p = p.parent
+        meta_path = p / "demo.json"
+        if not meta_path.is_file():
+            raise InputError(
+                f"no demonstration at {str(p)!r} (expected {str(meta_path)!r}); record one with "
+                f"'tkc demo' or point task.demo at a folder holding demo.json"
+            )
+        try:
+            meta = json.loads(meta_path.read_text())
+        except (OSError, json.JSONDecodeError) as e:
+            raise InputError(f"demonstration file {str(meta_path)!r} is not valid JSON ({e}); re-record it") from None
+        if meta.get("format") != FORMAT or not isinstance(meta.get("version"), int):
+            raise InputError(f"{str(meta_path)!r} is not a tkc demonstration (format {meta.get('format')!r})")
+        if meta["version"] > VERSION:
+            raise InputError(
+                f"{str(meta_path)!r} has format version {meta['version']}, newer than this tkc "
+                f"understands ({VERSION}); upgrade tkc"
+            )
+        missing = [k for k in ("keypoints_uv", "gripper_width_mm") if k not in meta]
+        if missing:
+            raise InputError(f"demonstration {str(meta_path)!r} lacks {missing}; re-record it")
+        image = read_image(p / meta.get("image", "goal.png"))
+        calib = SensorCalibration.from_config(meta.get("calibration"))
+        if tuple(calib.image_size) != image.shape[:2]:
+            calib = SensorCalibration.from_config({**calib.as_dict(), "image_size": list(image.shape[:2])})
+        return Demonstration(
+            image=image,
+            keypoints_uv=check_keypoints(meta["keypoints_uv"], image.shape[:2], f"keypoints of {str(meta_path)!r}"),
+            gripper_width_mm=float(meta["gripper_width_mm"]),
+            calibration=calib,
+            task=str(meta.get("task", "")),
+            source=str(meta.get("source", "")),
+            created=str(meta.get("created", "")),
+        )
