@@ -1,0 +1,1 @@
+"""Built-in classical plugins: dense SIFT descriptors, argmax correspondence, rigid solvers."""

@@ -1,0 +1,69 @@
+"""The paper's correspondence f^C: cosine similarity of each goal keypoint's descriptor against
+every current descriptor, argmax."""
+from __future__ import annotations
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from tkc.interfaces import Correspondence
+from tkc.types import DenseDescriptors, Matches
+
+
+def similarity_maps(goal: DenseDescriptors, current: DenseDescriptors, goal_uv: np.ndarray) -> torch.Tensor:
+    """Cosine similarity ``[K, h, w]`` of the K goal-keypoint descriptors to every current cell.
+
+    Only K queries are compared (no all-pairs matrix); targets are normalised once.
+    """
+    q = F.normalize(goal.at(goal_uv).float(), dim=1)  # [K, C]
+    c, h, w = current.desc.shape
+    t = F.normalize(current.desc.reshape(c, h * w).float(), dim=0)  # [C, h*w]
+    return (q.to(t.device) @ t).reshape(-1, h, w)
+
+
+class ArgmaxCorrespondence(Correspondence):
+    """Best cell per keypoint, optionally refined to sub-cell precision.
+
+    Args:
+        subpixel: fit a parabola through the similarity around the peak along each axis.
+        keep_heatmaps: return the ``[K, h, w]`` similarity maps (for pictures).
+    """
+
+    def __init__(self, subpixel: bool = False, keep_heatmaps: bool = True) -> None:
+        self.subpixel = bool(subpixel)
+        self.keep_heatmaps = bool(keep_heatmaps)
+
+    @torch.inference_mode()
+    def match(self, goal: DenseDescriptors, current: DenseDescriptors, goal_uv: np.ndarray) -> Matches:
+        sim = similarity_maps(goal, current, goal_uv)
+        k, h, w = sim.shape
+        flat = sim.reshape(k, -1)
+        score, idx = flat.max(dim=1)
+        iy, ix = (idx // w).cpu().numpy(), (idx % w).cpu().numpy()
+        u = current.u.cpu().double().numpy()
+        v = current.v.cpu().double().numpy()
+        cu, cv = u[ix].copy(), v[iy].copy()
+        if self.subpixel:
+            s = sim.cpu().double().numpy()
+            for i in range(k):
+                cu[i] += _parabola(s[i, iy[i], :], ix[i]) * _spacing(u)
+                cv[i] += _parabola(s[i, :, ix[i]], iy[i]) * _spacing(v)
+        return Matches(
+            goal_uv=np.asarray(goal_uv, dtype=np.float64),
+            current_uv=np.stack([cu, cv], axis=1),
+            scores=score.float().cpu().numpy().astype(np.float64),
+            heatmaps=sim.float().cpu().numpy() if self.keep_heatmaps else None,
+        )
+
+
+def _spacing(coords: np.ndarray) -> float:
+    return float(coords[1] - coords[0]) if len(coords) > 1 else 0.0
+
+
+def _parabola(line: np.ndarray, i: int) -> float:
+    """Sub-sample offset in (-0.5, 0.5) of a peak at index i of a 1-D profile."""
+    if i <= 0 or i >= len(line) - 1:
+        return 0.0
+    a, b, c = line[i - 1], line[i], line[i + 1]
+    den = a - 2 * b + c
+    return float(np.clip(0.5 * (a - c) / den, -0.5, 0.5)) if den < 0 else 0.0

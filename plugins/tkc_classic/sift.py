@@ -1,0 +1,63 @@
+"""Dense SIFT descriptors on a regular grid (kornia's DenseSIFTDescriptor)."""
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+import torch
+from kornia.feature import DenseSIFTDescriptor
+
+from tkc.errors import ConfigError, InputError
+from tkc.interfaces import DescriptorModel
+from tkc.types import DenseDescriptors, Image
+
+
+def images_to_tensor(images: Sequence[Image]) -> torch.Tensor:
+    """uint8 RGB ``[H, W, 3]`` images -> float ``[B, 3, H, W]`` in [0, 1]; checks one size."""
+    if len(images) == 0:
+        raise InputError("no images to describe")
+    shapes = {np.asarray(im).shape for im in images}
+    if len(shapes) != 1:
+        raise InputError(f"images of different sizes in one batch: {sorted(shapes)}; resize them to one size")
+    shape = shapes.pop()
+    if len(shape) != 3 or shape[2] != 3:
+        raise InputError(f"expected RGB images of shape [H, W, 3], got {shape}")
+    arr = np.stack([np.asarray(im) for im in images])
+    return torch.from_numpy(arr).permute(0, 3, 1, 2).float() / 255.0
+
+
+class DenseSift(DescriptorModel):
+    """128-d RootSIFT on a grid every ``stride`` px; each descriptor covers a square of
+    ``4 * bin_size`` px centred on its grid pixel.
+
+    Args:
+        bin_size: spatial bin size in pixels (the patch is 4x4 bins).
+        stride: grid spacing in pixels.
+        blur_sigma: Gaussian pre-blur in pixels (0 = none); suppresses gel texture noise.
+    """
+
+    def __init__(self, bin_size: int = 6, stride: int = 4, blur_sigma: float = 1.0) -> None:
+        if bin_size < 1 or stride < 1:
+            raise ConfigError(f"sift bin_size and stride must be >= 1, got {bin_size}, {stride}")
+        self.bin_size, self.stride, self.blur_sigma = int(bin_size), int(stride), float(blur_sigma)
+        extent = self.bin_size * 3 + 1  # 4 bins, dilated by bin_size
+        self.half = extent // 2
+        self.sift = DenseSIFTDescriptor(spatial_bin_size=self.bin_size, stride=self.stride, padding=self.half)
+
+    @torch.inference_mode()
+    def describe(self, images: Sequence[Image]) -> list[DenseDescriptors]:
+        x = images_to_tensor(images)
+        gray = (0.299 * x[:, 0] + 0.587 * x[:, 1] + 0.114 * x[:, 2])[:, None]
+        if self.blur_sigma > 0:
+            import kornia
+
+            k = int(2 * round(3 * self.blur_sigma) + 1)
+            gray = kornia.filters.gaussian_blur2d(gray, (k, k), (self.blur_sigma, self.blur_sigma))
+        desc = self.sift(gray)  # [B, 128, h, w]
+        h, w = desc.shape[-2:]
+        # output cell i covers input [s*i - half, s*i - half + extent): centre at s*i (+0.5 for even extents)
+        off = (self.bin_size * 3) / 2 - self.half
+        u = torch.arange(w, dtype=torch.float32) * self.stride + off
+        v = torch.arange(h, dtype=torch.float32) * self.stride + off
+        H, W = x.shape[-2:]
+        return [DenseDescriptors(d, u, v, (int(H), int(W)), image=np.asarray(im)) for d, im in zip(desc, images)]

@@ -1,0 +1,75 @@
+"""The simulated gripper: release, shift, re-grasp with re-grasp error; knows the true offset."""
+from __future__ import annotations
+
+from typing import Mapping
+
+from tkc.errors import ConfigError
+from tkc.interfaces import Demonstrable, GroundTruth, Robot
+from tkc.registry import BuildContext
+from tkc.types import Pose2D
+from tkc_sim.world import get_world
+
+
+def _pose(cfg: Mapping[str, float] | None, what: str) -> Pose2D:
+    cfg = dict(cfg or {})
+    bad = set(cfg) - {"x_mm", "z_mm", "theta_deg"}
+    if bad:
+        raise ConfigError(f"robot sim {what} has unknown key(s) {sorted(bad)}; use x_mm, z_mm, theta_deg")
+    return Pose2D(float(cfg.get("x_mm", 0.0)), float(cfg.get("z_mm", 0.0)), float(cfg.get("theta_deg", 0.0)))
+
+
+class SimRobot(Robot, Demonstrable, GroundTruth):
+    """Args:
+        initial_offset: half-ranges of the uniform random start offset (x_mm, z_mm, theta_deg).
+        fixed_offset: if given, start every trial exactly here instead (x_mm, z_mm, theta_deg).
+        regrasp_noise: std of the Gaussian re-grasp error (x_mm, z_mm, theta_deg).
+        press_depth_mm: [min, max] of the uniform per-grasp press depth, mm.
+        width_mm: the gripper opening reported at a grasp, mm.
+    """
+
+    def __init__(self, context: BuildContext, initial_offset: Mapping | None = None,
+                 fixed_offset: Mapping | None = None, regrasp_noise: Mapping | None = None,
+                 press_depth_mm: tuple[float, float] = (0.45, 0.55), width_mm: float = 20.0) -> None:
+        self.world = get_world(context)
+        self.range = _pose(initial_offset or {"x_mm": 5.0, "z_mm": 5.0, "theta_deg": 3.0}, "initial_offset")
+        self.fixed = _pose(fixed_offset, "fixed_offset") if fixed_offset else None
+        self.world.regrasp_sigma = _pose(regrasp_noise or {"x_mm": 0.05, "z_mm": 0.05, "theta_deg": 0.2}, "regrasp_noise")
+        lo, hi = (float(press_depth_mm[0]), float(press_depth_mm[-1]))
+        self.world.press_depth_range_mm = (lo, hi)
+        self.width_mm = float(width_mm)
+        self.rng = context.rng("sim.robot")
+        self.commands: list[Pose2D] = []
+
+    def grasp(self, width_mm: float) -> None:
+        self.world.grasp()
+
+    def release(self) -> None:
+        self.world.release()
+
+    def move_relative(self, command: Pose2D) -> None:
+        self.commands.append(command)
+        self.world.move_relative(command)
+
+    def gripper_width_mm(self) -> float:
+        return self.width_mm
+
+    def go_to_demonstration(self) -> None:
+        self.world.release()
+        self.world.offset = Pose2D()
+        saved, self.world.regrasp_sigma = self.world.regrasp_sigma, Pose2D()
+        self.world.grasp()
+        self.world.regrasp_sigma = saved
+
+    def start_trial(self) -> None:
+        self.world.release()
+        if self.fixed is not None:
+            self.world.offset = self.fixed
+        else:
+            r = self.range
+            self.world.offset = Pose2D(*self.rng.uniform(-1, 1, 3) * [r.x_mm, r.z_mm, r.theta_deg])
+        saved, self.world.regrasp_sigma = self.world.regrasp_sigma, Pose2D()
+        self.world.grasp()
+        self.world.regrasp_sigma = saved
+
+    def true_offset(self) -> Pose2D:
+        return self.world.offset
