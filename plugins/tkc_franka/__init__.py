@@ -1,0 +1,1 @@
+"""Franka Panda / FR3 robot through franky-control (imported lazily)."""

@@ -1,0 +1,101 @@
+"""Replay a folder of images or a video file as a sensor, through the same crop and resize."""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from tkc.errors import InputError
+from tkc.interfaces import Sensor
+from tkc.types import Image
+
+from tkc_gelsight.frames import OUTPUT_SIZE, VENDOR_CROP, check_crop, check_size, process_frame
+
+IMAGE_EXTS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
+
+
+class ReplaySensor(Sensor):
+    """Plays recorded frames; each ``capture()`` returns the next one.
+
+    Args:
+        source: a folder of images (sorted by name) or a video file.
+        loop: start again at the end; otherwise the end raises InputError.
+        crop: border fraction cropped from each side; ``None`` = the vendor 0.15 for frames
+            larger than ``output_size`` (raw camera frames), 0 for frames already at that size.
+        output_size: ``[height, width]`` of the delivered image.
+    """
+
+    def __init__(self, source: str, loop: bool = True, crop: float | None = None, output_size: Any = OUTPUT_SIZE) -> None:
+        if not source:
+            raise InputError("the replay sensor needs sensor.source=FOLDER_OR_VIDEO")
+        self.source = Path(str(source)).expanduser()
+        self.loop = bool(loop)
+        self.crop = None if crop is None else check_crop(crop)
+        self.output_size = check_size(output_size)
+        self._files: list[Path] | None = None
+        self._cap: cv2.VideoCapture | None = None
+        self._index = 0
+        self.frames_delivered = 0
+
+    def connect(self) -> None:
+        if self._files is not None or self._cap is not None:
+            return
+        if self.source.is_dir():
+            files = sorted(p for p in self.source.iterdir() if p.suffix.lower() in IMAGE_EXTS)
+            if not files:
+                raise InputError(f"replay folder {str(self.source)!r} holds no images ({', '.join(IMAGE_EXTS)})")
+            self._files = files
+        elif self.source.is_file():
+            self._cap = self._open_video()
+        else:
+            raise InputError(f"replay source {str(self.source)!r} does not exist; give a folder of images or a video file")
+
+    def _open_video(self) -> cv2.VideoCapture:
+        cap = cv2.VideoCapture(str(self.source))
+        if not cap.isOpened():
+            raise InputError(f"replay source {str(self.source)!r} is not a video OpenCV can read")
+        return cap
+
+    def disconnect(self) -> None:
+        if self._cap is not None:
+            self._cap.release()
+        self._cap = None
+        self._files = None
+        self._index = 0
+
+    def _process(self, bgr: np.ndarray) -> Image:
+        crop = self.crop
+        if crop is None:
+            crop = VENDOR_CROP if bgr.shape[0] > self.output_size[0] else 0.0
+        return process_frame(bgr, crop, self.output_size)
+
+    def _end(self) -> None:
+        raise InputError(f"replay source {str(self.source)!r} has no more frames (set sensor.loop=true to repeat it)")
+
+    def capture(self) -> Image:
+        self.connect()
+        if self._files is not None:
+            if self._index >= len(self._files):
+                if not self.loop:
+                    self._end()
+                self._index = 0
+            path = self._files[self._index]
+            self._index += 1
+            bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
+            if bgr is None:
+                raise InputError(f"replay image {str(path)!r} could not be read; remove it or convert it to PNG")
+        else:
+            assert self._cap is not None
+            ok, bgr = self._cap.read()
+            if not ok:
+                if not self.loop or self.frames_delivered == 0:
+                    self._end()
+                self._cap.release()
+                self._cap = self._open_video()
+                ok, bgr = self._cap.read()
+                if not ok:
+                    self._end()
+        self.frames_delivered += 1
+        return self._process(bgr)

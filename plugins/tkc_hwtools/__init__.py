@@ -1,0 +1,1 @@
+"""Hardware tools: the `tkc demo`, `tkc calibrate` and `tkc record` subcommands."""
