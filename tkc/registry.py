@@ -119,7 +119,7 @@ def build(kind: str, cfg: Mapping[str, Any], context: BuildContext | None = None
     sig = inspect.signature(factory)
     params = sig.parameters
     takes_kwargs = any(p.kind is p.VAR_KEYWORD for p in params.values())
-    allowed = [p for p in params if p not in ("self", "context") and params[p].kind is not p.VAR_KEYWORD]
+    allowed = [p for p in params if p not in ("self", "context") and params[p].kind is not inspect.Parameter.VAR_KEYWORD]
     unknown = [k for k in cfg if k not in params and not takes_kwargs]
     if unknown:
         raise ConfigError(

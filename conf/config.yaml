@@ -1,0 +1,40 @@
+# tkc run: the paper's Algorithm 1. Every key can be overridden on the command line.
+defaults:
+  - descriptor: sift
+  - correspondence: argmax
+  - solver: rigid
+  - sensor: sim
+  - robot: sim
+  - task: gear
+  - _self_
+
+seed: 0
+
+loop:
+  tau_mm: 0.25       # stop when |dP| < tau_mm ...
+  tau_deg: 1.0       # ... and |theta| < tau_deg
+  max_iters: 6       # most captures per run
+  success_mm: 0.5    # simulation only: converged and true error below this = success
+
+safety:
+  max_step_mm: 8.0   # largest single commanded shift
+  max_step_deg: 15.0
+  max_total_mm: 12.0 # largest accumulated shift from the first grasp
+  max_total_deg: 25.0
+
+confidence:
+  min_score: 0.0         # refuse a step whose weakest keypoint scores below this
+  max_residual_mm: 1.0   # refuse a step whose rigid-fit RMS residual exceeds this
+
+hydra:
+  job:
+    name: run
+    chdir: false
+  run:
+    dir: runs/${now:%Y-%m-%d}/${now:%H-%M-%S}_${task.name}
+  sweep:
+    dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    subdir: ${hydra.job.num}
+  callbacks:
+    sweep_table:
+      _target_: tkc.sweep.SweepTable

@@ -1,0 +1,228 @@
+"""Algorithm 1 of the paper: demonstration, then grasp -> capture -> estimate -> release, shift,
+re-grasp until |dP| < tau, with every motion bounded and every step recorded."""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from tkc import registry
+from tkc.demo import Demonstration, check_keypoints
+from tkc.errors import ConfigError, HardwareError, SafetyError, TkcError
+from tkc.geometry import SensorCalibration
+from tkc.interfaces import Demonstrable, GroundTruth, Robot, Sensor
+from tkc.pipeline import Pipeline, build_pipeline
+from tkc.runlog import RunLog
+from tkc.types import Pose2D
+
+
+@dataclass(frozen=True)
+class LoopSettings:
+    """Termination and safety settings (config nodes ``loop`` and ``safety``).
+
+    Attributes:
+        tau_mm, tau_deg: stop when |dP| < tau_mm and |theta| < tau_deg.
+        max_iters: most captures per run.
+        success_mm: in simulation, a converged run is a success if the true error is below this.
+        max_step_mm, max_step_deg: largest single commanded shift.
+        max_total_mm, max_total_deg: largest accumulated shift from the first grasp.
+    """
+
+    tau_mm: float = 0.25
+    tau_deg: float = 1.0
+    max_iters: int = 6
+    success_mm: float = 0.5
+    max_step_mm: float = 8.0
+    max_step_deg: float = 15.0
+    max_total_mm: float = 12.0
+    max_total_deg: float = 25.0
+
+    @staticmethod
+    def from_config(loop: Mapping[str, Any] | None, safety: Mapping[str, Any] | None) -> "LoopSettings":
+        merged = {**dict(loop or {}), **dict(safety or {})}
+        known = set(LoopSettings.__dataclass_fields__)
+        bad = set(merged) - known
+        if bad:
+            raise ConfigError(f"unknown loop/safety option(s) {sorted(bad)}; known: {sorted(known)}")
+        try:
+            s = LoopSettings(**{k: (int(v) if k == "max_iters" else float(v)) for k, v in merged.items()})
+        except (TypeError, ValueError) as e:
+            raise ConfigError(f"invalid loop/safety value: {e}") from None
+        if s.max_iters < 1 or min(s.tau_mm, s.max_step_mm, s.max_total_mm) <= 0:
+            raise ConfigError("loop.max_iters must be >= 1 and tau/max_step/max_total must be positive")
+        return s
+
+
+def check_bounds(command: Pose2D, total: Pose2D, s: LoopSettings) -> None:
+    """Raise SafetyError if a step, or the accumulated motion after it, exceeds a bound."""
+    if command.norm_mm > s.max_step_mm or abs(command.theta_deg) > s.max_step_deg:
+        raise SafetyError(
+            f"refusing a step of {command.norm_mm:.2f} mm / {command.theta_deg:.2f} deg: beyond safety.max_step_mm="
+            f"{s.max_step_mm} / max_step_deg={s.max_step_deg}; check the sensor calibration or raise the bound"
+        )
+    after = total.compose(command)
+    if after.norm_mm > s.max_total_mm or abs(after.theta_deg) > s.max_total_deg:
+        raise SafetyError(
+            f"refusing a step that would take the gripper {after.norm_mm:.2f} mm / {after.theta_deg:.2f} deg from "
+            f"its first grasp: beyond safety.max_total_mm={s.max_total_mm} / max_total_deg={s.max_total_deg}"
+        )
+
+
+def sensor_calibration(sensor_cfg: Mapping[str, Any]) -> SensorCalibration:
+    return SensorCalibration.from_config(sensor_cfg.get("calibration"))
+
+
+def build_rig(cfg: Mapping[str, Any], context: registry.BuildContext) -> tuple[Sensor, Robot]:
+    """Sensor and robot from ``cfg.sensor`` / ``cfg.robot`` (the sensor's ``calibration`` is not an option)."""
+    sensor_cfg = {k: v for k, v in dict(cfg["sensor"]).items() if k != "calibration"}
+    sensor = registry.build("sensor", sensor_cfg, context)
+    robot = registry.build("robot", dict(cfg["robot"]), context)
+    return sensor, robot
+
+
+def obtain_demo(task: Mapping[str, Any], sensor: Sensor, robot: Robot, calib: SensorCalibration) -> Demonstration:
+    """Load ``task.demo``, or record one in a simulator that can go to the demonstrated grasp."""
+    if task.get("demo"):
+        demo = Demonstration.load(task["demo"])
+        if task.get("keypoints_uv"):
+            demo.keypoints_uv = check_keypoints(list(task["keypoints_uv"]), demo.image_size, "task.keypoints_uv")
+        return demo
+    if not isinstance(robot, Demonstrable):
+        raise ConfigError(
+            f"task.demo is not set and robot {robot.name!r} cannot demonstrate by itself; record a demonstration "
+            f"with 'tkc demo' and pass task.demo=PATH"
+        )
+    if not task.get("keypoints_uv"):
+        raise ConfigError(f"task {task.get('name')!r} has no keypoints_uv for its simulated demonstration; set task.keypoints_uv")
+    robot.go_to_demonstration()
+    image = sensor.capture()
+    kp = check_keypoints(list(task["keypoints_uv"]), image.shape[:2], "task.keypoints_uv")
+    width = robot.gripper_width_mm() or 0.0
+    return Demonstration(image=image, keypoints_uv=kp, gripper_width_mm=width, calibration=calib,
+                         task=str(task.get("name", "")), source=type(robot).__name__)
+
+
+def run(cfg: Mapping[str, Any], run_dir: str | Path, extra: Mapping[str, Any] | None = None,
+        echo=print) -> dict[str, Any]:
+    """Run Algorithm 1 once. Writes the run folder and returns the summary.
+
+    ``extra`` is merged into the summary (e.g. the Hydra choices and overrides of a sweep job).
+    """
+    log = RunLog(run_dir)
+    summary: dict[str, Any] = {"status": "error", "success": False, "converged": False, "iterations": 0, **(extra or {})}
+    t_start = time.perf_counter()
+    try:
+        settings = LoopSettings.from_config(cfg.get("loop"), cfg.get("safety"))
+        calib = sensor_calibration(cfg["sensor"])
+        context = registry.BuildContext(task=cfg["task"], seed=int(cfg.get("seed", 0)), run_dir=Path(run_dir),
+                                        calibration=calib)
+        registry.seed_everything(context.seed)
+        pipeline = build_pipeline(cfg, context)
+        sensor, robot = build_rig(cfg, context)
+        if robot.is_hardware and extra and extra.get("parallel_launcher"):
+            raise ConfigError(
+                f"robot {robot.name!r} is real hardware and may not run under the parallel launcher "
+                f"{extra['parallel_launcher']!r}; use the basic launcher (drop hydra/launcher=...)"
+            )
+        with sensor, robot:
+            demo = obtain_demo(cfg["task"], sensor, robot, calib)
+            log.write_demo(demo)
+            pipeline.set_goal(demo)
+            _execute(pipeline, sensor, robot, demo, settings, log, summary, echo)
+    except TkcError as e:
+        summary.update(status="error", error=str(e), error_type=type(e).__name__)
+        raise
+    finally:
+        summary["wall_s"] = round(time.perf_counter() - t_start, 3)
+        log.write_summary(summary)
+    return summary
+
+
+def _truth(robot: Robot) -> Pose2D | None:
+    return robot.true_offset() if isinstance(robot, GroundTruth) else None
+
+
+def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstration, s: LoopSettings,
+             log: RunLog, summary: dict[str, Any], echo) -> None:
+    if isinstance(robot, Demonstrable):
+        robot.start_trial()
+    else:
+        robot.grasp(demo.gripper_width_mm)
+    truth = _truth(robot)
+    if truth is not None:
+        summary["initial_true_offset"] = _rounded(truth)
+        summary["initial_error_mm"] = round(truth.norm_mm, 4)
+    total = Pose2D()
+    summary["status"] = "max_iters"
+    for i in range(s.max_iters):
+        image = sensor.capture()
+        est = pipeline.estimate(image)
+        truth = _truth(robot)
+        d = est.displacement
+        converged = d.norm_mm < s.tau_mm and abs(d.theta_deg) < s.tau_deg
+        rec: dict[str, Any] = {"iteration": i, **est.record(), "image": log.write_image("images", i, image),
+                               "matches_figure": log.write_matches(i, demo.image, image, est.matches)}
+        if truth is not None:
+            rec["true_offset"] = _rounded(truth)
+            rec["estimate_error_mm"] = round(math.hypot(d.x_mm - truth.x_mm, d.z_mm - truth.z_mm), 4)
+            rec["estimate_error_deg"] = round(abs(_wrap(d.theta_deg - truth.theta_deg)), 4)
+        line = (f"iter {i}: dP = ({d.x_mm:+.3f} mm, {d.z_mm:+.3f} mm, {d.theta_deg:+.2f} deg) |dP| = {d.norm_mm:.3f} mm"
+                f" scores {np.array2string(est.matches.scores, precision=2)}")
+        if truth is not None:
+            line += f" | true ({truth.x_mm:+.3f}, {truth.z_mm:+.3f}, {truth.theta_deg:+.2f}) err {rec['estimate_error_mm']:.3f} mm"
+        summary["iterations"] = i + 1
+        summary["last_estimate"] = _rounded(d)
+        if converged:
+            rec["action"] = "stop"
+            log.append(rec)
+            echo(line + " -> converged")
+            summary.update(status="converged", converged=True)
+            break
+        if not est.confident:
+            rec["action"] = "refused"
+            log.append(rec)
+            echo(line + f" -> refused ({est.reason})")
+            summary.update(status="refused", reason=est.reason)
+            break
+        try:
+            check_bounds(est.command, total, s)
+        except SafetyError as e:
+            rec["action"] = "refused"
+            log.append(rec)
+            echo(line + " -> refused (bound)")
+            summary.update(status="refused", reason=str(e))
+            raise
+        rec["action"] = "shift"
+        rec["command_sent"] = _rounded(est.command)
+        log.append(rec)
+        echo(line + " -> release, shift, re-grasp")
+        try:
+            robot.release()
+            robot.move_relative(est.command)
+            robot.grasp(demo.gripper_width_mm)
+        except TkcError:
+            raise
+        except Exception as e:  # any robot error stops the loop
+            raise HardwareError(f"robot {robot.name!r} failed during release/shift/re-grasp: {e}; the loop has stopped") from e
+        total = total.compose(est.command)
+    truth = _truth(robot)
+    if truth is not None:
+        summary["final_true_offset"] = _rounded(truth)
+        summary["final_error_mm"] = round(truth.norm_mm, 4)
+        summary["final_error_deg"] = round(abs(truth.theta_deg), 4)
+        summary["success"] = bool(summary["converged"] and truth.norm_mm < s.success_mm)
+    else:
+        summary["success"] = bool(summary["converged"])
+    summary["total_motion"] = _rounded(total)
+
+
+def _wrap(deg: float) -> float:
+    return (deg + 180.0) % 360.0 - 180.0
+
+
+def _rounded(p: Pose2D) -> dict[str, float]:
+    return {k: round(v, 4) for k, v in p.as_dict().items()}

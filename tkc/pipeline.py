@@ -1,0 +1,99 @@
+"""EstimateDisplacement: goal and current image -> correspondences -> dP. No hardware, no state
+beyond the goal's descriptors (computed once per task)."""
+from __future__ import annotations
+
+import math
+import time
+from typing import Any, Mapping
+
+import numpy as np
+
+from tkc import registry
+from tkc.demo import Demonstration
+from tkc.errors import ConfigError, InputError
+from tkc.geometry import SensorCalibration
+from tkc.interfaces import Correspondence, DescriptorModel, DisplacementSolver
+from tkc.types import DenseDescriptors, Estimate, Image
+
+
+class Pipeline:
+    """f^D, f^C and the solver, with the goal described once.
+
+    Args:
+        descriptor, correspondence, solver: plugins.
+        min_score: a step whose weakest keypoint scores below this is not confident.
+        max_residual_mm: a fit whose RMS residual exceeds this is not confident.
+    """
+
+    def __init__(self, descriptor: DescriptorModel, correspondence: Correspondence, solver: DisplacementSolver,
+                 min_score: float = 0.0, max_residual_mm: float = math.inf) -> None:
+        self.descriptor, self.correspondence, self.solver = descriptor, correspondence, solver
+        self.min_score, self.max_residual_mm = float(min_score), float(max_residual_mm)
+        self.demo: Demonstration | None = None
+        self.goal: DenseDescriptors | None = None
+
+    @property
+    def calibration(self) -> SensorCalibration:
+        assert self.demo is not None
+        return self.demo.calibration
+
+    def set_goal(self, demo: Demonstration) -> None:
+        """Describe the goal image once; checks K against the solver."""
+        k = len(demo.keypoints_uv)
+        need = getattr(self.solver, "min_points", 2)
+        if k < need:
+            raise ConfigError(
+                f"solver {self.solver.name!r} needs at least {need} keypoints but the demonstration has {k}; "
+                f"add keypoints (task.keypoints_uv) or pick another solver"
+            )
+        if k != 2 and self.solver.name == "two_point":
+            raise ConfigError(f"solver two_point needs exactly 2 keypoints, the demonstration has {k}; use solver=rigid")
+        self.demo = demo
+        self.goal = self.descriptor.describe_one(demo.image)
+
+    def estimate(self, image: Image, goal_uv: np.ndarray | None = None) -> Estimate:
+        """Estimate dP from one current image (uint8 ``[H, W, 3]`` RGB of the demonstration's size)."""
+        if self.demo is None or self.goal is None:
+            raise RuntimeError("Pipeline.set_goal(demo) must be called before estimate()")
+        image = np.asarray(image)
+        if image.shape != self.demo.image.shape:
+            raise InputError(
+                f"current image is {_shape(image)} but the demonstration's goal image is {_shape(self.demo.image)}; "
+                f"capture with the same sensor settings as the demonstration"
+            )
+        goal_uv = self.demo.keypoints_uv if goal_uv is None else np.asarray(goal_uv, dtype=np.float64)
+        t0 = time.perf_counter()
+        cur = self.descriptor.describe_one(image)
+        t1 = time.perf_counter()
+        matches = self.correspondence.match(self.goal, cur, goal_uv)
+        t2 = time.perf_counter()
+        calib = self.calibration
+        g_mm, c_mm = calib.px_to_mm(matches.goal_uv), calib.px_to_mm(matches.current_uv)
+        transform, rms = self.solver.solve(g_mm, c_mm, matches.scores)
+        t3 = time.perf_counter()
+        reasons = []
+        if len(matches.scores) and float(np.min(matches.scores)) < self.min_score:
+            reasons.append(f"lowest keypoint score {float(np.min(matches.scores)):.3f} < min_score {self.min_score}")
+        if rms > self.max_residual_mm:
+            reasons.append(f"fit residual {rms:.3f} mm > max_residual_mm {self.max_residual_mm}")
+        return Estimate(
+            matches=matches, transform=transform, displacement=transform.inverse(), command=transform,
+            residual_mm=rms, confident=not reasons, reason="; ".join(reasons),
+            timings_s={"describe": t1 - t0, "match": t2 - t1, "solve": t3 - t2},
+        )
+
+
+def _shape(img: np.ndarray) -> str:
+    return "x".join(map(str, img.shape))
+
+
+def build_pipeline(cfg: Mapping[str, Any], context: registry.BuildContext | None = None) -> Pipeline:
+    """Build from a composed config with ``descriptor``, ``correspondence``, ``solver``, ``confidence``."""
+    conf = dict(cfg.get("confidence") or {})
+    return Pipeline(
+        registry.build("descriptor", cfg["descriptor"], context),
+        registry.build("correspondence", cfg["correspondence"], context),
+        registry.build("solver", cfg["solver"], context),
+        min_score=float(conf.get("min_score", 0.0)),
+        max_residual_mm=float(conf.get("max_residual_mm", math.inf)),
+    )
