@@ -1,0 +1,1 @@
+"""Template third-party tkc plugin."""

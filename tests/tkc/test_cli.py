@@ -1,0 +1,84 @@
+"""`tkc` as a user runs it: a single run, a multirun, `tkc plugins`, and every bad input."""
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from tkc.demo import Demonstration
+
+
+def test_single_run_writes_the_run_folder(tmp_path, tkc_cli):
+    p = tkc_cli(["run", "task=gear", "seed=1", "hydra.run.dir=out"], cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    assert "iter 0: dP = (" in p.stdout and "result: converged" in p.stdout
+    out = tmp_path / "out"
+    for f in ["config.yaml", "demo/demo.json", "demo/goal.png", "iterations.jsonl", "summary.json",
+              "images/iter_000.png", "matches/iter_000.png", ".hydra/config.yaml"]:
+        assert (out / f).is_file(), f
+    s = json.loads((out / "summary.json").read_text())
+    assert s["choices"]["task"] == "gear" and s["success"] is True
+    assert len((out / "iterations.jsonl").read_text().splitlines()) == s["iterations"]
+
+
+def test_multirun_writes_one_table(tmp_path, tkc_cli):
+    p = tkc_cli(["run", "-m", "task=gear,block", "seed=0,1", "hydra.sweep.dir=sweep"], cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    rows = list(csv.DictReader((tmp_path / "sweep" / "results.csv").open()))
+    assert len(rows) == 4
+    assert sorted((r["task"], r["overrides"]) for r in rows) == sorted(
+        (t, f"task={t} seed={s}") for t in ("gear", "block") for s in (0, 1))
+    assert all(r["descriptor"] == "sift" and r["status"] for r in rows)
+    for i in range(4):
+        assert (tmp_path / "sweep" / str(i) / "summary.json").is_file()
+
+
+def test_plugins_lists_kinds_dists_and_options(tmp_path, tkc_cli):
+    p = tkc_cli(["plugins", "--check"], cwd=tmp_path)
+    assert p.returncode == 0, p.stdout + p.stderr
+    for kind, name in [("descriptor", "sift"), ("correspondence", "argmax"), ("solver", "two_point"),
+                       ("solver", "rigid"), ("sensor", "sim"), ("robot", "sim")]:
+        assert f"{kind}={name}" in p.stdout
+    assert "from tkc 0.1.0" in p.stdout
+
+
+def _demo(tmp_path, size=(240, 320)):
+    img = np.full((*size, 3), 128, np.uint8)
+    Demonstration(img, [[50, 50], [200, 100]], 20.0).save(tmp_path / "demo")
+    return tmp_path / "demo"
+
+
+BAD = [
+    (["descriptor.name=nope"], "unknown descriptor 'nope'; available descriptors: "),
+    (["descriptor=nope"], "Could not find 'descriptor/nope'"),
+    (["task.demo=/does/not/exist"], "no demonstration at '/does/not/exist'"),
+    (["task.keypoints_uv=[[10,10],[400,10]]"], "lie outside the 320x240 image"),
+    (["solver=two_point", "task.keypoints_uv=[[79,61],[240,61],[160,100]]"], "two_point needs exactly 2 keypoints"),
+    (["descriptor.stride=abc"], "invalid options"),
+    (["seed=[1"], "Error parsing override"),
+    (["sensor.calibration.axes=[[2,0],[0,1]]"], "orthonormal"),
+    (["safety.max_step_mm=0.5"], "max_step_mm=0.5"),
+]
+
+
+@pytest.mark.parametrize("overrides,message", BAD)
+def test_bad_input_gives_one_clear_message(tmp_path, tkc_cli, overrides, message):
+    p = tkc_cli(["run", "task=gear", "hydra.run.dir=out", *overrides], cwd=tmp_path)
+    assert p.returncode != 0
+    assert message in p.stderr, p.stderr
+    assert "Traceback" not in p.stderr and "Traceback" not in p.stdout
+
+
+def test_image_size_different_from_demo(tmp_path, tkc_cli):
+    demo = _demo(tmp_path, size=(120, 160))
+    p = tkc_cli(["run", "task=gear", f"task.demo={demo}", "hydra.run.dir=out"], cwd=tmp_path)
+    assert p.returncode == 2
+    assert "current image is 240x320x3 but the demonstration's goal image is 120x160x3" in p.stderr
+    assert "Traceback" not in p.stderr
+
+
+def test_unknown_command(tmp_path, tkc_cli):
+    p = tkc_cli(["frobnicate"], cwd=tmp_path)
+    assert p.returncode == 2 and "unknown command 'frobnicate'" in p.stderr

@@ -1,0 +1,46 @@
+import json
+
+import numpy as np
+import pytest
+
+from tkc.demo import Demonstration, check_keypoints
+from tkc.errors import InputError
+from tkc.geometry import SensorCalibration
+
+
+def _demo():
+    img = np.random.default_rng(0).integers(0, 255, (240, 320, 3), dtype=np.uint8)
+    return Demonstration(img, np.array([[10.0, 20.0], [300.5, 200.0]]), 21.5,
+                         SensorCalibration(mm_per_px=(0.07, 0.06)), task="gear", source="test")
+
+
+def test_round_trip(tmp_path):
+    d = _demo()
+    d.save(tmp_path / "demo")
+    e = Demonstration.load(tmp_path / "demo")
+    assert np.array_equal(e.image, d.image)  # PNG is lossless, RGB order preserved
+    assert np.allclose(e.keypoints_uv, d.keypoints_uv)
+    assert e.gripper_width_mm == 21.5 and e.task == "gear"
+    assert e.calibration.mm_per_px == (0.07, 0.06)
+    meta = json.loads((tmp_path / "demo" / "demo.json").read_text())
+    assert meta["format"] == "tkc-demo" and meta["version"] == 1
+
+
+def test_missing_and_broken(tmp_path):
+    with pytest.raises(InputError, match="no demonstration"):
+        Demonstration.load(tmp_path / "nope")
+    (tmp_path / "d").mkdir()
+    (tmp_path / "d" / "demo.json").write_text("{not json")
+    with pytest.raises(InputError, match="not valid JSON"):
+        Demonstration.load(tmp_path / "d")
+    _demo().save(tmp_path / "e")
+    (tmp_path / "e" / "goal.png").write_bytes(b"garbage")
+    with pytest.raises(InputError, match="could not be read"):
+        Demonstration.load(tmp_path / "e")
+
+
+def test_keypoints_outside_image():
+    with pytest.raises(InputError, match="outside the 320x240 image"):
+        check_keypoints([[10, 10], [320, 5]], (240, 320))
+    with pytest.raises(InputError, match="list of \\[u, v\\]"):
+        check_keypoints([1, 2, 3], (240, 320))

@@ -1,0 +1,73 @@
+"""Algorithm 1 in the simulator: convergence across the +-5 mm range, bounds, refusals, crash safety."""
+from __future__ import annotations
+
+import json
+
+import pytest
+from conftest import compose
+
+from tkc import loop
+from tkc.errors import HardwareError, SafetyError
+
+
+def _cfg(task, fixed, *more):
+    return compose([f"task={task}", f"robot.fixed_offset={{x_mm: {fixed[0]}, z_mm: {fixed[1]}, theta_deg: {fixed[2]}}}", *more])
+
+
+@pytest.mark.parametrize("fixed", [(-4.5, -4.0, 0.0), (4.0, 3.5, 2.0), (0.0, -4.5, -2.5), (4.8, 0.0, 1.0), (-2.0, 4.5, 0.0)])
+def test_gear_converges_from_across_the_range(tmp_path, fixed):
+    s = loop.run(_cfg("gear", fixed), tmp_path, echo=lambda *_: None)
+    assert s["status"] == "converged", s
+    assert s["final_error_mm"] < 0.5 and s["success"]
+    assert s["initial_error_mm"] > 3.0
+    recs = [json.loads(l) for l in (tmp_path / "iterations.jsonl").read_text().splitlines()]
+    assert len(recs) == s["iterations"] and recs[-1]["action"] == "stop"
+    assert all((tmp_path / r["image"]).is_file() and (tmp_path / r["matches_figure"]).is_file() for r in recs)
+    assert "command_sent" in recs[0] and "true_offset" in recs[0]
+
+
+def test_block_converges_from_moderate_offsets(tmp_path):
+    s = loop.run(_cfg("block", (1.0, -1.0, 0.5)), tmp_path, echo=lambda *_: None)
+    assert s["status"] == "converged" and s["final_error_mm"] < 0.5
+
+
+def test_step_beyond_bound_stops_without_moving(tmp_path, monkeypatch):
+    from tkc_sim.robot import SimRobot
+
+    moves = []
+    monkeypatch.setattr(SimRobot, "move_relative", lambda self, c: moves.append(c))
+    with pytest.raises(SafetyError, match="max_step_mm=1.0"):
+        loop.run(_cfg("gear", (3.0, 2.0, 0.0), "safety.max_step_mm=1.0"), tmp_path, echo=lambda *_: None)
+    assert moves == []
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["status"] == "error" and "max_step_mm" in s["error"]
+    assert json.loads((tmp_path / "iterations.jsonl").read_text())["action"] == "refused"
+
+
+def test_unconfident_step_is_refused(tmp_path):
+    s = loop.run(_cfg("gear", (3.0, 2.0, 0.0), "confidence.min_score=1.01"), tmp_path, echo=lambda *_: None)
+    assert s["status"] == "refused" and "min_score" in s["reason"]
+    assert s["iterations"] == 1 and s["total_motion"] == {"x_mm": 0.0, "z_mm": 0.0, "theta_deg": 0.0}
+
+
+def test_robot_error_stops_loop_and_keeps_the_record(tmp_path, monkeypatch):
+    from tkc_sim.robot import SimRobot
+
+    def fail(self, c):
+        raise RuntimeError("communication_constraints_violation")
+
+    monkeypatch.setattr(SimRobot, "move_relative", fail)
+    with pytest.raises(HardwareError, match="communication_constraints_violation"):
+        loop.run(_cfg("gear", (3.0, 2.0, 0.0)), tmp_path, echo=lambda *_: None)
+    recs = (tmp_path / "iterations.jsonl").read_text().splitlines()
+    assert len(recs) == 1 and json.loads(recs[0])["action"] == "shift"
+    assert json.loads((tmp_path / "summary.json").read_text())["error_type"] == "HardwareError"
+    assert (tmp_path / "demo" / "demo.json").is_file() and (tmp_path / "images" / "iter_000.png").is_file()
+
+
+def test_seed_makes_runs_reproducible(tmp_path):
+    a = loop.run(compose(["task=gear", "seed=7"]), tmp_path / "a", echo=lambda *_: None)
+    b = loop.run(compose(["task=gear", "seed=7"]), tmp_path / "b", echo=lambda *_: None)
+    c = loop.run(compose(["task=gear", "seed=8"]), tmp_path / "c", echo=lambda *_: None)
+    assert a["initial_true_offset"] == b["initial_true_offset"] and a["final_true_offset"] == b["final_true_offset"]
+    assert a["initial_true_offset"] != c["initial_true_offset"]
