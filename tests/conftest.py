@@ -1,35 +1,9 @@
-"""Shared fixtures: composing tkc configs, running the CLI as a subprocess."""
+"""Shared fixtures; helpers live in tkc_testing.py (``from tkc_testing import compose``)."""
 from __future__ import annotations
-
-import os
-import subprocess
-import sys
-from pathlib import Path
 
 import pytest
 
-REPO = Path(__file__).resolve().parents[1]
-SHARED = REPO.parent / "shared"
-
-
-def compose(overrides: list[str] | None = None, config_name: str = "config"):
-    """A composed tkc config (dict) as `tkc run OVERRIDES` would see it."""
-    from hydra import compose as hcompose, initialize_config_module
-    from omegaconf import OmegaConf
-
-    from tkc.config import register_plugin_configs
-
-    register_plugin_configs()
-    with initialize_config_module("tkc.conf", version_base="1.3"):
-        cfg = hcompose(config_name, overrides=list(overrides or []))
-    return OmegaConf.to_container(cfg, resolve=True)
-
-
-def run_tkc(args: list[str], cwd: Path, env: dict | None = None, timeout: float = 300) -> subprocess.CompletedProcess:
-    """Run the `tkc` console script in a subprocess."""
-    exe = Path(sys.executable).with_name("tkc")
-    e = {**os.environ, "HYDRA_FULL_ERROR": "0", **(env or {})}
-    return subprocess.run([str(exe), *args], cwd=cwd, env=e, capture_output=True, text=True, timeout=timeout)
+from tkc_testing import run_tkc
 
 
 @pytest.fixture

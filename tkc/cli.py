@@ -39,6 +39,10 @@ def hydra_app(config_name: str, task: Callable[[Any], Any], argv: Sequence[str],
 
     register_plugin_configs()
     FAILED_JOBS.clear()
+    bad = malformed_override(argv)
+    if bad:
+        error(bad)
+        return 2
 
     @hydra.main(config_path="pkg://tkc.conf", config_name=config_name, version_base="1.3")
     def _app(cfg: Any) -> Any:
@@ -60,6 +64,24 @@ def hydra_app(config_name: str, task: Callable[[Any], Any], argv: Sequence[str],
     finally:
         sys.argv = old
     return 1 if FAILED_JOBS else 0
+
+
+def malformed_override(argv: Sequence[str]) -> str | None:
+    """A one-sentence message for the first override Hydra cannot parse, else None."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+    from hydra.errors import HydraException
+
+    parser = OverridesParser.create()
+    for a in argv:
+        if a.startswith("-"):
+            continue
+        try:
+            parser.parse_override(a)
+        except HydraException as e:
+            first = str(e).splitlines()[0] if str(e) else "syntax error"
+            return (f"malformed override {a!r} ({first}); write key=value, e.g. seed=3 or "
+                    f"task.keypoints_uv=[[79,61],[240,61]] (quote it in the shell)")
+    return None
 
 
 def job_info() -> dict[str, Any]:

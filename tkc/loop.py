@@ -118,7 +118,11 @@ def run(cfg: Mapping[str, Any], run_dir: str | Path, extra: Mapping[str, Any] | 
     try:
         settings = LoopSettings.from_config(cfg.get("loop"), cfg.get("safety"))
         calib = sensor_calibration(cfg["sensor"])
-        context = registry.BuildContext(task=cfg["task"], seed=int(cfg.get("seed", 0)), run_dir=Path(run_dir),
+        try:
+            seed = int(cfg.get("seed", 0))
+        except (TypeError, ValueError):
+            raise ConfigError(f"seed must be an integer, got {cfg.get('seed')!r}") from None
+        context = registry.BuildContext(task=cfg["task"], seed=seed, run_dir=Path(run_dir),
                                         calibration=calib)
         registry.seed_everything(context.seed)
         pipeline = build_pipeline(cfg, context)
@@ -163,7 +167,7 @@ def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstrati
         est = pipeline.estimate(image)
         truth = _truth(robot)
         d = est.displacement
-        converged = d.norm_mm < s.tau_mm and abs(d.theta_deg) < s.tau_deg
+        converged = not est.partial and d.norm_mm < s.tau_mm and abs(d.theta_deg) < s.tau_deg
         rec: dict[str, Any] = {"iteration": i, **est.record(), "image": log.write_image("images", i, image),
                                "matches_figure": log.write_matches(i, demo.image, image, est.matches)}
         if truth is not None:
@@ -199,7 +203,7 @@ def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstrati
         rec["action"] = "shift"
         rec["command_sent"] = _rounded(est.command)
         log.append(rec)
-        echo(line + " -> release, shift, re-grasp")
+        echo(line + (" -> partial (translation-only) step" if est.partial else " -> release, shift, re-grasp"))
         try:
             robot.release()
             robot.move_relative(est.command)

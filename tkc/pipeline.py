@@ -13,7 +13,7 @@ from tkc.demo import Demonstration
 from tkc.errors import ConfigError, InputError
 from tkc.geometry import SensorCalibration
 from tkc.interfaces import Correspondence, DescriptorModel, DisplacementSolver
-from tkc.types import DenseDescriptors, Estimate, Image
+from tkc.types import DenseDescriptors, Estimate, Image, Pose2D
 
 
 class Pipeline:
@@ -21,14 +21,18 @@ class Pipeline:
 
     Args:
         descriptor, correspondence, solver: plugins.
-        min_score: a step whose weakest keypoint scores below this is not confident.
+        min_score: pairs scoring below this, or marked invalid by the correspondence, are not used.
         max_residual_mm: a fit whose RMS residual exceeds this is not confident.
+        partial_steps: with fewer usable pairs than the solver needs (but at least one), allow a
+            translation-only step from the usable ones (brings features back into view); such an
+            estimate never counts as convergence.
     """
 
     def __init__(self, descriptor: DescriptorModel, correspondence: Correspondence, solver: DisplacementSolver,
-                 min_score: float = 0.0, max_residual_mm: float = math.inf) -> None:
+                 min_score: float = 0.0, max_residual_mm: float = math.inf, partial_steps: bool = False) -> None:
         self.descriptor, self.correspondence, self.solver = descriptor, correspondence, solver
         self.min_score, self.max_residual_mm = float(min_score), float(max_residual_mm)
+        self.partial_steps = bool(partial_steps)
         self.demo: Demonstration | None = None
         self.goal: DenseDescriptors | None = None
 
@@ -69,17 +73,26 @@ class Pipeline:
         t2 = time.perf_counter()
         calib = self.calibration
         g_mm, c_mm = calib.px_to_mm(matches.goal_uv), calib.px_to_mm(matches.current_uv)
-        transform, rms = self.solver.solve(g_mm, c_mm, matches.scores)
+        used = matches.valid_mask & (np.asarray(matches.scores) >= self.min_score)
+        need = getattr(self.solver, "min_points", 2)
+        reasons: list[str] = []
+        partial = False
+        if used.sum() >= need:
+            transform, rms = self.solver.solve(g_mm[used], c_mm[used], matches.scores[used])
+            if rms > self.max_residual_mm:
+                reasons.append(f"fit residual {rms:.3f} mm > max_residual_mm {self.max_residual_mm}")
+        elif used.sum() >= 1 and self.partial_steps:
+            shift = (c_mm[used] - g_mm[used]).mean(axis=0)
+            transform, rms, partial = Pose2D(float(shift[0]), float(shift[1]), 0.0), 0.0, True
+        else:
+            transform, rms = Pose2D(), math.inf
+            reasons.append(f"only {int(used.sum())} of {len(used)} keypoints matched with score >= "
+                           f"{self.min_score} and passed the correspondence's checks; {need} needed")
         t3 = time.perf_counter()
-        reasons = []
-        if len(matches.scores) and float(np.min(matches.scores)) < self.min_score:
-            reasons.append(f"lowest keypoint score {float(np.min(matches.scores)):.3f} < min_score {self.min_score}")
-        if rms > self.max_residual_mm:
-            reasons.append(f"fit residual {rms:.3f} mm > max_residual_mm {self.max_residual_mm}")
         return Estimate(
             matches=matches, transform=transform, displacement=transform.inverse(), command=transform,
             residual_mm=rms, confident=not reasons, reason="; ".join(reasons),
-            timings_s={"describe": t1 - t0, "match": t2 - t1, "solve": t3 - t2},
+            timings_s={"describe": t1 - t0, "match": t2 - t1, "solve": t3 - t2}, used=used, partial=partial,
         )
 
 
@@ -96,4 +109,5 @@ def build_pipeline(cfg: Mapping[str, Any], context: registry.BuildContext | None
         registry.build("solver", cfg["solver"], context),
         min_score=float(conf.get("min_score", 0.0)),
         max_residual_mm=float(conf.get("max_residual_mm", math.inf)),
+        partial_steps=bool(conf.get("partial_steps", False)),
     )

@@ -72,12 +72,19 @@ class Matches:
         current_uv: ``[K, 2]`` matched locations in the current image, pixels.
         scores: ``[K]`` confidence in [0, 1] (cosine similarity for ``argmax``); higher is better.
         heatmaps: optional ``[K, h, w]`` similarity maps on the current descriptor grid.
+        valid: optional ``[K]`` bool; False marks a match the correspondence itself rejects
+            (e.g. it fails the mutual check). None means all valid.
     """
 
     goal_uv: np.ndarray
     current_uv: np.ndarray
     scores: np.ndarray
     heatmaps: np.ndarray | None = None
+    valid: np.ndarray | None = None
+
+    @property
+    def valid_mask(self) -> np.ndarray:
+        return np.ones(len(self.scores), bool) if self.valid is None else np.asarray(self.valid, bool)
 
 
 @dataclass(frozen=True)
@@ -133,6 +140,8 @@ class Estimate:
         command: the relative gripper motion that undoes dP (= transform).
         residual_mm: RMS distance of the fitted keypoints, mm.
         confident: False when a score or the residual is below the configured confidence.
+        used: ``[K]`` bool, the pairs the solver used (valid and above min_score).
+        partial: True for a translation-only step from too few usable pairs; never convergence.
         timings_s: seconds per stage.
     """
 
@@ -144,6 +153,8 @@ class Estimate:
     confident: bool = True
     reason: str = ""
     timings_s: dict[str, float] = field(default_factory=dict)
+    used: np.ndarray | None = None
+    partial: bool = False
 
     def record(self) -> dict[str, Any]:
         """A JSON-serialisable summary."""
@@ -151,9 +162,12 @@ class Estimate:
             "goal_uv": np.round(self.matches.goal_uv, 3).tolist(),
             "current_uv": np.round(self.matches.current_uv, 3).tolist(),
             "scores": np.round(self.matches.scores, 4).tolist(),
+            "valid": self.matches.valid_mask.tolist(),
+            "used": self.used.tolist() if self.used is not None else None,
+            "partial": self.partial,
             "displacement": self.displacement.as_dict(),
             "command": self.command.as_dict(),
-            "residual_mm": round(self.residual_mm, 4),
+            "residual_mm": round(self.residual_mm, 4) if math.isfinite(self.residual_mm) else None,
             "confident": self.confident,
             "reason": self.reason,
             "timings_s": {k: round(v, 4) for k, v in self.timings_s.items()},

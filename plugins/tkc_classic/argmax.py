@@ -27,11 +27,17 @@ class ArgmaxCorrespondence(Correspondence):
     Args:
         subpixel: fit a parabola through the similarity around the peak along each axis.
         keep_heatmaps: return the ``[K, h, w]`` similarity maps (for pictures).
+        mutual: cycle check: match each found location back into the goal image; a match whose
+            back-match lands more than ``mutual_px`` from its goal keypoint is marked invalid
+            (this catches the paper's left/right corner confusion at the sensor boundary).
+        mutual_px: tolerance of the cycle check, pixels of the source image.
     """
 
-    def __init__(self, subpixel: bool = False, keep_heatmaps: bool = True) -> None:
+    def __init__(self, subpixel: bool = False, keep_heatmaps: bool = True, mutual: bool = False,
+                 mutual_px: float = 12.0) -> None:
         self.subpixel = bool(subpixel)
         self.keep_heatmaps = bool(keep_heatmaps)
+        self.mutual, self.mutual_px = bool(mutual), float(mutual_px)
 
     @torch.inference_mode()
     def match(self, goal: DenseDescriptors, current: DenseDescriptors, goal_uv: np.ndarray) -> Matches:
@@ -48,11 +54,21 @@ class ArgmaxCorrespondence(Correspondence):
             for i in range(k):
                 cu[i] += _parabola(s[i, iy[i], :], ix[i]) * _spacing(u)
                 cv[i] += _parabola(s[i, :, ix[i]], iy[i]) * _spacing(v)
+        current_uv = np.stack([cu, cv], axis=1)
+        valid = None
+        if self.mutual:
+            back = similarity_maps(current, goal, np.stack([u[ix], v[iy]], axis=1)).reshape(k, -1).argmax(dim=1)
+            gw = goal.desc.shape[2]
+            bu = goal.u.cpu().double().numpy()[(back % gw).cpu().numpy()]
+            bv = goal.v.cpu().double().numpy()[(back // gw).cpu().numpy()]
+            dist = np.hypot(bu - np.asarray(goal_uv)[:, 0], bv - np.asarray(goal_uv)[:, 1])
+            valid = dist <= self.mutual_px
         return Matches(
             goal_uv=np.asarray(goal_uv, dtype=np.float64),
-            current_uv=np.stack([cu, cv], axis=1),
+            current_uv=current_uv,
             scores=score.float().cpu().numpy().astype(np.float64),
             heatmaps=sim.float().cpu().numpy() if self.keep_heatmaps else None,
+            valid=valid,
         )
 
 

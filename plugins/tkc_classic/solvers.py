@@ -40,3 +40,50 @@ class RigidSolver(DisplacementSolver):
         if len(goal_mm) < 2:
             raise ConfigError(f"solver rigid needs at least 2 keypoints, got {len(goal_mm)}")
         return fit_rigid(goal_mm, current_mm, np.asarray(scores) if self.weighted else None)
+
+
+class RansacSolver(DisplacementSolver):
+    """Robust rigid fit: 2-point hypotheses, inliers within ``inlier_mm``, weighted refit.
+
+    With many keypoints (e.g. ``pipeline`` extra keypoints), wrong matches - a corner matched to
+    the opposite corner, a tooth matched one pitch off - become outliers instead of bending the
+    estimate. The RMS residual returned is over the inliers; with fewer than ``min_inliers``
+    inliers it is ``inf`` (the pipeline then refuses the step).
+
+    Args:
+        inlier_mm: inlier distance after the fit, mm.
+        min_inliers: fewest inliers for a valid fit.
+        weighted: weight the refit by correspondence score.
+    """
+
+    min_points = 2
+
+    def __init__(self, inlier_mm: float = 0.4, min_inliers: int = 2, weighted: bool = True) -> None:
+        if inlier_mm <= 0 or min_inliers < 2:
+            raise ConfigError(f"solver ransac needs inlier_mm > 0 and min_inliers >= 2, got {inlier_mm}, {min_inliers}")
+        self.inlier_mm, self.min_inliers, self.weighted = float(inlier_mm), int(min_inliers), bool(weighted)
+        self.last_inliers: np.ndarray | None = None
+
+    def solve(self, goal_mm: np.ndarray, current_mm: np.ndarray, scores: np.ndarray) -> tuple[Pose2D, float]:
+        g, c = np.asarray(goal_mm, float), np.asarray(current_mm, float)
+        k = len(g)
+        if k < 2:
+            raise ConfigError(f"solver ransac needs at least 2 keypoints, got {k}")
+        w = np.asarray(scores, float) if self.weighted else np.ones(k)
+        best, best_key = None, (-1, -np.inf)
+        for i in range(k):  # exhaustive over pairs: K is small (tens at most)
+            for j in range(i + 1, k):
+                if np.hypot(*(g[i] - g[j])) < 1e-6:
+                    continue
+                pose, _ = fit_rigid(g[[i, j]], c[[i, j]])
+                err = np.hypot(*(c - pose.apply(g)).T)
+                inl = err < self.inlier_mm
+                key = (int(inl.sum()), float(w[inl].sum() - err[inl].sum()))
+                if key > best_key:
+                    best, best_key = inl, key
+        if best is None or best.sum() < self.min_inliers:
+            self.last_inliers = best
+            return Pose2D(), float("inf")
+        pose, rms = fit_rigid(g[best], c[best], w[best] if self.weighted else None)
+        self.last_inliers = best
+        return pose, rms

@@ -57,7 +57,8 @@ BAD = [
     (["task.keypoints_uv=[[10,10],[400,10]]"], "lie outside the 320x240 image"),
     (["solver=two_point", "task.keypoints_uv=[[79,61],[240,61],[160,100]]"], "two_point needs exactly 2 keypoints"),
     (["descriptor.stride=abc"], "invalid options"),
-    (["seed=[1"], "Error parsing override"),
+    (["seed=[1"], "malformed override 'seed=[1'"),
+    (["seed=abc"], "seed must be an integer"),
     (["sensor.calibration.axes=[[2,0],[0,1]]"], "orthonormal"),
     (["safety.max_step_mm=0.5"], "max_step_mm=0.5"),
 ]

@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 import pytest
-from conftest import compose
+from tkc_testing import compose
 
 from tkc import registry
 from tkc.config import builtin_options, register_plugin_configs

@@ -4,7 +4,7 @@ from __future__ import annotations
 import json
 
 import pytest
-from conftest import compose
+from tkc_testing import compose
 
 from tkc import loop
 from tkc.errors import HardwareError, SafetyError
@@ -46,7 +46,7 @@ def test_step_beyond_bound_stops_without_moving(tmp_path, monkeypatch):
 
 def test_unconfident_step_is_refused(tmp_path):
     s = loop.run(_cfg("gear", (3.0, 2.0, 0.0), "confidence.min_score=1.01"), tmp_path, echo=lambda *_: None)
-    assert s["status"] == "refused" and "min_score" in s["reason"]
+    assert s["status"] == "refused" and "only 0 of 2 keypoints matched with score >= 1.01" in s["reason"]
     assert s["iterations"] == 1 and s["total_motion"] == {"x_mm": 0.0, "z_mm": 0.0, "theta_deg": 0.0}
 
 

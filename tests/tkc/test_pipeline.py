@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import compose
+from tkc_testing import compose
 
 from tkc import registry
 from tkc.errors import ConfigError, InputError

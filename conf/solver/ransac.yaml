@@ -1,0 +1,5 @@
+# Robust rigid fit over K >= 2 pairs (2-point hypotheses, inliers, refit).
+name: ransac
+inlier_mm: 0.4
+min_inliers: 2
+weighted: true
