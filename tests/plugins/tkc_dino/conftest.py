@@ -214,3 +214,18 @@ def image():
 
 def pytest_configure(config: pytest.Config) -> None:
     config.addinivalue_line("markers", "slow: takes more than ~10 s on a 2-core CPU")
+
+
+@pytest.fixture(scope="session")
+def vits8_checkpoint(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A ViT-S/8 checkpoint in the official layout with random weights, saved as DINO saves it."""
+    path = tmp_path_factory.mktemp("ckpt") / "dino_deitsmall8_pretrain.pth"
+    torch.save(official_state_dict(8, 384, 12, 28, seed=3), path)
+    return path
+
+
+@pytest.fixture(scope="session")
+def vits16_checkpoint(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("ckpt16") / "dino_deitsmall16_pretrain.pth"
+    torch.save(official_state_dict(16, 384, 12, 14, seed=4), path)
+    return path
