@@ -22,9 +22,14 @@ safety:
   max_total_mm: 12.0 # largest accumulated shift from the first grasp
   max_total_deg: 25.0
 
+pipeline:
+  extra_keypoints: 0            # also match this many auto-proposed distinctive goal keypoints
+  extra_min_separation_px: 24   # spacing of the proposed keypoints, px
+
 confidence:
-  min_score: 0.0         # refuse a step whose weakest keypoint scores below this
-  max_residual_mm: 1.0   # refuse a step whose rigid-fit RMS residual exceeds this
+  min_score: 0.0         # pairs scoring below this (or failing the correspondence's checks) are not used
+  max_residual_mm: 1.0   # refuse a step whose fit RMS residual exceeds this
+  partial_steps: false   # too few usable pairs but >= 1: take a translation-only step instead of refusing
 
 hydra:
   job:

@@ -26,13 +26,20 @@ class Pipeline:
         partial_steps: with fewer usable pairs than the solver needs (but at least one), allow a
             translation-only step from the usable ones (brings features back into view); such an
             estimate never counts as convergence.
+        extra_keypoints: besides the demonstration's K keypoints, match this many automatically
+            proposed distinctive goal keypoints (tkc.keypoints) - with a robust solver this
+            turns a single wrong match into an outlier instead of a wrong step.
+        extra_min_separation_px: least distance between proposed keypoints (and from the demo's).
     """
 
     def __init__(self, descriptor: DescriptorModel, correspondence: Correspondence, solver: DisplacementSolver,
-                 min_score: float = 0.0, max_residual_mm: float = math.inf, partial_steps: bool = False) -> None:
+                 min_score: float = 0.0, max_residual_mm: float = math.inf, partial_steps: bool = False,
+                 extra_keypoints: int = 0, extra_min_separation_px: float = 24.0) -> None:
         self.descriptor, self.correspondence, self.solver = descriptor, correspondence, solver
         self.min_score, self.max_residual_mm = float(min_score), float(max_residual_mm)
         self.partial_steps = bool(partial_steps)
+        self.extra_keypoints, self.extra_sep = int(extra_keypoints), float(extra_min_separation_px)
+        self.keypoints_uv: np.ndarray | None = None
         self.demo: Demonstration | None = None
         self.goal: DenseDescriptors | None = None
 
@@ -54,6 +61,26 @@ class Pipeline:
             raise ConfigError(f"solver two_point needs exactly 2 keypoints, the demonstration has {k}; use solver=rigid")
         self.demo = demo
         self.goal = self.descriptor.describe_one(demo.image)
+        self.keypoints_uv = demo.keypoints_uv
+        if self.extra_keypoints > 0:
+            self.keypoints_uv = np.concatenate([demo.keypoints_uv, self._propose(demo.keypoints_uv)])
+
+    def _propose(self, fixed: np.ndarray) -> np.ndarray:
+        from tkc.keypoints import propose_keypoints
+
+        n = self.extra_keypoints + len(fixed)
+        try:
+            cand = propose_keypoints(self.goal, k=n, min_separation_px=self.extra_sep)
+        except InputError:  # fewer places than asked: take what fits
+            cand = np.zeros((0, 2))
+            for m in range(n - 1, 0, -1):
+                try:
+                    cand = propose_keypoints(self.goal, k=m, min_separation_px=self.extra_sep)
+                    break
+                except InputError:
+                    continue
+        far = [c for c in cand if np.hypot(*(fixed - c).T).min() >= self.extra_sep]
+        return np.asarray(far[: self.extra_keypoints], dtype=np.float64).reshape(-1, 2)
 
     def estimate(self, image: Image, goal_uv: np.ndarray | None = None) -> Estimate:
         """Estimate dP from one current image (uint8 ``[H, W, 3]`` RGB of the demonstration's size)."""
@@ -65,7 +92,7 @@ class Pipeline:
                 f"current image is {_shape(image)} but the demonstration's goal image is {_shape(self.demo.image)}; "
                 f"capture with the same sensor settings as the demonstration"
             )
-        goal_uv = self.demo.keypoints_uv if goal_uv is None else np.asarray(goal_uv, dtype=np.float64)
+        goal_uv = self.keypoints_uv if goal_uv is None else np.asarray(goal_uv, dtype=np.float64)
         t0 = time.perf_counter()
         cur = self.descriptor.describe_one(image)
         t1 = time.perf_counter()
@@ -103,6 +130,10 @@ def _shape(img: np.ndarray) -> str:
 def build_pipeline(cfg: Mapping[str, Any], context: registry.BuildContext | None = None) -> Pipeline:
     """Build from a composed config with ``descriptor``, ``correspondence``, ``solver``, ``confidence``."""
     conf = dict(cfg.get("confidence") or {})
+    pipe = dict(cfg.get("pipeline") or {})
+    bad = set(conf) - {"min_score", "max_residual_mm", "partial_steps"} | (set(pipe) - {"extra_keypoints", "extra_min_separation_px"})
+    if bad:
+        raise ConfigError(f"unknown confidence/pipeline option(s) {sorted(bad)}; see conf/config.yaml")
     return Pipeline(
         registry.build("descriptor", cfg["descriptor"], context),
         registry.build("correspondence", cfg["correspondence"], context),
@@ -110,4 +141,6 @@ def build_pipeline(cfg: Mapping[str, Any], context: registry.BuildContext | None
         min_score=float(conf.get("min_score", 0.0)),
         max_residual_mm=float(conf.get("max_residual_mm", math.inf)),
         partial_steps=bool(conf.get("partial_steps", False)),
+        extra_keypoints=int(pipe.get("extra_keypoints", 0)),
+        extra_min_separation_px=float(pipe.get("extra_min_separation_px", 24.0)),
     )
