@@ -25,6 +25,8 @@ safety:
 pipeline:
   extra_keypoints: 0            # also match this many auto-proposed distinctive goal keypoints
   extra_min_separation_px: 24   # spacing of the proposed keypoints, px
+  subtract_background: false    # describe 128 + gain*(image - demo background) when the demo has one
+  background_gain: 2.0
 
 confidence:
   min_score: 0.0         # pairs scoring below this (or failing the correspondence's checks) are not used

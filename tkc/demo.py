@@ -7,6 +7,8 @@ On disk (format version 1), a folder::
                    "keypoints_uv": [[u, v], ...], "gripper_width_mm": 30.0,
                    "calibration": {...}, "image": "goal.png", "source": "sim", "created": ISO-8601}
       goal.png    the goal image, RGB, exactly as the sensor adapter delivered it
+      background.png  optional: a frame with nothing in contact (gripper open), same size;
+                  listed as "background" in demo.json; used for background subtraction
 
 Keypoints are (u, v) = (column, row) pixels of goal.png.
 """
@@ -85,9 +87,15 @@ class Demonstration:
     task: str = ""
     source: str = ""
     created: str = ""
+    background: Image | None = None
 
     def __post_init__(self) -> None:
         self.keypoints_uv = check_keypoints(self.keypoints_uv, self.image.shape[:2])
+        if self.background is not None and self.background.shape != self.image.shape:
+            raise InputError(
+                f"the background frame is {'x'.join(map(str, self.background.shape))} but the goal image is "
+                f"{'x'.join(map(str, self.image.shape))}; capture both with the same sensor settings"
+            )
 
     @property
     def image_size(self) -> tuple[int, int]:
@@ -98,6 +106,8 @@ class Demonstration:
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
         write_image(folder / "goal.png", self.image)
+        if self.background is not None:
+            write_image(folder / "background.png", self.background)
         meta = {
             "format": FORMAT,
             "version": VERSION,
@@ -106,6 +116,7 @@ class Demonstration:
             "gripper_width_mm": float(self.gripper_width_mm),
             "calibration": self.calibration.as_dict(),
             "image": "goal.png",
+            **({"background": "background.png"} if self.background is not None else {}),
             "source": self.source,
             "created": self.created or _dt.datetime.now().isoformat(timespec="seconds"),
         }
@@ -139,6 +150,7 @@ class Demonstration:
         if missing:
             raise InputError(f"demonstration {str(meta_path)!r} lacks {missing}; re-record it")
         image = read_image(p / meta.get("image", "goal.png"))
+        background = read_image(p / meta["background"]) if meta.get("background") else None
         calib = SensorCalibration.from_config(meta.get("calibration"))
         if tuple(calib.image_size) != image.shape[:2]:
             calib = SensorCalibration.from_config({**calib.as_dict(), "image_size": list(image.shape[:2])})
@@ -150,4 +162,5 @@ class Demonstration:
             task=str(meta.get("task", "")),
             source=str(meta.get("source", "")),
             created=str(meta.get("created", "")),
+            background=background,
         )

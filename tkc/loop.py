@@ -98,12 +98,14 @@ def obtain_demo(task: Mapping[str, Any], sensor: Sensor, robot: Robot, calib: Se
         )
     if not task.get("keypoints_uv"):
         raise ConfigError(f"task {task.get('name')!r} has no keypoints_uv for its simulated demonstration; set task.keypoints_uv")
+    robot.release()
+    background = sensor.capture()  # nothing in contact: the background frame
     robot.go_to_demonstration()
     image = sensor.capture()
     kp = check_keypoints(list(task["keypoints_uv"]), image.shape[:2], "task.keypoints_uv")
     width = robot.gripper_width_mm() or 0.0
     return Demonstration(image=image, keypoints_uv=kp, gripper_width_mm=width, calibration=calib,
-                         task=str(task.get("name", "")), source=type(robot).__name__)
+                         task=str(task.get("name", "")), source=type(robot).__name__, background=background)
 
 
 def run(cfg: Mapping[str, Any], run_dir: str | Path, extra: Mapping[str, Any] | None = None,

@@ -30,16 +30,30 @@ class Pipeline:
             proposed distinctive goal keypoints (tkc.keypoints) - with a robust solver this
             turns a single wrong match into an outlier instead of a wrong step.
         extra_min_separation_px: least distance between proposed keypoints (and from the demo's).
+        subtract_background: describe ``128 + background_gain * (image - background)`` instead of the
+            raw image when the demonstration has a background frame (removes the sensor's vignetting
+            and LED pattern, leaving the contact).
+        background_gain: contrast of the difference image.
     """
 
     def __init__(self, descriptor: DescriptorModel, correspondence: Correspondence, solver: DisplacementSolver,
                  min_score: float = 0.0, max_residual_mm: float = math.inf, partial_steps: bool = False,
-                 extra_keypoints: int = 0, extra_min_separation_px: float = 24.0) -> None:
+                 extra_keypoints: int = 0, extra_min_separation_px: float = 24.0,
+                 subtract_background: bool = False, background_gain: float = 2.0) -> None:
         self.descriptor, self.correspondence, self.solver = descriptor, correspondence, solver
         self.min_score, self.max_residual_mm = float(min_score), float(max_residual_mm)
         self.partial_steps = bool(partial_steps)
         self.extra_keypoints, self.extra_sep = int(extra_keypoints), float(extra_min_separation_px)
         self.keypoints_uv: np.ndarray | None = None
+        self.subtract_background, self.background_gain = bool(subtract_background), float(background_gain)
+
+    def preprocess(self, image: Image) -> Image:
+        """The image the descriptor sees: background-subtracted if configured and available."""
+        bg = self.demo.background if self.demo is not None else None
+        if not self.subtract_background or bg is None:
+            return image
+        diff = 128.0 + self.background_gain * (image.astype(np.float32) - bg.astype(np.float32))
+        return np.clip(diff, 0, 255).astype(np.uint8)
         self.demo: Demonstration | None = None
         self.goal: DenseDescriptors | None = None
 
@@ -60,7 +74,7 @@ class Pipeline:
         if k != 2 and self.solver.name == "two_point":
             raise ConfigError(f"solver two_point needs exactly 2 keypoints, the demonstration has {k}; use solver=rigid")
         self.demo = demo
-        self.goal = self.descriptor.describe_one(demo.image)
+        self.goal = self.descriptor.describe_one(self.preprocess(demo.image))
         self.keypoints_uv = demo.keypoints_uv
         if self.extra_keypoints > 0:
             self.keypoints_uv = np.concatenate([demo.keypoints_uv, self._propose(demo.keypoints_uv)])
@@ -94,7 +108,7 @@ class Pipeline:
             )
         goal_uv = self.keypoints_uv if goal_uv is None else np.asarray(goal_uv, dtype=np.float64)
         t0 = time.perf_counter()
-        cur = self.descriptor.describe_one(image)
+        cur = self.descriptor.describe_one(self.preprocess(image))
         t1 = time.perf_counter()
         matches = self.correspondence.match(self.goal, cur, goal_uv)
         t2 = time.perf_counter()
@@ -131,7 +145,8 @@ def build_pipeline(cfg: Mapping[str, Any], context: registry.BuildContext | None
     """Build from a composed config with ``descriptor``, ``correspondence``, ``solver``, ``confidence``."""
     conf = dict(cfg.get("confidence") or {})
     pipe = dict(cfg.get("pipeline") or {})
-    bad = set(conf) - {"min_score", "max_residual_mm", "partial_steps"} | (set(pipe) - {"extra_keypoints", "extra_min_separation_px"})
+    bad = set(conf) - {"min_score", "max_residual_mm", "partial_steps"} | (
+        set(pipe) - {"extra_keypoints", "extra_min_separation_px", "subtract_background", "background_gain"})
     if bad:
         raise ConfigError(f"unknown confidence/pipeline option(s) {sorted(bad)}; see conf/config.yaml")
     return Pipeline(
@@ -143,4 +158,6 @@ def build_pipeline(cfg: Mapping[str, Any], context: registry.BuildContext | None
         partial_steps=bool(conf.get("partial_steps", False)),
         extra_keypoints=int(pipe.get("extra_keypoints", 0)),
         extra_min_separation_px=float(pipe.get("extra_min_separation_px", 24.0)),
+        subtract_background=bool(pipe.get("subtract_background", False)),
+        background_gain=float(pipe.get("background_gain", 2.0)),
     )

@@ -44,3 +44,13 @@ def test_keypoints_outside_image():
         check_keypoints([[10, 10], [320, 5]], (240, 320))
     with pytest.raises(InputError, match="list of \\[u, v\\]"):
         check_keypoints([1, 2, 3], (240, 320))
+
+
+def test_background_round_trip_and_size_check(tmp_path):
+    d = _demo()
+    d.background = np.full_like(d.image, 90)
+    d.save(tmp_path / "demo")
+    e = Demonstration.load(tmp_path / "demo")
+    assert e.background is not None and np.array_equal(e.background, d.background)
+    with pytest.raises(InputError, match="background frame is 120x160x3 but the goal image is 240x320x3"):
+        Demonstration(d.image, d.keypoints_uv, 20.0, background=d.image[::2, ::2])

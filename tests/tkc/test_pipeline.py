@@ -62,3 +62,12 @@ def test_goal_described_once():
     for _ in range(3):
         pipe.estimate(sensor.capture())
     assert calls == [1, 1, 1]  # only the current images; the goal was described in set_goal
+
+
+def test_background_subtraction_removes_the_sensor_pattern():
+    pipe, sensor, robot, demo = _setup(["task=gear", "pipeline.subtract_background=true"], (0, 0, 0))
+    assert demo.background is not None
+    flat = pipe.preprocess(demo.background)
+    assert np.abs(flat.astype(int) - 128).max() == 0  # the background itself becomes uniform grey
+    contact = pipe.preprocess(demo.image)
+    assert contact.std() > 3 * flat.std() + 1
