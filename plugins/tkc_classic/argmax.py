@@ -31,13 +31,23 @@ class ArgmaxCorrespondence(Correspondence):
             back-match lands more than ``mutual_px`` from its goal keypoint is marked invalid
             (this catches the paper's left/right corner confusion at the sensor boundary).
         mutual_px: tolerance of the cycle check, pixels of the source image.
+        refine: ``"none"`` or ``"ncc"``: refine each match to sub-pixel precision by normalised
+            cross-correlation of the goal patch around the keypoint within ``refine_radius_px`` of
+            the coarse match (needs ``DenseDescriptors.image``; removes the grid quantisation, e.g.
+            4 px = 0.25 mm for stride-4 descriptors).
+        refine_patch_px: side of the square template, px (odd).
+        refine_radius_px: search radius around the coarse match, px.
     """
 
     def __init__(self, subpixel: bool = False, keep_heatmaps: bool = True, mutual: bool = False,
-                 mutual_px: float = 12.0) -> None:
+                 mutual_px: float = 12.0, refine: str = "none", refine_patch_px: int = 41,
+                 refine_radius_px: int = 8) -> None:
+        if refine not in ("none", "ncc"):
+            raise ValueError(f"refine must be 'none' or 'ncc', got {refine!r}")
         self.subpixel = bool(subpixel)
         self.keep_heatmaps = bool(keep_heatmaps)
         self.mutual, self.mutual_px = bool(mutual), float(mutual_px)
+        self.refine, self.patch, self.radius = refine, int(refine_patch_px) | 1, int(refine_radius_px)
 
     @torch.inference_mode()
     def match(self, goal: DenseDescriptors, current: DenseDescriptors, goal_uv: np.ndarray) -> Matches:
@@ -55,6 +65,9 @@ class ArgmaxCorrespondence(Correspondence):
                 cu[i] += _parabola(s[i, iy[i], :], ix[i]) * _spacing(u)
                 cv[i] += _parabola(s[i, :, ix[i]], iy[i]) * _spacing(v)
         current_uv = np.stack([cu, cv], axis=1)
+        if self.refine == "ncc" and goal.image is not None and current.image is not None:
+            current_uv = np.stack([refine_ncc(goal.image, current.image, g, c, self.patch, self.radius)
+                                   for g, c in zip(np.asarray(goal_uv, float), current_uv)])
         valid = None
         if self.mutual:
             back = similarity_maps(current, goal, np.stack([u[ix], v[iy]], axis=1)).reshape(k, -1).argmax(dim=1)
@@ -83,3 +96,32 @@ def _parabola(line: np.ndarray, i: int) -> float:
     a, b, c = line[i - 1], line[i], line[i + 1]
     den = a - 2 * b + c
     return float(np.clip(0.5 * (a - c) / den, -0.5, 0.5)) if den < 0 else 0.0
+
+
+def refine_ncc(goal: np.ndarray, current: np.ndarray, g_uv: np.ndarray, c_uv: np.ndarray, patch: int,
+               radius: int) -> np.ndarray:
+    """Sub-pixel location ``[2]`` (u, v) of the goal patch around ``g_uv`` near ``c_uv`` in ``current``.
+
+    Returns ``c_uv`` unchanged when either window leaves the image or the correlation is flat.
+    """
+    import cv2
+
+    half = patch // 2
+    gu, gv = int(round(g_uv[0])), int(round(g_uv[1]))
+    cu, cv_ = int(round(c_uv[0])), int(round(c_uv[1]))
+    h, w = goal.shape[:2]
+    if not (half <= gu < w - half and half <= gv < h - half):
+        return c_uv
+    r = half + radius
+    if not (r <= cu < w - r and r <= cv_ < h - r):
+        return c_uv
+    gray = lambda im: cv2.cvtColor(np.ascontiguousarray(im), cv2.COLOR_RGB2GRAY).astype(np.float32)
+    tpl = gray(goal[gv - half: gv + half + 1, gu - half: gu + half + 1])
+    win = gray(current[cv_ - r: cv_ + r + 1, cu - r: cu + r + 1])
+    if tpl.std() < 1e-3:
+        return c_uv
+    res = cv2.matchTemplate(win, tpl, cv2.TM_CCOEFF_NORMED)  # [2r-patch+2]^2 = [2*radius+1]^2
+    _, _, _, (px, py) = cv2.minMaxLoc(res)
+    dx = _parabola(res[py, :], px)
+    dy = _parabola(res[:, px], py)
+    return np.array([cu + (px - radius) + dx + (g_uv[0] - gu), cv_ + (py - radius) + dy + (g_uv[1] - gv)])
