@@ -7,6 +7,7 @@ Layout (inside Hydra's output dir)::
     iterations.jsonl     one JSON record per iteration, appended and flushed as it happens
     images/iter_NNN.png  the current image of each iteration
     matches/iter_NNN.png goal and current side by side, correspondences drawn, coloured by score
+    heatmaps/iter_NNN.png each keypoint's similarity over the current image (when the correspondence has them)
     summary.json         the result (written last; on a crash it holds the error)
 """
 from __future__ import annotations
@@ -42,10 +43,13 @@ class RunLog:
         return rel
 
     def write_matches(self, index: int, goal: Image, current: Image, matches: Matches) -> str:
-        from tkc.viz import match_figure
+        from tkc.viz import heatmap_figure, match_figure
 
         rel = f"matches/iter_{index:03d}.png"
         write_image(self.root / rel, match_figure(goal, current, matches))
+        hm = heatmap_figure(current, matches)  # None when the correspondence gives no heatmaps
+        if hm is not None:
+            write_image(self.root / f"heatmaps/iter_{index:03d}.png", hm)
         return rel
 
     def append(self, record: dict[str, Any]) -> None:

@@ -1,58 +1,41 @@
-"""Sweep aggregation: after a multirun, one table with a row per job.
+"""Sweep aggregation: after a multirun (``tkc run -m`` or ``tkc eval -m``), one table in the
+sweep folder with a row per configuration (see :mod:`tkc.eval.table`):
 
-Each job writes ``summary.json`` holding ``choices`` (hydra.runtime.choices), ``overrides`` and
-its metrics; :class:`SweepTable` (a Hydra callback) collects them into ``results.csv`` in the
-sweep folder, for every launcher.
+    results.csv   one row per job (choices, overrides, seed, metrics)
+    table.csv     one row per configuration: chosen options + metrics (over seeds)
+    table.md      the same as Markdown
+    errors.png    the error distribution per configuration
+
+:class:`SweepTable` is the Hydra callback (conf/config.yaml, conf/eval.yaml) that writes them at
+the end of a multirun, for every launcher; ``tkc report DIR...`` rebuilds or merges them later.
 """
 from __future__ import annotations
 
-import csv
-import json
 from pathlib import Path
 from typing import Any
 
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig
 
-CHOICE_GROUPS = ("descriptor", "correspondence", "solver", "sensor", "robot", "task")
-METRICS = ("status", "success", "converged", "iterations", "initial_error_mm", "final_error_mm",
-           "final_error_deg", "wall_s", "error")
+from tkc.eval.table import job_rows, write_csv, write_tables
+
+__all__ = ["SweepTable", "collect", "write_csv", "write_tables"]
 
 
 def collect(sweep_dir: str | Path) -> list[dict[str, Any]]:
-    """One flat row per ``summary.json`` below ``sweep_dir`` (job folders), sorted by job number."""
-    rows = []
-    for p in sorted(Path(sweep_dir).glob("*/summary.json")):
-        s = json.loads(p.read_text())
-        row: dict[str, Any] = {"job": p.parent.name}
-        choices = s.get("choices", {})
-        for g in CHOICE_GROUPS:
-            row[g] = choices.get(g, "")
-        row["overrides"] = " ".join(s.get("overrides", []))
-        for m in METRICS:
-            row[m] = s.get(m, "")
-        rows.append(row)
-    return sorted(rows, key=lambda r: (len(r["job"]), r["job"]))
-
-
-def write_csv(rows: list[dict[str, Any]], path: str | Path) -> Path:
-    path = Path(path)
-    cols: list[str] = []
-    for r in rows:
-        cols += [c for c in r if c not in cols]
-    with path.open("w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=cols)
-        w.writeheader()
-        w.writerows(rows)
-    return path
+    """One flat row per job folder's ``summary.json`` below ``sweep_dir``, in job order."""
+    return [{k: v for k, v in r.items() if not k.startswith("_")} for r in job_rows([sweep_dir])]
 
 
 class SweepTable(Callback):
-    """Writes ``<sweep dir>/results.csv`` at the end of a multirun."""
+    """Writes ``results.csv``, ``table.csv``, ``table.md`` and ``errors.png`` into the sweep folder."""
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
         sweep_dir = Path(config.hydra.sweep.dir)
-        rows = collect(sweep_dir)
-        if rows:
-            out = write_csv(rows, sweep_dir / "results.csv")
-            print(f"sweep table: {out} ({len(rows)} rows)")
+        if not sweep_dir.is_dir():
+            return
+        res = write_tables([sweep_dir], sweep_dir)
+        if res["jobs"]:
+            print(res["markdown"], end="")
+            for kind, (csv_p, md_p, table) in res["tables"].items():
+                print(f"sweep table: {md_p} and {csv_p.name} ({len(table)} configurations from {res['jobs']} jobs)")

@@ -1,0 +1,71 @@
+"""``ncc``: normalised raw patches. With ``correspondence=argmax`` the cosine of two descriptors
+is the normalised cross-correlation of the patches, i.e. classic template matching."""
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from tkc.errors import ConfigError, InputError
+from tkc.interfaces import DescriptorModel
+from tkc.types import DenseDescriptors, Image
+
+
+def _to_tensor(images: Sequence[Image]) -> torch.Tensor:
+    if len(images) == 0:
+        raise InputError("no images to describe")
+    shapes = {np.asarray(im).shape for im in images}
+    if len(shapes) != 1:
+        raise InputError(f"images of different sizes in one batch: {sorted(shapes)}; resize them to one size")
+    shape = next(iter(shapes))
+    if len(shape) != 3 or shape[2] != 3:
+        raise InputError(f"expected RGB images of shape [H, W, 3], got {shape}")
+    x = torch.from_numpy(np.stack([np.asarray(im) for im in images])).permute(0, 3, 1, 2).float() / 255.0
+    return x
+
+
+class NccDescriptor(DescriptorModel):
+    """Mean-centred, L2-normalised ``patch x patch`` pixel patches every ``stride`` px.
+
+    Args:
+        patch: patch side in pixels (odd); a descriptor has ``patch**2`` (gray) or ``3 * patch**2``
+            (colour) entries.
+        stride: grid spacing in pixels; grid pixel ``(u, v) = (stride*ix, stride*iy)``.
+        blur_sigma: Gaussian pre-blur in pixels (0 = none).
+        color: use the three RGB channels instead of gray.
+    """
+
+    def __init__(self, patch: int = 15, stride: int = 4, blur_sigma: float = 1.0, color: bool = False) -> None:
+        if patch < 3 or patch % 2 == 0:
+            raise ConfigError(f"ncc patch must be an odd number >= 3, got {patch}")
+        if stride < 1:
+            raise ConfigError(f"ncc stride must be >= 1, got {stride}")
+        self.patch, self.stride, self.blur_sigma, self.color = int(patch), int(stride), float(blur_sigma), bool(color)
+
+    @torch.inference_mode()
+    def describe(self, images: Sequence[Image]) -> list[DenseDescriptors]:
+        x = _to_tensor(images)
+        if not self.color:
+            x = (0.299 * x[:, 0] + 0.587 * x[:, 1] + 0.114 * x[:, 2])[:, None]
+        if self.blur_sigma > 0:
+            r = max(1, int(3 * self.blur_sigma))
+            t = torch.arange(-r, r + 1, dtype=torch.float32)
+            k = torch.exp(-0.5 * (t / self.blur_sigma) ** 2)
+            k = (k / k.sum())
+            c = x.shape[1]
+            x = F.conv2d(F.pad(x, (r, r, 0, 0), mode="replicate"), k.view(1, 1, 1, -1).repeat(c, 1, 1, 1), groups=c)
+            x = F.conv2d(F.pad(x, (0, 0, r, r), mode="replicate"), k.view(1, 1, -1, 1).repeat(c, 1, 1, 1), groups=c)
+        b, c, H, W = x.shape
+        half = self.patch // 2
+        xp = F.pad(x, (half, half, half, half), mode="reflect")
+        cols = F.unfold(xp, kernel_size=self.patch, stride=self.stride)  # [B, c*p*p, L]
+        h = (H - 1) // self.stride + 1
+        w = (W - 1) // self.stride + 1
+        cols = cols - cols.mean(dim=1, keepdim=True)
+        cols = F.normalize(cols, dim=1, eps=1e-6)
+        desc = cols.reshape(b, -1, h, w)
+        u = torch.arange(w, dtype=torch.float32) * self.stride
+        v = torch.arange(h, dtype=torch.float32) * self.stride
+        return [DenseDescriptors(d, u, v, (int(H), int(W)), image=np.asarray(im)) for d, im in zip(desc, images)]

@@ -1,0 +1,87 @@
+"""Caches that keep re-scoring cheap.
+
+* The **matches cache** (``eval.cache_dir``): the correspondences of every trial for one
+  (dataset, descriptor config, correspondence config, keypoints) combination, as ``.npz``. A
+  solver sweep or a rerun with other metrics reuses it instead of recomputing descriptors.
+* The **predictions** file of each eval job (``predictions.csv`` in its folder): per-trial truth,
+  estimate and errors; ``tkc report --gross-mm X`` re-scores from it without any model.
+"""
+from __future__ import annotations
+
+import csv
+import hashlib
+import json
+import os
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+CACHE_VERSION = 1
+PREDICTION_COLUMNS = ("trial", "image", "true_x_mm", "true_z_mm", "true_theta_deg", "x_mm", "z_mm", "theta_deg",
+                      "error_mm", "error_deg", "residual_mm", "used", "confident", "min_score", "scores", "current_uv")
+
+
+def matches_key(dataset_fingerprint: str, descriptor: Mapping[str, Any], correspondence: Mapping[str, Any],
+                keypoints_uv: np.ndarray) -> str:
+    """Cache key of one matching configuration on one dataset."""
+    blob = json.dumps({"v": CACHE_VERSION, "data": dataset_fingerprint, "descriptor": dict(descriptor),
+                       "correspondence": dict(correspondence),
+                       "keypoints": np.round(np.asarray(keypoints_uv, dtype=np.float64), 3).tolist()},
+                      sort_keys=True, default=str)
+    return hashlib.sha1(blob.encode()).hexdigest()[:20]
+
+
+class MatchesCache:
+    """``.npz`` files under ``root``: ``current_uv [N, K, 2]``, ``scores [N, K]``, ``done [N]``,
+    ``describe_s [N]``, ``match_s [N]`` and ``heatmaps_<i>`` for the trials that get pictures."""
+
+    def __init__(self, root: str | Path | None) -> None:
+        self.root = Path(root) if root else None
+
+    def path(self, key: str) -> Path | None:
+        return self.root / f"matches-{key}.npz" if self.root else None
+
+    def load(self, key: str) -> dict[str, np.ndarray] | None:
+        p = self.path(key)
+        if p is None or not p.is_file():
+            return None
+        try:
+            with np.load(p) as z:
+                return {k: z[k] for k in z.files}
+        except (OSError, ValueError):
+            return None  # a damaged cache entry is recomputed
+
+    def save(self, key: str, arrays: Mapping[str, np.ndarray]) -> Path | None:
+        p = self.path(key)
+        if p is None:
+            return None
+        p.parent.mkdir(parents=True, exist_ok=True)
+        tmp = p.with_suffix(f".{os.getpid()}.tmp.npz")
+        np.savez_compressed(tmp, **{k: np.asarray(v) for k, v in arrays.items()})
+        tmp.replace(p)  # atomic: parallel jobs with the same key never see half a file
+        return p
+
+
+def write_predictions(path: str | Path, rows: Sequence[Mapping[str, Any]]) -> Path:
+    path = Path(path)
+    with path.open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=PREDICTION_COLUMNS, extrasaction="ignore")
+        w.writeheader()
+        w.writerows(rows)
+    return path
+
+
+def read_predictions(path: str | Path) -> list[dict[str, Any]]:
+    """Rows of a predictions.csv with numbers parsed."""
+    out = []
+    with Path(path).open(newline="") as f:
+        for r in csv.DictReader(f):
+            row: dict[str, Any] = dict(r)
+            for k in ("true_x_mm", "true_z_mm", "true_theta_deg", "x_mm", "z_mm", "theta_deg", "error_mm",
+                      "error_deg", "residual_mm", "min_score"):
+                row[k] = float(r[k]) if r.get(k) not in (None, "") else float("nan")
+            row["trial"] = int(r["trial"])
+            row["confident"] = str(r.get("confident")).lower() == "true"
+            out.append(row)
+    return out

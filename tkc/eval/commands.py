@@ -1,0 +1,200 @@
+"""Subcommands registered under ``tkc.command``: ``tkc eval``, ``tkc report``, ``tkc match``,
+``tkc dataset``. Each is ``main(argv) -> int``."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from tkc.errors import ConfigError, InputError, TkcError
+
+
+def compose(config_name: str, overrides: Sequence[str]) -> dict[str, Any]:
+    """A resolved tkc config (``config`` or ``eval``) with Hydra overrides, outside a Hydra app."""
+    from hydra import compose as _compose
+    from hydra import initialize_config_module
+    from hydra.core.global_hydra import GlobalHydra
+    from hydra.errors import HydraException
+    from omegaconf import OmegaConf
+    from omegaconf.errors import OmegaConfBaseException
+
+    from tkc.config import register_plugin_configs
+
+    register_plugin_configs()
+    GlobalHydra.instance().clear()
+    try:
+        with initialize_config_module("tkc.conf", version_base="1.3"):
+            cfg = _compose(config_name, overrides=list(overrides))
+        return OmegaConf.to_container(cfg, resolve=True)  # type: ignore[return-value]
+    except (HydraException, OmegaConfBaseException) as e:
+        msg = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        raise ConfigError(f"bad override in {' '.join(overrides) or '(none)'}: {msg}") from None
+    finally:
+        GlobalHydra.instance().clear()
+
+
+# ---- tkc eval ------------------------------------------------------------------------------------
+
+def eval_task(cfg: Any) -> dict[str, Any]:
+    """One ``tkc eval`` job in Hydra's output dir."""
+    from omegaconf import OmegaConf
+
+    from tkc.cli import job_info
+    from tkc.eval.dataset import read_dataset
+    from tkc.eval.evaluate import evaluate
+    from tkc.runlog import RunLog
+
+    info = job_info()
+    out = Path(info["output_dir"])
+    RunLog(out).write_config(cfg)
+    c = OmegaConf.to_container(cfg, resolve=True)
+    ch = info["choices"]
+    label = f"{ch.get('descriptor')}/{ch.get('correspondence')}/{ch.get('solver')}"
+    try:
+        if not c.get("dataset"):
+            raise ConfigError("no dataset given; pass dataset=PATH (make one with 'tkc dataset OUT --task gear')")
+        ds = read_dataset(c["dataset"])
+        s = evaluate(c, ds, out, extra=info)
+    except TkcError as e:
+        (out / "summary.json").write_text(json.dumps({"kind": "eval", "status": "error", "error": str(e),
+                                                      "error_type": type(e).__name__, **info}, indent=2))
+        raise
+    print(f"tkc eval: {s['dataset_task']} {label} on {s['n']} trials: d_error = {s['d_error_mm']:.3f} +- "
+          f"{s['d_error_std_mm']:.3f} mm (median {s['median_mm']:.3f}, p95 {s['p95_mm']:.3f}, max {s['max_mm']:.3f}), "
+          f"angle {s['angle_error_deg']:.2f} deg, gross (> {s['gross_mm']:g} mm) {100 * s['gross_failure_rate']:.1f}% "
+          f"[cache {s['cache']}] -> {out}")
+    return s
+
+
+def eval_main(argv: Sequence[str]) -> int:
+    """``tkc eval [OVERRIDES...] [-m]``."""
+    from tkc.cli import hydra_app
+
+    return hydra_app("eval", eval_task, list(argv), prog="tkc eval")
+
+
+# ---- tkc report ----------------------------------------------------------------------------------
+
+def report_main(argv: Sequence[str]) -> int:
+    """``tkc report DIR... [--out DIR] [--gross-mm X]``: rebuild or merge sweep tables."""
+    from tkc.eval.table import write_tables
+
+    p = argparse.ArgumentParser(prog="tkc report", description="Rebuild the table of one sweep folder, or merge "
+                                "several: a row per configuration, the chosen options and the metrics.")
+    p.add_argument("dirs", nargs="+", help="sweep folders (or job folders) holding */summary.json")
+    p.add_argument("--out", help="where to write table.csv/table.md/errors.png (default: the only DIR, or ./report)")
+    p.add_argument("--gross-mm", type=float, default=None,
+                   help="re-score eval jobs from their predictions.csv with this gross-failure threshold")
+    p.add_argument("--no-plots", action="store_true", help="skip errors.png")
+    a = p.parse_args(list(argv))
+    for d in a.dirs:
+        if not Path(d).is_dir():
+            raise InputError(f"{d!r} is not a folder; give sweep folders such as multirun/2026-01-01/12-00-00")
+    out = Path(a.out) if a.out else (Path(a.dirs[0]) if len(a.dirs) == 1 else Path("report"))
+    res = write_tables(a.dirs, out, gross_mm=a.gross_mm, plots=not a.no_plots)
+    if not res["jobs"]:
+        raise InputError(f"no job folders with summary.json below {', '.join(a.dirs)}; run a sweep first (tkc run -m / tkc eval -m)")
+    print(res["markdown"], end="")
+    for kind, (csv_p, md_p, table) in res["tables"].items():
+        print(f"report: {md_p} and {csv_p} ({len(table)} configurations from {res['jobs']} jobs)")
+    return 0
+
+
+# ---- tkc match -----------------------------------------------------------------------------------
+
+def _keypoint(s: str) -> list[float]:
+    try:
+        u, v = (float(x) for x in s.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"keypoint {s!r} must be u,v in pixels, e.g. 79,61") from None
+    return [u, v]
+
+
+def match_main(argv: Sequence[str]) -> int:
+    """``tkc match GOAL.png CURRENT.png --keypoints u,v u,v [OVERRIDES...]``."""
+    from tkc.demo import Demonstration, read_image, write_image
+    from tkc.eval.evaluate import true_current_uv  # noqa: F401  (documented helper)
+    from tkc.loop import sensor_calibration
+    from tkc.pipeline import build_pipeline
+    from tkc.registry import BuildContext
+    from tkc.viz import heatmap_figure, match_figure
+
+    p = argparse.ArgumentParser(
+        prog="tkc match", description="Find goal keypoints in a current image, print dP and write the figure. "
+        "Extra arguments are config overrides, e.g. descriptor=ncc solver=two_point sensor=gelsight_mini.")
+    p.add_argument("goal")
+    p.add_argument("current")
+    p.add_argument("--keypoints", "-k", nargs="+", type=_keypoint, required=True, metavar="U,V",
+                   help="goal keypoints in pixels of GOAL")
+    p.add_argument("--descriptor"), p.add_argument("--correspondence"), p.add_argument("--solver")
+    p.add_argument("--out", default="match.png", help="figure path (heatmaps go to <stem>_heatmaps.png)")
+    p.add_argument("--json", action="store_true", help="print the estimate as JSON")
+    a, overrides = p.parse_known_args(list(argv))
+    bad = [o for o in overrides if o.startswith("-")]
+    if bad:
+        raise ConfigError(f"unknown option(s) {bad}; see 'tkc match --help'")
+    for g in ("descriptor", "correspondence", "solver"):
+        if getattr(a, g):
+            overrides.append(f"{g}={getattr(a, g)}")
+    cfg = compose("config", overrides)
+    goal, cur = read_image(a.goal), read_image(a.current)
+    calib = sensor_calibration(cfg["sensor"])
+    if tuple(calib.image_size) != goal.shape[:2]:
+        from tkc.geometry import SensorCalibration
+
+        calib = SensorCalibration.from_config({**calib.as_dict(), "image_size": list(goal.shape[:2])})
+    demo = Demonstration(image=goal, keypoints_uv=np.asarray(a.keypoints), gripper_width_mm=0.0, calibration=calib)
+    pipe = build_pipeline(cfg, BuildContext(task=cfg.get("task") or {}, calibration=calib))
+    pipe.set_goal(demo)
+    est = pipe.estimate(cur)
+    out = Path(a.out)
+    write_image(out, match_figure(goal, cur, est.matches))
+    hm = heatmap_figure(cur, est.matches)
+    hm_path = out.with_name(out.stem + "_heatmaps" + out.suffix)
+    if hm is not None:
+        write_image(hm_path, hm)
+    d = est.displacement
+    if a.json:
+        print(json.dumps(est.record(), indent=2))
+    else:
+        for i, (g, c, s) in enumerate(zip(est.matches.goal_uv, est.matches.current_uv, est.matches.scores)):
+            print(f"keypoint {i}: goal ({g[0]:.1f}, {g[1]:.1f}) -> current ({c[0]:.1f}, {c[1]:.1f}) px, score {s:.3f}")
+        print(f"dP = ({d.x_mm:+.3f} mm, {d.z_mm:+.3f} mm, {d.theta_deg:+.2f} deg), |dP| = {d.norm_mm:.3f} mm, "
+              f"residual {est.residual_mm:.3f} mm{'' if est.confident else ' (not confident: ' + est.reason + ')'}")
+    print(f"figure: {out}" + (f", heatmaps: {hm_path}" if hm is not None else ""))
+    return 0
+
+
+# ---- tkc dataset ---------------------------------------------------------------------------------
+
+def dataset_main(argv: Sequence[str]) -> int:
+    """``tkc dataset OUT [--task gear] [--trials 200] [--seed 0] [--range-mm 5] [--theta-deg 0] [OVERRIDES...]``."""
+    from tkc.eval.generate import generate
+
+    p = argparse.ArgumentParser(
+        prog="tkc dataset", description="Generate an evaluation dataset in the simulator with the paper's protocol: "
+        "offsets uniform in +-RANGE mm in x and z (and +-THETA deg), one tactile image per trial. Extra "
+        "arguments are config overrides (sensor.noise_std=2 ...).")
+    p.add_argument("out", help="new dataset folder")
+    p.add_argument("--task", default="gear")
+    p.add_argument("--trials", "-n", type=int, default=200)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--range-mm", type=float, default=5.0)
+    p.add_argument("--theta-deg", type=float, default=0.0)
+    p.add_argument("--overwrite", action="store_true")
+    p.add_argument("--progress", default="auto", choices=["auto", "true", "false"])
+    a, overrides = p.parse_known_args(list(argv))
+    bad = [o for o in overrides if o.startswith("-")]
+    if bad:
+        raise ConfigError(f"unknown option(s) {bad}; see 'tkc dataset --help'")
+    cfg = compose("config", [f"task={a.task}", f"seed={a.seed}", *overrides])
+    generate(cfg, a.out, a.trials, a.range_mm, a.theta_deg, overwrite=a.overwrite, progress=a.progress)
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(eval_main(sys.argv[1:]))

@@ -1,0 +1,240 @@
+"""One table per sweep: a row per configuration (the chosen options), the metrics as columns.
+
+Job folders hold ``summary.json`` (``kind`` "eval" from ``tkc eval``, or a closed-loop run from
+``tkc run``). Jobs that differ only in ``seed`` are one configuration: closed-loop metrics are
+averaged over seeds (mean and std); eval jobs pool their per-trial errors (predictions.csv) so
+eq. (1) is over all trials. Written as ``table.csv`` and ``table.md`` (plus ``results.csv``,
+one row per job, and ``errors.png``) into the sweep folder.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+from typing import Any, Iterable, Mapping, Sequence
+
+import numpy as np
+
+from tkc.eval.metrics import GROSS_MM, LOOP_METRICS, aggregate, summarize
+
+CHOICE_GROUPS = ("task", "descriptor", "correspondence", "solver", "sensor", "robot")
+ALWAYS = ("task", "descriptor", "correspondence", "solver")
+EVAL_COLUMNS = ("n", "d_error_mm", "d_error_std_mm", "median_mm", "p95_mm", "max_mm", "angle_error_deg",
+                "gross_failure_rate", "confident_rate", "describe_ms")
+RUN_COLUMNS = ("n_seeds", "success_rate", "success_std", "iterations_mean", "iterations_std", "final_error_mm_mean",
+               "final_error_mm_std", "final_error_deg_mean", "errors")
+JOB_METRICS = ("status", "success", "converged", "iterations", "initial_error_mm", "final_error_mm", "final_error_deg",
+               "d_error_mm", "d_error_std_mm", "median_mm", "p95_mm", "max_mm", "angle_error_deg",
+               "gross_failure_rate", "n", "wall_s", "error")
+
+
+# ---- jobs --------------------------------------------------------------------------------------
+
+def _seed_of(job: Path, overrides: Sequence[str]) -> Any:
+    for o in overrides:
+        if o.split("=", 1)[0].lstrip("+~") == "seed":
+            return o.split("=", 1)[1]
+    cfg = job / "config.yaml"
+    if cfg.is_file():
+        for line in cfg.read_text().splitlines():
+            if line.startswith("seed:"):
+                return line.split(":", 1)[1].strip()
+    return ""
+
+
+def job_rows(dirs: Iterable[str | Path]) -> list[dict[str, Any]]:
+    """One row per job folder (a folder holding summary.json) at or below each of ``dirs``."""
+    rows = []
+    seen: set[Path] = set()
+    for d in dirs:
+        d = Path(d)
+        for p in sorted(d.rglob("summary.json"), key=lambda q: (len(q.parts), _natural(str(q)))):
+            job = p.parent.resolve()
+            if job in seen or job.name == "demo":
+                continue
+            seen.add(job)
+            try:
+                s = json.loads(p.read_text())
+            except (OSError, json.JSONDecodeError):
+                continue
+            if not isinstance(s, dict):
+                continue
+            overrides = [str(o) for o in s.get("overrides", [])]
+            choices = dict(s.get("choices") or {})
+            other = [o for o in overrides if (k := o.split("=", 1)[0].lstrip("+~")) != "seed"
+                     and k not in choices and k not in CHOICE_GROUPS]
+            row: dict[str, Any] = {"job": str(p.parent.relative_to(d)) if p.parent != d else p.parent.name,
+                                   "kind": s.get("kind", "run"), "_dir": str(p.parent)}
+            for g in CHOICE_GROUPS:
+                row[g] = choices.get(g, "")
+            for g in sorted(set(choices) - set(CHOICE_GROUPS)):
+                row[g] = choices[g]
+            row["config"] = " ".join(o for o in other if not o.startswith("dataset="))
+            if s.get("kind") == "eval":
+                row["dataset"] = s.get("dataset", "")
+            row["seed"] = _seed_of(p.parent, overrides)
+            row["overrides"] = " ".join(overrides)
+            for m in JOB_METRICS:
+                row[m] = s.get(m, "")
+            row["_summary"] = s
+            rows.append(row)
+    return rows
+
+
+def _natural(s: str) -> list[Any]:
+    import re
+
+    return [int(t) if t.isdigit() else t for t in re.split(r"(\d+)", s)]
+
+
+# ---- configurations ------------------------------------------------------------------------------
+
+def _key_columns(rows: Sequence[Mapping[str, Any]]) -> list[str]:
+    cols = [g for g in ALWAYS]
+    extra_groups = [k for r in rows for k in r if k not in ("job", "kind", "_dir", "_summary", "config", "dataset", "seed",
+                                                             "overrides", *JOB_METRICS, *ALWAYS)]
+    for g in dict.fromkeys(extra_groups):
+        if len({str(r.get(g, "")) for r in rows}) > 1:
+            cols.append(g)
+    if any(r.get("config") for r in rows):
+        cols.append("config")
+    if len({str(r.get("dataset", "")) for r in rows}) > 1:
+        cols.append("dataset")
+    return cols
+
+
+def _pooled_errors(jobs: Sequence[Mapping[str, Any]]) -> tuple[np.ndarray, np.ndarray]:
+    from tkc.eval.cache import read_predictions
+
+    e, a = [], []
+    for j in jobs:
+        p = Path(j["_dir"]) / "predictions.csv"
+        if p.is_file():
+            for r in read_predictions(p):
+                e.append(r["error_mm"])
+                a.append(r["error_deg"])
+    return np.asarray(e, dtype=np.float64), np.asarray(a, dtype=np.float64)
+
+
+def configurations(rows: Sequence[Mapping[str, Any]], gross_mm: float | None = None) -> tuple[list[dict[str, Any]], dict[str, np.ndarray]]:
+    """Group job rows of one kind into configuration rows; returns ``(table_rows, errors per label)``."""
+    cols = _key_columns(rows)
+    groups: dict[tuple, list[Mapping[str, Any]]] = {}
+    for r in rows:
+        groups.setdefault(tuple(str(r.get(c, "")) for c in cols), []).append(r)
+    table, dists = [], {}
+    for key, jobs in groups.items():
+        out: dict[str, Any] = dict(zip(cols, key))
+        label = " ".join(v for v in key if v)
+        kind = jobs[0]["kind"]
+        if kind == "eval":
+            ok = [j for j in jobs if j["_summary"].get("status") == "ok"]
+            thr = gross_mm if gross_mm is not None else float(ok[0]["_summary"].get("gross_mm", GROSS_MM)) if ok else GROSS_MM
+            e, a = _pooled_errors(ok)
+            if len(e) == 0 and ok:  # predictions missing: fall back to the jobs' own numbers
+                out.update({m: ok[0]["_summary"].get(m, "") for m in EVAL_COLUMNS})
+            else:
+                out.update(summarize(e, a, thr))
+                out["confident_rate"] = _mean(j["_summary"].get("confident_rate") for j in ok)
+                out["describe_ms"] = _mean(j["_summary"].get("describe_ms") for j in ok)
+            out["gross_mm"] = thr
+            out["jobs"] = len(jobs)
+            out["failed"] = len(jobs) - len(ok)
+            dists[label] = e
+        else:
+            summ = [j["_summary"] for j in jobs]
+            agg = aggregate(summ, LOOP_METRICS)
+            out["n_seeds"] = agg["n"]
+            out["success_rate"] = agg.get("success_mean", math.nan)
+            out["success_std"] = agg.get("success_std", math.nan)
+            for m in ("iterations", "final_error_mm", "final_error_deg"):
+                out[f"{m}_mean"] = agg.get(f"{m}_mean", math.nan)
+                out[f"{m}_std"] = agg.get(f"{m}_std", math.nan)
+            out["errors"] = sum(1 for s in summ if s.get("status") == "error")
+            dists[label] = np.asarray([s.get("final_error_mm", math.nan) for s in summ if isinstance(s.get("final_error_mm"), (int, float))], dtype=np.float64)
+        table.append(out)
+    return table, dists
+
+
+def _mean(vals: Iterable[Any]) -> float:
+    xs = [float(v) for v in vals if isinstance(v, (int, float)) and not isinstance(v, bool)]
+    return float(np.mean(xs)) if xs else math.nan
+
+
+# ---- writing ----------------------------------------------------------------------------------------
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, bool):
+        return str(v)
+    if isinstance(v, float):
+        return "" if math.isnan(v) else f"{v:.3f}"
+    return str(v)
+
+
+def write_csv(rows: Sequence[Mapping[str, Any]], path: str | Path, columns: Sequence[str] | None = None) -> Path:
+    path = Path(path)
+    cols = list(columns) if columns else list(dict.fromkeys(k for r in rows for k in r if not k.startswith("_")))
+    with path.open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=cols, extrasaction="ignore")
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: (round(v, 6) if isinstance(v, float) and math.isfinite(v) else v) for k, v in r.items()})
+    return path
+
+
+def markdown(rows: Sequence[Mapping[str, Any]], columns: Sequence[str] | None = None) -> str:
+    cols = list(columns) if columns else list(dict.fromkeys(k for r in rows for k in r if not k.startswith("_")))
+    lines = ["| " + " | ".join(cols) + " |", "|" + "|".join("---" for _ in cols) + "|"]
+    for r in rows:
+        lines.append("| " + " | ".join(_fmt(r.get(c, "")) for c in cols) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def write_tables(dirs: Sequence[str | Path], out_dir: str | Path, gross_mm: float | None = None,
+                 plots: bool = True) -> dict[str, Any]:
+    """Build the tables from job folders below ``dirs`` into ``out_dir``.
+
+    Returns ``{"jobs": n, "tables": {kind: (csv_path, md_path, rows)}, "markdown": str}``.
+    """
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    rows = job_rows(dirs)
+    result: dict[str, Any] = {"jobs": len(rows), "tables": {}, "markdown": ""}
+    if not rows:
+        return result
+    if gross_mm is not None:
+        from tkc.eval.evaluate import rescore
+
+        for r in rows:
+            if r["kind"] == "eval" and (Path(r["_dir"]) / "predictions.csv").is_file():
+                r["_summary"] = rescore(r["_dir"], gross_mm)
+                for m in JOB_METRICS:
+                    r[m] = r["_summary"].get(m, "")
+    write_csv(rows, out_dir / "results.csv",
+              ["job", "kind", *CHOICE_GROUPS, "seed", "overrides", *JOB_METRICS])
+    kinds = list(dict.fromkeys(r["kind"] for r in rows))
+    md_all = []
+    for kind in kinds:
+        krows = [r for r in rows if r["kind"] == kind]
+        table, dists = configurations(krows, gross_mm)
+        suffix = "" if len(kinds) == 1 else f"_{kind}"
+        key_cols = _key_columns(krows)
+        metric_cols = [*EVAL_COLUMNS, "gross_mm", "jobs", "failed"] if kind == "eval" else list(RUN_COLUMNS)
+        cols = [*key_cols, *[c for c in metric_cols if any(c in t for t in table)]]
+        csv_p = write_csv(table, out_dir / f"table{suffix}.csv", cols)
+        md = markdown(table, cols)
+        title = "offline accuracy (tkc eval)" if kind == "eval" else "closed loop (tkc run), over seeds"
+        md_p = out_dir / f"table{suffix}.md"
+        md_p.write_text(f"# {title}\n\n{md}")
+        md_all.append(md)
+        if plots and any(len(v) for v in dists.values()):
+            from tkc.viz import error_distribution_plot
+
+            thr = table[0].get("gross_mm") if kind == "eval" else None
+            error_distribution_plot(dists, out_dir / f"errors{suffix}.png",
+                                    xlabel="eq. (1) error per trial (mm)" if kind == "eval" else "final true error per seed (mm)",
+                                    title=title, threshold=thr if isinstance(thr, float) else None)
+        result["tables"][kind] = (csv_p, md_p, table)
+    result["markdown"] = "\n".join(md_all)
+    return result
