@@ -1,0 +1,75 @@
+"""Config and rig for the hardware commands: Hydra compose with the same groups and overrides
+as ``tkc run`` (``descriptor=... sensor=... robot=... task=...``), never a launcher."""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any, Sequence
+
+from tkc import registry
+from tkc.errors import ConfigError
+from tkc.geometry import SensorCalibration
+
+
+def compose_config(overrides: Sequence[str], config_dir: str | None = None) -> dict[str, Any]:
+    """The composed tkc config (resolved dict) for Hydra ``overrides``.
+
+    Args:
+        overrides: ``key=value`` / ``group=option`` strings as for ``tkc run``.
+        config_dir: an extra folder of config groups searched first (like ``--config-dir``),
+            e.g. one holding ``sensor/my_mini.yaml`` written by ``tkc calibrate``.
+    Raises:
+        ConfigError: a malformed override, an unknown option, or a multirun request.
+    """
+    from hydra import compose, initialize_config_module
+    from hydra.core.global_hydra import GlobalHydra
+    from omegaconf import OmegaConf
+
+    from tkc.config import register_plugin_configs
+
+    overrides = list(overrides)
+    if any(o in ("-m", "--multirun") or o.startswith("hydra/launcher=") for o in overrides):
+        raise ConfigError(
+            "this command records on the configured sensor and robot once and never runs under a launcher; "
+            "drop -m / hydra/launcher=..."
+        )
+    bad = [o for o in overrides if o.startswith("-")]
+    if bad:
+        raise ConfigError(f"unknown option(s) {bad}; see --help")
+    if config_dir:
+        d = Path(config_dir).expanduser().resolve()
+        if not d.is_dir():
+            raise ConfigError(f"--config-dir {str(d)!r} is not a folder")
+        overrides.append(f"hydra.searchpath=[file://{d}]")
+    register_plugin_configs()
+    GlobalHydra.instance().clear()
+    try:
+        with initialize_config_module("tkc.conf", version_base="1.3"):
+            cfg = compose("config", overrides=overrides)
+        return OmegaConf.to_container(cfg, resolve=True)  # type: ignore[return-value]
+    except ConfigError:
+        raise
+    except Exception as e:  # Hydra's override parser and composition errors: one sentence
+        msg = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        raise ConfigError(f"bad config or override: {msg}") from None
+
+
+def build_context(cfg: dict[str, Any], out_dir: Path) -> registry.BuildContext:
+    calib = SensorCalibration.from_config(cfg["sensor"].get("calibration"))
+    return registry.BuildContext(task=cfg.get("task") or {}, seed=int(cfg.get("seed", 0)), run_dir=out_dir,
+                                 calibration=calib)
+
+
+def add_common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("overrides", nargs="*", metavar="KEY=VALUE",
+                   help="Hydra overrides as for 'tkc run', e.g. sensor=gelsight_mini robot=franka robot.ip=172.16.0.2")
+    p.add_argument("--config-dir", default=None, help="extra folder of config groups (sensor/NAME.yaml, ...)")
+
+
+def parse(p: argparse.ArgumentParser, argv: Sequence[str]) -> argparse.Namespace:
+    """Parse, turning argparse's exit into a ConfigError sentence (``--help`` still exits 0)."""
+    def fail(message: str) -> None:
+        raise ConfigError(f"{p.prog}: {message}")
+
+    p.error = fail  # type: ignore[method-assign]
+    return p.parse_intermixed_args(list(argv))
