@@ -9,9 +9,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Mapping
 
+import cv2
+import numpy as np
 import torch
+import torch.nn.functional as F
 
 from tkc.errors import ConfigError
 
@@ -38,6 +42,8 @@ class Gear:
         rim_radius_mm / hub_radius_mm: the web between them is recessed by ``web_depth_mm``.
         chamfer_mm: edge chamfer.
         tooth_phase_deg: angle of a tooth centre, counter-clockwise from +x.
+        thickness_mm: face-to-face thickness along the sensor normal (the simulated gripper
+            closes to it).
     """
 
     teeth: int = 20
@@ -49,6 +55,7 @@ class Gear:
     web_depth_mm: float = 0.4
     chamfer_mm: float = 0.25
     tooth_phase_deg: float = 90.0
+    thickness_mm: float = 8.0
 
     def height_mm(self, x: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
         dx, dz = x - self.center_mm[0], z - self.center_mm[1]
@@ -64,10 +71,8 @@ class Gear:
         h = _chamfer(outline - r, self.chamfer_mm)
         h = torch.minimum(h, _chamfer(r - self.hole_radius_mm, self.chamfer_mm))
         web = (r > self.hub_radius_mm) & (r < self.rim_radius_mm)
-        web_h = -self.web_depth_mm + torch.clamp(
-            torch.minimum(self.rim_radius_mm - r, r - self.hub_radius_mm) - self.web_depth_mm, max=0.0
-        )
-        web_h = torch.clamp(web_h, min=-self.web_depth_mm)
+        # recessed web with 45-degree walls
+        web_h = -torch.clamp(torch.minimum(self.rim_radius_mm - r, r - self.hub_radius_mm), max=self.web_depth_mm)
         return torch.where(web, torch.minimum(h, web_h), h)
 
 
@@ -80,6 +85,7 @@ class Block:
         top_mm: z of the top edge in the object frame.
         corner_radius_mm: rounding of the corners.
         chamfer_mm: edge chamfer.
+        thickness_mm: along the sensor normal (the simulated gripper closes to it).
     """
 
     width_mm: float = 18.0
@@ -87,6 +93,7 @@ class Block:
     top_mm: float = 3.5
     corner_radius_mm: float = 0.3
     chamfer_mm: float = 0.25
+    thickness_mm: float = 20.0
 
     def height_mm(self, x: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
         cz = self.top_mm - self.height_mm_ / 2
@@ -97,11 +104,167 @@ class Block:
         return _chamfer(-outside, self.chamfer_mm)
 
 
-OBJECTS = {"gear": Gear, "block": Block}
+@dataclass
+class Key:
+    """A flat key's blade with bitting cuts along its top edge, a warding groove and a bow.
+
+    The blade runs along x from the tip (``tip_mm``) to the shoulder (``shoulder_mm``), between
+    ``bottom_mm`` and ``top_mm`` in z; V-shaped cuts of ``cut_depths_mm`` (one per position, every
+    ``cut_pitch_mm`` from ``first_cut_mm``) notch the top edge; a groove of ``groove_depth_mm``
+    runs along the blade between ``groove_mm`` (z range); the bow is a disc of ``bow_radius_mm``
+    beyond the shoulder with a hole. Fine features: cuts 0.3-1.2 mm deep, 0.2 mm chamfers.
+    """
+
+    tip_mm: float = -16.0
+    shoulder_mm: float = 14.0
+    top_mm: float = 3.0
+    bottom_mm: float = -5.0
+    first_cut_mm: float = -11.0
+    cut_pitch_mm: float = 3.0
+    cut_depths_mm: tuple[float, ...] = (0.6, 1.2, 0.3, 0.9, 1.1, 0.4, 0.8, 0.5)
+    cut_half_angle_deg: float = 50.0
+    groove_mm: tuple[float, float] = (-2.6, -1.4)
+    groove_depth_mm: float = 0.3
+    bow_radius_mm: float = 11.0
+    bow_hole_radius_mm: float = 2.5
+    chamfer_mm: float = 0.2
+    thickness_mm: float = 2.5
+
+    def height_mm(self, x: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
+        slope = math.tan(math.radians(self.cut_half_angle_deg))
+        top = torch.full_like(x, self.top_mm)
+        for i, depth in enumerate(self.cut_depths_mm):
+            xc = self.first_cut_mm + i * self.cut_pitch_mm
+            top = torch.minimum(top, self.top_mm - depth + (x - xc).abs() / slope)
+        # tip: the top edge slopes down to the tip over the last 3 mm
+        top = torch.minimum(top, self.top_mm - 1.5 + (x - self.tip_mm) * 0.5)
+        inside = torch.minimum(torch.minimum(top - z, z - self.bottom_mm),
+                               torch.minimum(x - self.tip_mm, self.shoulder_mm + 1.0 - x))
+        bx = self.shoulder_mm + self.bow_radius_mm - 1.0
+        bz = 0.5 * (self.top_mm + self.bottom_mm)
+        rb = torch.hypot(x - bx, z - bz)
+        bow = torch.minimum(self.bow_radius_mm - rb, rb - self.bow_hole_radius_mm)
+        h = _chamfer(torch.maximum(inside, bow), self.chamfer_mm)
+        g0, g1 = self.groove_mm
+        in_groove = (z > g0) & (z < g1) & (x < self.shoulder_mm) & (x > self.tip_mm + 1.0)
+        return torch.where(in_groove, torch.clamp(h, max=-self.groove_depth_mm), h)
+
+
+@dataclass
+class HeightMap:
+    """A user height map, sampled bilinearly.
+
+    Args:
+        path: ``.npy`` (float heights in mm) or an image (PNG/TIFF, 8 or 16 bit; black = lowest,
+            white = ``relief_mm`` above it).
+        mm_per_px: size of one map pixel, mm.
+        center_mm: object-frame (x, z) of the map's centre; map rows run towards -z.
+        relief_mm: height of white for images (ignored for ``.npy``).
+        array: the map itself ``[Hm, Wm]`` mm instead of ``path`` (for code).
+        thickness_mm: along the sensor normal (the simulated gripper closes to it).
+    The highest point is the contact face (height 0); lower points are recessed; outside the map
+    there is no object.
+    """
+
+    path: str | None = None
+    mm_per_px: float = 0.05
+    center_mm: tuple[float, float] = (0.0, 0.0)
+    relief_mm: float = 1.0
+    array: Any = None
+    thickness_mm: float = 10.0
+
+    def __post_init__(self) -> None:
+        if self.array is None:
+            if not self.path:
+                raise ConfigError("a heightmap object needs 'path' (a .npy in mm or a grey image)")
+            p = Path(str(self.path)).expanduser()
+            if not p.is_file():
+                raise ConfigError(f"height map {str(p)!r} does not exist; give the path of a .npy (mm) or a grey PNG")
+            if p.suffix.lower() == ".npy":
+                arr = np.load(p).astype(np.float64)
+            else:
+                img = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
+                if img is None:
+                    raise ConfigError(f"height map {str(p)!r} is not a readable image")
+                if img.ndim == 3:
+                    img = img[..., :3].mean(2)
+                full = 65535.0 if img.dtype == np.uint16 else 255.0
+                arr = img.astype(np.float64) / full * float(self.relief_mm)
+        else:
+            arr = np.asarray(self.array, dtype=np.float64)
+        if arr.ndim != 2 or min(arr.shape) < 2 or not np.isfinite(arr).all():
+            raise ConfigError(f"a height map must be a finite 2-D array of at least 2x2, got shape {arr.shape}")
+        if self.mm_per_px <= 0:
+            raise ConfigError(f"height map mm_per_px must be positive, got {self.mm_per_px}")
+        arr = arr - arr.max()
+        self._map = F.pad(torch.from_numpy(arr).float()[None, None], (1, 1, 1, 1), value=OFF)
+
+    def height_mm(self, x: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
+        hm, wm = self._map.shape[-2:]
+        cu, cv = (wm - 1) / 2, (hm - 1) / 2
+        u = (x - self.center_mm[0]) / self.mm_per_px + cu
+        v = -(z - self.center_mm[1]) / self.mm_per_px + cv
+        grid = torch.stack([u / (wm - 1) * 2 - 1, v / (hm - 1) * 2 - 1], -1).reshape(1, 1, -1, 2)
+        out = F.grid_sample(self._map, grid.float(), mode="bilinear", padding_mode="border", align_corners=True)
+        return out.reshape(x.shape)
+
+
+def text_height_map(text: str, char_height_mm: float, mm_per_px: float, relief_mm: float,
+                    plate_mm: tuple[float, float], stroke_mm: float) -> np.ndarray:
+    """Raised ``text`` (Hershey simplex) centred on a plate: heights ``[Hm, Wm]`` mm (letters 0, plate -relief)."""
+    w, h = int(round(plate_mm[0] / mm_per_px)), int(round(plate_mm[1] / mm_per_px))
+    img = np.zeros((h, w), np.uint8)
+    font = cv2.FONT_HERSHEY_SIMPLEX
+    thick = max(1, int(round(stroke_mm / mm_per_px)))
+    (tw, th), _ = cv2.getTextSize(text, font, 1.0, thick)
+    scale = char_height_mm / mm_per_px / max(th, 1)
+    thick = max(1, int(round(stroke_mm / mm_per_px)))
+    (tw, th), base = cv2.getTextSize(text, font, scale, thick)
+    org = ((w - tw) // 2, (h + th) // 2)
+    cv2.putText(img, text, org, font, scale, 255, thick, cv2.LINE_AA)
+    return img.astype(np.float64) / 255.0 * relief_mm - relief_mm
+
+
+@dataclass
+class Text:
+    """A plate with embossed letters (fine features: strokes ``stroke_mm`` wide, ``relief_mm`` high).
+
+    Args:
+        text: the letters; char_height_mm: cap height; stroke_mm: line width;
+        plate_mm: plate (width, height), larger than the sensor field; center_mm: plate centre;
+        relief_mm: letter height above the plate; chamfer_mm: plate edge chamfer.
+    """
+
+    text: str = "TKC 42"
+    char_height_mm: float = 5.0
+    stroke_mm: float = 0.6
+    relief_mm: float = 0.3
+    plate_mm: tuple[float, float] = (40.0, 24.0)
+    center_mm: tuple[float, float] = (0.0, 0.0)
+    chamfer_mm: float = 0.3
+    thickness_mm: float = 5.0
+    resolution_mm: float = 0.02
+
+    def __post_init__(self) -> None:
+        arr = text_height_map(self.text, self.char_height_mm, self.resolution_mm, self.relief_mm,
+                              self.plate_mm, self.stroke_mm)
+        self._map = HeightMap(array=arr, mm_per_px=self.resolution_mm, center_mm=self.center_mm)
+
+    def height_mm(self, x: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
+        hx, hz = self.plate_mm[0] / 2, self.plate_mm[1] / 2
+        inside = torch.minimum(hx - (x - self.center_mm[0]).abs(), hz - (z - self.center_mm[1]).abs())
+        return torch.minimum(self._map.height_mm(x, z), _chamfer(inside, self.chamfer_mm))
+
+
+OBJECTS = {"gear": Gear, "block": Block, "key": Key, "text": Text, "heightmap": HeightMap}
 
 
 def build_object(cfg: Mapping[str, Any]) -> Any:
-    """Build an object from a task's ``object:`` config node (``kind`` + parameters)."""
+    """Build an object from a task's ``object:`` config node (``kind`` + parameters).
+
+    Raises:
+        ConfigError: unknown kind or parameter.
+    """
     cfg = dict(cfg or {})
     kind = cfg.pop("kind", None)
     if kind not in OBJECTS:
@@ -109,7 +272,7 @@ def build_object(cfg: Mapping[str, Any]) -> Any:
     if kind == "block" and "height_mm" in cfg:
         cfg["height_mm_"] = cfg.pop("height_mm")
     for k, v in list(cfg.items()):
-        if isinstance(v, list):
+        if isinstance(v, list) or (hasattr(v, "__iter__") and not isinstance(v, (str, bytes, dict)) and k != "array"):
             cfg[k] = tuple(v)
     try:
         return OBJECTS[kind](**cfg)

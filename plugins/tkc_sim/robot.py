@@ -7,7 +7,7 @@ from tkc.errors import ConfigError
 from tkc.interfaces import Demonstrable, GroundTruth, Robot
 from tkc.registry import BuildContext
 from tkc.types import Pose2D
-from tkc_sim.world import get_world
+from tkc_sim.world import Slip, get_world
 
 
 def _pose(cfg: Mapping[str, float] | None, what: str) -> Pose2D:
@@ -24,19 +24,30 @@ class SimRobot(Robot, Demonstrable, GroundTruth):
         fixed_offset: if given, start every trial exactly here instead (x_mm, z_mm, theta_deg).
         regrasp_noise: std of the Gaussian re-grasp error (x_mm, z_mm, theta_deg).
         press_depth_mm: [min, max] of the uniform per-grasp press depth, mm.
-        width_mm: the gripper opening reported at a grasp, mm.
+        width_mm: nominal gripper opening at a grasp, mm (null = the object's ``thickness_mm``).
+        width_std_mm: per-grasp Gaussian variation of the opening, mm.
+        slip: slip on closing ``{probability, mean_mm, std_mm, theta_std_deg}`` (default none).
     """
 
     def __init__(self, context: BuildContext, initial_offset: Mapping | None = None,
                  fixed_offset: Mapping | None = None, regrasp_noise: Mapping | None = None,
-                 press_depth_mm: tuple[float, float] = (0.45, 0.55), width_mm: float = 20.0) -> None:
+                 press_depth_mm: tuple[float, float] = (0.45, 0.55), width_mm: float | None = 20.0,
+                 width_std_mm: float = 0.05, slip: Mapping | None = None) -> None:
         self.world = get_world(context)
         self.range = _pose(initial_offset or {"x_mm": 5.0, "z_mm": 5.0, "theta_deg": 3.0}, "initial_offset")
         self.fixed = _pose(fixed_offset, "fixed_offset") if fixed_offset else None
         self.world.regrasp_sigma = _pose(regrasp_noise or {"x_mm": 0.05, "z_mm": 0.05, "theta_deg": 0.2}, "regrasp_noise")
-        lo, hi = (float(press_depth_mm[0]), float(press_depth_mm[-1]))
+        pd = [press_depth_mm] if isinstance(press_depth_mm, (int, float)) else list(press_depth_mm)
+        lo, hi = (float(pd[0]), float(pd[-1]))
+        if not 0 < lo <= hi:
+            raise ConfigError(f"robot sim press_depth_mm must be [min, max] with 0 < min <= max, got {press_depth_mm}")
         self.world.press_depth_range_mm = (lo, hi)
-        self.width_mm = float(width_mm)
+        if width_mm is not None:
+            self.world.width_nominal_mm = float(width_mm)
+        if width_std_mm < 0:
+            raise ConfigError(f"robot sim width_std_mm must be >= 0, got {width_std_mm}")
+        self.world.width_std_mm = float(width_std_mm)
+        self.world.slip = Slip.from_config(slip)
         self.rng = context.rng("sim.robot")
         self.commands: list[Pose2D] = []
 
@@ -51,14 +62,22 @@ class SimRobot(Robot, Demonstrable, GroundTruth):
         self.world.move_relative(command)
 
     def gripper_width_mm(self) -> float:
-        return self.width_mm
+        return self.world.width_mm
 
     def go_to_demonstration(self) -> None:
         self.world.release()
         self.world.offset = Pose2D()
-        saved, self.world.regrasp_sigma = self.world.regrasp_sigma, Pose2D()
-        self.world.grasp()
-        self.world.regrasp_sigma = saved
+        self._exact_grasp()
+
+    def _exact_grasp(self) -> None:
+        """Grasp without re-grasp error or slip (the trial's start offset is exact)."""
+        w = self.world
+        saved = w.regrasp_sigma, w.slip
+        w.regrasp_sigma, w.slip = Pose2D(), Slip()
+        try:
+            w.grasp()
+        finally:
+            w.regrasp_sigma, w.slip = saved
 
     def start_trial(self) -> None:
         self.world.release()
@@ -67,9 +86,7 @@ class SimRobot(Robot, Demonstrable, GroundTruth):
         else:
             r = self.range
             self.world.offset = Pose2D(*self.rng.uniform(-1, 1, 3) * [r.x_mm, r.z_mm, r.theta_deg])
-        saved, self.world.regrasp_sigma = self.world.regrasp_sigma, Pose2D()
-        self.world.grasp()
-        self.world.regrasp_sigma = saved
+        self._exact_grasp()
 
     def true_offset(self) -> Pose2D:
         return self.world.offset

@@ -1,6 +1,7 @@
 """The simulated tactile sensor: renders the world's contact in the GelSight Mini geometry."""
 from __future__ import annotations
 
+from tkc.errors import ConfigError
 from tkc.interfaces import Sensor
 from tkc.registry import BuildContext
 from tkc.types import Image
@@ -9,14 +10,40 @@ from tkc_sim.world import get_world
 
 
 class SimSensor(Sensor):
-    """Args: optics options of :class:`tkc_sim.optics.Renderer` (gel_sigma_mm, gain, noise_std)."""
+    """A simulated GelSight Mini: Taxim optics with the real sensor's calibration.
 
-    def __init__(self, context: BuildContext, gel_sigma_mm: float = 0.12, gain: float = 160.0,
-                 noise_std: float = 1.0) -> None:
+    Args:
+        background: ``taxim_mini`` (real frame), ``synthetic`` or a path to your sensor's
+            no-contact frame (PNG / NPY RGB).
+        flat_reference, deform, contact_gain: optics options of :class:`tkc_sim.optics.Renderer`.
+        noise_std: per-frame noise, levels.
+        pattern_std, offset_std, gain_std: per-capture (per grasp) smooth offset, channel offset
+            and gain drift.
+        mjpg_quality: JPEG round trip quality 1..100 (0 = off).
+        supersample: sub-samples per pixel side when sampling the object (anti-aliased edges).
+        calibration_file: another Taxim calibration (``tools/sim_taxim_data.py``).
+    A new capture state (offset pattern, gain) is drawn at every grasp, as when a real sensor's
+    illumination and gel settle differently after each closing.
+    """
+
+    def __init__(self, context: BuildContext, background: str = "taxim_mini", flat_reference: bool = True,
+                 deform: bool = True, contact_gain: float = 1.0, noise_std: float = 0.9,
+                 pattern_std: float = 1.2, offset_std: float = 1.2, gain_std: float = 0.01,
+                 mjpg_quality: int = 0, supersample: int = 2, calibration_file: str | None = None) -> None:
         self.world = get_world(context)
         c = self.world.calibration
-        self.renderer = Renderer(c.image_size, c.mm_per_px, gel_sigma_mm=gel_sigma_mm, gain=gain, noise_std=noise_std)
+        if int(supersample) < 1:
+            raise ConfigError(f"sensor sim supersample must be >= 1, got {supersample}")
+        self.supersample = int(supersample)
+        self.renderer = Renderer(c.image_size, c.mm_per_px, background=background, flat_reference=flat_reference,
+                                 deform=deform, contact_gain=contact_gain, noise_std=noise_std,
+                                 pattern_std=pattern_std, offset_std=offset_std, gain_std=gain_std,
+                                 mjpg_quality=mjpg_quality, calibration_file=calibration_file)
         self.rng = context.rng("sim.sensor")
+        self._capture_of = -1
 
     def capture(self) -> Image:
-        return self.renderer.render(self.world.indentation_mm(), self.rng)
+        if self.world.grasp_count != self._capture_of:
+            self.renderer.new_capture(self.rng)
+            self._capture_of = self.world.grasp_count
+        return self.renderer.render(self.world.indentation_mm(self.supersample), self.rng)
