@@ -10,6 +10,9 @@ from tkc import registry
 from tkc.errors import ConfigError
 from tkc.geometry import SensorCalibration
 
+NO_LAUNCHER = ("this command drives the configured sensor and robot once and never runs under a launcher "
+               "(hardware must not run in parallel); drop -m / hydra/launcher=...")
+
 
 def compose_config(overrides: Sequence[str], config_dir: str | None = None) -> dict[str, Any]:
     """The composed tkc config (resolved dict) for Hydra ``overrides``.
@@ -29,10 +32,7 @@ def compose_config(overrides: Sequence[str], config_dir: str | None = None) -> d
 
     overrides = list(overrides)
     if any(o in ("-m", "--multirun") or o.startswith("hydra/launcher=") for o in overrides):
-        raise ConfigError(
-            "this command records on the configured sensor and robot once and never runs under a launcher; "
-            "drop -m / hydra/launcher=..."
-        )
+        raise ConfigError(NO_LAUNCHER)
     bad = [o for o in overrides if o.startswith("-")]
     if bad:
         raise ConfigError(f"unknown option(s) {bad}; see --help")
@@ -64,6 +64,7 @@ def add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("overrides", nargs="*", metavar="KEY=VALUE",
                    help="Hydra overrides as for 'tkc run', e.g. sensor=gelsight_mini robot=franka robot.ip=172.16.0.2")
     p.add_argument("--config-dir", default=None, help="extra folder of config groups (sensor/NAME.yaml, ...)")
+    p.add_argument("-m", "--multirun", action="store_true", help=argparse.SUPPRESS)
 
 
 def parse(p: argparse.ArgumentParser, argv: Sequence[str]) -> argparse.Namespace:
@@ -72,4 +73,7 @@ def parse(p: argparse.ArgumentParser, argv: Sequence[str]) -> argparse.Namespace
         raise ConfigError(f"{p.prog}: {message}")
 
     p.error = fail  # type: ignore[method-assign]
-    return p.parse_intermixed_args(list(argv))
+    a = p.parse_intermixed_args(list(argv))
+    if getattr(a, "multirun", False):
+        raise ConfigError(NO_LAUNCHER)
+    return a
