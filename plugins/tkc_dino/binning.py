@@ -12,21 +12,22 @@ import torch.nn.functional as F
 NUM_BINS = 17
 
 
-def _offsets(level: int) -> list[tuple[int, int]]:
-    k = 3**level
-    return [(dy, dx) for dy in (-k, 0, k) for dx in (-k, 0, k) if level == 0 or (dy, dx) != (0, 0)]
-
-
 def log_bin(x: torch.Tensor) -> torch.Tensor:
-    """``[B, C, h, w]`` -> ``[B, 17*C, h, w]`` (6528 channels for C = 384)."""
-    _, _, h, w = x.shape
-    levels = [x, F.avg_pool2d(x, 3, stride=1, padding=1, count_include_pad=False)]
-    parts = []
-    rows = torch.arange(h, device=x.device)
-    cols = torch.arange(w, device=x.device)
-    for level, m in enumerate(levels):
-        for dy, dx in _offsets(level):
-            iy = (rows + dy).clamp_(0, h - 1)
-            ix = (cols + dx).clamp_(0, w - 1)
-            parts.append(m.index_select(2, iy).index_select(3, ix))
-    return torch.cat(parts, dim=1)
+    """``[B, C, h, w]`` -> ``[B, 17*C, h, w]`` (6528 channels for C = 384).
+
+    Each level is replicate-padded by its offset once; each bin is one strided copy into the
+    preallocated output (identical numbers to the reference's per-cell loop).
+    """
+    b, c, h, w = x.shape
+    out = torch.empty(b, NUM_BINS * c, h, w, dtype=x.dtype, device=x.device)
+    levels = ((x, 1), (F.avg_pool2d(x, 3, stride=1, padding=1, count_include_pad=False), 3))
+    part = 0
+    for level, (m, k) in enumerate(levels):
+        padded = F.pad(m, (k, k, k, k), mode="replicate")
+        for dy in (-k, 0, k):
+            for dx in (-k, 0, k):
+                if level and dy == 0 and dx == 0:
+                    continue
+                out[:, part * c : (part + 1) * c].copy_(padded[:, :, k + dy : k + dy + h, k + dx : k + dx + w])
+                part += 1
+    return out

@@ -1,0 +1,301 @@
+"""``tkc bench``: time per current image of tkc's DINO descriptor vs a reference-style baseline.
+
+One run on one machine, random ViT weights (the official weights are not needed for timing):
+describe the current image and match K goal keypoints (cosine argmax), for
+
+* ``baseline``: the reference's style - manual softmax attention, all blocks plus the final norm
+  run, the facet taken on the way, Python-loop log-binning (fp32);
+* ``tkc fp32`` and ``tkc bf16`` (plus ``fp16`` on cuda): fused attention, forward stopped at the
+  facet's block, vectorised binning.
+
+Each configuration runs in its own process so its peak memory (RSS) is its own. Then bf16's
+agreement with fp32: per-cell cosine of the descriptors, and how often the argmax of a keypoint
+moves. Usage: ``tkc bench [--size 240x320] [--repeats 5] [--keypoints 2] [--pairs 8] ...``.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import statistics
+import subprocess
+import sys
+import time
+from typing import Any
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from tkc_dino.descriptor import DinoDescriptor
+from tkc_dino.preprocess import cell_centres, preprocess
+from tkc_dino.specs import SPECS
+from tkc_dino.vit import VisionTransformer
+
+# ----------------------------------------------------------------------------- inputs
+def random_vit(model: str = "vits8", seed: int = 0) -> VisionTransformer:
+    """A ViT with deterministic random weights (torch's default init + random embeddings)."""
+    torch.manual_seed(seed)
+    return VisionTransformer(SPECS[model])
+
+
+def sensor_images(n: int, height: int, width: int, seed: int = 0, shift_px: int = 6) -> list[np.ndarray]:
+    """``n`` smooth random RGB images; odd ones are the previous one shifted by ``shift_px``."""
+    from PIL import Image as PILImage
+
+    rng = np.random.default_rng(seed)
+    out = []
+    for i in range(n):
+        if i % 2 and out:
+            out.append(np.roll(out[-1], (shift_px, -shift_px), axis=(0, 1)))
+            continue
+        small = rng.uniform(0, 255, size=(height // 10 + 1, width // 10 + 1, 3)).astype(np.uint8)
+        img = np.asarray(PILImage.fromarray(small).resize((width, height), PILImage.BICUBIC)).astype(np.float64)
+        out.append(np.clip(img + rng.normal(0, 5, img.shape), 0, 255).astype(np.uint8))
+    return out
+
+
+def keypoints(k: int, height: int, width: int, seed: int = 1) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    return np.stack([rng.uniform(0.2 * width, 0.8 * width, k), rng.uniform(0.2 * height, 0.8 * height, k)], 1)
+
+
+# ----------------------------------------------------------------------------- the baseline
+def _ln(x: torch.Tensor, w: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    return F.layer_norm(x, (x.shape[-1],), w, b, 1e-6)
+
+
+def baseline_descriptors(
+    vit: VisionTransformer, image: np.ndarray, stride: int = 4, layer: int = 9, facet: str = "key",
+    bin: bool = True, load_size: int = 224,
+) -> tuple[torch.Tensor, tuple[int, int], tuple[int, int]]:
+    """Reference-style descriptors ``[C, h, w]``: every block runs, attention with softmax kept."""
+    x = preprocess([image], load_size)
+    sd = dict(vit.named_parameters())
+    t = vit.tokens(x, stride)
+    b, n, c = t.shape
+    heads = vit.spec.num_heads
+    feats = None
+    for i in range(len(vit.blocks)):
+        p = f"blocks.{i}."
+        qkv = F.linear(_ln(t, sd[p + "norm1.weight"], sd[p + "norm1.bias"]), sd[p + "attn.qkv.weight"], sd[p + "attn.qkv.bias"])
+        qkv = qkv.reshape(b, n, 3, heads, c // heads).permute(2, 0, 3, 1, 4)
+        if i == layer and facet != "token":
+            feats = qkv[("query", "key", "value").index(facet)].clone()
+        q, k, v = qkv[0], qkv[1], qkv[2]
+        attn = ((q @ k.transpose(-2, -1)) * (c // heads) ** -0.5).softmax(dim=-1)  # [B, heads, T, T]
+        y = (attn @ v).transpose(1, 2).reshape(b, n, c)
+        t = t + F.linear(y, sd[p + "attn.proj.weight"], sd[p + "attn.proj.bias"])
+        hid = F.gelu(F.linear(_ln(t, sd[p + "norm2.weight"], sd[p + "norm2.bias"]), sd[p + "mlp.fc1.weight"], sd[p + "mlp.fc1.bias"]))
+        t = t + F.linear(hid, sd[p + "mlp.fc2.weight"], sd[p + "mlp.fc2.bias"])
+        if i == layer and facet == "token":
+            feats = t.clone()
+    _ = _ln(t, sd["norm.weight"], sd["norm.bias"])
+    grid = vit.grid(x.shape[2], x.shape[3], stride)
+    if facet == "token":
+        feats = feats.unsqueeze(1)
+    feats = feats[:, :, 1:, :]
+    d = feats.permute(0, 2, 3, 1).flatten(-2)[0].T.reshape(-1, *grid)  # [C, h, w]
+    if bin:
+        d = loop_log_bin(d)
+    return d, grid, (x.shape[2], x.shape[3])
+
+
+def loop_log_bin(d: torch.Tensor) -> torch.Tensor:
+    """The reference's log-binning: a Python loop over cells and bins. ``[C, h, w]`` -> ``[17C, h, w]``."""
+    c, h, w = d.shape
+    pools = [d[None], F.avg_pool2d(d[None], 3, stride=1, padding=1, count_include_pad=False)]
+    out = torch.zeros(17 * c, h, w)
+    for y in range(h):
+        for x in range(w):
+            part = 0
+            for k, ks in enumerate((1, 3)):
+                for i in range(y - ks, y + ks + 1, ks):
+                    for j in range(x - ks, x + ks + 1, ks):
+                        if i == y and j == x and k:
+                            continue
+                        out[part * c : (part + 1) * c, y, x] = pools[k][0, :, min(max(i, 0), h - 1), min(max(j, 0), w - 1)]
+                        part += 1
+    return out
+
+
+class BaselineDescriptor:
+    """The baseline wrapped like a descriptor plugin (one image at a time)."""
+
+    def __init__(self, vit: VisionTransformer) -> None:
+        self.vit = vit.eval().requires_grad_(False)
+
+    @torch.inference_mode()
+    def describe(self, images: list[np.ndarray]) -> list[Any]:
+        from tkc.types import DenseDescriptors
+
+        out = []
+        for img in images:
+            d, grid, resized = baseline_descriptors(self.vit, img)
+            u, v = cell_centres(grid, 4, self.vit.spec.patch_size, resized, img.shape[:2])
+            out.append(DenseDescriptors(desc=d, u=u, v=v, image_size=img.shape[:2], image=img))
+        return out
+
+
+# ----------------------------------------------------------------------------- one configuration
+def _rss_mb() -> float:
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024
+    return float("nan")
+
+
+def _matcher():
+    from tkc_classic.argmax import ArgmaxCorrespondence
+
+    return ArgmaxCorrespondence(keep_heatmaps=False)
+
+
+def run_one(cfg: dict[str, Any]) -> dict[str, Any]:
+    """Time describe(current) + match(K keypoints) for one configuration, in this process."""
+    torch.set_num_threads(cfg["threads"]) if cfg.get("threads") else None
+    h, w = cfg["size"]
+    vit = random_vit(cfg["model"])
+    if cfg["impl"] == "baseline":
+        desc = BaselineDescriptor(vit)
+    else:
+        desc = DinoDescriptor.from_vit(vit, dtype=cfg["dtype"], device=cfg["device"])
+    imgs = sensor_images(2, h, w)
+    uv = keypoints(cfg["keypoints"], h, w)
+    match = _matcher()
+    sync = torch.cuda.synchronize if cfg["device"] == "cuda" else (lambda: None)
+    if cfg["device"] == "cuda":
+        torch.cuda.reset_peak_memory_stats()
+    rss0 = _rss_mb()
+    goal = desc.describe([imgs[0]])[0]  # once per task; also the warm-up
+    t_desc, t_match = [], []
+    for _ in range(cfg["repeats"]):
+        sync()
+        t0 = time.perf_counter()
+        cur = desc.describe([imgs[1]])[0]
+        sync()
+        t1 = time.perf_counter()
+        match.match(goal, cur, uv)
+        sync()
+        t_desc.append(t1 - t0)
+        t_match.append(time.perf_counter() - t1)
+    tot = [a + b for a, b in zip(t_desc, t_match)]
+    return {
+        **cfg,
+        "describe_s": statistics.median(t_desc),
+        "match_s": statistics.median(t_match),
+        "total_s": statistics.median(tot),
+        "total_min_s": min(tot),
+        "rss_before_mb": rss0,
+        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+        "peak_cuda_mb": torch.cuda.max_memory_allocated() / 2**20 if cfg["device"] == "cuda" else None,
+        "channels": int(goal.desc.shape[0]),
+        "grid": list(goal.grid_shape),
+        "threads": torch.get_num_threads(),
+    }
+
+
+def agreement(model: str, size: tuple[int, int], pairs: int, k: int, device: str, low: str) -> dict[str, float]:
+    """``low`` precision vs fp32 on ``pairs`` (goal, shifted current) pairs with ``k`` keypoints each."""
+    vit = random_vit(model)
+    d32 = DinoDescriptor.from_vit(vit, device=device)
+    dlo = DinoDescriptor.from_vit(random_vit(model), device=device, dtype=low)
+    match = _matcher()
+    cos, moved, dist = [], 0, []
+    imgs = sensor_images(2 * pairs, *size, seed=7)
+    for p in range(pairs):
+        g32, c32 = d32.describe(imgs[2 * p : 2 * p + 2])
+        glo, clo = dlo.describe(imgs[2 * p : 2 * p + 2])
+        cos.append(F.cosine_similarity(c32.desc.flatten(1), clo.desc.flatten(1), dim=0).cpu())
+        uv = keypoints(k, *size, seed=100 + p)
+        m32, mlo = match.match(g32, c32, uv), match.match(glo, clo, uv)
+        delta = np.linalg.norm(m32.current_uv - mlo.current_uv, axis=1)
+        moved += int((delta > 1e-6).sum())
+        dist.extend(delta[delta > 1e-6].tolist())
+    allcos = torch.cat(cos)
+    return {
+        "dtype": low,
+        "cos_mean": float(allcos.mean()),
+        "cos_min": float(allcos.min()),
+        "argmax_moved": moved,
+        "argmax_total": pairs * k,
+        "moved_px_mean": float(np.mean(dist)) if dist else 0.0,
+    }
+
+
+# ----------------------------------------------------------------------------- the command
+def _spawn(cfg: dict[str, Any]) -> dict[str, Any]:
+    env = dict(os.environ)
+    proc = subprocess.run(
+        [sys.executable, "-m", "tkc_dino.bench", "--worker", json.dumps(cfg)],
+        capture_output=True, text=True, env=env, check=False,
+    )
+    if proc.returncode != 0:
+        raise RuntimeError(f"benchmark worker failed for {cfg}:\n{proc.stderr[-2000:]}")
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def machine() -> str:
+    cpu = "?"
+    try:
+        with open("/proc/cpuinfo") as f:
+            cpu = next(line.split(":", 1)[1].strip() for line in f if line.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    gpu = f", GPU {torch.cuda.get_device_name()}" if torch.cuda.is_available() else ""
+    return f"{os.cpu_count()} CPU cores ({cpu}), torch {torch.__version__} ({torch.get_num_threads()} threads){gpu}"
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="tkc bench", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--model", default="vits8", choices=sorted(SPECS))
+    ap.add_argument("--size", default="240x320", help="sensor image HxW (px)")
+    ap.add_argument("--repeats", type=int, default=5, help="timed current images per configuration")
+    ap.add_argument("--keypoints", type=int, default=2)
+    ap.add_argument("--pairs", type=int, default=8, help="image pairs for the agreement check")
+    ap.add_argument("--device", default="cpu", choices=("cpu", "cuda", "auto"))
+    ap.add_argument("--threads", type=int, default=0, help="torch threads (0 = torch's default)")
+    ap.add_argument("--no-baseline", action="store_true", help="skip the (slow) reference-style baseline")
+    ap.add_argument("--json", default=None, help="also write the results here")
+    ap.add_argument("--worker", default=None, help=argparse.SUPPRESS)
+    a = ap.parse_args(argv)
+    if a.worker:
+        print(json.dumps(run_one(json.loads(a.worker))))
+        return 0
+    h, w = (int(s) for s in a.size.lower().split("x"))
+    device = "cuda" if a.device == "cuda" or (a.device == "auto" and torch.cuda.is_available()) else "cpu"
+    base = {"model": a.model, "size": [h, w], "repeats": a.repeats, "keypoints": a.keypoints, "threads": a.threads}
+    cfgs = []
+    if not a.no_baseline:
+        cfgs.append({**base, "impl": "baseline", "dtype": "fp32", "device": "cpu", "repeats": min(a.repeats, 3)})
+    lows = ["bf16"] + (["fp16"] if device == "cuda" else [])
+    for dt in ["fp32", *lows]:
+        cfgs.append({**base, "impl": "tkc", "dtype": dt, "device": device})
+    print(f"tkc bench: DINO {SPECS[a.model].title}, stride 4, load_size 224, layer 9 key, log-binning on, "
+          f"{h}x{w} images, random weights, {a.keypoints} keypoints, median of {a.repeats}")
+    print(f"machine: {machine()}")
+    rows = [_spawn(c) for c in cfgs]
+    ref = next((r for r in rows if r["impl"] == "baseline"), None)
+    print(f"\n{'config':<22}{'describe s':>11}{'match s':>9}{'total s':>9}{'vs baseline':>13}{'peak RSS MB':>13}{'peak GPU MB':>13}")
+    for r in rows:
+        name = f"{r['impl']} {r['dtype']} {r['device']}"
+        ratio = f"{ref['total_s'] / r['total_s']:.1f}x" if ref else "-"
+        gpu = f"{r['peak_cuda_mb']:.0f}" if r["peak_cuda_mb"] is not None else "-"
+        print(f"{name:<22}{r['describe_s']:>11.3f}{r['match_s']:>9.4f}{r['total_s']:>9.3f}{ratio:>13}{r['peak_rss_mb']:>13.0f}{gpu:>13}")
+    print(f"(descriptors {rows[-1]['channels']}-d on a {rows[-1]['grid'][0]}x{rows[-1]['grid'][1]} grid; "
+          f"peak RSS includes ~{rows[-1]['rss_before_mb']:.0f} MB of python+torch+model)")
+    agree = [agreement(a.model, (h, w), a.pairs, a.keypoints, device, lo) for lo in lows]
+    for g in agree:
+        print(f"{g['dtype']} vs fp32 on {a.pairs} image pairs: descriptor cosine mean {g['cos_mean']:.5f}, "
+              f"min {g['cos_min']:.5f}; argmax moved for {g['argmax_moved']}/{g['argmax_total']} keypoints"
+              + (f" (by {g['moved_px_mean']:.1f} px on average)" if g["argmax_moved"] else ""))
+    if a.json:
+        with open(a.json, "w") as f:
+            json.dump({"machine": machine(), "rows": rows, "agreement": agree}, f, indent=2)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
