@@ -58,16 +58,19 @@ def sphere_indentation(h: int, w: int, center_px: tuple[float, float], contact_r
     return np.where(r < ball_radius_mm, np.clip(depth - cap, 0, None), 0.0)
 
 
-def ball_metrics(ball_radius_mm: float = BALL_RADIUS_MM, keep: int = 4) -> tuple[dict[str, float], list[np.ndarray]]:
-    """Metrics of the 24 real ball presses vs their renderings; and ``keep`` picture rows."""
+def ball_metrics(ball_radius_mm: float = BALL_RADIUS_MM, keep: int = 4, every: int = 1) -> tuple[dict[str, float], list[np.ndarray]]:
+    """Metrics of the real ball presses (every ``every``-th of 24) vs their renderings; and ``keep`` picture rows.
+
+    Variants from the same rendering: ``raw`` = without the flat-gel reference (the table as
+    Taxim applies it), ``unswapped`` = red and blue tables in the package file's order.
+    """
     d = np.load(BALLS_FILE)
-    imgs, centers, radii = d["imgs"], d["center_px"], d["radius_px"]
+    idx = list(range(0, len(d["imgs"]), max(1, int(every))))
+    imgs, centers, radii = d["imgs"][idx], d["center_px"][idx], d["radius_px"][idx]
     h, w = imgs.shape[1:3]
     ours = Renderer((h, w), (CALIB_MM_PER_PX, CALIB_MM_PER_PX))
-    raw = Renderer((h, w), (CALIB_MM_PER_PX, CALIB_MM_PER_PX), flat_reference=False)
-    unswapped = Renderer((h, w), (CALIB_MM_PER_PX, CALIB_MM_PER_PX))  # the package file's R/B order
-    unswapped.poly, unswapped.flat = unswapped.poly[:, [2, 1, 0]].contiguous(), unswapped.flat[..., [2, 1, 0]]
     bg = ours.background.numpy()
+    flat = ours.flat.numpy()
     vv, uu = np.mgrid[0:h, 0:w]
     acc: dict[str, list[float]] = {k: [] for k in ("mae_frame", "mae_contact", "mae_contact_background",
                                                     "mae_contact_raw", "mae_frame_raw", "mae_contact_unswapped",
@@ -75,26 +78,28 @@ def ball_metrics(ball_radius_mm: float = BALL_RADIUS_MM, keep: int = 4) -> tuple
     ranges_real, ranges_sim, rows = [], [], []
     for i in range(len(imgs)):
         ind = torch.from_numpy(sphere_indentation(h, w, tuple(centers[i]), radii[i], CALIB_MM_PER_PX, ball_radius_mm)).float()
-        sim = ours.clean(ind).clamp(0, 255).numpy()
-        sim_raw = raw.clean(ind).clamp(0, 255).numpy()
+        diff = ours.contact_diff(ind).numpy()
+        sim = np.clip(bg + diff, 0, 255)
+        sim_raw = np.clip(bg + diff + flat, 0, 255)
+        sim_unswapped = np.clip(bg + diff[..., ::-1], 0, 255)
         real = imgs[i].astype(np.float64)
-        roi = np.hypot(uu - centers[i][0], vv - centers[i][1]) < 1.5 * radii[i]
-        far = np.hypot(uu - centers[i][0], vv - centers[i][1]) > 3.0 * radii[i]
+        rad = np.hypot(uu - centers[i][0], vv - centers[i][1])
+        roi, far = rad < 1.5 * radii[i], rad > 3.0 * radii[i]
         e = np.abs(sim - real)
         acc["mae_frame"].append(e.mean())
         acc["mae_contact"].append(e[roi].mean())
         acc["mae_contact_background"].append(np.abs(bg - real)[roi].mean())
         acc["mae_contact_raw"].append(np.abs(sim_raw - real)[roi].mean())
         acc["mae_frame_raw"].append(np.abs(sim_raw - real).mean())
-        acc["mae_contact_unswapped"].append(np.abs(unswapped.clean(ind).clamp(0, 255).numpy() - real)[roi].mean())
+        acc["mae_contact_unswapped"].append(np.abs(sim_unswapped - real)[roi].mean())
         dr, ds = (real - bg)[roi], (sim - bg)[roi]
         acc["corr_contact"].append(float(np.corrcoef(dr.ravel(), ds.ravel())[0, 1]))
         acc["flat_offset"].append(float(np.abs((sim - real)[far].mean(0)).max()))
         ranges_real.append(np.percentile(dr, [1, 99], axis=0))
         ranges_sim.append(np.percentile(ds, [1, 99], axis=0))
         if len(rows) < keep and i % max(1, len(imgs) // keep) == 0:
-            diff = np.clip(np.abs(sim - real) * 4, 0, 255)
-            rows.append(np.concatenate([real, sim, diff], 1).astype(np.uint8))
+            err = np.clip(np.abs(sim - real) * 4, 0, 255)
+            rows.append(np.concatenate([real, sim, err], 1).astype(np.uint8))
     m = {f"balls.{k}": float(np.mean(v)) for k, v in acc.items()}
     m["balls.mae_contact_vs_background"] = m["balls.mae_contact"] / m["balls.mae_contact_background"]
     rr, rs = np.mean(ranges_real, 0), np.mean(ranges_sim, 0)  # [2, 3]
@@ -210,9 +215,10 @@ def _label(img: np.ndarray, text: str) -> np.ndarray:
     return img
 
 
-def run(real: str | None = None, out: str | None = "sim_check.png", ball_radius_mm: float = BALL_RADIUS_MM) -> dict[str, Any]:
+def run(real: str | None = None, out: str | None = "sim_check.png", ball_radius_mm: float = BALL_RADIUS_MM,
+        every: int = 1) -> dict[str, Any]:
     """Compute every metric; write the side-by-side picture to ``out`` (if given)."""
-    bm, ball_rows = ball_metrics(ball_radius_mm)
+    bm, ball_rows = ball_metrics(ball_radius_mm, every=every)
     sm, bg_rows = sensor_metrics(find_real_dir(real))
     cm, obj_rows = cost_metrics()
     metrics = {**bm, **sm, **cm}
@@ -245,14 +251,15 @@ def _fmt(v: Any) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``tkc sim-check [--real DIR] [--out PNG] [--json FILE] [--ball-radius-mm R]``; exit 1 if a bound fails."""
+    """``tkc sim-check [--real DIR] [--out PNG] [--json FILE] [--ball-radius-mm R] [--every N]``; exit 1 if a bound fails."""
     ap = argparse.ArgumentParser(prog="tkc sim-check", description=__doc__.split("\n")[0])
     ap.add_argument("--real", default=None, help="folder of real GelSight Mini images (default: shared/data/gelsight_mini)")
     ap.add_argument("--out", default="sim_check.png", help="side-by-side picture (PNG)")
     ap.add_argument("--json", default=None, help="write the metrics here")
     ap.add_argument("--ball-radius-mm", type=float, default=BALL_RADIUS_MM)
+    ap.add_argument("--every", type=int, default=1, help="use every N-th of the 24 ball presses (faster)")
     args = ap.parse_args(argv)
-    metrics = run(args.real, args.out, args.ball_radius_mm)
+    metrics = run(args.real, args.out, args.ball_radius_mm, args.every)
     for k, v in metrics.items():
         bound = BOUNDS.get(k)
         print(f"{k:40s} {_fmt(v)}" + (f"   bound [{bound[0]}, {bound[1]}]" if bound else ""))

@@ -243,7 +243,7 @@ class Text:
     center_mm: tuple[float, float] = (0.0, 0.0)
     chamfer_mm: float = 0.3
     thickness_mm: float = 5.0
-    resolution_mm: float = 0.02
+    resolution_mm: float = 0.03
 
     def __post_init__(self) -> None:
         arr = text_height_map(self.text, self.char_height_mm, self.resolution_mm, self.relief_mm,

@@ -146,6 +146,20 @@ def load_background(spec: str, image_size: tuple[int, int], calib: TaximCalibrat
     return np.ascontiguousarray(img, dtype=np.uint8)
 
 
+@lru_cache(maxsize=8)
+def _background(spec: str, image_size: tuple[int, int], mm_per_px: tuple[float, float],
+                calibration_file: str | None) -> torch.Tensor:
+    """The renderer's background ``[H, W, 3]`` float: Taxim's clean-up of the no-contact frame
+    (15 % of a blurred copy mixed in, except at dark specks)."""
+    c = load_calibration(calibration_file)
+    f0 = torch.from_numpy(load_background(spec, image_size, c).astype(np.float32)).permute(2, 0, 1)
+    s = c.background_sigma_mm
+    fb = blur(f0, (s / mm_per_px[0], s / mm_per_px[1]))
+    keep = (fb - f0).mean(0, keepdim=True) >= c.background_diff_threshold
+    m = c.background_mix
+    return torch.where(keep, f0, m * fb + (1 - m) * f0).permute(1, 2, 0).contiguous()
+
+
 class Renderer:
     """Taxim renderer at the adapter's resolution with a realistic noise model.
 
@@ -164,6 +178,9 @@ class Renderer:
         mjpg_quality: 1..100 = JPEG round trip at that quality (the camera streams MJPG); 0 = off.
         calibration_file: another ``.npz`` written by ``tools/sim_taxim_data.py``.
     """
+
+    #: recorded with generated datasets; bump when the rendered images change.
+    version = "taxim-mini-1"
 
     def __init__(self, image_size=(240, 320), mm_per_px=(0.0634, 0.0634), background: str = "taxim_mini",
                  flat_reference: bool = True, deform: bool = True, contact_gain: float = 1.0,
@@ -188,18 +205,8 @@ class Renderer:
         x, y = uu.reshape(-1), vv.reshape(-1)
         self.features = torch.stack([x * x, y * y, x * y, x, y, torch.ones_like(x)], -1).float()  # [HW, 6]
         self.flat = self._lookup(torch.zeros(self.h * self.w, dtype=torch.long) + self._bin(torch.zeros(1), torch.zeros(1)))
-        self.background = torch.from_numpy(self._clean_background(load_background(background, (self.h, self.w), c)))
+        self.background = _background(background, (self.h, self.w), (self.su, self.sv), calibration_file).clone()
         self._capture: tuple[torch.Tensor, float] | None = None
-
-    # ----- background -----
-    def _clean_background(self, bg: np.ndarray) -> np.ndarray:
-        """Taxim's clean-up: mix in 15 % of a blurred copy except at dark specks. Float ``[H, W, 3]``."""
-        f0 = torch.from_numpy(bg.astype(np.float32)).permute(2, 0, 1)
-        s = self.calib.background_sigma_mm
-        fb = blur(f0, (s / self.su, s / self.sv))
-        keep = (fb - f0).mean(0, keepdim=True) >= self.calib.background_diff_threshold
-        m = self.calib.background_mix
-        return torch.where(keep, f0, m * fb + (1 - m) * f0).permute(1, 2, 0).numpy()
 
     # ----- optics -----
     @staticmethod
