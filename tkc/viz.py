@@ -121,7 +121,11 @@ def error_distribution_plot(errors: Mapping[str, Sequence[float]], path: str | P
     data = [d[np.isfinite(d)] for d in data]
     fig, ax = plt.subplots(figsize=(8, 0.5 * len(labels) + 1.6))
     try:
-        ax.boxplot([d if d.size else [np.nan] for d in data], vert=False, showfliers=False)
+        boxes = [d if d.size else [np.nan] for d in data]
+        try:
+            ax.boxplot(boxes, orientation="horizontal", showfliers=False)  # matplotlib >= 3.10
+        except TypeError:
+            ax.boxplot(boxes, vert=False, showfliers=False)
         rng = np.random.default_rng(0)
         for i, d in enumerate(data, start=1):
             ax.scatter(d, i + rng.uniform(-0.15, 0.15, d.size), s=6, alpha=0.4, color="tab:blue")

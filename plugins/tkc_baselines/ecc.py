@@ -47,30 +47,49 @@ class EccRegistration(Correspondence):
         self.init, self.levels, self.iterations, self.eps, self.blur_sigma = init, int(levels), int(iterations), float(eps), float(blur_sigma)
 
     def register(self, goal: Image, current: Image) -> tuple[np.ndarray, float]:
-        """The 2x3 warp ``W`` with ``goal(x) ~ current(W x)`` (pixels) and the ECC coefficient."""
+        """The 2x3 warp ``W`` with ``goal(x) ~ current(W x)`` (pixels) and the ECC coefficient.
+
+        With ``init="phase"`` the pyramid starts from the phase-correlation shift; if that ends
+        below a correlation of 0.9 (phase correlation is not rotation-invariant) it is also run
+        from the identity and the better result is kept.
+        """
         g, c = _gray(goal, self.blur_sigma), _gray(current, self.blur_sigma)
-        warp = np.eye(2, 3, dtype=np.float32)
-        if self.init == "phase":
-            win = _hann_window(g.shape)
-            (dx, dy), _ = cv2.phaseCorrelate(g.astype(np.float64), c.astype(np.float64), win.astype(np.float64))
-            warp[:, 2] = (dx, dy)
         pyr_g, pyr_c = [g], [c]
         for _ in range(self.levels - 1):
             pyr_g.append(cv2.pyrDown(pyr_g[-1]))
             pyr_c.append(cv2.pyrDown(pyr_c[-1]))
+        starts = []
+        if self.init == "phase":
+            win = _hann_window(g.shape).astype(np.float64)
+            (dx, dy), _ = cv2.phaseCorrelate(g.astype(np.float64), c.astype(np.float64), win)
+            w0 = np.eye(2, 3, dtype=np.float32)
+            w0[:, 2] = (dx, dy)
+            starts.append(w0)
+        starts.append(np.eye(2, 3, dtype=np.float32))
+        best = (starts[0].astype(np.float64), -1.0)
+        for w0 in starts:
+            warp, rho = self._pyramid(pyr_g, pyr_c, w0)
+            if rho > best[1]:
+                best = (warp, rho)
+            if best[1] >= 0.9:
+                break
+        return best[0], max(best[1], 0.0)
+
+    def _pyramid(self, pyr_g: list[np.ndarray], pyr_c: list[np.ndarray], warp: np.ndarray) -> tuple[np.ndarray, float]:
         crit = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, self.iterations, self.eps)
-        rho = 0.0
+        rho = -1.0
+        warp = warp.copy()
         for lvl in range(self.levels - 1, -1, -1):
             s = 2.0 ** lvl
             w = warp.copy()
             w[:, 2] /= s
             try:
-                rho, w = cv2.findTransformECC(pyr_g[lvl], pyr_c[lvl], w, cv2.MOTION_EUCLIDEAN, crit, None, 1)
+                r, w = cv2.findTransformECC(pyr_g[lvl], pyr_c[lvl], w, cv2.MOTION_EUCLIDEAN, crit, None, 1)
             except cv2.error:
                 continue  # keep the previous level's warp when ECC does not converge
             w[:, 2] *= s
-            warp = w
-        return warp.astype(np.float64), float(rho)
+            warp, rho = w, float(r) if lvl == 0 else rho
+        return warp.astype(np.float64), rho
 
     def match(self, goal: DenseDescriptors, current: DenseDescriptors, goal_uv: np.ndarray) -> Matches:
         if goal.image is None or current.image is None:

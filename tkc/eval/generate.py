@@ -28,8 +28,6 @@ def _git_commit(path: Path) -> str:
 def renderer_info(sensor: Any, sensor_cfg: Mapping[str, Any]) -> dict[str, Any]:
     """What rendered the images: the sensor class, its renderer class and options, the tkc_sim
     version and (in a git checkout) the last commit touching the simulator."""
-    import tkc
-
     mod = type(sensor).__module__.split(".")[0]
     info: dict[str, Any] = {"sensor": f"{type(sensor).__module__}.{type(sensor).__qualname__}",
                             "options": {k: v for k, v in dict(sensor_cfg).items() if k != "calibration"}}
@@ -46,7 +44,7 @@ def renderer_info(sensor: Any, sensor_cfg: Mapping[str, Any]) -> dict[str, Any]:
         info["package"] = f"{mod} (tkc {metadata.version('tkc')})"
     except Exception:
         info["package"] = mod
-    repo = Path(tkc.__file__).resolve().parent.parent
+    repo = Path(__file__).resolve().parents[2]  # tkc/eval/generate.py -> the checkout, if any
     if (repo / ".git").exists():
         info["sim_commit"] = _git_commit(repo)
     return info

@@ -221,9 +221,15 @@ def write_tables(dirs: Sequence[str | Path], out_dir: str | Path, gross_mm: floa
         suffix = "" if len(kinds) == 1 else f"_{kind}"
         key_cols = _key_columns(krows)
         metric_cols = [*EVAL_COLUMNS, "gross_mm", "jobs", "failed"] if kind == "eval" else list(RUN_COLUMNS)
+        common = ""
+        if "config" in key_cols and len({t.get("config", "") for t in table}) == 1:
+            common = str(table[0].get("config", ""))  # the same extra overrides in every row: say it once
+            key_cols = [c for c in key_cols if c != "config"]
         cols = [*key_cols, *[c for c in metric_cols if any(c in t for t in table)]]
-        csv_p = write_csv(table, out_dir / f"table{suffix}.csv", cols)
+        csv_p = write_csv(table, out_dir / f"table{suffix}.csv", [*cols, *(["config"] if common else [])])
         md = markdown(table, cols)
+        if common:
+            md = f"settings of every row: `{common}`\n\n{md}"
         title = "offline accuracy (tkc eval)" if kind == "eval" else "closed loop (tkc run), over seeds"
         md_p = out_dir / f"table{suffix}.md"
         md_p.write_text(f"# {title}\n\n{md}")
