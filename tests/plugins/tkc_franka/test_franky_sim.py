@@ -44,3 +44,34 @@ def test_relative_moves_read_back_and_grasp_release(sim):
         assert r.gripper_width_mm() == pytest.approx(30.0, abs=5.0)
         r.release()
         assert r.gripper_width_mm() > 60.0
+
+
+def test_tkc_record_drives_the_protocol_simulator_and_returns_to_the_reference(sim, tmp_path):
+    """`tkc record` on the hardware path (replay sensor, franka robot) against franky-sim: truth
+    from the kinematics, moves split under the step bound, the gripper back at the start."""
+    import numpy as np
+
+    from tkc.demo import Demonstration, write_image
+    from tkc.eval.dataset import read_dataset
+    from tkc_hwtools import record_cmd
+
+    rng = np.random.default_rng(0)
+    for i in range(2):
+        write_image(tmp_path / "frames" / f"{i:03d}.png", rng.integers(0, 255, (240, 320, 3), dtype=np.uint8))
+    Demonstration(rng.integers(0, 255, (240, 320, 3), dtype=np.uint8), [[100, 100], [220, 150]], 30.0).save(
+        tmp_path / "demo")
+    probe = FrankaRobot(ip=sim.host)
+    with probe:
+        start = probe.ee_pose()
+    rc = record_cmd.main(["--out", str(tmp_path / "ds"), "--demo", str(tmp_path / "demo"), "--trials", "2",
+                          "sensor=replay", f"sensor.source={tmp_path / 'frames'}", "robot=franka",
+                          f"robot.ip={sim.host}", "robot.relative_dynamics_factor=0.3", "robot.max_step_mm=4.5"])
+    assert rc == 0
+    t = read_dataset(tmp_path / "ds").truth()
+    assert t.shape == (2, 3) and np.all(np.abs(t[:, :2]) <= 5.2) and np.abs(t[:, :2]).max() > 0.5
+    assert np.all(np.abs(t[:, 2]) < 0.2)
+    with probe:
+        end = probe.ee_pose()
+    # back at the start (the last trial was ~4.5 mm away); franky-sim's idle arm settles by up to
+    # ~0.5 mm between client sessions, so this is a return check, not a precision check
+    assert np.linalg.norm(end[:3, 3] - start[:3, 3]) * 1000 < 1.0
