@@ -147,54 +147,87 @@ def _rss_mb() -> float:
     return float("nan")
 
 
+def _load() -> str:
+    try:
+        return " ".join(open("/proc/loadavg").read().split()[:3])
+    except OSError:
+        return "?"
+
+
 def _matcher():
     from tkc_classic.argmax import ArgmaxCorrespondence
 
     return ArgmaxCorrespondence(keep_heatmaps=False)
 
 
-def run_one(cfg: dict[str, Any]) -> dict[str, Any]:
-    """Time describe(current) + match(K keypoints) for one configuration, in this process."""
-    torch.set_num_threads(cfg["threads"]) if cfg.get("threads") else None
-    h, w = cfg["size"]
+def _build(cfg: dict[str, Any]) -> Any:
     vit = random_vit(cfg["model"])
     if cfg["impl"] == "baseline":
-        desc = BaselineDescriptor(vit)
-    else:
-        desc = DinoDescriptor.from_vit(vit, dtype=cfg["dtype"], device=cfg["device"])
+        return BaselineDescriptor(vit)
+    return DinoDescriptor.from_vit(vit, dtype=cfg["dtype"], device=cfg["device"])
+
+
+def _sync(cfg: dict[str, Any]) -> None:
+    if cfg["device"] == "cuda":
+        torch.cuda.synchronize()
+
+
+def _time_one(cfg: dict[str, Any], desc: Any, goal: Any, image: np.ndarray, uv: np.ndarray, match: Any) -> tuple[float, float]:
+    """Seconds to describe one current image and to match the keypoints."""
+    _sync(cfg)
+    t0 = time.perf_counter()
+    cur = desc.describe([image])[0]
+    _sync(cfg)
+    t1 = time.perf_counter()
+    match.match(goal, cur, uv)
+    _sync(cfg)
+    return t1 - t0, time.perf_counter() - t1
+
+
+def memory_one(cfg: dict[str, Any]) -> dict[str, Any]:
+    """Peak memory of one configuration in this (fresh) process: goal + one current image + match."""
+    if cfg.get("threads"):
+        torch.set_num_threads(cfg["threads"])
+    h, w = cfg["size"]
+    desc = _build(cfg)
     imgs = sensor_images(2, h, w)
-    uv = keypoints(cfg["keypoints"], h, w)
-    match = _matcher()
-    sync = torch.cuda.synchronize if cfg["device"] == "cuda" else (lambda: None)
     if cfg["device"] == "cuda":
         torch.cuda.reset_peak_memory_stats()
     rss0 = _rss_mb()
-    goal = desc.describe([imgs[0]])[0]  # once per task; also the warm-up
-    t_desc, t_match = [], []
-    for _ in range(cfg["repeats"]):
-        sync()
-        t0 = time.perf_counter()
-        cur = desc.describe([imgs[1]])[0]
-        sync()
-        t1 = time.perf_counter()
-        match.match(goal, cur, uv)
-        sync()
-        t_desc.append(t1 - t0)
-        t_match.append(time.perf_counter() - t1)
-    tot = [a + b for a, b in zip(t_desc, t_match)]
+    goal = desc.describe([imgs[0]])[0]
+    _time_one(cfg, desc, goal, imgs[1], keypoints(cfg["keypoints"], h, w), _matcher())
     return {
-        **cfg,
-        "describe_s": statistics.median(t_desc),
-        "match_s": statistics.median(t_match),
-        "total_s": statistics.median(tot),
-        "total_min_s": min(tot),
         "rss_before_mb": rss0,
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
         "peak_cuda_mb": torch.cuda.max_memory_allocated() / 2**20 if cfg["device"] == "cuda" else None,
         "channels": int(goal.desc.shape[0]),
         "grid": list(goal.grid_shape),
-        "threads": torch.get_num_threads(),
     }
+
+
+def timing(cfgs: list[dict[str, Any]], rounds: int) -> list[dict[str, Any]]:
+    """Per configuration: median seconds over ``rounds`` rounds; within a round the configurations
+    run one after another on the same current image, so load changes on a shared machine hit
+    them alike (the ratio is taken per round)."""
+    h, w = cfgs[0]["size"]
+    imgs = sensor_images(2, h, w)
+    uv = keypoints(cfgs[0]["keypoints"], h, w)
+    match = _matcher()
+    models = [_build(c) for c in cfgs]
+    goals = [m.describe([imgs[0]])[0] for m in models]  # once per task; also the warm-up
+    runs: list[list[tuple[float, float]]] = [[] for _ in cfgs]
+    for _ in range(rounds):
+        for i, (c, m, g) in enumerate(zip(cfgs, models, goals)):
+            runs[i].append(_time_one(c, m, g, imgs[1], uv, match))
+    out = []
+    for c, r in zip(cfgs, runs):
+        tot = [a + b for a, b in r]
+        out.append({**c, "describe_s": statistics.median(a for a, _ in r), "match_s": statistics.median(b for _, b in r),
+                    "total_s": statistics.median(tot), "total_min_s": min(tot), "totals_s": tot})
+    base = next((i for i, c in enumerate(cfgs) if c["impl"] == "baseline"), None)
+    for o in out:
+        o["speedup"] = statistics.median(b / t for b, t in zip(out[base]["totals_s"], o["totals_s"])) if base is not None else None
+    return out
 
 
 def agreement(model: str, size: tuple[int, int], pairs: int, k: int, device: str, low: str) -> dict[str, float]:
@@ -252,7 +285,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="tkc bench", description=__doc__.split("\n\n")[0])
     ap.add_argument("--model", default="vits8", choices=sorted(SPECS))
     ap.add_argument("--size", default="240x320", help="sensor image HxW (px)")
-    ap.add_argument("--repeats", type=int, default=5, help="timed current images per configuration")
+    ap.add_argument("--repeats", type=int, default=3, help="timed rounds (one current image per configuration each)")
     ap.add_argument("--keypoints", type=int, default=2)
     ap.add_argument("--pairs", type=int, default=8, help="image pairs for the agreement check")
     ap.add_argument("--device", default="cpu", choices=("cpu", "cuda", "auto"))
@@ -262,30 +295,32 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--worker", default=None, help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
     if a.worker:
-        print(json.dumps(run_one(json.loads(a.worker))))
+        print(json.dumps(memory_one(json.loads(a.worker))))
         return 0
     h, w = (int(s) for s in a.size.lower().split("x"))
     device = "cuda" if a.device == "cuda" or (a.device == "auto" and torch.cuda.is_available()) else "cpu"
     base = {"model": a.model, "size": [h, w], "repeats": a.repeats, "keypoints": a.keypoints, "threads": a.threads}
     cfgs = []
     if not a.no_baseline:
-        cfgs.append({**base, "impl": "baseline", "dtype": "fp32", "device": "cpu", "repeats": min(a.repeats, 3)})
+        cfgs.append({**base, "impl": "baseline", "dtype": "fp32", "device": "cpu"})
     lows = ["bf16"] + (["fp16"] if device == "cuda" else [])
     for dt in ["fp32", *lows]:
         cfgs.append({**base, "impl": "tkc", "dtype": dt, "device": device})
     print(f"tkc bench: DINO {SPECS[a.model].title}, stride 4, load_size 224, layer 9 key, log-binning on, "
-          f"{h}x{w} images, random weights, {a.keypoints} keypoints, median of {a.repeats}")
-    print(f"machine: {machine()}")
-    rows = [_spawn(c) for c in cfgs]
-    ref = next((r for r in rows if r["impl"] == "baseline"), None)
-    print(f"\n{'config':<22}{'describe s':>11}{'match s':>9}{'total s':>9}{'vs baseline':>13}{'peak RSS MB':>13}{'peak GPU MB':>13}")
+          f"{h}x{w} images, random weights, {a.keypoints} keypoints, {a.repeats} rounds")
+    print(f"machine: {machine()}; load average {_load()}")
+    mem = [_spawn(c) for c in cfgs]
+    rows = [{**r, **m} for r, m in zip(timing(cfgs, a.repeats), mem)]
+    print(f"\n{'config':<22}{'describe s':>11}{'match s':>9}{'total s':>9}{'min s':>8}{'speed-up':>10}{'peak RSS MB':>13}{'peak GPU MB':>13}")
     for r in rows:
         name = f"{r['impl']} {r['dtype']} {r['device']}"
-        ratio = f"{ref['total_s'] / r['total_s']:.1f}x" if ref else "-"
+        ratio = f"{r['speedup']:.1f}x" if r["speedup"] else "-"
         gpu = f"{r['peak_cuda_mb']:.0f}" if r["peak_cuda_mb"] is not None else "-"
-        print(f"{name:<22}{r['describe_s']:>11.3f}{r['match_s']:>9.4f}{r['total_s']:>9.3f}{ratio:>13}{r['peak_rss_mb']:>13.0f}{gpu:>13}")
-    print(f"(descriptors {rows[-1]['channels']}-d on a {rows[-1]['grid'][0]}x{rows[-1]['grid'][1]} grid; "
-          f"peak RSS includes ~{rows[-1]['rss_before_mb']:.0f} MB of python+torch+model)")
+        print(f"{name:<22}{r['describe_s']:>11.3f}{r['match_s']:>9.4f}{r['total_s']:>9.3f}{r['total_min_s']:>8.3f}{ratio:>10}"
+              f"{r['peak_rss_mb']:>13.0f}{gpu:>13}")
+    print(f"(total = describe + match of one current image; speed-up = median over rounds of baseline/this; "
+          f"descriptors {rows[-1]['channels']}-d on a {rows[-1]['grid'][0]}x{rows[-1]['grid'][1]} grid; peak RSS "
+          f"includes ~{rows[-1]['rss_before_mb']:.0f} MB of python+torch+model; load average {_load()})")
     agree = [agreement(a.model, (h, w), a.pairs, a.keypoints, device, lo) for lo in lows]
     for g in agree:
         print(f"{g['dtype']} vs fp32 on {a.pairs} image pairs: descriptor cosine mean {g['cos_mean']:.5f}, "

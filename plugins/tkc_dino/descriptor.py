@@ -134,7 +134,7 @@ class DinoDescriptor(DescriptorModel):
         rh, rw = resized_size(height, width, self.load_size)
         return self.vit.grid(rh, rw, self.stride)
 
-    @torch.inference_mode()
+    @torch.no_grad()  # not inference_mode: callers may modify the returned tensors
     def describe(self, images: Sequence[Image]) -> list[DenseDescriptors]:
         """Describe uint8 ``[H, W, 3]`` RGB images; images of equal size share a forward pass."""
         if isinstance(images, torch.Tensor) or (hasattr(images, "ndim") and getattr(images, "ndim") == 3):
