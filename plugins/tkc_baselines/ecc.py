@@ -15,10 +15,13 @@ from tkc.interfaces import Correspondence
 from tkc.types import DenseDescriptors, Image, Matches
 
 
-def _gray(img: Image, sigma: float) -> np.ndarray:
+def _gray(img: Image, sigma: float, highpass_sigma: float = 0.0) -> np.ndarray:
+    """Gray float32 in [0, 1], blurred by ``sigma`` px, minus its ``highpass_sigma`` blur (if > 0)."""
     g = cv2.cvtColor(np.ascontiguousarray(img), cv2.COLOR_RGB2GRAY).astype(np.float32) / 255.0
     if sigma > 0:
         g = cv2.GaussianBlur(g, (0, 0), sigma)
+    if highpass_sigma > 0:
+        g = g - cv2.GaussianBlur(g, (0, 0), highpass_sigma)
     return g
 
 
@@ -36,15 +39,19 @@ class EccRegistration(Correspondence):
         iterations: most ECC iterations per level.
         eps: ECC convergence threshold.
         blur_sigma: Gaussian pre-blur in pixels.
+        highpass_sigma: subtract a blur of this many pixels first (0 = off). The gel's static
+            illumination does not move with the object and otherwise dominates the registration
+            (it then finds no shift at all).
     """
 
     def __init__(self, init: str = "phase", levels: int = 3, iterations: int = 100, eps: float = 1e-5,
-                 blur_sigma: float = 1.5) -> None:
+                 blur_sigma: float = 1.5, highpass_sigma: float = 4.0) -> None:
         if init not in ("phase", "identity"):
             raise ConfigError(f"ecc init must be 'phase' or 'identity', got {init!r}")
         if levels < 1 or iterations < 1:
             raise ConfigError(f"ecc levels and iterations must be >= 1, got {levels}, {iterations}")
         self.init, self.levels, self.iterations, self.eps, self.blur_sigma = init, int(levels), int(iterations), float(eps), float(blur_sigma)
+        self.highpass_sigma = float(highpass_sigma)
 
     def register(self, goal: Image, current: Image) -> tuple[np.ndarray, float]:
         """The 2x3 warp ``W`` with ``goal(x) ~ current(W x)`` (pixels) and the ECC coefficient.
@@ -53,7 +60,7 @@ class EccRegistration(Correspondence):
         below a correlation of 0.9 (phase correlation is not rotation-invariant) it is also run
         from the identity and the better result is kept.
         """
-        g, c = _gray(goal, self.blur_sigma), _gray(current, self.blur_sigma)
+        g, c = _gray(goal, self.blur_sigma, self.highpass_sigma), _gray(current, self.blur_sigma, self.highpass_sigma)
         pyr_g, pyr_c = [g], [c]
         for _ in range(self.levels - 1):
             pyr_g.append(cv2.pyrDown(pyr_g[-1]))

@@ -128,7 +128,7 @@ def match_main(argv: Sequence[str]) -> int:
         "Extra arguments are config overrides, e.g. descriptor=ncc solver=two_point sensor=gelsight_mini.")
     p.add_argument("goal")
     p.add_argument("current")
-    p.add_argument("--keypoints", "-k", nargs="+", type=_keypoint, required=True, metavar="U,V",
+    p.add_argument("--keypoints", "-k", nargs="+", required=True, metavar="U,V",
                    help="goal keypoints in pixels of GOAL")
     p.add_argument("--descriptor"), p.add_argument("--correspondence"), p.add_argument("--solver")
     p.add_argument("--out", default="match.png", help="figure path (heatmaps go to <stem>_heatmaps.png)")
@@ -137,6 +137,11 @@ def match_main(argv: Sequence[str]) -> int:
     bad = [o for o in overrides if o.startswith("-")]
     if bad:
         raise ConfigError(f"unknown option(s) {bad}; see 'tkc match --help'")
+    overrides += [k for k in a.keypoints if "=" in k]  # overrides written right after the keypoints
+    try:
+        keypoints = [_keypoint(k) for k in a.keypoints if "=" not in k]
+    except argparse.ArgumentTypeError as e:
+        raise InputError(str(e)) from None
     for g in ("descriptor", "correspondence", "solver"):
         if getattr(a, g):
             overrides.append(f"{g}={getattr(a, g)}")
@@ -147,7 +152,7 @@ def match_main(argv: Sequence[str]) -> int:
         from tkc.geometry import SensorCalibration
 
         calib = SensorCalibration.from_config({**calib.as_dict(), "image_size": list(goal.shape[:2])})
-    demo = Demonstration(image=goal, keypoints_uv=np.asarray(a.keypoints), gripper_width_mm=0.0, calibration=calib)
+    demo = Demonstration(image=goal, keypoints_uv=np.asarray(keypoints), gripper_width_mm=0.0, calibration=calib)
     pipe = build_pipeline(cfg, BuildContext(task=cfg.get("task") or {}, calibration=calib))
     pipe.set_goal(demo)
     est = pipe.estimate(cur)

@@ -168,8 +168,10 @@ def evaluate(cfg: Mapping[str, Any], dataset: Dataset, out_dir: str | Path, extr
                      "scores": json.dumps(np.round(est.matches.scores, 4).tolist()),
                      "current_uv": json.dumps(np.round(est.matches.current_uv, 3).tolist())})
     err_mm, err_deg = trial_errors(preds, truth)
-    for r, e, a in zip(rows, err_mm, err_deg):
-        r["error_mm"], r["error_deg"] = round(float(e), 5), round(float(a), 5)
+    h, w = demo.image_size
+    visible = np.array([_in_view(true_current_uv(t.offset, goal_uv, demo.calibration), h, w) for t in dataset.trials])
+    for r, e, a, vis in zip(rows, err_mm, err_deg, visible):
+        r["error_mm"], r["error_deg"], r["visible"] = round(float(e), 5), round(float(a), 5), bool(vis)
     write_predictions(out / "predictions.csv", rows)
     metrics = summarize(err_mm, err_deg, gross)
 
@@ -205,12 +207,25 @@ def evaluate(cfg: Mapping[str, Any], dataset: Dataset, out_dir: str | Path, extr
         "mean_abs_x_mm": round(float(np.abs(preds[:, 0] - truth[:, 0]).mean()), 5),
         "mean_abs_z_mm": round(float(np.abs(preds[:, 1] - truth[:, 1]).mean()), 5),
         "confident_rate": round(float(np.mean([e.confident for e in estimates])), 5),
+        **visible_metrics(err_mm, visible),
         "describe_ms": round(1000 * float(np.mean(arrays["describe_s"])), 3),
         "match_ms": round(1000 * float(np.mean(arrays["match_s"])), 3),
         "cache": cache_state, "figures": figures, "wall_s": round(time.perf_counter() - t_start, 3),
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     return summary
+
+
+def _in_view(uv: np.ndarray, h: int, w: int) -> bool:
+    return bool(((uv[:, 0] >= 0) & (uv[:, 0] <= w - 1) & (uv[:, 1] >= 0) & (uv[:, 1] <= h - 1)).all())
+
+
+def visible_metrics(err_mm: np.ndarray, visible: np.ndarray) -> dict[str, float]:
+    """``visible_rate``: fraction of trials whose keypoints all truly lie inside the current image;
+    ``d_error_visible_mm``: eq. (1) over those trials only (NaN if none)."""
+    e, v = np.asarray(err_mm, dtype=np.float64), np.asarray(visible, dtype=bool)
+    return {"visible_rate": round(float(v.mean()), 5) if v.size else math.nan,
+            "d_error_visible_mm": round(float(e[v].mean()), 5) if v.any() else math.nan}
 
 
 def rescore(job_dir: str | Path, gross_mm: float) -> dict[str, Any]:
@@ -225,6 +240,8 @@ def rescore(job_dir: str | Path, gross_mm: float) -> dict[str, Any]:
     truth = np.array([[r["true_x_mm"], r["true_z_mm"], r["true_theta_deg"]] for r in rows]).reshape(-1, 3)
     e, a = trial_errors(pred, truth)
     m = summarize(e, a, gross_mm)
+    if rows and "visible" in rows[0]:
+        m.update(visible_metrics(e, np.array([r["visible"] for r in rows], dtype=bool)))
     s.update({k: (round(v, 5) if isinstance(v, float) and math.isfinite(v) else v) for k, v in m.items()})
     (job / "summary.json").write_text(json.dumps(s, indent=2))
     return s

@@ -21,9 +21,11 @@ from tkc.eval.metrics import GROSS_MM, LOOP_METRICS, aggregate, summarize
 CHOICE_GROUPS = ("task", "descriptor", "correspondence", "solver", "sensor", "robot")
 ALWAYS = ("task", "descriptor", "correspondence", "solver")
 EVAL_COLUMNS = ("n", "d_error_mm", "d_error_std_mm", "median_mm", "p95_mm", "max_mm", "angle_error_deg",
-                "gross_failure_rate", "confident_rate", "describe_ms")
+                "gross_failure_rate", "visible_rate", "d_error_visible_mm", "confident_rate", "describe_ms")
 RUN_COLUMNS = ("n_seeds", "success_rate", "success_std", "iterations_mean", "iterations_std", "final_error_mm_mean",
                "final_error_mm_std", "final_error_deg_mean", "errors")
+#: overrides that do not change any result: not part of a configuration's identity.
+NO_EFFECT = ("eval.cache_dir", "eval.progress", "eval.figures", "eval.batch_size", "hydra.")
 JOB_METRICS = ("status", "success", "converged", "iterations", "initial_error_mm", "final_error_mm", "final_error_deg",
                "d_error_mm", "d_error_std_mm", "median_mm", "p95_mm", "max_mm", "angle_error_deg",
                "gross_failure_rate", "n", "wall_s", "error")
@@ -63,7 +65,7 @@ def job_rows(dirs: Iterable[str | Path]) -> list[dict[str, Any]]:
             overrides = [str(o) for o in s.get("overrides", [])]
             choices = dict(s.get("choices") or {})
             other = [o for o in overrides if (k := o.split("=", 1)[0].lstrip("+~")) != "seed"
-                     and k not in choices and k not in CHOICE_GROUPS]
+                     and k not in choices and k not in CHOICE_GROUPS and not k.startswith(NO_EFFECT)]
             row: dict[str, Any] = {"job": str(p.parent.relative_to(d)) if p.parent != d else p.parent.name,
                                    "kind": s.get("kind", "run"), "_dir": str(p.parent)}
             for g in CHOICE_GROUPS:
@@ -99,22 +101,28 @@ def _key_columns(rows: Sequence[Mapping[str, Any]]) -> list[str]:
             cols.append(g)
     if any(r.get("config") for r in rows):
         cols.append("config")
-    if len({str(r.get("dataset", "")) for r in rows}) > 1:
+    by_task: dict[str, set[str]] = {}
+    for r in rows:
+        by_task.setdefault(str(r.get("task", "")), set()).add(str(r.get("dataset", "")))
+    if any(len(v) > 1 for v in by_task.values()):  # several datasets of one task: say which
         cols.append("dataset")
     return cols
 
 
-def _pooled_errors(jobs: Sequence[Mapping[str, Any]]) -> tuple[np.ndarray, np.ndarray]:
+def _pooled_errors(jobs: Sequence[Mapping[str, Any]]) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """Per-trial errors (mm, deg) and visibility (None if not recorded) of all jobs' predictions."""
     from tkc.eval.cache import read_predictions
 
-    e, a = [], []
+    e, a, v = [], [], []
     for j in jobs:
         p = Path(j["_dir"]) / "predictions.csv"
         if p.is_file():
             for r in read_predictions(p):
                 e.append(r["error_mm"])
                 a.append(r["error_deg"])
-    return np.asarray(e, dtype=np.float64), np.asarray(a, dtype=np.float64)
+                v.append(r.get("visible"))
+    vis = None if any(x is None for x in v) else np.asarray(v, dtype=bool)
+    return np.asarray(e, dtype=np.float64), np.asarray(a, dtype=np.float64), vis
 
 
 def configurations(rows: Sequence[Mapping[str, Any]], gross_mm: float | None = None) -> tuple[list[dict[str, Any]], dict[str, np.ndarray]]:
@@ -131,11 +139,15 @@ def configurations(rows: Sequence[Mapping[str, Any]], gross_mm: float | None = N
         if kind == "eval":
             ok = [j for j in jobs if j["_summary"].get("status") == "ok"]
             thr = gross_mm if gross_mm is not None else float(ok[0]["_summary"].get("gross_mm", GROSS_MM)) if ok else GROSS_MM
-            e, a = _pooled_errors(ok)
+            e, a, vis = _pooled_errors(ok)
             if len(e) == 0 and ok:  # predictions missing: fall back to the jobs' own numbers
                 out.update({m: ok[0]["_summary"].get(m, "") for m in EVAL_COLUMNS})
             else:
                 out.update(summarize(e, a, thr))
+                if vis is not None:
+                    from tkc.eval.evaluate import visible_metrics
+
+                    out.update(visible_metrics(e, vis))
                 out["confident_rate"] = _mean(j["_summary"].get("confident_rate") for j in ok)
                 out["describe_ms"] = _mean(j["_summary"].get("describe_ms") for j in ok)
             out["gross_mm"] = thr

@@ -78,3 +78,19 @@ def test_ecc_needs_images_and_valid_options():
         ecc.match(no_img, no_img, np.zeros((2, 2)))
     with pytest.raises(ConfigError, match="init"):
         registry.build("correspondence", {"name": "ecc", "init": "magic"})
+
+
+def test_ecc_ignores_a_static_illumination():
+    """The gel's illumination stays put while the object moves: the high-pass keeps ECC on the object."""
+    h, w = 240, 320
+    yy, xx = np.mgrid[0:h, 0:w]
+    light = (200 * np.exp(-((xx - 100) ** 2 + (yy - 90) ** 2) / (2 * 90.0 ** 2)))[..., None].repeat(3, 2)
+    obj = cv2.GaussianBlur(_texture(h, w, seed=5), (0, 0), 2.0).astype(np.float64)
+    shifted = np.roll(obj, shift=(6, 18), axis=(0, 1))  # object 18 px right, 6 px down
+    goal = (0.6 * light + 0.4 * obj).clip(0, 255).astype(np.uint8)
+    cur = (0.6 * light + 0.4 * shifted).clip(0, 255).astype(np.uint8)
+    ecc = _build("correspondence", ["correspondence=ecc"])
+    dd = lambda im: DenseDescriptors(torch.zeros(1, 1, 1), torch.zeros(1), torch.zeros(1), im.shape[:2], image=im)
+    kp = np.array([[120.0, 100.0], [200.0, 150.0]])
+    out = ecc.match(dd(goal), dd(cur), kp)
+    assert out.current_uv == pytest.approx(kp + [18, 6], abs=0.5)

@@ -97,3 +97,21 @@ def test_sample_indices():
     assert sample_indices(10, 4) == [0, 3, 6, 9]
     assert sample_indices(2, 5) == [0, 1]
     assert sample_indices(0, 3) == [] and sample_indices(5, 0) == []
+
+
+def test_visible_metrics():
+    from tkc.eval.evaluate import visible_metrics
+
+    m = visible_metrics(np.array([1.0, 3.0, 5.0]), np.array([True, False, True]))
+    assert m["visible_rate"] == pytest.approx(2 / 3, abs=1e-4) and m["d_error_visible_mm"] == pytest.approx(3.0)
+    assert np.isnan(visible_metrics(np.array([1.0]), np.array([False]))["d_error_visible_mm"])
+
+
+def test_keypoints_leaving_the_image_are_counted(tmp_path, make_syn):
+    # +-9 mm moves the keypoints (u = 100, 220; v = 80, 150) out of the 320x240 view in some trials
+    ds = read_dataset(make_syn(tmp_path / "far", n=8, range_mm=9.0, theta_deg=0.0))
+    s = evaluate(_cfg(tmp_path, "descriptor=ncc", "correspondence=ecc"), ds, tmp_path / "j")
+    rows = list(csv.DictReader((tmp_path / "j" / "predictions.csv").open()))
+    vis = [r["visible"] == "True" for r in rows]
+    assert 0 < sum(vis) < len(vis)
+    assert s["visible_rate"] == pytest.approx(sum(vis) / len(vis), abs=1e-4)
