@@ -1,21 +1,32 @@
 #!/usr/bin/env bash
-# Installs franky-sim (a simulator speaking the libfranka network protocol) into its own venv,
-# used only as the simulator process by tests/plugins/tkc_franka/test_franky_sim.py.
-# Nothing else: franky-control itself belongs in the test venv (pip install -e .[franka]).
-# Venv: $TKC_FRANKY_SIM_VENV, else <repo>/.ci-cache/franky-sim-venv (or /tmp/tkc-franky-sim-venv
-# when the repo is read-only). Re-running is a no-op once installed. Prints the executable.
+# Installs the two protocol-level Franka simulators used by tests/plugins/tkc_franka/, each in
+# its own venv, used only as the simulator process (nothing goes into the test venv):
+#   franky-sim 1.0.4  (MuJoCo; happy paths)         -> $CACHE/franky-sim-venv
+#   franka-sim 1.1.7  (real reflexes; error paths;  -> $CACHE/franka-sim-venv
+#                      pins numpy 1.26, runs offline on franky-sim's FR3 model)
+# CACHE = $TKC_CI_CACHE, else <repo>/.ci-cache (or /tmp/tkc-ci-cache when the repo is read-only).
+# franky-control itself (the client) belongs in the test venv: pip install ".[test,franka]".
+# Re-running is a no-op once installed. Prints the franky-sim executable.
 set -euo pipefail
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-venv="${TKC_FRANKY_SIM_VENV:-$repo/.ci-cache/franky-sim-venv}"
-if ! mkdir -p "$(dirname "$venv")" 2>/dev/null || ! [ -w "$(dirname "$venv")" ]; then
-  venv=/tmp/tkc-franky-sim-venv
-fi
-exe="$venv/bin/franky-sim"
-if [ -x "$exe" ] && "$venv/bin/python" -c "import franky_sim" 2>/dev/null; then
-  echo "$exe"; exit 0
+cache="${TKC_CI_CACHE:-$repo/.ci-cache}"
+if ! mkdir -p "$cache" 2>/dev/null || ! [ -w "$cache" ]; then
+  cache=/tmp/tkc-ci-cache
+  mkdir -p "$cache"
 fi
 python="${PYTHON:-python3}"
-"$python" -m venv "$venv"
-"$venv/bin/pip" install -q --disable-pip-version-check "franky-sim==1.0.4"
-"$exe" --help >/dev/null
-echo "$exe"
+
+install() {  # install VENV MODULE REQUIREMENT
+  local venv="$cache/$1"
+  if [ -x "$venv/bin/python" ] && "$venv/bin/python" -c "import $2" 2>/dev/null; then
+    return 0
+  fi
+  "$python" -m venv "$venv"
+  "$venv/bin/pip" install -q --disable-pip-version-check "$3"
+  "$venv/bin/python" -c "import $2"
+}
+
+install franky-sim-venv franky_sim "franky-sim==1.0.4"
+install franka-sim-venv franka_sim "franka-sim==1.1.7"
+"$cache/franky-sim-venv/bin/franky-sim" --help >/dev/null
+echo "$cache/franky-sim-venv/bin/franky-sim"

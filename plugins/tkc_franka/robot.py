@@ -40,6 +40,12 @@ def load_franky() -> ModuleType:
     return franky
 
 
+def _first_line(e: BaseException) -> str:
+    """libfranka messages carry extra lines (e.g. control_command_success_rate); keep the first."""
+    text = str(e).strip()
+    return text.splitlines()[0] if text else type(e).__name__
+
+
 class FrankaRobot(Robot):
     """A Franka arm and gripper.
 
@@ -134,11 +140,11 @@ class FrankaRobot(Robot):
                 self._gripper = fr.Gripper(self.ip)
             except fr.IncompatibleVersionException as e:
                 raise HardwareError(
-                    f"franky's libfranka does not speak this robot's protocol ({e}); {INSTALL_HINT}"
+                    f"franky's libfranka does not speak this robot's protocol ({_first_line(e)}); {INSTALL_HINT}"
                 ) from None
             except fr.Exception as e:
                 raise HardwareError(
-                    f"could not connect to the Franka at {self.ip} ({e}); check the cable and robot.ip, that "
+                    f"could not connect to the Franka at {self.ip} ({_first_line(e)}); check the cable and robot.ip, that "
                     f"FCI is activated in Desk and the brakes are open"
                 ) from None
             if self._robot.has_errors and not self.dry_run:
@@ -226,7 +232,7 @@ class FrankaRobot(Robot):
             log.error("franka %s failed: %s", what, e)
             recovered = self._stop_and_recover()
             raise HardwareError(
-                f"the Franka failed during {what} ({e}); the arm was stopped and "
+                f"the Franka failed during {what} ({_first_line(e)}); the arm was stopped and "
                 f"{'its error cleared' if recovered else 'error recovery FAILED (use Desk)'}; check the "
                 f"object and the surroundings before the next run"
             ) from None
@@ -261,7 +267,7 @@ class FrankaRobot(Robot):
                 )
             return bool(fut.get())
         except fr.Exception as e:
-            raise HardwareError(f"the gripper failed during {what} ({e}); home it in Desk, then rerun") from None
+            raise HardwareError(f"the gripper failed during {what} ({_first_line(e)}); home it in Desk, then rerun") from None
 
     # -- the Robot interface -----------------------------------------------------------------
     def move_relative(self, command: Pose2D) -> None:
