@@ -1,7 +1,7 @@
 # A plate with embossed letters (strokes 0.6 mm wide, 0.3 mm high), larger than the sensor field.
 name: text
 demo: null
-keypoints_uv: [[62.0, 100.0], [250.0, 100.0]]   # tops of the 'T' and the '4' (u, v) px
+keypoints_uv: [[74.0, 101.0], [236.0, 158.0]]   # top-left of the K, foot of the 4 (u, v) px
 object:
   kind: text
   text: "TKC 42"

@@ -6,7 +6,7 @@
    changes; baselines: the bare background (no contact model) and the raw Taxim table.
 2. Compares the simulated background, noise and contact statistics with real Mini images
    (``--real``, default ``../shared/data/gelsight_mini``; skipped when absent).
-3. Measures the cost per frame.
+3. Measures the cost per frame (single-thread CPU time, so other jobs do not count; wall time too).
 Prints the numbers, writes a PNG of real and simulated side by side (``--out``) and, with
 ``--json``, the metrics. The documented bounds are in ``BOUNDS`` (docs/simulator.md).
 """
@@ -44,6 +44,7 @@ BOUNDS: dict[str, tuple[float, float]] = {
     "background.centre_err": (0.0, 12.0),
     "background.corner_err": (0.0, 12.0),
     "cost.render_ms": (0.0, 50.0),
+    "cost.capture_ms": (0.0, 50.0),
 }
 
 
@@ -176,8 +177,36 @@ def sensor_metrics(real_dir: Path | None) -> tuple[dict[str, Any], list[np.ndarr
     return m, pics
 
 
-def cost_metrics(n: int = 20) -> tuple[dict[str, float], list[np.ndarray]]:
-    """Milliseconds per frame: the optics alone and a full ``SimSensor.capture`` (block, gear, key)."""
+def cpu_ms(fn: Any, n: int = 10) -> float:
+    """Median single-thread CPU milliseconds of ``fn()`` (robust to other jobs on the machine)."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        fn()
+        ts = []
+        for _ in range(n):
+            t = time.thread_time()
+            fn()
+            ts.append(time.thread_time() - t)
+    finally:
+        torch.set_num_threads(threads)
+    return 1e3 * float(np.median(ts))
+
+
+def wall_ms(fn: Any, n: int = 10) -> float:
+    """Median wall-clock milliseconds of ``fn()`` with torch's default threads."""
+    fn()
+    ts = []
+    for _ in range(n):
+        t = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t)
+    return 1e3 * float(np.median(ts))
+
+
+def cost_metrics(n: int = 10) -> tuple[dict[str, float], list[np.ndarray]]:
+    """Milliseconds per frame: the optics (``render``) and a full ``SimSensor.capture`` (object
+    sampling + optics), as single-thread CPU time and as wall time; plus a picture per object."""
     from tkc_sim.robot import SimRobot
     from tkc_sim.sensor import SimSensor
 
@@ -187,25 +216,19 @@ def cost_metrics(n: int = 20) -> tuple[dict[str, float], list[np.ndarray]]:
         ctx = BuildContext(task={"name": kind, "object": {"kind": kind}}, seed=0, calibration=SensorCalibration())
         sensor, robot = SimSensor(ctx), SimRobot(ctx)
         robot.go_to_demonstration()
-        ts = []
-        for _ in range(n):
-            t = time.perf_counter()
-            img = sensor.capture()
-            ts.append(time.perf_counter() - t)
-        m[f"cost.capture_ms_{kind}"] = 1e3 * float(np.median(ts))
+        img = sensor.capture()
+        ind = sensor.world.indentation_mm(sensor.supersample)
+        rng = np.random.default_rng(0)
+        m[f"cost.render_cpu_ms_{kind}"] = cpu_ms(lambda: sensor.renderer.render(ind, rng), n)
+        m[f"cost.capture_cpu_ms_{kind}"] = cpu_ms(sensor.capture, n)
+        m[f"cost.capture_wall_ms_{kind}"] = wall_ms(sensor.capture, n)
         robot.release()
         robot.move_relative(Pose2D(2.5, -1.5, 4.0))
         robot.grasp(0.0)
         pics.append(np.concatenate([img, sensor.capture()], 1))
-        if kind == "block":
-            ind = sensor.world.indentation_mm(sensor.supersample)
-            rng = np.random.default_rng(0)
-            ts = []
-            for _ in range(n):
-                t = time.perf_counter()
-                sensor.renderer.render(ind, rng)
-                ts.append(time.perf_counter() - t)
-            m["cost.render_ms"] = 1e3 * float(np.median(ts))
+    m["cost.render_ms"] = max(v for k, v in m.items() if k.startswith("cost.render_cpu_ms_"))
+    m["cost.capture_ms"] = max(v for k, v in m.items() if k.startswith("cost.capture_cpu_ms_"))
+    m["cost.load_avg_1min"] = float(__import__("os").getloadavg()[0])
     return m, pics
 
 

@@ -12,6 +12,7 @@ from typing import Any, Mapping
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 
 from tkc.errors import ConfigError, HardwareError
 from tkc.geometry import SensorCalibration
@@ -70,36 +71,56 @@ class SimWorld:
         self.width_mm = self.width_nominal_mm
         self.slip = Slip()
         self.last_slip = Pose2D()
-        self._grids: dict[int, torch.Tensor] = {}
+        self._grids: dict[str, torch.Tensor] = {}
 
-    def _pix_mm(self, supersample: int) -> torch.Tensor:
-        """Gripper-plane mm ``[H*s, W*s, 2]`` of the sub-pixel centres (s x s per pixel)."""
-        if supersample not in self._grids:
+    def _pix_mm(self) -> torch.Tensor:
+        """Gripper-plane mm ``[H*W, 2]`` of the pixel centres."""
+        if "grid" not in self._grids:
             h, w = self.calibration.image_size
-            s = supersample
+            vv, uu = np.meshgrid(np.arange(h, dtype=np.float64), np.arange(w, dtype=np.float64), indexing="ij")
+            self._grids["grid"] = torch.from_numpy(self.calibration.px_to_mm(np.stack([uu.ravel(), vv.ravel()], 1))).float()
+        return self._grids["grid"]
+
+    def _sub_mm(self, s: int) -> torch.Tensor:
+        """mm offsets ``[s*s, 2]`` of an s x s grid of sub-pixel centres around a pixel centre."""
+        key = f"sub{s}"
+        if key not in self._grids:
             off = (np.arange(s) + 0.5) / s - 0.5
-            vv = (np.arange(h)[:, None] + off[None]).ravel()
-            uu = (np.arange(w)[:, None] + off[None]).ravel()
-            V, U = np.meshgrid(vv, uu, indexing="ij")
-            self._grids[s] = torch.from_numpy(self.calibration.px_to_mm(np.stack([U.ravel(), V.ravel()], 1))).float()
-        return self._grids[supersample]
+            dv, du = np.meshgrid(off, off, indexing="ij")
+            c = self.calibration
+            d = c.px_to_mm(np.stack([du.ravel(), dv.ravel()], 1) + np.asarray(c.center_px)) - c.px_to_mm(np.asarray([c.center_px]))
+            self._grids[key] = torch.from_numpy(d).float()
+        return self._grids[key]
+
+    def _height(self, p: torch.Tensor) -> torch.Tensor:
+        """Object height (mm) under gripper-plane points ``[N, 2]`` for the current offset."""
+        m = torch.from_numpy(self.offset.matrix()).float()
+        qx = p[:, 0] * m[0, 0] + p[:, 1] * m[0, 1] + m[0, 2]  # gripper point -> object frame
+        qz = p[:, 0] * m[1, 0] + p[:, 1] * m[1, 1] + m[1, 2]
+        return self.obj.height_mm(qx, qz)
 
     def indentation_mm(self, supersample: int = 1) -> torch.Tensor:
-        """Gel indentation ``[H, W]`` (mm) at each image pixel for the current grasp (0 if released),
-        averaged over ``supersample`` x ``supersample`` points per pixel (anti-aliased edges)."""
+        """Gel indentation ``[H, W]`` (mm) at each image pixel for the current grasp (0 if released).
+
+        With ``supersample`` s > 1, pixels whose 3x3 neighbourhood is not uniform (edges, slopes)
+        are averaged over s x s sub-pixel samples: anti-aliased edges at a fraction of the cost.
+        """
         h, w = self.calibration.image_size
         if not self.grasped:
             return torch.zeros(h, w)
+        p = self._pix_mm()
+        ind = torch.clamp(self._height(p) + self.press_depth_mm, min=0.0)
         s = int(supersample)
-        m = torch.from_numpy(self.offset.matrix()).float()
-        p = self._pix_mm(s)
-        qx = p[:, 0] * m[0, 0] + p[:, 1] * m[0, 1] + m[0, 2]  # gripper point -> object frame
-        qz = p[:, 0] * m[1, 0] + p[:, 1] * m[1, 1] + m[1, 2]
-        hgt = self.obj.height_mm(qx, qz)
-        ind = torch.clamp(hgt + self.press_depth_mm, min=0.0).reshape(h * s, w * s)
         if s > 1:
-            ind = ind.reshape(h, s, w, s).mean((1, 3))
-        return ind
+            img = ind.reshape(1, 1, h, w)
+            spread = F.max_pool2d(img, 3, 1, 1) + F.max_pool2d(-img, 3, 1, 1)
+            edge = torch.nonzero(spread.reshape(-1) > 1e-5).reshape(-1)
+            if len(edge):
+                sub = (p[edge][:, None, :] + self._sub_mm(s)[None]).reshape(-1, 2)
+                vals = torch.clamp(self._height(sub) + self.press_depth_mm, min=0.0).reshape(len(edge), s * s)
+                ind = ind.clone()
+                ind[edge] = vals.mean(1)
+        return ind.reshape(h, w)
 
     def grasp(self) -> None:
         """Close the fingers: re-grasp error, optional slip, this grasp's press depth and width."""

@@ -33,7 +33,7 @@ def test_sensor_statistics_within_bounds():
 
 
 def test_sim_check_command_writes_picture_and_metrics(tmp_path, monkeypatch):
-    monkeypatch.setattr(check, "cost_metrics", lambda n=20: ({"cost.render_ms": 10.0}, []))
+    monkeypatch.setattr(check, "cost_metrics", lambda n=10: ({"cost.render_ms": 10.0, "cost.capture_ms": 20.0}, []))
     out, js = tmp_path / "c.png", tmp_path / "c.json"
     rc = check.main(["--out", str(out), "--json", str(js), "--real", str(tmp_path), "--every", "8"])
     assert rc == 0 and out.stat().st_size > 10_000 and '"balls.mae_contact"' in js.read_text()

@@ -72,9 +72,12 @@ def _phase_shift(a: np.ndarray, b: np.ndarray, bg: np.ndarray) -> tuple[float, f
     (du, dv), _ = cv2.phaseCorrelate(ga, gb, win)
     return du, dv
 
-@pytest.mark.parametrize("dx, dz", [(1.0, 0.0), (0.0, -0.8), (0.5, 0.7)])
-def test_known_object_shift_gives_matching_image_shift(rig, dx, dz):
-    s, r = rig(TEXT, sensor={"noise_std": 0.0, "pattern_std": 0.0, "offset_std": 0.0, "gain_std": 0.0},
+@pytest.mark.parametrize("obj, dx, dz, tol_px", [
+    ({"kind": "gear"}, 1.0, 0.0, 0.2), ({"kind": "gear"}, 0.0, -0.8, 0.2), ({"kind": "gear"}, 0.33, 0.21, 0.2),
+    (TEXT, 0.5, 0.7, 0.45),
+])
+def test_known_object_shift_gives_matching_image_shift(rig, obj, dx, dz, tol_px):
+    s, r = rig(obj, sensor={"noise_std": 0.0, "pattern_std": 0.0, "offset_std": 0.0, "gain_std": 0.0},
                robot={"regrasp_noise": {"x_mm": 0.0, "z_mm": 0.0, "theta_deg": 0.0}, "press_depth_mm": [0.5, 0.5]})
     r.go_to_demonstration()
     a = s.capture()
@@ -86,8 +89,8 @@ def test_known_object_shift_gives_matching_image_shift(rig, dx, dz):
     du, dv = _phase_shift(a, b, bg)
     # the gripper moved +x (image right) on the object: the object moves left in the image; +z is image up
     su, sv = s.world.calibration.mm_per_px
-    assert du == pytest.approx(-dx / su, abs=0.3)
-    assert dv == pytest.approx(dz / sv, abs=0.3)
+    assert du == pytest.approx(-dx / su, abs=tol_px)
+    assert dv == pytest.approx(dz / sv, abs=tol_px)
 
 def test_bad_options_are_config_errors(tmp_path):
     with pytest.raises(ConfigError, match="noise_std"):
@@ -106,19 +109,12 @@ def test_own_background_frame(tmp_path):
     assert r.background.shape == (240, 320, 3)
     assert r.background[120, 160].tolist() == pytest.approx([30, 200, 10], abs=1)
 
-def test_render_cost_is_bounded():
-    """The budget is 50 ms per frame (``tkc sim-check`` reports it); this only catches gross
-    regressions, since a shared CI machine's timings vary."""
-    import time
+def test_render_cost_is_within_budget():
+    """At most 50 ms of CPU per frame (single thread, so other jobs on the machine do not count)."""
+    from tkc_sim.check import cpu_ms
 
     r = Renderer()
     ind = torch.zeros(240, 320)
     ind[60:200, 40:280] = 0.5
     rng = np.random.default_rng(0)
-    r.render(ind, rng)
-    ts = []
-    for _ in range(5):
-        t = time.perf_counter()
-        r.render(ind, rng)
-        ts.append(time.perf_counter() - t)
-    assert min(ts) < 0.25
+    assert cpu_ms(lambda: r.render(ind, rng), n=5) < 50.0

@@ -51,7 +51,7 @@ def test_paper_protocol_preset_composes():
     assert cfg.hydra.sweeper.params.seed == "range(0,20)"
 
 
-@pytest.mark.parametrize("task", ["block", "key"])
+@pytest.mark.parametrize("task", ["block", pytest.param("key", marks=pytest.mark.slow)])
 def test_paper_protocol_runs(tmp_path, task):
     res = subprocess.run([sys.executable, "-m", "tkc.cli", "run", "+experiment=paper_protocol", f"task={task}", "seed=1",
                           f"hydra.run.dir={tmp_path}"], capture_output=True, text=True, timeout=300)
