@@ -187,6 +187,8 @@ class GelSightMini(Sensor):
             self._reader = None
             self.reconnects += 1
             try:
+                if self.device is None:  # found by name: a replugged sensor may have a new /dev/videoN
+                    self._source = self.resolve()
                 self._start_reader()
             except HardwareError:
                 got = None

@@ -1,6 +1,7 @@
 """Real video files through OpenCV: each frame encodes its index in a stripe pattern."""
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import cv2
@@ -21,6 +22,22 @@ def frame_index(rgb: np.ndarray) -> int:
     h, w = rgb.shape[:2]
     centre = rgb[h // 3 : 2 * h // 3, w // 3 : 2 * w // 3, 1]
     return int(round((float(np.median(centre)) - 10) / 8))
+
+
+def fake_tree(root: Path, nodes: dict[str, tuple[str, int]], by_id: dict[str, str] | None = None) -> dict:
+    """``nodes``: videoN -> (name, index); ``by_id``: link name -> videoN."""
+    sys_root, dev_root, by_id_root = root / "sys", root / "dev", root / "dev" / "v4l" / "by-id"
+    for node, (name, index) in nodes.items():
+        d = sys_root / node
+        d.mkdir(parents=True)
+        (d / "name").write_text(name + "\n")
+        (d / "index").write_text(f"{index}\n")
+        dev_root.mkdir(exist_ok=True)
+        (dev_root / node).touch()
+    by_id_root.mkdir(parents=True, exist_ok=True)
+    for link, node in (by_id or {}).items():
+        os.symlink(f"../../{node}", by_id_root / link)
+    return {"sys_root": str(sys_root), "by_id_root": str(by_id_root), "dev_root": str(dev_root)}
 
 
 def write_avi(path: Path, n: int, h: int = 616, w: int = 820, fps: float = 25.0) -> Path:

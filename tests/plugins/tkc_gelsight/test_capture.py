@@ -9,7 +9,7 @@ from tkc_gelsight.sensor import GelSightMini
 from tkc_gelsight.replay import ReplaySensor
 from tkc.demo import write_image
 
-from .conftest import frame_index, make_frame
+from .conftest import fake_tree, frame_index, make_frame
 
 
 def test_capture_delivers_cropped_rgb_after_warmup(avi):
@@ -99,3 +99,31 @@ def test_replay_bad_source(tmp_path):
         ReplaySensor(str(tmp_path / "none")).capture()
     with pytest.raises(InputError, match="holds no images"):
         ReplaySensor(str(tmp_path)).capture()
+
+
+
+def test_found_by_name_then_replugged_under_a_new_node(avi, tmp_path):
+    """Discovery -> capture; the camera vanishes and comes back as another /dev/video node (as
+    after a replug); the reconnect finds it again by name. The "device nodes" are video files."""
+    import shutil
+
+    roots = fake_tree(tmp_path / "tree", {"video7": ("GelSight Mini R0B 28DJ-3ENE", 0),
+                                          "video8": ("GelSight Mini R0B 28DJ-3ENE", 1)})
+    dev, sys_root = tmp_path / "tree" / "dev", tmp_path / "tree" / "sys"
+    shutil.copy(avi(10), dev / "video7")
+    with GelSightMini(warmup_frames=0, frame_timeout_s=0.5, **roots) as s:
+        assert s.capture().shape == (240, 320, 3)
+        assert s._source == str(dev / "video7")
+        # unplug: the node disappears; replug: the sensor is video9 now
+        (dev / "video7").unlink()
+        shutil.rmtree(sys_root / "video7")
+        shutil.rmtree(sys_root / "video8")
+        (sys_root / "video9").mkdir()
+        (sys_root / "video9" / "name").write_text("GelSight Mini R0B 28DJ-3ENE\n")
+        (sys_root / "video9" / "index").write_text("0\n")
+        shutil.copy(avi(10), dev / "video9")
+        time.sleep(0.5)  # the 10-frame file has run out: no new frames
+        for _ in range(3):
+            img = s.capture()
+        assert s.reconnects == 1 and s._source == str(dev / "video9")
+        assert img.shape == (240, 320, 3)

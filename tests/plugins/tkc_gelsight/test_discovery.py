@@ -1,4 +1,3 @@
-import os
 from pathlib import Path
 
 import pytest
@@ -7,21 +6,7 @@ from tkc.errors import ConfigError, HardwareError
 from tkc_gelsight.discovery import find_device, find_devices
 from tkc_gelsight.sensor import GelSightMini
 
-
-def fake_tree(root: Path, nodes: dict[str, tuple[str, int]], by_id: dict[str, str] | None = None) -> dict:
-    """``nodes``: videoN -> (name, index); ``by_id``: link name -> videoN."""
-    sys_root, dev_root, by_id_root = root / "sys", root / "dev", root / "dev" / "v4l" / "by-id"
-    for node, (name, index) in nodes.items():
-        d = sys_root / node
-        d.mkdir(parents=True)
-        (d / "name").write_text(name + "\n")
-        (d / "index").write_text(f"{index}\n")
-        dev_root.mkdir(exist_ok=True)
-        (dev_root / node).touch()
-    by_id_root.mkdir(parents=True, exist_ok=True)
-    for link, node in (by_id or {}).items():
-        os.symlink(f"../../{node}", by_id_root / link)
-    return {"sys_root": str(sys_root), "by_id_root": str(by_id_root), "dev_root": str(dev_root)}
+from .conftest import fake_tree
 
 
 def test_sysfs_picks_the_video_node_not_the_metadata_node(tmp_path):
