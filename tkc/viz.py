@@ -130,6 +130,7 @@ def error_distribution_plot(errors: Mapping[str, Sequence[float]], path: str | P
         for i, d in enumerate(data, start=1):
             ax.scatter(d, i + rng.uniform(-0.15, 0.15, d.size), s=6, alpha=0.4, color="tab:blue")
         ax.set_yticks(range(1, len(labels) + 1), labels, fontsize=8)
+        ax.invert_yaxis()  # the first configuration on top, as in the table
         if threshold is not None:
             ax.axvline(threshold, ls="--", color="tab:red", lw=1)
         ax.set_xlabel(xlabel)
