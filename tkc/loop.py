@@ -169,7 +169,7 @@ def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstrati
         est = pipeline.estimate(image)
         truth = _truth(robot)
         d = est.displacement
-        converged = not est.partial and d.norm_mm < s.tau_mm and abs(d.theta_deg) < s.tau_deg
+        converged = est.confident and not est.partial and d.norm_mm < s.tau_mm and abs(d.theta_deg) < s.tau_deg
         rec: dict[str, Any] = {"iteration": i, **est.record(), "image": log.write_image("images", i, image),
                                "matches_figure": log.write_matches(i, demo.image, image, est.matches)}
         if truth is not None:

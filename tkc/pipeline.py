@@ -30,6 +30,9 @@ class Pipeline:
             proposed distinctive goal keypoints (tkc.keypoints) - with a robust solver this
             turns a single wrong match into an outlier instead of a wrong step.
         extra_min_separation_px: least distance between proposed keypoints (and from the demo's).
+        extra_min_ratio: a proposed keypoint must be at least this fraction as distinctive as the
+            least distinctive demonstrated keypoint (an object with no other distinctive place,
+            like a plain block, then gets no extra keypoints).
         subtract_background: describe ``128 + background_gain * (image - background)`` instead of the
             raw image when the demonstration has a background frame (removes the sensor's vignetting
             and LED pattern, leaving the contact).
@@ -38,12 +41,13 @@ class Pipeline:
 
     def __init__(self, descriptor: DescriptorModel, correspondence: Correspondence, solver: DisplacementSolver,
                  min_score: float = 0.0, max_residual_mm: float = math.inf, partial_steps: bool = False,
-                 extra_keypoints: int = 0, extra_min_separation_px: float = 24.0,
+                 extra_keypoints: int = 0, extra_min_separation_px: float = 24.0, extra_min_ratio: float = 0.8,
                  subtract_background: bool = False, background_gain: float = 2.0) -> None:
         self.descriptor, self.correspondence, self.solver = descriptor, correspondence, solver
         self.min_score, self.max_residual_mm = float(min_score), float(max_residual_mm)
         self.partial_steps = bool(partial_steps)
         self.extra_keypoints, self.extra_sep = int(extra_keypoints), float(extra_min_separation_px)
+        self.extra_min_ratio = float(extra_min_ratio)
         self.keypoints_uv: np.ndarray | None = None
         self.subtract_background, self.background_gain = bool(subtract_background), float(background_gain)
 
@@ -80,21 +84,28 @@ class Pipeline:
             self.keypoints_uv = np.concatenate([demo.keypoints_uv, self._propose(demo.keypoints_uv)])
 
     def _propose(self, fixed: np.ndarray) -> np.ndarray:
-        from tkc.keypoints import propose_keypoints
+        """Up to ``extra_keypoints`` goal keypoints at least as distinctive as ``extra_min_ratio``
+        times the least distinctive demonstrated keypoint, spread apart and away from the border."""
+        from tkc.keypoints import distinctiveness
 
-        n = self.extra_keypoints + len(fixed)
-        try:
-            cand = propose_keypoints(self.goal, k=n, min_separation_px=self.extra_sep)
-        except InputError:  # fewer places than asked: take what fits
-            cand = np.zeros((0, 2))
-            for m in range(n - 1, 0, -1):
-                try:
-                    cand = propose_keypoints(self.goal, k=m, min_separation_px=self.extra_sep)
-                    break
-                except InputError:
-                    continue
-        far = [c for c in cand if np.hypot(*(fixed - c).T).min() >= self.extra_sep]
-        return np.asarray(far[: self.extra_keypoints], dtype=np.float64).reshape(-1, 2)
+        assert self.goal is not None
+        uv, score = distinctiveness(self.goal)
+        h, w = self.goal.image_size
+        border = 0.08 * min(h, w)
+        near = np.array([np.hypot(*(uv - k).T).argmin() for k in fixed])
+        floor = self.extra_min_ratio * float(np.min(score[near]))
+        inside = (uv[:, 0] >= border) & (uv[:, 0] <= w - 1 - border) & (uv[:, 1] >= border) & (uv[:, 1] <= h - 1 - border)
+        score = np.where(inside & (score >= floor), score, -np.inf)
+        for k in fixed:
+            score = np.where(np.hypot(*(uv - k).T) < self.extra_sep, -np.inf, score)
+        chosen = []
+        while len(chosen) < self.extra_keypoints:
+            i = int(np.argmax(score))
+            if not np.isfinite(score[i]):
+                break
+            chosen.append(uv[i])
+            score = np.where(np.hypot(*(uv - uv[i]).T) < self.extra_sep, -np.inf, score)
+        return np.asarray(chosen, dtype=np.float64).reshape(-1, 2)
 
     def estimate(self, image: Image, goal_uv: np.ndarray | None = None) -> Estimate:
         """Estimate dP from one current image (uint8 ``[H, W, 3]`` RGB of the demonstration's size)."""
@@ -146,7 +157,8 @@ def build_pipeline(cfg: Mapping[str, Any], context: registry.BuildContext | None
     conf = dict(cfg.get("confidence") or {})
     pipe = dict(cfg.get("pipeline") or {})
     bad = set(conf) - {"min_score", "max_residual_mm", "partial_steps"} | (
-        set(pipe) - {"extra_keypoints", "extra_min_separation_px", "subtract_background", "background_gain"})
+        set(pipe) - {"extra_keypoints", "extra_min_separation_px", "extra_min_ratio", "subtract_background",
+                        "background_gain"})
     if bad:
         raise ConfigError(f"unknown confidence/pipeline option(s) {sorted(bad)}; see conf/config.yaml")
     return Pipeline(
@@ -158,6 +170,7 @@ def build_pipeline(cfg: Mapping[str, Any], context: registry.BuildContext | None
         partial_steps=bool(conf.get("partial_steps", False)),
         extra_keypoints=int(pipe.get("extra_keypoints", 0)),
         extra_min_separation_px=float(pipe.get("extra_min_separation_px", 24.0)),
+        extra_min_ratio=float(pipe.get("extra_min_ratio", 0.8)),
         subtract_background=bool(pipe.get("subtract_background", False)),
         background_gain=float(pipe.get("background_gain", 2.0)),
     )
