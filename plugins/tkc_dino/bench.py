@@ -35,12 +35,30 @@ from tkc_dino.vit import VisionTransformer
 
 # ----------------------------------------------------------------------------- inputs
 def random_vit(model: str = "vits8", seed: int = 0) -> VisionTransformer:
-    """A ViT with deterministic random weights (torch's default init + random embeddings)."""
-    torch.manual_seed(seed)
-    return VisionTransformer(SPECS[model])
+    """A ViT with deterministic random weights, scaled so attention is far from uniform and the
+    descriptors are not dominated by the biases (closer to trained weights than torch's init)."""
+    g = torch.Generator().manual_seed(seed)
+    vit = VisionTransformer(SPECS[model])
+    with torch.no_grad():
+        for name, p in vit.named_parameters():
+            fan_in = p.shape[-1] if p.ndim == 2 else (p[0].numel() if p.ndim == 4 else 1)
+            if name.endswith("norm1.weight") or name.endswith("norm2.weight") or name == "norm.weight":
+                p.copy_(1 + 0.1 * torch.randn(p.shape, generator=g))
+            elif "qkv.weight" in name:
+                p.copy_(torch.randn(p.shape, generator=g) * 1.5 / fan_in**0.5)
+            elif p.ndim >= 2 and name not in ("cls_token", "pos_embed"):
+                p.copy_(torch.randn(p.shape, generator=g) / fan_in**0.5)
+            elif name in ("cls_token", "pos_embed"):
+                p.copy_(torch.randn(p.shape, generator=g) * 0.5)
+            else:
+                p.copy_(torch.randn(p.shape, generator=g) * 0.05)
+    return vit
 
 
-def sensor_images(n: int, height: int, width: int, seed: int = 0, shift_px: int = 6) -> list[np.ndarray]:
+SHIFT_PX = 6
+
+
+def sensor_images(n: int, height: int, width: int, seed: int = 0, shift_px: int = SHIFT_PX) -> list[np.ndarray]:
     """``n`` smooth random RGB images; odd ones are the previous one shifted by ``shift_px``."""
     from PIL import Image as PILImage
 
@@ -236,7 +254,7 @@ def agreement(model: str, size: tuple[int, int], pairs: int, k: int, device: str
     d32 = DinoDescriptor.from_vit(vit, device=device)
     dlo = DinoDescriptor.from_vit(random_vit(model), device=device, dtype=low)
     match = _matcher()
-    cos, moved, dist = [], 0, []
+    cos, moved, dist, hit = [], 0, [], 0
     imgs = sensor_images(2 * pairs, *size, seed=7)
     for p in range(pairs):
         g32, c32 = d32.describe(imgs[2 * p : 2 * p + 2])
@@ -245,15 +263,19 @@ def agreement(model: str, size: tuple[int, int], pairs: int, k: int, device: str
         uv = keypoints(k, *size, seed=100 + p)
         m32, mlo = match.match(g32, c32, uv), match.match(glo, clo, uv)
         delta = np.linalg.norm(m32.current_uv - mlo.current_uv, axis=1)
+        truth = uv + np.array([-SHIFT_PX, SHIFT_PX])  # current = goal rolled down-left
+        hit += int((np.abs(m32.current_uv - truth).max(axis=1) <= 4.5).sum())
         moved += int((delta > 1e-6).sum())
         dist.extend(delta[delta > 1e-6].tolist())
     allcos = torch.cat(cos)
     return {
         "dtype": low,
         "cos_mean": float(allcos.mean()),
+        "cos_p01": float(allcos.quantile(0.01)),
         "cos_min": float(allcos.min()),
         "argmax_moved": moved,
         "argmax_total": pairs * k,
+        "fp32_true_match": hit,
         "moved_px_mean": float(np.mean(dist)) if dist else 0.0,
     }
 
@@ -324,8 +346,9 @@ def main(argv: list[str] | None = None) -> int:
     agree = [agreement(a.model, (h, w), a.pairs, a.keypoints, device, lo) for lo in lows]
     for g in agree:
         print(f"{g['dtype']} vs fp32 on {a.pairs} image pairs: descriptor cosine mean {g['cos_mean']:.5f}, "
-              f"min {g['cos_min']:.5f}; argmax moved for {g['argmax_moved']}/{g['argmax_total']} keypoints"
-              + (f" (by {g['moved_px_mean']:.1f} px on average)" if g["argmax_moved"] else ""))
+              f"1st percentile {g['cos_p01']:.5f}, min {g['cos_min']:.5f}; argmax moved for {g['argmax_moved']}/{g['argmax_total']} keypoints"
+              + (f" (by {g['moved_px_mean']:.1f} px on average)" if g["argmax_moved"] else "")
+              + f"; fp32 finds the true {SHIFT_PX} px shift (within one cell) for {g['fp32_true_match']}/{g['argmax_total']}")
     if a.json:
         with open(a.json, "w") as f:
             json.dump({"machine": machine(), "rows": rows, "agreement": agree}, f, indent=2)
