@@ -71,7 +71,6 @@ def ball_metrics(ball_radius_mm: float = BALL_RADIUS_MM, keep: int = 4, every: i
     h, w = imgs.shape[1:3]
     ours = Renderer((h, w), (CALIB_MM_PER_PX, CALIB_MM_PER_PX))
     bg = ours.background.numpy()
-    flat = ours.flat.numpy()
     vv, uu = np.mgrid[0:h, 0:w]
     acc: dict[str, list[float]] = {k: [] for k in ("mae_frame", "mae_contact", "mae_contact_background",
                                                     "mae_contact_raw", "mae_frame_raw", "mae_contact_unswapped",
@@ -79,9 +78,10 @@ def ball_metrics(ball_radius_mm: float = BALL_RADIUS_MM, keep: int = 4, every: i
     ranges_real, ranges_sim, rows = [], [], []
     for i in range(len(imgs)):
         ind = torch.from_numpy(sphere_indentation(h, w, tuple(centers[i]), radii[i], CALIB_MM_PER_PX, ball_radius_mm)).float()
-        diff = ours.contact_diff(ind).numpy()
+        idx = ours.bins(ind)
+        diff = ours._lookup(idx).numpy()
         sim = np.clip(bg + diff, 0, 255)
-        sim_raw = np.clip(bg + diff + flat, 0, 255)
+        sim_raw = np.clip(bg + ours._lookup(idx, ours.poly_raw).numpy(), 0, 255)
         sim_unswapped = np.clip(bg + diff[..., ::-1], 0, 255)
         real = imgs[i].astype(np.float64)
         rad = np.hypot(uu - centers[i][0], vv - centers[i][1])

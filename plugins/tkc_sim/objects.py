@@ -111,8 +111,8 @@ class Key:
     The blade runs along x from the tip (``tip_mm``) to the shoulder (``shoulder_mm``), between
     ``bottom_mm`` and ``top_mm`` in z; V-shaped cuts of ``cut_depths_mm`` (one per position, every
     ``cut_pitch_mm`` from ``first_cut_mm``) notch the top edge; a groove of ``groove_depth_mm``
-    runs along the blade between ``groove_mm`` (z range); the bow is a disc of ``bow_radius_mm``
-    beyond the shoulder with a hole. Fine features: cuts 0.3-1.2 mm deep, 0.2 mm chamfers.
+    (45-degree walls) runs along the blade between ``groove_mm`` (z range); the bow is a disc
+    of ``bow_radius_mm`` beyond the shoulder with a hole. Fine features: cuts 0.3-1.2 mm deep, 0.2 mm chamfers.
     """
 
     tip_mm: float = -16.0
@@ -147,7 +147,8 @@ class Key:
         h = _chamfer(torch.maximum(inside, bow), self.chamfer_mm)
         g0, g1 = self.groove_mm
         in_groove = (z > g0) & (z < g1) & (x < self.shoulder_mm) & (x > self.tip_mm + 1.0)
-        return torch.where(in_groove, torch.clamp(h, max=-self.groove_depth_mm), h)
+        groove = -torch.clamp(torch.minimum(z - g0, g1 - z), max=self.groove_depth_mm)  # 45-degree walls
+        return torch.where(in_groove, torch.minimum(h, groove), h)
 
 
 @dataclass

@@ -13,9 +13,10 @@ package ``taxim`` 1.4.1 (MIT, see ``data/README.md``):
    native 640x480 pixel units) giving the colour change;
 5. added to a real no-contact frame of the same sensor.
 
-Shadows are not rendered. By default the colour of a flat gel (the zero-slope bin) is subtracted
-(``flat_reference``): the raw table adds +12..+28 levels everywhere, which real frames do not show
-(real ball presses differ from the background by < 0.3 levels away from the contact).
+Shadows are not rendered. By default the colour of a flat gel (the zero-magnitude bin of each
+direction) is subtracted from the table (``flat_reference``): the raw table adds +12..+28 levels
+everywhere, which real frames do not show (real ball presses differ from the background by
+< 0.3 levels away from the contact).
 
 Noise (see ``shared/notes/gelsight.md``): per-frame white noise, a per-capture smooth offset
 pattern plus a per-channel offset, and a per-capture global gain; optional MJPG round trip.
@@ -168,7 +169,7 @@ class Renderer:
         mm_per_px: ``(su, sv)`` mm per pixel along u and v.
         background: ``taxim_mini`` (the real frame shipped with the calibration), ``synthetic``
             (an analytic vignette) or a path to your own sensor's no-contact frame.
-        flat_reference: subtract the zero-slope bin's colour so a flat gel renders as the background.
+        flat_reference: subtract the zero-slope bins' colour so a flat gel renders as the background.
         deform: approximate the gel's elastic spread (Taxim's blur pyramid); False = raw indentation.
         contact_gain: scale of the colour change (1 = calibrated).
         noise_std: per-frame white noise, levels (real: 0.7-1.1).
@@ -180,7 +181,7 @@ class Renderer:
     """
 
     #: recorded with generated datasets; bump when the rendered images change.
-    version = "taxim-mini-1"
+    version = "taxim-mini-2"
 
     def __init__(self, image_size=(240, 320), mm_per_px=(0.0634, 0.0634), background: str = "taxim_mini",
                  flat_reference: bool = True, deform: bool = True, contact_gain: float = 1.0,
@@ -198,13 +199,16 @@ class Renderer:
         self.noise_std, self.pattern_std, self.offset_std, self.gain_std = map(float, (noise_std, pattern_std, offset_std, gain_std))
         self.mjpg_quality = int(mjpg_quality)
         c = self.calib
-        self.poly = torch.from_numpy(c.poly).permute(1, 2, 0, 3).reshape(BINS * BINS, 3, 6).contiguous()  # [bins, 3, 6]
+        table = torch.from_numpy(c.poly).permute(1, 2, 0, 3).contiguous()  # [mag, dir, 3, 6]
+        self.poly_raw = table.reshape(BINS * BINS, 3, 6)
+        if self.flat_reference:  # a zero slope changes nothing, whatever its (meaningless) direction
+            table = table - table[:1]
+        self.poly = table.reshape(BINS * BINS, 3, 6).contiguous()  # [bins, 3, 6]
         nh, nw = c.native_size
         vv, uu = torch.meshgrid(torch.arange(self.h, dtype=torch.float64) * nh / self.h,
                                 torch.arange(self.w, dtype=torch.float64) * nw / self.w, indexing="ij")
         x, y = uu.reshape(-1), vv.reshape(-1)
         self.features = torch.stack([x * x, y * y, x * y, x, y, torch.ones_like(x)], -1).float()  # [HW, 6]
-        self.flat = self._lookup(torch.zeros(self.h * self.w, dtype=torch.long) + self._bin(torch.zeros(1), torch.zeros(1)))
         self.background = _background(background, (self.h, self.w), (self.su, self.sv), calibration_file).clone()
         self._capture: tuple[torch.Tensor, float] | None = None
 
@@ -215,13 +219,15 @@ class Renderer:
         idr = torch.floor((direction + math.pi) / (2 * math.pi / (BINS - 1))).long().clamp(0, BINS - 1)
         return im * BINS + idr
 
-    def _lookup(self, idx: torch.Tensor) -> torch.Tensor:
-        """Colour change ``[H, W, 3]`` (levels) for flat bin indices ``[H*W]``."""
-        coef = self.poly[idx]  # [HW, 3, 6]
+    def _lookup(self, idx: torch.Tensor, table: torch.Tensor | None = None) -> torch.Tensor:
+        """Colour change ``[H, W, 3]`` (levels) for flat bin indices ``[H*W]`` (``table`` default: ``poly``)."""
+        coef = (self.poly if table is None else table)[idx]  # [HW, 3, 6]
         return torch.einsum("nck,nk->nc", coef, self.features).reshape(self.h, self.w, 3)
 
     def gel_surface(self, indent_mm: torch.Tensor) -> torch.Tensor:
         """Deformed gel ``[H, W]`` (mm towards the camera, >= 0) for an indentation ``[H, W]`` (mm)."""
+        if indent_mm.shape != (self.h, self.w):
+            raise ConfigError(f"sim optics: indentation of shape {tuple(indent_mm.shape)} for a {self.h}x{self.w} sensor")
         d = indent_mm.float().clamp(min=0.0)
         if not self.deform:
             return d
@@ -248,16 +254,13 @@ class Renderer:
 
     def contact_diff(self, indent_mm: torch.Tensor) -> torch.Tensor:
         """Colour change ``[H, W, 3]`` float (levels) caused by the contact."""
-        if indent_mm.shape != (self.h, self.w):
-            raise ConfigError(f"sim optics: indentation of shape {tuple(indent_mm.shape)} for a {self.h}x{self.w} sensor")
+        return self._lookup(self.bins(indent_mm)) * self.contact_gain
+
+    def bins(self, indent_mm: torch.Tensor) -> torch.Tensor:
+        """Flat (magnitude, direction) bin index ``[H*W]`` of the deformed gel's slope at each pixel."""
         g = self.gel_surface(indent_mm)
         gv, gu = torch.gradient(g, spacing=(self.sv, self.su))
-        mag = torch.atan(torch.hypot(gu, gv))
-        direction = torch.atan2(gv, gu)
-        diff = self._lookup(self._bin(mag, direction).reshape(-1))
-        if self.flat_reference:
-            diff = diff - self.flat
-        return diff * self.contact_gain
+        return self._bin(torch.atan(torch.hypot(gu, gv)), torch.atan2(gv, gu)).reshape(-1)
 
     def clean(self, indent_mm: torch.Tensor) -> torch.Tensor:
         """Noise-free image ``[H, W, 3]`` float in levels (0-255, unclipped)."""
