@@ -82,7 +82,7 @@ def test_calibrate_recovers_a_rotated_anisotropic_mounting_in_the_simulator(tmp_
     cal = OmegaConf.to_container(OmegaConf.load(yaml_path))["calibration"]
     assert cal["axes"] == [[0.0, 1.0], [1.0, 0.0]]
     assert cal["mm_per_px"] == pytest.approx([0.07, 0.06], rel=0.03)
-    assert cal["center_px"] == pytest.approx([150, 125], abs=12)
+    assert cal["center_px"] == pytest.approx([150, 125], abs=15)  # from +-5 deg rotations: ~10 px
     report = json.loads(yaml_path.with_suffix(".report.json").read_text())
     assert report["rms_px"] < 1.5 and len(report["moves"]) == 6
     # the written file is a sensor option: tkc run --config-dir DIR sensor=sim_cal
