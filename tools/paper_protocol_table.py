@@ -6,6 +6,7 @@ For each task (gear, block): a dataset of N grasps at offsets uniform in +-5 mm 
 (theta 0, as in the paper), then ``tkc eval`` sweeps of
     descriptor in {sift, ncc} x correspondence=argmax x solver in {two_point, rigid}
     descriptor=ncc (unused) x correspondence=ecc (image registration) x solver in {two_point, rigid}
+    descriptor in {sift, ncc} x argmax x solver in {rigid, ransac} with 8 extra proposed keypoints
 merged into OUT/table.md and OUT/table.csv (plus errors.png and per-job folders).
 
     python tools/paper_protocol_table.py --out protocol --trials 200 [--tasks gear block] [--jobs 2]
@@ -25,6 +26,10 @@ from pathlib import Path
 SWEEPS = {
     "keypoints": ["descriptor=sift,ncc", "correspondence=argmax", "solver=two_point,rigid"],
     "registration": ["descriptor=ncc", "correspondence=ecc", "solver=two_point,rigid"],
+    # with K = 2, rigid and two_point are the same estimate; the solvers differ once more
+    # keypoints are matched (the demonstration's 2 + 8 proposed distinctive ones)
+    "more_keypoints": ["descriptor=sift,ncc", "correspondence=argmax", "solver=rigid,ransac",
+                       "pipeline.extra_keypoints=8"],
 }
 
 
