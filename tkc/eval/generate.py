@@ -20,7 +20,10 @@ def _git_commit(path: Path) -> str:
     try:
         r = subprocess.run(["git", "-C", str(path), "log", "-1", "--format=%h %cI", "--", "plugins/tkc_sim"],
                            capture_output=True, text=True, timeout=5)
-        return r.stdout.strip()
+        out = r.stdout.strip()
+        d = subprocess.run(["git", "-C", str(path), "status", "--porcelain", "--", "plugins/tkc_sim"],
+                           capture_output=True, text=True, timeout=5)
+        return out + (" +uncommitted changes" if d.stdout.strip() else "")
     except (OSError, subprocess.SubprocessError):
         return ""
 
