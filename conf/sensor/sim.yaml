@@ -17,3 +17,4 @@ gain_std: 0.01             # per-grasp global gain drift (fraction)
 mjpg_quality: 0            # 1..100: JPEG round trip as over the MJPG stream; 0 = off
 supersample: 2             # object samples per pixel side (anti-aliased edges)
 calibration_file: null     # another Taxim calibration from tools/sim_taxim_data.py
+threads: 1                 # torch threads while rendering (0 = torch's setting)

@@ -50,10 +50,26 @@ def _gauss_kernel(sigma_px: float) -> torch.Tensor:
     return k / k.sum()
 
 
+def _blur_axis_small(x: torch.Tensor, k: torch.Tensor, dim: int) -> torch.Tensor:
+    """1-D convolution of ``[..., H, W]`` along ``dim`` (-1 or -2) with a short kernel, reflect
+    padding, as shifted adds (several times faster than conv2d on a CPU for <= 25 taps)."""
+    r = len(k) // 2
+    n = x.shape[dim]
+    pad = (r, r, 0, 0) if dim == -1 else (0, 0, r, r)
+    xp = F.pad(x.reshape(1, -1, *x.shape[-2:]), pad, mode="reflect").reshape(*x.shape[:-2], *(
+        (x.shape[-2], n + 2 * r) if dim == -1 else (n + 2 * r, x.shape[-1])))
+    out = xp.narrow(dim, 0, n) * float(k[0])
+    for i in range(1, len(k)):
+        out = out.add(xp.narrow(dim, i, n), alpha=float(k[i]))
+    return out
+
+
 def blur(img: torch.Tensor, sigma_px: float | tuple[float, float], mode: str = "reflect") -> torch.Tensor:
     """Separable Gaussian blur of ``[..., H, W]``; ``sigma_px`` = ``s`` or ``(s_u, s_v)`` pixels."""
     su, sv = (sigma_px, sigma_px) if isinstance(sigma_px, (int, float)) else sigma_px
     shape = img.shape
+    if mode == "reflect" and 0 < su <= 4 and 0 < sv <= 4 and min(shape[-2:]) > 26:
+        return _blur_axis_small(_blur_axis_small(img, _gauss_kernel(su), -1), _gauss_kernel(sv), -2)
     x = img.reshape(-1, 1, *shape[-2:])
     if su > 0:
         k = _gauss_kernel(su)
@@ -221,6 +237,13 @@ class Renderer:
 
     def _lookup(self, idx: torch.Tensor, table: torch.Tensor | None = None) -> torch.Tensor:
         """Colour change ``[H, W, 3]`` (levels) for flat bin indices ``[H*W]`` (``table`` default: ``poly``)."""
+        if table is None and self.flat_reference:
+            # zero-magnitude bins change nothing: evaluate the polynomials only where the gel slopes
+            sel = torch.nonzero(idx >= BINS).reshape(-1)
+            out = torch.zeros(self.h * self.w, 3)
+            if len(sel):
+                out[sel] = torch.einsum("nck,nk->nc", self.poly[idx[sel]], self.features[sel])
+            return out.reshape(self.h, self.w, 3)
         coef = (self.poly if table is None else table)[idx]  # [HW, 3, 6]
         return torch.einsum("nck,nk->nc", coef, self.features).reshape(self.h, self.w, 3)
 

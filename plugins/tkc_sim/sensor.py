@@ -1,6 +1,8 @@
 """The simulated tactile sensor: renders the world's contact in the GelSight Mini geometry."""
 from __future__ import annotations
 
+import torch
+
 from tkc.errors import ConfigError
 from tkc.interfaces import Sensor
 from tkc.registry import BuildContext
@@ -22,6 +24,8 @@ class SimSensor(Sensor):
         mjpg_quality: JPEG round trip quality 1..100 (0 = off).
         supersample: sub-samples per pixel side when sampling the object (anti-aliased edges).
         calibration_file: another Taxim calibration (``tools/sim_taxim_data.py``).
+        threads: torch threads while rendering (0 = torch's setting); the work per op is small,
+            so one thread is as fast and is not slowed down by other jobs on a busy machine.
     A new capture state (offset pattern, gain) is drawn at every grasp, as when a real sensor's
     illumination and gel settle differently after each closing.
     """
@@ -29,12 +33,16 @@ class SimSensor(Sensor):
     def __init__(self, context: BuildContext, background: str = "taxim_mini", flat_reference: bool = True,
                  deform: bool = True, contact_gain: float = 1.0, noise_std: float = 0.9,
                  pattern_std: float = 1.2, offset_std: float = 1.2, gain_std: float = 0.01,
-                 mjpg_quality: int = 0, supersample: int = 2, calibration_file: str | None = None) -> None:
+                 mjpg_quality: int = 0, supersample: int = 2, calibration_file: str | None = None,
+                 threads: int = 1) -> None:
         self.world = get_world(context)
         c = self.world.calibration
         if int(supersample) < 1:
             raise ConfigError(f"sensor sim supersample must be >= 1, got {supersample}")
         self.supersample = int(supersample)
+        if int(threads) < 0:
+            raise ConfigError(f"sensor sim threads must be >= 0 (0 = torch's setting), got {threads}")
+        self.threads = int(threads)
         self.renderer = Renderer(c.image_size, c.mm_per_px, background=background, flat_reference=flat_reference,
                                  deform=deform, contact_gain=contact_gain, noise_std=noise_std,
                                  pattern_std=pattern_std, offset_std=offset_std, gain_std=gain_std,
@@ -43,7 +51,13 @@ class SimSensor(Sensor):
         self._capture_of = -1
 
     def capture(self) -> Image:
-        if self.world.grasp_count != self._capture_of:
-            self.renderer.new_capture(self.rng)
-            self._capture_of = self.world.grasp_count
-        return self.renderer.render(self.world.indentation_mm(self.supersample), self.rng)
+        saved = torch.get_num_threads()
+        if self.threads:
+            torch.set_num_threads(self.threads)
+        try:
+            if self.world.grasp_count != self._capture_of:
+                self.renderer.new_capture(self.rng)
+                self._capture_of = self.world.grasp_count
+            return self.renderer.render(self.world.indentation_mm(self.supersample), self.rng)
+        finally:
+            torch.set_num_threads(saved)

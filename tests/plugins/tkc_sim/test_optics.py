@@ -118,3 +118,17 @@ def test_render_cost_is_within_budget():
     ind[60:200, 40:280] = 0.5
     rng = np.random.default_rng(0)
     assert cpu_ms(lambda: r.render(ind, rng), n=5) < 50.0
+
+
+def test_sensor_restores_torch_threads_and_rejects_bad_options(rig):
+    import torch as _torch
+
+    before = _torch.get_num_threads()
+    s, r = rig(sensor={"threads": 1})
+    r.go_to_demonstration()
+    s.capture()
+    assert _torch.get_num_threads() == before
+    with pytest.raises(ConfigError, match="threads"):
+        rig(sensor={"threads": -1})
+    with pytest.raises(ConfigError, match="supersample"):
+        rig(sensor={"supersample": 0})
