@@ -2,7 +2,7 @@
 defaults:
   - descriptor: sift
   - correspondence: argmax
-  - solver: rigid
+  - solver: ransac
   - sensor: sim
   - robot: sim
   - task: gear
@@ -22,16 +22,17 @@ safety:
   max_total_mm: 12.0 # largest accumulated shift from the first grasp
   max_total_deg: 25.0
 
-pipeline:
+pipeline:                       # a task may override these in its own `pipeline:` node
   extra_keypoints: 0            # also match this many auto-proposed distinctive goal keypoints
   extra_min_separation_px: 24   # spacing of the proposed keypoints, px
-  subtract_background: false    # describe 128 + gain*(image - demo background) when the demo has one
+  extra_min_ratio: 0.8          # ... each at least this fraction as distinctive as the least distinctive demo keypoint
+  subtract_background: true     # describe 128 + gain*(image - demo background) when the demo has one
   background_gain: 2.0
 
 confidence:
   min_score: 0.0         # pairs scoring below this (or failing the correspondence's checks) are not used
   max_residual_mm: 1.0   # refuse a step whose fit RMS residual exceeds this
-  partial_steps: false   # too few usable pairs but >= 1: take a translation-only step instead of refusing
+  partial_steps: true    # too few usable pairs but >= 1: take a translation-only step instead of refusing
 
 hydra:
   job:

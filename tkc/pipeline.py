@@ -153,9 +153,11 @@ def _shape(img: np.ndarray) -> str:
 
 
 def build_pipeline(cfg: Mapping[str, Any], context: registry.BuildContext | None = None) -> Pipeline:
-    """Build from a composed config with ``descriptor``, ``correspondence``, ``solver``, ``confidence``."""
+    """Build from a composed config with ``descriptor``, ``correspondence``, ``solver``, ``confidence``,
+    ``pipeline`` (overridden key by key by ``task.pipeline``)."""
     conf = dict(cfg.get("confidence") or {})
-    pipe = dict(cfg.get("pipeline") or {})
+    task = cfg.get("task") or {}
+    pipe = {**dict(cfg.get("pipeline") or {}), **dict(task.get("pipeline") or {})}  # the task's hints win
     bad = set(conf) - {"min_score", "max_residual_mm", "partial_steps"} | (
         set(pipe) - {"extra_keypoints", "extra_min_separation_px", "extra_min_ratio", "subtract_background",
                         "background_gain"})
