@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from tkc import registry
-from tkc.errors import TkcError
+from tkc.errors import SafetyError, TkcError
 
 USAGE = """usage: tkc COMMAND [ARGS...]
 
@@ -51,7 +51,10 @@ def hydra_app(config_name: str, task: Callable[[Any], Any], argv: Sequence[str],
         except TkcError as e:
             error(str(e))
             if HydraConfig.get().mode == RunMode.MULTIRUN:
-                FAILED_JOBS.append(str(e))
+                # a refused step is a trial outcome (recorded in the job's summary and the table);
+                # a wrong config, input or a hardware fault fails the sweep's exit code
+                if not isinstance(e, SafetyError):
+                    FAILED_JOBS.append(str(e))
                 return None
             raise SystemExit(e.exit_code)
 

@@ -85,11 +85,13 @@ def build_rig(cfg: Mapping[str, Any], context: registry.BuildContext) -> tuple[S
 
 
 def obtain_demo(task: Mapping[str, Any], sensor: Sensor, robot: Robot, calib: SensorCalibration) -> Demonstration:
-    """Load ``task.demo``, or record one in a simulator that can go to the demonstrated grasp."""
+    """Load ``task.demo`` (its own keypoints, or ``task.demo_keypoints_uv`` if given), or record one in a
+    simulator that can go to the demonstrated grasp (keypoints from ``task.keypoints_uv``)."""
     if task.get("demo"):
         demo = Demonstration.load(task["demo"])
-        if task.get("keypoints_uv"):
-            demo.keypoints_uv = check_keypoints(list(task["keypoints_uv"]), demo.image_size, "task.keypoints_uv")
+        if task.get("demo_keypoints_uv"):  # replace the recorded keypoints: +task.demo_keypoints_uv=[[u,v],...]
+            demo.keypoints_uv = check_keypoints(list(task["demo_keypoints_uv"]), demo.image_size,
+                                                "task.demo_keypoints_uv")
         return demo
     if not isinstance(robot, Demonstrable):
         raise ConfigError(

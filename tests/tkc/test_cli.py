@@ -11,7 +11,7 @@ from tkc.demo import Demonstration
 
 
 def test_single_run_writes_the_run_folder(tmp_path, tkc_cli):
-    p = tkc_cli(["run", "task=gear", "seed=1", "hydra.run.dir=out"], cwd=tmp_path)
+    p = tkc_cli(["run", "task=gear", "seed=0", "hydra.run.dir=out"], cwd=tmp_path)
     assert p.returncode == 0, p.stderr
     assert "iter 0: dP = (" in p.stdout and "result: converged" in p.stdout
     out = tmp_path / "out"
@@ -46,7 +46,7 @@ def test_plugins_lists_kinds_dists_and_options(tmp_path, tkc_cli):
 
 def _demo(tmp_path, size=(240, 320)):
     img = np.full((*size, 3), 128, np.uint8)
-    Demonstration(img, [[50, 50], [200, 100]], 20.0).save(tmp_path / "demo")
+    Demonstration(img, [[30, 30], [100, 80]], 20.0).save(tmp_path / "demo")
     return tmp_path / "demo"
 
 
@@ -83,3 +83,10 @@ def test_image_size_different_from_demo(tmp_path, tkc_cli):
 def test_unknown_command(tmp_path, tkc_cli):
     p = tkc_cli(["frobnicate"], cwd=tmp_path)
     assert p.returncode == 2 and "unknown command 'frobnicate'" in p.stderr
+
+
+def test_loaded_demo_keeps_its_keypoints_unless_replaced(tmp_path, tkc_cli):
+    demo = _demo(tmp_path, size=(240, 320))
+    p = tkc_cli(["run", "task=gear", f"task.demo={demo}", "+task.demo_keypoints_uv=[[10,10],[400,10]]",
+                 "hydra.run.dir=out"], cwd=tmp_path)
+    assert p.returncode == 2 and "task.demo_keypoints_uv [[400.0, 10.0]] lie outside" in p.stderr

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 import pytest
 from tkc_testing import compose
@@ -26,9 +27,14 @@ def test_gear_converges_from_across_the_range(tmp_path, fixed):
     assert "command_sent" in recs[0] and "true_offset" in recs[0]
 
 
-def test_block_converges_from_moderate_offsets(tmp_path):
-    s = loop.run(_cfg("block", (1.0, -1.0, 0.5)), tmp_path, echo=lambda *_: None)
-    assert s["status"] == "converged" and s["final_error_mm"] < 0.5
+@pytest.mark.parametrize("fixed", [(-2.5, 2.1, 0.7), (-3.7, 1.9, 2.7), (-1.5, -3.0, 1.0)])
+def test_block_converges_when_a_corner_has_left_the_field(tmp_path, fixed):
+    # the block's corners sit 1.2 mm inside the field: at these offsets one corner is out of view,
+    # the paper's failure case; the mutual check drops it and a partial step brings it back
+    s = loop.run(_cfg("block", fixed), tmp_path, echo=lambda *_: None)
+    assert s["status"] == "converged" and s["final_error_mm"] < 0.5, s
+    recs = [json.loads(l) for l in (tmp_path / "iterations.jsonl").read_text().splitlines()]
+    assert any(r["partial"] or not all(r["valid"]) for r in recs[:-1])
 
 
 def test_step_beyond_bound_stops_without_moving(tmp_path, monkeypatch):
@@ -46,7 +52,7 @@ def test_step_beyond_bound_stops_without_moving(tmp_path, monkeypatch):
 
 def test_unconfident_step_is_refused(tmp_path):
     s = loop.run(_cfg("gear", (3.0, 2.0, 0.0), "confidence.min_score=1.01"), tmp_path, echo=lambda *_: None)
-    assert s["status"] == "refused" and "only 0 of 2 keypoints matched with score >= 1.01" in s["reason"]
+    assert s["status"] == "refused" and re.search(r"only 0 of \d+ keypoints matched with score >= 1.01", s["reason"])
     assert s["iterations"] == 1 and s["total_motion"] == {"x_mm": 0.0, "z_mm": 0.0, "theta_deg": 0.0}
 
 
