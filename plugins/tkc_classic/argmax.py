@@ -17,8 +17,21 @@ def similarity_maps(goal: DenseDescriptors, current: DenseDescriptors, goal_uv: 
     """
     q = F.normalize(goal.at(goal_uv).float(), dim=1)  # [K, C]
     c, h, w = current.desc.shape
-    t = F.normalize(current.desc.reshape(c, h * w).float(), dim=0)  # [C, h*w]
-    return (q.to(t.device) @ t).reshape(-1, h, w)
+    flat = current.desc.reshape(c, h * w)
+    if flat.dtype != torch.float32:
+        flat = flat.float()
+    return ((q.to(flat.device) @ flat) / target_norms(current)).reshape(-1, h, w)
+
+
+def target_norms(d: DenseDescriptors) -> torch.Tensor:
+    """``[h*w]`` descriptor lengths, computed once per DenseDescriptors and cached (the goal's are
+    reused for every current image); one pass over memory instead of normalising a copy."""
+    cached = getattr(d, "_target_norms", None)
+    if cached is None:
+        c, h, w = d.desc.shape
+        cached = torch.linalg.vector_norm(d.desc.reshape(c, h * w).float(), dim=0).clamp_min(1e-12)
+        d._target_norms = cached
+    return cached
 
 
 class ArgmaxCorrespondence(Correspondence):
