@@ -1,4 +1,6 @@
 # tkc eval: offline accuracy of a pipeline on a dataset (the paper's eq. (1) and more).
+# Everything of conf/config.yaml (groups, pipeline, confidence) applies, so eval measures exactly
+# the pipeline `tkc run` uses.
 #   tkc eval dataset=PATH                        one configuration
 #   tkc eval -m descriptor=sift,ncc solver=two_point,rigid task=gear,block
 #                                                a sweep -> <sweep dir>/table.md, table.csv, errors.png
@@ -6,15 +8,8 @@
 # Ray ('tkc[ray]'): hydra/launcher=ray (+hydra.launcher.ray.init.address=... for a cluster).
 # SLURM ('tkc[slurm]'): hydra/launcher=submitit_slurm hydra.launcher.partition=...
 defaults:
-  - descriptor: sift
-  - correspondence: argmax
-  - solver: rigid
-  - sensor: sim
-  - robot: sim
-  - task: gear
+  - config
   - _self_
-
-seed: 0
 
 # A dataset folder (see docs/evaluation.md); by default one per task, made with
 #   tkc dataset datasets/gear --task gear --trials 200
@@ -28,24 +23,10 @@ eval:
   progress: auto       # tqdm bar: auto (only on a terminal) | true | false
   keypoints_uv: null   # override the demonstration's keypoints [[u, v], ...]
 
-pipeline:
-  extra_keypoints: 0            # also match this many auto-proposed goal keypoints (see conf/config.yaml)
-  extra_min_separation_px: 24
-
-confidence:
-  min_score: 0.0         # pairs scoring below this are not used (the trial still counts)
-  max_residual_mm: 1.0   # marks a trial not confident (reported as confident_rate; it still counts)
-  partial_steps: false
-
 hydra:
   job:
     name: eval
-    chdir: false
   run:
     dir: evals/${now:%Y-%m-%d}/${now:%H-%M-%S}_${task.name}
   sweep:
     dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}_eval
-    subdir: ${hydra.job.num}
-  callbacks:
-    sweep_table:
-      _target_: tkc.sweep.SweepTable

@@ -24,12 +24,15 @@ import time
 from pathlib import Path
 
 SWEEPS = {
-    "keypoints": ["descriptor=sift,ncc", "correspondence=argmax", "solver=two_point,rigid"],
-    "registration": ["descriptor=ncc", "correspondence=ecc", "solver=two_point,rigid"],
+    # the paper's K = 2 (the task's two keypoints only, no proposed extras)
+    "keypoints": ["descriptor=sift,ncc", "correspondence=argmax", "solver=two_point,rigid",
+                  "++task.pipeline.extra_keypoints=0"],
+    "registration": ["descriptor=ncc", "correspondence=ecc", "solver=two_point,rigid",
+                     "++task.pipeline.extra_keypoints=0"],
     # with K = 2, rigid and two_point are the same estimate; the solvers differ once more
     # keypoints are matched (the demonstration's 2 + 8 proposed distinctive ones)
     "more_keypoints": ["descriptor=sift,ncc", "correspondence=argmax", "solver=rigid,ransac",
-                       "pipeline.extra_keypoints=8"],
+                       "++task.pipeline.extra_keypoints=8"],
 }
 
 

@@ -58,6 +58,10 @@ def eval_task(cfg: Any) -> dict[str, Any]:
         if not c.get("dataset"):
             raise ConfigError("no dataset given; pass dataset=PATH (make one with 'tkc dataset OUT --task gear')")
         ds = read_dataset(c["dataset"])
+        task_name = (c.get("task") or {}).get("name")
+        if ds.task and task_name and ds.task != task_name:
+            print(f"tkc eval: warning: the dataset's task is {ds.task!r} but task={task_name!r} is configured; its "
+                  f"pipeline hints apply (pass task={ds.task} if that config exists)", file=sys.stderr)
         s = evaluate(c, ds, out, extra=info)
     except TkcError as e:
         (out / "summary.json").write_text(json.dumps({"kind": "eval", "status": "error", "error": str(e),
@@ -145,7 +149,8 @@ def match_main(argv: Sequence[str]) -> int:
     for g in ("descriptor", "correspondence", "solver"):
         if getattr(a, g):
             overrides.append(f"{g}={getattr(a, g)}")
-    cfg = compose("config", overrides)
+    # the keypoints given are the ones matched: no task-proposed extras unless asked for after this
+    cfg = compose("config", ["++task.pipeline.extra_keypoints=0", *overrides])
     goal, cur = read_image(a.goal), read_image(a.current)
     calib = sensor_calibration(cfg["sensor"])
     if tuple(calib.image_size) != goal.shape[:2]:

@@ -93,7 +93,8 @@ def compute_matches(pipeline: Pipeline, dataset: Dataset, goal_uv: np.ndarray, k
     with progress_bar(n, f"describe+match ({pipeline.descriptor.name}/{pipeline.correspondence.name})", progress) as bar:
         for start in range(0, n, bs):
             idx = list(range(start, min(n, start + bs)))
-            images = [dataset.image(i) for i in idx]
+            prep = getattr(pipeline, "preprocess", lambda im: im)  # e.g. background subtraction, as estimate() does
+            images = [prep(dataset.image(i)) for i in idx]
             t0 = time.perf_counter()
             descs = pipeline.descriptor.describe(images)
             t_desc = (time.perf_counter() - t0) / len(idx)
@@ -137,7 +138,10 @@ def evaluate(cfg: Mapping[str, Any], dataset: Dataset, out_dir: str | Path, extr
     fig_idx = sample_indices(len(dataset), n_fig)
 
     cache = MatchesCache(ev.get("cache_dir"))
-    key = matches_key(dataset.fingerprint(), cfg["descriptor"], cfg["correspondence"], goal_uv)
+    task_pipe = (cfg.get("task") or {}).get("pipeline") or {}
+    prep = {k: v for k, v in {**dict(cfg.get("pipeline") or {}), **dict(task_pipe)}.items()
+            if k in ("subtract_background", "background_gain")}  # what changes the described images
+    key = matches_key(dataset.fingerprint(), {**dict(cfg["descriptor"]), "_preprocess": prep}, cfg["correspondence"], goal_uv)
     arrays = cache.load(key)
     cache_state = "hit"
     if arrays is None or arrays["current_uv"].shape[:2] != (len(dataset), len(goal_uv)):

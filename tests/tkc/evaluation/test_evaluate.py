@@ -12,7 +12,9 @@ from tkc_testing import compose
 
 
 def _cfg(tmp_path, *overrides):
-    return compose([f"eval.cache_dir={tmp_path / 'cache'}", "eval.figures=2", *overrides], config_name="eval")
+    # the synthetic datasets have the two KEYPOINTS only: no task-proposed extras
+    return compose([f"eval.cache_dir={tmp_path / 'cache'}", "eval.figures=2", "++task.pipeline.extra_keypoints=0",
+                    *overrides], config_name="eval")
 
 
 def test_sift_on_exact_warps_is_accurate_and_writes_the_job_folder(tmp_path, syn_dataset):

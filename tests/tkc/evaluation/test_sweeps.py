@@ -12,7 +12,7 @@ import pytest
 
 from tkc_testing import run_tkc
 
-SWEEP = ["descriptor=sift,ncc", "solver=two_point,rigid", "eval.figures=1"]
+SWEEP = ["descriptor=sift,ncc", "solver=two_point,rigid", "eval.figures=1", "++task.pipeline.extra_keypoints=0"]
 
 
 @pytest.fixture(scope="module")
