@@ -12,7 +12,7 @@ centre (159.5, 119.5) and ``axes = [[1, 0], [0, -1]]``: image right is +x, image
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Mapping
 
 import numpy as np

@@ -8,22 +8,10 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from tkc.errors import ConfigError, InputError
+from tkc.errors import ConfigError
+from tkc.images import images_to_tensor
 from tkc.interfaces import DescriptorModel
 from tkc.types import DenseDescriptors, Image
-
-
-def _to_tensor(images: Sequence[Image]) -> torch.Tensor:
-    if len(images) == 0:
-        raise InputError("no images to describe")
-    shapes = {np.asarray(im).shape for im in images}
-    if len(shapes) != 1:
-        raise InputError(f"images of different sizes in one batch: {sorted(shapes)}; resize them to one size")
-    shape = next(iter(shapes))
-    if len(shape) != 3 or shape[2] != 3:
-        raise InputError(f"expected RGB images of shape [H, W, 3], got {shape}")
-    x = torch.from_numpy(np.stack([np.asarray(im) for im in images])).permute(0, 3, 1, 2).float() / 255.0
-    return x
 
 
 class NccDescriptor(DescriptorModel):
@@ -46,7 +34,7 @@ class NccDescriptor(DescriptorModel):
 
     @torch.inference_mode()
     def describe(self, images: Sequence[Image]) -> list[DenseDescriptors]:
-        x = _to_tensor(images)
+        x = images_to_tensor(images)
         if not self.color:
             x = (0.299 * x[:, 0] + 0.587 * x[:, 1] + 0.114 * x[:, 2])[:, None]
         if self.blur_sigma > 0:

@@ -26,7 +26,7 @@ import torch
 from tkc.geometry import SensorCalibration
 from tkc.registry import BuildContext
 from tkc.types import Pose2D
-from tkc_sim.optics import DATA, Renderer, blur
+from tkc_sim.optics import DATA, Renderer
 
 BALLS_FILE = DATA / "gelsight_mini_balls.npz"
 CALIB_MM_PER_PX = 0.0295 * 640 / 320  # the calibration frames' scale at 240x320
