@@ -21,9 +21,14 @@ class DenseSift(DescriptorModel):
         bin_size: spatial bin size in pixels (the patch is 4x4 bins).
         stride: grid spacing in pixels.
         blur_sigma: Gaussian pre-blur in pixels (0 = none); suppresses gel texture noise.
+        channels: ``"gray"`` (128-d) or ``"rgb"`` (one descriptor per colour channel, 384-d:
+            a GelSight slope lights one channel and darkens another, which grey can cancel).
     """
 
-    def __init__(self, bin_size: int = 6, stride: int = 4, blur_sigma: float = 1.0) -> None:
+    def __init__(self, bin_size: int = 6, stride: int = 4, blur_sigma: float = 1.0, channels: str = "gray") -> None:
+        if channels not in ("gray", "rgb"):
+            raise ConfigError(f"sift channels must be 'gray' or 'rgb', got {channels!r}")
+        self.channels = channels
         if bin_size < 1 or stride < 1:
             raise ConfigError(f"sift bin_size and stride must be >= 1, got {bin_size}, {stride}")
         self.bin_size, self.stride, self.blur_sigma = int(bin_size), int(stride), float(blur_sigma)
@@ -34,13 +39,17 @@ class DenseSift(DescriptorModel):
     @torch.inference_mode()
     def describe(self, images: Sequence[Image]) -> list[DenseDescriptors]:
         x = images_to_tensor(images)
-        gray = (0.299 * x[:, 0] + 0.587 * x[:, 1] + 0.114 * x[:, 2])[:, None]
+        if self.channels == "gray":
+            planes = (0.299 * x[:, 0] + 0.587 * x[:, 1] + 0.114 * x[:, 2])[:, None]  # [B, 1, H, W]
+        else:
+            planes = x.reshape(-1, 1, *x.shape[-2:])  # [B*3, 1, H, W]
         if self.blur_sigma > 0:
             import kornia
 
             k = int(2 * round(3 * self.blur_sigma) + 1)
-            gray = kornia.filters.gaussian_blur2d(gray, (k, k), (self.blur_sigma, self.blur_sigma))
-        desc = self.sift(gray)  # [B, 128, h, w]
+            planes = kornia.filters.gaussian_blur2d(planes, (k, k), (self.blur_sigma, self.blur_sigma))
+        desc = self.sift(planes)  # [B*P, 128, h, w]
+        desc = desc.reshape(x.shape[0], -1, *desc.shape[-2:])  # [B, 128*P, h, w]
         h, w = desc.shape[-2:]
         # output cell i covers input [s*i - half, s*i - half + extent): centre at s*i (+0.5 for even extents)
         off = (self.bin_size * 3) / 2 - self.half

@@ -27,7 +27,7 @@ def test_gear_converges_from_across_the_range(tmp_path, fixed):
     assert "command_sent" in recs[0] and "true_offset" in recs[0]
 
 
-@pytest.mark.parametrize("fixed", [(-2.5, 2.1, 0.7), (-3.7, 1.9, 2.7), (-1.5, -3.0, 1.0)])
+@pytest.mark.parametrize("fixed", [(-2.5, 2.1, 0.7), (-3.7, 1.9, 2.7), (3.0, -1.0, 0.0), (4.2, -1.4, 1.4)])
 def test_block_converges_when_a_corner_has_left_the_field(tmp_path, fixed):
     # the block's corners sit 1.2 mm inside the field: at these offsets one corner is out of view,
     # the paper's failure case; the mutual check drops it and a partial step brings it back

@@ -1,4 +1,5 @@
 import cv2
+import torch
 import numpy as np
 import pytest
 
@@ -60,3 +61,12 @@ def test_mutual_check_rejects_the_opposite_corner():
     assert np.allclose(m.current_uv[0], [110, 60], atol=4) and m.valid[0]
     assert not m.valid[1]  # whatever it matched, it is not the right corner any more
     assert plain.valid is None
+
+
+def test_rgb_sift_describes_each_channel():
+    img = _texture(4)
+    img[..., 0] = 255 - img[..., 0]  # a red slope opposite to the green/blue ones: grey would mute it
+    gray = DenseSift(channels="gray").describe_one(img)
+    rgb = DenseSift(channels="rgb").describe_one(img)
+    assert gray.desc.shape[0] == 128 and rgb.desc.shape[0] == 384
+    assert rgb.desc.shape[1:] == gray.desc.shape[1:] and torch.equal(rgb.u, gray.u)
