@@ -54,6 +54,7 @@ def test_paper_protocol_preset_composes():
 @pytest.mark.parametrize("task", ["block", pytest.param("key", marks=pytest.mark.slow)])
 def test_paper_protocol_runs(tmp_path, task):
     res = subprocess.run([sys.executable, "-m", "tkc.cli", "run", "+experiment=paper_protocol", f"task={task}", "seed=1",
-                          f"hydra.run.dir={tmp_path}"], capture_output=True, text=True, timeout=300)
+                          f"hydra.run.dir={tmp_path}"], capture_output=True, text=True, timeout=300,
+                         cwd=tmp_path)  # not the repo root: `-m` would import tkc from the source tree
     assert res.returncode == 0, res.stderr[-2000:]
     assert "result:" in res.stdout and "true (" in res.stdout
