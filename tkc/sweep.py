@@ -27,10 +27,42 @@ def collect(sweep_dir: str | Path) -> list[dict[str, Any]]:
     return [{k: v for k, v in r.items() if not k.startswith("_")} for r in job_rows([sweep_dir])]
 
 
+def sweep_size(overrides: list[str]) -> int | None:
+    """Number of jobs a basic sweep of these command-line overrides launches (None if unknown)."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    try:
+        n = 1
+        for o in OverridesParser.create().parse_overrides(list(overrides)):
+            if o.is_sweep_override():
+                n *= len(list(o.sweep_iterator()))
+        return n
+    except Exception:  # an exotic sweeper syntax: no total, the bar still counts
+        return None
+
+
 class SweepTable(Callback):
-    """Writes ``results.csv``, ``table.csv``, ``table.md`` and ``errors.png`` into the sweep folder."""
+    """Writes ``results.csv``, ``table.csv``, ``table.md`` and ``errors.png`` into the sweep folder,
+    and shows a progress bar over the jobs (in-process launchers; quiet when not a TTY)."""
+
+    _bar: Any = None
+
+    def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        import sys
+
+        from tqdm import tqdm
+
+        total = sweep_size(list(config.hydra.overrides.task))
+        self._bar = tqdm(total=total, desc="sweep", unit="job", file=sys.__stderr__, disable=not sys.__stderr__.isatty())
+
+    def on_job_end(self, config: DictConfig, job_return: Any, **kwargs: Any) -> None:
+        if self._bar is not None:
+            self._bar.update(1)
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
         sweep_dir = Path(config.hydra.sweep.dir)
         if not sweep_dir.is_dir():
             return

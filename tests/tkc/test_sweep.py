@@ -126,3 +126,11 @@ def test_hardware_is_refused_under_a_parallel_launcher(tmp_path, monkeypatch):
     assert not arm.connected
     s = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert s["status"] == "error" and s["error_type"] == "ConfigError"
+
+
+def test_sweep_size_counts_the_jobs_of_a_basic_sweep():
+    from tkc.sweep import sweep_size
+
+    assert sweep_size(["task=gear,block", "seed=0,1,2", "loop.tau_mm=0.1"]) == 6
+    assert sweep_size(["seed=range(5)"]) == 5
+    assert sweep_size([]) == 1
