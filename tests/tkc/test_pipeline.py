@@ -9,7 +9,6 @@ from tkc import registry
 from tkc.errors import ConfigError, InputError
 from tkc.loop import build_rig, obtain_demo, sensor_calibration
 from tkc.pipeline import build_pipeline
-from tkc.types import Pose2D
 
 
 def _setup(overrides, fixed):

@@ -2,7 +2,6 @@
 hardware under a multi-process launcher."""
 import csv
 import json
-import math
 from pathlib import Path
 
 import pytest

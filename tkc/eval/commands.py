@@ -121,7 +121,6 @@ def _keypoint(s: str) -> list[float]:
 def match_main(argv: Sequence[str]) -> int:
     """``tkc match GOAL.png CURRENT.png --keypoints u,v u,v [OVERRIDES...]``."""
     from tkc.demo import Demonstration, read_image, write_image
-    from tkc.eval.evaluate import true_current_uv  # noqa: F401  (documented helper)
     from tkc.loop import sensor_calibration
     from tkc.pipeline import build_pipeline
     from tkc.registry import BuildContext

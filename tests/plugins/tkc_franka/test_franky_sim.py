@@ -3,7 +3,6 @@
 franky-sim is installed by .ci/franky_sim.sh (its own venv); the test starts it on loopback
 and stops it by PID.
 """
-from pathlib import Path
 
 import pytest
 
