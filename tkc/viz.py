@@ -33,6 +33,14 @@ def _colour_bar(width: int, height: int = 14) -> Image:
     return bar
 
 
+def _dashed(img: np.ndarray, p: tuple[int, int], q: tuple[int, int], col: tuple[int, int, int], dash: int = 8) -> None:
+    """A dashed line from p to q (pixels)."""
+    n = max(1, int(np.hypot(q[0] - p[0], q[1] - p[1]) // dash))
+    pts = np.linspace(p, q, n + 1).round().astype(int)
+    for a, b in zip(pts[0::2], pts[1::2]):
+        cv2.line(img, tuple(int(x) for x in a), tuple(int(x) for x in b), col, 1, cv2.LINE_AA)
+
+
 def match_figure(goal: Image, current: Image, matches: Matches, scale: int = 2,
                  truth_uv: np.ndarray | None = None) -> Image:
     """Goal (left) and current (right) side by side, each goal keypoint joined to its match.
@@ -55,13 +63,19 @@ def match_figure(goal: Image, current: Image, matches: Matches, scale: int = 2,
     if truth_uv is not None:
         for t in np.asarray(truth_uv).reshape(-1, 2):
             cv2.drawMarker(canvas, px(t, w), (255, 255, 255), cv2.MARKER_CROSS, 12, 1, cv2.LINE_AA)
+    valid = matches.valid_mask
     for i, (g, c, s) in enumerate(zip(matches.goal_uv, matches.current_uv, matches.scores)):
-        col = score_colour(float(s))
+        col = score_colour(float(s)) if valid[i] else (150, 150, 150)  # rejected by the correspondence: grey
         p, q = px(g), px(c, w)
         cv2.circle(canvas, p, 5, (255, 255, 255), 2, cv2.LINE_AA)
         cv2.circle(canvas, q, 5, col, 2, cv2.LINE_AA)
-        cv2.line(canvas, p, q, col, 1, cv2.LINE_AA)
-        cv2.putText(canvas, f"{i}:{s:.2f}", (q[0] + 6, q[1] - 6), FONT, 0.45, col, 1, cv2.LINE_AA)
+        if valid[i]:
+            cv2.line(canvas, p, q, col, 1, cv2.LINE_AA)
+        else:
+            cv2.drawMarker(canvas, q, col, cv2.MARKER_TILTED_CROSS, 12, 2, cv2.LINE_AA)
+            _dashed(canvas, p, q, col)
+        label = f"{i}:{s:.2f}" + ("" if valid[i] else " rejected")
+        cv2.putText(canvas, label, (q[0] + 6, q[1] - 6), FONT, 0.45, col, 1, cv2.LINE_AA)
     cv2.putText(canvas, "goal", (6, 16), FONT, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
     cv2.putText(canvas, "current", (w * scale + 6, 16), FONT, 0.5, (255, 255, 255), 1, cv2.LINE_AA)
     legend = np.zeros((22, canvas.shape[1], 3), np.uint8)

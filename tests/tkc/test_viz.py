@@ -44,3 +44,19 @@ def test_error_distribution_plot_writes_a_png(tmp_path):
     p = error_distribution_plot({"a": [0.1, 0.2, 3.0], "b": [0.5], "empty": []}, tmp_path / "e.png", threshold=2.0)
     img = read_image(p)
     assert img.shape[1] == 800 and img.shape[0] == pytest.approx(100 * (0.5 * 3 + 1.6), abs=2)
+
+
+def test_rejected_matches_are_drawn_grey_and_dashed():
+    import numpy as np
+
+    from tkc.types import Matches
+    from tkc.viz import match_figure
+
+    g = np.full((240, 320, 3), 100, np.uint8)
+    m = Matches(np.array([[50.0, 50.0], [200.0, 100.0]]), np.array([[60.0, 60.0], [20.0, 200.0]]),
+                np.array([0.95, 0.95]), valid=np.array([True, False]))
+    im = match_figure(g, g, m)
+    ok = im[2 * 60 + 1 - 5: 2 * 60 + 1 + 6, 2 * (60 + 320) + 1 - 5: 2 * (60 + 320) + 1 + 6].reshape(-1, 3)
+    bad = im[2 * 200 + 1 - 5: 2 * 200 + 1 + 6, 2 * (20 + 320) + 1 - 5: 2 * (20 + 320) + 1 + 6].reshape(-1, 3)
+    assert (ok[:, 1] > 200).any() and not (bad[:, 1] > 200).any()  # a green ring only where the match is kept
+    assert ((bad == 150).all(axis=1)).any()  # the grey cross of the rejected one
