@@ -106,17 +106,24 @@ def job_info() -> dict[str, Any]:
     return info
 
 
-def run_task(cfg: Any) -> dict[str, Any]:
-    """``tkc run``: one closed-loop run in Hydra's output dir."""
+def start_job(cfg: Any) -> tuple[dict[str, Any], Path, dict[str, Any]]:
+    """Prologue of every Hydra job: ``(job_info(), output dir, resolved config as a dict)``;
+    writes the resolved config into the output dir."""
     from omegaconf import OmegaConf
 
-    from tkc import loop
     from tkc.runlog import RunLog
 
     info = job_info()
     out = Path(info["output_dir"])
     RunLog(out).write_config(cfg)
-    c = OmegaConf.to_container(cfg, resolve=True)
+    return info, out, OmegaConf.to_container(cfg, resolve=True)
+
+
+def run_task(cfg: Any) -> dict[str, Any]:
+    """``tkc run``: one closed-loop run in Hydra's output dir."""
+    from tkc import loop
+
+    info, out, c = start_job(cfg)
     ch = info["choices"]
     print(f"tkc run: task={ch.get('task')} descriptor={ch.get('descriptor')} correspondence={ch.get('correspondence')} "
           f"solver={ch.get('solver')} sensor={ch.get('sensor')} robot={ch.get('robot')} seed={c.get('seed')} -> {out}")

@@ -41,17 +41,11 @@ def compose(config_name: str, overrides: Sequence[str]) -> dict[str, Any]:
 
 def eval_task(cfg: Any) -> dict[str, Any]:
     """One ``tkc eval`` job in Hydra's output dir."""
-    from omegaconf import OmegaConf
-
-    from tkc.cli import job_info
+    from tkc.cli import start_job
     from tkc.eval.dataset import read_dataset
     from tkc.eval.evaluate import evaluate
-    from tkc.runlog import RunLog
 
-    info = job_info()
-    out = Path(info["output_dir"])
-    RunLog(out).write_config(cfg)
-    c = OmegaConf.to_container(cfg, resolve=True)
+    info, out, c = start_job(cfg)
     ch = info["choices"]
     label = f"{ch.get('descriptor')}/{ch.get('correspondence')}/{ch.get('solver')}"
     try:
