@@ -43,6 +43,8 @@ class DisplacementSolver(abc.ABC):
     name: str = ""
     #: fewest keypoint pairs the solver needs.
     min_points: int = 2
+    #: most keypoint pairs it accepts (None = any); the pipeline proposes no extras beyond it.
+    max_points: int | None = None
 
     @abc.abstractmethod
     def solve(self, goal_mm: np.ndarray, current_mm: np.ndarray, scores: np.ndarray) -> tuple[Pose2D, float]:

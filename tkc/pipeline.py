@@ -75,13 +75,17 @@ class Pipeline:
                 f"solver {self.solver.name!r} needs at least {need} keypoints but the demonstration has {k}; "
                 f"add keypoints (task.keypoints_uv) or pick another solver"
             )
-        if k != 2 and self.solver.name == "two_point":
-            raise ConfigError(f"solver two_point needs exactly 2 keypoints, the demonstration has {k}; use solver=rigid")
+        most = getattr(self.solver, "max_points", None)
+        if most is not None and k > most:
+            exactly = "exactly" if most == need else "at most"
+            raise ConfigError(f"solver {self.solver.name} needs {exactly} {most} keypoints, the demonstration has {k}; "
+                              f"use solver=rigid or solver=ransac")
         self.demo = demo
         self.goal = self.descriptor.describe_one(self.preprocess(demo.image))
         self.keypoints_uv = demo.keypoints_uv
-        if self.extra_keypoints > 0:
-            self.keypoints_uv = np.concatenate([demo.keypoints_uv, self._propose(demo.keypoints_uv)])
+        n_extra = self.extra_keypoints if most is None else min(self.extra_keypoints, most - k)
+        if n_extra > 0:  # a solver with a fixed K (two_point) gets no extras
+            self.keypoints_uv = np.concatenate([demo.keypoints_uv, self._propose(demo.keypoints_uv)[:n_extra]])
 
     def _propose(self, fixed: np.ndarray) -> np.ndarray:
         """Up to ``extra_keypoints`` goal keypoints at least as distinctive as ``extra_min_ratio``

@@ -14,6 +14,7 @@ class TwoPointSolver(DisplacementSolver):
     their midpoint. Needs exactly K = 2 (extra keypoints are an error, not silently dropped)."""
 
     min_points = 2
+    max_points = 2
 
     def solve(self, goal_mm: np.ndarray, current_mm: np.ndarray, scores: np.ndarray) -> tuple[Pose2D, float]:
         if len(goal_mm) != 2:
