@@ -56,7 +56,15 @@ def test_basic_launcher_2x2(tmp_path, tiny, capsys, monkeypatch):
     assert all(float(x["gross_failure_rate"]) == 1.0 for x in rows2 if float(x["median_mm"]) > 0)
 
 
-@pytest.mark.skipif(importlib.util.find_spec("hydra_plugins.hydra_joblib_launcher") is None,
+def installed(module: str) -> bool:
+    """Whether ``module`` can be imported (False also when its parent namespace is absent)."""
+    try:
+        return importlib.util.find_spec(module) is not None
+    except ModuleNotFoundError:
+        return False
+
+
+@pytest.mark.skipif(not installed("hydra_plugins.hydra_joblib_launcher"),
                     reason="hydra-joblib-launcher is not installed: pip install 'tkc[sweeps]'")
 def test_joblib_launcher_2x2(tmp_path, tiny):
     r = run_tkc(["eval", "-m", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", f"dataset={tiny}",
@@ -69,7 +77,7 @@ def test_joblib_launcher_2x2(tmp_path, tiny):
 
 
 def _ray_python() -> str | None:
-    if importlib.util.find_spec("hydra_plugins.hydra_ray_launcher") is not None:
+    if installed("hydra_plugins.hydra_ray_launcher"):
         return sys.executable
     return os.environ.get("TKC_RAY_PYTHON")  # an interpreter of an env with tkc[ray]
 
