@@ -42,6 +42,33 @@ class DenseDescriptors:
     def grid_shape(self) -> tuple[int, int]:
         return int(self.desc.shape[1]), int(self.desc.shape[2])
 
+    @property
+    def channels(self) -> int:
+        """Descriptor length C."""
+        return int(self.desc.shape[0])
+
+    def dot(self, queries: torch.Tensor) -> torch.Tensor:
+        """Dot products ``[K, h*w]`` (float32) of ``queries`` ``[K, C]`` with every cell.
+
+        Correspondence strategies use this (and :meth:`norms`) rather than ``desc`` so that a
+        descriptor model may keep its maps factorised (e.g. tkc_dino's log-binning).
+        """
+        c, h, w = self.desc.shape
+        flat = self.desc.reshape(c, h * w)
+        if flat.dtype != torch.float32:
+            flat = flat.float()
+        return queries.to(device=flat.device, dtype=torch.float32) @ flat
+
+    def norms(self) -> torch.Tensor:
+        """``[h*w]`` descriptor lengths (float32, >= 1e-12), computed once and cached (a goal's
+        are reused for every current image)."""
+        cached = getattr(self, "_norms", None)
+        if cached is None:
+            c, h, w = self.desc.shape
+            cached = torch.linalg.vector_norm(self.desc.reshape(c, h * w).float(), dim=0).clamp_min(1e-12)
+            self._norms = cached
+        return cached
+
     def nearest_cell(self, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Grid cell nearest to each pixel.
 

@@ -13,25 +13,12 @@ from tkc.types import DenseDescriptors, Matches
 def similarity_maps(goal: DenseDescriptors, current: DenseDescriptors, goal_uv: np.ndarray) -> torch.Tensor:
     """Cosine similarity ``[K, h, w]`` of the K goal-keypoint descriptors to every current cell.
 
-    Only K queries are compared (no all-pairs matrix); targets are normalised once.
+    Only K queries are compared (no all-pairs matrix); target lengths are computed once per
+    descriptor map (:meth:`DenseDescriptors.norms`).
     """
     q = F.normalize(goal.at(goal_uv).float(), dim=1)  # [K, C]
-    c, h, w = current.desc.shape
-    flat = current.desc.reshape(c, h * w)
-    if flat.dtype != torch.float32:
-        flat = flat.float()
-    return ((q.to(flat.device) @ flat) / target_norms(current)).reshape(-1, h, w)
-
-
-def target_norms(d: DenseDescriptors) -> torch.Tensor:
-    """``[h*w]`` descriptor lengths, computed once per DenseDescriptors and cached (the goal's are
-    reused for every current image); one pass over memory instead of normalising a copy."""
-    cached = getattr(d, "_target_norms", None)
-    if cached is None:
-        c, h, w = d.desc.shape
-        cached = torch.linalg.vector_norm(d.desc.reshape(c, h * w).float(), dim=0).clamp_min(1e-12)
-        d._target_norms = cached
-    return cached
+    h, w = current.grid_shape
+    return (current.dot(q) / current.norms()).reshape(-1, h, w)
 
 
 class ArgmaxCorrespondence(Correspondence):
@@ -84,7 +71,7 @@ class ArgmaxCorrespondence(Correspondence):
         valid = None
         if self.mutual:
             back = similarity_maps(current, goal, np.stack([u[ix], v[iy]], axis=1)).reshape(k, -1).argmax(dim=1)
-            gw = goal.desc.shape[2]
+            gw = goal.grid_shape[1]
             bu = goal.u.cpu().double().numpy()[(back % gw).cpu().numpy()]
             bv = goal.v.cpu().double().numpy()[(back // gw).cpu().numpy()]
             dist = np.hypot(bu - np.asarray(goal_uv)[:, 0], bv - np.asarray(goal_uv)[:, 1])

@@ -8,7 +8,7 @@ import torch
 from tkc.errors import ConfigError, InputError
 from tkc.interfaces import DescriptorModel
 from tkc.types import DenseDescriptors, Image
-from tkc_dino.binning import log_bin
+from tkc_dino.binning import LogBinnedDescriptors
 from tkc_dino.preprocess import cell_centres, check_image, preprocess, resized_size
 from tkc_dino.specs import SPECS, ViTSpec
 from tkc_dino.vit import FACETS, VisionTransformer
@@ -53,7 +53,9 @@ class DinoDescriptor(DescriptorModel):
 
     ``describe`` returns per image a :class:`DenseDescriptors` with ``desc`` float32
     ``[C, h, w]`` on ``device`` (C = D, or 17*D binned), channels in the reference's order,
-    and ``u``/``v`` the centres of the patches in pixels of the image passed in.
+    and ``u``/``v`` the centres of the patches in pixels of the image passed in. Binned
+    descriptors come as :class:`~tkc_dino.binning.LogBinnedDescriptors`, which keep the two
+    D-channel levels and build the 17*D map only when ``desc`` is read.
     """
 
     #: backbone of this plugin; subclasses pick another.
@@ -173,9 +175,9 @@ class DinoDescriptor(DescriptorModel):
             f = f.permute(0, 2, 3, 1).flatten(2)
         f = f[:, 1:].float()  # drop CLS; binning and output in float32
         desc = f.transpose(1, 2).reshape(f.shape[0], -1, gh, gw)
-        if self.bin:
-            desc = log_bin(desc)
         u, v = cell_centres((gh, gw), self.stride, self.spec.patch_size, (rh, rw), (h, w))
+        if self.bin:  # factorised: the 17*D-channel map is built only if someone reads .desc
+            return [LogBinnedDescriptors(desc[i].contiguous(), u, v, (h, w), images[i]) for i in range(len(images))]
         return [
             DenseDescriptors(desc=desc[i].contiguous(), u=u, v=v, image_size=(h, w), image=images[i])
             for i in range(len(images))
