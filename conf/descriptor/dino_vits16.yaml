@@ -10,4 +10,5 @@ bin: true          # log-binning, 17 bins (the reference's correspondence settin
 device: cpu        # cpu | cuda | auto
 dtype: fp32        # fp32 | bf16 | fp16 (cuda only); descriptors are returned in float32
 batch_size: 4      # images per forward pass
+attention_subsample: 1  # 1 = exact; 2 = attend to every other patch per axis (~4x less attention, approximate)
 url: null          # mirror of the official file (default: dl.fbaipublicfiles.com)

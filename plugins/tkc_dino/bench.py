@@ -6,11 +6,16 @@ describe the current image and match K goal keypoints (cosine argmax), for
 * ``baseline``: the reference's style - manual softmax attention, all blocks plus the final norm
   run, the facet taken on the way, Python-loop log-binning (fp32);
 * ``tkc fp32`` and ``tkc bf16`` (plus ``fp16`` on cuda): fused attention, forward stopped at the
-  facet's block, vectorised binning.
+  facet's block, factorised binning (the 6528-d map is never built);
+* ``tkc bf16 sub2``: bf16 with ``attention_subsample=2`` (keys/values on every other patch per
+  axis), an approximation.
 
-Each configuration runs in its own process so its peak memory (RSS) is its own. Then bf16's
-agreement with fp32: per-cell cosine of the descriptors, and how often the argmax of a keypoint
-moves. Usage: ``tkc bench [--size 240x320] [--repeats 5] [--keypoints 2] [--pairs 8] ...``.
+Each configuration runs in its own process so its peak memory (RSS) is its own. Then the
+agreement of each reduced configuration with exact fp32: per-cell cosine of the descriptors,
+and how often the argmax of a keypoint moves (``--weights PATH`` measures it with real weights).
+Last, the floor: the least time any exact implementation needs on this machine, from the
+forward's FLOPs at the bf16 GEMM speed and its softmax exponentials at the exp speed measured
+here. Usage: ``tkc bench [--size 240x320] [--repeats 5] [--keypoints 2] [--pairs 8] ...``.
 """
 from __future__ import annotations
 
@@ -182,7 +187,13 @@ def _build(cfg: dict[str, Any]) -> Any:
     vit = random_vit(cfg["model"])
     if cfg["impl"] == "baseline":
         return BaselineDescriptor(vit)
-    return DinoDescriptor.from_vit(vit, dtype=cfg["dtype"], device=cfg["device"])
+    return DinoDescriptor.from_vit(vit, dtype=cfg["dtype"], device=cfg["device"],
+                                   attention_subsample=cfg.get("subsample", 1))
+
+
+def _name(cfg: dict[str, Any]) -> str:
+    sub = f" sub{cfg['subsample']}" if cfg.get("subsample", 1) > 1 else ""
+    return f"{cfg['impl']} {cfg['dtype']}{sub} {cfg['device']}"
 
 
 def _sync(cfg: dict[str, Any]) -> None:
@@ -248,11 +259,22 @@ def timing(cfgs: list[dict[str, Any]], rounds: int) -> list[dict[str, Any]]:
     return out
 
 
-def agreement(model: str, size: tuple[int, int], pairs: int, k: int, device: str, low: str) -> dict[str, float]:
-    """``low`` precision vs fp32 on ``pairs`` (goal, shifted current) pairs with ``k`` keypoints each."""
-    vit = random_vit(model)
-    d32 = DinoDescriptor.from_vit(vit, device=device)
-    dlo = DinoDescriptor.from_vit(random_vit(model), device=device, dtype=low)
+def _vit(model: str, weights: str | None) -> VisionTransformer:
+    if weights is None:
+        return random_vit(model)
+    from tkc_dino.weights import load_state_dict
+
+    vit = VisionTransformer(SPECS[model])
+    vit.load_state_dict(load_state_dict(weights, SPECS[model]), strict=True)
+    return vit
+
+
+def agreement(model: str, size: tuple[int, int], pairs: int, k: int, device: str, low: str,
+              subsample: int = 1, weights: str | None = None) -> dict[str, Any]:
+    """``low`` precision (and ``subsample``) vs exact fp32 on ``pairs`` (goal, shifted current)
+    pairs with ``k`` keypoints each; random weights unless ``weights`` is a checkpoint."""
+    d32 = DinoDescriptor.from_vit(_vit(model, weights), device=device)
+    dlo = DinoDescriptor.from_vit(_vit(model, weights), device=device, dtype=low, attention_subsample=subsample)
     match = _matcher()
     cos, moved, dist, hit = [], 0, [], 0
     imgs = sensor_images(2 * pairs, *size, seed=7)
@@ -270,6 +292,8 @@ def agreement(model: str, size: tuple[int, int], pairs: int, k: int, device: str
     allcos = torch.cat(cos)
     return {
         "dtype": low,
+        "subsample": subsample,
+        "name": f"{low}" + (f" sub{subsample}" if subsample > 1 else ""),
         "cos_mean": float(allcos.mean()),
         "cos_p01": float(allcos.quantile(0.01)),
         "cos_min": float(allcos.min()),
@@ -278,6 +302,64 @@ def agreement(model: str, size: tuple[int, int], pairs: int, k: int, device: str
         "fp32_true_match": hit,
         "moved_px_mean": float(np.mean(dist)) if dist else 0.0,
     }
+
+
+# ----------------------------------------------------------------------------- the floor
+def forward_cost(model: str, size: tuple[int, int], layer: int = 9, stride: int = 4, load_size: int = 224) -> dict[str, float]:
+    """Work of the exact forward up to ``layer``'s key facet: matmul FLOPs and softmax exponentials."""
+    from tkc_dino.preprocess import resized_size
+
+    spec = SPECS[model]
+    rh, rw = resized_size(*size, load_size)
+    gh, gw = 1 + (rh - spec.patch_size) // stride, 1 + (rw - spec.patch_size) // stride
+    t, d = gh * gw + 1, spec.embed_dim
+    linear = layer * 2 * t * d * (3 * d + d + 2 * spec.mlp_ratio * d) + 2 * t * d * d  # + the facet's k
+    attention = layer * 4 * t * t * d  # q k^T and (softmax) v, all heads
+    return {"tokens": t, "linear_flop": float(linear), "attention_flop": float(attention),
+            "exps": float(layer * spec.num_heads * t * t)}
+
+
+def _best_time(fn: Any, repeats: int = 7) -> float:
+    fn()
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def floor(model: str, size: tuple[int, int], device: str = "cpu") -> dict[str, float]:
+    """The least seconds any exact bf16 implementation needs here: all matmul FLOPs at the best
+    bf16 GEMM rate measured on this machine, plus the softmax exponentials at torch's exp rate
+    (cache-resident, all threads); the max/sum/normalise of softmax and all memory traffic are
+    left out, so real code cannot beat it."""
+    cost = forward_cost(model, size)
+    dev = torch.device(device)
+    t, d = int(cost["tokens"]), SPECS[model].embed_dim
+    rates = []
+    for m, k, n in ((t, d, 4 * d), (2048, 2048, 2048)):
+        a = torch.randn(m, k, device=dev).bfloat16()
+        b = torch.randn(k, n, device=dev).bfloat16()
+
+        def mm(a: torch.Tensor = a, b: torch.Tensor = b) -> None:
+            a @ b
+            if dev.type == "cuda":
+                torch.cuda.synchronize()
+
+        rates.append(2 * m * k * n / _best_time(mm, 15))
+    x = torch.randn(1 << 19, device=dev)
+    y = torch.empty_like(x)
+
+    def ex() -> None:
+        torch.exp(x, out=y)
+        if dev.type == "cuda":
+            torch.cuda.synchronize()
+
+    exp_rate = x.numel() / _best_time(ex, 30)
+    gemm = max(rates)
+    seconds = (cost["linear_flop"] + cost["attention_flop"]) / gemm + cost["exps"] / exp_rate
+    return {**cost, "gemm_flops_per_s": gemm, "exp_per_s": exp_rate, "floor_s": seconds}
 
 
 # ----------------------------------------------------------------------------- the command
@@ -313,6 +395,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--device", default="cpu", choices=("cpu", "cuda", "auto"))
     ap.add_argument("--threads", type=int, default=0, help="torch threads (0 = torch's default)")
     ap.add_argument("--no-baseline", action="store_true", help="skip the (slow) reference-style baseline")
+    ap.add_argument("--subsample", type=int, default=2,
+                    help="attention_subsample of the approximate bf16 row (1 = no such row)")
+    ap.add_argument("--weights", default=None,
+                    help="checkpoint for the agreement check (timings always use random weights)")
     ap.add_argument("--json", default=None, help="also write the results here")
     ap.add_argument("--worker", default=None, help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
@@ -322,36 +408,47 @@ def main(argv: list[str] | None = None) -> int:
     h, w = (int(s) for s in a.size.lower().split("x"))
     device = "cuda" if a.device == "cuda" or (a.device == "auto" and torch.cuda.is_available()) else "cpu"
     base = {"model": a.model, "size": [h, w], "repeats": a.repeats, "keypoints": a.keypoints, "threads": a.threads}
+    if a.threads:
+        torch.set_num_threads(a.threads)
     cfgs = []
     if not a.no_baseline:
         cfgs.append({**base, "impl": "baseline", "dtype": "fp32", "device": "cpu"})
     lows = ["bf16"] + (["fp16"] if device == "cuda" else [])
     for dt in ["fp32", *lows]:
         cfgs.append({**base, "impl": "tkc", "dtype": dt, "device": device})
+    reduced = [(lo, 1) for lo in lows]
+    if a.subsample > 1:
+        cfgs.append({**base, "impl": "tkc", "dtype": lows[-1], "device": device, "subsample": a.subsample})
+        reduced.append((lows[-1], a.subsample))
     print(f"tkc bench: DINO {SPECS[a.model].title}, stride 4, load_size 224, layer 9 key, log-binning on, "
           f"{h}x{w} images, random weights, {a.keypoints} keypoints, {a.repeats} rounds")
     print(f"machine: {machine()}; load average {_load()}")
     mem = [_spawn(c) for c in cfgs]
     rows = [{**r, **m} for r, m in zip(timing(cfgs, a.repeats), mem)]
-    print(f"\n{'config':<22}{'describe s':>11}{'match s':>9}{'total s':>9}{'min s':>8}{'speed-up':>10}{'peak RSS MB':>13}{'peak GPU MB':>13}")
+    print(f"\n{'config':<24}{'describe s':>11}{'match s':>9}{'total s':>9}{'min s':>8}{'speed-up':>10}{'peak RSS MB':>13}{'peak GPU MB':>13}")
     for r in rows:
-        name = f"{r['impl']} {r['dtype']} {r['device']}"
         ratio = f"{r['speedup']:.1f}x" if r["speedup"] else "-"
         gpu = f"{r['peak_cuda_mb']:.0f}" if r["peak_cuda_mb"] is not None else "-"
-        print(f"{name:<22}{r['describe_s']:>11.3f}{r['match_s']:>9.4f}{r['total_s']:>9.3f}{r['total_min_s']:>8.3f}{ratio:>10}"
+        print(f"{_name(r):<24}{r['describe_s']:>11.3f}{r['match_s']:>9.4f}{r['total_s']:>9.3f}{r['total_min_s']:>8.3f}{ratio:>10}"
               f"{r['peak_rss_mb']:>13.0f}{gpu:>13}")
     print(f"(total = describe + match of one current image; speed-up = median over rounds of baseline/this; "
           f"descriptors {rows[-1]['channels']}-d on a {rows[-1]['grid'][0]}x{rows[-1]['grid'][1]} grid; peak RSS "
           f"includes ~{rows[-1]['rss_before_mb']:.0f} MB of python+torch+model; load average {_load()})")
-    agree = [agreement(a.model, (h, w), a.pairs, a.keypoints, device, lo) for lo in lows]
+    fl = floor(a.model, (h, w), device)
+    print(f"floor for an exact bf16 forward here: {fl['floor_s']:.3f} s = "
+          f"{(fl['linear_flop'] + fl['attention_flop']) / 1e9:.0f} GFLOP ({fl['attention_flop'] / 1e9:.0f} in attention) "
+          f"at {fl['gemm_flops_per_s'] / 1e12:.2f} TFLOP/s (best bf16 GEMM measured) + {fl['exps'] / 1e6:.0f} M softmax "
+          f"exponentials at {fl['exp_per_s'] / 1e9:.1f} G/s; no exact implementation can be faster")
+    src = f"weights {a.weights}" if a.weights else "random weights"
+    agree = [agreement(a.model, (h, w), a.pairs, a.keypoints, device, lo, sub, a.weights) for lo, sub in reduced]
     for g in agree:
-        print(f"{g['dtype']} vs fp32 on {a.pairs} image pairs: descriptor cosine mean {g['cos_mean']:.5f}, "
+        print(f"{g['name']} vs exact fp32 on {a.pairs} image pairs ({src}): descriptor cosine mean {g['cos_mean']:.5f}, "
               f"1st percentile {g['cos_p01']:.5f}, min {g['cos_min']:.5f}; argmax moved for {g['argmax_moved']}/{g['argmax_total']} keypoints"
               + (f" (by {g['moved_px_mean']:.1f} px on average)" if g["argmax_moved"] else "")
               + f"; fp32 finds the true {SHIFT_PX} px shift (within one cell) for {g['fp32_true_match']}/{g['argmax_total']}")
     if a.json:
         with open(a.json, "w") as f:
-            json.dump({"machine": machine(), "rows": rows, "agreement": agree}, f, indent=2)
+            json.dump({"machine": machine(), "rows": rows, "floor": fl, "agreement": agree}, f, indent=2)
     return 0
 
 

@@ -49,6 +49,10 @@ class DinoDescriptor(DescriptorModel):
         dtype: ``fp32`` | ``bf16`` | ``fp16`` compute precision (fp16 needs cuda); the returned
             descriptors are float32 either way.
         batch_size: most images per forward pass in :meth:`describe`.
+        attention_subsample: 1 (default) = the exact model. n > 1: every block attends only to
+            the keys/values of every n-th patch per grid axis (n = 2 at stride 4 puts them on
+            ViT-S/8's native 8 px patch grid): about n^2 times less attention work, an
+            approximation whose agreement with the exact descriptors ``tkc bench`` measures.
         url: download from this mirror of the official file instead of the official URL.
 
     ``describe`` returns per image a :class:`DenseDescriptors` with ``desc`` float32
@@ -72,10 +76,11 @@ class DinoDescriptor(DescriptorModel):
         device: str = "cpu",
         dtype: str = "fp32",
         batch_size: int = 4,
+        attention_subsample: int = 1,
         url: str | None = None,
     ) -> None:
         spec = SPECS[self.model]
-        self._configure(spec, stride, load_size, layer, facet, bin, device, dtype, batch_size)
+        self._configure(spec, stride, load_size, layer, facet, bin, device, dtype, batch_size, attention_subsample)
         path = resolve(spec, weights, url=url)
         vit = VisionTransformer(spec)
         vit.load_state_dict(load_state_dict(path, spec), strict=True)
@@ -102,6 +107,7 @@ class DinoDescriptor(DescriptorModel):
         device: str = "cpu",
         dtype: str = "fp32",
         batch_size: int = 4,
+        attention_subsample: int = 1,
     ) -> None:
         p = spec.patch_size
         if isinstance(stride, bool) or not isinstance(stride, int) or stride < 1 or p % stride:
@@ -116,12 +122,18 @@ class DinoDescriptor(DescriptorModel):
             raise ConfigError(f"descriptor.dtype must be one of {', '.join(DTYPES)}, got {dtype!r}")
         if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
             raise ConfigError(f"descriptor.batch_size must be a positive integer, got {batch_size!r}")
+        if isinstance(attention_subsample, bool) or not isinstance(attention_subsample, int) or attention_subsample < 1:
+            raise ConfigError(
+                "descriptor.attention_subsample must be a positive integer (1 = exact; 2 = attend to every "
+                f"other patch per axis), got {attention_subsample!r}"
+            )
         dev = pick_device(device)
         if dtype == "fp16" and dev.type == "cpu":
             raise ConfigError("descriptor.dtype=fp16 is for cuda; on cpu use descriptor.dtype=bf16 (or fp32)")
         self.spec = spec
         self.stride, self.load_size, self.layer, self.facet, self.bin = stride, load_size, layer, facet, bool(bin)
         self.device, self.dtype, self.batch_size = dev, DTYPES[str(dtype)], batch_size
+        self.attention_subsample = attention_subsample
 
     def _set_model(self, vit: VisionTransformer) -> None:
         self.vit = vit.eval().requires_grad_(False).to(device=self.device, dtype=self.dtype)
@@ -170,7 +182,7 @@ class DinoDescriptor(DescriptorModel):
         x = preprocess(images, self.load_size).to(device=self.device, dtype=self.dtype)
         rh, rw = x.shape[-2:]
         gh, gw = self.vit.grid(rh, rw, self.stride)
-        f = self.vit.facet(x, self.layer, self.facet, self.stride)
+        f = self.vit.facet(x, self.layer, self.facet, self.stride, self.attention_subsample)
         if f.ndim == 4:  # [B, heads, T, hd] -> [B, T, hd*heads], channel d*heads + head
             f = f.permute(0, 2, 3, 1).flatten(2)
         f = f[:, 1:].float()  # drop CLS; binning and output in float32
@@ -187,7 +199,8 @@ class DinoDescriptor(DescriptorModel):
         return (
             f"{type(self).__name__}({self.spec.title}, stride={self.stride}, load_size={self.load_size}, "
             f"layer={self.layer}, facet={self.facet}, bin={self.bin}, device={self.device}, "
-            f"dtype={str(self.dtype).removeprefix('torch.')}, weights={self.weights_path})"
+            f"dtype={str(self.dtype).removeprefix('torch.')}, attention_subsample={self.attention_subsample}, "
+            f"weights={self.weights_path})"
         )
 
 

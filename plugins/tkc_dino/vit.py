@@ -25,11 +25,23 @@ class Attention(nn.Module):
         self.qkv = nn.Linear(dim, dim * 3, bias=True)
         self.proj = nn.Linear(dim, dim)
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        """``[B, T, D]`` -> ``[B, T, D]``, fused attention (scaled_dot_product_attention)."""
+    def forward(self, x: torch.Tensor, kv_index: torch.Tensor | None = None) -> torch.Tensor:
+        """``[B, T, D]`` -> ``[B, T, D]``, fused attention (scaled_dot_product_attention).
+
+        ``kv_index`` ``[T']``: attend only to these tokens (keys and values of a subset; every
+        token still queries). None: all tokens, the exact model.
+        """
         b, t, d = x.shape
-        qkv = self.qkv(x).view(b, t, 3, self.num_heads, d // self.num_heads).permute(2, 0, 3, 1, 4)
-        y = F.scaled_dot_product_attention(qkv[0], qkv[1], qkv[2])  # [B, heads, T, hd]
+        hd = d // self.num_heads
+        if kv_index is None:
+            qkv = self.qkv(x).view(b, t, 3, self.num_heads, hd).permute(2, 0, 3, 1, 4)
+            q, k, v = qkv[0], qkv[1], qkv[2]
+        else:
+            w, bias = self.qkv.weight, self.qkv.bias
+            q = F.linear(x, w[:d], bias[:d]).view(b, t, self.num_heads, hd).transpose(1, 2)
+            kv = F.linear(x[:, kv_index], w[d:], bias[d:]).view(b, -1, 2, self.num_heads, hd).permute(2, 0, 3, 1, 4)
+            k, v = kv[0], kv[1]
+        y = F.scaled_dot_product_attention(q, k, v)  # [B, heads, T, hd]
         return self.proj(y.transpose(1, 2).reshape(b, t, d))
 
     def facet(self, x: torch.Tensor, facet: str) -> torch.Tensor:
@@ -63,8 +75,8 @@ class Block(nn.Module):
         self.norm2 = nn.LayerNorm(dim, eps=LN_EPS)
         self.mlp = Mlp(dim, dim * mlp_ratio)
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
-        x = x + self.attn(self.norm1(x))
+    def forward(self, x: torch.Tensor, kv_index: torch.Tensor | None = None) -> torch.Tensor:
+        x = x + self.attn(self.norm1(x), kv_index)
         return x + self.mlp(self.norm2(x))
 
 
@@ -144,8 +156,21 @@ class VisionTransformer(nn.Module):
         t = torch.cat((self.cls_token.expand(t.shape[0], -1, -1), t), dim=1)
         return t + self.pos_embedding(x.shape[-2], x.shape[-1], stride)
 
-    def facet(self, x: torch.Tensor, layer: int, facet: str, stride: int) -> torch.Tensor:
+    def kv_index(self, height: int, width: int, stride: int, subsample: int) -> torch.Tensor | None:
+        """Tokens attention reads keys/values from when ``subsample`` > 1: CLS and every
+        ``subsample``-th patch along each grid axis (``[T']`` long); None for 1 (all tokens)."""
+        if subsample == 1:
+            return None
+        gh, gw = self.grid(height, width, stride)
+        cells = torch.arange(gh * gw).view(gh, gw)[::subsample, ::subsample].flatten() + 1
+        return torch.cat((torch.zeros(1, dtype=torch.long), cells)).to(self.pos_embed.device)
+
+    def facet(self, x: torch.Tensor, layer: int, facet: str, stride: int, attention_subsample: int = 1) -> torch.Tensor:
         """Facet of block ``layer`` (0-based) for images ``[B, 3, H, W]``; CLS included.
+
+        ``attention_subsample`` > 1 makes every block attend only to the keys/values of every
+        n-th patch along each axis (plus CLS): about n^2 times less attention work, an
+        approximation; 1 is the exact model.
 
         Returns:
             ``[B, heads, T, hd]`` for query/key/value (``qkv(norm1(x))`` with bias, unscaled),
@@ -156,12 +181,13 @@ class VisionTransformer(nn.Module):
             raise ValueError(f"facet must be one of {FACETS}, got {facet!r}")
         if not 0 <= layer < len(self.blocks):
             raise ValueError(f"layer must be in 0..{len(self.blocks) - 1}, got {layer}")
+        kv = self.kv_index(x.shape[-2], x.shape[-1], stride, attention_subsample)
         t = self.tokens(x, stride)
         for blk in self.blocks[:layer]:
-            t = blk(t)
+            t = blk(t, kv)
         last = self.blocks[layer]
         if facet == "token":
-            return last(t)
+            return last(t, kv)
         return last.attn.facet(last.norm1(t), facet)
 
     def forward(self, x: torch.Tensor, stride: int | None = None) -> torch.Tensor:

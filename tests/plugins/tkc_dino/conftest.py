@@ -98,10 +98,13 @@ def _ln(x: torch.Tensor, sd: dict, key: str) -> torch.Tensor:
     return (x - mu) / torch.sqrt(var + 1e-6) * sd[key + ".weight"] + sd[key + ".bias"]
 
 
-def ref_facet(sd: dict, x: torch.Tensor, heads: int, stride: int, layer: int, facet: str) -> torch.Tensor:
+def ref_facet(sd: dict, x: torch.Tensor, heads: int, stride: int, layer: int, facet: str,
+              kv_keep: torch.Tensor | None = None) -> torch.Tensor:
     """Run ALL blocks (as the reference's hooked forward does) and capture the facet of ``layer``.
 
-    Returns ``[B, heads, T, hd]`` for q/k/v and ``[B, T, D]`` for token, CLS included.
+    ``kv_keep``: bool ``[T]``, attend only to these tokens' keys/values (tkc's approximate
+    ``attention_subsample``; None = the reference). Returns ``[B, heads, T, hd]`` for q/k/v and
+    ``[B, T, D]`` for token, CLS included.
     """
     patch = sd["patch_embed.proj.weight"].shape[-1]
     b, _, w, h = x.shape
@@ -120,6 +123,8 @@ def ref_facet(sd: dict, x: torch.Tensor, heads: int, stride: int, layer: int, fa
         if i == layer and facet != "token":
             captured = qkv[["query", "key", "value"].index(facet)]
         q, k, v = qkv[0], qkv[1], qkv[2]
+        if kv_keep is not None:
+            k, v = k[:, :, kv_keep], v[:, :, kv_keep]
         attn = ((q @ k.transpose(-2, -1)) * (c // heads) ** -0.5).softmax(dim=-1)
         a = (attn @ v).transpose(1, 2).reshape(b, n, c)
         t = t + (a @ sd[p + "attn.proj.weight"].T + sd[p + "attn.proj.bias"])
@@ -161,13 +166,22 @@ def ref_log_bin(x: torch.Tensor, num_patches: tuple[int, int], hierarchy: int = 
 
 
 def ref_descriptors(
-    sd: dict, image: np.ndarray, heads: int, stride: int, layer: int, facet: str, bin: bool, load_size: int | None
+    sd: dict, image: np.ndarray, heads: int, stride: int, layer: int, facet: str, bin: bool, load_size: int | None,
+    subsample: int = 1,
 ) -> tuple[torch.Tensor, tuple[int, int], tuple[int, int]]:
-    """Reference descriptors ``[t, C]`` (row = patch index iy*w + ix), the grid, and the resized size."""
+    """Reference descriptors ``[t, C]`` (row = patch index iy*w + ix), the grid, and the resized size.
+
+    ``subsample`` > 1: attention reads keys/values only from CLS and the patches whose grid row
+    and column are multiples of it (tkc's approximate ``attention_subsample``).
+    """
     x = ref_preprocess(image, load_size)
     patch = sd["patch_embed.proj.weight"].shape[-1]
     grid = (1 + (x.shape[2] - patch) // stride, 1 + (x.shape[3] - patch) // stride)
-    f = ref_facet(sd, x, heads, stride, layer, facet)
+    keep = None
+    if subsample > 1:
+        iy, ix = np.divmod(np.arange(grid[0] * grid[1]), grid[1])
+        keep = torch.from_numpy(np.concatenate([[True], (iy % subsample == 0) & (ix % subsample == 0)]))
+    f = ref_facet(sd, x, heads, stride, layer, facet, keep)
     if facet == "token":
         f = f.unsqueeze(1)
     f = f[:, :, 1:, :]

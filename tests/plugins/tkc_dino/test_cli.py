@@ -25,3 +25,22 @@ def test_missing_weights_is_one_clear_sentence(tmp_path, tkc_cli):
     err = p.stderr.strip().splitlines()
     assert err[-1].startswith("tkc: error: the dino_vits8 weights dino_deitsmall8_pretrain.pth are not available")
     assert "descriptor=sift" in err[-1] and "Traceback" not in p.stderr
+
+
+def test_approximate_attention_runs_from_the_command_line(tmp_path, tkc_cli, vits8_checkpoint):
+    p = tkc_cli(
+        ["run", "descriptor=dino_vits8", f"descriptor.weights={vits8_checkpoint}", "descriptor.dtype=bf16",
+         "descriptor.attention_subsample=2", "task=gear", "loop.max_iters=1", "hydra.run.dir=out"],
+        cwd=tmp_path, env={"TKC_OFFLINE": "1"},
+    )
+    assert p.returncode == 0, p.stderr
+    assert "attention_subsample: 2" in (tmp_path / "out" / "config.yaml").read_text()
+    assert "iter 0: dP = (" in p.stdout
+
+
+def test_bad_attention_subsample_is_one_sentence(tmp_path, tkc_cli):
+    p = tkc_cli(["run", "descriptor=dino_vits8", "descriptor.attention_subsample=0", "task=gear", "hydra.run.dir=out"],
+                cwd=tmp_path, env={"TKC_OFFLINE": "1"})
+    assert p.returncode == 2
+    assert p.stderr.strip().splitlines()[-1].startswith("tkc: error: descriptor.attention_subsample must be a positive")
+    assert "Traceback" not in p.stderr
