@@ -234,10 +234,11 @@ def memory_one(cfg: dict[str, Any]) -> dict[str, Any]:
     }
 
 
-def timing(cfgs: list[dict[str, Any]], rounds: int) -> list[dict[str, Any]]:
+def timing(cfgs: list[dict[str, Any]], rounds: int, probe: bool = True) -> list[dict[str, Any]]:
     """Per configuration: median seconds over ``rounds`` rounds; within a round the configurations
     run one after another on the same current image, so load changes on a shared machine hit
-    them alike (the ratio is taken per round)."""
+    them alike (the ratio is taken per round). With ``probe``, :func:`floor` is measured right
+    before each timed image and ``vs_floor`` is the median of time / floor."""
     h, w = cfgs[0]["size"]
     imgs = sensor_images(2, h, w)
     uv = keypoints(cfgs[0]["keypoints"], h, w)
@@ -245,14 +246,19 @@ def timing(cfgs: list[dict[str, Any]], rounds: int) -> list[dict[str, Any]]:
     models = [_build(c) for c in cfgs]
     goals = [m.describe([imgs[0]])[0] for m in models]  # once per task; also the warm-up
     runs: list[list[tuple[float, float]]] = [[] for _ in cfgs]
+    floors: list[list[float]] = [[] for _ in cfgs]
     for _ in range(rounds):
         for i, (c, m, g) in enumerate(zip(cfgs, models, goals)):
+            if probe:  # the machine's speed right now (a shared VM's speed drifts)
+                floors[i].append(floor(c["model"], (h, w), c["device"], repeats=4)["floor_s"])
             runs[i].append(_time_one(c, m, g, imgs[1], uv, match))
     out = []
-    for c, r in zip(cfgs, runs):
+    for c, r, fl in zip(cfgs, runs, floors):
         tot = [a + b for a, b in r]
         out.append({**c, "describe_s": statistics.median(a for a, _ in r), "match_s": statistics.median(b for _, b in r),
-                    "total_s": statistics.median(tot), "total_min_s": min(tot), "totals_s": tot})
+                    "total_s": statistics.median(tot), "total_min_s": min(tot), "totals_s": tot,
+                    "floor_s": statistics.median(fl) if fl else None,
+                    "vs_floor": statistics.median(t / f for t, f in zip(tot, fl)) if fl else None})
     base = next((i for i, c in enumerate(cfgs) if c["impl"] == "baseline"), None)
     for o in out:
         o["speedup"] = statistics.median(b / t for b, t in zip(out[base]["totals_s"], o["totals_s"])) if base is not None else None
@@ -329,11 +335,12 @@ def _best_time(fn: Any, repeats: int = 7) -> float:
     return best
 
 
-def floor(model: str, size: tuple[int, int], device: str = "cpu") -> dict[str, float]:
-    """The least seconds any exact bf16 implementation needs here: all matmul FLOPs at the best
-    bf16 GEMM rate measured on this machine, plus the softmax exponentials at torch's exp rate
-    (cache-resident, all threads); the max/sum/normalise of softmax and all memory traffic are
-    left out, so real code cannot beat it."""
+def floor(model: str, size: tuple[int, int], device: str = "cpu", repeats: int = 15) -> dict[str, float]:
+    """The least seconds an exact bf16 forward built from torch's kernels needs here: all matmul
+    FLOPs at the best bf16 GEMM rate measured on this machine, plus the softmax exponentials at
+    torch's exp rate (cache-resident, all threads); softmax's max/sum/normalise and all memory
+    traffic are left out. Only a kernel with a cheaper exp could go below it, and never below
+    the matmul time alone."""
     cost = forward_cost(model, size)
     dev = torch.device(device)
     t, d = int(cost["tokens"]), SPECS[model].embed_dim
@@ -347,7 +354,7 @@ def floor(model: str, size: tuple[int, int], device: str = "cpu") -> dict[str, f
             if dev.type == "cuda":
                 torch.cuda.synchronize()
 
-        rates.append(2 * m * k * n / _best_time(mm, 15))
+        rates.append(2 * m * k * n / _best_time(mm, repeats))
     x = torch.randn(1 << 19, device=dev)
     y = torch.empty_like(x)
 
@@ -356,7 +363,7 @@ def floor(model: str, size: tuple[int, int], device: str = "cpu") -> dict[str, f
         if dev.type == "cuda":
             torch.cuda.synchronize()
 
-    exp_rate = x.numel() / _best_time(ex, 30)
+    exp_rate = x.numel() / _best_time(ex, 2 * repeats)
     gemm = max(rates)
     seconds = (cost["linear_flop"] + cost["attention_flop"]) / gemm + cost["exps"] / exp_rate
     return {**cost, "gemm_flops_per_s": gemm, "exp_per_s": exp_rate, "floor_s": seconds}
@@ -425,20 +432,23 @@ def main(argv: list[str] | None = None) -> int:
     print(f"machine: {machine()}; load average {_load()}")
     mem = [_spawn(c) for c in cfgs]
     rows = [{**r, **m} for r, m in zip(timing(cfgs, a.repeats), mem)]
-    print(f"\n{'config':<24}{'describe s':>11}{'match s':>9}{'total s':>9}{'min s':>8}{'speed-up':>10}{'peak RSS MB':>13}{'peak GPU MB':>13}")
+    print(f"\n{'config':<24}{'describe s':>11}{'match s':>9}{'total s':>9}{'min s':>8}{'speed-up':>10}{'x floor':>9}"
+          f"{'peak RSS MB':>13}{'peak GPU MB':>13}")
     for r in rows:
         ratio = f"{r['speedup']:.1f}x" if r["speedup"] else "-"
         gpu = f"{r['peak_cuda_mb']:.0f}" if r["peak_cuda_mb"] is not None else "-"
         print(f"{_name(r):<24}{r['describe_s']:>11.3f}{r['match_s']:>9.4f}{r['total_s']:>9.3f}{r['total_min_s']:>8.3f}{ratio:>10}"
-              f"{r['peak_rss_mb']:>13.0f}{gpu:>13}")
+              f"{r['vs_floor']:>9.2f}{r['peak_rss_mb']:>13.0f}{gpu:>13}")
     print(f"(total = describe + match of one current image; speed-up = median over rounds of baseline/this; "
           f"descriptors {rows[-1]['channels']}-d on a {rows[-1]['grid'][0]}x{rows[-1]['grid'][1]} grid; peak RSS "
           f"includes ~{rows[-1]['rss_before_mb']:.0f} MB of python+torch+model; load average {_load()})")
     fl = floor(a.model, (h, w), device)
-    print(f"floor for an exact bf16 forward here: {fl['floor_s']:.3f} s = "
+    print(f"x floor = median over rounds of total / the floor measured just before it. Floor for an exact bf16 "
+          f"forward here (median over the run {statistics.median(r['floor_s'] for r in rows):.3f} s; now) {fl['floor_s']:.3f} s = "
           f"{(fl['linear_flop'] + fl['attention_flop']) / 1e9:.0f} GFLOP ({fl['attention_flop'] / 1e9:.0f} in attention) "
           f"at {fl['gemm_flops_per_s'] / 1e12:.2f} TFLOP/s (best bf16 GEMM measured) + {fl['exps'] / 1e6:.0f} M softmax "
-          f"exponentials at {fl['exp_per_s'] / 1e9:.1f} G/s; no exact implementation can be faster")
+          f"exponentials at {fl['exp_per_s'] / 1e9:.1f} G/s (torch's exp); the matmuls alone "
+          f"{(fl['linear_flop'] + fl['attention_flop']) / fl['gemm_flops_per_s']:.3f} s")
     src = f"weights {a.weights}" if a.weights else "random weights"
     agree = [agreement(a.model, (h, w), a.pairs, a.keypoints, device, lo, sub, a.weights) for lo, sub in reduced]
     for g in agree:
