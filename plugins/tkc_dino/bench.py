@@ -146,8 +146,9 @@ def loop_log_bin(d: torch.Tensor) -> torch.Tensor:
 class BaselineDescriptor:
     """The baseline wrapped like a descriptor plugin (one image at a time)."""
 
-    def __init__(self, vit: VisionTransformer) -> None:
+    def __init__(self, vit: VisionTransformer, load_size: int = 224) -> None:
         self.vit = vit.eval().requires_grad_(False)
+        self.load_size = load_size
 
     @torch.inference_mode()
     def describe(self, images: list[np.ndarray]) -> list[Any]:
@@ -155,7 +156,7 @@ class BaselineDescriptor:
 
         out = []
         for img in images:
-            d, grid, resized = baseline_descriptors(self.vit, img)
+            d, grid, resized = baseline_descriptors(self.vit, img, load_size=self.load_size)
             u, v = cell_centres(grid, 4, self.vit.spec.patch_size, resized, img.shape[:2])
             out.append(DenseDescriptors(desc=d, u=u, v=v, image_size=img.shape[:2], image=img))
         return out
@@ -186,8 +187,8 @@ def _matcher():
 def _build(cfg: dict[str, Any]) -> Any:
     vit = random_vit(cfg["model"])
     if cfg["impl"] == "baseline":
-        return BaselineDescriptor(vit)
-    return DinoDescriptor.from_vit(vit, dtype=cfg["dtype"], device=cfg["device"],
+        return BaselineDescriptor(vit, cfg.get("load_size", 224))
+    return DinoDescriptor.from_vit(vit, dtype=cfg["dtype"], device=cfg["device"], load_size=cfg.get("load_size", 224),
                                    attention_subsample=cfg.get("subsample", 1))
 
 
@@ -250,7 +251,7 @@ def timing(cfgs: list[dict[str, Any]], rounds: int, probe: bool = True) -> list[
     for _ in range(rounds):
         for i, (c, m, g) in enumerate(zip(cfgs, models, goals)):
             if probe:  # the machine's speed right now (a shared VM's speed drifts)
-                floors[i].append(floor(c["model"], (h, w), c["device"], repeats=4)["floor_s"])
+                floors[i].append(floor(c["model"], (h, w), c["device"], repeats=4, load_size=c.get("load_size", 224))["floor_s"])
             runs[i].append(_time_one(c, m, g, imgs[1], uv, match))
     out = []
     for c, r, fl in zip(cfgs, runs, floors):
@@ -276,11 +277,12 @@ def _vit(model: str, weights: str | None) -> VisionTransformer:
 
 
 def agreement(model: str, size: tuple[int, int], pairs: int, k: int, device: str, low: str,
-              subsample: int = 1, weights: str | None = None) -> dict[str, Any]:
+              subsample: int = 1, weights: str | None = None, load_size: int = 224) -> dict[str, Any]:
     """``low`` precision (and ``subsample``) vs exact fp32 on ``pairs`` (goal, shifted current)
     pairs with ``k`` keypoints each; random weights unless ``weights`` is a checkpoint."""
-    d32 = DinoDescriptor.from_vit(_vit(model, weights), device=device)
-    dlo = DinoDescriptor.from_vit(_vit(model, weights), device=device, dtype=low, attention_subsample=subsample)
+    d32 = DinoDescriptor.from_vit(_vit(model, weights), device=device, load_size=load_size)
+    dlo = DinoDescriptor.from_vit(_vit(model, weights), device=device, dtype=low, attention_subsample=subsample,
+                                  load_size=load_size)
     match = _matcher()
     cos, moved, dist, hit = [], 0, [], 0
     imgs = sensor_images(2 * pairs, *size, seed=7)
@@ -335,13 +337,13 @@ def _best_time(fn: Any, repeats: int = 7) -> float:
     return best
 
 
-def floor(model: str, size: tuple[int, int], device: str = "cpu", repeats: int = 15) -> dict[str, float]:
+def floor(model: str, size: tuple[int, int], device: str = "cpu", repeats: int = 15, load_size: int = 224) -> dict[str, float]:
     """The least seconds an exact bf16 forward built from torch's kernels needs here: all matmul
     FLOPs at the best bf16 GEMM rate measured on this machine, plus the softmax exponentials at
     torch's exp rate (cache-resident, all threads); softmax's max/sum/normalise and all memory
     traffic are left out. Only a kernel with a cheaper exp could go below it, and never below
     the matmul time alone."""
-    cost = forward_cost(model, size)
+    cost = forward_cost(model, size, load_size=load_size)
     dev = torch.device(device)
     t, d = int(cost["tokens"]), SPECS[model].embed_dim
     rates = []
@@ -397,6 +399,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--model", default="vits8", choices=sorted(SPECS))
     ap.add_argument("--size", default="240x320", help="sensor image HxW (px)")
     ap.add_argument("--repeats", type=int, default=3, help="timed rounds (one current image per configuration each)")
+    ap.add_argument("--load-size", type=int, default=224, help="short side the ViT sees (224: 240x320 -> 224x298)")
     ap.add_argument("--keypoints", type=int, default=2)
     ap.add_argument("--pairs", type=int, default=8, help="image pairs for the agreement check")
     ap.add_argument("--device", default="cpu", choices=("cpu", "cuda", "auto"))
@@ -414,7 +417,8 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     h, w = (int(s) for s in a.size.lower().split("x"))
     device = "cuda" if a.device == "cuda" or (a.device == "auto" and torch.cuda.is_available()) else "cpu"
-    base = {"model": a.model, "size": [h, w], "repeats": a.repeats, "keypoints": a.keypoints, "threads": a.threads}
+    base = {"model": a.model, "size": [h, w], "repeats": a.repeats, "keypoints": a.keypoints, "threads": a.threads,
+            "load_size": a.load_size}
     if a.threads:
         torch.set_num_threads(a.threads)
     cfgs = []
@@ -427,7 +431,7 @@ def main(argv: list[str] | None = None) -> int:
     if a.subsample > 1:
         cfgs.append({**base, "impl": "tkc", "dtype": lows[-1], "device": device, "subsample": a.subsample})
         reduced.append((lows[-1], a.subsample))
-    print(f"tkc bench: DINO {SPECS[a.model].title}, stride 4, load_size 224, layer 9 key, log-binning on, "
+    print(f"tkc bench: DINO {SPECS[a.model].title}, stride 4, load_size {a.load_size}, layer 9 key, log-binning on, "
           f"{h}x{w} images, random weights, {a.keypoints} keypoints, {a.repeats} rounds")
     print(f"machine: {machine()}; load average {_load()}")
     mem = [_spawn(c) for c in cfgs]
@@ -442,7 +446,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"(total = describe + match of one current image; speed-up = median over rounds of baseline/this; "
           f"descriptors {rows[-1]['channels']}-d on a {rows[-1]['grid'][0]}x{rows[-1]['grid'][1]} grid; peak RSS "
           f"includes ~{rows[-1]['rss_before_mb']:.0f} MB of python+torch+model; load average {_load()})")
-    fl = floor(a.model, (h, w), device)
+    fl = floor(a.model, (h, w), device, load_size=a.load_size)
     print(f"x floor = median over rounds of total / the floor measured just before it. Floor for an exact bf16 "
           f"forward here (median over the run {statistics.median(r['floor_s'] for r in rows):.3f} s; now) {fl['floor_s']:.3f} s = "
           f"{(fl['linear_flop'] + fl['attention_flop']) / 1e9:.0f} GFLOP ({fl['attention_flop'] / 1e9:.0f} in attention) "
@@ -450,7 +454,7 @@ def main(argv: list[str] | None = None) -> int:
           f"exponentials at {fl['exp_per_s'] / 1e9:.1f} G/s (torch's exp); the matmuls alone "
           f"{(fl['linear_flop'] + fl['attention_flop']) / fl['gemm_flops_per_s']:.3f} s")
     src = f"weights {a.weights}" if a.weights else "random weights"
-    agree = [agreement(a.model, (h, w), a.pairs, a.keypoints, device, lo, sub, a.weights) for lo, sub in reduced]
+    agree = [agreement(a.model, (h, w), a.pairs, a.keypoints, device, lo, sub, a.weights, a.load_size) for lo, sub in reduced]
     for g in agree:
         print(f"{g['name']} vs exact fp32 on {a.pairs} image pairs ({src}): descriptor cosine mean {g['cos_mean']:.5f}, "
               f"1st percentile {g['cos_p01']:.5f}, min {g['cos_min']:.5f}; argmax moved for {g['argmax_moved']}/{g['argmax_total']} keypoints"

@@ -33,3 +33,17 @@ def test_sensor_images_pairs_are_shifted():
     assert len(imgs) == 4 and imgs[0].shape == (60, 80, 3)
     assert (imgs[1] == __import__("numpy").roll(imgs[0], (6, -6), axis=(0, 1))).all()
     assert not (imgs[2] == imgs[0]).all()
+
+
+def test_bench_command_prints_rows_floor_and_agreement(tmp_path, capsys):
+    out = tmp_path / "bench.json"
+    assert bench.main(["--size", "48x64", "--load-size", "48", "--repeats", "1", "--pairs", "1", "--no-baseline", "--json", str(out)]) == 0
+    text = capsys.readouterr().out
+    for row in ("tkc fp32 cpu", "tkc bf16 cpu", "tkc bf16 sub2 cpu"):
+        assert row in text
+    assert "Floor for an exact bf16 forward" in text and "bf16 sub2 vs exact fp32" in text
+    res = __import__("json").loads(out.read_text())
+    assert [r["vs_floor"] > 0 for r in res["rows"]] == [True] * 3
+    fl = res["floor"]
+    assert fl["floor_s"] > (fl["linear_flop"] + fl["attention_flop"]) / fl["gemm_flops_per_s"] > 0
+    assert {g["name"] for g in res["agreement"]} == {"bf16", "bf16 sub2"}
