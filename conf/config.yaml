@@ -28,6 +28,11 @@ pipeline:                       # a task may override these in its own `pipeline
   extra_min_ratio: 0.8          # ... each at least this fraction as distinctive as the least distinctive demo keypoint
   subtract_background: true     # describe 128 + gain*(image - demo background) when the demo has one
   background_gain: 2.0
+  coarse_registration: true     # keypoints give no confident estimate: translation-only step from aligning the contact images
+  coarse_min_ncc: 0.5           # ... only if they correlate at least this well (else refuse)
+  coarse_gain: 1.0              # ... commanding this fraction of the registered shift
+  coarse_max_shift_px: 120      # ... searched up to this shift, px
+  coarse_min_shift_mm: 1.0      # ... and only if it is at least this large (smaller cannot bring keypoints back)
 
 confidence:
   min_score: 0.0         # pairs scoring below this (or failing the correspondence's checks) are not used

@@ -207,7 +207,9 @@ def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstrati
         rec["action"] = "shift"
         rec["command_sent"] = _rounded(est.command)
         log.append(rec)
-        echo(line + (" -> partial (translation-only) step" if est.partial else " -> release, shift, re-grasp"))
+        kind = (" -> coarse step (contact registration; keypoints out of view)" if est.coarse
+                else " -> partial (translation-only) step" if est.partial else " -> release, shift, re-grasp")
+        echo(line + kind)
         try:
             robot.release()
             robot.move_relative(est.command)

@@ -37,12 +37,24 @@ class Pipeline:
             raw image when the demonstration has a background frame (removes the sensor's vignetting
             and LED pattern, leaving the contact).
         background_gain: contrast of the difference image.
+        coarse_registration: when the keypoints give no confident estimate (too few usable, e.g.
+            they left the view, or no consistent fit), fall back to a translation-only step from
+            aligning the background-subtracted contact images (tkc.registration; needs the
+            demonstration's background frame). Never convergence.
+        coarse_min_ncc: least correlation of the aligned contact images for that step; below it
+            the estimate is refused.
+        coarse_gain: fraction of the registered shift commanded (< 1 damps the step).
+        coarse_max_shift_px: largest shift searched, px.
+        coarse_min_shift_mm: a registered shift smaller than this cannot bring keypoints back into
+            view (they leave it only at larger offsets): the estimate is refused instead.
     """
 
     def __init__(self, descriptor: DescriptorModel, correspondence: Correspondence, solver: DisplacementSolver,
                  min_score: float = 0.0, max_residual_mm: float = math.inf, partial_steps: bool = False,
                  extra_keypoints: int = 0, extra_min_separation_px: float = 24.0, extra_min_ratio: float = 0.8,
-                 subtract_background: bool = False, background_gain: float = 2.0) -> None:
+                 subtract_background: bool = False, background_gain: float = 2.0,
+                 coarse_registration: bool = False, coarse_min_ncc: float = 0.5, coarse_gain: float = 1.0,
+                 coarse_max_shift_px: float = 120.0, coarse_min_shift_mm: float = 1.0) -> None:
         self.descriptor, self.correspondence, self.solver = descriptor, correspondence, solver
         self.min_score, self.max_residual_mm = float(min_score), float(max_residual_mm)
         self.partial_steps = bool(partial_steps)
@@ -50,6 +62,11 @@ class Pipeline:
         self.extra_min_ratio = float(extra_min_ratio)
         self.keypoints_uv: np.ndarray | None = None
         self.subtract_background, self.background_gain = bool(subtract_background), float(background_gain)
+        self.coarse_registration, self.coarse_min_ncc = bool(coarse_registration), float(coarse_min_ncc)
+        self.coarse_gain, self.coarse_max_shift_px = float(coarse_gain), float(coarse_max_shift_px)
+        self.coarse_min_shift_mm = float(coarse_min_shift_mm)
+        self.demo: Demonstration | None = None
+        self.goal: DenseDescriptors | None = None
 
     def preprocess(self, image: Image) -> Image:
         """The image the descriptor sees: background-subtracted if configured and available."""
@@ -58,8 +75,6 @@ class Pipeline:
             return image
         diff = 128.0 + self.background_gain * (image.astype(np.float32) - bg.astype(np.float32))
         return np.clip(diff, 0, 255).astype(np.uint8)
-        self.demo: Demonstration | None = None
-        self.goal: DenseDescriptors | None = None
 
     @property
     def calibration(self) -> SensorCalibration:
@@ -132,7 +147,7 @@ class Pipeline:
         used = matches.valid_mask & (np.asarray(matches.scores) >= self.min_score)
         need = getattr(self.solver, "min_points", 2)
         reasons: list[str] = []
-        partial = False
+        partial = coarse = False
         if used.sum() >= need:
             transform, rms = self.solver.solve(g_mm[used], c_mm[used], matches.scores[used])
             if rms > self.max_residual_mm:
@@ -144,12 +159,38 @@ class Pipeline:
             transform, rms = Pose2D(), math.inf
             reasons.append(f"only {int(used.sum())} of {len(used)} keypoints matched with score >= "
                            f"{self.min_score} and passed the correspondence's checks; {need} needed")
+        if reasons and self.coarse_registration and self.demo.background is not None:
+            # the keypoints cannot be trusted (out of view, or no consistent fit): ask the contact
+            shift, why = self._coarse(image)
+            if shift is not None:
+                transform, rms, partial, coarse, reasons = shift, 0.0, True, True, []
+            else:
+                reasons.append(why)
         t3 = time.perf_counter()
         return Estimate(
             matches=matches, transform=transform, displacement=transform.inverse(), command=transform,
             residual_mm=rms, confident=not reasons, reason="; ".join(reasons),
             timings_s={"describe": t1 - t0, "match": t2 - t1, "solve": t3 - t2}, used=used, partial=partial,
+            coarse=coarse,
         )
+
+    def _coarse(self, image: Image) -> tuple[Pose2D | None, str]:
+        """Translation-only object motion from the contact images, or None and why not."""
+        from tkc.registration import register_images
+
+        assert self.demo is not None and self.demo.background is not None
+        r = register_images(self.demo.image, image, self.demo.background, self.coarse_max_shift_px)
+        if r is None:
+            return None, "coarse registration found no usable overlap"
+        if r.ncc < self.coarse_min_ncc:
+            return None, f"coarse registration of the contact images is unsure (correlation {r.ncc:.2f} < {self.coarse_min_ncc})"
+        centre = np.asarray(self.calibration.center_px, dtype=np.float64)
+        moved = self.calibration.px_to_mm(centre + np.asarray(r.shift_px)) - self.calibration.px_to_mm(centre)
+        x, z = (self.coarse_gain * moved[0]).tolist()
+        if math.hypot(x, z) < self.coarse_min_shift_mm:
+            return None, (f"coarse registration finds the contact where the goal has it (shift {math.hypot(x, z):.2f} mm "
+                          f"< coarse_min_shift_mm {self.coarse_min_shift_mm}); a step would not help")
+        return Pose2D(float(x), float(z), 0.0), ""
 
 
 def _shape(img: np.ndarray) -> str:
@@ -164,7 +205,8 @@ def build_pipeline(cfg: Mapping[str, Any], context: registry.BuildContext | None
     pipe = {**dict(cfg.get("pipeline") or {}), **dict(task.get("pipeline") or {})}  # the task's hints win
     bad = set(conf) - {"min_score", "max_residual_mm", "partial_steps"} | (
         set(pipe) - {"extra_keypoints", "extra_min_separation_px", "extra_min_ratio", "subtract_background",
-                        "background_gain"})
+                        "background_gain", "coarse_registration", "coarse_min_ncc", "coarse_gain", "coarse_max_shift_px",
+                        "coarse_min_shift_mm"})
     if bad:
         raise ConfigError(f"unknown confidence/pipeline option(s) {sorted(bad)}; see conf/config.yaml")
     return Pipeline(
@@ -179,4 +221,9 @@ def build_pipeline(cfg: Mapping[str, Any], context: registry.BuildContext | None
         extra_min_ratio=float(pipe.get("extra_min_ratio", 0.8)),
         subtract_background=bool(pipe.get("subtract_background", False)),
         background_gain=float(pipe.get("background_gain", 2.0)),
+        coarse_registration=bool(pipe.get("coarse_registration", False)),
+        coarse_min_ncc=float(pipe.get("coarse_min_ncc", 0.5)),
+        coarse_gain=float(pipe.get("coarse_gain", 1.0)),
+        coarse_max_shift_px=float(pipe.get("coarse_max_shift_px", 120.0)),
+        coarse_min_shift_mm=float(pipe.get("coarse_min_shift_mm", 1.0)),
     )

@@ -169,6 +169,7 @@ class Estimate:
         confident: False when a score or the residual is below the configured confidence.
         used: ``[K]`` bool, the pairs the solver used (valid and above min_score).
         partial: True for a translation-only step from too few usable pairs; never convergence.
+        coarse: True when that step comes from registering the contact images (no usable pair).
         timings_s: seconds per stage.
     """
 
@@ -182,6 +183,7 @@ class Estimate:
     timings_s: dict[str, float] = field(default_factory=dict)
     used: np.ndarray | None = None
     partial: bool = False
+    coarse: bool = False
 
     def record(self) -> dict[str, Any]:
         """A JSON-serialisable summary."""
@@ -192,6 +194,7 @@ class Estimate:
             "valid": self.matches.valid_mask.tolist(),
             "used": self.used.tolist() if self.used is not None else None,
             "partial": self.partial,
+            "coarse": self.coarse,
             "displacement": self.displacement.as_dict(),
             "command": self.command.as_dict(),
             "residual_mm": round(self.residual_mm, 4) if math.isfinite(self.residual_mm) else None,

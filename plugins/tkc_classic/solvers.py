@@ -55,14 +55,22 @@ class RansacSolver(DisplacementSolver):
         inlier_mm: inlier distance after the fit, mm.
         min_inliers: fewest inliers for a valid fit.
         weighted: weight the refit by correspondence score.
+        max_rotation_deg: the largest object rotation a hypothesis may have (a prior on how far a
+            grasp turns the object); hypotheses beyond it are discarded, so a periodic structure
+            (gear teeth matched one pitch off about the gear's centre) cannot win with a large
+            wrong rotation. null = no prior.
     """
 
     min_points = 2
 
-    def __init__(self, inlier_mm: float = 0.4, min_inliers: int = 2, weighted: bool = True) -> None:
+    def __init__(self, inlier_mm: float = 0.4, min_inliers: int = 2, weighted: bool = True,
+                 max_rotation_deg: float | None = None) -> None:
         if inlier_mm <= 0 or min_inliers < 2:
             raise ConfigError(f"solver ransac needs inlier_mm > 0 and min_inliers >= 2, got {inlier_mm}, {min_inliers}")
+        if max_rotation_deg is not None and not float(max_rotation_deg) > 0:
+            raise ConfigError(f"solver.max_rotation_deg must be > 0 degrees or null, got {max_rotation_deg!r}")
         self.inlier_mm, self.min_inliers, self.weighted = float(inlier_mm), int(min_inliers), bool(weighted)
+        self.max_rotation_deg = None if max_rotation_deg is None else float(max_rotation_deg)
         self.last_inliers: np.ndarray | None = None
 
     def solve(self, goal_mm: np.ndarray, current_mm: np.ndarray, scores: np.ndarray) -> tuple[Pose2D, float]:
@@ -77,6 +85,8 @@ class RansacSolver(DisplacementSolver):
                 if np.hypot(*(g[i] - g[j])) < 1e-6:
                     continue
                 pose, _ = fit_rigid(g[[i, j]], c[[i, j]])
+                if self.max_rotation_deg is not None and abs(pose.theta_deg) > self.max_rotation_deg:
+                    continue
                 err = np.hypot(*(c - pose.apply(g)).T)
                 inl = err < self.inlier_mm
                 key = (int(inl.sum()), float(w[inl].sum() - err[inl].sum()))
@@ -87,4 +97,6 @@ class RansacSolver(DisplacementSolver):
             return Pose2D(), float("inf")
         pose, rms = fit_rigid(g[best], c[best], w[best] if self.weighted else None)
         self.last_inliers = best
+        if self.max_rotation_deg is not None and abs(pose.theta_deg) > self.max_rotation_deg:
+            return pose, float("inf")  # the refit left the prior: not confident
         return pose, rms

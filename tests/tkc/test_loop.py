@@ -50,8 +50,27 @@ def test_step_beyond_bound_stops_without_moving(tmp_path, monkeypatch):
     assert json.loads((tmp_path / "iterations.jsonl").read_text())["action"] == "refused"
 
 
+@pytest.mark.parametrize("fixed", [(4.4, -4.1, 0.0), (-2.35, -4.9, -1.7)])
+def test_block_recovers_when_both_corners_left_the_view(tmp_path, fixed):
+    # both top corners are outside the image: no keypoint can be matched; the contact images
+    # still show where the block went, and a coarse translation-only step brings it back
+    s = loop.run(_cfg("block", fixed), tmp_path / "on", echo=lambda *_: None)
+    assert s["status"] == "converged" and s["final_error_mm"] < 0.5, s
+    first = json.loads((tmp_path / "on" / "iterations.jsonl").read_text().splitlines()[0])
+    assert first["coarse"] and first["partial"] and first["action"] == "shift" and not any(first["used"])
+    off = loop.run(_cfg("block", fixed, "pipeline.coarse_registration=false"), tmp_path / "off", echo=lambda *_: None)
+    assert off["status"] == "refused" and off["total_motion"] == {"x_mm": 0.0, "z_mm": 0.0, "theta_deg": 0.0}
+
+
+def test_unsure_coarse_registration_is_refused(tmp_path):
+    s = loop.run(_cfg("block", (4.4, -4.1, 0.0), "pipeline.coarse_min_ncc=1.01"), tmp_path, echo=lambda *_: None)
+    assert s["status"] == "refused" and "coarse registration of the contact images is unsure" in s["reason"]
+    assert s["total_motion"] == {"x_mm": 0.0, "z_mm": 0.0, "theta_deg": 0.0}
+
+
 def test_unconfident_step_is_refused(tmp_path):
-    s = loop.run(_cfg("gear", (3.0, 2.0, 0.0), "confidence.min_score=1.01"), tmp_path, echo=lambda *_: None)
+    s = loop.run(_cfg("gear", (3.0, 2.0, 0.0), "confidence.min_score=1.01", "pipeline.coarse_registration=false"),
+                 tmp_path, echo=lambda *_: None)
     assert s["status"] == "refused" and re.search(r"only 0 of \d+ keypoints matched with score >= 1.01", s["reason"])
     assert s["iterations"] == 1 and s["total_motion"] == {"x_mm": 0.0, "z_mm": 0.0, "theta_deg": 0.0}
 
@@ -77,3 +96,11 @@ def test_seed_makes_runs_reproducible(tmp_path):
     c = loop.run(compose(["task=gear", "seed=8"]), tmp_path / "c", echo=lambda *_: None)
     assert a["initial_true_offset"] == b["initial_true_offset"] and a["final_true_offset"] == b["final_true_offset"]
     assert a["initial_true_offset"] != c["initial_true_offset"]
+
+
+def test_coarse_registration_never_steps_when_the_contact_is_already_aligned(tmp_path):
+    # keypoints unusable (min_score unreachable) but the object is only 0.3 mm off: a coarse step
+    # could not bring anything back into view, so the run is refused instead of looping
+    s = loop.run(_cfg("gear", (0.3, 0.2, 0.0), "confidence.min_score=1.01"), tmp_path, echo=lambda *_: None)
+    assert s["status"] == "refused" and "coarse_min_shift_mm" in s["reason"], s
+    assert s["iterations"] == 1 and s["total_motion"] == {"x_mm": 0.0, "z_mm": 0.0, "theta_deg": 0.0}

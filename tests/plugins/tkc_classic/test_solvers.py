@@ -28,3 +28,29 @@ def test_ransac_without_consensus_is_infinite_residual():
 def test_two_point_refuses_other_k():
     with pytest.raises(ConfigError, match="exactly 2"):
         TwoPointSolver().solve(np.zeros((3, 2)), np.zeros((3, 2)), np.ones(3))
+
+
+def test_rotation_prior_beats_a_periodic_wrong_consensus():
+    # four teeth on a rim of radius 20 mm about (0, 30); the object moved by (0.5, 0, 1 deg) but
+    # four of the seven matches landed one 18 deg pitch further round the gear: without a prior
+    # that rotated consensus wins; with max_rotation_deg it cannot, and the truth (3 points) wins
+    centre = np.array([0.0, 30.0])
+    ang = np.radians([-100, -95, -90, -85, -80, -70, -60])
+    g = centre + 20 * np.stack([np.cos(ang), np.sin(ang)], 1)
+    truth = Pose2D(0.5, 0.0, 1.0)
+    c = truth.apply(g)
+    pitch = Pose2D(*(centre - Pose2D(0, 0, 18.0).apply(centre[None])[0]), 18.0)  # rotate 18 deg about centre
+    c[:4] = pitch.apply(c[:4])
+    wrong, _ = RansacSolver(inlier_mm=0.3).solve(g, c, np.ones(7))
+    assert abs(wrong.theta_deg - 19.0) < 1e-6
+    pose, rms = RansacSolver(inlier_mm=0.3, max_rotation_deg=10).solve(g, c, np.ones(7))
+    assert abs(pose.theta_deg - 1.0) < 1e-6 and abs(pose.x_mm - 0.5) < 1e-6 and rms < 1e-6
+
+
+def test_rotation_prior_with_only_wide_hypotheses_is_infinite_residual():
+    g = np.array([[0.0, 0.0], [5.0, 0.0], [0.0, 5.0]])
+    c = Pose2D(0.0, 0.0, 30.0).apply(g)
+    _, rms = RansacSolver(max_rotation_deg=10).solve(g, c, np.ones(3))
+    assert rms == float("inf")
+    with pytest.raises(ConfigError, match="max_rotation_deg must be > 0"):
+        RansacSolver(max_rotation_deg=0)
