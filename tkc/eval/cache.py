@@ -19,7 +19,8 @@ import numpy as np
 
 CACHE_VERSION = 1
 PREDICTION_COLUMNS = ("trial", "image", "true_x_mm", "true_z_mm", "true_theta_deg", "x_mm", "z_mm", "theta_deg",
-                      "error_mm", "error_deg", "visible", "residual_mm", "used", "confident", "min_score", "scores", "current_uv")
+                      "error_mm", "error_deg", "visible", "residual_mm", "used", "confident", "coarse", "min_score", "scores",
+                      "current_uv")
 
 
 def matches_key(dataset_fingerprint: str, descriptor: Mapping[str, Any], correspondence: Mapping[str, Any],
@@ -83,6 +84,7 @@ def read_predictions(path: str | Path) -> list[dict[str, Any]]:
                 row[k] = float(r[k]) if r.get(k) not in (None, "") else float("nan")
             row["trial"] = int(r["trial"])
             row["confident"] = str(r.get("confident")).lower() == "true"
+            row["coarse"] = str(r.get("coarse")).lower() == "true"
             if "visible" in r:
                 row["visible"] = str(r.get("visible")).lower() == "true"
             out.append(row)

@@ -160,7 +160,9 @@ def evaluate(cfg: Mapping[str, Any], dataset: Dataset, out_dir: str | Path, extr
     for i, t in enumerate(dataset.trials):
         replay.current = Matches(goal_uv, arrays["current_uv"][i], arrays["scores"][i], arrays.get(f"heatmaps_{i}"),
                                  valid=arrays["valid"][i] if "valid" in arrays else None)
-        est = solver_pipe.estimate(demo.image)
+        # the replayed matches stand for the current image; the coarse contact registration (when
+        # the keypoints give no confident estimate) needs the image itself
+        est = solver_pipe.estimate(dataset.image(i) if solver_pipe.coarse_registration else demo.image)
         d = est.displacement
         preds[i] = (d.x_mm, d.z_mm, d.theta_deg)
         estimates.append(est)
@@ -168,7 +170,8 @@ def evaluate(cfg: Mapping[str, Any], dataset: Dataset, out_dir: str | Path, extr
                      "true_theta_deg": t.theta_deg, "x_mm": round(d.x_mm, 5), "z_mm": round(d.z_mm, 5),
                      "theta_deg": round(d.theta_deg, 5), "residual_mm": round(est.residual_mm, 5) if math.isfinite(est.residual_mm) else "",
                      "used": int(np.sum(est.used)) if getattr(est, "used", None) is not None else len(goal_uv),
-                     "confident": est.confident, "min_score": round(float(np.min(est.matches.scores)), 5),
+                     "confident": est.confident, "coarse": est.coarse,
+                     "min_score": round(float(np.min(est.matches.scores)), 5),
                      "scores": json.dumps(np.round(est.matches.scores, 4).tolist()),
                      "current_uv": json.dumps(np.round(est.matches.current_uv, 3).tolist())})
     err_mm, err_deg = trial_errors(preds, truth)

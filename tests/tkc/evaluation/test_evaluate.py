@@ -117,3 +117,20 @@ def test_keypoints_leaving_the_image_are_counted(tmp_path, make_syn):
     vis = [r["visible"] == "True" for r in rows]
     assert 0 < sum(vis) < len(vis)
     assert s["visible_rate"] == pytest.approx(sum(vis) / len(vis), abs=1e-4)
+
+
+def test_coarse_registration_is_evaluated_on_the_trials_real_images(tmp_path):
+    # block trials whose corners left the view: offline, the coarse contact registration must see
+    # each trial's own image (the replayed matches stand for it), exactly as `tkc run` would
+    from tkc.eval.generate import generate
+
+    generate(compose(["task=block", "seed=3"]), tmp_path / "ds", 10, 5.0, 0.0, progress="false", echo=lambda *_: None)
+    ds = read_dataset(tmp_path / "ds")
+    on = evaluate(_cfg(tmp_path, "task=block"), ds, tmp_path / "on")
+    off = evaluate(_cfg(tmp_path, "task=block", "pipeline.coarse_registration=false"), ds, tmp_path / "off")
+    rows_on = list(csv.DictReader((tmp_path / "on" / "predictions.csv").open()))
+    rows_off = list(csv.DictReader((tmp_path / "off" / "predictions.csv").open()))
+    coarse = [i for i, r in enumerate(rows_on) if r["coarse"] == "True"]
+    assert coarse and all(rows_off[i]["confident"] == "False" for i in coarse)
+    assert all(float(rows_on[i]["error_mm"]) < float(rows_off[i]["error_mm"]) for i in coarse)
+    assert on["d_error_mm"] < off["d_error_mm"]
