@@ -347,7 +347,7 @@ def floor(model: str, size: tuple[int, int], device: str = "cpu", repeats: int =
     dev = torch.device(device)
     t, d = int(cost["tokens"]), SPECS[model].embed_dim
     rates = []
-    for m, k, n in ((t, d, 4 * d), (2048, 2048, 2048)):
+    for m, k, n in ((t, d, 4 * d), (4096, 4096, 4096)):
         a = torch.randn(m, k, device=dev).bfloat16()
         b = torch.randn(k, n, device=dev).bfloat16()
 
