@@ -19,7 +19,7 @@ from omegaconf import DictConfig
 
 from tkc.eval.table import job_rows, write_csv, write_tables
 
-__all__ = ["SweepTable", "collect", "write_csv", "write_tables"]
+__all__ = ["SweepTable", "collect", "failed_jobs", "write_csv", "write_tables"]
 
 
 def collect(sweep_dir: str | Path) -> list[dict[str, Any]]:
@@ -39,6 +39,33 @@ def sweep_size(overrides: list[str]) -> int | None:
         return n
     except Exception:  # an exotic sweeper syntax: no total, the bar still counts
         return None
+
+
+def failed_jobs(sweep_dir: str | Path) -> list[str]:
+    """Errors of the jobs below ``sweep_dir`` that failed (a wrong config, input or a hardware
+    fault), from their ``summary.json``; a step refused at a safety bound is a trial outcome."""
+    import json
+
+    out = []
+    for p in sorted(Path(sweep_dir).glob("*/summary.json")):
+        try:
+            s = json.loads(p.read_text())
+        except (OSError, ValueError):
+            out.append(f"{p.parent.name}: unreadable summary.json")
+            continue
+        if s.get("status") == "error" and s.get("error_type") != "SafetyError":
+            out.append(f"{p.parent.name}: {s.get('error', 'failed')}")
+    return out
+
+
+def record_failed_jobs(sweep_dir: str | Path) -> None:
+    """Add the failed jobs of a multirun to ``tkc.cli.FAILED_JOBS`` (the sweep's exit code) - jobs
+    of a multi-process launcher (joblib, ray, submitit) fail in another process."""
+    from tkc import cli
+
+    failed = failed_jobs(sweep_dir)
+    if failed and not cli.FAILED_JOBS:
+        cli.FAILED_JOBS.extend(failed)
 
 
 class SweepTable(Callback):
@@ -66,6 +93,7 @@ class SweepTable(Callback):
         sweep_dir = Path(config.hydra.sweep.dir)
         if not sweep_dir.is_dir():
             return
+        record_failed_jobs(sweep_dir)
         res = write_tables([sweep_dir], sweep_dir)
         if res["jobs"]:
             print(res["markdown"], end="")

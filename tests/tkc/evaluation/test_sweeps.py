@@ -99,3 +99,31 @@ def test_ray_launcher_on_loopback_2x2(tmp_path, tiny):
     sweep, rows = _table(tmp_path / "sweep")
     _check(sweep, rows)
     assert "RayLauncher" in (sweep / "0" / "summary.json").read_text()
+
+
+@pytest.mark.skipif(not installed("hydra_plugins.hydra_joblib_launcher"),
+                    reason="hydra-joblib-launcher is not installed: pip install 'tkc[sweeps]'")
+def test_joblib_sweep_with_a_failed_job_exits_non_zero(tmp_path, tiny):
+    # the job fails in a joblib worker process; the sweep still finishes its table and says so
+    r = run_tkc(["eval", "-m", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", f"dataset={tiny}",
+                 f"eval.cache_dir={tmp_path / 'c'}", "descriptor=sift", "descriptor.stride=4,0", "eval.figures=0",
+                 "++task.pipeline.extra_keypoints=0", f"hydra.sweep.dir={tmp_path / 'sweep'}"], cwd=tmp_path)
+    assert r.returncode == 1, r.stderr[-2000:]
+    assert "stride" in r.stderr and "Traceback" not in r.stderr
+    from tkc.sweep import failed_jobs
+
+    failed = failed_jobs(tmp_path / "sweep")
+    assert len(failed) == 1 and failed[0].startswith("1: ")
+    assert (tmp_path / "sweep" / "table.md").is_file()
+
+
+def test_failed_jobs_ignores_refusals_at_a_safety_bound(tmp_path):
+    import json
+
+    from tkc.sweep import failed_jobs
+
+    for name, s in {"0": {"status": "converged"}, "1": {"status": "error", "error_type": "SafetyError", "error": "x"},
+                    "2": {"status": "error", "error_type": "ConfigError", "error": "bad option"}}.items():
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "summary.json").write_text(json.dumps(s))
+    assert failed_jobs(tmp_path) == ["2: bad option"]
