@@ -67,6 +67,7 @@ class Pipeline:
         self.coarse_min_shift_mm = float(coarse_min_shift_mm)
         self.demo: Demonstration | None = None
         self.goal: DenseDescriptors | None = None
+        self._goal_contact: np.ndarray | None = None  # the goal's contact-strength map (coarse registration)
 
     def preprocess(self, image: Image) -> Image:
         """The image the descriptor sees: background-subtracted if configured and available."""
@@ -96,6 +97,7 @@ class Pipeline:
             raise ConfigError(f"solver {self.solver.name} needs {exactly} {most} keypoints, the demonstration has {k}; "
                               f"use solver=rigid or solver=ransac")
         self.demo = demo
+        self._goal_contact = None
         self.goal = self.descriptor.describe_one(self.preprocess(demo.image))
         self.keypoints_uv = demo.keypoints_uv
         n_extra = self.extra_keypoints if most is None else min(self.extra_keypoints, most - k)
@@ -176,10 +178,13 @@ class Pipeline:
 
     def _coarse(self, image: Image) -> tuple[Pose2D | None, str]:
         """Translation-only object motion from the contact images, or None and why not."""
-        from tkc.registration import register_images
+        from tkc.registration import contact_strength, register_images
 
         assert self.demo is not None and self.demo.background is not None
-        r = register_images(self.demo.image, image, self.demo.background, self.coarse_max_shift_px)
+        if self._goal_contact is None:  # once per task
+            self._goal_contact = contact_strength(self.demo.image, self.demo.background)
+        r = register_images(self.demo.image, image, self.demo.background, self.coarse_max_shift_px,
+                            goal_map=self._goal_contact)
         if r is None:
             return None, "coarse registration found no usable overlap"
         if r.ncc < self.coarse_min_ncc:

@@ -83,9 +83,13 @@ def register(goal: np.ndarray, current: np.ndarray, max_shift: int, min_overlap:
 
 
 def register_images(goal: Image, current: Image, background: Image, max_shift_px: float, scale: int = 4,
-                    min_overlap: float = 0.4) -> Registration | None:
-    """:func:`register` on the contact-strength maps of two sensor images; shift in image pixels."""
-    g = contact_strength(goal, background, scale)
+                    min_overlap: float = 0.4, goal_map: np.ndarray | None = None) -> Registration | None:
+    """:func:`register` on the contact-strength maps of two sensor images; shift in image pixels.
+
+    ``goal_map``: ``contact_strength(goal, background, scale)`` if already computed (the goal
+    is the same for every current image of a task).
+    """
+    g = contact_strength(goal, background, scale) if goal_map is None else goal_map
     c = contact_strength(current, background, scale)
     r = register(g, c, max(1, int(round(max_shift_px / scale))), min_overlap)
     if r is None:
