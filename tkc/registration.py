@@ -33,13 +33,17 @@ class Registration:
     overlap: float
 
 
-def contact_strength(image: Image, background: Image, scale: int = 4, sigma_px: float = 2.0) -> np.ndarray:
+def contact_strength(image: Image, background: Image, scale: int = 4, sigma_px: float = 2.0,
+                     highpass_px: float = 16.0) -> np.ndarray:
     """How much each place differs from the no-contact frame: ``[H//scale, W//scale]`` float32.
 
-    ``|blur(image - background)|`` summed over the colour channels, minus its median (the noise
-    floor; most of a tactile image is not touched), clipped at 0, area-downsampled by ``scale``.
+    The difference ``image - background`` band-passed (Gaussian blur of ``sigma_px`` minus one of
+    ``highpass_px``: keeps edges and relief, drops slow illumination drift), its absolute value
+    summed over the colour channels, minus its median (the noise floor; most of a tactile image
+    is not touched), clipped at 0, area-downsampled by ``scale``.
     """
-    d = cv2.GaussianBlur(image.astype(np.float32) - background.astype(np.float32), (0, 0), sigma_px)
+    diff = image.astype(np.float32) - background.astype(np.float32)
+    d = cv2.GaussianBlur(diff, (0, 0), sigma_px) - cv2.GaussianBlur(diff, (0, 0), highpass_px)
     s = np.abs(d).sum(axis=2)
     s = np.maximum(s - np.median(s), 0.0)
     h, w = s.shape

@@ -38,8 +38,9 @@ def test_recovers_a_shift_that_moved_both_corners_out_of_view():
     assert r is not None and r.ncc > 0.5
     du, dv = r.shift_px
     assert abs(du - (-48)) <= 4
-    # z is only bounded (the top edge left the view): the least shift that explains it, 66-70 px
-    assert -72 <= dv <= -64
+    # z is only bounded (the top edge left the view, >= 67 px up): the least shift that explains
+    # it, up to the band-pass's 16 px reach beyond the true 70 px
+    assert -70 - 16 <= dv <= -64
 
 
 def test_open_direction_takes_the_least_shift():
@@ -63,3 +64,21 @@ def test_too_little_overlap_is_never_chosen():
     g = np.random.default_rng(3).random((20, 20)).astype(np.float32)
     r = register(g, g.copy(), max_shift=15, min_overlap=0.5)
     assert r is not None and r.shift_px == (0.0, 0.0) and r.overlap == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("shift", [(-60, 35), (72, -50), (10, 70)])
+def test_real_gelsight_contact_moved_across_the_sensor(shift):
+    # a real GelSight Mini ball press (shipped with tkc_sim) moved by a known shift over the real
+    # background, with fresh sensor noise: the registration recovers it to the map's 4 px cells
+    import cv2
+
+    from tkc_sim.check import DATA
+
+    bg = np.load(DATA / "gelsight_mini_taxim.npz")["background"]
+    press = np.load(DATA / "gelsight_mini_balls.npz")["imgs"][3]
+    diff = press.astype(np.float32) - bg
+    moved = cv2.warpAffine(diff, np.float32([[1, 0, shift[0]], [0, 1, shift[1]]]), (W, H), borderValue=0)
+    current = np.clip(bg + moved + np.random.default_rng(4).normal(0, 1.0, diff.shape), 0, 255).astype(np.uint8)
+    r = register_images(press, current, bg, max_shift_px=120)
+    assert r is not None and r.ncc > 0.8
+    assert np.hypot(r.shift_px[0] - shift[0], r.shift_px[1] - shift[1]) <= 4.5
