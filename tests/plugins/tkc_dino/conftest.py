@@ -203,6 +203,25 @@ def ref():
 
 
 @pytest.fixture
+def make(ref):
+    """``make(**options)``: a DinoDescriptor around a tiny ViT (patch 8, embed 48, 4 blocks, 3 heads,
+    trained on 64x64) with fixed random weights in the official layout; layer 3 unless given."""
+    from tkc_dino.descriptor import DinoDescriptor
+    from tkc_dino.specs import ViTSpec
+    from tkc_dino.vit import VisionTransformer
+
+    tiny = ViTSpec("tiny8", "ViT-tiny/8", 8, 48, 4, 3, "tiny8.pth", "", img_size=64)
+
+    def _make(**options) -> DinoDescriptor:
+        vit = VisionTransformer(tiny)
+        vit.load_state_dict(official_state_dict(8, 48, 4, 8, seed=0), strict=True)
+        options.setdefault("layer", 3)
+        return DinoDescriptor.from_vit(vit, **options)
+
+    return _make
+
+
+@pytest.fixture
 def torch_home(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
     """An empty TORCH_HOME; returns its hub/checkpoints folder."""
     home = tmp_path / "torch_home"

@@ -8,21 +8,6 @@ import torch
 from tkc.types import DenseDescriptors
 from tkc_classic.argmax import ArgmaxCorrespondence
 from tkc_dino.binning import BINS, LogBinnedDescriptors, log_bin
-from tkc_dino.descriptor import DinoDescriptor
-from tkc_dino.specs import ViTSpec
-from tkc_dino.vit import VisionTransformer
-
-TINY = ViTSpec("tiny8", "ViT-tiny/8", 8, 48, 4, 3, "tiny8.pth", "", img_size=64)
-
-
-@pytest.fixture
-def make_tiny(ref):
-    def _make(**options) -> DinoDescriptor:
-        vit = VisionTransformer(TINY)
-        vit.load_state_dict(ref["state_dict"](8, 48, 4, 8, seed=0), strict=True)
-        return DinoDescriptor.from_vit(vit, layer=3, **options)
-
-    return _make
 
 
 def _pair(c: int, h: int, w: int, seed: int = 0) -> tuple[LogBinnedDescriptors, DenseDescriptors]:
@@ -74,10 +59,10 @@ def test_argmax_on_factorised_descriptors_matches_the_dense_path():
     assert cur_l._desc is None and goal_l._desc is None
 
 
-def test_descriptor_returns_factorised_maps_only_when_binning(make_tiny):
+def test_descriptor_returns_factorised_maps_only_when_binning(make):
     img = (np.random.default_rng(0).uniform(0, 255, (48, 64, 3))).astype(np.uint8)
-    binned = make_tiny(bin=True).describe([img])[0]
-    plain = make_tiny(bin=False).describe([img])[0]
+    binned = make(bin=True).describe([img])[0]
+    plain = make(bin=False).describe([img])[0]
     assert isinstance(binned, LogBinnedDescriptors) and not isinstance(plain, LogBinnedDescriptors)
     assert torch.equal(binned.levels[0], plain.desc)
     assert torch.equal(binned.desc, log_bin(plain.desc[None])[0])

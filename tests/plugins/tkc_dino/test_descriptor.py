@@ -8,23 +8,9 @@ import torch
 from tkc.errors import ConfigError, InputError
 from tkc_classic.argmax import ArgmaxCorrespondence
 from tkc_dino.binning import log_bin
-from tkc_dino.descriptor import DinoDescriptor
 from tkc_dino.preprocess import cell_centres, resized_size
-from tkc_dino.specs import ViTSpec
-from tkc_dino.vit import VisionTransformer
 
-TINY = ViTSpec("tiny8", "ViT-tiny/8", 8, 48, 4, 3, "tiny8.pth", "", img_size=64)
-
-
-@pytest.fixture
-def make(ref):
-    def _make(**options) -> DinoDescriptor:
-        vit = VisionTransformer(TINY)
-        vit.load_state_dict(ref["state_dict"](8, 48, 4, 8, seed=0), strict=True)
-        options.setdefault("layer", 3)
-        return DinoDescriptor.from_vit(vit, **options)
-
-    return _make
+# `make` (conftest.py): a DinoDescriptor around a tiny ViT with fixed random weights
 
 
 def test_resized_size_truncates_like_the_reference():
