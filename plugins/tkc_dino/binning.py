@@ -27,6 +27,8 @@ BINS: tuple[tuple[int, int, int], ...] = tuple(
     if not (level and dy == 0 and dx == 0)
 )
 _PAD = (1, 3)  # largest offset per level
+#: indices into BINS of each level's bins
+_LEVEL_BINS: tuple[list[int], ...] = tuple([i for i, bn in enumerate(BINS) if bn[0] == level] for level in (0, 1))
 
 
 def pooled(x: torch.Tensor) -> torch.Tensor:
@@ -61,7 +63,7 @@ def _shift_sum(maps: torch.Tensor) -> torch.Tensor:
     n, _, h, w = maps.shape
     out = torch.zeros(n, h, w, dtype=maps.dtype, device=maps.device)
     for level, k in enumerate(_PAD):
-        idx = [i for i, bn in enumerate(BINS) if bn[0] == level]
+        idx = _LEVEL_BINS[level]
         padded = F.pad(maps[:, idx], (k, k, k, k), mode="replicate")
         for j, i in enumerate(idx):
             _, dy, dx = BINS[i]
@@ -118,8 +120,7 @@ class LogBinnedDescriptors(DenseDescriptors):
         q = queries.to(device=self.levels[0].device, dtype=torch.float32).reshape(-1, NUM_BINS, c)
         k = q.shape[0]
         scores = torch.empty(k, NUM_BINS, h * w, dtype=torch.float32, device=q.device)
-        for level in (0, 1):
-            idx = [i for i, bn in enumerate(BINS) if bn[0] == level]
+        for level, idx in enumerate(_LEVEL_BINS):
             scores[:, idx] = (q[:, idx].reshape(-1, c) @ self.levels[level].reshape(c, h * w)).reshape(k, len(idx), -1)
         return _shift_sum(scores.reshape(k, NUM_BINS, h, w)).reshape(k, h * w)
 

@@ -177,31 +177,30 @@ def sensor_metrics(real_dir: Path | None) -> tuple[dict[str, Any], list[np.ndarr
     return m, pics
 
 
+def _median_ms(fn: Any, n: int, clock: Any) -> float:
+    """Median milliseconds of ``n`` calls of ``fn()`` (after one warm-up) by ``clock``."""
+    fn()
+    ts = []
+    for _ in range(n):
+        t = clock()
+        fn()
+        ts.append(clock() - t)
+    return 1e3 * float(np.median(ts))
+
+
 def cpu_ms(fn: Any, n: int = 10) -> float:
     """Median single-thread CPU milliseconds of ``fn()`` (robust to other jobs on the machine)."""
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
-        fn()
-        ts = []
-        for _ in range(n):
-            t = time.thread_time()
-            fn()
-            ts.append(time.thread_time() - t)
+        return _median_ms(fn, n, time.thread_time)
     finally:
         torch.set_num_threads(threads)
-    return 1e3 * float(np.median(ts))
 
 
 def wall_ms(fn: Any, n: int = 10) -> float:
     """Median wall-clock milliseconds of ``fn()`` with torch's default threads."""
-    fn()
-    ts = []
-    for _ in range(n):
-        t = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t)
-    return 1e3 * float(np.median(ts))
+    return _median_ms(fn, n, time.perf_counter)
 
 
 def cost_metrics(n: int = 10) -> tuple[dict[str, float], list[np.ndarray]]:
