@@ -6,6 +6,7 @@ defaults:
   - sensor: sim
   - robot: sim
   - task: gear
+  - viz: none          # observers of the loop's events: viz=rerun (pip install "tkc[viz]")
   - _self_
 
 seed: 0

@@ -16,6 +16,7 @@ from tkc.errors import ConfigError, HardwareError, SafetyError, TkcError
 from tkc.geometry import SensorCalibration
 from tkc.interfaces import Demonstrable, GroundTruth, Robot, Sensor
 from tkc.pipeline import Pipeline, build_pipeline
+from tkc import events as ev
 from tkc.runlog import RunLog
 from tkc.types import Pose2D
 
@@ -136,11 +137,13 @@ def run(cfg: Mapping[str, Any], run_dir: str | Path, extra: Mapping[str, Any] | 
                 f"robot {robot.name!r} is real hardware and may not run under the parallel launcher "
                 f"{extra['parallel_launcher']!r}; use the basic launcher (drop hydra/launcher=...)"
             )
-        with sensor, robot:
+        events = ev.build_observers(cfg, context, summary)  # viz: observers of the loop's events
+        with sensor, robot, events:
             demo = obtain_demo(cfg["task"], sensor, robot, calib)
             log.write_demo(demo)
             pipeline.set_goal(demo)
-            _execute(pipeline, sensor, robot, demo, settings, log, summary, echo)
+            events.emit(ev.Demonstration(demo))
+            _execute(pipeline, sensor, robot, demo, settings, log, summary, echo, events)
     except TkcError as e:
         summary.update(status="error", error=str(e), error_type=type(e).__name__)
         raise
@@ -155,7 +158,7 @@ def _truth(robot: Robot) -> Pose2D | None:
 
 
 def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstration, s: LoopSettings,
-             log: RunLog, summary: dict[str, Any], echo) -> None:
+             log: RunLog, summary: dict[str, Any], echo, events: ev.Observers = ev.NO_OBSERVERS) -> None:
     if isinstance(robot, Demonstrable):
         robot.start_trial()
     else:
@@ -168,8 +171,10 @@ def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstrati
     summary["status"] = "max_iters"
     for i in range(s.max_iters):
         image = sensor.capture()
+        events.emit(ev.Capture(i, image))
         est = pipeline.estimate(image)
         truth = _truth(robot)
+        events.emit(ev.Estimated(i, image, est, demo.image, truth, s.tau_mm, s.tau_deg))
         d = est.displacement
         converged = est.confident and not est.partial and d.norm_mm < s.tau_mm and abs(d.theta_deg) < s.tau_deg
         rec: dict[str, Any] = {"iteration": i, **est.record(), "image": log.write_image("images", i, image),
@@ -194,6 +199,7 @@ def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstrati
             rec["action"] = "refused"
             log.append(rec)
             echo(line + f" -> refused ({est.reason})")
+            events.emit(ev.Refusal(i, est.reason, rec))
             summary.update(status="refused", reason=est.reason)
             break
         try:
@@ -202,6 +208,7 @@ def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstrati
             rec["action"] = "refused"
             log.append(rec)
             echo(line + " -> refused (bound)")
+            events.emit(ev.Refusal(i, str(e), rec))
             summary.update(status="refused", reason=str(e))
             raise
         rec["action"] = "shift"
@@ -210,6 +217,7 @@ def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstrati
         kind = (" -> coarse step (contact registration; keypoints out of view)" if est.coarse
                 else " -> partial (translation-only) step" if est.partial else " -> release, shift, re-grasp")
         echo(line + kind)
+        events.emit(ev.Command(i, est.command, ev.step_kind(est), rec))
         try:
             robot.release()
             robot.move_relative(est.command)

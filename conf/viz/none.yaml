@@ -1,0 +1,2 @@
+# No viewer (the default). The run folder and the console line are written anyway.
+observers: []

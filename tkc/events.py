@@ -1,0 +1,334 @@
+"""The event stream of a run and of an offline evaluation, and the observers that consume it.
+
+The closed loop (:mod:`tkc.loop`) and ``tkc eval`` (:mod:`tkc.eval.evaluate`) emit small event
+objects at the points where something happens::
+
+    Demonstration   the goal: image, keypoints, gripper width (once per run / eval job)
+    Capture         a current tactile image (loop: once per iteration)
+    Estimated       the pipeline's estimate for it (matches, scores, inliers, dP, the true dP in simulation)
+    Command         the relative motion sent to the robot (release, shift, re-grasp)
+    Refusal         the loop stopped instead of moving (unconfident estimate or a safety bound)
+    Trial           one offline-eval trial: image, estimate, ground truth and error
+    Result          the run's (or eval job's) summary, once at the end
+
+An *observer* is any object with ``handle(event)`` (and optionally ``close()``); subclass
+:class:`Observer` to get one method per event kind. Observers are plugins registered under the
+entry-point group ``tkc.observer`` and chosen by the ``viz`` config node::
+
+    viz:
+      observers: [rerun]     # entry-point names, several at once
+      save: null             # options: every observer receives the keys its constructor accepts,
+      rerun: {...}           # and viz.<name> (a mapping) only for that observer
+
+A failing observer never stops the run: :class:`Observers` prints one warning for it and keeps
+calling it (a viewer that went away costs nothing but that line).
+"""
+from __future__ import annotations
+
+import inspect
+import sys
+from dataclasses import dataclass, field
+from importlib import metadata
+from typing import Any, Callable, Mapping, Protocol, runtime_checkable
+
+import numpy as np
+
+from tkc.errors import ConfigError, TkcError
+
+GROUP = "tkc.observer"
+
+
+# ---- events --------------------------------------------------------------------------------------
+
+@dataclass
+class Event:
+    """Base of all events; ``kind`` names the :class:`Observer` method that handles it."""
+
+    kind = "event"
+
+
+@dataclass
+class Demonstration(Event):
+    """The demonstration the run (or eval job) corrects towards."""
+
+    demo: Any  # tkc.demo.Demonstration
+    kind = "demonstration"
+
+
+@dataclass
+class Capture(Event):
+    """A current tactile image, at loop ``iteration``."""
+
+    iteration: int
+    image: np.ndarray
+    kind = "capture"
+
+
+@dataclass
+class Estimated(Event):
+    """The pipeline's estimate of ``image`` at ``iteration``.
+
+    Attributes:
+        estimate: a :class:`tkc.types.Estimate` (read optional fields such as ``kind``, ``inliers``
+            or ``verification`` with :func:`estimate_field`).
+        goal: the goal image (the demonstration's).
+        truth: the true dP (simulator only), else None.
+        tau_mm, tau_deg: the loop's convergence thresholds (None offline).
+    """
+
+    iteration: int
+    image: np.ndarray
+    estimate: Any
+    goal: np.ndarray | None = None
+    truth: Any = None
+    tau_mm: float | None = None
+    tau_deg: float | None = None
+    kind = "estimated"
+
+
+@dataclass
+class Command(Event):
+    """The relative motion sent to the robot at ``iteration`` (``step``: full, partial or coarse)."""
+
+    iteration: int
+    command: Any  # tkc.types.Pose2D
+    step: str = "full"
+    record: Mapping[str, Any] = field(default_factory=dict)
+    kind = "command"
+
+
+@dataclass
+class Refusal(Event):
+    """The loop refused to move at ``iteration`` and stopped, for ``reason``."""
+
+    iteration: int
+    reason: str
+    record: Mapping[str, Any] = field(default_factory=dict)
+    kind = "refusal"
+
+
+@dataclass
+class Trial(Event):
+    """One trial of ``tkc eval``: its image, the estimate, the true dP and the error."""
+
+    index: int
+    trial: int
+    image: np.ndarray | None
+    estimate: Any
+    goal: np.ndarray | None = None
+    truth: Any = None
+    error_mm: float | None = None
+    error_deg: float | None = None
+    kind = "trial"
+
+
+@dataclass
+class Result(Event):
+    """The end: the summary (``status``, ``success``, ``iterations``, errors ...)."""
+
+    summary: Mapping[str, Any]
+    kind = "result"
+
+
+def estimate_field(est: Any, name: str, default: Any = None) -> Any:
+    """An optional field of an estimate (``kind``, ``inliers``, ``verification`` ...), else ``default``."""
+    return getattr(est, name, default) if est is not None else default
+
+
+def step_kind(est: Any) -> str:
+    """``full``, ``partial``, ``coarse``, ``refused`` or ``ambiguous`` for an estimate of any version."""
+    k = estimate_field(est, "kind")
+    if isinstance(k, str) and k:
+        return k
+    if not estimate_field(est, "confident", True):
+        return "refused"
+    if estimate_field(est, "coarse", False):
+        return "coarse"
+    if estimate_field(est, "partial", False):
+        return "partial"
+    return "full"
+
+
+def inlier_mask(est: Any) -> np.ndarray | None:
+    """``[K]`` bool: the pairs the fit kept (``inliers`` when the estimate has them, else ``used``),
+    or None when the estimate says nothing about it."""
+    for name in ("inliers", "used"):
+        m = estimate_field(est, name)
+        if m is not None:
+            m = np.asarray(m)
+            k = len(est.matches.scores)
+            if m.dtype == bool and m.shape == (k,):
+                return m
+            if m.ndim == 1 and np.issubdtype(m.dtype, np.integer):  # indices
+                out = np.zeros(k, bool)
+                out[m[(m >= 0) & (m < k)]] = True
+                return out
+    return None
+
+
+# ---- observers -----------------------------------------------------------------------------------
+
+@runtime_checkable
+class EventSink(Protocol):
+    """What the loop needs of an observer."""
+
+    def handle(self, event: Event) -> None: ...
+
+
+class Observer:
+    """Convenience base: :meth:`handle` calls ``on_<event.kind>(event)`` when defined."""
+
+    name = "observer"
+
+    def handle(self, event: Event) -> None:
+        fn = getattr(self, f"on_{event.kind}", None)
+        if fn is not None:
+            fn(event)
+
+    def close(self) -> None:
+        """Flush and release (called once, also when the run failed)."""
+
+
+class Observers:
+    """Dispatches every event to several observers, isolating failures.
+
+    An observer that raises is reported once on stderr (``tkc: warning: observer NAME failed
+    ...``) and the run goes on; later failures of the same observer are counted silently in
+    :attr:`failures`. Also a context manager: on exit it emits :class:`Result` (when
+    ``summary`` was given) and closes every observer.
+    """
+
+    def __init__(self, observers: list[Any] | None = None, summary: dict[str, Any] | None = None,
+                 warn: Callable[[str], Any] | None = None) -> None:
+        self.observers = list(observers or [])
+        self.summary = summary
+        self.failures: dict[str, int] = {}
+        self._warn = warn or (lambda msg: print(msg, file=sys.stderr))
+        self._closed = False
+
+    def __bool__(self) -> bool:
+        return bool(self.observers)
+
+    @property
+    def active(self) -> bool:
+        return bool(self.observers) and not self._closed
+
+    def _name(self, obs: Any) -> str:
+        return str(getattr(obs, "name", type(obs).__name__))
+
+    def _failed(self, obs: Any, what: str, e: BaseException) -> None:
+        n = self._name(obs)
+        self.failures[n] = self.failures.get(n, 0) + 1
+        if self.failures[n] == 1:
+            self._warn(f"tkc: warning: observer {n!r} failed on {what}: {type(e).__name__}: {e}; "
+                       f"the run goes on (further failures of {n!r} are not shown)")
+
+    def emit(self, event: Event) -> None:
+        if self._closed:
+            return
+        for obs in self.observers:
+            try:
+                obs.handle(event)
+            except Exception as e:  # an observer must never stop the robot's loop
+                self._failed(obs, event.kind, e)
+
+    def close(self, error: BaseException | None = None) -> None:
+        if self._closed:
+            return
+        if self.summary is not None:
+            s = dict(self.summary)
+            if error is not None:
+                from tkc.errors import SafetyError
+
+                s.update(status="refused" if isinstance(error, SafetyError) else "error", error=str(error),
+                         error_type=type(error).__name__)
+            self.emit(Result(s))
+        self._closed = True
+        for obs in self.observers:
+            close = getattr(obs, "close", None)
+            if close is None:
+                continue
+            try:
+                close()
+            except Exception as e:
+                self._failed(obs, "close", e)
+
+    def __enter__(self) -> "Observers":
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        self.close(exc if isinstance(exc, Exception) else None)
+
+
+NO_OBSERVERS = Observers()
+
+
+# ---- the tkc.observer plugins --------------------------------------------------------------------
+
+def available() -> dict[str, metadata.EntryPoint]:
+    """Registered observers: entry-point name -> entry point."""
+    out: dict[str, metadata.EntryPoint] = {}
+    for ep in metadata.entry_points(group=GROUP):
+        out.setdefault(ep.name, ep)
+    return out
+
+
+def build_observer(name: str, options: Mapping[str, Any], context: Any = None) -> Any:
+    """Instantiate observer ``name`` with the keys of ``options`` its constructor accepts.
+
+    Raises:
+        ConfigError: unknown observer, or the observer's own one-sentence error (e.g. a missing
+            optional dependency) as a :class:`TkcError`.
+    """
+    eps = available()
+    if name not in eps:
+        raise ConfigError(f"unknown observer {name!r} in viz.observers; available: {', '.join(sorted(eps)) or 'none'} "
+                          f"(install the package that provides it)")
+    try:
+        factory = eps[name].load()
+    except Exception as e:
+        raise ConfigError(f"observer plugin {name!r} ({eps[name].value}) failed to import: {e}") from e
+    params = inspect.signature(factory).parameters
+    takes_kwargs = any(p.kind is p.VAR_KEYWORD for p in params.values())
+    own = options.get(name) if isinstance(options.get(name), Mapping) else {}
+    merged = {k: v for k, v in options.items() if k != "observers" and not isinstance(v, Mapping)}
+    merged.update(own)
+    kwargs = {k: v for k, v in merged.items() if k in params or (takes_kwargs and k in own)}
+    if "context" in params:
+        kwargs["context"] = context
+    unknown = [k for k in own if k not in params and not takes_kwargs]
+    if unknown:
+        raise ConfigError(f"observer {name!r} has no option {', '.join(map(repr, unknown))} (viz.{name}); its options "
+                          f"are: {', '.join(p for p in params if p not in ('self', 'context')) or 'none'}")
+    try:
+        obs = factory(**kwargs)
+    except TkcError:
+        raise
+    except (TypeError, ValueError) as e:
+        raise ConfigError(f"observer {name!r}: invalid options {kwargs!r}: {e}") from e
+    try:
+        obs.name = name
+    except AttributeError:
+        pass
+    return obs
+
+
+def observer_names(viz: Any) -> list[str]:
+    """The observers a ``viz`` node selects (``observers: [a, b]`` or ``observers: a,b``)."""
+    if not viz:
+        return []
+    names = viz.get("observers") if isinstance(viz, Mapping) else None
+    if names is None:
+        return []
+    if isinstance(names, str):
+        names = [n for n in names.replace(" ", "").split(",") if n]
+    return [str(n) for n in names]
+
+
+def build_observers(cfg: Mapping[str, Any], context: Any = None, summary: dict[str, Any] | None = None,
+                    warn: Callable[[str], Any] | None = None) -> Observers:
+    """The :class:`Observers` chosen by ``cfg['viz']`` (none when absent)."""
+    viz = cfg.get("viz") if isinstance(cfg, Mapping) else None
+    viz = dict(viz) if isinstance(viz, Mapping) else {}
+    obs = [build_observer(n, viz, context) for n in observer_names(viz)]
+    return Observers(obs, summary=summary, warn=warn)
