@@ -108,11 +108,14 @@ def job_info() -> dict[str, Any]:
 
 def start_job(cfg: Any) -> tuple[dict[str, Any], Path, dict[str, Any]]:
     """Prologue of every Hydra job: ``(job_info(), output dir, resolved config as a dict)``;
-    writes the resolved config into the output dir."""
+    checks the config against the schema (:func:`tkc.settings.validate`: a bad key or value is a
+    one-sentence ConfigError) and writes the resolved config into the output dir."""
     from omegaconf import OmegaConf
 
     from tkc.runlog import RunLog
+    from tkc.settings import validate
 
+    validate(cfg)
     info = job_info()
     out = Path(info["output_dir"])
     RunLog(out).write_config(cfg)

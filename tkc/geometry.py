@@ -13,12 +13,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Annotated, Any, Mapping
 
 import numpy as np
 
 from tkc.errors import ConfigError
+from tkc.settings import Range
 from tkc.types import Pose2D
+
+_Positive = Annotated[float, Range(gt=0)]
+_Size = Annotated[int, Range(ge=1)]
 
 
 @dataclass(frozen=True)
@@ -32,10 +36,10 @@ class SensorCalibration:
         image_size: ``(H, W)`` of the delivered image in pixels.
     """
 
-    mm_per_px: tuple[float, float] = (0.0634, 0.0634)
+    mm_per_px: tuple[_Positive, _Positive] = (0.0634, 0.0634)
     center_px: tuple[float, float] = (159.5, 119.5)
     axes: tuple[tuple[float, float], tuple[float, float]] = ((1.0, 0.0), (0.0, -1.0))
-    image_size: tuple[int, int] = (240, 320)
+    image_size: tuple[_Size, _Size] = (240, 320)
 
     def __post_init__(self) -> None:
         a = np.asarray(self.axes, dtype=np.float64)
@@ -48,30 +52,16 @@ class SensorCalibration:
             raise ConfigError(f"sensor calibration 'mm_per_px' must be positive, got {self.mm_per_px}")
 
     @staticmethod
-    def from_config(cfg: Mapping[str, Any] | None) -> "SensorCalibration":
-        """Build from a config/JSON mapping; missing keys take the GelSight Mini defaults."""
+    def from_config(cfg: Mapping[str, Any] | None, key: str = "sensor.calibration") -> "SensorCalibration":
+        """Build from a config/JSON mapping (checked against the fields' types, ``key`` names it in
+        messages); missing keys take the GelSight Mini defaults; a scalar ``mm_per_px`` is both axes."""
+        from tkc.settings import validate_node
+
         cfg = dict(cfg or {})
-        known = {"mm_per_px", "center_px", "axes", "image_size"}
-        unknown = set(cfg) - known
-        if unknown:
-            raise ConfigError(
-                f"unknown sensor calibration key(s) {sorted(unknown)}; allowed: {sorted(known)}"
-            )
-        kw: dict[str, Any] = {}
-        try:
-            if "mm_per_px" in cfg:
-                m = cfg["mm_per_px"]
-                m = [m, m] if isinstance(m, (int, float)) else list(m)
-                kw["mm_per_px"] = (float(m[0]), float(m[1]))
-            if "center_px" in cfg:
-                kw["center_px"] = tuple(float(c) for c in cfg["center_px"])
-            if "axes" in cfg:
-                kw["axes"] = tuple(tuple(float(c) for c in row) for row in cfg["axes"])
-            if "image_size" in cfg:
-                kw["image_size"] = tuple(int(c) for c in cfg["image_size"])
-        except (TypeError, ValueError, IndexError) as e:
-            raise ConfigError(f"malformed sensor calibration {cfg}: {e}") from None
-        return SensorCalibration(**kw)
+        m = cfg.get("mm_per_px")
+        if isinstance(m, (int, float)) and not isinstance(m, bool):
+            cfg["mm_per_px"] = [m, m]
+        return validate_node(SensorCalibration, cfg, key)
 
     def as_dict(self) -> dict[str, Any]:
         return {

@@ -19,43 +19,7 @@ from tkc.pipeline import Pipeline, build_pipeline
 from tkc import events as ev
 from tkc.runlog import RunLog
 from tkc.types import Pose2D
-
-
-@dataclass(frozen=True)
-class LoopSettings:
-    """Termination and safety settings (config nodes ``loop`` and ``safety``).
-
-    Attributes:
-        tau_mm, tau_deg: stop when |dP| < tau_mm and |theta| < tau_deg.
-        max_iters: most captures per run.
-        success_mm: in simulation, a converged run is a success if the true error is below this.
-        max_step_mm, max_step_deg: largest single commanded shift.
-        max_total_mm, max_total_deg: largest accumulated shift from the first grasp.
-    """
-
-    tau_mm: float = 0.25
-    tau_deg: float = 1.0
-    max_iters: int = 6
-    success_mm: float = 0.5
-    max_step_mm: float = 8.0
-    max_step_deg: float = 15.0
-    max_total_mm: float = 12.0
-    max_total_deg: float = 25.0
-
-    @staticmethod
-    def from_config(loop: Mapping[str, Any] | None, safety: Mapping[str, Any] | None) -> "LoopSettings":
-        merged = {**dict(loop or {}), **dict(safety or {})}
-        known = set(LoopSettings.__dataclass_fields__)
-        bad = set(merged) - known
-        if bad:
-            raise ConfigError(f"unknown loop/safety option(s) {sorted(bad)}; known: {sorted(known)}")
-        try:
-            s = LoopSettings(**{k: (int(v) if k == "max_iters" else float(v)) for k, v in merged.items()})
-        except (TypeError, ValueError) as e:
-            raise ConfigError(f"invalid loop/safety value: {e}") from None
-        if s.max_iters < 1 or min(s.tau_mm, s.max_step_mm, s.max_total_mm) <= 0:
-            raise ConfigError("loop.max_iters must be >= 1 and tau/max_step/max_total must be positive")
-        return s
+from tkc.settings import LoopSettings  # noqa: F401  (the loop/safety schema; re-exported)
 
 
 def check_bounds(command: Pose2D, total: Pose2D, s: LoopSettings) -> None:

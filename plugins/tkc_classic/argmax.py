@@ -2,11 +2,14 @@
 every current descriptor, argmax."""
 from __future__ import annotations
 
+from typing import Annotated, Literal
+
 import numpy as np
 import torch
 import torch.nn.functional as F
 
 from tkc.interfaces import Correspondence
+from tkc.settings import Range, checked
 from tkc.types import DenseDescriptors, Matches
 
 
@@ -39,11 +42,11 @@ class ArgmaxCorrespondence(Correspondence):
         refine_radius_px: search radius around the coarse match, px.
     """
 
-    def __init__(self, subpixel: bool = False, keep_heatmaps: bool = True, mutual: bool = False,
-                 mutual_px: float = 12.0, refine: str = "none", refine_patch_px: int = 41,
-                 refine_radius_px: int = 8) -> None:
-        if refine not in ("none", "ncc"):
-            raise ValueError(f"refine must be 'none' or 'ncc', got {refine!r}")
+    @checked("correspondence")
+    def __init__(self, subpixel: bool = False, keep_heatmaps: bool = True, mutual: bool = True,
+                 mutual_px: Annotated[float, Range(gt=0)] = 12.0, refine: Literal["none", "ncc"] = "none",
+                 refine_patch_px: Annotated[int, Range(ge=3, le=201)] = 41,
+                 refine_radius_px: Annotated[int, Range(ge=1, le=100)] = 8) -> None:
         self.subpixel = bool(subpixel)
         self.keep_heatmaps = bool(keep_heatmaps)
         self.mutual, self.mutual_px = bool(mutual), float(mutual_px)

@@ -1,13 +1,13 @@
 """Dense SIFT descriptors on a regular grid (kornia's DenseSIFTDescriptor)."""
 from __future__ import annotations
 
-from typing import Sequence
+from typing import Annotated, Literal, Sequence
 
 import numpy as np
 import torch
 from kornia.feature import DenseSIFTDescriptor
 
-from tkc.errors import ConfigError
+from tkc.settings import Range, checked
 from tkc.images import images_to_tensor
 from tkc.interfaces import DescriptorModel
 from tkc.types import DenseDescriptors, Image
@@ -25,12 +25,10 @@ class DenseSift(DescriptorModel):
             a GelSight slope lights one channel and darkens another, which grey can cancel).
     """
 
-    def __init__(self, bin_size: int = 6, stride: int = 4, blur_sigma: float = 1.0, channels: str = "gray") -> None:
-        if channels not in ("gray", "rgb"):
-            raise ConfigError(f"sift channels must be 'gray' or 'rgb', got {channels!r}")
+    @checked("descriptor")
+    def __init__(self, bin_size: Annotated[int, Range(ge=1, le=32)] = 6, stride: Annotated[int, Range(ge=1, le=64)] = 4,
+                 blur_sigma: Annotated[float, Range(ge=0)] = 1.0, channels: Literal["gray", "rgb"] = "rgb") -> None:
         self.channels = channels
-        if bin_size < 1 or stride < 1:
-            raise ConfigError(f"sift bin_size and stride must be >= 1, got {bin_size}, {stride}")
         self.bin_size, self.stride, self.blur_sigma = int(bin_size), int(stride), float(blur_sigma)
         extent = self.bin_size * 3 + 1  # 4 bins, dilated by bin_size
         self.half = extent // 2

@@ -1,11 +1,14 @@
 """Displacement solvers: keypoint pairs in the gripper plane (mm) -> rigid motion."""
 from __future__ import annotations
 
+from typing import Annotated
+
 import numpy as np
 
 from tkc.errors import ConfigError
 from tkc.geometry import fit_rigid, fit_two_point
 from tkc.interfaces import DisplacementSolver
+from tkc.settings import Range, checked
 from tkc.types import Pose2D
 
 
@@ -34,6 +37,7 @@ class RigidSolver(DisplacementSolver):
 
     min_points = 2
 
+    @checked("solver")
     def __init__(self, weighted: bool = False) -> None:
         self.weighted = bool(weighted)
 
@@ -63,12 +67,9 @@ class RansacSolver(DisplacementSolver):
 
     min_points = 2
 
-    def __init__(self, inlier_mm: float = 0.4, min_inliers: int = 2, weighted: bool = True,
-                 max_rotation_deg: float | None = None) -> None:
-        if inlier_mm <= 0 or min_inliers < 2:
-            raise ConfigError(f"solver ransac needs inlier_mm > 0 and min_inliers >= 2, got {inlier_mm}, {min_inliers}")
-        if max_rotation_deg is not None and not float(max_rotation_deg) > 0:
-            raise ConfigError(f"solver.max_rotation_deg must be > 0 degrees or null, got {max_rotation_deg!r}")
+    @checked("solver")
+    def __init__(self, inlier_mm: Annotated[float, Range(gt=0)] = 0.4, min_inliers: Annotated[int, Range(ge=2)] = 2,
+                 weighted: bool = True, max_rotation_deg: Annotated[float, Range(gt=0)] | None = 10.0) -> None:
         self.inlier_mm, self.min_inliers, self.weighted = float(inlier_mm), int(min_inliers), bool(weighted)
         self.max_rotation_deg = None if max_rotation_deg is None else float(max_rotation_deg)
         self.last_inliers: np.ndarray | None = None

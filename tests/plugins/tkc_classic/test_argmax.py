@@ -56,7 +56,7 @@ def test_mutual_check_rejects_the_opposite_corner():
     g, c = _corner_image(40), _corner_image(110)
     kp = np.array([[40.0, 60.0], [280.0, 60.0]])
     d = DenseSift()
-    plain = ArgmaxCorrespondence().match(d.describe_one(g), d.describe_one(c), kp)
+    plain = ArgmaxCorrespondence(mutual=False).match(d.describe_one(g), d.describe_one(c), kp)
     m = ArgmaxCorrespondence(mutual=True).match(d.describe_one(g), d.describe_one(c), kp)
     assert np.allclose(m.current_uv[0], [110, 60], atol=4) and m.valid[0]
     assert not m.valid[1]  # whatever it matched, it is not the right corner any more

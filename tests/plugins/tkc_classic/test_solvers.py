@@ -41,7 +41,7 @@ def test_rotation_prior_beats_a_periodic_wrong_consensus():
     c = truth.apply(g)
     pitch = Pose2D(*(centre - Pose2D(0, 0, 18.0).apply(centre[None])[0]), 18.0)  # rotate 18 deg about centre
     c[:4] = pitch.apply(c[:4])
-    wrong, _ = RansacSolver(inlier_mm=0.3).solve(g, c, np.ones(7))
+    wrong, _ = RansacSolver(inlier_mm=0.3, max_rotation_deg=None).solve(g, c, np.ones(7))
     assert abs(wrong.theta_deg - 19.0) < 1e-6
     pose, rms = RansacSolver(inlier_mm=0.3, max_rotation_deg=10).solve(g, c, np.ones(7))
     assert abs(pose.theta_deg - 1.0) < 1e-6 and abs(pose.x_mm - 0.5) < 1e-6 and rms < 1e-6
