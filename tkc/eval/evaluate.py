@@ -21,6 +21,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 import torch
 
+from tkc import events as tkc_events
 from tkc import registry
 from tkc.demo import check_keypoints, write_image
 from tkc.errors import ConfigError
@@ -133,6 +134,8 @@ def evaluate(cfg: Mapping[str, Any], dataset: Dataset, out_dir: str | Path, extr
     registry.seed_everything(context.seed)
     pipeline = build_pipeline(cfg, context)
     pipeline.set_goal(demo)  # describes the goal once; checks K against the solver; may add keypoints
+    events = tkc_events.build_observers(cfg, context)  # viz: a timeline of trials (tkc.events)
+    events.emit(tkc_events.Demonstration(demo))
     kp = getattr(pipeline, "keypoints_uv", None)
     goal_uv = np.asarray(demo.keypoints_uv if kp is None else kp, dtype=np.float64)
     fig_idx = sample_indices(len(dataset), n_fig)
@@ -180,6 +183,10 @@ def evaluate(cfg: Mapping[str, Any], dataset: Dataset, out_dir: str | Path, extr
     for r, e, a, vis in zip(rows, err_mm, err_deg, visible):
         r["error_mm"], r["error_deg"], r["visible"] = round(float(e), 5), round(float(a), 5), bool(vis)
     write_predictions(out / "predictions.csv", rows)
+    if events.active:  # the trials' images are read again only when an observer watches
+        for i, t in enumerate(dataset.trials):
+            events.emit(tkc_events.Trial(i, t.trial, dataset.image(i), estimates[i], demo.image, t.offset,
+                                         float(err_mm[i]), float(err_deg[i])))
     metrics = summarize(err_mm, err_deg, gross)
 
     figures = []
@@ -220,6 +227,8 @@ def evaluate(cfg: Mapping[str, Any], dataset: Dataset, out_dir: str | Path, extr
         "cache": cache_state, "figures": figures, "wall_s": round(time.perf_counter() - t_start, 3),
     }
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    events.summary = summary
+    events.close()
     return summary
 
 
