@@ -1,5 +1,8 @@
-"""The ``tkc`` command: ``tkc run ...`` (Hydra app), ``tkc plugins``, and subcommands that
-packages register under the ``tkc.command`` entry-point group (``main(argv) -> int``)."""
+"""The ``tkc`` command. Every subcommand -- ``run`` (a Hydra app), ``plugins`` and the ones other
+packages add -- is registered one way: an entry point ``NAME = "module:main"`` in the
+``tkc.command`` group, ``main(argv) -> int``. ``tkc run`` passes its arguments to Hydra as they
+are, so Hydra's own flags work (``--config-dir DIR``, ``--config-name``, ``--cfg job``,
+``--info``, ``-m``, ``--help``)."""
 from __future__ import annotations
 
 import sys
@@ -7,18 +10,19 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from tkc import registry
-from tkc.errors import SafetyError, TkcError
+from tkc.errors import Interrupted, SafetyError, TkcError
 
 USAGE = """usage: tkc COMMAND [ARGS...]
 
 commands:
-  run [OVERRIDES...] [-m]   run the closed loop (Algorithm 1); e.g. tkc run task=gear seed=3
-  plugins [--check]         list registered plugins by kind, their package and config option
-{extra}
+{commands}
 Config groups: descriptor, correspondence, solver, sensor, robot, task. 'tkc run --help' shows Hydra's help.
 """
-
-FAILED_JOBS: list[str] = []
+#: what ``tkc --help`` says of the built-in commands (others: the module they come from).
+DESCRIPTIONS = {
+    "run": ("run [OVERRIDES...] [-m]", "run the closed loop (Algorithm 1); e.g. tkc run task=gear seed=3"),
+    "plugins": ("plugins [--check]", "list registered plugins by kind, their package and config option"),
+}
 
 
 def error(msg: str) -> None:
@@ -28,63 +32,46 @@ def error(msg: str) -> None:
 def hydra_app(config_name: str, task: Callable[[Any], Any], argv: Sequence[str], prog: str) -> int:
     """Run ``task(cfg)`` as a Hydra app with tkc's configs and the plugin-contributed options.
 
-    TkcErrors become one line on stderr and exit code 2 (a single run) or a failed job that is
-    recorded while the sweep goes on (multirun; exit code 1 at the end).
+    TkcErrors become one line on stderr and exit code 2 (a single run) or a failed job whose
+    ``summary.json`` says so while the sweep goes on (multirun; the sweep callback
+    :class:`tkc.sweep.SweepTable` reads the summaries back and exits 1 at the end).
     """
     import hydra
     from hydra.core.hydra_config import HydraConfig
     from hydra.types import RunMode
 
     from tkc.config import register_plugin_configs
+    from tkc.jobguard import guard_job, hydra_errors
 
     register_plugin_configs()
-    FAILED_JOBS.clear()
-    bad = malformed_override(argv)
-    if bad:
-        error(bad)
-        return 2
 
     @hydra.main(config_path="pkg://tkc.conf", config_name=config_name, version_base="1.3")
     def _app(cfg: Any) -> Any:
         try:
-            return task(cfg)
+            return guard_job(task, cfg)  # Ctrl-C and unexpected exceptions as TkcErrors, summary.json written
         except TkcError as e:
             error(str(e))
+            if isinstance(e, Interrupted):  # Ctrl-C ends a sweep too
+                raise SystemExit(e.exit_code)
             if HydraConfig.get().mode == RunMode.MULTIRUN:
-                # a refused step is a trial outcome (recorded in the job's summary and the table);
-                # a wrong config, input or a hardware fault fails the sweep's exit code
-                if not isinstance(e, SafetyError):
-                    FAILED_JOBS.append(str(e))
+                # the sweep goes on; the job's summary.json records the error (a refused step is a
+                # trial outcome; any other error fails the sweep's exit code, see tkc.sweep)
                 return None
             raise SystemExit(e.exit_code)
 
     old = sys.argv
     sys.argv = [prog, *argv]
     try:
-        _app()
+        with hydra_errors(list(argv), config_name):  # Hydra's errors (unknown option/key, unwritable run dir) as one sentence
+            _app()
     except SystemExit as e:
         return int(e.code or 0) if not isinstance(e.code, str) else 1
+    except TkcError as e:
+        error(str(e))
+        return e.exit_code
     finally:
         sys.argv = old
-    return 1 if FAILED_JOBS else 0
-
-
-def malformed_override(argv: Sequence[str]) -> str | None:
-    """A one-sentence message for the first override Hydra cannot parse, else None."""
-    from hydra.core.override_parser.overrides_parser import OverridesParser
-    from hydra.errors import HydraException
-
-    parser = OverridesParser.create()
-    for a in argv:
-        if a.startswith("-"):
-            continue
-        try:
-            parser.parse_override(a)
-        except HydraException as e:
-            first = str(e).splitlines()[0] if str(e) else "syntax error"
-            return (f"malformed override {a!r} ({first}); write key=value, e.g. seed=3 or "
-                    f"task.keypoints_uv=[[79,61],[240,61]] (quote it in the shell)")
-    return None
+    return 0
 
 
 def job_info() -> dict[str, Any]:
@@ -120,6 +107,11 @@ def start_job(cfg: Any) -> tuple[dict[str, Any], Path, dict[str, Any]]:
     out = Path(info["output_dir"])
     RunLog(out).write_config(cfg)
     return info, out, OmegaConf.to_container(cfg, resolve=True)
+
+
+def run_main(argv: Sequence[str]) -> int:
+    """``tkc run [OVERRIDES...] [HYDRA FLAGS...]``: the closed loop as a Hydra app."""
+    return hydra_app("config", run_task, list(argv), prog="tkc run")
 
 
 def run_task(cfg: Any) -> dict[str, Any]:
@@ -169,26 +161,40 @@ def plugins_cmd(argv: Sequence[str]) -> int:
     return 1 if bad else 0
 
 
+def warn_problems() -> None:
+    """One ``tkc: warning:`` line per broken or clashing plugin contribution (never fatal)."""
+    from tkc.config import problems
+
+    for line in problems():
+        print(f"tkc: warning: {line}", file=sys.stderr)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    extra = registry.commands()
+    cmds = registry.commands()
     if not argv or argv[0] in ("-h", "--help", "help"):
-        lines = "".join(f"  {n:<24}  (from {ep.value.split(':')[0]})\n" for n, ep in sorted(extra.items()))
-        print(USAGE.format(extra=lines))
+        order = [n for n in DESCRIPTIONS if n in cmds] + sorted(n for n in cmds if n not in DESCRIPTIONS)
+        lines = "".join(f"  {DESCRIPTIONS[n][0]:<24}  {DESCRIPTIONS[n][1]}\n" if n in DESCRIPTIONS else
+                        f"  {n:<24}  (from {cmds[n].value.split(':')[0]})\n" for n in order)
+        print(USAGE.format(commands=lines))
         return 0
     cmd, rest = argv[0], argv[1:]
+    if cmd not in cmds:
+        error(f"unknown command {cmd!r}; commands: {', '.join(sorted(cmds))}")
+        return 2
     try:
-        if cmd == "run":
-            return hydra_app("config", run_task, rest, prog="tkc run")
-        if cmd == "plugins":
-            return plugins_cmd(rest)
-        if cmd in extra:
-            return int(extra[cmd].load()(rest) or 0)
+        warn_problems()
+        try:
+            fn = cmds[cmd].load()
+        except Exception as e:  # a broken command plugin: one sentence, the other commands unaffected
+            dist, version = registry.dist_of(cmds[cmd])
+            error(f"command {cmd!r} ({cmds[cmd].value}, from {dist} {version}) failed to import{registry.where(e)}: "
+                  f"{type(e).__name__}: {e}")
+            return 2
+        return int(fn(rest) or 0)
     except TkcError as e:
         error(str(e))
         return e.exit_code
-    error(f"unknown command {cmd!r}; commands: run, plugins{''.join(', ' + n for n in sorted(extra))}")
-    return 2
 
 
 if __name__ == "__main__":

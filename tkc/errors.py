@@ -1,7 +1,8 @@
 """User-facing errors: each carries one sentence that says what is wrong and what to do.
 
 The CLI prints ``tkc: error: <message>`` and exits non-zero for any :class:`TkcError`;
-anything else is a bug in tkc or a plugin and keeps its traceback.
+anything else (a bug in tkc or a plugin) becomes an :class:`InternalError`: one line on stderr,
+the traceback in the run folder's ``error.txt``.
 """
 from __future__ import annotations
 
@@ -26,3 +27,16 @@ class SafetyError(TkcError):
 
 class HardwareError(TkcError):
     """The sensor or the robot failed; the loop has stopped."""
+
+
+class Interrupted(TkcError):
+    """The user pressed Ctrl-C (SIGINT); what was done so far is kept (exit code 130)."""
+
+    exit_code = 130
+
+
+class InternalError(TkcError):
+    """An unexpected exception (a bug in tkc or a plugin, or the environment); its traceback is
+    saved in the run folder's error.txt and not printed (exit code 1)."""
+
+    exit_code = 1

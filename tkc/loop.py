@@ -12,14 +12,15 @@ import numpy as np
 
 from tkc import registry
 from tkc.demo import Demonstration, check_keypoints
-from tkc.errors import ConfigError, HardwareError, SafetyError, TkcError
+from tkc.errors import ConfigError, HardwareError, InputError, InternalError, Interrupted, SafetyError, TkcError
+from tkc.fsutil import describe_exception, record_failure
 from tkc.geometry import SensorCalibration
-from tkc.interfaces import Demonstrable, GroundTruth, Robot, Sensor
+from tkc.interfaces import Demonstrable, GroundTruth, Robot, Sensor, hardware_devices
 from tkc.pipeline import Pipeline, build_pipeline
 from tkc import events as ev
 from tkc.runlog import RunLog
-from tkc.types import Pose2D
 from tkc.settings import LoopSettings  # noqa: F401  (the loop/safety schema; re-exported)
+from tkc.types import Pose2D
 
 
 def check_bounds(command: Pose2D, total: Pose2D, s: LoopSettings) -> None:
@@ -81,6 +82,7 @@ def run(cfg: Mapping[str, Any], run_dir: str | Path, extra: Mapping[str, Any] | 
 
     ``extra`` is merged into the summary (e.g. the Hydra choices and overrides of a sweep job).
     """
+    check_fresh_run_dir(run_dir)
     log = RunLog(run_dir)
     summary: dict[str, Any] = {"status": "error", "success": False, "converged": False, "iterations": 0, **(extra or {})}
     t_start = time.perf_counter()
@@ -96,10 +98,12 @@ def run(cfg: Mapping[str, Any], run_dir: str | Path, extra: Mapping[str, Any] | 
         registry.seed_everything(context.seed)
         pipeline = build_pipeline(cfg, context)
         sensor, robot = build_rig(cfg, context)
-        if robot.is_hardware and extra and extra.get("parallel_launcher"):
+        hardware = hardware_devices(sensor, robot)
+        if hardware and extra and extra.get("parallel_launcher"):
+            what = " and ".join(f"{'sensor' if d is sensor else 'robot'} {d.name!r}" for d in hardware)
             raise ConfigError(
-                f"robot {robot.name!r} is real hardware and may not run under the parallel launcher "
-                f"{extra['parallel_launcher']!r}; use the basic launcher (drop hydra/launcher=...)"
+                f"{what} {'is' if len(hardware) == 1 else 'are'} real hardware and may not run under the parallel "
+                f"launcher {extra['parallel_launcher']!r}; use the basic launcher (drop hydra/launcher=...)"
             )
         events = ev.build_observers(cfg, context, summary)  # viz: observers of the loop's events
         with sensor, robot, events:
@@ -111,10 +115,37 @@ def run(cfg: Mapping[str, Any], run_dir: str | Path, extra: Mapping[str, Any] | 
     except TkcError as e:
         summary.update(status="error", error=str(e), error_type=type(e).__name__)
         raise
+    except KeyboardInterrupt:  # Ctrl-C: the sensor and robot are already released (with-block)
+        kept = _records(run_dir)
+        msg = f"interrupted during iteration {kept}; {kept} record(s) kept in {str(run_dir)!r}"
+        summary.update(status="interrupted", success=False, error=msg, error_type="Interrupted")
+        raise Interrupted(msg) from None
+    except Exception as e:  # a bug or the environment: the reason in summary.json, the traceback in error.txt
+        tb = record_failure(run_dir, e)
+        msg = (f"the run failed with {describe_exception(e)}"
+               + (f"; the traceback is in {str(tb)!r}" if tb else ""))
+        summary.update(status="error", success=False, error=msg, error_type=type(e).__name__)
+        raise InternalError(msg) from e
     finally:
         summary["wall_s"] = round(time.perf_counter() - t_start, 3)
         log.write_summary(summary)
     return summary
+
+
+def check_fresh_run_dir(run_dir: str | Path) -> None:
+    """Refuse a run folder that already holds a run's records (a second run would mix its
+    iterations into the first's log); the earlier run is left untouched."""
+    if (Path(run_dir) / "iterations.jsonl").exists():
+        raise InputError(f"the run folder {str(run_dir)!r} already holds a run (iterations.jsonl); give a new "
+                         f"hydra.run.dir or remove that folder first")
+
+
+def _records(run_dir: str | Path) -> int:
+    try:
+        with open(Path(run_dir) / "iterations.jsonl", "rb") as f:
+            return sum(1 for line in f if line.strip())
+    except OSError:
+        return 0
 
 
 def _truth(robot: Robot) -> Pose2D | None:

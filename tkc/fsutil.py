@@ -1,0 +1,108 @@
+"""Output files that are either whole or absent, and output folders checked before work starts.
+
+* :func:`atomic_write_text` / :func:`atomic_write_bytes` / :func:`atomic_path`: write to a
+  temporary file in the same folder, then ``os.replace`` it over the target, so a crash, a full
+  disk or Ctrl-C never leaves half a ``summary.json``, table or index file.
+* :func:`check_output_dir` / :func:`check_output_file`: one sentence (an :class:`InputError`,
+  exit code 2) when a folder cannot be created or written - below a regular file, on a read-only
+  filesystem, in ``/proc`` - before any work is done.
+* :func:`record_failure`: the traceback of an unexpected exception into ``error.txt`` of a run
+  folder, and a one-sentence reason.
+"""
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+import traceback
+from pathlib import Path
+from typing import Iterator
+
+from tkc.errors import InputError
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | Path) -> Iterator[Path]:
+    """Yields a temporary path next to ``path``; on a clean exit it replaces ``path``, on an
+    exception it is removed and ``path`` is left as it was."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp" + path.suffix, dir=path.parent)
+    os.close(fd)
+    try:
+        yield Path(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+
+
+def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+    return path
+
+
+def atomic_write_text(path: str | Path, text: str) -> Path:
+    return atomic_write_bytes(path, text.encode())
+
+
+def _why(e: OSError) -> str:
+    return e.strerror or type(e).__name__
+
+
+def check_output_dir(path: str | Path, what: str = "output folder") -> Path:
+    """Create ``path`` (with parents) and check a file can be written in it, or raise InputError."""
+    p = Path(path)
+    for parent in [p, *p.parents]:  # a regular file on the way
+        if parent.exists() and not parent.is_dir():
+            raise InputError(f"the {what} {str(p)!r} cannot be created: {str(parent)!r} is a file, not a folder; "
+                             f"choose another path")
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".tkc-write-test.", dir=p)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as e:
+        raise InputError(f"the {what} {str(p)!r} is not writable ({_why(e)}); choose a folder you can write to") from None
+    return p
+
+
+def check_output_file(path: str | Path, what: str = "output file") -> Path:
+    """Check ``path`` can be written as a file: not a folder, its folder creatable and writable."""
+    p = Path(path)
+    if p.is_dir():
+        raise InputError(f"the {what} {str(p)!r} is a folder; give a file name such as {str(p / 'out.png')!r}")
+    check_output_dir(p.parent if str(p.parent) else Path("."), f"folder of the {what}")
+    if p.exists() and not os.access(p, os.W_OK):
+        raise InputError(f"the {what} {str(p)!r} exists and is not writable; choose another path")
+    return p
+
+
+def one_line(text: str, limit: int = 300) -> str:
+    """The first non-empty line of ``text``, cut at a word boundary if longer than ``limit``."""
+    line = next((s.strip() for s in str(text).splitlines() if s.strip()), "")
+    if len(line) > limit:
+        line = line[:limit].rsplit(" ", 1)[0] + " ..."
+    return line
+
+
+def describe_exception(e: BaseException) -> str:
+    msg = one_line(str(e))
+    return f"{type(e).__name__}: {msg}" if msg else type(e).__name__
+
+
+def record_failure(folder: str | Path, e: BaseException) -> Path | None:
+    """Write the traceback of ``e`` to ``folder/error.txt``; returns its path (None if it could not
+    be written)."""
+    p = Path(folder) / "error.txt"
+    try:
+        atomic_write_text(p, "".join(traceback.format_exception(type(e), e, e.__traceback__)))
+    except OSError:
+        return None
+    return p

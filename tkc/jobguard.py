@@ -1,0 +1,180 @@
+"""What a Hydra job (``tkc run``, ``tkc eval``) leaves behind when it does not finish normally,
+and Hydra's own errors as one sentence.
+
+* :func:`guard_job` runs one job's task: Ctrl-C becomes :class:`~tkc.errors.Interrupted` (exit
+  130), any exception that is not a :class:`~tkc.errors.TkcError` an
+  :class:`~tkc.errors.InternalError` (exit 1) whose traceback is saved in the job folder's
+  ``error.txt``; either way the job folder gets a ``summary.json`` with the status and the reason
+  if the task did not write one.
+* :func:`hydra_errors` lets Hydra's exceptions (unknown option or key, an override it cannot
+  parse, an output folder it cannot create) reach tkc instead of being printed by Hydra as a
+  block of text, and turns them into one :class:`~tkc.errors.ConfigError` sentence (exit 2).
+"""
+from __future__ import annotations
+
+import contextlib
+import json
+import re
+from pathlib import Path
+from typing import Any, Callable, Iterator
+
+from tkc.errors import ConfigError, InputError, InternalError, Interrupted, TkcError
+from tkc.fsutil import atomic_write_text, describe_exception, one_line, record_failure
+
+
+def job_dir() -> Path | None:
+    """The current Hydra job's output folder (None outside a Hydra job)."""
+    try:
+        from hydra.core.hydra_config import HydraConfig
+
+        return Path(HydraConfig.get().runtime.output_dir)
+    except Exception:
+        return None
+
+
+def ensure_summary(folder: Path | None, e: TkcError, kind: str | None = None) -> None:
+    """Write ``folder/summary.json`` with the status and reason of ``e`` unless the task wrote one."""
+    if folder is None or (folder / "summary.json").exists():
+        return
+    status = "interrupted" if isinstance(e, Interrupted) else "error"
+    s: dict[str, Any] = {**({"kind": kind} if kind else {}), "status": status, "success": False,
+                         "error": str(e), "error_type": type(e).__name__}
+    with contextlib.suppress(OSError):
+        atomic_write_text(folder / "summary.json", json.dumps(s, indent=2))
+
+
+def guard_job(task: Callable[[Any], Any], cfg: Any, kind: str | None = None) -> Any:
+    """``task(cfg)`` with every way it can end turned into a result or a TkcError (see module)."""
+    out = job_dir()
+    try:
+        try:
+            return task(cfg)
+        except KeyboardInterrupt:
+            where = f"; what was written is kept in {str(out)!r}" if out else ""
+            raise Interrupted(f"interrupted{where}") from None
+        except TkcError:
+            raise
+        except Exception as e:
+            tb = record_failure(out, e) if out is not None and out.is_dir() else None
+            raise InternalError(f"{type(e).__name__} in this job: {one_line(str(e)) or 'no message'}"
+                                + (f"; the traceback is in {str(tb)!r}" if tb else "")) from e
+    except TkcError as e:
+        ensure_summary(out, e, kind)
+        raise
+
+
+# ---- Hydra's errors --------------------------------------------------------------------------------
+
+def _options_sentence(msg: str) -> str | None:
+    """'Could not find 'task/nosuch'' + 'Available options in 'task':' -> one sentence."""
+    m = re.search(r"Could not find '([^']+)'", msg)
+    if not m:
+        return None
+    what = m.group(1)
+    group, _, option = what.rpartition("/")
+    opts = re.findall(r"^\t(\S+)\s*$", msg, flags=re.M)
+    if group and opts:
+        return (f"{group}={option} is not an option of {group!r}; the options are {', '.join(opts)} "
+                f"(or add your own YAML with --config-dir)")
+    if group:
+        return f"{group}={option} is not an option of {group!r}; 'tkc plugins' lists the options"
+    return f"config {what!r} was not found; check the name"
+
+
+def hydra_sentence(e: BaseException) -> str:
+    """One sentence for an exception raised by Hydra or OmegaConf while composing a config."""
+    cause = e.__cause__ if e.__cause__ is not None else None
+    msg = str(e)
+    if s := _options_sentence(msg):
+        return s
+    if (m := re.search(r"Could not override '([^']+)'", msg)) or (m := re.search(r"Key '([^']+)' is not in struct", msg)):
+        key = m.group(1)
+        full = re.search(r"full_key: (\S+)", msg + "\n" + str(cause or ""))
+        key = full.group(1) if full else key
+        return (f"{key} is not a config key; add it with a leading + ('+{key}=...') if you mean a new key, or "
+                f"check its spelling with 'tkc run --cfg job'")
+    if "Error parsing override" in msg or type(e).__name__ == "OverrideParseException":
+        bad = re.search(r"Error parsing override '([^']*)'", msg)
+        what = f"{bad.group(1)!r}" if bad else "an override"
+        return (f"cannot read {what} as an override; write key=value, e.g. seed=3 or "
+                f"task.keypoints_uv=[[79,61],[240,61]] (quote it in the shell)")
+    if "of type" in msg and ("ValidationError" in type(e).__name__ or (cause and "Validation" in type(cause).__name__)):
+        return one_line(msg) + "; give a value of that type"
+    if re.search(r"Multiple values for (\S+)", msg):
+        return one_line(msg) + "; give each key once"
+    first = one_line(msg) or type(e).__name__
+    if cause is not None and one_line(str(cause)) and one_line(str(cause)) not in first:
+        first += f" ({one_line(str(cause))})"
+    return first.rstrip(".")
+
+
+def group_options(group: str, config_name: str = "config") -> list[str]:
+    """The option names of config group ``group`` (as Hydra lists them; [] if unknown)."""
+    from hydra import compose, initialize_config_module
+    from hydra.core.global_hydra import GlobalHydra
+
+    GlobalHydra.instance().clear()
+    try:
+        with initialize_config_module("tkc.conf", version_base="1.3"):
+            compose(config_name, overrides=[f"{group}=__no_such_option__"])
+    except Exception as e:  # the MissingConfigException lists the options
+        return re.findall(r"^\t(\S+)\s*$", str(e), flags=re.M)
+    finally:
+        GlobalHydra.instance().clear()
+    return []
+
+
+_GROUP_VALUE = re.compile(r"^[A-Za-z_][\w.\-]*(,[A-Za-z_][\w.\-]*)*$")
+
+
+def bad_group_override(argv: list[str], config_name: str = "config") -> str | None:
+    """A sentence for the first override that sets a config group to something that is not an
+    option name (``task=3``, ``descriptor=null``, ``=3``), else None."""
+    for a in argv:
+        if a.startswith("-") or "=" not in a:
+            continue
+        key, _, value = a.partition("=")
+        key = key.lstrip("+~")
+        if not key:
+            return f"override {a!r} has no key; write key=value, e.g. task=gear or seed=3"
+        if "." in key or "/" in key or (_GROUP_VALUE.match(value) and value != "null") or value.startswith(("choice(", "glob(")):
+            continue
+        opts = group_options(key, config_name)
+        if opts:
+            return f"{key}={value} is not an option name of {key!r}; the options are {', '.join(opts)}"
+    return None
+
+
+@contextlib.contextmanager
+def hydra_errors(argv: list[str] | None = None, config_name: str = "config") -> Iterator[None]:
+    """Around a ``@hydra.main`` app: Hydra's errors and output-folder failures as one TkcError."""
+    from hydra._internal import utils as hydra_utils
+    from hydra.errors import HydraException
+    from omegaconf.errors import OmegaConfBaseException
+
+    def _raise_through(func: Callable[[], Any]) -> Any:  # Hydra's own reporter prints blocks of text
+        return func()
+
+    saved = hydra_utils.run_and_report
+    hydra_utils.run_and_report = _raise_through
+    try:
+        yield
+    except TkcError:
+        raise
+    except KeyboardInterrupt:
+        raise Interrupted("interrupted outside a job (while Hydra composed or launched it)") from None
+    except OSError as e:  # Hydra creating the output folder or writing .hydra/
+        where = e.filename or "the output folder"
+        raise InputError(f"cannot write {str(where)!r} ({e.strerror or describe_exception(e)}); choose a writable "
+                         f"output folder (hydra.run.dir=... or hydra.sweep.dir=...)") from None
+    except Exception as e:  # Hydra composing the config, or its flag checks (--cfg with -m, ...)
+        if s := bad_group_override(list(argv or []), config_name):
+            raise ConfigError(s) from None
+        if isinstance(e, (HydraException, OmegaConfBaseException)):
+            raise ConfigError(hydra_sentence(e)) from None
+        if isinstance(e, ValueError):
+            raise ConfigError(one_line(str(e)) or "invalid arguments; see 'tkc run --help'") from None
+        raise ConfigError(f"Hydra could not compose the config from {' '.join(argv or []) or '(no overrides)'} "
+                          f"({describe_exception(e)}); check the overrides") from None
+    finally:
+        hydra_utils.run_and_report = saved
