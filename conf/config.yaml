@@ -23,22 +23,26 @@ safety:
   max_total_mm: 12.0 # largest accumulated shift from the first grasp
   max_total_deg: 25.0
 
-pipeline:                       # a task may override these in its own `pipeline:` node
-  extra_keypoints: 0            # also match this many auto-proposed distinctive goal keypoints
-  extra_min_separation_px: 24   # spacing of the proposed keypoints, px
-  extra_min_ratio: 0.8          # ... each at least this fraction as distinctive as the least distinctive demo keypoint
+pipeline:                       # one default for every object (defaults: tkc.pipeline.PipelineSettings)
   subtract_background: true     # describe 128 + gain*(image - demo background) when the demo has one
   background_gain: 2.0
-  coarse_registration: true     # keypoints give no confident estimate: translation-only step from aligning the contact images
-  coarse_min_ncc: 0.5           # ... only if they correlate at least this well (else refuse)
-  coarse_gain: 1.0              # ... commanding this fraction of the registered shift
-  coarse_max_shift_px: 120      # ... searched up to this shift, px
-  coarse_min_shift_mm: 1.0      # ... and only if it is at least this large (smaller cannot bring keypoints back)
+  extra_keypoints: 8            # also match up to this many distinctive goal points on the contact
+  extra_min_separation_px: 24   # spacing of the proposed points, px
+  extra_min_ratio: 0.0          # ... each at least this fraction as distinctive as the least distinctive demo keypoint
+  contact: true                 # whole-contact registration + sub-pixel refinement + verification of every estimate
+  max_rotation_deg: 10          # rotation prior of the contact search (a grasp turns the object at most this)
+  theta_step_deg: 2             # ... its angle grid
+  max_shift_mm: 9               # ... largest translation considered
+  candidates: 8                 # separated optima refined
+  ambiguity_margin: 0.1         # runner-up within margin*(1 - best correlation) -> ambiguous (never converged)
+  min_ncc: 0.3                  # verification: least correlation of the aligned contact images
+  min_coverage: 0.25            # verification: least fraction of the goal's contact in view
+  precision_mm: 0.08            # a direction constrained worse than this (1 sigma) is unconstrained
 
 confidence:
-  min_score: 0.0         # pairs scoring below this (or failing the correspondence's checks) are not used
-  max_residual_mm: 1.0   # refuse a step whose fit RMS residual exceeds this
-  partial_steps: true    # too few usable pairs but >= 1: take a translation-only step instead of refusing
+  min_score: 0.0         # pairs scoring below this (or failing the correspondence's checks) are dropped
+  max_residual_mm: 1.0   # a keypoint fit with a larger RMS residual is not used
+  partial_steps: true    # without the contact stage: too few pairs but >= 1 -> translation-only step
 
 hydra:
   job:

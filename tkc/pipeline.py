@@ -1,80 +1,103 @@
-"""EstimateDisplacement: goal and current image -> correspondences -> dP. No hardware, no state
-beyond the goal's descriptors (computed once per task)."""
+"""EstimateDisplacement as a staged two-view pipeline: goal and current image -> dP, with a kind
+that says how far the estimate can be trusted. No hardware, no state beyond the goal's.
+
+Stages (each a small object or function with typed input and output)::
+
+    preprocess   image -> the image descriptors see (background-subtracted)        Pipeline.preprocess
+    describe     image -> DenseDescriptors                         (tkc.descriptor plugin)
+    match        goal + current descriptors, goal keypoints -> Matches (tkc.correspondence plugin)
+    solve        keypoint pairs (mm) -> SolverResult(pose, rms, inliers) (tkc.solver plugin)
+    register     contact images -> separated global optima over (x, z, theta)    tkc.contact
+    refine       each candidate -> sub-pixel direct alignment (ECC)              tkc.contact
+    verify       best pose: does it explain the image; is another pose as good?  tkc.contact
+
+Estimate kinds: ``full`` (verified, unambiguous: may converge), ``partial`` (a step that only
+brings features back into view, or only along the constrained directions; never convergence),
+``ambiguous`` (the contact does not determine the pose; the reason names the direction),
+``refused`` (nothing trustworthy).
+"""
 from __future__ import annotations
 
 import math
 import time
-from typing import Any, Mapping
+from dataclasses import asdict, dataclass, fields
+from typing import Any, Mapping, Optional
 
 import numpy as np
 
 from tkc import registry
+from tkc.contact import ContactEstimator, ContactResult
 from tkc.demo import Demonstration
 from tkc.errors import ConfigError, InputError
 from tkc.geometry import SensorCalibration
 from tkc.interfaces import Correspondence, DescriptorModel, DisplacementSolver
-from tkc.types import DenseDescriptors, Estimate, Image, Pose2D
+from tkc.settings import opt, register_node
+from tkc.types import DenseDescriptors, Estimate, Image, Matches, Pose2D, SolverResult
+
+
+@dataclass
+class PipelineSettings:
+    """Config node ``pipeline`` (one default for every object; a task may still override keys in
+    its optional ``pipeline:`` node)."""
+
+    subtract_background: bool = opt(True, "describe 128 + gain * (image - background) when the demo has one")
+    background_gain: float = opt(2.0, "contrast of that difference image", gt=0)
+    extra_keypoints: int = opt(8, "also match up to this many distinctive goal points on the contact", ge=0)
+    extra_min_separation_px: float = opt(24.0, "spacing of the proposed points, px", gt=0)
+    extra_min_ratio: float = opt(0.0, "each at least this fraction as distinctive as the least distinctive demo keypoint", ge=0)
+    contact: bool = opt(True, "whole-contact registration, refinement and verification of every estimate")
+    max_rotation_deg: float = opt(10.0, "rotation prior of the contact search, deg", gt=0, le=45)
+    theta_step_deg: float = opt(2.0, "angle grid of the contact search, deg", gt=0, le=10)
+    max_shift_mm: float = opt(9.0, "largest translation the contact search considers, mm", gt=0)
+    candidates: int = opt(8, "separated optima of the search that are refined", ge=1, le=64)
+    ambiguity_margin: float = opt(0.1, "a runner-up within margin * (1 - best correlation) makes the estimate ambiguous", ge=0, le=1)
+    min_ncc: float = opt(0.3, "verification: least correlation of the aligned contact images", ge=-1, le=1)
+    min_coverage: float = opt(0.25, "verification: least fraction of the goal's contact in view", ge=0, le=1)
+    precision_mm: float = opt(0.08, "a direction whose 1-sigma precision is worse than this is unconstrained, mm", gt=0)
+
+
+@dataclass
+class ConfidenceSettings:
+    """Config node ``confidence``: how keypoint pairs are filtered."""
+
+    min_score: float = opt(0.0, "pairs scoring below this are dropped (the step is refused only when too few remain)")
+    max_residual_mm: float = opt(1.0, "a keypoint fit with a larger RMS residual is not used, mm", gt=0)
+    partial_steps: bool = opt(True, "without the contact stage: too few pairs but >= 1 -> a translation-only step")
+
+
+register_node("pipeline", PipelineSettings)
+register_node("confidence", ConfidenceSettings)
+
+
+def _shape(img: np.ndarray) -> str:
+    return "x".join(map(str, img.shape))
 
 
 class Pipeline:
-    """f^D, f^C and the solver, with the goal described once.
+    """The stages, with the goal prepared once.
 
     Args:
         descriptor, correspondence, solver: plugins.
-        min_score: pairs scoring below this, or marked invalid by the correspondence, are not used.
-        max_residual_mm: a fit whose RMS residual exceeds this is not confident.
-        partial_steps: with fewer usable pairs than the solver needs (but at least one), allow a
-            translation-only step from the usable ones (brings features back into view); such an
-            estimate never counts as convergence.
-        extra_keypoints: besides the demonstration's K keypoints, match this many automatically
-            proposed distinctive goal keypoints (tkc.keypoints) - with a robust solver this
-            turns a single wrong match into an outlier instead of a wrong step.
-        extra_min_separation_px: least distance between proposed keypoints (and from the demo's).
-        extra_min_ratio: a proposed keypoint must be at least this fraction as distinctive as the
-            least distinctive demonstrated keypoint (an object with no other distinctive place,
-            like a plain block, then gets no extra keypoints).
-        subtract_background: describe ``128 + background_gain * (image - background)`` instead of the
-            raw image when the demonstration has a background frame (removes the sensor's vignetting
-            and LED pattern, leaving the contact).
-        background_gain: contrast of the difference image.
-        coarse_registration: when the keypoints give no confident estimate (too few usable, e.g.
-            they left the view, or no consistent fit), fall back to a translation-only step from
-            aligning the background-subtracted contact images (tkc.registration; needs the
-            demonstration's background frame). Never convergence.
-        coarse_min_ncc: least correlation of the aligned contact images for that step; below it
-            the estimate is refused.
-        coarse_gain: fraction of the registered shift commanded (< 1 damps the step).
-        coarse_max_shift_px: largest shift searched, px.
-        coarse_min_shift_mm: a registered shift smaller than this cannot bring keypoints back into
-            view (they leave it only at larger offsets): the estimate is refused instead.
+        settings: the ``pipeline`` node; confidence: the ``confidence`` node (defaults if None).
     """
 
     def __init__(self, descriptor: DescriptorModel, correspondence: Correspondence, solver: DisplacementSolver,
-                 min_score: float = 0.0, max_residual_mm: float = math.inf, partial_steps: bool = False,
-                 extra_keypoints: int = 0, extra_min_separation_px: float = 24.0, extra_min_ratio: float = 0.8,
-                 subtract_background: bool = False, background_gain: float = 2.0,
-                 coarse_registration: bool = False, coarse_min_ncc: float = 0.5, coarse_gain: float = 1.0,
-                 coarse_max_shift_px: float = 120.0, coarse_min_shift_mm: float = 1.0) -> None:
+                 settings: PipelineSettings | None = None, confidence: ConfidenceSettings | None = None) -> None:
         self.descriptor, self.correspondence, self.solver = descriptor, correspondence, solver
-        self.min_score, self.max_residual_mm = float(min_score), float(max_residual_mm)
-        self.partial_steps = bool(partial_steps)
-        self.extra_keypoints, self.extra_sep = int(extra_keypoints), float(extra_min_separation_px)
-        self.extra_min_ratio = float(extra_min_ratio)
-        self.keypoints_uv: np.ndarray | None = None
-        self.subtract_background, self.background_gain = bool(subtract_background), float(background_gain)
-        self.coarse_registration, self.coarse_min_ncc = bool(coarse_registration), float(coarse_min_ncc)
-        self.coarse_gain, self.coarse_max_shift_px = float(coarse_gain), float(coarse_max_shift_px)
-        self.coarse_min_shift_mm = float(coarse_min_shift_mm)
+        self.settings = settings or PipelineSettings()
+        self.confidence = confidence or ConfidenceSettings()
         self.demo: Demonstration | None = None
         self.goal: DenseDescriptors | None = None
-        self._goal_contact: np.ndarray | None = None  # the goal's contact-strength map (coarse registration)
+        self.keypoints_uv: np.ndarray | None = None
+        self.contact: ContactEstimator | None = None
 
+    # ---- preprocess -------------------------------------------------------------------------
     def preprocess(self, image: Image) -> Image:
         """The image the descriptor sees: background-subtracted if configured and available."""
         bg = self.demo.background if self.demo is not None else None
-        if not self.subtract_background or bg is None:
+        if not self.settings.subtract_background or bg is None:
             return image
-        diff = 128.0 + self.background_gain * (image.astype(np.float32) - bg.astype(np.float32))
+        diff = 128.0 + self.settings.background_gain * (image.astype(np.float32) - bg.astype(np.float32))
         return np.clip(diff, 0, 255).astype(np.uint8)
 
     @property
@@ -83,7 +106,7 @@ class Pipeline:
         return self.demo.calibration
 
     def set_goal(self, demo: Demonstration) -> None:
-        """Describe the goal image once; checks K against the solver."""
+        """Describe the goal once, choose the keypoints, prepare the contact stages; checks K."""
         k = len(demo.keypoints_uv)
         need = getattr(self.solver, "min_points", 2)
         if k < need:
@@ -97,39 +120,88 @@ class Pipeline:
             raise ConfigError(f"solver {self.solver.name} needs {exactly} {most} keypoints, the demonstration has {k}; "
                               f"use solver=rigid or solver=ransac")
         self.demo = demo
-        self._goal_contact = None
         self.goal = self.descriptor.describe_one(self.preprocess(demo.image))
         self.keypoints_uv = demo.keypoints_uv
-        n_extra = self.extra_keypoints if most is None else min(self.extra_keypoints, most - k)
+        s = self.settings
+        n_extra = s.extra_keypoints if most is None else min(s.extra_keypoints, most - k)
         if n_extra > 0:  # a solver with a fixed K (two_point) gets no extras
-            self.keypoints_uv = np.concatenate([demo.keypoints_uv, self._propose(demo.keypoints_uv)[:n_extra]])
+            self.keypoints_uv = np.concatenate([demo.keypoints_uv, self._propose(demo.keypoints_uv, n_extra)])
+        self.contact = None
+        if s.contact:
+            self.contact = ContactEstimator(
+                demo.calibration, max_rotation_deg=s.max_rotation_deg, theta_step_deg=s.theta_step_deg,
+                max_shift_mm=s.max_shift_mm, candidates=s.candidates, ambiguity_margin=s.ambiguity_margin,
+                min_ncc=s.min_ncc, min_coverage=s.min_coverage, precision_mm=s.precision_mm)
+            self.contact.set_goal(demo.image, demo.background)
 
-    def _propose(self, fixed: np.ndarray) -> np.ndarray:
-        """Up to ``extra_keypoints`` goal keypoints at least as distinctive as ``extra_min_ratio``
-        times the least distinctive demonstrated keypoint, spread apart and away from the border."""
+    def _propose(self, fixed: np.ndarray, n: int) -> np.ndarray:
+        """Up to ``n`` distinctive goal points on the contact (where the goal differs from the
+        no-contact frame), spread apart and away from the border; how many is decided by the image."""
         from tkc.keypoints import distinctiveness
+        from tkc.registration import contact_strength
 
-        assert self.goal is not None
+        assert self.goal is not None and self.demo is not None
         uv, score = distinctiveness(self.goal)
         h, w = self.goal.image_size
         border = 0.08 * min(h, w)
         near = np.array([np.hypot(*(uv - k).T).argmin() for k in fixed])
-        floor = self.extra_min_ratio * float(np.min(score[near]))
+        floor = self.settings.extra_min_ratio * float(np.min(score[near]))
         inside = (uv[:, 0] >= border) & (uv[:, 0] <= w - 1 - border) & (uv[:, 1] >= border) & (uv[:, 1] <= h - 1 - border)
+        if self.demo.background is not None:  # only on the contact
+            strength = contact_strength(self.demo.image, self.demo.background, scale=4)
+            iy = np.clip((uv[:, 1] / 4).astype(int), 0, strength.shape[0] - 1)
+            ix = np.clip((uv[:, 0] / 4).astype(int), 0, strength.shape[1] - 1)
+            on = strength[iy, ix] > 0.25 * float(np.percentile(strength, 99))
+            inside &= on
         score = np.where(inside & (score >= floor), score, -np.inf)
+        sep = self.settings.extra_min_separation_px
         for k in fixed:
-            score = np.where(np.hypot(*(uv - k).T) < self.extra_sep, -np.inf, score)
+            score = np.where(np.hypot(*(uv - k).T) < sep, -np.inf, score)
         chosen = []
-        while len(chosen) < self.extra_keypoints:
+        while len(chosen) < n:
             i = int(np.argmax(score))
             if not np.isfinite(score[i]):
                 break
             chosen.append(uv[i])
-            score = np.where(np.hypot(*(uv - uv[i]).T) < self.extra_sep, -np.inf, score)
+            score = np.where(np.hypot(*(uv - uv[i]).T) < sep, -np.inf, score)
         return np.asarray(chosen, dtype=np.float64).reshape(-1, 2)
 
-    def estimate(self, image: Image, goal_uv: np.ndarray | None = None) -> Estimate:
-        """Estimate dP from one current image (uint8 ``[H, W, 3]`` RGB of the demonstration's size)."""
+    # ---- describe + match + solve -----------------------------------------------------------
+    def match(self, image: Image, goal_uv: np.ndarray | None = None) -> Matches:
+        """Describe ``image`` and match the goal keypoints in it."""
+        assert self.goal is not None
+        goal_uv = self.keypoints_uv if goal_uv is None else np.asarray(goal_uv, dtype=np.float64)
+        cur = self.descriptor.describe_one(self.preprocess(image))
+        return self.correspondence.match(self.goal, cur, goal_uv)
+
+    def solve(self, matches: Matches) -> tuple[SolverResult | None, np.ndarray, str]:
+        """The keypoint fit: ``(result or None, used mask [K], reason if None)``."""
+        calib = self.calibration
+        g_mm, c_mm = calib.px_to_mm(matches.goal_uv), calib.px_to_mm(matches.current_uv)
+        used = matches.valid_mask & (np.asarray(matches.scores) >= self.confidence.min_score)
+        need = getattr(self.solver, "min_points", 2)
+        if used.sum() < need:
+            return None, used, (f"only {int(used.sum())} of {len(used)} keypoints matched with score >= "
+                                f"{self.confidence.min_score} and passed the correspondence's checks; {need} needed")
+        out = self.solver.solve(g_mm[used], c_mm[used], matches.scores[used])
+        res = out if isinstance(out, SolverResult) else SolverResult(out[0], float(out[1]), getattr(self.solver, "last_inliers", None))
+        inl = np.zeros(len(used), bool)
+        if res.inliers is not None and len(res.inliers) == int(used.sum()):
+            inl[np.flatnonzero(used)] = np.asarray(res.inliers, bool)
+        else:
+            inl = used.copy()
+        res = SolverResult(res.pose, res.rms, inl)
+        if not math.isfinite(res.rms) or res.rms > self.confidence.max_residual_mm:
+            return None, used, f"keypoint fit residual {res.rms:.3f} mm > max_residual_mm {self.confidence.max_residual_mm}"
+        return res, used, ""
+
+    # ---- the whole estimate -----------------------------------------------------------------
+    def estimate(self, image: Image, goal_uv: np.ndarray | None = None, matches: Matches | None = None) -> Estimate:
+        """Estimate dP from one current image (uint8 ``[H, W, 3]`` RGB of the demonstration's size).
+
+        ``matches``: precomputed correspondences (offline eval replays cached ones); the image is
+        then used by the contact stages only.
+        """
         if self.demo is None or self.goal is None:
             raise RuntimeError("Pipeline.set_goal(demo) must be called before estimate()")
         image = np.asarray(image)
@@ -138,97 +210,76 @@ class Pipeline:
                 f"current image is {_shape(image)} but the demonstration's goal image is {_shape(self.demo.image)}; "
                 f"capture with the same sensor settings as the demonstration"
             )
-        goal_uv = self.keypoints_uv if goal_uv is None else np.asarray(goal_uv, dtype=np.float64)
         t0 = time.perf_counter()
-        cur = self.descriptor.describe_one(self.preprocess(image))
+        if matches is None:
+            matches = self.match(image, goal_uv)
         t1 = time.perf_counter()
-        matches = self.correspondence.match(self.goal, cur, goal_uv)
+        fit, used, why = self.solve(matches)
         t2 = time.perf_counter()
+        inliers = fit.inliers if fit is not None else np.zeros(len(used), bool)
+        timings = {"describe_match": t1 - t0, "solve": t2 - t1}
+        common = dict(matches=matches, used=used, inliers=inliers, timings_s=timings)
+        if self.contact is None:
+            return self._keypoints_only(fit, used, why, matches, common)
+        res = self.contact.estimate(image, [fit.pose] if fit is not None else [])
+        timings["contact"] = time.perf_counter() - t2
+        rms = fit.rms if fit is not None else math.inf
+        if res.best is None or not res.verified:
+            reason = res.reason + (f"; {why}" if why else "")
+            pose = res.best.pose if res.best is not None else Pose2D()
+            return Estimate.of(pose, "refused", reason=reason, residual_mm=rms, contact=res, **common)
+        if res.ambiguous:
+            return Estimate.of(_constrained(res), "ambiguous", reason=res.reason, residual_mm=rms, contact=res, **common)
+        return Estimate.of(res.best.pose, "full", residual_mm=rms, contact=res, **common)
+
+    def _keypoints_only(self, fit: SolverResult | None, used: np.ndarray, why: str, matches: Matches,
+                        common: dict[str, Any]) -> Estimate:
+        """The paper's path: the keypoint fit alone (no contact verification)."""
+        if fit is not None:
+            return Estimate.of(fit.pose, "full", residual_mm=fit.rms, **common)
         calib = self.calibration
-        g_mm, c_mm = calib.px_to_mm(matches.goal_uv), calib.px_to_mm(matches.current_uv)
-        used = matches.valid_mask & (np.asarray(matches.scores) >= self.min_score)
-        need = getattr(self.solver, "min_points", 2)
-        reasons: list[str] = []
-        partial = coarse = False
-        if used.sum() >= need:
-            transform, rms = self.solver.solve(g_mm[used], c_mm[used], matches.scores[used])
-            if rms > self.max_residual_mm:
-                reasons.append(f"fit residual {rms:.3f} mm > max_residual_mm {self.max_residual_mm}")
-        elif used.sum() >= 1 and self.partial_steps:
-            shift = (c_mm[used] - g_mm[used]).mean(axis=0)
-            transform, rms, partial = Pose2D(float(shift[0]), float(shift[1]), 0.0), 0.0, True
-        else:
-            transform, rms = Pose2D(), math.inf
-            reasons.append(f"only {int(used.sum())} of {len(used)} keypoints matched with score >= "
-                           f"{self.min_score} and passed the correspondence's checks; {need} needed")
-        if reasons and self.coarse_registration and self.demo.background is not None:
-            # the keypoints cannot be trusted (out of view, or no consistent fit): ask the contact
-            shift, why = self._coarse(image)
-            if shift is not None:
-                transform, rms, partial, coarse, reasons = shift, 0.0, True, True, []
-            else:
-                reasons.append(why)
-        t3 = time.perf_counter()
-        return Estimate(
-            matches=matches, transform=transform, displacement=transform.inverse(), command=transform,
-            residual_mm=rms, confident=not reasons, reason="; ".join(reasons),
-            timings_s={"describe": t1 - t0, "match": t2 - t1, "solve": t3 - t2}, used=used, partial=partial,
-            coarse=coarse,
-        )
-
-    def _coarse(self, image: Image) -> tuple[Pose2D | None, str]:
-        """Translation-only object motion from the contact images, or None and why not."""
-        from tkc.registration import contact_strength, register_images
-
-        assert self.demo is not None and self.demo.background is not None
-        if self._goal_contact is None:  # once per task
-            self._goal_contact = contact_strength(self.demo.image, self.demo.background)
-        r = register_images(self.demo.image, image, self.demo.background, self.coarse_max_shift_px,
-                            goal_map=self._goal_contact)
-        if r is None:
-            return None, "coarse registration found no usable overlap"
-        if r.ncc < self.coarse_min_ncc:
-            return None, f"coarse registration of the contact images is unsure (correlation {r.ncc:.2f} < {self.coarse_min_ncc})"
-        centre = np.asarray(self.calibration.center_px, dtype=np.float64)
-        moved = self.calibration.px_to_mm(centre + np.asarray(r.shift_px)) - self.calibration.px_to_mm(centre)
-        x, z = (self.coarse_gain * moved[0]).tolist()
-        if math.hypot(x, z) < self.coarse_min_shift_mm:
-            return None, (f"coarse registration finds the contact where the goal has it (shift {math.hypot(x, z):.2f} mm "
-                          f"< coarse_min_shift_mm {self.coarse_min_shift_mm}); a step would not help")
-        return Pose2D(float(x), float(z), 0.0), ""
+        if used.sum() >= 1 and self.confidence.partial_steps:
+            shift = (calib.px_to_mm(matches.current_uv[used]) - calib.px_to_mm(matches.goal_uv[used])).mean(axis=0)
+            return Estimate.of(Pose2D(float(shift[0]), float(shift[1]), 0.0), "partial", residual_mm=0.0,
+                               reason="too few keypoint pairs: a translation-only step", **common)
+        return Estimate.of(Pose2D(), "refused", reason=why, residual_mm=math.inf, **common)
 
 
-def _shape(img: np.ndarray) -> str:
-    return "x".join(map(str, img.shape))
+def _constrained(res: ContactResult) -> Pose2D:
+    """The best pose's motion along the constrained directions only (its component along the
+    unconstrained direction removed; no rotation when rotation itself is the ambiguity)."""
+    assert res.best is not None
+    p = res.best.pose
+    d = res.unconstrained_dir
+    if d is None:
+        return Pose2D(p.x_mm, p.z_mm, 0.0)
+    along = p.x_mm * d[0] + p.z_mm * d[1]
+    return Pose2D(p.x_mm - along * d[0], p.z_mm - along * d[1], p.theta_deg)
+
+
+def _node(cfg: Mapping[str, Any], name: str, schema: type, task_hints: Mapping[str, Any] | None) -> Any:
+    merged = {**dict(cfg.get(name) or {}), **dict(task_hints or {})}  # the task's optional hints win
+    known = {f.name for f in fields(schema)}
+    bad = set(merged) - known
+    if bad:
+        raise ConfigError(f"unknown {name} option(s) {sorted(bad)}; known: {sorted(known)}")
+    defaults = asdict(schema())
+    try:
+        return schema(**{k: float(v) if isinstance(defaults[k], float) and isinstance(v, int) and not isinstance(v, bool)
+                         else v for k, v in merged.items()})
+    except (TypeError, ValueError) as e:
+        raise ConfigError(f"invalid {name} value: {e}") from None
 
 
 def build_pipeline(cfg: Mapping[str, Any], context: registry.BuildContext | None = None) -> Pipeline:
-    """Build from a composed config with ``descriptor``, ``correspondence``, ``solver``, ``confidence``,
-    ``pipeline`` (overridden key by key by ``task.pipeline``)."""
-    conf = dict(cfg.get("confidence") or {})
+    """Build from a composed config with ``descriptor``, ``correspondence``, ``solver``, ``confidence``
+    and ``pipeline`` (a task's optional ``pipeline:`` / ``confidence:`` nodes override keys)."""
     task = cfg.get("task") or {}
-    pipe = {**dict(cfg.get("pipeline") or {}), **dict(task.get("pipeline") or {})}  # the task's hints win
-    bad = set(conf) - {"min_score", "max_residual_mm", "partial_steps"} | (
-        set(pipe) - {"extra_keypoints", "extra_min_separation_px", "extra_min_ratio", "subtract_background",
-                        "background_gain", "coarse_registration", "coarse_min_ncc", "coarse_gain", "coarse_max_shift_px",
-                        "coarse_min_shift_mm"})
-    if bad:
-        raise ConfigError(f"unknown confidence/pipeline option(s) {sorted(bad)}; see conf/config.yaml")
+    settings = _node(cfg, "pipeline", PipelineSettings, task.get("pipeline"))
+    confidence = _node(cfg, "confidence", ConfidenceSettings, task.get("confidence"))
     return Pipeline(
         registry.build("descriptor", cfg["descriptor"], context),
         registry.build("correspondence", cfg["correspondence"], context),
         registry.build("solver", cfg["solver"], context),
-        min_score=float(conf.get("min_score", 0.0)),
-        max_residual_mm=float(conf.get("max_residual_mm", math.inf)),
-        partial_steps=bool(conf.get("partial_steps", False)),
-        extra_keypoints=int(pipe.get("extra_keypoints", 0)),
-        extra_min_separation_px=float(pipe.get("extra_min_separation_px", 24.0)),
-        extra_min_ratio=float(pipe.get("extra_min_ratio", 0.8)),
-        subtract_background=bool(pipe.get("subtract_background", False)),
-        background_gain=float(pipe.get("background_gain", 2.0)),
-        coarse_registration=bool(pipe.get("coarse_registration", False)),
-        coarse_min_ncc=float(pipe.get("coarse_min_ncc", 0.5)),
-        coarse_gain=float(pipe.get("coarse_gain", 1.0)),
-        coarse_max_shift_px=float(pipe.get("coarse_max_shift_px", 120.0)),
-        coarse_min_shift_mm=float(pipe.get("coarse_min_shift_mm", 1.0)),
+        settings, confidence,
     )

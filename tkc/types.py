@@ -156,6 +156,24 @@ class Pose2D:
         return asdict(self)
 
 
+@dataclass(frozen=True)
+class SolverResult:
+    """What a displacement solver found.
+
+    Attributes:
+        pose: object motion goal -> current in the gripper plane (mm, deg).
+        rms: RMS residual of the pairs it used, mm (``inf`` = no fit).
+        inliers: ``[N]`` bool over the pairs it was given, or None (all used).
+    """
+
+    pose: Pose2D
+    rms: float
+    inliers: np.ndarray | None = None
+
+
+ESTIMATE_KINDS = ("full", "partial", "ambiguous", "refused")
+
+
 @dataclass
 class Estimate:
     """Everything one call of the pipeline produces for a current image.
@@ -165,11 +183,14 @@ class Estimate:
         transform: object motion in the gripper plane, goal -> current (mm, deg).
         displacement: dP, the gripper's offset from the demonstrated grasp (= transform^-1).
         command: the relative gripper motion that undoes dP (= transform).
-        residual_mm: RMS distance of the fitted keypoints, mm.
-        confident: False when a score or the residual is below the configured confidence.
-        used: ``[K]`` bool, the pairs the solver used (valid and above min_score).
-        partial: True for a translation-only step from too few usable pairs; never convergence.
-        coarse: True when that step comes from registering the contact images (no usable pair).
+        residual_mm: RMS distance of the fitted keypoints, mm (inf when no keypoint fit).
+        kind: ``full`` (verified, unambiguous: may converge), ``partial`` (a step that never
+            counts as convergence), ``ambiguous`` (the contact does not determine the pose; the
+            command holds only the constrained part), ``refused``.
+        confident: kind is not ``refused`` (kept for older callers).
+        used: ``[K]`` bool, the pairs the solver was given (valid and above min_score).
+        inliers: ``[K]`` bool, the pairs the solver kept.
+        contact: the contact stages' verdict (tkc.contact.ContactResult) or None.
         timings_s: seconds per stage.
     """
 
@@ -184,21 +205,37 @@ class Estimate:
     used: np.ndarray | None = None
     partial: bool = False
     coarse: bool = False
+    kind: str = "full"
+    inliers: np.ndarray | None = None
+    contact: Any = None
+
+    @staticmethod
+    def of(transform: Pose2D, kind: str, *, matches: Matches, residual_mm: float, reason: str = "",
+           used: np.ndarray | None = None, inliers: np.ndarray | None = None, contact: Any = None,
+           timings_s: dict[str, float] | None = None) -> "Estimate":
+        """An estimate of ``kind`` for the object motion ``transform`` (goal -> current)."""
+        assert kind in ESTIMATE_KINDS, kind
+        return Estimate(matches=matches, transform=transform, displacement=transform.inverse(), command=transform,
+                        residual_mm=residual_mm, confident=kind != "refused", reason=reason,
+                        timings_s=dict(timings_s or {}), used=used, partial=kind in ("partial", "ambiguous"),
+                        coarse=False, kind=kind, inliers=inliers, contact=contact)
 
     def record(self) -> dict[str, Any]:
         """A JSON-serialisable summary."""
         return {
+            "kind": self.kind,
             "goal_uv": np.round(self.matches.goal_uv, 3).tolist(),
             "current_uv": np.round(self.matches.current_uv, 3).tolist(),
             "scores": np.round(self.matches.scores, 4).tolist(),
             "valid": self.matches.valid_mask.tolist(),
             "used": self.used.tolist() if self.used is not None else None,
+            "inliers": self.inliers.tolist() if self.inliers is not None else None,
             "partial": self.partial,
-            "coarse": self.coarse,
             "displacement": self.displacement.as_dict(),
             "command": self.command.as_dict(),
             "residual_mm": round(self.residual_mm, 4) if math.isfinite(self.residual_mm) else None,
             "confident": self.confident,
             "reason": self.reason,
+            "contact": self.contact.record() if self.contact is not None else None,
             "timings_s": {k: round(v, 4) for k, v in self.timings_s.items()},
         }

@@ -7,6 +7,3 @@ object:                     # simulator geometry (mm, object frame = demonstrate
   teeth: 20
   module_mm: 1.5
   center_mm: [0.0, -12.0]
-pipeline:                   # estimation hints for this object (override conf/config.yaml's pipeline:)
-  extra_keypoints: 6        # the rim, the hole and more teeth are distinctive: match them too (robust fit)
-  extra_min_ratio: 0.0

@@ -1,0 +1,319 @@
+"""Whole-contact alignment of two tactile images of one object.
+
+The contact is what moves with the object: the band-passed difference between a sensor image
+and the no-contact (background) frame. This module aligns two such contact images with a
+rigid warp of the image plane about the gripper's rotation centre:
+
+* :func:`search` — global, rotation-aware: every angle of a grid within the rotation prior and
+  every translation (FFT-based masked correlation, Padfield 2012) on a coarse map; it keeps the
+  whole score volume so that a second, clearly different optimum (one period along a repeating
+  structure) can be found;
+* :func:`refine` — sub-pixel direct alignment from a start pose (OpenCV's ECC,
+  Evangelidis & Psarakis 2008, with masks for both images);
+* :func:`score` — the verification score of a pose: correlation of the warped goal contact
+  with the current one over the overlap, and how much of the goal's contact the overlap holds;
+* :func:`information` — the Gauss-Newton information matrix of the alignment at a pose (image
+  gradients times the warp Jacobian), whose weak eigen-directions are the motions the contact
+  does not constrain (straight ridges, a featureless relief).
+
+Warps are ``2x3`` float64 matrices ``W`` in pixels of the full sensor image, mapping a goal pixel
+``(u, v)`` to the current pixel showing the same point of the object: ``current(W x) ~ goal(x)``.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from tkc.geometry import SensorCalibration
+from tkc.types import Image, Pose2D
+
+
+def contact_image(image: Image, background: Image | None, sigma_px: float = 1.0,
+                  highpass_px: float = 12.0) -> np.ndarray:
+    """The contact of one sensor image: ``[H, W, 3]`` float32, zero mean locally.
+
+    ``image - background`` (or the image alone when there is no background frame) band-passed:
+    a Gaussian blur of ``sigma_px`` minus one of ``highpass_px`` — keeps the edges and relief,
+    drops the sensor's fixed vignetting and slow illumination drift.
+    """
+    diff = image.astype(np.float32)
+    if background is not None:
+        diff = diff - background.astype(np.float32)
+    low = cv2.GaussianBlur(diff, (0, 0), highpass_px)
+    return (cv2.GaussianBlur(diff, (0, 0), sigma_px) if sigma_px > 0 else diff) - low
+
+
+def normalise(contact: np.ndarray, window_px: float = 8.0, floor: float | None = None) -> np.ndarray:
+    """Local contrast normalisation: ``contact / sqrt(blur(|contact|^2) + floor^2)``.
+
+    Strong structure (a deep groove) and weak structure (shallow cuts) then weigh alike in a
+    correlation. ``floor`` (default: three times the image's noise level, estimated as the
+    median absolute value — most of a tactile image is not touched) keeps flat gel at ~0.
+    """
+    e = (contact * contact).sum(2) if contact.ndim == 3 else contact * contact
+    if floor is None:
+        floor = 3.0 * float(np.median(np.abs(contact))) + 1e-6
+    local = np.sqrt(cv2.GaussianBlur(e, (0, 0), window_px) + floor * floor)
+    return contact / (local[..., None] if contact.ndim == 3 else local)
+
+
+def shrink(x: np.ndarray, scale: int) -> np.ndarray:
+    """Area-downsample ``[H, W(, C)]`` by an integer ``scale``."""
+    if scale == 1:
+        return x
+    h, w = x.shape[:2]
+    return cv2.resize(x, (w // scale, h // scale), interpolation=cv2.INTER_AREA)
+
+
+def rotation_warp(theta_deg: float, center: tuple[float, float], shift: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
+    """``2x3`` warp: rotate by ``theta_deg`` (counter-clockwise in (u, v) axes) about ``center``, then shift."""
+    t = math.radians(theta_deg)
+    c, s = math.cos(t), math.sin(t)
+    r = np.array([[c, -s], [s, c]])
+    cu, cv = center
+    off = np.array([cu, cv]) - r @ np.array([cu, cv]) + np.asarray(shift, float)
+    return np.hstack([r, off[:, None]])
+
+
+def warp_angle_deg(warp: np.ndarray) -> float:
+    return math.degrees(math.atan2(warp[1, 0], warp[0, 0]))
+
+
+def _px_to_mm_matrix(calib: SensorCalibration) -> np.ndarray:
+    a = np.asarray(calib.axes, float) @ np.diag(np.asarray(calib.mm_per_px, float))
+    c = np.asarray(calib.center_px, float)
+    return np.vstack([np.hstack([a, (-a @ c)[:, None]]), [0.0, 0.0, 1.0]])
+
+
+def warp_to_pose(warp: np.ndarray, calib: SensorCalibration) -> Pose2D:
+    """Object motion (goal -> current) in the gripper plane (mm, deg) of an image warp."""
+    m = _px_to_mm_matrix(calib)
+    return Pose2D.from_matrix(m @ np.vstack([warp, [0.0, 0.0, 1.0]]) @ np.linalg.inv(m))
+
+
+def pose_to_warp(pose: Pose2D, calib: SensorCalibration) -> np.ndarray:
+    """The image warp of an object motion (inverse of :func:`warp_to_pose`)."""
+    m = _px_to_mm_matrix(calib)
+    return (np.linalg.inv(m) @ pose.matrix() @ m)[:2]
+
+
+def _pad_fft(x: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    return np.fft.rfft2(x, s=shape, axes=(0, 1))
+
+
+@dataclass
+class SearchResult:
+    """The score volume of :func:`search`.
+
+    Attributes:
+        thetas_deg: ``[T]`` angles searched (image axes, counter-clockwise).
+        scores: ``[T, 2S+1, 2S+1]`` correlation per angle and shift (cells; ``-inf`` where the
+            overlap is too small or the shift beyond ``max_shift``); index ``[t, S+dv, S+du]``.
+        scale: sensor pixels per cell.
+        center_px: rotation centre (full-image pixels).
+        best: ``(t, dv, du)`` index of the best score.
+    """
+
+    thetas_deg: np.ndarray
+    scores: np.ndarray
+    scale: int
+    center_px: tuple[float, float]
+
+    @property
+    def max_shift(self) -> int:
+        return (self.scores.shape[1] - 1) // 2
+
+    @property
+    def best(self) -> tuple[int, int, int]:
+        return tuple(int(i) for i in np.unravel_index(int(np.argmax(self.scores)), self.scores.shape))  # type: ignore[return-value]
+
+    @property
+    def best_score(self) -> float:
+        return float(self.scores.max())
+
+    def warp(self, index: tuple[int, int, int] | None = None) -> np.ndarray:
+        """Full-resolution warp of a volume index (default: the best)."""
+        t, iv, iu = self.best if index is None else index
+        s = self.max_shift
+        return rotation_warp(float(self.thetas_deg[t]), self.center_px, ((iu - s) * self.scale, (iv - s) * self.scale))
+
+    def peaks(self, min_separation_px: float, count: int = 4) -> list[tuple[tuple[int, int, int], float]]:
+        """Local maxima of the volume, best first, each at least ``min_separation_px`` (sensor pixels,
+        translation at the best angle of each) from every better one: ``[(index, score), ...]``."""
+        vol = self.scores
+        finite = np.where(np.isfinite(vol), vol, -np.inf)
+        # a local maximum over angle and shift (3x3x3 neighbourhood)
+        pad = np.pad(finite, 1, constant_values=-np.inf)
+        t, h, w = finite.shape
+        neigh = np.full_like(finite, -np.inf)
+        for dt in (-1, 0, 1):
+            for dv in (-1, 0, 1):
+                for du in (-1, 0, 1):
+                    if dt == dv == du == 0:
+                        continue
+                    neigh = np.maximum(neigh, pad[1 + dt:1 + dt + t, 1 + dv:1 + dv + h, 1 + du:1 + du + w])
+        is_max = (finite >= neigh) & np.isfinite(finite)
+        idx = np.argwhere(is_max)
+        vals = finite[is_max]
+        order = np.argsort(-vals)
+        out: list[tuple[tuple[int, int, int], float]] = []
+        sep_cells = min_separation_px / self.scale
+        for o in order:
+            i = tuple(int(x) for x in idx[o])
+            if all(math.hypot(i[1] - j[1], i[2] - j[2]) >= sep_cells for j, _ in out):
+                out.append((i, float(vals[o])))  # type: ignore[arg-type]
+                if len(out) >= count:
+                    break
+        return out
+
+
+def search(goal: np.ndarray, current: np.ndarray, center_px: tuple[float, float], scale: int,
+           thetas_deg: np.ndarray, max_shift_px: float, min_overlap: float = 0.3,
+           goal_weight: np.ndarray | None = None) -> SearchResult:
+    """Score every rotation in ``thetas_deg`` and every shift up to ``max_shift_px``.
+
+    Args:
+        goal, current: contact images ``[h, w, C]`` already shrunk by ``scale``.
+        center_px: rotation centre in full-image pixels.
+        min_overlap: shifts whose overlap holds less than this fraction of the goal are not scored.
+        goal_weight: optional ``[h, w]`` weights of the goal's cells (default 1).
+    The score is the cosine of the two contact images over the overlap (zero-mean by their band-pass).
+    """
+    h, w = goal.shape[:2]
+    c = goal.shape[2] if goal.ndim == 3 else 1
+    g3 = goal.reshape(h, w, c).astype(np.float32)
+    c3 = current.reshape(h, w, c).astype(np.float32)
+    s = max(1, int(round(max_shift_px / scale)))
+    shape = (h + s + 1, w + s + 1)
+    ones = np.ones((h, w), np.float32)
+    fc = _pad_fft(c3, shape)                        # current, per channel
+    fc2 = _pad_fft((c3 * c3).sum(2), shape)        # current energy
+    fm = _pad_fft(ones, shape)                     # current mask (all valid)
+    center = ((center_px[0] + 0.5) / scale - 0.5, (center_px[1] + 0.5) / scale - 0.5)
+    wgt = ones if goal_weight is None else goal_weight.astype(np.float32)
+    vols = np.full((len(thetas_deg), 2 * s + 1, 2 * s + 1), -np.inf)
+    for ti, th in enumerate(thetas_deg):
+        m = rotation_warp(float(th), center)
+        gr = cv2.warpAffine(g3, m, (w, h), flags=cv2.INTER_LINEAR, borderValue=0).reshape(h, w, c)
+        mr = cv2.warpAffine(wgt, m, (w, h), flags=cv2.INTER_LINEAR, borderValue=0)
+        gm = gr * mr[..., None]
+        fg = _pad_fft(gm, shape)
+        # corr(a, b)(s) = sum_x a(x) b(x + s)  ->  irfft(conj(A) B)
+        p = np.fft.irfft2((np.conj(fg) * fc).sum(2), s=shape)
+        qg = np.fft.irfft2(np.conj(_pad_fft((gr * gr).sum(2) * mr, shape)) * fm, s=shape)
+        qc = np.fft.irfft2(np.conj(_pad_fft(mr, shape)) * fc2, s=shape)
+        n = np.fft.irfft2(np.conj(_pad_fft(mr, shape)) * fm, s=shape)
+        sel = np.r_[-s:s + 1]
+        p, qg, qc, n = (a[np.ix_(sel % shape[0], sel % shape[1])] for a in (p, qg, qc, n))
+        den = np.sqrt(np.clip(qg, 0, None) * np.clip(qc, 0, None))
+        ok = (n >= min_overlap * float(mr.sum())) & (den > 1e-9)
+        vols[ti] = np.where(ok, p / np.where(ok, den, 1.0), -np.inf)
+    return SearchResult(np.asarray(thetas_deg, float), vols, scale, center_px)
+
+
+def warp_into_goal(current: np.ndarray, warp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``current(W x)`` on the goal's pixel grid and its validity ``[H, W]`` (bool)."""
+    h, w = current.shape[:2]
+    flags = cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP
+    out = cv2.warpAffine(current, warp, (w, h), flags=flags, borderValue=0)
+    valid = cv2.warpAffine(np.ones((h, w), np.float32), warp, (w, h), flags=flags, borderValue=0) > 0.999
+    return out, valid
+
+
+@dataclass(frozen=True)
+class Score:
+    """Verification of one pose.
+
+    Attributes:
+        ncc: cosine of the goal's and the warped current contact over the overlap, in [-1, 1].
+        coverage: fraction of the goal's contact energy inside the overlap, in [0, 1].
+        residual: RMS of (goal - gain * warped current) over the overlap (contact-image units).
+    """
+
+    ncc: float
+    coverage: float
+    residual: float
+
+
+def score(goal: np.ndarray, current: np.ndarray, warp: np.ndarray, scale: int = 1) -> Score:
+    """Verification score of ``warp`` (full-resolution pixels) on contact images shrunk by ``scale``."""
+    w_s = _scale_warp(warp, scale)
+    cur, valid = warp_into_goal(current, w_s)
+    g = goal.reshape(*goal.shape[:2], -1)
+    c = cur.reshape(*cur.shape[:2], -1)
+    e_goal = (g * g).sum(2)
+    tot = float(e_goal.sum())
+    m = valid[..., None]
+    gg = float((g * g * m).sum())
+    cc = float((c * c * m).sum())
+    gc = float((g * c * m).sum())
+    ncc = gc / math.sqrt(gg * cc) if gg > 1e-12 and cc > 1e-12 else 0.0
+    gain = gc / cc if cc > 1e-12 else 0.0
+    n = max(1.0, float(valid.sum()) * g.shape[2])
+    res = math.sqrt(max(0.0, gg - 2 * gain * gc + gain * gain * cc) / n)
+    return Score(ncc, float(e_goal[valid].sum()) / tot if tot > 0 else 0.0, res)
+
+
+def _scale_warp(warp: np.ndarray, scale: int) -> np.ndarray:
+    """A full-resolution pixel warp expressed on a grid shrunk by ``scale`` (cell centres)."""
+    if scale == 1:
+        return warp
+    # cell coordinate q = (p + 0.5) / scale - 0.5
+    a = np.array([[1 / scale, 0, 0.5 / scale - 0.5], [0, 1 / scale, 0.5 / scale - 0.5], [0, 0, 1]])
+    return (a @ np.vstack([warp, [0, 0, 1]]) @ np.linalg.inv(a))[:2]
+
+
+def refine(goal: np.ndarray, current: np.ndarray, warp: np.ndarray, scale: int = 2, iterations: int = 60,
+           eps: float = 1e-6) -> np.ndarray | None:
+    """Sub-pixel Euclidean alignment (OpenCV ECC with masks) started at ``warp``; None if ECC fails.
+
+    ``goal``/``current`` are full-resolution contact images ``[H, W, C]``; the alignment runs on
+    them shrunk by ``scale``; the returned warp is in full-resolution pixels.
+    """
+    return refine_scaled(shrink(goal, scale), shrink(current, scale), warp, scale, iterations, eps)
+
+
+def refine_scaled(goal: np.ndarray, current: np.ndarray, warp: np.ndarray, scale: int, iterations: int = 60,
+                  eps: float = 1e-6) -> np.ndarray | None:
+    """:func:`refine` on contact images already shrunk by ``scale`` (warps in full-resolution pixels)."""
+    g = np.ascontiguousarray(goal, dtype=np.float32)
+    c = np.ascontiguousarray(current, dtype=np.float32)
+    mask = np.full(g.shape[:2], 255, np.uint8)
+    w0 = _scale_warp(warp, scale).astype(np.float32)
+    try:
+        _, w = cv2.findTransformECCWithMask(g, c, mask, mask, w0, cv2.MOTION_EUCLIDEAN,
+                                            (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, iterations, eps), 1)
+    except cv2.error:
+        return None
+    if not np.isfinite(w).all():
+        return None
+    a = np.array([[1 / scale, 0, 0.5 / scale - 0.5], [0, 1 / scale, 0.5 / scale - 0.5], [0, 0, 1]])
+    return (np.linalg.inv(a) @ np.vstack([w.astype(np.float64), [0, 0, 1]]) @ a)[:2]
+
+
+def information(goal: np.ndarray, center_px: tuple[float, float], scale: int = 2) -> np.ndarray:
+    """Gauss-Newton information ``J^T J`` (3x3) of aligning the goal contact, per unit noise variance.
+
+    Parameters: image translation ``(du, dv)`` in full-resolution pixels and rotation in radians
+    about ``center_px``. ``J`` = the goal's image gradients times the warp Jacobian, summed over
+    channels and pixels (computed on the goal shrunk by ``scale``; gradients per full pixel).
+    """
+    g = shrink(goal, scale).astype(np.float32)
+    g = g.reshape(*g.shape[:2], -1)
+    h, w = g.shape[:2]
+    gx = cv2.Sobel(g, cv2.CV_32F, 1, 0, ksize=3) / (8.0 * scale)
+    gy = cv2.Sobel(g, cv2.CV_32F, 0, 1, ksize=3) / (8.0 * scale)
+    gx, gy = gx.reshape(h, w, -1), gy.reshape(h, w, -1)
+    vv, uu = np.mgrid[0:h, 0:w].astype(np.float32)
+    x = (uu + 0.5) * scale - 0.5 - center_px[0]
+    y = (vv + 0.5) * scale - 0.5 - center_px[1]
+    jr = gx * (-y)[..., None] + gy * x[..., None]
+    js = [gx, gy, jr]
+    info = np.empty((3, 3))
+    for i in range(3):
+        for j in range(i, 3):
+            info[i, j] = info[j, i] = float((js[i] * js[j]).sum()) * scale * scale  # per full-res pixel
+    return info

@@ -1,0 +1,246 @@
+"""Whole-contact pose estimation with verification and ambiguity: the pipeline's registration,
+verify and refine stages (tkc.alignment does the image maths).
+
+For a goal (the demonstration) and a current image it
+
+1. searches every rotation within the prior and every shift for the contact images' best
+   alignments (coarse, rotation-aware, global), adds any pose the keypoint stage proposes,
+2. refines each candidate by direct alignment (ECC), first coarse then at sub-pixel precision,
+3. verifies the best by the correlation of the warped goal contact with the current one, and
+4. calls it *ambiguous* when a clearly different pose explains the image nearly as well (one
+   period along a repeating structure, or anywhere along straight ridges), or when the local
+   information matrix leaves a direction unconstrained at the precision ``tau`` asks for.
+
+Every threshold is relative to what the images themselves show: the ambiguity margin is a
+fraction of the unexplained correlation ``1 - ncc`` of the best pose; the local precision is the
+Cramér-Rao bound of the alignment with the noise level taken from the best pose's residual.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from tkc import alignment as al
+from tkc.geometry import SensorCalibration
+from tkc.types import Image, Pose2D
+
+
+@dataclass
+class Hypothesis:
+    """A candidate object motion.
+
+    Attributes:
+        warp: ``2x3`` goal -> current pixel warp (full resolution).
+        pose: the same motion in the gripper plane (mm, deg), goal -> current.
+        ncc: verification score (see :func:`tkc.alignment.score`).
+        coverage: fraction of the goal's contact inside the overlap.
+        residual: RMS misfit (normalised contact units).
+        source: "registration", "keypoints" or "refined".
+    """
+
+    warp: np.ndarray
+    pose: Pose2D
+    ncc: float = -1.0
+    coverage: float = 0.0
+    residual: float = math.inf
+    source: str = "registration"
+
+    def record(self) -> dict[str, Any]:
+        return {"pose": {k: round(v, 4) for k, v in self.pose.as_dict().items()}, "ncc": round(self.ncc, 4),
+                "coverage": round(self.coverage, 3), "source": self.source}
+
+
+@dataclass
+class ContactResult:
+    """What the contact stages conclude about one current image.
+
+    Attributes:
+        best: the verified-best hypothesis (refined), or None when nothing could be scored.
+        runner_up: the best clearly different hypothesis, or None.
+        verified: the best explains the image (ncc >= min_ncc and coverage >= min_coverage).
+        ambiguous: another pose explains it nearly as well, or a direction is unconstrained.
+        unconstrained_dir: ``(x, z)`` unit vector (gripper frame) of the direction the contact does
+            not pin down, or None.
+        std_mm: ``(along the weakest direction, along the strongest)`` 1-sigma precision, mm.
+        reason: one sentence when not verified or ambiguous.
+        refined: whether sub-pixel refinement improved the best pose's score.
+    """
+
+    best: Hypothesis | None
+    runner_up: Hypothesis | None = None
+    verified: bool = False
+    ambiguous: bool = False
+    unconstrained_dir: tuple[float, float] | None = None
+    std_mm: tuple[float, float] | None = None
+    reason: str = ""
+    refined: bool = False
+    candidates: list[Hypothesis] = field(default_factory=list)
+
+    def record(self) -> dict[str, Any]:
+        return {
+            "best": self.best.record() if self.best else None,
+            "runner_up": self.runner_up.record() if self.runner_up else None,
+            "verified": self.verified, "ambiguous": self.ambiguous, "refined": self.refined,
+            "unconstrained_dir": None if self.unconstrained_dir is None else [round(v, 3) for v in self.unconstrained_dir],
+            "std_mm": None if self.std_mm is None else [round(v, 4) for v in self.std_mm],
+            "reason": self.reason,
+        }
+
+
+def direction_name(d: tuple[float, float]) -> str:
+    """``x``, ``z`` or ``the direction (dx, dz)`` for a unit vector in the gripper plane."""
+    dx, dz = abs(d[0]), abs(d[1])
+    if dx >= math.cos(math.radians(25)):
+        return "x"
+    if dz >= math.cos(math.radians(25)):
+        return "z"
+    return f"the direction ({d[0]:+.2f}, {d[1]:+.2f}) in (x, z)"
+
+
+class ContactEstimator:
+    """Registration + refinement + verification of the contact images.
+
+    Args:
+        calibration: the sensor calibration (pixels <-> gripper mm).
+        max_rotation_deg: rotation prior; angles searched within +-this.
+        theta_step_deg: angle grid of the global search.
+        max_shift_mm: largest translation searched.
+        coarse_scale: pixels per cell of the global search.
+        candidates: how many separated optima of the global search are refined.
+        min_separation_mm: two poses closer than this are the same hypothesis.
+        ambiguity_margin: the runner-up is a real competitor when its score is within
+            ``margin * (1 - best_ncc)`` of the best (a fraction of what the best leaves unexplained).
+        min_ncc, min_coverage: verification floor (correlation, and the goal contact in view).
+        precision_mm: the 1-sigma precision a step needs along every direction (from tau);
+            a direction with a larger Cramér-Rao bound is unconstrained.
+        refine_scale: pixels per cell of the final sub-pixel alignment.
+    """
+
+    def __init__(self, calibration: SensorCalibration, max_rotation_deg: float = 10.0, theta_step_deg: float = 2.0,
+                 max_shift_mm: float = 9.0, coarse_scale: int = 8, candidates: int = 8, min_separation_mm: float = 1.0,
+                 ambiguity_margin: float = 0.1, min_ncc: float = 0.3, min_coverage: float = 0.25,
+                 precision_mm: float = 0.08, refine_scale: int = 2) -> None:
+        self.calibration = calibration
+        self.max_rotation_deg, self.theta_step_deg = float(max_rotation_deg), float(theta_step_deg)
+        self.max_shift_mm, self.coarse_scale = float(max_shift_mm), int(coarse_scale)
+        self.candidates, self.min_separation_mm = int(candidates), float(min_separation_mm)
+        self.ambiguity_margin, self.min_ncc, self.min_coverage = float(ambiguity_margin), float(min_ncc), float(min_coverage)
+        self.precision_mm, self.refine_scale = float(precision_mm), int(refine_scale)
+        self._background: Image | None = None
+        self._goal: dict[int, np.ndarray] = {}
+        self._info: np.ndarray | None = None
+
+    @property
+    def _mm_per_px(self) -> float:
+        return float(np.mean(self.calibration.mm_per_px))
+
+    def contact(self, image: Image) -> np.ndarray:
+        """The normalised contact image ``[H, W, 3]`` of a sensor image (see tkc.alignment)."""
+        return al.normalise(al.contact_image(image, self._background))
+
+    def set_goal(self, goal: Image, background: Image | None) -> None:
+        """Prepare the goal's contact at every scale used (once per task)."""
+        self._background = background
+        g = self.contact(goal)
+        self._goal = {s: al.shrink(g, s) for s in {1, 2, 4, self.coarse_scale, self.refine_scale}}
+        self._info = al.information(g, tuple(self.calibration.center_px), scale=2)
+
+    def _hyp(self, warp: np.ndarray, cur: dict[int, np.ndarray], scale: int, source: str) -> Hypothesis:
+        s = al.score(self._goal[scale], cur[scale], warp, scale)
+        return Hypothesis(warp, al.warp_to_pose(warp, self.calibration), s.ncc, s.coverage, s.residual, source)
+
+    def _distinct(self, a: Hypothesis, b: Hypothesis) -> bool:
+        da = math.hypot(a.pose.x_mm - b.pose.x_mm, a.pose.z_mm - b.pose.z_mm)
+        return da >= self.min_separation_mm or abs(a.pose.theta_deg - b.pose.theta_deg) >= 3 * self.theta_step_deg
+
+    def estimate(self, image: Image, proposals: list[Pose2D] = ()) -> ContactResult:  # type: ignore[assignment]
+        """Hypotheses from the global search and ``proposals`` (e.g. the keypoint fit), refined,
+        verified and tested for ambiguity."""
+        if not self._goal:
+            raise RuntimeError("ContactEstimator.set_goal() must be called before estimate()")
+        c = self.contact(image)
+        cur = {s: al.shrink(c, s) for s in self._goal}
+        cs = self.coarse_scale
+        n_th = max(1, int(round(self.max_rotation_deg / self.theta_step_deg)))
+        thetas = np.arange(-n_th, n_th + 1) * self.theta_step_deg
+        vol = al.search(self._goal[cs], cur[cs], tuple(self.calibration.center_px), cs, thetas,
+                        self.max_shift_mm / self._mm_per_px)
+        sep_px = self.min_separation_mm / self._mm_per_px
+        starts = [(vol.warp(i), "registration") for i, _ in vol.peaks(sep_px, self.candidates)]
+        starts += [(al.pose_to_warp(p, self.calibration), "keypoints") for p in proposals]
+        # stage 1: every start refined on a coarse grid, scored there
+        mid = 4
+        hyps: list[Hypothesis] = []
+        for w0, src in starts:
+            w1 = al.refine_scaled(self._goal[mid], cur[mid], w0, mid)
+            h0 = self._hyp(w0, cur, mid, src)
+            h1 = self._hyp(w1, cur, mid, src) if w1 is not None else h0
+            h = h1 if h1.ncc >= h0.ncc and abs(h1.pose.theta_deg) <= self.max_rotation_deg + 1 else h0
+            hyps.append(h)
+        hyps = [h for h in hyps if np.isfinite(h.ncc)]
+        if not hyps:
+            return ContactResult(None, reason="the contact images have no usable overlap")
+        hyps.sort(key=lambda h: -h.ncc)
+        top = [hyps[0]] + [h for h in hyps[1:] if self._distinct(h, hyps[0])][:1]
+        # stage 2: the best and the best distinct competitor at sub-pixel precision
+        rs = self.refine_scale
+        final: list[Hypothesis] = []
+        refined = False
+        for h in top:
+            w2 = al.refine_scaled(self._goal[rs], cur[rs], h.warp, rs)
+            h_start = self._hyp(h.warp, cur, rs, h.source)
+            h2 = self._hyp(w2, cur, rs, "refined") if w2 is not None else h_start
+            ok = w2 is not None and h2.ncc >= h_start.ncc and abs(h2.pose.theta_deg) <= self.max_rotation_deg + 1
+            final.append(h2 if ok else h_start)
+            refined = refined or (ok and h is top[0])
+        final.sort(key=lambda h: -h.ncc)
+        best = final[0]
+        runner = next((h for h in final[1:] if self._distinct(h, best)), None)
+        res = ContactResult(best, runner, refined=refined, candidates=hyps)
+        if best.ncc < self.min_ncc or best.coverage < self.min_coverage:
+            res.reason = (f"the contact does not match the demonstration (correlation {best.ncc:.2f}, "
+                          f"{100 * best.coverage:.0f}% of the goal's contact in view; needs >= {self.min_ncc} and "
+                          f">= {100 * self.min_coverage:.0f}%)")
+            return res
+        res.verified = True
+        # global ambiguity: a clearly different pose nearly as good
+        if runner is not None and best.ncc - runner.ncc < self.ambiguity_margin * (1.0 - best.ncc):
+            d = np.array([runner.pose.x_mm - best.pose.x_mm, runner.pose.z_mm - best.pose.z_mm])
+            n = float(np.linalg.norm(d))
+            res.ambiguous = True
+            res.unconstrained_dir = (float(d[0] / n), float(d[1] / n)) if n > 1e-9 else None
+            where = direction_name(res.unconstrained_dir) if res.unconstrained_dir else "rotation"
+            res.reason = (f"the contact does not constrain {where}: a pose {n:.2f} mm / "
+                          f"{runner.pose.theta_deg - best.pose.theta_deg:+.1f} deg away explains the image nearly as well "
+                          f"(correlation {runner.ncc:.3f} vs {best.ncc:.3f}; a repeating or straight structure)")
+        # local degeneracy: the Cramér-Rao bound of the alignment with the best pose's residual as noise
+        std = self._local_std(best)
+        if std is not None:
+            weak_std, strong_std, weak_dir = std
+            res.std_mm = (weak_std, strong_std)
+            if weak_std > self.precision_mm and not res.ambiguous:
+                res.ambiguous = True
+                res.unconstrained_dir = weak_dir
+                res.reason = (f"the contact does not constrain {direction_name(weak_dir)}: the image is nearly invariant "
+                              f"along it (precision {weak_std:.2f} mm > {self.precision_mm:.2f} mm needed; straight "
+                              f"ridges or a featureless relief)")
+        return res
+
+    def _local_std(self, best: Hypothesis) -> tuple[float, float, tuple[float, float]] | None:
+        """1-sigma translation precision (weakest, strongest, weakest direction in (x, z))."""
+        if self._info is None or not math.isfinite(best.residual):
+            return None
+        info = self._info * max(best.coverage, 1e-3) / max(best.residual, 1e-6) ** 2
+        try:
+            cov = np.linalg.inv(info + np.eye(3) * 1e-12)
+        except np.linalg.LinAlgError:
+            return None
+        t = cov[:2, :2] * self._mm_per_px ** 2  # marginal translation covariance, mm^2 (image axes)
+        vals, vecs = np.linalg.eigh(t)
+        axes = np.asarray(self.calibration.axes, float)
+        d = axes @ vecs[:, 1]
+        d = d / max(float(np.linalg.norm(d)), 1e-12)
+        return math.sqrt(max(vals[1], 0.0)), math.sqrt(max(vals[0], 0.0)), (float(d[0]), float(d[1]))
