@@ -171,7 +171,10 @@ def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstrati
         truth = _truth(robot)
         events.emit(ev.Estimated(i, image, est, demo.image, truth, s.tau_mm, s.tau_deg))
         d = est.displacement
-        converged = est.confident and not est.partial and d.norm_mm < s.tau_mm and abs(d.theta_deg) < s.tau_deg
+        kind = getattr(est, "kind", "full" if est.confident and not est.partial else "partial")
+        small = d.norm_mm < s.tau_mm and abs(d.theta_deg) < s.tau_deg
+        converged = kind == "full" and small  # verified, unambiguous and within tau
+        stuck = kind == "ambiguous" and small  # only the unconstrained part is left: nothing to step
         rec: dict[str, Any] = {"iteration": i, **est.record(), "image": log.write_image("images", i, image),
                                "matches_figure": log.write_matches(i, demo.image, image, est.matches)}
         if truth is not None:
@@ -189,6 +192,13 @@ def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstrati
             log.append(rec)
             echo(line + " -> converged")
             summary.update(status="converged", converged=True)
+            break
+        if stuck:
+            rec["action"] = "ambiguous"
+            log.append(rec)
+            echo(line + f" -> ambiguous ({est.reason})")
+            events.emit(ev.Refusal(i, est.reason, rec))
+            summary.update(status="ambiguous", reason=est.reason)
             break
         if not est.confident:
             rec["action"] = "refused"
@@ -209,9 +219,8 @@ def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstrati
         rec["action"] = "shift"
         rec["command_sent"] = _rounded(est.command)
         log.append(rec)
-        kind = (" -> coarse step (contact registration; keypoints out of view)" if est.coarse
-                else " -> partial (translation-only) step" if est.partial else " -> release, shift, re-grasp")
-        echo(line + kind)
+        echo(line + (" -> step along the constrained directions only (ambiguous)" if kind == "ambiguous"
+                     else " -> partial (translation-only) step" if kind == "partial" else " -> release, shift, re-grasp"))
         events.emit(ev.Command(i, est.command, ev.step_kind(est), rec))
         try:
             robot.release()
