@@ -27,7 +27,7 @@ def test_wheel_install_runs(tmp_path):
     wheel_dir, target = tmp_path / "wheel", tmp_path / "site"
     subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w",
                     str(wheel_dir), str(REPO)], check=True, capture_output=True)
-    whl = next(wheel_dir.glob("tkc-*.whl"))
+    whl = next(wheel_dir.glob("tkc_tactile-*.whl"))  # the distribution is tkc-tactile (PyPI's tkc is unrelated)
     subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(target), str(whl)],
                    check=True, capture_output=True)
     env = {**os.environ, "PYTHONPATH": str(target)}

@@ -5,6 +5,13 @@ A third-party package contributes options in one of two ways, both without touch
     (``descriptor/NAME.yaml`` ...): every YAML there becomes an option;
   * nothing at all: a registered plugin without a YAML gets the option ``{name: NAME}``
     (its constructor defaults).
+
+A broken contribution never takes the others down: a conf package that fails to import (a
+missing dependency, OpenCV's missing libGL ...), a YAML that does not parse, a YAML whose
+``name:`` is not its file name, or an option another distribution already provides is reported
+as one line naming the distribution and the file (:func:`problems`; ``tkc`` prints them as
+warnings) and skipped. tkc's own options win a clash; among plugins the distribution that wins
+the entry-point clash (:func:`tkc.registry.dist_rank`) provides the option.
 """
 from __future__ import annotations
 
@@ -19,13 +26,23 @@ from tkc import registry
 CONFIG_MODULE = "tkc.conf"
 GROUPS = (*registry.KINDS, "task", "experiment")
 _registered = False
+_problems: list[str] = []
 
 
-def _yaml_options(module: str) -> Iterator[tuple[str, str, object]]:
+def problems() -> list[str]:
+    """One line per broken or clashing plugin contribution (registry clashes included)."""
+    register_plugin_configs()
+    return [*registry.problems(), *_problems]
+
+
+def _yaml_options(module: str, dist: str = "tkc", report: list[str] | None = None) -> Iterator[tuple[str, str, object]]:
     """(group, option, resource) for each ``<group>/<option>.yaml`` in a package."""
     try:
         root = resources.files(module)
-    except (ModuleNotFoundError, TypeError):
+    except Exception as e:  # the package (or its parent) fails to import: report, never fatal
+        if report is not None:
+            report.append(f"{dist}: its conf package {module!r} failed to import{registry.where(e)} "
+                          f"({type(e).__name__}: {_first_line(e)}); its config options are unavailable")
         return
     for group in GROUPS:
         d = root / group
@@ -43,17 +60,49 @@ def builtin_options() -> dict[str, set[str]]:
     return out
 
 
+def _first_line(e: BaseException) -> str:
+    return (str(e).strip().splitlines() or [type(e).__name__])[0].strip()
+
+
+def _name_mismatch(g: str, name: str, node: object, dist: str, res: object, report: list[str]) -> None:
+    if g not in registry.KINDS or not hasattr(node, "get"):
+        return
+    sel = node.get("name")  # type: ignore[union-attr]
+    if sel is not None and str(sel) != name:
+        report.append(f"{dist}: {res}: 'name: {sel}' differs from the file name, so the option {g}={name} runs the "
+                      f"plugin {sel!r}; rename the file or the name")
+
+
 def register_plugin_configs() -> dict[str, dict[str, str]]:
     """Store contributed options in Hydra's ConfigStore; returns ``{group: {option: provider}}``."""
     global _registered
-    have = builtin_options()
-    provided: dict[str, dict[str, str]] = {g: {n: "tkc" for n in names} for g, names in have.items()}
+    report: list[str] = []
+    builtin = registry.BUILTIN_DIST
+    provided: dict[str, dict[str, str]] = {g: {} for g in GROUPS}
+    for g, name, res in _yaml_options(CONFIG_MODULE, builtin, report):
+        provided[g][name] = builtin
+        if g in registry.KINDS and not _registered:
+            try:
+                _name_mismatch(g, name, OmegaConf.create(res.read_text()), builtin, res, report)
+            except Exception:
+                pass  # tkc's own YAML errors are Hydra's to report
     cs = ConfigStore.instance()
+    lost = {(k, n, registry.normalize_dist(d)) for k in registry.KINDS
+            for n, (_, others) in registry.clashes(registry.GROUP_PREFIX + k).items() for d in others}
     for dist, module in registry.config_packages():
-        for g, name, res in _yaml_options(module):
+        for g, name, res in _yaml_options(module, dist, report):
             if name in provided[g]:
+                if provided[g][name] != dist and (g, name, registry.normalize_dist(dist)) not in lost:
+                    report.append(f"{dist}: {res}: the option {g}={name} is already provided by {provided[g][name]}; "
+                                  f"this file is ignored")
                 continue
-            node = OmegaConf.create(res.read_text())
+            try:
+                node = OmegaConf.create(res.read_text())
+            except Exception as e:
+                report.append(f"{dist}: {res}: not valid YAML ({type(e).__name__}: {_first_line(e)}); the option "
+                              f"{g}={name} is unavailable")
+                continue
+            _name_mismatch(g, name, node, dist, res, report)
             if not _registered:
                 cs.store(group=g, name=name, node=node, provider=dist)
             provided[g][name] = dist
@@ -63,5 +112,7 @@ def register_plugin_configs() -> dict[str, dict[str, str]]:
                 if not _registered:
                     cs.store(group=kind, name=p.name, node={"name": p.name}, provider=p.dist)
                 provided[kind][p.name] = p.dist
+    if not _registered:
+        _problems[:] = report
     _registered = True
     return provided

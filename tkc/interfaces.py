@@ -2,11 +2,19 @@
 group (``tkc.descriptor``, ``tkc.correspondence``, ``tkc.solver``, ``tkc.sensor``,
 ``tkc.robot``); the registry calls it with the options of its config node as keyword
 arguments, plus ``context=`` (:class:`tkc.registry.BuildContext`) if it accepts one.
+
+Sensors and robots are :class:`Device` s (as lerobot's cameras and robots): ``connect`` /
+``disconnect`` (idempotent), ``is_connected``, ``is_hardware`` and ``with device: ...``.
+Optional capabilities are explicit runtime-checkable Protocols, tested with ``isinstance``:
+:class:`Demonstrable` (go to the demonstrated grasp), :class:`GroundTruth` (the true offset) and
+:class:`KinematicOffset` (the gripper's measured offset from a reference grasp). A class has a
+capability when it has the methods; subclassing the Protocol only documents it.
+:mod:`tkc.testing` checks a plugin against its contract.
 """
 from __future__ import annotations
 
 import abc
-from typing import Sequence
+from typing import Protocol, Sequence, runtime_checkable
 
 import numpy as np
 
@@ -51,22 +59,33 @@ class DisplacementSolver(abc.ABC):
         """Return ``(T, rms_mm)`` with ``current_mm ~ T.apply(goal_mm)``; inputs ``[K, 2]``, ``[K]``."""
 
 
-class Sensor(abc.ABC):
-    """A tactile camera: context manager, ``capture()`` gives the newest frame."""
+class Device(abc.ABC):
+    """What sensors and robots share: a lifecycle and whether it is real hardware.
+
+    ``connect()`` and ``disconnect()`` are idempotent; ``with device:`` connects and always
+    disconnects. The default ``is_connected`` follows this base class's ``connect`` /
+    ``disconnect``; a device that overrides them without calling ``super()`` overrides
+    ``is_connected`` too (:func:`tkc.testing.check_device` checks it).
+    """
 
     name: str = ""
+    #: True for real hardware: a run with any hardware device is refused under a parallel launcher.
+    is_hardware: bool = False
+    _connected: bool = False
 
     def connect(self) -> None:
         """Open the device (idempotent)."""
+        self._connected = True
 
     def disconnect(self) -> None:
         """Release the device (idempotent)."""
+        self._connected = False
 
-    @abc.abstractmethod
-    def capture(self) -> Image:
-        """The newest frame, uint8 ``[H, W, 3]`` RGB, after the adapter's crop and resize."""
+    @property
+    def is_connected(self) -> bool:
+        return bool(self._connected)
 
-    def __enter__(self) -> "Sensor":
+    def __enter__(self):
         self.connect()
         return self
 
@@ -74,22 +93,20 @@ class Sensor(abc.ABC):
         self.disconnect()
 
 
-class Robot(abc.ABC):
-    """A gripper that can release, shift in its own plane, and re-grasp.
+class Sensor(Device):
+    """A tactile camera: a :class:`Device` whose ``capture()`` gives the newest frame."""
+
+    @abc.abstractmethod
+    def capture(self) -> Image:
+        """The newest frame, uint8 ``[H, W, 3]`` RGB, after the adapter's crop and resize."""
+
+
+class Robot(Device):
+    """A gripper that can release, shift in its own plane, and re-grasp (a :class:`Device`).
 
     All motion is relative to the current gripper frame; safety bounds are enforced by the
     loop before a command reaches ``move_relative`` and may be enforced again by the adapter.
     """
-
-    name: str = ""
-    #: True for real hardware: refused under a parallel launcher.
-    is_hardware: bool = False
-
-    def connect(self) -> None:
-        """Connect (idempotent)."""
-
-    def disconnect(self) -> None:
-        """Disconnect (idempotent)."""
 
     @abc.abstractmethod
     def grasp(self, width_mm: float) -> None:
@@ -107,31 +124,45 @@ class Robot(abc.ABC):
         """Current finger opening in mm, if known."""
         return None
 
-    def __enter__(self) -> "Robot":
-        self.connect()
-        return self
 
-    def __exit__(self, *exc: object) -> None:
-        self.disconnect()
+def hardware_devices(*devices: object) -> list[object]:
+    """The devices among ``devices`` that are real hardware (``is_hardware``)."""
+    return [d for d in devices if bool(getattr(d, "is_hardware", False))]
 
 
-class Demonstrable(abc.ABC):
+@runtime_checkable
+class Demonstrable(Protocol):
     """Optional robot capability: put the gripper at the demonstrated grasp, then start a
     trial from a perturbed grasp (the simulator; a real robot is demonstrated by hand)."""
 
-    @abc.abstractmethod
     def go_to_demonstration(self) -> None:
         """Grasp exactly at the demonstrated pose."""
+        ...
 
-    @abc.abstractmethod
     def start_trial(self) -> None:
         """Release and re-grasp at the trial's initial offset."""
+        ...
 
 
-class GroundTruth(abc.ABC):
+@runtime_checkable
+class GroundTruth(Protocol):
     """Optional capability of simulators and recorded datasets: the true dP.
     Only logged and scored; the pipeline never reads it."""
 
-    @abc.abstractmethod
     def true_offset(self) -> Pose2D:
         """The gripper's true offset from the demonstrated grasp (mm, deg)."""
+        ...
+
+
+@runtime_checkable
+class KinematicOffset(Protocol):
+    """Optional robot capability: the gripper's in-plane offset from a reference grasp measured
+    by its own kinematics (``tkc calibrate`` and ``tkc record`` use it instead of the command)."""
+
+    def set_reference(self) -> None:
+        """Remember the current gripper pose as the reference."""
+        ...
+
+    def plane_offset(self) -> Pose2D:
+        """The gripper's offset from the reference, in its plane (mm, deg)."""
+        ...

@@ -95,7 +95,8 @@ def hydra_sentence(e: BaseException) -> str:
                 f"check its spelling with 'tkc run --cfg job'")
     if "Error parsing override" in msg or type(e).__name__ == "OverrideParseException":
         bad = re.search(r"Error parsing override '([^']*)'", msg)
-        what = f"{bad.group(1)!r}" if bad else "an override"
+        over = getattr(e, "override", None)  # OverrideParseException names the override it could not read
+        what = f"{bad.group(1)!r}" if bad else f"{over!r}" if over else "an override"
         return (f"cannot read {what} as an override; write key=value, e.g. seed=3 or "
                 f"task.keypoints_uv=[[79,61],[240,61]] (quote it in the shell)")
     if "of type" in msg and ("ValidationError" in type(e).__name__ or (cause and "Validation" in type(cause).__name__)):
@@ -164,6 +165,8 @@ def hydra_errors(argv: list[str] | None = None, config_name: str = "config") -> 
     except KeyboardInterrupt:
         raise Interrupted("interrupted outside a job (while Hydra composed or launched it)") from None
     except OSError as e:  # Hydra creating the output folder or writing .hydra/
+        if isinstance(e, HydraException):  # MissingConfigException is an IOError too (--config-name, --config-dir)
+            raise ConfigError(hydra_sentence(e)) from None
         where = e.filename or "the output folder"
         raise InputError(f"cannot write {str(where)!r} ({e.strerror or describe_exception(e)}); choose a writable "
                          f"output folder (hydra.run.dir=... or hydra.sweep.dir=...)") from None

@@ -4,11 +4,22 @@ Groups: ``tkc.descriptor``, ``tkc.correspondence``, ``tkc.solver``, ``tkc.sensor
 ``tkc.robot`` (plugins), ``tkc.conf`` (packages holding Hydra config groups) and
 ``tkc.command`` (extra ``tkc`` subcommands). Built-in plugins use the same entry points as
 third-party ones. A plugin that fails to import is reported, not fatal to the others.
+
+Two distributions registering one name in a group: the winner is explicit, never entry-point
+order -- a distribution listed in ``$TKC_PLUGIN_PREFER`` (comma-separated, first listed wins),
+else tkc's own (:data:`BUILTIN_DIST`), else the alphabetically first distribution; the clash is
+reported by :func:`problems`.
+
+The key ``name`` of a plugin's config node selects the plugin (the entry-point name). A plugin
+whose constructor has its own parameter called ``name`` receives it from the key ``name_``
+(``sensor.name_=...``): the selector never collides with an option (:data:`NAME_OPTION`).
 """
 from __future__ import annotations
 
 import inspect
+import os
 import random
+import re
 from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
@@ -20,6 +31,12 @@ from tkc.errors import ConfigError
 
 KINDS = ("descriptor", "correspondence", "solver", "sensor", "robot")
 GROUP_PREFIX = "tkc."
+#: the distribution that ships tkc and its built-in plugins (not ``tkc``: PyPI's ``tkc`` is unrelated).
+BUILTIN_DIST = "tkc-tactile"
+#: environment variable listing distributions that win a name clash (``dist1,dist2``).
+PREFER_ENV = "TKC_PLUGIN_PREFER"
+#: config key carrying a plugin's own ``name`` constructor option (``name`` itself selects the plugin).
+NAME_OPTION = "name_"
 
 
 @dataclass
@@ -60,12 +77,66 @@ class BuildContext:
         return np.random.default_rng([self.seed, *stream.encode()])
 
 
+def normalize_dist(name: str) -> str:
+    """PEP 503 normalised distribution name (``TKC_Tactile`` -> ``tkc-tactile``)."""
+    return re.sub(r"[-_.]+", "-", str(name)).lower()
+
+
+def dist_of(ep: metadata.EntryPoint) -> tuple[str, str]:
+    """``(distribution name, version)`` of an entry point (``"?"`` where unknown)."""
+    dist = getattr(ep, "dist", None)
+    if dist is None:
+        return "?", "?"
+    try:
+        return str(dist.metadata["Name"] or "?"), str(dist.version or "?")
+    except Exception:  # a damaged dist-info must not take down the listing
+        return "?", "?"
+
+
+def dist_rank(dist: str) -> tuple[int, int, str]:
+    """Sort key deciding a name clash: preferred (``$TKC_PLUGIN_PREFER``), built-in, then by name."""
+    prefer = [normalize_dist(d) for d in os.environ.get(PREFER_ENV, "").split(",") if d.strip()]
+    d = normalize_dist(dist)
+    return (prefer.index(d) if d in prefer else len(prefer), 0 if d == BUILTIN_DIST else 1, d)
+
+
+def _resolve(group: str) -> tuple[dict[str, metadata.EntryPoint], dict[str, list[metadata.EntryPoint]]]:
+    """``({name: winning entry point}, {name: [entry points of other distributions]})``."""
+    by_name: dict[str, dict[str, metadata.EntryPoint]] = {}
+    for ep in metadata.entry_points(group=group):
+        # the same dist can appear twice (editable + path): keep its first
+        by_name.setdefault(ep.name, {}).setdefault(normalize_dist(dist_of(ep)[0]), ep)
+    win: dict[str, metadata.EntryPoint] = {}
+    lost: dict[str, list[metadata.EntryPoint]] = {}
+    for name, per_dist in by_name.items():
+        ranked = [per_dist[d] for d in sorted(per_dist, key=dist_rank)]
+        win[name] = ranked[0]
+        if len(ranked) > 1:
+            lost[name] = ranked[1:]
+    return win, lost
+
+
 def _entry_points(group: str) -> list[metadata.EntryPoint]:
-    eps = metadata.entry_points(group=group)
-    seen: dict[str, metadata.EntryPoint] = {}
-    for ep in eps:  # the same dist can appear twice (editable + path); keep the first
-        seen.setdefault(ep.name, ep)
-    return list(seen.values())
+    return list(_resolve(group)[0].values())
+
+
+def clashes(group: str) -> dict[str, tuple[str, list[str]]]:
+    """``{name: (winning dist, [other dists])}`` for names registered by several distributions."""
+    win, lost = _resolve(group)
+    return {n: (dist_of(win[n])[0], [dist_of(e)[0] for e in eps]) for n, eps in lost.items()}
+
+
+def problems() -> list[str]:
+    """One line per name registered by several distributions (which one is used, and why)."""
+    out = []
+    for group in (*(GROUP_PREFIX + k for k in KINDS), "tkc.command"):
+        for name, (winner, others) in sorted(clashes(group).items()):
+            why = (f"listed in ${PREFER_ENV}" if normalize_dist(winner) in os.environ.get(PREFER_ENV, "").lower()
+                   else "the built-in wins" if normalize_dist(winner) == BUILTIN_DIST else "first by name")
+            out.append(f"{group} {name!r} is registered by {winner} and {', '.join(others)}; using {winner}'s "
+                       f"({why}; set {PREFER_ENV}={others[0]} to use the other); the other's option YAML "
+                       f"for {name!r}, if any, is ignored")
+    return out
 
 
 def available(kind: str) -> list[PluginInfo]:
@@ -73,10 +144,7 @@ def available(kind: str) -> list[PluginInfo]:
     _check_kind(kind)
     out = []
     for ep in _entry_points(GROUP_PREFIX + kind):
-        dist = getattr(ep, "dist", None)
-        out.append(
-            PluginInfo(kind, ep.name, ep.value, dist.metadata["Name"] if dist else "?", dist.version if dist else "?")
-        )
+        out.append(PluginInfo(kind, ep.name, ep.value, *dist_of(ep)))
     return sorted(out, key=lambda p: p.name)
 
 
@@ -102,7 +170,19 @@ def load(kind: str, name: str) -> Callable[..., Any]:
     try:
         return eps[name].load()
     except Exception as e:  # a broken plugin must not look like a tkc bug
-        raise ConfigError(f"{kind} plugin {name!r} ({eps[name].value}) failed to import: {e}") from e
+        dist, version = dist_of(eps[name])
+        raise ConfigError(f"{kind} plugin {name!r} ({eps[name].value}, from {dist} {version}) failed to import"
+                          f"{where(e)}: {type(e).__name__}: {e}") from e
+
+
+def where(e: BaseException) -> str:
+    """`` at FILE:LINE`` of the innermost frame of an exception's traceback (``""`` if none)."""
+    import traceback
+
+    tb = traceback.extract_tb(e.__traceback__)
+    if isinstance(e, SyntaxError) and e.filename:
+        return f" at {e.filename}:{e.lineno}"
+    return f" at {tb[-1].filename}:{tb[-1].lineno}" if tb else ""
 
 
 def build(kind: str, cfg: Mapping[str, Any], context: BuildContext | None = None) -> Any:
@@ -118,9 +198,12 @@ def build(kind: str, cfg: Mapping[str, Any], context: BuildContext | None = None
     factory = load(kind, name)
     sig = inspect.signature(factory)
     params = sig.parameters
+    if NAME_OPTION in cfg and "name" in params and NAME_OPTION not in params:
+        cfg["name"] = cfg.pop(NAME_OPTION)  # the plugin's own `name` option (`name` selects the plugin)
     takes_kwargs = any(p.kind is p.VAR_KEYWORD for p in params.values())
-    allowed = [p for p in params if p not in ("self", "context") and params[p].kind is not inspect.Parameter.VAR_KEYWORD]
-    unknown = [k for k in cfg if k not in params and not takes_kwargs]
+    allowed = [NAME_OPTION if p == "name" else p for p in params
+               if p not in ("self", "context") and params[p].kind is not inspect.Parameter.VAR_KEYWORD]
+    unknown = [NAME_OPTION if k == "name" else k for k in cfg if k not in params and not takes_kwargs]
     if unknown:
         raise ConfigError(
             f"{kind} {name!r} has no option {', '.join(map(repr, unknown))}; its options are: "
@@ -144,8 +227,12 @@ def cfg_repr(cfg: Mapping[str, Any]) -> str:
 
 
 def config_packages() -> list[tuple[str, str]]:
-    """``(dist, module)`` of every package registered under ``tkc.conf``."""
-    return [(getattr(ep, "dist", None) and ep.dist.metadata["Name"] or "?", ep.value) for ep in _entry_points("tkc.conf")]
+    """``(dist, module)`` of every package registered under ``tkc.conf``, in clash-winning order."""
+    eps = [ep for ep in metadata.entry_points(group="tkc.conf")]
+    seen: dict[tuple[str, str], None] = {}
+    for ep in eps:
+        seen.setdefault((dist_of(ep)[0], ep.value), None)
+    return sorted(seen, key=lambda dm: dist_rank(dm[0]))
 
 
 def commands() -> dict[str, metadata.EntryPoint]:

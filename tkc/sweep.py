@@ -58,14 +58,16 @@ def failed_jobs(sweep_dir: str | Path) -> list[str]:
     return out
 
 
-def record_failed_jobs(sweep_dir: str | Path) -> None:
-    """Add the failed jobs of a multirun to ``tkc.cli.FAILED_JOBS`` (the sweep's exit code) - jobs
-    of a multi-process launcher (joblib, ray, submitit) fail in another process."""
-    from tkc import cli
+def exit_if_failed(sweep_dir: str | Path) -> None:
+    """End the sweep with exit code 1 (``SystemExit``, which Hydra's callback runner lets through)
+    if a job failed, read back from the jobs' ``summary.json`` -- the same for every launcher,
+    in-process or not (joblib, ray, submitit jobs fail in another process)."""
+    import sys
 
     failed = failed_jobs(sweep_dir)
-    if failed and not cli.FAILED_JOBS:
-        cli.FAILED_JOBS.extend(failed)
+    if failed:
+        print(f"tkc: error: {len(failed)} job(s) of the sweep failed: {'; '.join(failed)}", file=sys.stderr)
+        raise SystemExit(1)
 
 
 class SweepTable(Callback):
@@ -93,9 +95,11 @@ class SweepTable(Callback):
         sweep_dir = Path(config.hydra.sweep.dir)
         if not sweep_dir.is_dir():
             return
-        record_failed_jobs(sweep_dir)
-        res = write_tables([sweep_dir], sweep_dir)
-        if res["jobs"]:
-            print(res["markdown"], end="")
-            for kind, (csv_p, md_p, table) in res["tables"].items():
-                print(f"sweep table: {md_p} and {csv_p.name} ({len(table)} configurations from {res['jobs']} jobs)")
+        try:
+            res = write_tables([sweep_dir], sweep_dir)
+            if res["jobs"]:
+                print(res["markdown"], end="")
+                for kind, (csv_p, md_p, table) in res["tables"].items():
+                    print(f"sweep table: {md_p} and {csv_p.name} ({len(table)} configurations from {res['jobs']} jobs)")
+        finally:
+            exit_if_failed(sweep_dir)

@@ -65,6 +65,10 @@ class ReplaySensor(Sensor):
         self._files = None
         self._index = 0
 
+    @property
+    def is_connected(self) -> bool:
+        return self._files is not None or self._cap is not None
+
     def _process(self, bgr: np.ndarray) -> Image:
         crop = self.crop
         if crop is None:

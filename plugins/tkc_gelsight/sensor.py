@@ -156,6 +156,10 @@ class GelSightMini(Sensor):
             self._reader.stop()
             self._reader = None
 
+    @property
+    def is_connected(self) -> bool:
+        return self._reader is not None
+
     # -- frames ------------------------------------------------------------------------------
     def latest(self) -> tuple[Image, float]:
         """The newest frame and its wall-clock timestamp (s) without waiting."""

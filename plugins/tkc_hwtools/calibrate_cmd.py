@@ -23,7 +23,7 @@ import numpy as np
 from tkc.demo import Demonstration, write_image
 from tkc.errors import InputError
 from tkc.geometry import SensorCalibration
-from tkc.interfaces import Robot, Sensor
+from tkc.interfaces import KinematicOffset, Robot, Sensor
 from tkc.keypoints import keypoint_figure, propose_keypoints
 from tkc.pipeline import Pipeline, build_pipeline
 from tkc.types import Pose2D
@@ -37,8 +37,7 @@ from tkc_hwtools.demo_cmd import grasp_demonstration
 
 def robot_offset(robot: Robot, commanded: Pose2D) -> Pose2D:
     """The gripper's offset from the reference grasp: kinematics if the robot reports it, else the command."""
-    fn = getattr(robot, "plane_offset", None)
-    return fn() if callable(fn) else commanded
+    return robot.plane_offset() if isinstance(robot, KinematicOffset) else commanded
 
 
 def regrasp_at(robot: Robot, command: Pose2D, width_mm: float) -> None:
@@ -51,7 +50,7 @@ def collect(sensor: Sensor, robot: Robot, pipeline: Pipeline, moves: list[Pose2D
             out: Path | None = None, echo=print) -> tuple[list[Observation], Demonstration]:
     """Run the calibration motions; returns the observations and the reference 'demonstration'."""
     grasp_demonstration(robot, width_mm)
-    if hasattr(robot, "set_reference"):
+    if isinstance(robot, KinematicOffset):
         robot.set_reference()
     width = robot.gripper_width_mm() if width_mm is None else width_mm
     if width is None:

@@ -20,7 +20,7 @@ import numpy as np
 
 from tkc.demo import Demonstration
 from tkc.errors import ConfigError, InputError
-from tkc.interfaces import Demonstrable, GroundTruth, Robot, Sensor
+from tkc.interfaces import Demonstrable, GroundTruth, KinematicOffset, Robot, Sensor
 from tkc.loop import build_rig, obtain_demo
 from tkc.types import Pose2D
 
@@ -53,9 +53,8 @@ def true_offset(robot: Robot, commanded: Pose2D) -> tuple[Pose2D, str]:
     """dP of the current grasp and where it came from."""
     if isinstance(robot, GroundTruth):
         return robot.true_offset(), "simulator"
-    fn = getattr(robot, "plane_offset", None)
-    if callable(fn):
-        return fn(), "kinematics"
+    if isinstance(robot, KinematicOffset):
+        return robot.plane_offset(), "kinematics"
     return commanded, "commanded"
 
 
@@ -80,7 +79,7 @@ def record(cfg: dict[str, Any], out: Path, trials: int, range_mm: float, theta_d
             robot.go_to_demonstration()
         else:
             robot.grasp(width)  # the gripper is at the demonstrated grasp: hold the object there
-        if hasattr(robot, "set_reference"):
+        if isinstance(robot, KinematicOffset):
             robot.set_reference()
         source = "robot" if robot.is_hardware else "sim"
         extra = {"protocol": {"trials": trials, "range_mm": range_mm, "theta_deg": theta_deg, "seed": context.seed,

@@ -41,7 +41,7 @@ def test_plugins_lists_kinds_dists_and_options(tmp_path, tkc_cli):
     for kind, name in [("descriptor", "sift"), ("correspondence", "argmax"), ("solver", "two_point"),
                        ("solver", "rigid"), ("sensor", "sim"), ("robot", "sim")]:
         assert f"{kind}={name}" in p.stdout
-    assert "from tkc 0.1.0" in p.stdout
+    assert "from tkc-tactile 0.1.0" in p.stdout
 
 
 def _demo(tmp_path, size=(240, 320)):
@@ -57,7 +57,7 @@ BAD = [
     (["task.keypoints_uv=[[10,10],[400,10]]"], "lie outside the 320x240 image"),
     (["solver=two_point", "task.keypoints_uv=[[79,61],[240,61],[160,100]]"], "two_point needs exactly 2 keypoints"),
     (["descriptor.stride=abc"], "invalid options"),
-    (["seed=[1"], "malformed override 'seed=[1'"),
+    (["seed=[1"], "cannot read 'seed=[1' as an override"),
     (["seed=abc"], "seed must be an integer"),
     (["sensor.calibration.axes=[[2,0],[0,1]]"], "orthonormal"),
     (["safety.max_step_mm=0.5"], "max_step_mm=0.5"),

@@ -21,7 +21,7 @@ def test_builtins_are_registered_through_entry_points():
     assert {"two_point", "rigid"} <= set(registry.names("solver"))
     assert "sim" in registry.names("sensor") and "sim" in registry.names("robot")
     sift = next(p for p in registry.available("descriptor") if p.name == "sift")
-    assert sift.dist == "tkc" and sift.value == "tkc_classic.sift:DenseSift"
+    assert sift.dist == registry.BUILTIN_DIST == "tkc-tactile" and sift.value == "tkc_classic.sift:DenseSift"
 
 
 def test_unknown_plugin_lists_available():
