@@ -118,6 +118,7 @@ def run_task(cfg: Any) -> dict[str, Any]:
     """``tkc run``: one closed-loop run in Hydra's output dir."""
     from tkc import loop
 
+    loop.check_fresh_run_dir(job_info()["output_dir"])  # before config.yaml of an earlier run is replaced
     info, out, c = start_job(cfg)
     ch = info["choices"]
     print(f"tkc run: task={ch.get('task')} descriptor={ch.get('descriptor')} correspondence={ch.get('correspondence')} "

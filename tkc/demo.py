@@ -137,18 +137,11 @@ class Demonstration:
             )
         try:
             meta = json.loads(meta_path.read_text())
-        except (OSError, json.JSONDecodeError) as e:
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
             raise InputError(f"demonstration file {str(meta_path)!r} is not valid JSON ({e}); re-record it") from None
-        if meta.get("format") != FORMAT or not isinstance(meta.get("version"), int):
-            raise InputError(f"{str(meta_path)!r} is not a tkc demonstration (format {meta.get('format')!r})")
-        if meta["version"] > VERSION:
-            raise InputError(
-                f"{str(meta_path)!r} has format version {meta['version']}, newer than this tkc "
-                f"understands ({VERSION}); upgrade tkc"
-            )
-        missing = [k for k in ("keypoints_uv", "gripper_width_mm") if k not in meta]
-        if missing:
-            raise InputError(f"demonstration {str(meta_path)!r} lacks {missing}; re-record it")
+        from tkc.schema import check_demo_meta
+
+        meta = check_demo_meta(meta, meta_path)  # every field's type: one sentence naming it
         image = read_image(p / meta.get("image", "goal.png"))
         background = read_image(p / meta["background"]) if meta.get("background") else None
         calib = SensorCalibration.from_config(meta.get("calibration"))

@@ -11,12 +11,13 @@ from __future__ import annotations
 import logging
 import math
 from types import ModuleType
-from typing import Any, Callable, Sequence, TypeVar
+from typing import Annotated, Any, Callable, Sequence, TypeVar
 
 import numpy as np
 
 from tkc.errors import ConfigError, HardwareError, SafetyError
 from tkc.interfaces import Robot
+from tkc.settings import Range, checked
 from tkc.types import Pose2D
 
 from tkc_franka.mapping import PlaneMapping, as_box, rotation_angle_deg
@@ -70,10 +71,11 @@ class FrankaRobot(Robot):
 
     is_hardware = True
 
+    @checked("robot")
     def __init__(
         self,
         ip: str | None = "172.16.0.2",
-        relative_dynamics_factor: float = 0.05,
+        relative_dynamics_factor: Annotated[float, Range(gt=0, le=1)] = 0.05,
         x_axis: Any = "+y",
         z_axis: Any = "+z",
         rotation_axis: Any = None,
@@ -87,7 +89,7 @@ class FrankaRobot(Robot):
         grasp_force_n: float = 20.0,
         epsilon_inner_mm: float = 5.0,
         epsilon_outer_mm: float = 5.0,
-        release_margin_mm: float | None = None,
+        release_margin_mm: Annotated[float, Range(ge=0)] | None = 10.0,
         motion_timeout_s: float = 30.0,
         gripper_timeout_s: float = 15.0,
         dry_run: bool = False,
@@ -228,6 +230,10 @@ class FrankaRobot(Robot):
         assert fr is not None
         try:
             return fn()
+        except KeyboardInterrupt:  # Ctrl-C while the arm moves: stop it before the run ends
+            log.warning("interrupted during %s: stopping the arm", what)
+            self._stop_and_recover()
+            raise
         except fr.Exception as e:
             log.error("franka %s failed: %s", what, e)
             recovered = self._stop_and_recover()
@@ -256,7 +262,15 @@ class FrankaRobot(Robot):
         assert fr is not None
         try:
             fut = start()
-            if not fut.wait(self.gripper_timeout_s):
+            try:
+                finished = fut.wait(self.gripper_timeout_s)
+            except KeyboardInterrupt:  # Ctrl-C while the fingers move: stop them before the run ends
+                try:
+                    self._gripper.stop()
+                except fr.Exception:
+                    pass
+                raise
+            if not finished:
                 try:
                     self._gripper.stop()
                 except fr.Exception:

@@ -167,6 +167,32 @@ def write_dataset(root: str | Path, demo: Demonstration, images: Iterable[Image]
     return Path(root)
 
 
+def _trial(row: Mapping[str, Any], line: int, csv_path: Path, root: Path) -> Trial:
+    """One trials.csv row, each field checked: one sentence naming the line, column and value."""
+    where = f"{str(csv_path)!r} line {line}"
+    vals: dict[str, Any] = {}
+    for col in COLUMNS:
+        v = row.get(col)
+        if v is None or str(v).strip() == "":
+            raise InputError(f"{where}: column {col!r} is empty; every row needs {','.join(COLUMNS)}")
+        v = str(v).strip()
+        if col == "image":
+            vals[col] = v
+            continue
+        try:
+            vals[col] = int(v) if col == "trial" else float(v)
+        except ValueError:
+            raise InputError(f"{where}: column {col!r} holds {v!r}; expected "
+                             f"{'an integer trial number' if col == 'trial' else 'a number'}") from None
+        if col != "trial" and not np.isfinite(vals[col]):
+            raise InputError(f"{where}: column {col!r} holds {v!r}; expected a finite number")
+    t = Trial(**vals)
+    img = root / t.image
+    if not img.is_file():
+        raise InputError(f"dataset image {str(img)!r} ({str(csv_path)!r} line {line}) does not exist")
+    return t
+
+
 def read_dataset(root: str | Path) -> Dataset:
     """Read and validate a dataset folder, or raise InputError saying what is wrong."""
     root = Path(root)
@@ -178,35 +204,26 @@ def read_dataset(root: str | Path) -> Dataset:
         )
     try:
         meta = json.loads(meta_path.read_text())
-    except (OSError, json.JSONDecodeError) as e:
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
         raise InputError(f"{str(meta_path)!r} is not valid JSON ({e}); regenerate the dataset") from None
-    if not isinstance(meta, dict) or meta.get("format") != FORMAT or not isinstance(meta.get("version"), int):
-        raise InputError(f"{str(meta_path)!r} is not a tkc dataset (format {meta.get('format') if isinstance(meta, dict) else meta!r})")
-    if meta["version"] > VERSION:
-        raise InputError(f"{str(meta_path)!r} has dataset format version {meta['version']}, newer than this tkc "
-                         f"understands ({VERSION}); upgrade tkc")
+    from tkc.schema import check_dataset_meta
+
+    meta = check_dataset_meta(meta, meta_path)  # every field's type: one sentence naming it
     demo = Demonstration.load(root / "demo")
     csv_path = root / "trials.csv"
     if not csv_path.is_file():
         raise InputError(f"dataset {str(root)!r} has no trials.csv; it needs columns {','.join(COLUMNS)}")
     trials: list[Trial] = []
-    with csv_path.open(newline="") as f:
-        r = csv.DictReader(f)
-        missing = [c for c in COLUMNS if c not in (r.fieldnames or [])]
-        if missing:
-            raise InputError(f"{str(csv_path)!r} lacks column(s) {missing}; the columns are {','.join(COLUMNS)}")
-        for line, row in enumerate(r, start=2):
-            try:
-                t = Trial(int(row["trial"]), str(row["image"]), float(row["x_mm"]), float(row["z_mm"]),
-                          float(row["theta_deg"]))
-            except (TypeError, ValueError):
-                raise InputError(f"{str(csv_path)!r} line {line} is malformed: {row}; trial is an integer, "
-                                 f"x_mm, z_mm, theta_deg are numbers") from None
-            if not np.isfinite([t.x_mm, t.z_mm, t.theta_deg]).all():
-                raise InputError(f"{str(csv_path)!r} line {line} has a non-finite offset: {row}")
-            if not (root / t.image).is_file():
-                raise InputError(f"dataset image {str(root / t.image)!r} (trials.csv line {line}) does not exist")
-            trials.append(t)
+    try:
+        with csv_path.open(newline="") as f:
+            r = csv.DictReader(f)
+            missing = [c for c in COLUMNS if c not in (r.fieldnames or [])]
+            if missing:
+                raise InputError(f"{str(csv_path)!r} lacks column(s) {missing}; the columns are {','.join(COLUMNS)}")
+            for line, row in enumerate(r, start=2):
+                trials.append(_trial(row, line, csv_path, root))
+    except (csv.Error, UnicodeDecodeError) as e:
+        raise InputError(f"{str(csv_path)!r} is not a readable CSV file ({e}); regenerate the dataset") from None
     ids = [t.trial for t in trials]
     if len(set(ids)) != len(ids):
         raise InputError(f"{str(csv_path)!r} repeats trial numbers; each trial must appear once")

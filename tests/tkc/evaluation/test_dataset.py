@@ -71,8 +71,8 @@ def _valid(tmp_path):
     (lambda r: (r / "dataset.json").write_text(json.dumps({"format": "tkc-dataset", "version": 9})), "newer"),
     (lambda r: (r / "trials.csv").unlink(), "no trials.csv"),
     (lambda r: (r / "trials.csv").write_text("trial,image,x_mm\n0,images/000000.png,1\n"), "lacks column"),
-    (lambda r: (r / "trials.csv").write_text("trial,image,x_mm,z_mm,theta_deg\n0,images/000000.png,abc,1,0\n"), "malformed"),
-    (lambda r: (r / "trials.csv").write_text("trial,image,x_mm,z_mm,theta_deg\n0,images/000000.png,nan,1,0\n"), "non-finite"),
+    (lambda r: (r / "trials.csv").write_text("trial,image,x_mm,z_mm,theta_deg\n0,images/000000.png,abc,1,0\n"), "column 'x_mm' holds 'abc'"),
+    (lambda r: (r / "trials.csv").write_text("trial,image,x_mm,z_mm,theta_deg\n0,images/000000.png,nan,1,0\n"), "expected a finite number"),
     (lambda r: (r / "images" / "000000.png").unlink(), "does not exist"),
     (lambda r: (r / "trials.csv").write_text("trial,image,x_mm,z_mm,theta_deg\n0,images/000000.png,1,1,0\n"
                                              "0,images/000000.png,1,1,0\n"), "repeats"),
