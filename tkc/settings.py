@@ -174,8 +174,11 @@ def _check(key: str, value: Any, hint: Any) -> Any:
     if isinstance(hint, str):  # an unresolvable forward reference: nothing to check
         return value
     hint, rng = _split(hint)
-    if rng is not None:
-        return check_value(key, value, hint, rng)
+    if rng is not None:  # a type mismatch propagates (a union tries its next member); a range error is final
+        out = _check(key, value, hint)
+        if isinstance(out, (int, float)) and not isinstance(out, bool) and not rng.ok(out):
+            raise ConfigError(f"{key} must be {rng.describe()}, got {_show(value)}")
+        return out
     origin, args = typing.get_origin(hint), typing.get_args(hint)
     if origin in (Union, types.UnionType):
         if value is None:

@@ -6,12 +6,14 @@ descriptor models keep in :attr:`DenseDescriptors.image`."""
 from __future__ import annotations
 
 import math
+from typing import Annotated, Literal
 
 import cv2
 import numpy as np
 
 from tkc.errors import ConfigError, InputError
 from tkc.interfaces import Correspondence
+from tkc.settings import Range, checked
 from tkc.types import DenseDescriptors, Image, Matches
 
 
@@ -44,12 +46,10 @@ class EccRegistration(Correspondence):
             (it then finds no shift at all).
     """
 
-    def __init__(self, init: str = "phase", levels: int = 3, iterations: int = 100, eps: float = 1e-5,
-                 blur_sigma: float = 1.5, highpass_sigma: float = 4.0) -> None:
-        if init not in ("phase", "identity"):
-            raise ConfigError(f"ecc init must be 'phase' or 'identity', got {init!r}")
-        if levels < 1 or iterations < 1:
-            raise ConfigError(f"ecc levels and iterations must be >= 1, got {levels}, {iterations}")
+    @checked("correspondence")
+    def __init__(self, init: Literal["phase", "identity"] = "phase", levels: Annotated[int, Range(ge=1, le=8)] = 3,
+                 iterations: Annotated[int, Range(ge=1)] = 100, eps: Annotated[float, Range(gt=0)] = 1e-5,
+                 blur_sigma: Annotated[float, Range(ge=0)] = 1.5, highpass_sigma: Annotated[float, Range(ge=0)] = 4.0) -> None:
         self.init, self.levels, self.iterations, self.eps, self.blur_sigma = init, int(levels), int(iterations), float(eps), float(blur_sigma)
         self.highpass_sigma = float(highpass_sigma)
 

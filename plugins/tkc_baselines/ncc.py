@@ -2,7 +2,7 @@
 is the normalised cross-correlation of the patches, i.e. classic template matching."""
 from __future__ import annotations
 
-from typing import Sequence
+from typing import Annotated, Sequence
 
 import numpy as np
 import torch
@@ -11,6 +11,7 @@ import torch.nn.functional as F
 from tkc.errors import ConfigError
 from tkc.images import images_to_tensor
 from tkc.interfaces import DescriptorModel
+from tkc.settings import Range, checked
 from tkc.types import DenseDescriptors, Image
 
 
@@ -25,11 +26,11 @@ class NccDescriptor(DescriptorModel):
         color: use the three RGB channels instead of gray.
     """
 
-    def __init__(self, patch: int = 15, stride: int = 4, blur_sigma: float = 1.0, color: bool = False) -> None:
-        if patch < 3 or patch % 2 == 0:
-            raise ConfigError(f"ncc patch must be an odd number >= 3, got {patch}")
-        if stride < 1:
-            raise ConfigError(f"ncc stride must be >= 1, got {stride}")
+    @checked("descriptor")
+    def __init__(self, patch: Annotated[int, Range(ge=3, le=99)] = 15, stride: Annotated[int, Range(ge=1, le=64)] = 4,
+                 blur_sigma: Annotated[float, Range(ge=0)] = 1.0, color: bool = False) -> None:
+        if patch % 2 == 0:
+            raise ConfigError(f"descriptor.patch must be an odd number >= 3, got {patch}")
         self.patch, self.stride, self.blur_sigma, self.color = int(patch), int(stride), float(blur_sigma), bool(color)
 
     @torch.inference_mode()

@@ -1,12 +1,13 @@
 """The ``dino_*`` descriptor plugins: dense DINO ViT features as in Amir et al. (the paper's f^D)."""
 from __future__ import annotations
 
-from typing import Sequence
+from typing import Annotated, Literal, Sequence
 
 import torch
 
 from tkc.errors import ConfigError, InputError
 from tkc.interfaces import DescriptorModel
+from tkc.settings import Range, checked
 from tkc.types import DenseDescriptors, Image
 from tkc_dino.binning import LogBinnedDescriptors
 from tkc_dino.preprocess import cell_centres, check_image, preprocess, resized_size
@@ -65,18 +66,19 @@ class DinoDescriptor(DescriptorModel):
     #: backbone of this plugin; subclasses pick another.
     model: str = "vits8"
 
+    @checked("descriptor")
     def __init__(
         self,
         weights: str | None = None,
-        stride: int = 4,
-        load_size: int | None = 224,
-        layer: int = 9,
-        facet: str = "key",
+        stride: Annotated[int, Range(ge=1, le=16)] = 4,
+        load_size: Annotated[int, Range(ge=8, le=4096)] | None = 224,
+        layer: Annotated[int, Range(ge=0, le=11)] = 9,
+        facet: Literal["key", "query", "value", "token"] = "key",
         bin: bool = True,
         device: str = "cpu",
-        dtype: str = "fp32",
-        batch_size: int = 4,
-        attention_subsample: int = 1,
+        dtype: Literal["fp32", "bf16", "fp16"] = "fp32",
+        batch_size: Annotated[int, Range(ge=1)] = 4,
+        attention_subsample: Annotated[int, Range(ge=1)] = 1,
         url: str | None = None,
     ) -> None:
         spec = SPECS[self.model]

@@ -1,21 +1,43 @@
 """The simulated gripper: release, shift, re-grasp with re-grasp error; knows the true offset."""
 from __future__ import annotations
 
-from typing import Mapping
+from dataclasses import dataclass
+from typing import Annotated, Union
 
 from tkc.errors import ConfigError
 from tkc.interfaces import Demonstrable, GroundTruth, Robot
 from tkc.registry import BuildContext
+from tkc.settings import Range, checked, opt
 from tkc.types import Pose2D
 from tkc_sim.world import Slip, get_world
 
 
-def _pose(cfg: Mapping[str, float] | None, what: str) -> Pose2D:
-    cfg = dict(cfg or {})
-    bad = set(cfg) - {"x_mm", "z_mm", "theta_deg"}
-    if bad:
-        raise ConfigError(f"robot sim {what} has unknown key(s) {sorted(bad)}; use x_mm, z_mm, theta_deg")
-    return Pose2D(float(cfg.get("x_mm", 0.0)), float(cfg.get("z_mm", 0.0)), float(cfg.get("theta_deg", 0.0)))
+@dataclass(frozen=True)
+class Offset:
+    """An in-plane offset ``{x_mm, z_mm, theta_deg}`` (config: ``robot.fixed_offset``)."""
+
+    x_mm: float = 0.0
+    z_mm: float = 0.0
+    theta_deg: float = 0.0
+
+    def pose(self) -> Pose2D:
+        return Pose2D(self.x_mm, self.z_mm, self.theta_deg)
+
+
+@dataclass(frozen=True)
+class Spread:
+    """Half-ranges or standard deviations per axis, each >= 0 (``robot.initial_offset``,
+    ``robot.regrasp_noise``)."""
+
+    x_mm: float = opt(0.0, ge=0)
+    z_mm: float = opt(0.0, ge=0)
+    theta_deg: float = opt(0.0, ge=0)
+
+    def pose(self) -> Pose2D:
+        return Pose2D(self.x_mm, self.z_mm, self.theta_deg)
+
+
+_Depth = Annotated[float, Range(gt=0)]
 
 
 class SimRobot(Robot, Demonstrable, GroundTruth):
@@ -29,25 +51,24 @@ class SimRobot(Robot, Demonstrable, GroundTruth):
         slip: slip on closing ``{probability, mean_mm, std_mm, theta_std_deg}`` (default none).
     """
 
-    def __init__(self, context: BuildContext, initial_offset: Mapping | None = None,
-                 fixed_offset: Mapping | None = None, regrasp_noise: Mapping | None = None,
-                 press_depth_mm: tuple[float, float] = (0.45, 0.55), width_mm: float | None = 20.0,
-                 width_std_mm: float = 0.05, slip: Mapping | None = None) -> None:
+    @checked("robot")
+    def __init__(self, context: BuildContext, initial_offset: Spread = Spread(5.0, 5.0, 3.0),
+                 fixed_offset: Offset | None = None, regrasp_noise: Spread = Spread(0.05, 0.05, 0.2),
+                 press_depth_mm: Union[_Depth, tuple[_Depth, _Depth]] = (0.45, 0.55),
+                 width_mm: Annotated[float, Range(gt=0)] | None = None,
+                 width_std_mm: Annotated[float, Range(ge=0)] = 0.05, slip: Slip | None = None) -> None:
         self.world = get_world(context)
-        self.range = _pose(initial_offset or {"x_mm": 5.0, "z_mm": 5.0, "theta_deg": 3.0}, "initial_offset")
-        self.fixed = _pose(fixed_offset, "fixed_offset") if fixed_offset else None
-        self.world.regrasp_sigma = _pose(regrasp_noise or {"x_mm": 0.05, "z_mm": 0.05, "theta_deg": 0.2}, "regrasp_noise")
-        pd = [press_depth_mm] if isinstance(press_depth_mm, (int, float)) else list(press_depth_mm)
-        lo, hi = (float(pd[0]), float(pd[-1]))
-        if not 0 < lo <= hi:
-            raise ConfigError(f"robot sim press_depth_mm must be [min, max] with 0 < min <= max, got {press_depth_mm}")
+        self.range = initial_offset.pose()
+        self.fixed = fixed_offset.pose() if fixed_offset else None
+        self.world.regrasp_sigma = regrasp_noise.pose()
+        lo, hi = (press_depth_mm, press_depth_mm) if isinstance(press_depth_mm, float) else press_depth_mm
+        if not lo <= hi:
+            raise ConfigError(f"robot.press_depth_mm must be [min, max] with 0 < min <= max, got {list(press_depth_mm)}")
         self.world.press_depth_range_mm = (lo, hi)
         if width_mm is not None:
-            self.world.width_nominal_mm = float(width_mm)
-        if width_std_mm < 0:
-            raise ConfigError(f"robot sim width_std_mm must be >= 0, got {width_std_mm}")
-        self.world.width_std_mm = float(width_std_mm)
-        self.world.slip = Slip.from_config(slip)
+            self.world.width_nominal_mm = width_mm
+        self.world.width_std_mm = width_std_mm
+        self.world.slip = slip or Slip()
         self.rng = context.rng("sim.robot")
         self.commands: list[Pose2D] = []
 

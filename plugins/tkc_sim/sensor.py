@@ -1,9 +1,12 @@
 """The simulated tactile sensor: renders the world's contact in the GelSight Mini geometry."""
 from __future__ import annotations
 
+from typing import Annotated
+
 import torch
 
 from tkc.errors import ConfigError
+from tkc.settings import Range, checked
 from tkc.interfaces import Sensor
 from tkc.registry import BuildContext
 from tkc.types import Image
@@ -30,19 +33,18 @@ class SimSensor(Sensor):
     illumination and gel settle differently after each closing.
     """
 
+    @checked("sensor")
     def __init__(self, context: BuildContext, background: str = "taxim_mini", flat_reference: bool = True,
-                 deform: bool = True, contact_gain: float = 1.0, noise_std: float = 0.9,
-                 pattern_std: float = 1.2, offset_std: float = 1.2, gain_std: float = 0.01,
-                 mjpg_quality: int = 0, supersample: int = 2, calibration_file: str | None = None,
-                 threads: int = 1) -> None:
+                 deform: bool = True, contact_gain: Annotated[float, Range(ge=0)] = 1.0,
+                 noise_std: Annotated[float, Range(ge=0)] = 0.9, pattern_std: Annotated[float, Range(ge=0)] = 1.2,
+                 offset_std: Annotated[float, Range(ge=0)] = 1.2, gain_std: Annotated[float, Range(ge=0)] = 0.01,
+                 mjpg_quality: Annotated[int, Range(ge=0, le=100)] = 0,
+                 supersample: Annotated[int, Range(ge=1, le=8)] = 2, calibration_file: str | None = None,
+                 threads: Annotated[int, Range(ge=0)] = 1) -> None:
         self.world = get_world(context)
         c = self.world.calibration
-        if int(supersample) < 1:
-            raise ConfigError(f"sensor sim supersample must be >= 1, got {supersample}")
-        self.supersample = int(supersample)
-        if int(threads) < 0:
-            raise ConfigError(f"sensor sim threads must be >= 0 (0 = torch's setting), got {threads}")
-        self.threads = int(threads)
+        self.supersample = supersample
+        self.threads = threads
         self.renderer = Renderer(c.image_size, c.mm_per_px, background=background, flat_reference=flat_reference,
                                  deform=deform, contact_gain=contact_gain, noise_std=noise_std,
                                  pattern_std=pattern_std, offset_std=offset_std, gain_std=gain_std,

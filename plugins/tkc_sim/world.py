@@ -17,6 +17,7 @@ import torch.nn.functional as F
 from tkc.errors import ConfigError, HardwareError
 from tkc.geometry import SensorCalibration
 from tkc.registry import BuildContext
+from tkc.settings import opt, validate_node
 from tkc.types import Pose2D
 from tkc_sim.objects import build_object
 
@@ -28,21 +29,15 @@ class Slip:
     """Slip on closing: with ``probability`` the object slides ``|N(mean_mm, std_mm)|`` down
     (gripper -z) and turns by ``N(0, theta_std_deg)``."""
 
-    probability: float = 0.0
-    mean_mm: float = 0.0
-    std_mm: float = 0.0
-    theta_std_deg: float = 0.0
+    probability: float = opt(0.0, "chance of a slip per closing", ge=0, le=1)
+    mean_mm: float = opt(0.0, "mean slide, mm")
+    std_mm: float = opt(0.0, "std of the slide, mm", ge=0)
+    theta_std_deg: float = opt(0.0, "std of the turn, deg", ge=0)
 
     @staticmethod
     def from_config(cfg: Mapping[str, Any] | None) -> "Slip":
-        cfg = dict(cfg or {})
-        bad = set(cfg) - {"probability", "mean_mm", "std_mm", "theta_std_deg"}
-        if bad:
-            raise ConfigError(f"robot sim slip has unknown key(s) {sorted(bad)}; use probability, mean_mm, std_mm, theta_std_deg")
-        s = Slip(**{k: float(v) for k, v in cfg.items()})
-        if not 0.0 <= s.probability <= 1.0 or s.std_mm < 0 or s.theta_std_deg < 0:
-            raise ConfigError(f"robot sim slip needs 0 <= probability <= 1 and non-negative stds, got {cfg}")
-        return s
+        """``{probability, mean_mm, std_mm, theta_std_deg}`` checked against the fields (``robot.slip``)."""
+        return validate_node(Slip, cfg, "robot.slip")
 
 
 class SimWorld:

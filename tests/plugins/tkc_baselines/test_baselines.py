@@ -46,7 +46,7 @@ def test_ncc_with_argmax_is_template_matching():
     assert m.scores == pytest.approx([1.0, 1.0], abs=1e-4)
 
 
-@pytest.mark.parametrize("opts, msg", [({"patch": 4}, "odd"), ({"patch": 1}, "odd"), ({"stride": 0}, "stride")])
+@pytest.mark.parametrize("opts, msg", [({"patch": 4}, "odd"), ({"patch": 1}, r"patch must be in \[3, 99\]"), ({"stride": 0}, "stride")])
 def test_ncc_rejects_bad_options(opts, msg):
     with pytest.raises(ConfigError, match=msg):
         registry.build("descriptor", {"name": "ncc", **opts})
