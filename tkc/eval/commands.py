@@ -88,10 +88,18 @@ def report_main(argv: Sequence[str]) -> int:
     p.add_argument("--gross-mm", type=float, default=None,
                    help="re-score eval jobs from their predictions.csv with this gross-failure threshold")
     p.add_argument("--no-plots", action="store_true", help="skip errors.png")
+    p.add_argument("--html", action="store_true", help="write one self-contained report.html (images inlined, opens "
+                   "offline) for each DIR instead: a run folder, an eval job or a sweep folder")
     a = p.parse_args(list(argv))
     for d in a.dirs:
         if not Path(d).is_dir():
             raise InputError(f"{d!r} is not a folder; give sweep folders such as multirun/2026-01-01/12-00-00")
+    if a.html:
+        from tkc.report_html import REPORT, write_report
+
+        for d in a.dirs:
+            print(f"report: {write_report(d, Path(a.out) / REPORT if a.out and len(a.dirs) == 1 else None)}")
+        return 0
     out = Path(a.out) if a.out else (Path(a.dirs[0]) if len(a.dirs) == 1 else Path("report"))
     res = write_tables(a.dirs, out, gross_mm=a.gross_mm, plots=not a.no_plots)
     if not res["jobs"]:

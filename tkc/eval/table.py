@@ -25,7 +25,7 @@ EVAL_COLUMNS = ("n", "d_error_mm", "d_error_std_mm", "median_mm", "p95_mm", "max
 RUN_COLUMNS = ("n_seeds", "success_rate", "success_std", "iterations_mean", "iterations_std", "final_error_mm_mean",
                "final_error_mm_std", "final_error_deg_mean", "errors")
 #: overrides that do not change any result: not part of a configuration's identity.
-NO_EFFECT = ("eval.cache_dir", "eval.progress", "eval.figures", "eval.batch_size", "hydra.")
+NO_EFFECT = ("eval.cache_dir", "eval.progress", "eval.figures", "eval.batch_size", "hydra.", "viz.")
 JOB_METRICS = ("status", "success", "converged", "iterations", "initial_error_mm", "final_error_mm", "final_error_deg",
                "d_error_mm", "d_error_std_mm", "median_mm", "p95_mm", "max_mm", "angle_error_deg",
                "gross_failure_rate", "n", "wall_s", "error")
