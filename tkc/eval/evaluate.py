@@ -190,7 +190,8 @@ def evaluate(cfg: Mapping[str, Any], dataset: Dataset, out_dir: str | Path, extr
     metrics = summarize(err_mm, err_deg, gross)
 
     figures = []
-    for i in fig_idx:
+    worst = [int(j) for j in np.argsort(-np.nan_to_num(err_mm, nan=np.inf))[:n_fig]]  # drawn too: report.html shows them first
+    for i in sorted(set(fig_idx) | set(worst)):
         img = dataset.image(i)
         est = estimates[i]
         tuv = true_current_uv(dataset.trials[i].offset, goal_uv, demo.calibration)
