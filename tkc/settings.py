@@ -98,6 +98,27 @@ def _split(hint: Any) -> tuple[Any, Range | None]:
     return hint, None
 
 
+def _range_of(hint: Any) -> Range | None:
+    """The range of a hint, also inside ``Optional[Annotated[...]]`` (for listings)."""
+    base, rng = _split(hint)
+    if rng is None and typing.get_origin(base) in (Union, types.UnionType):
+        rng = next((r for r in (_split(a)[1] for a in typing.get_args(base)) if r is not None), None)
+    return rng
+
+
+def show_value(v: Any) -> str:
+    """A value as it would be written in a YAML override (``null``, ``[0.45, 0.55]``, ``{x_mm: 5.0}``)."""
+    if dataclasses.is_dataclass(v) and not isinstance(v, type):
+        v = dataclasses.asdict(v)
+    if isinstance(v, Mapping):
+        return "{" + ", ".join(f"{k}: {show_value(x)}" for k, x in v.items()) + "}"
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(show_value(x) for x in v) + "]"
+    if isinstance(v, str):
+        return v if v and " " not in v else repr(v)
+    return _show(v)
+
+
 def describe_type(hint: Any) -> str:
     """A short human name of a type hint ("a number", "an integer or null", ...)."""
     hint, rng = _split(hint)
@@ -429,8 +450,9 @@ def plugin_options(factory: Callable[..., Any]) -> dict[str, dict[str, Any]]:
     params, _, hints = _params(factory)
     out = {}
     for n, p in params.items():
-        base, rng = _split(hints.get(n, p.annotation if not isinstance(p.annotation, str) else Any))
-        out[n] = {"default": p.default, "type": describe_type(base), "range": rng.describe() if rng else ""}
+        hint = hints.get(n, p.annotation if not isinstance(p.annotation, str) else Any)
+        rng = _range_of(hint)
+        out[_disp(n)] = {"default": p.default, "type": describe_type(_split(hint)[0]), "range": rng.describe() if rng else ""}
     return out
 
 
@@ -438,7 +460,7 @@ def format_options(factory: Callable[..., Any]) -> str:
     """``bin_size=6 stride=4 (in [1, 64]) ...``: a plugin's options with defaults, one line."""
     parts = []
     for n, o in plugin_options(factory).items():
-        d = "(required)" if o["default"] is inspect.Parameter.empty else _show(o["default"])
+        d = "(required)" if o["default"] is inspect.Parameter.empty else show_value(o["default"])
         parts.append(f"{n}={d}" + (f" ({o['range']})" if o["range"] else ""))
     return " ".join(parts) or "(no options)"
 
@@ -453,19 +475,30 @@ def check_options(factory: Callable[..., Any], options: Mapping[str, Any], prefi
     """
     params, takes_kwargs, hints = _params(factory)
     label = label or prefix
+    options = dict(options)
+    if NAME_OPTION in options and "name" in params and NAME_OPTION not in params:
+        options["name"] = options.pop(NAME_OPTION)  # the plugin's own `name` option (`name` selects the plugin)
     unknown = [k for k in options if k not in params]
     if unknown and not takes_kwargs:
-        raise ConfigError(f"{label} has no option {', '.join(repr(str(k)) for k in unknown)}; its options are: "
-                          f"{', '.join(params) or 'none'}")
+        raise ConfigError(f"{label} has no option {', '.join(repr(_disp(k)) for k in unknown)}; its options are: "
+                          f"{', '.join(map(_disp, params)) or 'none'}")
     out = dict(options)
     for n, p in params.items():
         v = options.get(n, p.default)
-        if v is inspect.Parameter.empty or v == "???":
-            raise ConfigError(f"{prefix}.{n} is required by {label}; set {prefix}.{n}=...")
+        if v is inspect.Parameter.empty or (isinstance(v, str) and v == "???"):
+            raise ConfigError(f"{prefix}.{_disp(n)} is required by {label}; set {prefix}.{_disp(n)}=...")
         if n in options:
             hint = hints.get(n, p.annotation)
-            out[n] = check_value(f"{prefix}.{n}", v, hint)
+            out[n] = check_value(f"{prefix}.{_disp(n)}", v, hint)
     return out
+
+
+#: the config key of a plugin's own ``name`` parameter (``name`` selects the plugin; tkc.registry)
+NAME_OPTION = "name_"
+
+
+def _disp(n: str) -> str:
+    return NAME_OPTION if n == "name" else str(n)
 
 
 def checked(prefix: str) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
