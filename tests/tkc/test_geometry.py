@@ -21,7 +21,7 @@ def test_px_mm_round_trip_and_axes():
 def test_calibration_rejects_non_orthonormal_axes_and_unknown_keys():
     with pytest.raises(ConfigError, match="orthonormal"):
         SensorCalibration(axes=((2, 0), (0, 1)))
-    with pytest.raises(ConfigError, match="unknown sensor calibration"):
+    with pytest.raises(ConfigError, match="^sensor.calibration has no option 'mm_per_pix'; its options are: mm_per_px,"):
         SensorCalibration.from_config({"mm_per_pix": 0.1})
     assert SensorCalibration.from_config({"mm_per_px": 0.1}).mm_per_px == (0.1, 0.1)
 
