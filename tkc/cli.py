@@ -133,7 +133,10 @@ def run_task(cfg: Any) -> dict[str, Any]:
 
 
 def plugins_cmd(argv: Sequence[str]) -> int:
-    """``tkc plugins [--check]``: every plugin by kind, with its package and config option."""
+    """``tkc plugins [--check]``: every plugin by kind, with its package and config option;
+    ``--check`` also runs the quick conformance checks of :mod:`tkc.testing` on each plugin and
+    reports one line per plugin (exit 1 if one is broken or fails its contract)."""
+    from tkc import testing
     from tkc.config import register_plugin_configs
 
     check = "--check" in argv
@@ -148,11 +151,10 @@ def plugins_cmd(argv: Sequence[str]) -> int:
             src = provided[kind].get(p.name, "?")
             status = ""
             if check:
-                try:
-                    registry.load(kind, p.name)
-                    status = "  ok"
-                except TkcError as e:
-                    status, bad = f"  BROKEN: {e}", bad + 1
+                r = testing.check(p)
+                status = {"ok": "  ok", "skipped": f"  skipped: {r.message}"}.get(
+                    r.status, f"  {r.status.upper()} ({r.check}): {r.message}")
+                bad += r.status in ("broken", "failed")
             print(f"  {p.name:<16} {kind}={p.name:<22} from {p.dist} {p.version}  ({p.value}; config from {src}){status}")
     cmds = registry.commands()
     if cmds:
@@ -196,6 +198,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     except TkcError as e:
         error(str(e))
         return e.exit_code
+    except KeyboardInterrupt:  # a subcommand without its own handling: no traceback, exit 130
+        error(f"interrupted; 'tkc {cmd}' stopped (files it finished writing are kept)")
+        return 130
+    except Exception as e:  # a bug: one line here, the traceback in a file for the bug report
+        from tkc.fsutil import describe_exception, record_failure
+
+        import tempfile
+
+        tb = record_failure(tempfile.mkdtemp(prefix=f"tkc-{cmd}-error-"), e)
+        error(f"'tkc {cmd}' failed with {describe_exception(e)} (a bug; please report it"
+              + (f" with the traceback in {str(tb)!r})" if tb else ")"))
+        return 1
 
 
 if __name__ == "__main__":

@@ -395,17 +395,19 @@ def machine() -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="tkc bench", description=__doc__.split("\n\n")[0])
+    from tkc.cliargs import ArgumentParser, nonneg_int, positive_int
+
+    ap = ArgumentParser(prog="tkc bench", description=__doc__.split("\n\n")[0])
     ap.add_argument("--model", default="vits8", choices=sorted(SPECS))
     ap.add_argument("--size", default="240x320", help="sensor image HxW (px)")
-    ap.add_argument("--repeats", type=int, default=3, help="timed rounds (one current image per configuration each)")
-    ap.add_argument("--load-size", type=int, default=224, help="short side the ViT sees (224: 240x320 -> 224x298)")
-    ap.add_argument("--keypoints", type=int, default=2)
-    ap.add_argument("--pairs", type=int, default=8, help="image pairs for the agreement check")
+    ap.add_argument("--repeats", type=positive_int, default=3, help="timed rounds (one current image per configuration each)")
+    ap.add_argument("--load-size", type=positive_int, default=224, help="short side the ViT sees (224: 240x320 -> 224x298)")
+    ap.add_argument("--keypoints", type=positive_int, default=2)
+    ap.add_argument("--pairs", type=positive_int, default=8, help="image pairs for the agreement check")
     ap.add_argument("--device", default="cpu", choices=("cpu", "cuda", "auto"))
-    ap.add_argument("--threads", type=int, default=0, help="torch threads (0 = torch's default)")
+    ap.add_argument("--threads", type=nonneg_int, default=0, help="torch threads (0 = torch's default)")
     ap.add_argument("--no-baseline", action="store_true", help="skip the (slow) reference-style baseline")
-    ap.add_argument("--subsample", type=int, default=2,
+    ap.add_argument("--subsample", type=positive_int, default=2,
                     help="attention_subsample of the approximate bf16 row (1 = no such row)")
     ap.add_argument("--weights", default=None,
                     help="checkpoint for the agreement check (timings always use random weights)")
@@ -415,7 +417,14 @@ def main(argv: list[str] | None = None) -> int:
     if a.worker:
         print(json.dumps(memory_one(json.loads(a.worker))))
         return 0
-    h, w = (int(s) for s in a.size.lower().split("x"))
+    try:
+        h, w = (int(s) for s in a.size.lower().split("x"))
+        if h < 1 or w < 1:
+            raise ValueError
+    except ValueError:
+        from tkc.errors import ConfigError
+
+        raise ConfigError(f"--size {a.size!r} must be HEIGHTxWIDTH in pixels, e.g. 240x320") from None
     device = "cuda" if a.device == "cuda" or (a.device == "auto" and torch.cuda.is_available()) else "cpu"
     base = {"model": a.model, "size": [h, w], "repeats": a.repeats, "keypoints": a.keypoints, "threads": a.threads,
             "load_size": a.load_size}

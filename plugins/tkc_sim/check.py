@@ -250,7 +250,10 @@ def run(real: str | None = None, out: str | None = "sim_check.png", ball_radius_
         tiles += [_label(np.concatenate([r, np.zeros_like(r[:, :320])], 1), "real bg | sim bg") for r in bg_rows]
         tiles += [_label(np.concatenate([r, np.zeros_like(r[:, :320])], 1), "sim demo | sim shifted") for r in obj_rows]
         tiles = [t if t.shape[1] == w else cv2.resize(t, (w, int(t.shape[0] * w / t.shape[1]))) for t in tiles]
-        cv2.imwrite(str(out), np.concatenate(tiles, 0)[..., ::-1])
+        if not cv2.imwrite(str(out), np.concatenate(tiles, 0)[..., ::-1]):
+            from tkc.errors import InputError
+
+            raise InputError(f"could not write the picture {str(out)!r}; give a writable .png path with --out")
     return metrics
 
 
@@ -274,13 +277,23 @@ def _fmt(v: Any) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     """``tkc sim-check [--real DIR] [--out PNG] [--json FILE] [--ball-radius-mm R] [--every N]``; exit 1 if a bound fails."""
-    ap = argparse.ArgumentParser(prog="tkc sim-check", description=__doc__.split("\n")[0])
+    from tkc.cliargs import ArgumentParser, positive_float, positive_int
+    from tkc.errors import InputError
+    from tkc.fsutil import check_output_file
+
+    ap = ArgumentParser(prog="tkc sim-check", description=__doc__.split("\n")[0])
     ap.add_argument("--real", default=None, help="folder of real GelSight Mini images (default: shared/data/gelsight_mini)")
     ap.add_argument("--out", default="sim_check.png", help="side-by-side picture (PNG)")
     ap.add_argument("--json", default=None, help="write the metrics here")
-    ap.add_argument("--ball-radius-mm", type=float, default=BALL_RADIUS_MM)
-    ap.add_argument("--every", type=int, default=1, help="use every N-th of the 24 ball presses (faster)")
+    ap.add_argument("--ball-radius-mm", type=positive_float, default=BALL_RADIUS_MM)
+    ap.add_argument("--every", type=positive_int, default=1, help="use every N-th of the 24 ball presses (faster)")
     args = ap.parse_args(argv)
+    if args.real and not Path(args.real).is_dir():
+        raise InputError(f"--real {args.real!r} is not a folder; give the folder of real GelSight Mini images "
+                         f"(or leave --real out to use shared/data/gelsight_mini)")
+    for opt in ("out", "json"):
+        if getattr(args, opt):
+            check_output_file(getattr(args, opt), f"--{opt} file")
     metrics = run(args.real, args.out, args.ball_radius_mm, args.every)
     for k, v in metrics.items():
         bound = BOUNDS.get(k)

@@ -59,14 +59,20 @@ class MatchesCache:
             return None
         p.parent.mkdir(parents=True, exist_ok=True)
         tmp = p.with_suffix(f".{os.getpid()}.tmp.npz")
-        np.savez_compressed(tmp, **{k: np.asarray(v) for k, v in arrays.items()})
-        tmp.replace(p)  # atomic: parallel jobs with the same key never see half a file
+        try:
+            np.savez_compressed(tmp, **{k: np.asarray(v) for k, v in arrays.items()})
+            tmp.replace(p)  # atomic: parallel jobs with the same key never see half a file
+        except BaseException:
+            tmp.unlink(missing_ok=True)
+            raise
         return p
 
 
 def write_predictions(path: str | Path, rows: Sequence[Mapping[str, Any]]) -> Path:
+    from tkc.fsutil import atomic_path
+
     path = Path(path)
-    with path.open("w", newline="") as f:
+    with atomic_path(path) as tmp, tmp.open("w", newline="") as f:  # whole or absent
         w = csv.DictWriter(f, fieldnames=PREDICTION_COLUMNS, extrasaction="ignore")
         w.writeheader()
         w.writerows(rows)

@@ -10,7 +10,9 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from tkc.errors import ConfigError, InputError, TkcError
+from tkc.cliargs import ArgumentParser, nonneg_float, nonneg_int, positive_float, positive_int
+from tkc.errors import ConfigError, InputError, Interrupted, TkcError
+from tkc.fsutil import atomic_write_text, check_output_dir, check_output_file
 
 
 def compose(config_name: str, overrides: Sequence[str]) -> dict[str, Any]:
@@ -30,9 +32,11 @@ def compose(config_name: str, overrides: Sequence[str]) -> dict[str, Any]:
         with initialize_config_module("tkc.conf", version_base="1.3"):
             cfg = _compose(config_name, overrides=list(overrides))
         return OmegaConf.to_container(cfg, resolve=True)  # type: ignore[return-value]
-    except (HydraException, OmegaConfBaseException) as e:
-        msg = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-        raise ConfigError(f"bad override in {' '.join(overrides) or '(none)'}: {msg}") from None
+    except (HydraException, OmegaConfBaseException, ValueError, TypeError) as e:
+        from tkc.jobguard import bad_group_override, hydra_sentence
+
+        user = [o for o in overrides if not o.startswith("++task.pipeline.extra_keypoints")]  # only what was typed
+        raise ConfigError(bad_group_override(user, config_name) or hydra_sentence(e)) from None
     finally:
         GlobalHydra.instance().clear()
 
@@ -58,8 +62,8 @@ def eval_task(cfg: Any) -> dict[str, Any]:
                   f"pipeline hints apply (pass task={ds.task} if that config exists)", file=sys.stderr)
         s = evaluate(c, ds, out, extra=info)
     except TkcError as e:
-        (out / "summary.json").write_text(json.dumps({"kind": "eval", "status": "error", "error": str(e),
-                                                      "error_type": type(e).__name__, **info}, indent=2))
+        atomic_write_text(out / "summary.json", json.dumps({"kind": "eval", "status": "error", "error": str(e),
+                                                            "error_type": type(e).__name__, **info}, indent=2))
         raise
     print(f"tkc eval: {s['dataset_task']} {label} on {s['n']} trials: d_error = {s['d_error_mm']:.3f} +- "
           f"{s['d_error_std_mm']:.3f} mm (median {s['median_mm']:.3f}, p95 {s['p95_mm']:.3f}, max {s['max_mm']:.3f}), "
@@ -79,13 +83,13 @@ def eval_main(argv: Sequence[str]) -> int:
 
 def report_main(argv: Sequence[str]) -> int:
     """``tkc report DIR... [--out DIR] [--gross-mm X]``: rebuild or merge sweep tables."""
-    from tkc.eval.table import write_tables
+    from tkc.eval.table import skipped_jobs, write_tables
 
-    p = argparse.ArgumentParser(prog="tkc report", description="Rebuild the table of one sweep folder, or merge "
+    p = ArgumentParser(prog="tkc report", description="Rebuild the table of one sweep folder, or merge "
                                 "several: a row per configuration, the chosen options and the metrics.")
     p.add_argument("dirs", nargs="+", help="sweep folders (or job folders) holding */summary.json")
     p.add_argument("--out", help="where to write table.csv/table.md/errors.png (default: the only DIR, or ./report)")
-    p.add_argument("--gross-mm", type=float, default=None,
+    p.add_argument("--gross-mm", type=positive_float, default=None,
                    help="re-score eval jobs from their predictions.csv with this gross-failure threshold")
     p.add_argument("--no-plots", action="store_true", help="skip errors.png")
     p.add_argument("--html", action="store_true", help="write one self-contained report.html (images inlined, opens "
@@ -101,6 +105,9 @@ def report_main(argv: Sequence[str]) -> int:
             print(f"report: {write_report(d, Path(a.out) / REPORT if a.out and len(a.dirs) == 1 else None)}")
         return 0
     out = Path(a.out) if a.out else (Path(a.dirs[0]) if len(a.dirs) == 1 else Path("report"))
+    check_output_dir(out, "report folder")  # before any job is read
+    for job, why in skipped_jobs(a.dirs):  # every job left out, and why
+        print(f"tkc report: warning: left out {job!r}: {why}", file=sys.stderr)
     res = write_tables(a.dirs, out, gross_mm=a.gross_mm, plots=not a.no_plots)
     if not res["jobs"]:
         raise InputError(f"no job folders with summary.json below {', '.join(a.dirs)}; run a sweep first (tkc run -m / tkc eval -m)")
@@ -111,6 +118,9 @@ def report_main(argv: Sequence[str]) -> int:
 
 
 # ---- tkc match -----------------------------------------------------------------------------------
+
+_NEGATIVE_KP = __import__("re").compile(r"^-[\d.]+,[-+]?[\d.]+$")
+
 
 def _keypoint(s: str) -> list[float]:
     try:
@@ -128,7 +138,7 @@ def match_main(argv: Sequence[str]) -> int:
     from tkc.registry import BuildContext
     from tkc.viz import heatmap_figure, match_figure
 
-    p = argparse.ArgumentParser(
+    p = ArgumentParser(
         prog="tkc match", description="Find goal keypoints in a current image, print dP and write the figure. "
         "Extra arguments are config overrides, e.g. descriptor=ncc solver=two_point sensor=gelsight_mini.")
     p.add_argument("goal")
@@ -138,10 +148,15 @@ def match_main(argv: Sequence[str]) -> int:
     p.add_argument("--descriptor"), p.add_argument("--correspondence"), p.add_argument("--solver")
     p.add_argument("--out", default="match.png", help="figure path (heatmaps go to <stem>_heatmaps.png)")
     p.add_argument("--json", action="store_true", help="print the estimate as JSON")
+    # a negative keypoint (-5,61) would read as an option: a leading space keeps it a value
+    argv = [f" {t}" if _NEGATIVE_KP.match(t) else t for t in argv]
     a, overrides = p.parse_known_args(list(argv))
     bad = [o for o in overrides if o.startswith("-")]
     if bad:
         raise ConfigError(f"unknown option(s) {bad}; see 'tkc match --help'")
+    out = check_output_file(a.out, "--out figure")
+    if out.suffix.lower() not in (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff"):
+        raise InputError(f"--out {a.out!r} has no image extension; give a .png (or .jpg) file name")
     overrides += [k for k in a.keypoints if "=" in k]  # overrides written right after the keypoints
     try:
         keypoints = [_keypoint(k) for k in a.keypoints if "=" not in k]
@@ -162,15 +177,16 @@ def match_main(argv: Sequence[str]) -> int:
     pipe = build_pipeline(cfg, BuildContext(task=cfg.get("task") or {}, calibration=calib))
     pipe.set_goal(demo)
     est = pipe.estimate(cur)
-    out = Path(a.out)
     write_image(out, match_figure(goal, cur, est.matches))
     hm = heatmap_figure(cur, est.matches)
     hm_path = out.with_name(out.stem + "_heatmaps" + out.suffix)
     if hm is not None:
         write_image(hm_path, hm)
     d = est.displacement
-    if a.json:
-        print(json.dumps(est.record(), indent=2))
+    if a.json:  # only JSON on stdout
+        print(json.dumps({**est.record(), "figure": str(out), **({"heatmaps": str(hm_path)} if hm is not None else {})},
+                         indent=2))
+        return 0
     else:
         for i, (g, c, s) in enumerate(zip(est.matches.goal_uv, est.matches.current_uv, est.matches.scores)):
             print(f"keypoint {i}: goal ({g[0]:.1f}, {g[1]:.1f}) -> current ({c[0]:.1f}, {c[1]:.1f}) px, score {s:.3f}")
@@ -186,16 +202,16 @@ def dataset_main(argv: Sequence[str]) -> int:
     """``tkc dataset OUT [--task gear] [--trials 200] [--seed 0] [--range-mm 5] [--theta-deg 0] [OVERRIDES...]``."""
     from tkc.eval.generate import generate
 
-    p = argparse.ArgumentParser(
+    p = ArgumentParser(
         prog="tkc dataset", description="Generate an evaluation dataset in the simulator with the paper's protocol: "
         "offsets uniform in +-RANGE mm in x and z (and +-THETA deg), one tactile image per trial. Extra "
         "arguments are config overrides (sensor.noise_std=2 ...).")
     p.add_argument("out", help="new dataset folder")
     p.add_argument("--task", default="gear")
-    p.add_argument("--trials", "-n", type=int, default=200)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--range-mm", type=float, default=5.0)
-    p.add_argument("--theta-deg", type=float, default=0.0)
+    p.add_argument("--trials", "-n", type=positive_int, default=200)
+    p.add_argument("--seed", type=nonneg_int, default=0)
+    p.add_argument("--range-mm", type=nonneg_float, default=5.0)
+    p.add_argument("--theta-deg", type=nonneg_float, default=0.0)
     p.add_argument("--overwrite", action="store_true")
     p.add_argument("--progress", default="auto", choices=["auto", "true", "false"])
     a, overrides = p.parse_known_args(list(argv))
@@ -203,7 +219,18 @@ def dataset_main(argv: Sequence[str]) -> int:
     if bad:
         raise ConfigError(f"unknown option(s) {bad}; see 'tkc dataset --help'")
     cfg = compose("config", [f"task={a.task}", f"seed={a.seed}", *overrides])
-    generate(cfg, a.out, a.trials, a.range_mm, a.theta_deg, overwrite=a.overwrite, progress=a.progress)
+    check_output_dir(a.out, "dataset folder")  # before the simulator starts
+    try:
+        generate(cfg, a.out, a.trials, a.range_mm, a.theta_deg, overwrite=a.overwrite, progress=a.progress)
+    except KeyboardInterrupt:  # the writer flushes each trial: what was recorded is a valid dataset
+        from tkc.eval.dataset import read_dataset
+
+        try:
+            n = len(read_dataset(a.out))
+        except TkcError:
+            n = 0
+        raise Interrupted(f"interrupted after {n} trial(s); {str(a.out)!r} is a valid dataset of those "
+                          f"(rerun with --overwrite for all {a.trials})") from None
     return 0
 
 

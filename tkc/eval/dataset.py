@@ -122,7 +122,9 @@ class DatasetWriter:
         self.root.mkdir(parents=True, exist_ok=True)
         self.meta = {"format": FORMAT, "version": VERSION, "task": demo.task, "source": source,
                      "created": _dt.datetime.now().isoformat(timespec="seconds"), **dict(extra or {})}
-        (self.root / "dataset.json").write_text(json.dumps(self.meta, indent=2))
+        from tkc.fsutil import atomic_write_text
+
+        atomic_write_text(self.root / "dataset.json", json.dumps(self.meta, indent=2))
         demo.save(self.root / "demo")
         self.demo = demo
         self._csv = (self.root / "trials.csv").open("w", newline="")
@@ -140,10 +142,17 @@ class DatasetWriter:
                 f"{'x'.join(map(str, self.demo.image.shape))}; record with the same sensor settings"
             )
         rel = f"images/{self.n:06d}.png"
-        write_image(self.root / rel, image)
         t = Trial(self.n, rel, float(offset.x_mm), float(offset.z_mm), float(offset.theta_deg))
-        self._w.writerow([t.trial, t.image, f"{t.x_mm:.6f}", f"{t.z_mm:.6f}", f"{t.theta_deg:.6f}"])
-        self._csv.flush()
+        row_written = False
+        try:
+            write_image(self.root / rel, image)
+            self._w.writerow([t.trial, t.image, f"{t.x_mm:.6f}", f"{t.z_mm:.6f}", f"{t.theta_deg:.6f}"])
+            row_written = True
+            self._csv.flush()
+        except BaseException:  # Ctrl-C or a write error between the image and its row: no image without a row
+            if not row_written:
+                (self.root / rel).unlink(missing_ok=True)
+            raise
         self.n += 1
         return t
 

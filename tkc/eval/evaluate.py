@@ -26,6 +26,7 @@ from tkc import registry
 from tkc.demo import check_keypoints, write_image
 from tkc.errors import ConfigError
 from tkc.eval.cache import MatchesCache, matches_key, write_predictions
+from tkc.fsutil import atomic_write_text, check_output_dir
 from tkc.eval.dataset import Dataset
 from tkc.eval.metrics import GROSS_MM, summarize, trial_errors, wrap_deg
 from tkc.interfaces import Correspondence, DescriptorModel
@@ -140,6 +141,8 @@ def evaluate(cfg: Mapping[str, Any], dataset: Dataset, out_dir: str | Path, extr
     goal_uv = np.asarray(demo.keypoints_uv if kp is None else kp, dtype=np.float64)
     fig_idx = sample_indices(len(dataset), n_fig)
 
+    if ev.get("cache_dir"):
+        check_output_dir(ev["cache_dir"], "eval.cache_dir folder")  # before any trial is computed
     cache = MatchesCache(ev.get("cache_dir"))
     task_pipe = (cfg.get("task") or {}).get("pipeline") or {}
     prep = {k: v for k, v in {**dict(cfg.get("pipeline") or {}), **dict(task_pipe)}.items()
@@ -150,7 +153,12 @@ def evaluate(cfg: Mapping[str, Any], dataset: Dataset, out_dir: str | Path, extr
     if arrays is None or arrays["current_uv"].shape[:2] != (len(dataset), len(goal_uv)):
         cache_state = "miss" if cache.root else "off"
         arrays = compute_matches(pipeline, dataset, goal_uv, fig_idx, int(ev.get("batch_size", 8)), progress)
-        cache.save(key, arrays)
+        try:
+            cache.save(key, arrays)
+        except OSError as e:  # the results are kept; only the next run recomputes them
+            cache_state = "write failed"
+            print(f"tkc eval: warning: could not write the matches cache in {str(cache.root)!r} ({e.strerror or e}); "
+                  f"the results are kept, the next run recomputes the matches", file=sys.stderr)
     # the solver runs through the same pipeline (same settings), with the matches replayed
     replay = _Replay()
     solver_pipe = copy.copy(pipeline)
@@ -227,7 +235,7 @@ def evaluate(cfg: Mapping[str, Any], dataset: Dataset, out_dir: str | Path, extr
         "match_ms": round(1000 * float(np.mean(arrays["match_s"])), 3),
         "cache": cache_state, "figures": figures, "wall_s": round(time.perf_counter() - t_start, 3),
     }
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    atomic_write_text(out / "summary.json", json.dumps(summary, indent=2))
     events.summary = summary
     events.close()
     return summary
@@ -260,7 +268,7 @@ def rescore(job_dir: str | Path, gross_mm: float) -> dict[str, Any]:
     if rows and "visible" in rows[0]:
         m.update(visible_metrics(e, np.array([r["visible"] for r in rows], dtype=bool)))
     s.update({k: (round(v, 5) if isinstance(v, float) and math.isfinite(v) else v) for k, v in m.items()})
-    (job / "summary.json").write_text(json.dumps(s, indent=2))
+    atomic_write_text(job / "summary.json", json.dumps(s, indent=2))
     return s
 
 

@@ -17,6 +17,7 @@ from typing import Any, Iterable, Mapping, Sequence
 import numpy as np
 
 from tkc.eval.metrics import GROSS_MM, LOOP_METRICS, aggregate, summarize
+from tkc.fsutil import atomic_write_text
 
 CHOICE_GROUPS = ("task", "descriptor", "correspondence", "solver", "sensor", "robot")
 ALWAYS = ("task", "descriptor", "correspondence", "solver")
@@ -58,8 +59,8 @@ def job_rows(dirs: Iterable[str | Path]) -> list[dict[str, Any]]:
             seen.add(job)
             try:
                 s = json.loads(p.read_text())
-            except (OSError, json.JSONDecodeError):
-                continue
+            except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+                continue  # named by skipped_jobs()
             if not isinstance(s, dict):
                 continue
             overrides = [str(o) for o in s.get("overrides", [])]
@@ -82,6 +83,23 @@ def job_rows(dirs: Iterable[str | Path]) -> list[dict[str, Any]]:
             row["_summary"] = s
             rows.append(row)
     return rows
+
+
+def skipped_jobs(dirs: Iterable[str | Path]) -> list[tuple[str, str]]:
+    """``(summary.json path, why)`` of every job folder below ``dirs`` that :func:`job_rows` leaves out."""
+    out = []
+    for d in dirs:
+        for p in sorted(Path(d).rglob("summary.json"), key=lambda q: _natural(str(q))):
+            if p.parent.name == "demo":
+                continue
+            try:
+                s = json.loads(p.read_text())
+            except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+                out.append((str(p), f"not valid JSON ({e}); the job was interrupted or the file damaged"))
+                continue
+            if not isinstance(s, dict):
+                out.append((str(p), f"holds a JSON {type(s).__name__}, not an object"))
+    return out
 
 
 def _natural(s: str) -> list[Any]:
@@ -185,9 +203,11 @@ def _fmt(v: Any) -> str:
 
 
 def write_csv(rows: Sequence[Mapping[str, Any]], path: str | Path, columns: Sequence[str] | None = None) -> Path:
+    from tkc.fsutil import atomic_path
+
     path = Path(path)
     cols = list(columns) if columns else list(dict.fromkeys(k for r in rows for k in r if not k.startswith("_")))
-    with path.open("w", newline="") as f:
+    with atomic_path(path) as tmp, tmp.open("w", newline="") as f:  # whole or absent
         w = csv.DictWriter(f, fieldnames=cols, extrasaction="ignore")
         w.writeheader()
         for r in rows:
@@ -244,7 +264,7 @@ def write_tables(dirs: Sequence[str | Path], out_dir: str | Path, gross_mm: floa
             md = f"settings of every row: `{common}`\n\n{md}"
         title = "offline accuracy (tkc eval)" if kind == "eval" else "closed loop (tkc run), over seeds"
         md_p = out_dir / f"table{suffix}.md"
-        md_p.write_text(f"# {title}\n\n{md}")
+        atomic_write_text(md_p, f"# {title}\n\n{md}")
         md_all.append(md)
         if plots and any(len(v) for v in dists.values()):
             from tkc.viz import error_distribution_plot

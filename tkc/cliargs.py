@@ -1,0 +1,37 @@
+"""Subcommand arguments that fail in one sentence: :class:`ArgumentParser` raises a
+:class:`~tkc.errors.ConfigError` (one line, exit 2) instead of printing argparse's usage block,
+and the ``type=`` helpers range-check numbers (``--size abc``, ``--gross-mm -1``, ``--trials 0``)."""
+from __future__ import annotations
+
+import argparse
+import math
+from typing import Any, Callable
+
+from tkc.errors import ConfigError
+
+
+class ArgumentParser(argparse.ArgumentParser):
+    """argparse with one-sentence errors (``tkc: error: tkc bench: --size: ...; see 'tkc bench --help'``)."""
+
+    def error(self, message: str) -> Any:  # type: ignore[override]
+        raise ConfigError(f"{self.prog}: {message}; see '{self.prog} --help'")
+
+
+def _number(kind: Callable[[str], Any], what: str, ok: Callable[[Any], bool]) -> Callable[[str], Any]:
+    def parse(text: str) -> Any:
+        try:
+            v = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not {what}") from None
+        if isinstance(v, float) and not math.isfinite(v) or not ok(v):
+            raise argparse.ArgumentTypeError(f"{text!r} is not {what}")
+        return v
+
+    parse.__name__ = what  # argparse names the type in its messages
+    return parse
+
+
+positive_int = _number(int, "an integer >= 1", lambda v: v >= 1)
+nonneg_int = _number(int, "an integer >= 0", lambda v: v >= 0)
+positive_float = _number(float, "a number > 0", lambda v: v > 0)
+nonneg_float = _number(float, "a number >= 0", lambda v: v >= 0)
