@@ -20,6 +20,8 @@ lines::
 
     from tkc.settings import register_node
     register_node("pipeline", PipelineSettings)   # validated as cfg.pipeline (and task.pipeline hints)
+
+(a module doing so at import is listed in :data:`SCHEMA_MODULES`, so the job prologue sees it).
 """
 from __future__ import annotations
 
@@ -419,6 +421,9 @@ NODE_SCHEMAS: dict[str, type] = {
     "eval": EvalConfig,
 }
 
+#: modules that register their nodes' schemas on import (imported by :func:`validate`)
+SCHEMA_MODULES: list[str] = ["tkc.pipeline"]
+
 #: task keys that override a node (``task.pipeline`` overrides ``pipeline``): checked partially
 #: against that node's schema once one is registered
 TASK_HINTS = ("pipeline", "confidence")
@@ -571,9 +576,13 @@ def validate(cfg: Any) -> Settings:
     Raises:
         ConfigError: one sentence naming the first bad key and what it allows.
     """
+    import importlib
+
     from tkc import registry
     from tkc.geometry import SensorCalibration
 
+    for m in SCHEMA_MODULES:
+        importlib.import_module(m)
     c = _plain(cfg)
     s = Settings()
     if "seed" in c:

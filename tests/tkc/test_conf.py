@@ -1,0 +1,35 @@
+"""The shipped presets (tkc.conf/experiment): they compose, pass the schema and run."""
+from __future__ import annotations
+
+import json
+
+import pytest
+from tkc import settings
+from tkc.cli import main
+from tkc_testing import compose
+
+
+def test_the_paper_preset_switches_every_improvement_off():
+    c = compose(["+experiment=paper", "task=gear"])
+    assert c["solver"] == {"name": "two_point"}
+    assert c["descriptor"]["name"] == "sift" and c["descriptor"]["channels"] == "gray"
+    assert c["correspondence"]["mutual"] is False
+    assert c["confidence"]["partial_steps"] is False and c["confidence"]["max_residual_mm"] == 1000
+    assert c["pipeline"]["subtract_background"] is False and c["pipeline"]["contact"] is False
+    assert c["pipeline"]["extra_keypoints"] == 0
+    settings.validate(c)  # every key it sets is a known, valid option
+
+
+def test_the_paper_preset_composes_with_the_protocol_preset():
+    c = compose(["+experiment=[paper,paper_protocol]", "task=block"])
+    assert c["solver"]["name"] == "two_point" and c["robot"]["initial_offset"]["theta_deg"] == 0.0
+
+
+@pytest.mark.slow
+def test_the_paper_preset_runs(tmp_path, capsys):
+    code = main(["run", "+experiment=paper", "task=gear", "loop.max_iters=2", f"hydra.run.dir={tmp_path / 'out'}"])
+    out = capsys.readouterr().out
+    assert code == 0, out
+    assert "solver=two_point" in out.splitlines()[0]
+    s = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert s["iterations"] >= 1 and s["choices"]["solver"] == "two_point"
