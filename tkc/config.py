@@ -15,6 +15,7 @@ the entry-point clash (:func:`tkc.registry.dist_rank`) provides the option.
 """
 from __future__ import annotations
 
+import re
 from importlib import resources
 from typing import Iterator
 
@@ -97,14 +98,16 @@ def register_plugin_configs() -> dict[str, dict[str, str]]:
                                   f"this file is ignored")
                 continue
             try:
-                node = OmegaConf.create(res.read_text())
+                text = res.read_text()
+                node = OmegaConf.create(text)
             except Exception as e:
                 report.append(f"{dist}: {res}: not valid YAML ({type(e).__name__}: {_first_line(e)}); the option "
                               f"{g}={name} is unavailable")
                 continue
             _name_mismatch(g, name, node, dist, res, report)
-            if not _registered:
-                cs.store(group=g, name=name, node=node, provider=dist)
+            if not _registered:  # a `# @package X` header (e.g. _global_ for experiments) is honoured
+                pkg = re.search(r"^#\s*@package\s+(\S+)", text, flags=re.M)
+                cs.store(group=g, name=name, node=node, provider=dist, package=pkg.group(1) if pkg else None)
             provided[g][name] = dist
     for kind in registry.KINDS:
         for p in registry.available(kind):

@@ -1,0 +1,162 @@
+"""tkc.testing, the plugin conformance kit: the built-in plugins pass it, and each way a plugin
+author gets the contract wrong fails it with a sentence that says what to fix."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from tkc import testing
+from tkc.interfaces import DescriptorModel, Robot, Sensor
+from tkc.testing import ConformanceError
+from tkc.types import DenseDescriptors, Matches, Pose2D
+
+QUICK = [p for p in testing.registered() if p.kind != "descriptor" or p.name in ("sift", "ncc")]
+
+
+@pytest.mark.parametrize("plugin", QUICK, ids=str)
+def test_builtin_plugins_conform(plugin):
+    r = testing.check(plugin)
+    assert r.status in ("ok", "skipped"), str(r)
+    if plugin.name in ("sift", "ncc", "argmax", "ecc", "ransac", "rigid", "two_point", "sim"):
+        assert r.status == "ok", str(r)  # these need nothing that is missing here
+
+
+class Grad(DescriptorModel):
+    """A correct small descriptor (image gradients and colour, stride 4)."""
+
+    def __init__(self, grid_indices=False, numpy=False):
+        self.grid_indices, self.numpy = grid_indices, numpy
+
+    def describe(self, images):
+        out = []
+        for im in images:
+            x = torch.from_numpy(np.asarray(im)).float().permute(2, 0, 1) / 255.0
+            d = torch.nn.functional.avg_pool2d(x[None], 8, stride=4, padding=2)[0]
+            h, w = d.shape[1:]
+            u = torch.arange(w, dtype=torch.float32) * (1 if self.grid_indices else 4)
+            v = torch.arange(h, dtype=torch.float32) * (1 if self.grid_indices else 4)
+            d = d - d.mean(0, keepdim=True)
+            if self.numpy:
+                out.append(DenseDescriptors(d.numpy(), u.numpy(), v.numpy(), im.shape[:2]))
+            else:
+                out.append(DenseDescriptors(d, u, v, im.shape[:2]))
+        return out
+
+
+def test_a_correct_descriptor_passes():
+    testing.check_descriptor(Grad())
+
+
+def test_grid_indices_instead_of_pixels_fail():
+    with pytest.raises(ConformanceError, match="pixel coordinate .* not its grid index"):
+        testing.check_descriptor(Grad(grid_indices=True))
+
+
+def test_numpy_instead_of_torch_fails():
+    with pytest.raises(ConformanceError, match="not a torch.Tensor"):
+        testing.check_descriptor(Grad(numpy=True))
+
+
+def test_missing_describe_one_fails():
+    class Bare:  # not a DescriptorModel subclass: no describe_one
+        def describe(self, images):
+            return Grad().describe(images)
+
+    with pytest.raises(ConformanceError, match="no describe_one"):
+        testing.check_descriptor(Bare())
+
+
+def test_descriptor_whose_cells_are_not_where_u_v_say_fails():
+    class Transposed(Grad):
+        def describe(self, images):
+            return [DenseDescriptors(d.desc.flip(2), d.u, d.v, d.image_size) for d in super().describe(images)]
+
+    with pytest.raises(ConformanceError, match="recovered as"):
+        testing.check_descriptor(Transposed())
+
+
+def test_correspondence_returning_grid_cells_fails():
+    from tkc_classic.argmax import ArgmaxCorrespondence
+
+    class GridCells(ArgmaxCorrespondence):
+        def match(self, goal, current, goal_uv):
+            m = super().match(goal, current, goal_uv)
+            return Matches(m.goal_uv, m.current_uv / 2.0, m.scores)  # the reference grid has stride 2
+
+    testing.check_correspondence(ArgmaxCorrespondence())
+    with pytest.raises(ConformanceError, match="keypoints found within"):
+        testing.check_correspondence(GridCells())
+
+
+def test_solver_returning_the_inverse_fails():
+    from tkc_classic.solvers import RigidSolver
+
+    class Inverse(RigidSolver):
+        def solve(self, g, c, s):
+            pose, rms = super().solve(g, c, s)
+            return pose.inverse(), rms
+
+    with pytest.raises(ConformanceError, match="inverse"):
+        testing.check_solver(Inverse())
+
+
+def test_solver_claiming_a_tight_fit_for_a_wrong_motion_fails():
+    from tkc_classic.solvers import RigidSolver
+
+    class Overconfident(RigidSolver):
+        def solve(self, g, c, s):
+            pose, rms = super().solve(g, c, s)
+            return pose, 0.0  # hides the residual of the outliers
+
+    testing.check_solver(RigidSolver())  # a large rms with outliers is honest
+    with pytest.raises(ConformanceError, match="a wrong motion must come with a large rms"):
+        testing.check_solver(Overconfident())
+
+
+class Cam(Sensor):
+    def __init__(self, track=True, leak=False):
+        self.track, self.leak, self.open = track, leak, False
+
+    def connect(self):
+        self.open = True
+        if self.track:
+            super().connect()
+
+    def disconnect(self):
+        if not self.leak:
+            self.open = False
+            super().disconnect()
+
+    def capture(self):
+        return np.zeros((24, 32, 3), np.uint8)
+
+
+def test_device_lifecycle():
+    testing.check_device(Cam())
+    with pytest.raises(ConformanceError, match="is_connected is False after connect"):
+        testing.check_device(Cam(track=False))
+    with pytest.raises(ConformanceError, match="after disconnect"):
+        testing.check_device(Cam(leak=True))
+
+    class FloatCam(Cam):
+        def capture(self):
+            return np.zeros((24, 32, 3), np.float32)
+
+    with pytest.raises(ConformanceError, match="uint8"):
+        testing.check_device(FloatCam())
+
+
+def test_robot_lifecycle_and_capabilities_are_protocols():
+    from tkc.interfaces import Demonstrable, GroundTruth, KinematicOffset
+
+    class Arm(Robot):  # declares no capability, has one: the methods make it KinematicOffset
+        def grasp(self, width_mm): ...
+        def release(self): ...
+        def move_relative(self, command): ...
+        def set_reference(self): ...
+        def plane_offset(self): return Pose2D()
+
+    a = Arm()
+    testing.check_device(a)
+    assert isinstance(a, KinematicOffset) and not isinstance(a, (Demonstrable, GroundTruth))
