@@ -114,11 +114,6 @@ def run_main(argv: Sequence[str]) -> int:
     return hydra_app("config", run_task, list(argv), prog="tkc run")
 
 
-def run_main(argv: Sequence[str]) -> int:
-    """``tkc run [OVERRIDES...] [HYDRA FLAGS...]``: the closed loop as a Hydra app."""
-    return hydra_app("config", run_task, list(argv), prog="tkc run")
-
-
 def run_task(cfg: Any) -> dict[str, Any]:
     """``tkc run``: one closed-loop run in Hydra's output dir."""
     from tkc import loop
