@@ -179,9 +179,10 @@ def _load() -> str:
 
 
 def _matcher():
-    from tkc_classic.argmax import ArgmaxCorrespondence
+    """The registered ``argmax`` correspondence (through the registry: a plugin never imports another)."""
+    from tkc import registry
 
-    return ArgmaxCorrespondence(keep_heatmaps=False)
+    return registry.build("correspondence", {"name": "argmax", "keep_heatmaps": False, "mutual": False})
 
 
 def _build(cfg: dict[str, Any]) -> Any:
