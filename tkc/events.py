@@ -16,7 +16,7 @@ An *observer* is any object with ``handle(event)`` (and optionally ``close()``);
 entry-point group ``tkc.observer`` and chosen by the ``viz`` config node::
 
     viz:
-      observers: [rerun]     # entry-point names, several at once
+      observers: [rerun]     # entry-point names (or module:Class), several at once
       save: null             # options: every observer receives the keys its constructor accepts,
       rerun: {...}           # and viz.<name> (a mapping) only for that observer
 
@@ -281,9 +281,11 @@ def build_observer(name: str, options: Mapping[str, Any], context: Any = None) -
             optional dependency) as a :class:`TkcError`.
     """
     eps = available()
+    if name not in eps and ":" in name:  # an unregistered observer given as module:attribute
+        eps[name] = metadata.EntryPoint(name=name, value=name, group=GROUP)
     if name not in eps:
         raise ConfigError(f"unknown observer {name!r} in viz.observers; available: {', '.join(sorted(eps)) or 'none'} "
-                          f"(install the package that provides it)")
+                          f"(install the package that provides it, or give one as module:Class)")
     try:
         factory = eps[name].load()
     except Exception as e:

@@ -1,0 +1,117 @@
+"""The loop's event stream (tkc.events): what a run sends to its observers, and that a failing
+observer cannot stop a run."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from events_testing import Broken, Recorder
+from tkc_testing import compose
+
+from tkc import events as ev
+from tkc import loop
+from tkc.errors import ConfigError, SafetyError
+
+
+@pytest.fixture(autouse=True)
+def _reset():
+    Recorder.events.clear()
+    Recorder.closed = 0
+    Broken.calls = 0
+
+
+def _cfg(overrides, observers):
+    cfg = compose(overrides)
+    cfg["viz"] = {"observers": observers}
+    return cfg
+
+
+def _kinds():
+    return [e.kind for e in Recorder.events]
+
+
+def test_viz_defaults_to_no_observer_and_rerun_selects_one():
+    assert ev.observer_names(compose([])["viz"]) == []
+    viz = compose(["viz=rerun", "viz.save=x.rrd"])["viz"]
+    assert ev.observer_names(viz) == ["rerun"] and viz["save"] == "x.rrd"
+    assert ev.observer_names({"observers": "rerun, other"}) == ["rerun", "other"]
+    assert "rerun" in ev.available()
+
+
+def test_a_run_sends_demonstration_captures_estimates_commands_and_result(tmp_path):
+    s = loop.run(_cfg(["task=gear", "seed=0"], ["events_testing:Recorder"]), tmp_path / "run", echo=lambda _: None)
+    records = [json.loads(line) for line in (tmp_path / "run" / "iterations.jsonl").read_text().splitlines()]
+    n = s["iterations"]
+    assert s["status"] == "converged" and n == len(records) >= 2
+    kinds = _kinds()
+    assert kinds[0] == "demonstration" and kinds[-1] == "result" and Recorder.closed == 1
+    assert kinds.count("capture") == kinds.count("estimated") == n
+    # one command per shift, with the motion the run log says was sent
+    cmds = [e for e in Recorder.events if e.kind == "command"]
+    shifts = [r for r in records if r["action"] == "shift"]
+    assert len(cmds) == len(shifts) == n - 1
+    for c, r in zip(cmds, shifts):
+        assert c.iteration == r["iteration"] and c.step == "full"
+        assert c.command.x_mm == pytest.approx(r["command_sent"]["x_mm"], abs=1e-3)
+    est = [e for e in Recorder.events if e.kind == "estimated"]
+    assert [e.iteration for e in est] == list(range(n))
+    for e, r in zip(est, records):  # the estimate and ground truth the record was written from
+        assert e.estimate.displacement.x_mm == pytest.approx(r["displacement"]["x_mm"])
+        assert e.truth is not None and e.truth.x_mm == pytest.approx(r["true_offset"]["x_mm"], abs=1e-3)
+        assert e.goal.shape == e.image.shape and e.tau_mm == 0.25
+    caps = [e for e in Recorder.events if e.kind == "capture"]
+    assert all(c.image is e.image for c, e in zip(caps, est))  # the estimate is of the image captured
+    assert Recorder.events[-1].summary["status"] == "converged"
+
+
+def test_a_refused_step_is_sent_with_its_reason(tmp_path):
+    with pytest.raises(SafetyError):
+        loop.run(_cfg(["task=gear", "seed=0", "safety.max_step_mm=0.5"], ["events_testing:Recorder"]), tmp_path / "r",
+                 echo=lambda _: None)
+    ref = [e for e in Recorder.events if e.kind == "refusal"]
+    assert len(ref) == 1 and "max_step_mm" in ref[0].reason and ref[0].record["action"] == "refused"
+    assert "command" not in _kinds()
+    res = Recorder.events[-1]
+    assert res.kind == "result" and res.summary["status"] == "refused" and "max_step_mm" in res.summary["error"]
+
+
+def test_a_failing_observer_warns_once_and_the_run_goes_on(tmp_path, capsys):
+    s = loop.run(_cfg(["task=block", "seed=1"], ["events_testing:Broken", "events_testing:Recorder"]), tmp_path / "r",
+                 echo=lambda _: None)
+    err = capsys.readouterr().err
+    assert s["status"] == "converged" and (tmp_path / "r" / "summary.json").is_file()
+    assert err.count("observer 'events_testing:Broken' failed") == 1 and "viewer went away" in err
+    assert Broken.calls == len(Recorder.events) > 4  # still called for every event, silently
+    assert _kinds()[-1] == "result" and Recorder.closed == 1
+
+
+def test_observer_options_come_from_the_viz_node():
+    obs = ev.build_observer("events_testing:Recorder", {"observers": ["x"], "label": "top", "save": "ignored.rrd"})
+    assert obs.label == "top"  # keys the constructor does not take are left out
+    obs = ev.build_observer("events_testing:Recorder", {"label": "top", "events_testing:Recorder": {"label": "own"}})
+    assert obs.label == "own"
+    with pytest.raises(ConfigError, match="has no option 'colour'"):
+        ev.build_observer("events_testing:Recorder", {"events_testing:Recorder": {"colour": 1}})
+
+
+def test_unknown_observer_names_the_registered_ones(tmp_path):
+    with pytest.raises(ConfigError, match=r"unknown observer 'nope'.*rerun"):
+        loop.run(_cfg(["task=gear"], ["nope"]), tmp_path / "r", echo=lambda _: None)
+
+
+def test_inliers_and_step_kind_read_any_estimate_version():
+    class E:  # an estimate of the redesigned pipeline: kind and inlier indices
+        kind = "partial"
+        inliers = np.array([0, 2])
+        matches = type("M", (), {"scores": np.ones(3)})()
+
+    assert ev.step_kind(E()) == "partial"
+    assert ev.inlier_mask(E()).tolist() == [True, False, True]
+
+    class Old:  # today's estimate: booleans and `used`
+        confident, partial, coarse = True, False, True
+        used = np.array([True, False, True])
+        matches = E.matches
+
+    assert ev.step_kind(Old()) == "coarse" and ev.inlier_mask(Old()).tolist() == [True, False, True]
