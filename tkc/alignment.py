@@ -257,6 +257,24 @@ def score(goal: np.ndarray, current: np.ndarray, warp: np.ndarray, scale: int = 
     return Score(ncc, float(e_goal[valid].sum()) / tot if tot > 0 else 0.0, res)
 
 
+def compare(goal: np.ndarray, current: np.ndarray, warps: list[np.ndarray], scale: int = 1) -> list[float]:
+    """Scores of several warps on the pixels all of them see (a fair comparison: what enters or
+    leaves the view at one pose does not count for or against it). Contact images shrunk by ``scale``."""
+    g = goal.reshape(*goal.shape[:2], -1)
+    outs, valid = [], np.ones(goal.shape[:2], bool)
+    for w in warps:
+        c, v = warp_into_goal(current, _scale_warp(w, scale))
+        outs.append(c.reshape(*c.shape[:2], -1))
+        valid &= v
+    m = valid[..., None]
+    gg = float((g * g * m).sum())
+    res = []
+    for c in outs:
+        cc, gc = float((c * c * m).sum()), float((g * c * m).sum())
+        res.append(gc / math.sqrt(gg * cc) if gg > 1e-12 and cc > 1e-12 else 0.0)
+    return res
+
+
 def _scale_warp(warp: np.ndarray, scale: int) -> np.ndarray:
     """A full-resolution pixel warp expressed on a grid shrunk by ``scale`` (cell centres)."""
     if scale == 1:

@@ -12,7 +12,7 @@ For a goal (the demonstration) and a current image it
    information matrix leaves a direction unconstrained at the precision ``tau`` asks for.
 
 Every threshold is relative to what the images themselves show: the ambiguity margin is a
-fraction of the unexplained correlation ``1 - ncc`` of the best pose; the local precision is the
+fraction of the score's own peak sharpness (its drop 1 mm away in the best-constrained direction); the local precision is the
 Cramér-Rao bound of the alignment with the noise level taken from the best pose's residual.
 """
 from __future__ import annotations
@@ -67,6 +67,7 @@ class ContactResult:
         std_mm: ``(along the weakest direction, along the strongest)`` 1-sigma precision, mm.
         reason: one sentence when not verified or ambiguous.
         refined: whether sub-pixel refinement improved the best pose's score.
+        translation_free: rivals lie in two independent directions: no translation is constrained.
     """
 
     best: Hypothesis | None
@@ -78,6 +79,7 @@ class ContactResult:
     reason: str = ""
     refined: bool = False
     candidates: list[Hypothesis] = field(default_factory=list)
+    translation_free: bool = False
 
     def record(self) -> dict[str, Any]:
         return {
@@ -111,8 +113,9 @@ class ContactEstimator:
         coarse_scale: pixels per cell of the global search.
         candidates: how many separated optima of the global search are refined.
         min_separation_mm: two poses closer than this are the same hypothesis.
-        ambiguity_margin: the runner-up is a real competitor when its score is within
-            ``margin * (1 - best_ncc)`` of the best (a fraction of what the best leaves unexplained).
+        ambiguity_margin: a rival pose is a real competitor when its score is within ``margin``
+            times the score's drop one ``min_separation_mm`` away in the best-constrained direction
+            (the peak's sharpness), both scored on the pixels the two poses share.
         min_ncc, min_coverage: verification floor (correlation, and the goal contact in view).
         precision_mm: the 1-sigma precision a step needs along every direction (from tau);
             a direction with a larger Cramér-Rao bound is unconstrained.
@@ -121,7 +124,7 @@ class ContactEstimator:
 
     def __init__(self, calibration: SensorCalibration, max_rotation_deg: float = 10.0, theta_step_deg: float = 2.0,
                  max_shift_mm: float = 9.0, coarse_scale: int = 8, candidates: int = 8, min_separation_mm: float = 1.0,
-                 ambiguity_margin: float = 0.1, min_ncc: float = 0.3, min_coverage: float = 0.25,
+                 ambiguity_margin: float = 0.1, min_ncc: float = 0.4, min_coverage: float = 0.25,
                  precision_mm: float = 0.08, refine_scale: int = 2) -> None:
         self.calibration = calibration
         self.max_rotation_deg, self.theta_step_deg = float(max_rotation_deg), float(theta_step_deg)
@@ -184,38 +187,52 @@ class ContactEstimator:
         if not hyps:
             return ContactResult(None, reason="the contact images have no usable overlap")
         hyps.sort(key=lambda h: -h.ncc)
-        top = [hyps[0]] + [h for h in hyps[1:] if self._distinct(h, hyps[0])][:1]
-        # stage 2: the best and the best distinct competitor at sub-pixel precision
+        # stage 2: the best at sub-pixel precision (kept only if it scores better)
         rs = self.refine_scale
-        final: list[Hypothesis] = []
-        refined = False
-        for h in top:
-            w2 = al.refine_scaled(self._goal[rs], cur[rs], h.warp, rs)
-            h_start = self._hyp(h.warp, cur, rs, h.source)
-            h2 = self._hyp(w2, cur, rs, "refined") if w2 is not None else h_start
-            ok = w2 is not None and h2.ncc >= h_start.ncc and abs(h2.pose.theta_deg) <= self.max_rotation_deg + 1
-            final.append(h2 if ok else h_start)
-            refined = refined or (ok and h is top[0])
-        final.sort(key=lambda h: -h.ncc)
-        best = final[0]
-        runner = next((h for h in final[1:] if self._distinct(h, best)), None)
-        res = ContactResult(best, runner, refined=refined, candidates=hyps)
+        h_start = self._hyp(hyps[0].warp, cur, rs, hyps[0].source)
+        w2 = al.refine_scaled(self._goal[rs], cur[rs], hyps[0].warp, rs)
+        h2 = self._hyp(w2, cur, rs, "refined") if w2 is not None else h_start
+        refined = w2 is not None and h2.ncc >= h_start.ncc and abs(h2.pose.theta_deg) <= self.max_rotation_deg + 1
+        best = h2 if refined else h_start
+        res = ContactResult(best, refined=refined, candidates=hyps)
         if best.ncc < self.min_ncc or best.coverage < self.min_coverage:
             res.reason = (f"the contact does not match the demonstration (correlation {best.ncc:.2f}, "
                           f"{100 * best.coverage:.0f}% of the goal's contact in view; needs >= {self.min_ncc} and "
                           f">= {100 * self.min_coverage:.0f}%)")
             return res
         res.verified = True
-        # global ambiguity: a clearly different pose nearly as good
-        if runner is not None and best.ncc - runner.ncc < self.ambiguity_margin * (1.0 - best.ncc):
+        # ambiguity: competitors scored against the best on the pixels both see. They are the
+        # other optima of the global search (one period away) and the best moved by
+        # min_separation along 4 directions (anything along straight ridges or a featureless relief)
+        step = self.min_separation_mm / self._mm_per_px
+        probes = [Hypothesis(best.warp + np.array([[0, 0, du], [0, 0, dv]]) * step, best.pose, source="probe")
+                  for du, dv in ((1, 0), (0, 1), (0.7071, 0.7071), (0.7071, -0.7071))]
+        rivals = [h for h in hyps[1:] if self._distinct(h, best)] + probes
+        for r in rivals:
+            r.pose = al.warp_to_pose(r.warp, self.calibration)
+        pairs = [(r, *al.compare(self._goal[rs], cur[rs], [best.warp, r.warp], rs)) for r in rivals]
+        # the score's drop 1 separation away in its most constrained direction: the scale against
+        # which a rival's drop is judged (the curvature of the alignment score)
+        sharp = max((sb - sr for r, sb, sr in pairs if r.source == "probe"), default=0.0)
+        close = [(r, sr, sb) for r, sb, sr in pairs if sb - sr < self.ambiguity_margin * max(sharp, 1e-6)]
+        if close:
+            runner, s_r, s_best = max(close, key=lambda t: t[1])
+            res.runner_up = Hypothesis(runner.warp, runner.pose, s_r, source=runner.source)
             d = np.array([runner.pose.x_mm - best.pose.x_mm, runner.pose.z_mm - best.pose.z_mm])
             n = float(np.linalg.norm(d))
             res.ambiguous = True
             res.unconstrained_dir = (float(d[0] / n), float(d[1] / n)) if n > 1e-9 else None
-            where = direction_name(res.unconstrained_dir) if res.unconstrained_dir else "rotation"
-            res.reason = (f"the contact does not constrain {where}: a pose {n:.2f} mm / "
-                          f"{runner.pose.theta_deg - best.pose.theta_deg:+.1f} deg away explains the image nearly as well "
-                          f"(correlation {runner.ncc:.3f} vs {best.ncc:.3f}; a repeating or straight structure)")
+            for r, _, _ in close:  # rivals in two independent directions: no translation is constrained
+                e = np.array([r.pose.x_mm - best.pose.x_mm, r.pose.z_mm - best.pose.z_mm])
+                if n > 1e-9 and np.linalg.norm(e) > 1e-9 and abs(np.cross(d / n, e / np.linalg.norm(e))) > 0.5:
+                    res.translation_free = True
+            where = ("x or z" if res.translation_free else direction_name(res.unconstrained_dir)
+                     if res.unconstrained_dir else "rotation")
+            kind = "along straight ridges or a featureless relief" if runner.source == "probe" else "one period of a repeating structure"
+            res.reason = (f"the contact does not constrain {where}: a pose {n:.2f} mm away explains the image nearly as "
+                          f"well (correlation {s_r:.3f} vs {s_best:.3f}; {kind})")
+        else:
+            res.runner_up = next((h for h in hyps[1:] if self._distinct(h, best)), None)
         # local degeneracy: the Cramér-Rao bound of the alignment with the best pose's residual as noise
         std = self._local_std(best)
         if std is not None:

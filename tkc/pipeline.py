@@ -51,7 +51,7 @@ class PipelineSettings:
     max_shift_mm: float = opt(9.0, "largest translation the contact search considers, mm", gt=0)
     candidates: int = opt(8, "separated optima of the search that are refined", ge=1, le=64)
     ambiguity_margin: float = opt(0.1, "a runner-up within margin * (1 - best correlation) makes the estimate ambiguous", ge=0, le=1)
-    min_ncc: float = opt(0.3, "verification: least correlation of the aligned contact images", ge=-1, le=1)
+    min_ncc: float = opt(0.4, "verification: least correlation of the aligned contact images", ge=-1, le=1)
     min_coverage: float = opt(0.25, "verification: least fraction of the goal's contact in view", ge=0, le=1)
     precision_mm: float = opt(0.08, "a direction whose 1-sigma precision is worse than this is unconstrained, mm", gt=0)
 
@@ -251,6 +251,8 @@ def _constrained(res: ContactResult) -> Pose2D:
     assert res.best is not None
     p = res.best.pose
     d = res.unconstrained_dir
+    if res.translation_free:
+        return Pose2D(0.0, 0.0, p.theta_deg)
     if d is None:
         return Pose2D(p.x_mm, p.z_mm, 0.0)
     along = p.x_mm * d[0] + p.z_mm * d[1]

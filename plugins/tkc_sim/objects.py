@@ -257,7 +257,136 @@ class Text:
         return torch.minimum(self._map.height_mm(x, z), _chamfer(inside, self.chamfer_mm))
 
 
-OBJECTS = {"gear": Gear, "block": Block, "key": Key, "text": Text, "heightmap": HeightMap}
+def _rng_points(seed: int, n: int, lo: tuple[float, float], hi: tuple[float, float]) -> np.ndarray:
+    return np.random.default_rng(seed).uniform(lo, hi, size=(n, 2))
+
+
+@dataclass
+class Thread:
+    """Straight parallel ridges (a thread seen side-on, or a knurled bar): V ridges of
+    ``pitch_mm`` along x, over a plate wider than the sensor. Genuinely ambiguous: shifting along
+    the ridges changes nothing, and shifting across them by one pitch changes nothing either.
+
+    Args:
+        pitch_mm: ridge spacing; depth_mm: ridge height; plate_mm: (width, height) of the ridged face.
+    """
+
+    pitch_mm: float = 1.5
+    depth_mm: float = 0.4
+    plate_mm: tuple[float, float] = (60.0, 40.0)
+    angle_deg: float = 0.0
+    thickness_mm: float = 8.0
+
+    def height_mm(self, x: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
+        t = math.radians(self.angle_deg)
+        across = -x * math.sin(t) + z * math.cos(t)
+        frac = torch.remainder(across / self.pitch_mm, 1.0)
+        h = -self.depth_mm * (2 * (frac - 0.5).abs())  # V profile: 0 at the crest, -depth in the root
+        inside = torch.minimum(self.plate_mm[0] / 2 - x.abs(), self.plate_mm[1] / 2 - z.abs())
+        return torch.where(inside >= 0, h, torch.full_like(h, OFF))
+
+
+@dataclass
+class Relief:
+    """A smooth low relief: ``bumps`` Gaussian bumps 0.1-0.4 mm high and 1-3 mm wide on a plate
+    wider than the sensor (a cast or moulded surface without edges)."""
+
+    bumps: int = 40
+    seed: int = 7
+    height_range_mm: tuple[float, float] = (0.1, 0.4)
+    sigma_range_mm: tuple[float, float] = (1.0, 3.0)
+    plate_mm: tuple[float, float] = (40.0, 30.0)
+    thickness_mm: float = 6.0
+
+    def height_mm_raw(self, x: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
+        rng = np.random.default_rng(self.seed)
+        hx, hz = self.plate_mm[0] / 2, self.plate_mm[1] / 2
+        h = torch.zeros_like(x)
+        for _ in range(self.bumps):
+            cx, cz = rng.uniform(-hx, hx), rng.uniform(-hz, hz)
+            a, s = rng.uniform(*self.height_range_mm), rng.uniform(*self.sigma_range_mm)
+            h = h + a * torch.exp(-((x - cx) ** 2 + (z - cz) ** 2) / (2 * s * s))
+        return h
+
+    def height_mm(self, x: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
+        hx, hz = self.plate_mm[0] / 2, self.plate_mm[1] / 2
+        h = self.height_mm_raw(x, z)
+        if not hasattr(self, "_top"):  # the highest point is the contact face (height 0)
+            gx, gz = torch.meshgrid(torch.linspace(-hx, hx, 401), torch.linspace(-hz, hz, 301), indexing="ij")
+            self._top = float(self.height_mm_raw(gx, gz).max())
+        h = h - self._top
+        inside = torch.minimum(hx - x.abs(), hz - z.abs())
+        return torch.where(inside >= 0, h, torch.full_like(h, OFF))
+
+
+@dataclass
+class Pads:
+    """A board with many small raised rectangular pads (an IC footprint or a PCB): ``count`` pads
+    of random size (0.4-1.5 mm) and orientation (0 or 90 deg) at random places, ``height_mm`` high."""
+
+    count: int = 60
+    seed: int = 3
+    size_range_mm: tuple[float, float] = (0.4, 1.5)
+    height_mm_: float = 0.25
+    plate_mm: tuple[float, float] = (36.0, 28.0)
+    grid: bool = False   # True: a regular array (periodic, genuinely ambiguous)
+    pitch_mm: float = 2.0
+    thickness_mm: float = 3.0
+
+    def height_mm(self, x: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
+        hx, hz = self.plate_mm[0] / 2, self.plate_mm[1] / 2
+        h = torch.full_like(x, -self.height_mm_)
+        if self.grid:
+            fx = torch.remainder(x / self.pitch_mm, 1.0) - 0.5
+            fz = torch.remainder(z / self.pitch_mm, 1.0) - 0.5
+            on = (fx.abs() < 0.25) & (fz.abs() < 0.18)
+            h = torch.where(on, torch.zeros_like(h), h)
+        else:
+            rng = np.random.default_rng(self.seed)
+            for _ in range(self.count):
+                cx, cz = rng.uniform(-hx + 1, hx - 1), rng.uniform(-hz + 1, hz - 1)
+                a, b = rng.uniform(*self.size_range_mm, size=2) / 2
+                if rng.random() < 0.5:
+                    a, b = b, a
+                on = ((x - cx).abs() < a) & ((z - cz).abs() < b)
+                h = torch.where(on, torch.zeros_like(h), h)
+        inside = torch.minimum(hx - x.abs(), hz - z.abs())
+        return torch.where(inside >= 0, h, torch.full_like(h, OFF))
+
+
+@dataclass
+class Coin:
+    """A coin-like part: a raised rim of ``rim_mm`` width at ``radius_mm``, a field with irregular
+    embossing (``marks`` raised strokes of random length and direction), reeding-free edge."""
+
+    radius_mm: float = 12.0
+    rim_mm: float = 1.0
+    center_mm: tuple[float, float] = (0.0, -5.0)
+    marks: int = 25
+    seed: int = 11
+    relief_mm: float = 0.25
+    thickness_mm: float = 2.0
+
+    def height_mm(self, x: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
+        dx, dz = x - self.center_mm[0], z - self.center_mm[1]
+        r = torch.hypot(dx, dz)
+        h = torch.full_like(x, -self.relief_mm)
+        h = torch.where((r > self.radius_mm - self.rim_mm) & (r <= self.radius_mm), torch.zeros_like(h), h)
+        rng = np.random.default_rng(self.seed)
+        for _ in range(self.marks):
+            rad, ang = self.radius_mm * 0.8 * math.sqrt(rng.random()), rng.uniform(0, 2 * math.pi)
+            cx, cz = rad * math.cos(ang), rad * math.sin(ang)
+            length, width, phi = rng.uniform(0.8, 3.0), rng.uniform(0.3, 0.7), rng.uniform(0, math.pi)
+            ux, uz = math.cos(phi), math.sin(phi)
+            along = (dx - cx) * ux + (dz - cz) * uz
+            across = -(dx - cx) * uz + (dz - cz) * ux
+            on = (along.abs() < length / 2) & (across.abs() < width / 2)
+            h = torch.where(on, torch.zeros_like(h), h)
+        return torch.where(r <= self.radius_mm, _chamfer(self.radius_mm - r, 0.2) + h, torch.full_like(h, OFF))
+
+
+OBJECTS = {"gear": Gear, "block": Block, "key": Key, "text": Text, "heightmap": HeightMap,
+           "thread": Thread, "relief": Relief, "pads": Pads, "coin": Coin}
 
 
 def build_object(cfg: Mapping[str, Any]) -> Any:
@@ -270,7 +399,7 @@ def build_object(cfg: Mapping[str, Any]) -> Any:
     kind = cfg.pop("kind", None)
     if kind not in OBJECTS:
         raise ConfigError(f"unknown simulated object kind {kind!r}; available: {', '.join(sorted(OBJECTS))}")
-    if kind == "block" and "height_mm" in cfg:
+    if kind in ("block", "pads") and "height_mm" in cfg:
         cfg["height_mm_"] = cfg.pop("height_mm")
     for k, v in list(cfg.items()):
         if isinstance(v, list) or (hasattr(v, "__iter__") and not isinstance(v, (str, bytes, dict)) and k != "array"):

@@ -1,0 +1,6 @@
+# object-suite part: coin
+name: coin
+demo: null
+keypoints_uv: [[100.0, 80.0], [220.0, 160.0]]
+object:
+  kind: coin

@@ -1,0 +1,6 @@
+# object-suite part: thread
+name: thread
+demo: null
+keypoints_uv: [[100.0, 80.0], [220.0, 160.0]]
+object:
+  kind: thread

@@ -1,0 +1,99 @@
+#!/usr/bin/env python
+"""The object suite: the closed loop (Algorithm 1) on every object, one table per object and one
+summary table, with the same default configuration for all of them.
+
+    python tools/object_suite.py --out suite --seeds 40                 # +experiment=stress
+    python tools/object_suite.py --out suite --protocol paper_protocol  # the paper's protocol
+    python tools/object_suite.py --out suite --tasks key thread -- pipeline.contact=false   # an ablation
+
+Objects (conf/task): gear, block, key, text (tuned on in round 1) and coin, pads, relief, thread,
+grid (new; thread and grid are genuinely ambiguous: straight ridges and a regular pad array).
+Outcomes: success (converged, true error < loop.success_mm), false convergence (converged but off),
+ambiguous / refused (ended with a reason), bound (a step refused at a safety bound), max_iters.
+Runs in-process (no subprocess per run); every run folder is kept under OUT/<task>/<seed>.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections import Counter
+from pathlib import Path
+
+TASKS = ["gear", "block", "key", "text", "coin", "pads", "relief", "thread", "grid"]
+AMBIGUOUS = {"thread", "grid"}  # the contact does not determine the pose
+
+
+def outcome(s: dict) -> str:
+    if s.get("converged"):
+        return "success" if s.get("success") else "false_convergence"
+    st = s.get("status", "error")
+    if st == "refused" and "safety." in str(s.get("reason", s.get("error", ""))):
+        return "bound"
+    return st if st in ("ambiguous", "refused", "max_iters", "interrupted") else "error"
+
+
+def run_one(task: str, seed: int, protocol: str | None, extra: list[str], out: Path) -> dict:
+    from tkc import loop
+    from tkc.errors import TkcError
+    from tkc.eval.commands import compose
+
+    overrides = [f"task={task}", f"seed={seed}", *([f"+experiment={protocol}"] if protocol else []), *extra]
+    cfg = compose("config", overrides)
+    d = out / task / f"{seed:03d}"
+    if d.exists():
+        import shutil
+
+        shutil.rmtree(d)
+    try:
+        s = loop.run(cfg, d, echo=lambda *_: None)
+    except TkcError as e:
+        s = json.loads((d / "summary.json").read_text()) if (d / "summary.json").exists() else {"status": "error", "error": str(e)}
+    return s
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", default="suite")
+    ap.add_argument("--seeds", type=int, default=40)
+    ap.add_argument("--first-seed", type=int, default=0)
+    ap.add_argument("--protocol", default="stress", help="experiment preset (conf/experiment), '' for the defaults")
+    ap.add_argument("--tasks", nargs="+", default=TASKS)
+    ap.add_argument("extra", nargs="*", help="config overrides for every run (after --)")
+    a = ap.parse_args(argv)
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for task in a.tasks:
+        t0 = time.perf_counter()
+        per = []
+        for seed in range(a.first_seed, a.first_seed + a.seeds):
+            s = run_one(task, seed, a.protocol or None, a.extra, out)
+            per.append({"seed": seed, "outcome": outcome(s), "iterations": s.get("iterations"),
+                        "final_error_mm": s.get("final_error_mm"), "reason": s.get("reason", s.get("error", ""))})
+        c = Counter(p["outcome"] for p in per)
+        errs = sorted(p["final_error_mm"] for p in per if p["outcome"] == "success" and p["final_error_mm"] is not None)
+        n = len(per)
+        row = {"task": task, "ambiguous_object": task in AMBIGUOUS, "runs": n, "success_%": round(100 * c["success"] / n, 1),
+               "false_convergence": c["false_convergence"], "ambiguous": c["ambiguous"], "refused": c["refused"],
+               "bound": c["bound"], "max_iters": c["max_iters"], "error": c["error"],
+               "median_final_error_mm": round(errs[len(errs) // 2], 3) if errs else None,
+               "mean_iterations": round(sum(p["iterations"] or 0 for p in per) / n, 2), "wall_s": round(time.perf_counter() - t0, 1)}
+        rows.append(row)
+        lines = [f"# {task} ({a.protocol or 'defaults'}, seeds {a.first_seed}..{a.first_seed + n - 1})", "",
+                 "| seed | outcome | iterations | final error mm | reason |", "|---|---|---|---|---|"]
+        lines += [f"| {p['seed']} | {p['outcome']} | {p['iterations']} | {p['final_error_mm']} | {str(p['reason'])[:160]} |" for p in per]
+        (out / f"{task}.md").write_text("\n".join(lines) + "\n")
+        print(json.dumps(row), flush=True)
+    cols = list(rows[0])
+    table = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    table += ["| " + " | ".join(str(r[k]) for k in cols) + " |" for r in rows]
+    (out / "table.md").write_text("\n".join(table) + "\n")
+    (out / "table.json").write_text(json.dumps(rows, indent=1))
+    print("\n".join(table))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
