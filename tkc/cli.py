@@ -156,12 +156,27 @@ def plugins_cmd(argv: Sequence[str]) -> int:
                     r.status, f"  {r.status.upper()} ({r.check}): {r.message}")
                 bad += r.status in ("broken", "failed")
             print(f"  {p.name:<16} {kind}={p.name:<22} from {p.dist} {p.version}  ({p.value}; config from {src}){status}")
+            opts = options_line(kind, p.name)
+            if opts:
+                print(f"      options: {opts}")
     cmds = registry.commands()
     if cmds:
         print("commands:")
         for name, ep in sorted(cmds.items()):
             print(f"  tkc {name:<12} ({ep.value})")
     return 1 if bad else 0
+
+
+def options_line(kind: str, name: str) -> str | None:
+    """``stride=4 (in [1, 64]) ...``: a plugin's options with defaults and ranges, from its
+    constructor (:func:`tkc.settings.format_options`); None if it cannot be loaded (reported
+    elsewhere: a broken plugin never breaks the listing)."""
+    from tkc.settings import format_options
+
+    try:
+        return format_options(registry.load(kind, name))
+    except Exception:  # noqa: BLE001 - isolation: the plugin's own line says what is wrong
+        return None
 
 
 def warn_problems() -> None:

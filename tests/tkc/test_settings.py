@@ -137,3 +137,10 @@ def test_the_core_yaml_states_the_schemas_defaults():
     for sensor in ("sim", "replay", "gelsight_mini"):
         calib = _yaml(f"sensor/{sensor}.yaml")["calibration"]
         assert _plain(SensorCalibration.from_config(calib)) == _plain(SensorCalibration()), sensor
+
+
+def test_tkc_plugins_shows_each_plugins_options_with_defaults(capsys):
+    assert main(["plugins"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    i = next(i for i, line in enumerate(out) if line.strip().startswith("sift "))
+    assert out[i + 1].strip() == "options: bin_size=6 (in [1, 32]) stride=4 (in [1, 64]) blur_sigma=1.0 (>= 0) channels=rgb"
