@@ -222,6 +222,33 @@ def build(kind: str, cfg: Mapping[str, Any], context: BuildContext | None = None
     return obj
 
 
+def fingerprint(kind: str, name: str) -> dict[str, str]:
+    """What identifies a plugin's code: its distribution, version and a hash of the ``.py`` files
+    of the package that holds it (so an edited editable install changes it too). Used in cache
+    keys (:func:`tkc.eval.cache.matches_key`)."""
+    import hashlib
+    import sys
+
+    _check_kind(kind)
+    ep = {e.name: e for e in _entry_points(GROUP_PREFIX + kind)}.get(name)
+    if ep is None:
+        return {"plugin": f"{kind}={name}", "dist": "?", "version": "?", "code": "?"}
+    dist, version = dist_of(ep)
+    h = hashlib.sha1()
+    try:
+        load(kind, name)
+        mod = sys.modules[ep.value.split(":")[0]]
+        top = sys.modules[mod.__name__.split(".")[0]]
+        root = Path(getattr(top, "__file__", None) or mod.__file__).parent
+        for f in sorted(root.rglob("*.py"))[:500]:
+            h.update(str(f.relative_to(root)).encode())
+            h.update(f.read_bytes())
+        code = h.hexdigest()[:16]
+    except Exception:  # not importable / no files: the version still counts
+        code = "?"
+    return {"plugin": f"{kind}={name}", "dist": dist, "version": version, "code": code}
+
+
 def cfg_repr(cfg: Mapping[str, Any]) -> str:
     return "{" + ", ".join(f"{k}={v!r}" for k, v in cfg.items() if k != "context") + "}"
 

@@ -5,6 +5,7 @@ other plugins, ``tkc plugins`` or ``tkc run task=gear``."""
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 import pytest
@@ -144,3 +145,24 @@ def test_a_plugin_may_have_its_own_name_option():
     assert isinstance(s, GelSightMini) and s.camera_name == "GelSight Mini R0B 2B2T-VWXR" and s.name == "gelsight_mini"
     with pytest.raises(ConfigError, match="has no option 'name_'"):
         registry.build("solver", {"name": "rigid", "name_": "x"})
+
+
+def test_matches_cache_key_follows_the_plugins_version_and_code(tmp_path, monkeypatch):
+    """Reinstalling a changed plugin (new version, or edited code in an editable install) is a
+    cache miss, not a stale [cache hit]."""
+    from tkc.eval.cache import matches_key
+
+    def key(site_name: str, version: str, body: str) -> str:
+        site = tmp_path / site_name
+        fake_dist(site, "my-desc", {"tkc.descriptor": {"mine": "my_desc.d:D"}},
+                  {"my_desc/__init__.py": "", "my_desc/d.py": body}, version=version)
+        with monkeypatch.context() as m:
+            m.syspath_prepend(str(site))
+            for mod in ("my_desc", "my_desc.d"):  # each install is seen by a fresh process
+                m.delitem(sys.modules, mod, raising=False)
+            return matches_key("data", {"name": "mine", "stride": 4}, {"name": "argmax", "mutual": True}, [[1, 2]])
+
+    base = key("a", "0.1.0", "class D:\n    pass\n")
+    assert key("b", "0.1.0", "class D:\n    pass\n") == base  # same dist, version and code: same key
+    assert key("c", "0.2.0", "class D:\n    pass\n") != base  # a new version
+    assert key("d", "0.1.0", "class D:\n    x = 1\n") != base  # edited code, same version

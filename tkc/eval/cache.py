@@ -17,7 +17,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-CACHE_VERSION = 1
+CACHE_VERSION = 2  # 2: keys include the plugins' distributions, versions and code
 PREDICTION_COLUMNS = ("trial", "image", "true_x_mm", "true_z_mm", "true_theta_deg", "x_mm", "z_mm", "theta_deg",
                       "error_mm", "error_deg", "visible", "residual_mm", "used", "confident", "coarse", "min_score", "scores",
                       "current_uv")
@@ -25,9 +25,16 @@ PREDICTION_COLUMNS = ("trial", "image", "true_x_mm", "true_z_mm", "true_theta_de
 
 def matches_key(dataset_fingerprint: str, descriptor: Mapping[str, Any], correspondence: Mapping[str, Any],
                 keypoints_uv: np.ndarray) -> str:
-    """Cache key of one matching configuration on one dataset."""
+    """Cache key of one matching configuration on one dataset: the dataset, the resolved configs of
+    the stages whose output is cached (descriptor with its preprocessing, correspondence), the
+    keypoints, and each of those plugins' distribution, version and code hash
+    (:func:`tkc.registry.fingerprint`) -- reinstalling a changed plugin is a cache miss."""
+    from tkc import registry
+
+    plugins = [registry.fingerprint(kind, str(node.get("name"))) for kind, node in
+               (("descriptor", descriptor), ("correspondence", correspondence)) if node.get("name")]
     blob = json.dumps({"v": CACHE_VERSION, "data": dataset_fingerprint, "descriptor": dict(descriptor),
-                       "correspondence": dict(correspondence),
+                       "correspondence": dict(correspondence), "plugins": plugins,
                        "keypoints": np.round(np.asarray(keypoints_uv, dtype=np.float64), 3).tolist()},
                       sort_keys=True, default=str)
     return hashlib.sha1(blob.encode()).hexdigest()[:20]
