@@ -90,3 +90,15 @@ def test_loaded_demo_keeps_its_keypoints_unless_replaced(tmp_path, tkc_cli):
     p = tkc_cli(["run", "task=gear", f"task.demo={demo}", "+task.demo_keypoints_uv=[[10,10],[400,10]]",
                  "hydra.run.dir=out"], cwd=tmp_path)
     assert p.returncode == 2 and "task.demo_keypoints_uv [[400.0, 10.0]] lie outside" in p.stderr
+
+
+@pytest.mark.slow
+def test_in_process_sweep_with_a_failed_job_exits_1_after_its_table(tmp_path, tkc_cli):
+    # no module global carries the failure: the sweep callback reads the jobs' summaries back
+    p = tkc_cli(["run", "-m", "task=block", "loop.max_iters=1", "descriptor.stride=4,abc", "hydra.sweep.dir=sweep"],
+                cwd=tmp_path)
+    assert p.returncode == 1, p.stderr
+    assert "1 job(s) of the sweep failed: 1: " in p.stderr and "Traceback" not in p.stderr
+    assert (tmp_path / "sweep" / "results.csv").is_file()
+    rows = list(csv.DictReader((tmp_path / "sweep" / "results.csv").open()))
+    assert len(rows) == 2
