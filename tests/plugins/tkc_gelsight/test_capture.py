@@ -12,6 +12,14 @@ from tkc.demo import write_image
 from .conftest import fake_tree, frame_index, make_frame
 
 
+def wait_until(condition, what: str, timeout_s: float = 10.0) -> None:
+    """Wait for a state of the reader (not for a fixed time: a loaded machine only takes longer)."""
+    end = time.monotonic() + timeout_s
+    while not condition():
+        assert time.monotonic() < end, f"timed out waiting until {what}"
+        time.sleep(0.01)
+
+
 def test_capture_delivers_cropped_rgb_after_warmup(avi):
     path = avi(40)
     with GelSightMini(device=str(path), warmup_frames=5, frame_timeout_s=1.0) as s:
@@ -28,7 +36,8 @@ def test_capture_serves_the_newest_frame_not_a_stale_buffered_one(avi):
     path = avi(28)  # 25 fps file played at its own rate, like a live camera
     with GelSightMini(device=str(path), warmup_frames=0, frame_timeout_s=1.0) as s:
         first = frame_index(s.capture())
-        time.sleep(0.4)  # ~10 frames arrive meanwhile
+        read = s._reader.frames_read
+        wait_until(lambda: s._reader.frames_read >= read + 10, "10 more frames arrived")
         later = frame_index(s.capture())
         assert later - first >= 6, (first, later)  # skipped the buffered ones
 
@@ -36,7 +45,7 @@ def test_capture_serves_the_newest_frame_not_a_stale_buffered_one(avi):
 def test_frozen_stream_reconnects_once(avi):
     path = avi(12)
     with GelSightMini(device=str(path), warmup_frames=0, frame_timeout_s=0.5) as s:
-        time.sleep(0.7)  # the file (12 frames, 0.5 s) ends: the stream is "frozen"
+        wait_until(lambda: s._reader.read_failures > 0, "the file ended")  # the stream is "frozen"
         s.capture()  # newest frame already consumed? wait for a new one -> reconnect
         img = s.capture()
         assert s.reconnects == 1
@@ -48,7 +57,7 @@ def test_unplugged_sensor_fails_with_a_clear_sentence(avi):
     s = GelSightMini(device=str(path), warmup_frames=0, frame_timeout_s=0.4)
     s.connect()
     try:
-        time.sleep(0.5)
+        wait_until(lambda: s._reader.read_failures > 0, "the file ended")
         path.unlink()  # unplugged: reopening fails too
         with pytest.raises(HardwareError, match="frozen or unplugged.*replug"):
             for _ in range(3):
@@ -122,7 +131,7 @@ def test_found_by_name_then_replugged_under_a_new_node(avi, tmp_path):
         (sys_root / "video9" / "name").write_text("GelSight Mini R0B 28DJ-3ENE\n")
         (sys_root / "video9" / "index").write_text("0\n")
         shutil.copy(avi(10), dev / "video9")
-        time.sleep(0.5)  # the 10-frame file has run out: no new frames
+        wait_until(lambda: s._reader.read_failures > 0, "the 10-frame file ran out")  # no new frames
         for _ in range(3):
             img = s.capture()
         assert s.reconnects == 1 and s._source == str(dev / "video9")
