@@ -1,4 +1,4 @@
 """tkc_rerun: streams runs and offline evaluations to the rerun viewer (``viz=rerun``).
 
-Needs the optional extra: ``pip install "tkc[viz]"`` (PyPI ``rerun-sdk``).
+Needs the optional extra: ``pip install ".[viz]"`` (in the tkc repository) (PyPI ``rerun-sdk``).
 """

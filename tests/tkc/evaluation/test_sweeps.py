@@ -65,7 +65,7 @@ def installed(module: str) -> bool:
 
 
 @pytest.mark.skipif(not installed("hydra_plugins.hydra_joblib_launcher"),
-                    reason="hydra-joblib-launcher is not installed: pip install 'tkc[sweeps]'")
+                    reason="hydra-joblib-launcher is not installed: pip install '.[sweeps]'")
 def test_joblib_launcher_2x2(tmp_path, tiny):
     r = run_tkc(["eval", "-m", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", f"dataset={tiny}",
                  f"eval.cache_dir={tmp_path / 'c'}", *SWEEP, f"hydra.sweep.dir={tmp_path / 'sweep'}"], cwd=tmp_path)
@@ -83,7 +83,7 @@ def _ray_python() -> str | None:
 
 
 @pytest.mark.skipif(_ray_python() is None,
-                    reason="hydra-ray-launcher is not installed: pip install 'tkc[ray]' (or set TKC_RAY_PYTHON)")
+                    reason="hydra-ray-launcher is not installed: pip install '.[ray]' (or set TKC_RAY_PYTHON)")
 def test_ray_launcher_on_loopback_2x2(tmp_path, tiny):
     cmd = [_ray_python(), "-m", "tkc.cli", "eval", "-m", "hydra/launcher=ray",
            "+hydra.launcher.ray.init.num_cpus=2", "+hydra.launcher.ray.init._node_ip_address=127.0.0.1",
@@ -102,7 +102,7 @@ def test_ray_launcher_on_loopback_2x2(tmp_path, tiny):
 
 
 @pytest.mark.skipif(not installed("hydra_plugins.hydra_joblib_launcher"),
-                    reason="hydra-joblib-launcher is not installed: pip install 'tkc[sweeps]'")
+                    reason="hydra-joblib-launcher is not installed: pip install '.[sweeps]'")
 def test_joblib_sweep_with_a_failed_job_exits_non_zero(tmp_path, tiny):
     # the job fails in a joblib worker process; the sweep still finishes its table and says so
     r = run_tkc(["eval", "-m", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", f"dataset={tiny}",
