@@ -33,3 +33,20 @@ def test_the_paper_preset_runs(tmp_path, capsys):
     assert "solver=two_point" in out.splitlines()[0]
     s = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert s["iterations"] >= 1 and s["choices"]["solver"] == "two_point"
+
+
+def _options(group: str) -> list[str]:
+    from importlib import resources
+
+    return sorted(f.name[:-5] for f in (resources.files("tkc.conf") / group).iterdir() if f.name.endswith(".yaml"))
+
+
+@pytest.mark.parametrize("task", _options("task"))
+def test_every_task_passes_the_schema(task):
+    s = settings.validate(compose([f"task={task}"]))
+    assert s.task.name == task and s.task.keypoints_uv and len(s.task.keypoints_uv[0]) == 2
+
+
+@pytest.mark.parametrize("experiment", _options("experiment"))
+def test_every_experiment_preset_passes_the_schema(experiment):
+    settings.validate(compose([f"+experiment={experiment}"]))

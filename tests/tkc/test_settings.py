@@ -130,10 +130,16 @@ def test_every_builtin_option_yaml_states_its_constructors_defaults(kind):
 
 
 def test_the_core_yaml_states_the_schemas_defaults():
-    cfg, ev = _yaml("config.yaml"), _yaml("eval.yaml")
-    for node, schema in (("loop", settings.LoopConfig), ("safety", settings.SafetyConfig)):
-        assert _plain(cfg[node]) == _plain(schema()), node
-    assert _plain(ev["eval"]) == _plain(settings.EvalConfig())
+    import importlib
+
+    for m in settings.SCHEMA_MODULES:
+        importlib.import_module(m)
+    stated = {**_yaml("config.yaml"), **_yaml("eval.yaml")}
+    nodes = [n for n in settings.NODE_SCHEMAS if n != "task"]
+    assert {"loop", "safety", "eval"} <= set(nodes)
+    for node in nodes:
+        schema = settings.NODE_SCHEMAS[node]
+        assert _plain(stated[node]) == _plain(schema()), f"{node}: the YAML and {schema.__name__} disagree"
     for sensor in ("sim", "replay", "gelsight_mini"):
         calib = _yaml(f"sensor/{sensor}.yaml")["calibration"]
         assert _plain(SensorCalibration.from_config(calib)) == _plain(SensorCalibration()), sensor
