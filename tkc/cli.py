@@ -41,7 +41,7 @@ def hydra_app(config_name: str, task: Callable[[Any], Any], argv: Sequence[str],
     from hydra.types import RunMode
 
     from tkc.config import register_plugin_configs
-    from tkc.jobguard import guard_job, hydra_errors
+    from tkc.jobguard import guard_job, hydra_argv, hydra_errors
 
     register_plugin_configs()
 
@@ -60,8 +60,8 @@ def hydra_app(config_name: str, task: Callable[[Any], Any], argv: Sequence[str],
             raise SystemExit(e.exit_code)
 
     old = sys.argv
-    sys.argv = [prog, *argv]
     try:
+        sys.argv = [prog, *hydra_argv(list(argv), prog)]  # flags among the overrides; one-sentence argparse errors
         with hydra_errors(list(argv), config_name):  # Hydra's errors (unknown option/key, unwritable run dir) as one sentence
             _app()
     except SystemExit as e:

@@ -181,3 +181,25 @@ def hydra_errors(argv: list[str] | None = None, config_name: str = "config") -> 
                           f"({describe_exception(e)}); check the overrides") from None
     finally:
         hydra_utils.run_and_report = saved
+
+
+def hydra_argv(argv: list[str], prog: str = "tkc run") -> list[str]:
+    """``argv`` as Hydra's own parser reads it: flags anywhere among the overrides (``tkc eval
+    dataset=D -m solver=a,b``) are moved in front of them; an argument Hydra's parser rejects is
+    one ConfigError sentence instead of argparse's usage block."""
+    from hydra._internal.utils import get_args_parser
+
+    def fail(message: str) -> None:
+        raise ConfigError(f"{prog}: {message}; see '{prog} --help'")
+
+    parser = get_args_parser()
+    parser.error = fail  # type: ignore[method-assign]
+    try:
+        parser.parse_args(list(argv))
+        return list(argv)
+    except ConfigError:
+        ns = parser.parse_intermixed_args(list(argv))  # raises the ConfigError if this fails too
+    rest, overrides = list(argv), list(ns.overrides or [])
+    for o in overrides:
+        rest.remove(o)
+    return [*rest, *overrides]

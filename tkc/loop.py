@@ -95,6 +95,10 @@ def run(cfg: Mapping[str, Any], run_dir: str | Path, extra: Mapping[str, Any] | 
             raise ConfigError(f"seed must be an integer, got {cfg.get('seed')!r}") from None
         context = registry.BuildContext(task=cfg["task"], seed=seed, run_dir=Path(run_dir),
                                         calibration=calib)
+        if seed < 0:
+            raise ConfigError(f"seed must be an integer >= 0, got {seed}")
+        if cfg["task"].get("demo"):  # a broken demonstration file fails before any device is built or connected
+            Demonstration.load(cfg["task"]["demo"])
         registry.seed_everything(context.seed)
         pipeline = build_pipeline(cfg, context)
         sensor, robot = build_rig(cfg, context)

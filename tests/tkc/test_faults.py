@@ -1,0 +1,750 @@
+"""Fault injection: a matrix of bad inputs and faults over the commands (images, keypoints,
+demonstrations, datasets, overrides, paths, signals).
+
+Every case runs the command in-process (``tkc.cli.main``) and asserts the exit code, exactly one
+line on stderr (``tkc: error: ...``, no traceback), the status and reason in ``summary.json``
+where a run folder exists, and that every file left behind in the output folders parses.
+"""
+from __future__ import annotations
+
+import contextlib
+import csv
+import io
+import json
+import os
+import shutil
+import signal
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+import yaml
+
+from tkc.cli import main
+
+# ---- helpers ----------------------------------------------------------------------------------
+
+
+def tkc(args, capsys=None):
+    """``tkc ARGS`` in-process: ``(exit code, stdout, stderr)``."""
+    if capsys is not None:
+        capsys.readouterr()
+        rc = main([str(a) for a in args])
+        cap = capsys.readouterr()
+        return rc, cap.out, cap.err
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        rc = main([str(a) for a in args])
+    return rc, out.getvalue(), err.getvalue()
+
+
+def one_error_line(err: str) -> str:
+    """The single ``tkc: error:`` line of ``err`` (fails if there are more lines or a traceback)."""
+    lines = [s for s in err.splitlines() if s.strip()]
+    assert "Traceback" not in err, err
+    assert len(lines) == 1, f"expected one line on stderr, got {len(lines)}:\n{err}"
+    assert lines[0].startswith("tkc: error: "), lines[0]
+    msg = lines[0][len("tkc: error: "):]
+    assert msg and "\n" not in msg
+    return msg
+
+
+def assert_files_parse(root: Path) -> int:
+    """Every file below ``root`` parses by its kind (JSON, JSON lines, CSV, YAML, PNG); returns the count."""
+    n = 0
+    for p in Path(root).rglob("*"):
+        if not p.is_file():
+            continue
+        n += 1
+        s = p.suffix.lower()
+        if p.name.endswith(".tmp") or ".tmp." in p.name:
+            raise AssertionError(f"a temporary file was left behind: {p}")
+        if s == ".json":
+            json.loads(p.read_text())
+        elif s == ".jsonl":
+            for line in p.read_text().splitlines():
+                json.loads(line)
+        elif s == ".csv":
+            rows = list(csv.reader(p.open(newline="")))
+            assert rows and all(len(r) == len(rows[0]) for r in rows), p
+        elif s == ".yaml":
+            yaml.safe_load(p.read_text())
+        elif s == ".png":
+            assert cv2.imread(str(p), cv2.IMREAD_UNCHANGED) is not None, p
+        elif s == ".npz":
+            with np.load(p) as z:
+                list(z.files)
+    return n
+
+
+def summary(run_dir: Path) -> dict:
+    return json.loads((run_dir / "summary.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def base(tmp_path_factory):
+    """A good run folder (its demo/ is a good demonstration) and a good 3-trial dataset."""
+    root = tmp_path_factory.mktemp("faults")
+    rc, out, err = tkc(["run", "task=gear", "loop.max_iters=1", f"hydra.run.dir={root / 'good'}"])
+    assert rc == 0, err
+    rc, out, err = tkc(["dataset", root / "ds", "-n", "3", "--progress", "false"])
+    assert rc == 0, err
+    return root
+
+
+@pytest.fixture
+def demo(base, tmp_path):
+    """A fresh copy of the good demonstration folder (inputs live under tmp_path/in)."""
+    d = tmp_path / "in" / "demo"
+    shutil.copytree(base / "good" / "demo", d)
+    return d
+
+
+@pytest.fixture
+def dataset(base, tmp_path):
+    d = tmp_path / "in" / "ds"
+    shutil.copytree(base / "ds", d)
+    return d
+
+
+def _edit_json(path: Path, fn):
+    meta = json.loads(path.read_text())
+    new = fn(meta)
+    path.write_text(json.dumps(meta if new is None else new))
+
+
+def _set(key, value):
+    def fn(m):
+        m[key] = value
+    return fn
+
+
+def _del(key):
+    def fn(m):
+        m.pop(key, None)
+    return fn
+
+
+# ---- demonstrations (tkc run task.demo=BAD) ---------------------------------------------------
+
+DEMO_FIELDS = [
+    ("gripper_width_mm", "wide", "gripper_width_mm"),
+    ("gripper_width_mm", None, "gripper_width_mm"),
+    ("gripper_width_mm", True, "gripper_width_mm"),
+    ("gripper_width_mm", [], "gripper_width_mm"),
+    ("gripper_width_mm", {}, "gripper_width_mm"),
+    ("gripper_width_mm", -1, "gripper_width_mm"),
+    ("gripper_width_mm", float("inf"), "gripper_width_mm"),
+    ("calibration", "oops", "calibration"),
+    ("calibration", 5, "calibration"),
+    ("calibration", [], "calibration"),
+    ("calibration", True, "calibration"),
+    ("calibration", {"mm_per_px": "x"}, "mm_per_px"),
+    ("calibration", {"mm_per_px": -1}, "mm_per_px"),
+    ("calibration", {"mm_per_px": [0.06]}, "mm_per_px"),
+    ("calibration", {"center_px": [1]}, "center_px"),
+    ("calibration", {"center_px": "mid"}, "center_px"),
+    ("calibration", {"axes": [[1, 0]]}, "axes"),
+    ("calibration", {"axes": "xy"}, "axes"),
+    ("calibration", {"image_size": [0, 5]}, "image_size"),
+    ("calibration", {"image_size": [240.5, 320]}, "image_size"),
+    ("calibration", {"nosuch": 1}, "nosuch"),
+    ("image", 5, "image"),
+    ("image", None, "image"),
+    ("image", "", "image"),
+    ("image", True, "image"),
+    ("image", [], "image"),
+    ("image", "missing.png", "does not exist"),
+    ("background", True, "background"),
+    ("background", 5, "background"),
+    ("background", [], "background"),
+    ("background", "missing.png", "does not exist"),
+    ("version", "1", "version"),
+    ("version", 0, "version"),
+    ("version", -1, "version"),
+    ("version", 1.5, "version"),
+    ("version", True, "version"),
+    ("version", None, "version"),
+    ("version", 2, "newer"),
+    ("format", "other", "not a tkc demonstration"),
+    ("format", 5, "not a tkc demonstration"),
+    ("keypoints_uv", [], "keypoints_uv"),
+    ("keypoints_uv", "x", "keypoints_uv"),
+    ("keypoints_uv", None, "keypoints_uv"),
+    ("keypoints_uv", [[1]], "keypoints_uv"),
+    ("keypoints_uv", [[1, 2, 3]], "keypoints_uv"),
+    ("keypoints_uv", [["a", "b"]], "keypoints_uv"),
+    ("keypoints_uv", [[1, 2], [3]], "keypoints_uv"),
+    ("keypoints_uv", [[True, 2]], "keypoints_uv"),
+    ("keypoints_uv", [[-5, 10]], "outside"),
+    ("keypoints_uv", [[1000, 10]], "outside"),
+    ("task", 5, "task"),
+    ("source", [], "source"),
+    ("created", {}, "created"),
+]
+
+
+@pytest.mark.parametrize("key,value,expected", DEMO_FIELDS, ids=[f"{k}={v!r}" for k, v, _ in DEMO_FIELDS])
+def test_demo_field_of_wrong_type_or_range(tmp_path, capsys, demo, key, value, expected):
+    _edit_json(demo / "demo.json", _set(key, value))
+    _run_bad_demo(tmp_path, capsys, demo, expected)
+
+
+DEMO_FILES = [
+    ("missing version", lambda d: _edit_json(d / "demo.json", _del("version")), "version"),
+    ("missing format", lambda d: _edit_json(d / "demo.json", _del("format")), "not a tkc demonstration"),
+    ("missing keypoints", lambda d: _edit_json(d / "demo.json", _del("keypoints_uv")), "keypoints_uv"),
+    ("missing width", lambda d: _edit_json(d / "demo.json", _del("gripper_width_mm")), "gripper_width_mm"),
+    ("top-level list", lambda d: (d / "demo.json").write_text("[1, 2]"), "not a JSON object"),
+    ("top-level string", lambda d: (d / "demo.json").write_text('"demo"'), "not a JSON object"),
+    ("top-level number", lambda d: (d / "demo.json").write_text("3"), "not a JSON object"),
+    ("top-level null", lambda d: (d / "demo.json").write_text("null"), "not a JSON object"),
+    ("truncated JSON", lambda d: (d / "demo.json").write_text('{"format": "tkc-demo", '), "not valid JSON"),
+    ("empty JSON", lambda d: (d / "demo.json").write_text(""), "not valid JSON"),
+    ("binary JSON", lambda d: (d / "demo.json").write_bytes(b"\xff\xfe\x00\x01"), "not valid JSON"),
+    ("no demo.json", lambda d: (d / "demo.json").unlink(), "no demonstration"),
+    ("corrupt goal.png", lambda d: (d / "goal.png").write_bytes(b"not a png"), "could not be read"),
+    ("empty goal.png", lambda d: (d / "goal.png").write_bytes(b""), "could not be read"),
+    ("truncated goal.png", lambda d: (d / "goal.png").write_bytes((d / "goal.png").read_bytes()[:200]),
+     "could not be read"),
+    ("goal.png is a folder", lambda d: ((d / "goal.png").unlink(), (d / "goal.png").mkdir()), "does not exist"),
+    ("background of another size", lambda d: cv2.imwrite(str(d / "background.png"), np.zeros((10, 10, 3), np.uint8)),
+     "background frame"),
+    ("corrupt background.png", lambda d: (d / "background.png").write_bytes(b"\x89PNG\r\n\x1a\nxx"),
+     "could not be read"),
+]
+
+
+@pytest.mark.parametrize("damage,expected", [c[1:] for c in DEMO_FILES], ids=[c[0] for c in DEMO_FILES])
+def test_demo_file_damaged(tmp_path, capsys, demo, damage, expected):
+    damage(demo)
+    _run_bad_demo(tmp_path, capsys, demo, expected)
+
+
+@pytest.mark.parametrize("where", ["nonexistent", "file"])
+def test_demo_path_that_is_no_demonstration(tmp_path, capsys, where):
+    p = tmp_path / "in" / "x"
+    if where == "file":
+        p.parent.mkdir(parents=True)
+        p.write_text("hello")
+    _run_bad_demo(tmp_path, capsys, p, "no demonstration")
+
+
+def _run_bad_demo(tmp_path, capsys, demo_path, expected):
+    run = tmp_path / "out" / "run"
+    rc, out, err = tkc(["run", f"task.demo={demo_path}", f"hydra.run.dir={run}"], capsys)
+    assert rc == 2, err
+    msg = one_error_line(err)
+    assert expected in msg, msg
+    s = summary(run)
+    assert s["status"] == "error" and s["error"] == msg and s["success"] is False
+    assert not (run / "iterations.jsonl").exists()  # refused before the loop started
+    assert_files_parse(tmp_path / "out")
+
+
+# ---- overrides (tkc run / tkc eval, single runs and sweeps) -------------------------------------
+
+OVERRIDES = [
+    (["task=nonexistent"], "the options are"),
+    (["task=3"], "the options are"),
+    (["task=[1,2]"], "the options are"),
+    (["descriptor=null"], "the options are"),
+    (["descriptor=nosuch"], "the options are"),
+    (["solver=nosuch"], "the options are"),
+    (["correspondence=nosuch"], "the options are"),
+    (["sensor=nosuch"], "the options are"),
+    (["robot=nosuch"], "the options are"),
+    (["+experiment=nosuch"], "the options are"),
+    (["=3"], "has no key"),
+    (["loop.nosuch=1"], "loop.nosuch is not a config key"),
+    (["nosuch=1"], "nosuch is not a config key"),
+    (["safety.nosuch.deeper=1"], "not a config key"),
+    (["seed=[1"], "override"),
+    (["task.keypoints_uv=[[1,2]"], "override"),
+    (["seed=abc"], "seed"),
+    (["seed=-1"], "seed"),
+    (["loop.tau_mm=abc"], "tau_mm"),
+    (["loop.max_iters=abc"], "max_iters"),
+    (["-m", "task=gear,nonexistent"], "the options are"),
+    (["-m", "descriptor=sift,nosuch"], "the options are"),
+    (["-m", "loop.nosuch=1,2"], "loop.nosuch is not a config key"),
+    (["-m", "task=gear,3"], "the options are"),
+    (["--cfg", "job", "-m"], "Only one of"),
+]
+
+
+@pytest.mark.parametrize("overrides,expected", OVERRIDES, ids=[" ".join(o) for o, _ in OVERRIDES])
+def test_bad_override(tmp_path, capsys, overrides, expected):
+    out = tmp_path / "out"
+    rc, _, err = tkc(["run", *overrides, f"hydra.run.dir={out / 'run'}", f"hydra.sweep.dir={out / 'sweep'}"], capsys)
+    assert rc == 2, err
+    msg = one_error_line(err)
+    assert expected in msg, msg
+    if "-m" in overrides:  # nothing ran: no job folder
+        assert not list(out.glob("sweep/*/summary.json"))
+    if (out / "run" / "summary.json").exists():
+        s = summary(out / "run")
+        assert s["status"] == "error" and s["error"] == msg
+    assert_files_parse(out) if out.exists() else None
+
+
+EVAL_OVERRIDES = [
+    (["dataset.nosuch=1"], None),
+    (["descriptor=nosuch"], "the options are"),
+    (["eval.nosuch=1"], "not a config key"),
+    (["task=3"], "the options are"),
+    (["-m", "solver=ransac,nosuch"], "the options are"),
+]
+
+
+@pytest.mark.parametrize("overrides,expected", EVAL_OVERRIDES, ids=[" ".join(o) for o, _ in EVAL_OVERRIDES])
+def test_bad_eval_override(tmp_path, capsys, dataset, overrides, expected):
+    out = tmp_path / "out"
+    rc, _, err = tkc(["eval", f"dataset={dataset}", *overrides, f"hydra.run.dir={out / 'run'}",
+                      f"hydra.sweep.dir={out / 'sweep'}"], capsys)
+    assert rc == 2, err
+    msg = one_error_line(err)
+    assert expected is None or expected in msg, msg
+    assert_files_parse(out) if out.exists() else None
+
+
+# ---- output paths ---------------------------------------------------------------------------------
+
+def test_run_dir_in_proc(tmp_path, capsys):
+    rc, _, err = tkc(["run", "hydra.run.dir=/proc/tkc-no-such/run"], capsys)
+    assert rc == 2 and "cannot write" in one_error_line(err)
+
+
+def test_run_dir_below_a_regular_file(tmp_path, capsys):
+    (tmp_path / "f").write_text("x")
+    rc, _, err = tkc(["run", f"hydra.run.dir={tmp_path / 'f' / 'run'}"], capsys)
+    assert rc == 2 and "cannot write" in one_error_line(err)
+    assert (tmp_path / "f").read_text() == "x"
+
+
+def test_sweep_dir_below_a_regular_file(tmp_path, capsys):
+    (tmp_path / "f").write_text("x")
+    rc, _, err = tkc(["run", "-m", "seed=0,1", f"hydra.sweep.dir={tmp_path / 'f' / 'sw'}"], capsys)
+    assert rc == 2 and "cannot write" in one_error_line(err)
+
+
+def test_rerun_into_a_run_folder_is_refused_and_keeps_the_first_run(tmp_path, capsys, base):
+    run = tmp_path / "out" / "run"
+    shutil.copytree(base / "good", run)
+    before = {p.name: p.read_bytes() for p in run.iterdir() if p.is_file()}
+    rc, out, err = tkc(["run", "loop.max_iters=2", f"hydra.run.dir={run}"], capsys)
+    assert rc == 2
+    assert "already holds a run" in one_error_line(err)
+    after = {p.name: p.read_bytes() for p in run.iterdir() if p.is_file() and p.name in before}
+    assert after == before  # records, summary and config of the first run untouched
+    assert_files_parse(run)
+
+
+def test_unexpected_exception_is_status_error_with_error_txt(tmp_path, capsys):
+    run = tmp_path / "out" / "run"
+    run.mkdir(parents=True)
+    (run / "images").write_text("a file where the images folder goes")
+    rc, _, err = tkc(["run", "loop.max_iters=1", f"hydra.run.dir={run}"], capsys)
+    assert rc == 1
+    msg = one_error_line(err)
+    assert "FileExistsError" in msg and "error.txt" in msg
+    s = summary(run)
+    assert s["status"] == "error" and s["error"] == msg and s["error_type"] == "FileExistsError"
+    tb = (run / "error.txt").read_text()
+    assert tb.startswith("Traceback") and "FileExistsError" in tb
+
+
+def test_match_out_paths(tmp_path, capsys, base):
+    g, c = base / "good" / "demo" / "goal.png", base / "good" / "images" / "iter_000.png"
+    (tmp_path / "f").write_text("x")
+    (tmp_path / "d").mkdir()
+    for out, expected in [(tmp_path / "d", "is a folder"), (tmp_path / "f" / "m.png", "is a file, not a folder"),
+                          ("/proc/tkc-no-such/m.png", "not writable"), (tmp_path / "m.txt", "image extension")]:
+        rc, so, err = tkc(["match", g, c, "-k", "79,61", "240,61", "--out", out], capsys)
+        assert rc == 2 and expected in one_error_line(err), (out, err)
+        assert so == ""
+
+
+@pytest.mark.parametrize("args,expected", [
+    (["--out", "{f}/rep"], "is a file"),
+    (["--out", "/proc/tkc-no-such"], "not writable"),
+    (["{nodir}"], "is not a folder"),
+    (["{empty}"], "no job folders"),
+    (["--gross-mm", "-1"], "--gross-mm"),
+    (["--gross-mm", "0"], "--gross-mm"),
+    (["--gross-mm", "abc"], "--gross-mm"),
+    (["--gross-mm", "nan"], "--gross-mm"),
+    (["--nosuch"], "unrecognized arguments"),
+], ids=["out-below-file", "out-proc", "no-dir", "empty-dir", "gross-neg", "gross-0", "gross-abc", "gross-nan", "unknown"])
+def test_report_arguments(tmp_path, capsys, base, args, expected):
+    (tmp_path / "f").write_text("x")
+    (tmp_path / "empty").mkdir()
+    sweep = tmp_path / "sweep"
+    shutil.copytree(base / "good", sweep / "0")
+    args = [a.format(f=tmp_path / "f", nodir=tmp_path / "nodir", empty=tmp_path / "empty") for a in args]
+    dirs = [] if any(str(tmp_path) in a and "--out" not in args for a in args) else [sweep]
+    rc, out, err = tkc(["report", *dirs, *args], capsys)
+    assert rc == 2 and expected in one_error_line(err), err
+
+
+def test_report_names_every_job_it_leaves_out(tmp_path, capsys, base):
+    sweep = tmp_path / "sweep"
+    shutil.copytree(base / "good", sweep / "0")
+    (sweep / "1").mkdir()
+    (sweep / "1" / "summary.json").write_text('{"status": "conv')
+    (sweep / "2").mkdir()
+    (sweep / "2" / "summary.json").write_text("[1, 2]")
+    rc, out, err = tkc(["report", sweep, "--no-plots"], capsys)
+    assert rc == 0
+    warned = [s for s in err.splitlines() if s.strip()]
+    assert len(warned) == 2 and all("left out" in w for w in warned)
+    assert "1/summary.json" in warned[0] and "not valid JSON" in warned[0]
+    assert "2/summary.json" in warned[1] and "not an object" in warned[1]
+    assert "from 1 jobs" in out
+    assert_files_parse(sweep / "0")
+
+
+@pytest.mark.parametrize("args,expected", [
+    (["{f}/ds"], "is a file"),
+    (["/proc/tkc-no-such/ds"], "not writable"),
+    (["{ds}"], "already holds a dataset"),
+    (["{full}"], "not empty"),
+    (["{new}", "--trials", "0"], "--trials"),
+    (["{new}", "-n", "abc"], "--trials"),
+    (["{new}", "--seed", "-1"], "--seed"),
+    (["{new}", "--range-mm", "-1"], "--range-mm"),
+    (["{new}", "--theta-deg", "nan"], "--theta-deg"),
+    (["{new}", "--progress", "maybe"], "--progress"),
+    (["{new}", "--nosuch"], "unknown option"),
+    (["{new}", "--task", "nosuch"], "the options are"),
+    (["{new}", "loop.nosuch=1"], "not a config key"),
+    (["{new}", "robot=nosuch"], "the options are"),
+], ids=["below-file", "proc", "existing", "non-empty", "trials-0", "trials-abc", "seed-neg", "range-neg",
+        "theta-nan", "progress", "unknown-option", "task", "key", "robot"])
+def test_dataset_arguments(tmp_path, capsys, dataset, args, expected):
+    (tmp_path / "f").write_text("x")
+    (tmp_path / "full").mkdir()
+    (tmp_path / "full" / "x").write_text("x")
+    args = [a.format(f=tmp_path / "f", ds=dataset, full=tmp_path / "full", new=tmp_path / "out" / "new") for a in args]
+    rc, out, err = tkc(["dataset", *args, "--progress", "false"] if "--progress" not in args else ["dataset", *args], capsys)
+    assert rc == 2 and expected in one_error_line(err), err
+    assert (dataset / "dataset.json").is_file()
+    assert_files_parse(dataset)
+
+
+@pytest.mark.parametrize("cache", ["{f}/cache", "/proc/tkc-no-such/cache"], ids=["below-file", "proc"])
+def test_eval_cache_dir_checked_before_work(tmp_path, capsys, dataset, cache):
+    (tmp_path / "f").write_text("x")
+    run = tmp_path / "out" / "run"
+    rc, _, err = tkc(["eval", f"dataset={dataset}", f"eval.cache_dir={cache.format(f=tmp_path / 'f')}",
+                      f"hydra.run.dir={run}"], capsys)
+    msg = one_error_line(err)
+    assert rc == 2 and "eval.cache_dir" in msg
+    s = summary(run)
+    assert s["status"] == "error" and s["error"] == msg
+    assert not (run / "predictions.csv").exists()
+    assert_files_parse(tmp_path / "out")
+
+
+def test_a_failing_cache_write_warns_and_keeps_the_results(tmp_path, capsys, dataset):
+    cache = tmp_path / "out" / "cache"
+    rc, _, err = tkc(["eval", f"dataset={dataset}", f"eval.cache_dir={cache}", f"hydra.run.dir={tmp_path / 'out' / 'a'}"],
+                     capsys)
+    assert rc == 0, err
+    (entry,) = cache.glob("matches-*.npz")
+    entry.unlink()
+    entry.mkdir()  # the entry's name is taken by a folder: the write fails after every trial was computed
+    (entry / "keep").write_text("x")
+    run = tmp_path / "out" / "b"
+    rc, out, err = tkc(["eval", f"dataset={dataset}", f"eval.cache_dir={cache}", f"hydra.run.dir={run}"], capsys)
+    assert rc == 0
+    (line,) = [s for s in err.splitlines() if s.strip()]
+    assert "warning: could not write the matches cache" in line and "results are kept" in line
+    s = summary(run)
+    assert s["status"] == "ok" and s["n"] == 3 and s["cache"] == "write failed"
+    assert (run / "predictions.csv").is_file()
+    shutil.rmtree(entry)
+    assert_files_parse(tmp_path / "out")
+
+
+@pytest.mark.parametrize("args,expected", [
+    (["--real", "/nonexistent"], "--real"),
+    (["--out", "{d}"], "is a folder"),
+    (["--out", "{f}/x.png"], "is a file"),
+    (["--json", "{f}/x.json"], "is a file"),
+    (["--every", "0"], "--every"),
+    (["--every", "abc"], "--every"),
+    (["--ball-radius-mm", "-1"], "--ball-radius-mm"),
+], ids=["real", "out-dir", "out-below-file", "json-below-file", "every-0", "every-abc", "radius"])
+def test_sim_check_arguments(tmp_path, capsys, args, expected):
+    (tmp_path / "f").write_text("x")
+    (tmp_path / "d").mkdir()
+    args = [a.format(f=tmp_path / "f", d=tmp_path / "d") for a in args]
+    rc, out, err = tkc(["sim-check", *args], capsys)
+    assert rc == 2 and expected in one_error_line(err), err
+    assert "picture:" not in out
+
+
+@pytest.mark.parametrize("args,expected", [
+    (["--size", "abc"], "--size"),
+    (["--size", "0x5"], "--size"),
+    (["--size", "240x"], "--size"),
+    (["--repeats", "0"], "--repeats"),
+    (["--threads", "-1"], "--threads"),
+    (["--keypoints", "x"], "--keypoints"),
+    (["--model", "nosuch"], "--model"),
+], ids=["size-abc", "size-0", "size-half", "repeats-0", "threads-neg", "keypoints-x", "model"])
+def test_bench_arguments(capsys, args, expected):
+    rc, out, err = tkc(["bench", *args], capsys)
+    assert rc == 2 and expected in one_error_line(err), err
+
+
+# ---- images and keypoints (tkc match) -----------------------------------------------------------
+
+MATCH = [
+    ("goal missing", ["{x}/none.png", "{cur}", "-k", "79,61", "240,61"], "does not exist"),
+    ("current missing", ["{goal}", "{x}/none.png", "-k", "79,61", "240,61"], "does not exist"),
+    ("goal corrupt", ["{bad}", "{cur}", "-k", "79,61", "240,61"], "could not be read"),
+    ("current corrupt", ["{goal}", "{bad}", "-k", "79,61", "240,61"], "could not be read"),
+    ("current empty", ["{goal}", "{empty}", "-k", "79,61", "240,61"], "could not be read"),
+    ("goal is a folder", ["{x}", "{cur}", "-k", "79,61", "240,61"], "does not exist"),
+    ("keypoint letters", ["{goal}", "{cur}", "-k", "a,b", "240,61"], "must be u,v"),
+    ("keypoint one number", ["{goal}", "{cur}", "-k", "79", "240,61"], "must be u,v"),
+    ("keypoint three numbers", ["{goal}", "{cur}", "-k", "1,2,3", "240,61"], "must be u,v"),
+    ("negative keypoint", ["{goal}", "{cur}", "-k", "-5,61", "240,61"], "outside"),
+    ("keypoint beyond the image", ["{goal}", "{cur}", "-k", "1000,61", "240,61"], "outside"),
+    ("no keypoints", ["{goal}", "{cur}"], "--keypoints"),
+    ("unknown option", ["{goal}", "{cur}", "-k", "79,61", "240,61", "--nosuch"], "unknown option"),
+    ("unknown descriptor", ["{goal}", "{cur}", "-k", "79,61", "240,61", "--descriptor", "nosuch"], "the options are"),
+    ("unknown key", ["{goal}", "{cur}", "-k", "79,61", "240,61", "loop.nosuch=1"], "loop.nosuch"),
+    ("group not a name", ["{goal}", "{cur}", "-k", "79,61", "240,61", "solver=3"], "the options are"),
+    ("bad override syntax", ["{goal}", "{cur}", "-k", "79,61", "240,61", "seed=[1"], "override"),
+    ("current of another size", ["{goal}", "{small}", "-k", "79,61", "240,61"], None),
+]
+
+
+@pytest.mark.parametrize("args,expected", [c[1:] for c in MATCH], ids=[c[0] for c in MATCH])
+def test_match_bad_images_and_keypoints(tmp_path, capsys, base, args, expected):
+    x = tmp_path / "in"
+    x.mkdir()
+    (x / "bad.png").write_bytes(b"\x89PNG\r\n\x1a\n" + b"\x00" * 40)
+    (x / "empty.png").write_bytes(b"")
+    cv2.imwrite(str(x / "small.png"), np.zeros((60, 80, 3), np.uint8))
+    fmt = dict(x=x, goal=base / "good" / "demo" / "goal.png", cur=base / "good" / "images" / "iter_000.png",
+               bad=x / "bad.png", empty=x / "empty.png", small=x / "small.png")
+    out = tmp_path / "out" / "m.png"
+    rc, so, err = tkc(["match", *[a.format(**fmt) for a in args], "--out", out], capsys)
+    msg = one_error_line(err)
+    assert rc == 2, err
+    assert expected is None or expected in msg, msg
+    assert "libpng" not in err
+    assert "++task.pipeline" not in msg  # never an override the user did not type
+    assert not out.exists()
+
+
+def test_match_json_prints_only_json(tmp_path, capsys, base):
+    out = tmp_path / "m.png"
+    rc, so, err = tkc(["match", base / "good" / "demo" / "goal.png", base / "good" / "images" / "iter_000.png",
+                       "-k", "79,61", "240,61", "--json", "--out", out], capsys)
+    assert rc == 0, err
+    rec = json.loads(so)  # the whole of stdout is one JSON document
+    assert rec["figure"] == str(out) and out.is_file()
+
+
+# ---- datasets (tkc eval dataset=BAD) -------------------------------------------------------------
+
+def _csv(text):
+    return lambda d: (d / "trials.csv").write_text(text)
+
+
+HEADER = "trial,image,x_mm,z_mm,theta_deg\n"
+DATASETS = [
+    ("no dataset.json", lambda d: (d / "dataset.json").unlink(), "no dataset"),
+    ("dataset.json list", lambda d: (d / "dataset.json").write_text("[]"), "not a JSON object"),
+    ("dataset.json truncated", lambda d: (d / "dataset.json").write_text('{"format": '), "not valid JSON"),
+    ("dataset.json binary", lambda d: (d / "dataset.json").write_bytes(b"\xff\xfe"), "not valid JSON"),
+    ("format other", lambda d: _edit_json(d / "dataset.json", _set("format", "x")), "not a tkc dataset"),
+    ("version string", lambda d: _edit_json(d / "dataset.json", _set("version", "1")), "version"),
+    ("version 0", lambda d: _edit_json(d / "dataset.json", _set("version", 0)), "version"),
+    ("version newer", lambda d: _edit_json(d / "dataset.json", _set("version", 9)), "newer"),
+    ("version missing", lambda d: _edit_json(d / "dataset.json", _del("version")), "version"),
+    ("task number", lambda d: _edit_json(d / "dataset.json", _set("task", 5)), "task"),
+    ("source unknown", lambda d: _edit_json(d / "dataset.json", _set("source", "moon")), "source"),
+    ("no trials.csv", lambda d: (d / "trials.csv").unlink(), "no trials.csv"),
+    ("trials.csv empty", _csv(""), "lacks column"),
+    ("trials.csv missing column", _csv("trial,image,x_mm\n0,images/000000.png,1\n"), "lacks column"),
+    ("x_mm letters", _csv(HEADER + "0,images/000000.png,abc,1,0\n"), "'x_mm' holds 'abc'"),
+    ("z_mm empty", _csv(HEADER + "0,images/000000.png,1,,0\n"), "'z_mm' is empty"),
+    ("theta nan", _csv(HEADER + "0,images/000000.png,1,1,nan\n"), "finite"),
+    ("x inf", _csv(HEADER + "0,images/000000.png,inf,1,0\n"), "finite"),
+    ("trial fractional", _csv(HEADER + "1.5,images/000000.png,1,1,0\n"), "'trial' holds '1.5'"),
+    ("short row", _csv(HEADER + "0,images/000000.png\n"), "is empty"),
+    ("image missing", _csv(HEADER + "0,images/none.png,1,1,0\n"), "does not exist"),
+    ("image empty", _csv(HEADER + "0,,1,1,0\n"), "'image' is empty"),
+    ("repeated trial", _csv(HEADER + "0,images/000000.png,1,1,0\n0,images/000001.png,1,1,0\n"), "repeats"),
+    ("no trials", _csv(HEADER), "no trials"),
+    ("binary trials.csv", lambda d: (d / "trials.csv").write_bytes(b"\xff\xfe\x00garbage"), "trials.csv"),
+    ("corrupt trial image", lambda d: (d / "images" / "000001.png").write_bytes(b"xx"), "could not be read"),
+    ("trial image of another size",
+     lambda d: cv2.imwrite(str(d / "images" / "000001.png"), np.zeros((10, 10, 3), np.uint8)), "is 10x10x3"),
+    ("demo broken", lambda d: _edit_json(d / "demo" / "demo.json", _set("gripper_width_mm", "wide")),
+     "gripper_width_mm"),
+    ("demo missing", lambda d: shutil.rmtree(d / "demo"), "no demonstration"),
+]
+
+
+@pytest.mark.parametrize("damage,expected", [c[1:] for c in DATASETS], ids=[c[0] for c in DATASETS])
+def test_eval_bad_dataset(tmp_path, capsys, dataset, damage, expected):
+    damage(dataset)
+    run = tmp_path / "out" / "run"
+    rc, _, err = tkc(["eval", f"dataset={dataset}", f"hydra.run.dir={run}"], capsys)
+    assert rc == 2, err
+    msg = one_error_line(err)
+    assert expected in msg, msg
+    s = summary(run)
+    assert s["status"] == "error" and s["error"] == msg
+    assert_files_parse(tmp_path / "out")
+
+
+def test_eval_without_a_dataset(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # no default dataset folder here
+    run = tmp_path / "out" / "run"
+    rc, _, err = tkc(["eval", f"hydra.run.dir={run}"], capsys)
+    assert rc == 2 and "dataset" in one_error_line(err)
+    assert summary(run)["status"] == "error"
+
+
+# ---- commands ------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("args,expected", [
+    (["nosuch"], "unknown command"),
+    (["plugins", "--nosuch"], None),
+], ids=["unknown-command", "plugins-unknown-flag"])
+def test_commands(capsys, args, expected):
+    rc, out, err = tkc(args, capsys)
+    if expected is None:  # tolerated flags: no traceback either way
+        assert "Traceback" not in err
+        return
+    assert rc == 2 and expected in one_error_line(err)
+
+
+# ---- signals and crashes -------------------------------------------------------------------------
+
+class _SigintAt:
+    """Sends the process a real SIGINT at the n-th call of a device method (the hardware boundary)."""
+
+    def __init__(self, monkeypatch, cls, method: str, n: int) -> None:
+        self.calls, self.instances = 0, []
+        orig = getattr(cls, method)
+        probe = self
+
+        def wrapped(obj, *a, **kw):
+            probe.instances.append(obj)
+            probe.calls += 1
+            if probe.calls == n:
+                os.kill(os.getpid(), signal.SIGINT)
+            return orig(obj, *a, **kw)
+
+        monkeypatch.setattr(cls, method, wrapped)
+
+
+def _connected(dev) -> bool:
+    return bool(getattr(dev, "is_connected", getattr(dev, "_connected", False)))
+
+
+@pytest.mark.parametrize("n", [3, 5])
+def test_ctrl_c_during_a_run(tmp_path, capsys, monkeypatch, n):
+    from tkc_sim.robot import SimRobot
+    from tkc_sim.sensor import SimSensor
+
+    sig = _SigintAt(monkeypatch, SimSensor, "capture", n)  # capture 1 and 2: background and goal of the demo
+    moves = _SigintAt(monkeypatch, SimRobot, "move_relative", 10**6)
+    run = tmp_path / "out" / "run"
+    rc, out, err = tkc(["run", "loop.max_iters=6", "loop.tau_mm=0.001", "loop.tau_deg=0.001",
+                        f"hydra.run.dir={run}"], capsys)
+    assert rc == 130
+    msg = one_error_line(err)
+    kept = n - 3
+    assert msg == f"interrupted during iteration {kept}; {kept} record(s) kept in {str(run)!r}"
+    s = summary(run)
+    assert s["status"] == "interrupted" and s["error"] == msg and s["success"] is False
+    log = run / "iterations.jsonl"
+    assert (len(log.read_text().splitlines()) if log.exists() else 0) == kept
+    assert sig.instances and not any(_connected(d) for d in sig.instances)  # sensor released
+    assert all(not _connected(r) for r in moves.instances)  # robot disconnected
+    assert_files_parse(tmp_path / "out")
+
+
+def test_ctrl_c_during_a_move(tmp_path, capsys, monkeypatch):
+    from tkc_sim.robot import SimRobot
+
+    sig = _SigintAt(monkeypatch, SimRobot, "move_relative", 1)
+    run = tmp_path / "out" / "run"
+    rc, out, err = tkc(["run", "loop.max_iters=6", "loop.tau_mm=0.001", "loop.tau_deg=0.001",
+                        f"hydra.run.dir={run}"], capsys)
+    assert rc == 130
+    msg = one_error_line(err)
+    assert msg.startswith("interrupted during iteration 1;")  # the record of the step was written before the move
+    assert summary(run)["status"] == "interrupted"
+    assert sig.instances and not any(_connected(d) for d in sig.instances)
+    assert_files_parse(tmp_path / "out")
+
+
+def test_ctrl_c_during_dataset_generation_leaves_a_valid_dataset(tmp_path, capsys, monkeypatch):
+    from tkc.eval.dataset import read_dataset
+    from tkc_sim.sensor import SimSensor
+
+    _SigintAt(monkeypatch, SimSensor, "capture", 6)
+    out = tmp_path / "out" / "ds"
+    rc, so, err = tkc(["dataset", out, "-n", "50", "--progress", "false"], capsys)
+    assert rc == 130
+    msg = one_error_line(err)
+    ds = read_dataset(out)
+    assert f"after {len(ds)} trial(s)" in msg and len(ds) >= 1
+    assert sorted(p.name for p in (out / "images").iterdir()) == [Path(t.image).name for t in ds.trials]
+    assert_files_parse(out)
+
+
+def test_ctrl_c_during_eval(tmp_path, capsys, monkeypatch, dataset):
+    from tkc.eval import dataset as dataset_mod
+
+    orig = dataset_mod.Dataset.image
+    calls = []
+
+    def image(self, i):
+        calls.append(i)
+        if len(calls) == 2:
+            os.kill(os.getpid(), signal.SIGINT)
+        return orig(self, i)
+
+    monkeypatch.setattr(dataset_mod.Dataset, "image", image)
+    run = tmp_path / "out" / "run"
+    rc, out, err = tkc(["eval", f"dataset={dataset}", f"hydra.run.dir={run}"], capsys)
+    assert rc == 130
+    msg = one_error_line(err)
+    assert msg.startswith("interrupted")
+    s = summary(run)
+    assert s["status"] == "interrupted" and s["error"] == msg
+    assert_files_parse(tmp_path / "out")
+
+
+def test_sweep_with_crashing_jobs_still_writes_its_tables(tmp_path, capsys, demo, base):
+    bad_types = tmp_path / "in" / "bad_types"
+    shutil.copytree(demo, bad_types)
+    _edit_json(bad_types / "demo.json", _set("gripper_width_mm", "wide"))
+    bad_json = tmp_path / "in" / "bad_json"
+    shutil.copytree(demo, bad_json)
+    (bad_json / "demo.json").write_text("{")
+    sweep = tmp_path / "out" / "sweep"
+    rc, out, err = tkc(["run", "-m", f"task.demo={demo},{bad_types},{bad_json}", "loop.max_iters=1",
+                        f"hydra.sweep.dir={sweep}"], capsys)
+    assert rc == 1
+    assert "Traceback" not in err
+    rows = list(csv.DictReader((sweep / "results.csv").open()))
+    assert [r["status"] for r in rows] == ["converged" if rows[0]["status"] == "converged" else rows[0]["status"],
+                                           "error", "error"]
+    assert "gripper_width_mm" in rows[1]["error"] and "not valid JSON" in rows[2]["error"]
+    table = list(csv.DictReader((sweep / "table.csv").open()))
+    assert sum(int(r["errors"]) for r in table) == 2
+    assert_files_parse(sweep)
