@@ -401,10 +401,6 @@ def build_object(cfg: Mapping[str, Any]) -> Any:
         raise ConfigError(f"unknown simulated object kind {kind!r}; available: {', '.join(sorted(OBJECTS))}")
     if kind in ("block", "pads") and "height_mm" in cfg:
         cfg["height_mm_"] = cfg.pop("height_mm")
-    for k, v in list(cfg.items()):
-        if isinstance(v, list) or (hasattr(v, "__iter__") and not isinstance(v, (str, bytes, dict)) and k != "array"):
-            cfg[k] = tuple(v)
-    try:
-        return OBJECTS[kind](**cfg)
-    except TypeError as e:
-        raise ConfigError(f"simulated object {kind!r}: {e}") from None
+    from tkc.settings import validate_node
+
+    return validate_node(OBJECTS[kind], cfg, "task.object")  # the dataclass is the schema: types, unknown keys
