@@ -36,7 +36,10 @@ def read_image(path: str | Path) -> Image:
     p = Path(path)
     if not p.is_file():
         raise InputError(f"image {str(p)!r} does not exist; check the path")
-    img = cv2.imread(str(p), cv2.IMREAD_COLOR)
+    from tkc.fsutil import quiet_native_stderr
+
+    with quiet_native_stderr():  # a corrupt PNG: tkc's sentence below, not libpng's line
+        img = cv2.imread(str(p), cv2.IMREAD_COLOR)
     if img is None:
         raise InputError(f"image {str(p)!r} could not be read as an image; give a PNG or JPEG file")
     return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)

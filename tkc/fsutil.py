@@ -106,3 +106,24 @@ def record_failure(folder: str | Path, e: BaseException) -> Path | None:
     except OSError:
         return None
     return p
+
+
+@contextlib.contextmanager
+def quiet_native_stderr() -> Iterator[None]:
+    """Silence what C libraries write to file descriptor 2 (libpng's "libpng error: ..." before
+    tkc's own sentence about an unreadable image)."""
+    import sys
+
+    try:
+        sys.stderr.flush()
+        saved = os.dup(2)
+    except (OSError, ValueError):  # no real fd 2 (embedded interpreters): nothing to silence
+        yield
+        return
+    try:
+        with open(os.devnull, "wb") as null:
+            os.dup2(null.fileno(), 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)

@@ -748,3 +748,15 @@ def test_sweep_with_crashing_jobs_still_writes_its_tables(tmp_path, capsys, demo
     table = list(csv.DictReader((sweep / "table.csv").open()))
     assert sum(int(r["errors"]) for r in table) == 2
     assert_files_parse(sweep)
+
+
+def test_corrupt_png_prints_only_tkcs_sentence(tmp_path, tkc_cli, base):
+    """libpng writes to file descriptor 2 itself: only a subprocess sees it."""
+    b = bytearray((base / "good" / "demo" / "goal.png").read_bytes())
+    for i in range(200, 400):
+        b[i] ^= 0x55  # a damaged IDAT: libpng complains while decoding
+    (tmp_path / "crc.png").write_bytes(bytes(b))
+    p = tkc_cli(["match", str(tmp_path / "crc.png"), str(base / "good" / "images" / "iter_000.png"),
+                 "-k", "79,61", "240,61", "--out", str(tmp_path / "m.png")], cwd=tmp_path)
+    assert p.returncode == 2
+    assert "could not be read" in one_error_line(p.stderr) and "libpng" not in p.stderr
