@@ -295,15 +295,16 @@ def refine(goal: np.ndarray, current: np.ndarray, warp: np.ndarray, scale: int =
 
 
 def refine_scaled(goal: np.ndarray, current: np.ndarray, warp: np.ndarray, scale: int, iterations: int = 60,
-                  eps: float = 1e-6) -> np.ndarray | None:
-    """:func:`refine` on contact images already shrunk by ``scale`` (warps in full-resolution pixels)."""
+                  eps: float = 1e-6, blur: int = 1) -> np.ndarray | None:
+    """:func:`refine` on contact images already shrunk by ``scale`` (warps in full-resolution pixels);
+    ``blur``: ECC's Gaussian pre-filter size (odd; larger widens the basin of convergence)."""
     g = np.ascontiguousarray(goal, dtype=np.float32)
     c = np.ascontiguousarray(current, dtype=np.float32)
     mask = np.full(g.shape[:2], 255, np.uint8)
     w0 = _scale_warp(warp, scale).astype(np.float32)
     try:
         _, w = cv2.findTransformECCWithMask(g, c, mask, mask, w0, cv2.MOTION_EUCLIDEAN,
-                                            (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, iterations, eps), 1)
+                                            (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, iterations, eps), blur)
     except cv2.error:
         return None
     if not np.isfinite(w).all():

@@ -178,14 +178,15 @@ class ContactEstimator:
         mid = 4
         hyps: list[Hypothesis] = []
         for w0, src in starts:
-            w1 = al.refine_scaled(self._goal[mid], cur[mid], w0, mid)
+            w1 = al.refine_scaled(self._goal[mid], cur[mid], w0, mid, blur=5)
             h0 = self._hyp(w0, cur, mid, src)
             h1 = self._hyp(w1, cur, mid, src) if w1 is not None else h0
             h = h1 if h1.ncc >= h0.ncc and abs(h1.pose.theta_deg) <= self.max_rotation_deg + 1 else h0
             hyps.append(h)
         hyps = [h for h in hyps if np.isfinite(h.ncc)]
         if not hyps:
-            return ContactResult(None, reason="the contact images have no usable overlap")
+            return ContactResult(None, reason="the current image has no contact that overlaps the demonstration's; "
+                                              "is the object in the gripper?")
         hyps.sort(key=lambda h: -h.ncc)
         # stage 2: the best at sub-pixel precision (kept only if it scores better)
         rs = self.refine_scale

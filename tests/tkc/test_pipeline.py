@@ -74,7 +74,7 @@ def test_background_subtraction_removes_the_sensor_pattern():
 
 def test_two_point_on_a_task_with_extra_keypoints_uses_only_the_demonstrated_two():
     pipe, sensor, robot, demo = _setup(["task=gear", "solver=two_point"], (1.0, -1.0, 0.0))
-    assert pipe.extra_keypoints > 0 and len(pipe.keypoints_uv) == 2
+    assert pipe.settings.extra_keypoints > 0 and len(pipe.keypoints_uv) == 2
     robot.start_trial()
     est = pipe.estimate(sensor.capture())
     assert len(est.matches.goal_uv) == 2

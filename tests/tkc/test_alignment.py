@@ -1,0 +1,101 @@
+"""tkc.alignment on synthetic contact images with a known warp: the global search, the
+sub-pixel refinement, fair comparison of poses, and the information matrix."""
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+import pytest
+
+from tkc import alignment as al
+from tkc.geometry import SensorCalibration
+from tkc.types import Pose2D
+
+H, W = 240, 320
+CENTER = (159.5, 119.5)
+
+
+def texture(seed: int = 0) -> np.ndarray:
+    """A random blob texture ``[H, W, 3]`` (band-passed, like a contact image)."""
+    rng = np.random.default_rng(seed)
+    x = rng.normal(size=(H, W, 3)).astype(np.float32)
+    return cv2.GaussianBlur(x, (0, 0), 3.0) - cv2.GaussianBlur(x, (0, 0), 12.0)
+
+
+def moved(img: np.ndarray, warp: np.ndarray) -> np.ndarray:
+    """The current image of a goal ``img`` whose content moved by ``warp``: current(W x) = goal(x)."""
+    return cv2.warpAffine(img, warp, (W, H), flags=cv2.INTER_LINEAR, borderValue=0)
+
+
+def test_rotation_warp_turns_about_the_centre():
+    w = al.rotation_warp(90.0, CENTER)
+    assert np.allclose(w @ [*CENTER, 1.0], CENTER)
+    assert np.allclose(w @ [CENTER[0] + 10, CENTER[1], 1.0], [CENTER[0], CENTER[1] + 10])
+
+
+def test_warp_pose_round_trip_and_units():
+    cal = SensorCalibration()
+    p = Pose2D(1.2, -0.7, 3.0)
+    w = al.pose_to_warp(p, cal)
+    q = al.warp_to_pose(w, cal)
+    assert abs(q.x_mm - p.x_mm) < 1e-9 and abs(q.z_mm - p.z_mm) < 1e-9 and abs(q.theta_deg - p.theta_deg) < 1e-9
+    # a pure shift of 10 px to the right is +10 * 0.0634 mm in x; image down is -z
+    q = al.warp_to_pose(al.rotation_warp(0.0, CENTER, (10.0, 5.0)), cal)
+    assert q.x_mm == pytest.approx(0.634) and q.z_mm == pytest.approx(-0.317) and q.theta_deg == pytest.approx(0.0)
+
+
+@pytest.mark.parametrize("theta, shift", [(4.0, (23.0, -11.0)), (-7.0, (-40.0, 18.0)), (0.0, (6.0, 31.0))])
+def test_search_then_refine_recovers_a_known_rotation_and_shift(theta, shift):
+    g = texture(1)
+    truth = al.rotation_warp(theta, CENTER, shift)
+    c = moved(g, truth)
+    vol = al.search(al.shrink(g, 8), al.shrink(c, 8), CENTER, 8, np.arange(-10, 10.1, 2.0), 60)
+    coarse = vol.warp()
+    assert abs(al.warp_angle_deg(coarse) - theta) <= 1.01 + 1e-6
+    fine = al.refine(g, c, coarse, scale=2)
+    assert fine is not None
+    pts = np.array([[40.0, 40.0, 1.0], [280.0, 200.0, 1.0]])
+    err = np.abs(pts @ fine.T - pts @ truth.T).max()
+    assert err < 0.1  # px, from a start up to 4 px and 1 deg off
+    assert al.score(g, c, fine).ncc > al.score(g, c, coarse).ncc
+
+
+def test_refinement_improves_a_known_subpixel_shift():
+    g = texture(2)
+    truth = al.rotation_warp(0.0, CENTER, (3.37, -1.62))
+    c = moved(g, truth)
+    start = al.rotation_warp(0.0, CENTER, (3.0, -2.0))
+    fine = al.refine(g, c, start, scale=1)
+    assert fine is not None
+    assert np.abs(fine[:, 2] - truth[:, 2]).max() < 0.03
+    assert al.score(g, c, fine).residual < 0.5 * al.score(g, c, start).residual
+
+
+def test_compare_scores_poses_on_shared_pixels_so_a_period_ties():
+    u = np.arange(W, dtype=np.float32)
+    stripes = np.sin(2 * np.pi * u / 20.0)[None, :, None].repeat(H, 0).repeat(3, 2)  # period 20 px along u
+    c = moved(stripes, al.rotation_warp(0.0, CENTER, (7.0, 0.0)))
+    a, b = al.compare(stripes, c, [al.rotation_warp(0.0, CENTER, (7.0, 0.0)), al.rotation_warp(0.0, CENTER, (27.0, 0.0))])
+    assert a > 0.99 and abs(a - b) < 1e-3
+    a, b = al.compare(stripes, c, [al.rotation_warp(0.0, CENTER, (7.0, 0.0)), al.rotation_warp(0.0, CENTER, (17.0, 0.0))])
+    assert b < -0.9  # half a period: anti-correlated
+
+
+def test_information_is_weak_along_straight_ridges():
+    v = np.arange(H, dtype=np.float32)
+    ridges = np.sin(2 * np.pi * v / 15.0)[:, None, None].repeat(W, 1).repeat(3, 2)  # invariant along u
+    info = al.information(ridges, CENTER)
+    t = info[:2, :2]
+    assert t[0, 0] < 1e-3 * t[1, 1]  # u (along the ridges) carries no information
+    blobs = al.information(texture(3), CENTER)[:2, :2]
+    vals = np.linalg.eigvalsh(blobs)
+    assert vals[0] > 0.3 * vals[1]  # a blob texture constrains both
+
+
+def test_normalise_equalises_strong_and_weak_structure():
+    g = texture(4)
+    g[:, : W // 2] *= 10.0  # one half 10x stronger
+    n = al.normalise(g)
+    ratio = np.abs(n[:, 20: W // 2 - 20]).mean() / np.abs(n[:, W // 2 + 20: -20]).mean()
+    assert ratio < 0.35 * 10.0  # the 10x contrast is mostly gone

@@ -1,0 +1,109 @@
+"""tkc.contact in the simulator: verified, precise estimates on objects whose contact determines
+the pose; ambiguity detected on objects whose contact does not; refusal of a foreign image; and
+never a convergence on an ambiguous object."""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from tkc_testing import REPO, compose
+
+from tkc import loop, registry
+from tkc.contact import ContactEstimator, direction_name
+from tkc.loop import build_rig, obtain_demo, sensor_calibration
+from tkc.types import Pose2D
+
+
+def _scene(task: str, offsets: list[Pose2D], seed: int = 0):
+    """(demo, [(image, true dP), ...]) rendered at exact gripper offsets."""
+    cfg = compose([f"task={task}", f"seed={seed}"])
+    calib = sensor_calibration(cfg["sensor"])
+    ctx = registry.BuildContext(task=cfg["task"], seed=seed, calibration=calib)
+    sensor, robot = build_rig(cfg, ctx)
+    with sensor, robot:
+        demo = obtain_demo(cfg["task"], sensor, robot, calib)
+        shots = []
+        for p in offsets:
+            robot.release()
+            robot.world.offset = p
+            robot.grasp(0.0)
+            shots.append((sensor.capture(), robot.true_offset()))
+    return demo, shots
+
+
+def _estimator(demo) -> ContactEstimator:
+    ce = ContactEstimator(demo.calibration)
+    ce.set_goal(demo.image, demo.background)
+    return ce
+
+
+@pytest.mark.parametrize("task", ["gear", "coin", "pads"])
+def test_determined_objects_are_verified_and_precise_under_rotation(task):
+    demo, shots = _scene(task, [Pose2D(2.7, -3.1, 6.5), Pose2D(-4.2, 1.5, -7.0)])
+    ce = _estimator(demo)
+    for image, truth in shots:
+        r = ce.estimate(image)
+        want = truth.inverse()  # the object's motion goal -> current
+        assert r.verified and not r.ambiguous, r.reason
+        assert math.hypot(r.best.pose.x_mm - want.x_mm, r.best.pose.z_mm - want.z_mm) < 0.05
+        assert abs(r.best.pose.theta_deg - want.theta_deg) < 0.3
+
+
+def test_a_regular_pad_array_one_period_off_is_ambiguous():
+    demo, shots = _scene("grid", [Pose2D(2.0, 0.0, 0.0), Pose2D(1.3, 2.4, 1.0)])
+    ce = _estimator(demo)
+    for image, _ in shots:
+        r = ce.estimate(image)
+        assert r.verified and r.ambiguous
+        assert "does not constrain" in r.reason
+        assert r.runner_up is not None
+
+
+def test_straight_ridges_leave_the_along_ridge_direction_unconstrained():
+    demo, shots = _scene("thread", [Pose2D(0.3, 0.2, 0.0)])
+    r = _estimator(demo).estimate(shots[0][0])
+    assert r.ambiguous and "does not constrain" in r.reason
+    assert r.unconstrained_dir is not None
+
+
+def test_no_contact_is_refused_with_a_reason():
+    demo, _ = _scene("gear", [])
+    r = _estimator(demo).estimate(demo.background)
+    assert not r.verified and r.best is None or r.best.ncc < 0.4
+    assert "contact" in r.reason
+
+
+def test_direction_names():
+    assert direction_name((1.0, 0.05)) == "x" and direction_name((-0.1, -1.0)) == "z"
+    assert direction_name((0.7071, 0.7071)).startswith("the direction")
+
+
+def test_the_default_configuration_has_no_per_task_estimation_hints():
+    for f in sorted((REPO / "conf" / "task").glob("*.yaml")):
+        text = f.read_text()
+        assert "\npipeline:" not in text and "\nconfidence:" not in text, f.name
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("task", ["thread", "grid"])
+def test_an_ambiguous_object_is_never_reported_converged(task, tmp_path):
+    for seed in range(3):
+        cfg = compose([f"task={task}", f"seed={seed}", "+experiment=stress"])
+        s = loop.run(cfg, tmp_path / f"{seed}", echo=lambda *_: None)
+        assert not s["converged"], s
+        assert s["status"] in ("ambiguous", "refused", "max_iters")
+        if s["status"] == "ambiguous":
+            assert "does not constrain" in s["reason"]
+        recs = [json.loads(x) for x in (tmp_path / f"{seed}" / "iterations.jsonl").read_text().splitlines()]
+        assert all(r["kind"] != "full" or r["action"] != "stop" for r in recs)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("task", ["pads", "coin"])
+def test_closed_loop_converges_precisely_on_a_new_object(task, tmp_path):
+    cfg = compose([f"task={task}", "seed=1"])
+    s = loop.run(cfg, tmp_path / "r", echo=lambda *_: None)
+    assert s["status"] == "converged" and s["success"] and s["final_error_mm"] < 0.25
