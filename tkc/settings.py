@@ -132,7 +132,7 @@ def describe_type(hint: Any) -> str:
         s = " or ".join(parts)
         return s + " or null" if _NONE in args else s
     if origin is Literal:
-        return "one of " + ", ".join(_lit(a) for a in args)
+        return "one of " + ", ".join(dict.fromkeys(_lit(a) for a in args))
     if hint is bool:
         return "true or false"
     if hint is int:
@@ -409,7 +409,7 @@ class EvalConfig:
     figures: int = opt(4, "trials drawn as match + heatmap pictures", ge=0)
     cache_dir: Optional[str] = opt(".tkc-cache", "matches cache shared by jobs (null = off)")
     batch_size: int = opt(8, "images per descriptor call", ge=1)
-    progress: Union[bool, Literal["auto", "true", "false"]] = opt("auto", "tqdm bar: auto | true | false")
+    progress: Literal["auto", "true", "false", True, False] = opt("auto", "tqdm bar: auto | true | false")
     keypoints_uv: Optional[list[Pixel]] = opt(None, "override the demonstration's keypoints")
 
 

@@ -150,3 +150,8 @@ def test_tkc_plugins_shows_each_plugins_options_with_defaults(capsys):
     out = capsys.readouterr().out.splitlines()
     i = next(i for i, line in enumerate(out) if line.strip().startswith("sift "))
     assert out[i + 1].strip() == "options: bin_size=6 (in [1, 32]) stride=4 (in [1, 64]) blur_sigma=1.0 (>= 0) channels=rgb"
+
+
+def test_tkc_eval_checks_its_node_too(capsys, tmp_path):
+    assert main(["eval", "eval.gross_mm=-1", f"hydra.run.dir={tmp_path / 'out'}"]) == 2
+    assert capsys.readouterr().err.strip().splitlines() == ["tkc: error: eval.gross_mm must be > 0, got -1"]
