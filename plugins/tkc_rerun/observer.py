@@ -95,25 +95,33 @@ class RerunObserver(Observer):
         self.rec.set_sinks(*sinks)
         self.where = where
         print(f"viz: rerun -> {', '.join(where)}", file=sys.stderr)
+        self._heatmap_views = 0
         self._send_blueprint()
         self._goal: np.ndarray | None = None
         self._timeline = "iteration"
 
     # ---- helpers ----
-    def _send_blueprint(self) -> None:
+    def _send_blueprint(self, heatmaps: int = 0) -> None:
+        """The layout: matches, current and goal, the heatmaps (a view per keypoint) on the left;
+        |dP| against tau, dP, the estimate's error and the action log on the right."""
+        self._heatmap_views = heatmaps
         try:
             import rerun.blueprint as rrb
 
+            heat = (rrb.Grid(*[rrb.Spatial2DView(origin=f"heatmaps/kp_{k:02d}", name=f"heatmap kp {k}")
+                               for k in range(heatmaps)], grid_columns=min(4, heatmaps))
+                    if heatmaps else rrb.Spatial2DView(origin="heatmaps", name="heatmaps"))
             bp = rrb.Blueprint(rrb.Horizontal(
                 rrb.Vertical(rrb.Spatial2DView(origin="pair", name="matches (goal | current)"),
                              rrb.Horizontal(rrb.Spatial2DView(origin="current", name="current"),
                                             rrb.Spatial2DView(origin="goal", name="goal")),
-                             rrb.Spatial2DView(origin="heatmaps", name="heatmaps")),
+                             heat, row_shares=[3, 3, 4] if heatmaps else None),
                 rrb.Vertical(rrb.TimeSeriesView(origin="norm", name="|dP| vs tau (mm)"),
                              rrb.TimeSeriesView(origin="dP", name="dP estimated / true"),
                              rrb.TimeSeriesView(origin="error", name="estimate error"),
                              rrb.TextLogView(origin="log", name="actions")),
-                column_shares=[3, 2]))
+                column_shares=[3, 2]),
+                rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"))
             self.rec.send_blueprint(bp)
         except Exception:  # an older or newer SDK without these views: the default layout
             pass
@@ -151,14 +159,16 @@ class RerunObserver(Observer):
         labels = [f"{i}: {s:.2f}" + ("" if k else " outlier") for i, (s, k) in enumerate(zip(scores, keep))]
         self.rec.log("current/image", rr.Image(np.ascontiguousarray(image)))
         # pixel centres are integers in tkc; rerun's pixel (0, 0) spans [0, 1): shift by half a pixel
-        self.rec.log("current/keypoints", rr.Points2D(c + 0.5, colors=colours, radii=4.0, labels=labels))
+        self.rec.log("current/keypoints", rr.Points2D(c + 0.5, colors=colours, radii=4.0, labels=labels, show_labels=False))
         self.rec.log("current/flow", rr.LineStrips2D([[a + 0.5, b + 0.5] for a, b in zip(g, c)], colors=colours, radii=radii))
         if goal is not None:
             w = goal.shape[1]
             self.rec.log("pair/image", rr.Image(np.ascontiguousarray(np.concatenate([goal, image], axis=1))))
             self.rec.log("pair/matches", rr.LineStrips2D([[a + 0.5, b + (w + 0.5, 0.5)] for a, b in zip(g, c)],
-                                                         colors=colours, radii=radii, labels=labels))
+                                                         colors=colours, radii=radii, labels=labels, show_labels=False))
         if self.heatmaps and m.heatmaps is not None and len(m.heatmaps):
+            if self._heatmap_views != len(m.heatmaps):  # a view per keypoint, once K is known
+                self._send_blueprint(len(m.heatmaps))
             from tkc.types import Matches
             from tkc.viz import heatmap_figure
 
@@ -176,7 +186,7 @@ class RerunObserver(Observer):
         self.rec.log("goal/image", self.rr.Image(np.ascontiguousarray(self._goal)), static=True)
         self.rec.log("goal/keypoints", self.rr.Points2D(kp + 0.5, radii=4.0, colors=[(255, 255, 255)] * len(kp),
                                                        labels=[str(i) for i in range(len(kp))]), static=True)
-        self.rec.log("log", self.rr.TextLog(
+        self.rec.log("log/demonstration", self.rr.TextLog(
             f"demonstration: task {getattr(demo, 'task', '') or '?'}, {len(kp)} keypoints, gripper "
             f"{float(getattr(demo, 'gripper_width_mm', 0.0)):.2f} mm", level="INFO"), static=True)
 
