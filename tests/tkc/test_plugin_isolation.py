@@ -41,7 +41,8 @@ class Evil:
 def make_site(site: Path) -> None:
     # 1. a plugin whose package raises on import (OpenCV's missing libGL) and ships a conf package
     fake_dist(site, "broken-cv", {"tkc.descriptor": {"broken_desc": "broken_cv.desc:D"},
-                                  "tkc.conf": {"broken_cv": "broken_cv.conf"}},
+                                  "tkc.conf": {"broken_cv": "broken_cv.conf"},
+                                  "tkc.command": {"boom": "broken_cv.cmd:main"}},
               {"broken_cv/__init__.py": "raise ImportError('libGL.so.1: cannot open shared object file')\n",
                "broken_cv/desc.py": "class D: pass\n", "broken_cv/conf/__init__.py": "",
                "broken_cv/conf/descriptor/broken_desc.yaml": "name: broken_desc\n"})
@@ -89,12 +90,23 @@ def test_plugins_listing_survives_broken_and_clashing_distributions(tmp_path, tk
     ransac = next(l for l in p.stdout.splitlines() if "solver=ransac" in l)
     assert "from tkc-tactile" in ransac and "tkc_classic.solvers:RansacSolver" in ransac
     assert "descriptor=broken_desc" in p.stdout and "descriptor=sift" in p.stdout  # listed without importing
+    b = tkc_cli(["boom"], cwd=tmp_path, env={"PYTHONPATH": str(site)})  # a broken command: one sentence
+    err = [l for l in b.stderr.splitlines() if l.startswith("tkc: error: ")]
+    assert b.returncode == 2 and len(err) == 1 and "Traceback" not in b.stderr, b.stderr
+    assert "command 'boom'" in err[0] and "from broken-cv 0.1.0" in err[0] and "broken_cv/__init__.py:1" in err[0]
+
+
+@pytest.mark.slow
+def test_plugins_check_reports_per_plugin_with_broken_distributions(tmp_path, tkc_cli):
+    site = tmp_path / "site"
+    make_site(site)
     c = tkc_cli(["plugins", "--check"], cwd=tmp_path, env={"PYTHONPATH": str(site)})
     assert c.returncode == 1  # the broken plugin fails the check ...
     line = {l.split()[0]: l for l in c.stdout.splitlines() if l.startswith("  ")}
     assert "BROKEN" in line["broken_desc"] and "broken-cv" in line["broken_desc"] and "libGL" in line["broken_desc"]
     for ok in ("sift", "argmax", "ransac", "rigid"):  # ... and nothing else
         assert line[ok].rstrip().endswith("ok"), line[ok]
+    assert_reported(c.stderr)
 
 
 @pytest.mark.slow
