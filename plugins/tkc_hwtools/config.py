@@ -29,6 +29,7 @@ def compose_config(overrides: Sequence[str], config_dir: str | None = None) -> d
     from omegaconf import OmegaConf
 
     from tkc.config import register_plugin_configs
+    from tkc.settings import validate
 
     overrides = list(overrides)
     if any(o in ("-m", "--multirun") or o.startswith("hydra/launcher=") for o in overrides):
@@ -46,7 +47,9 @@ def compose_config(overrides: Sequence[str], config_dir: str | None = None) -> d
     try:
         with initialize_config_module("tkc.conf", version_base="1.3"):
             cfg = compose("config", overrides=overrides)
-        return OmegaConf.to_container(cfg, resolve=True)  # type: ignore[return-value]
+        c = OmegaConf.to_container(cfg, resolve=True)
+        validate(c)  # the typed schema, as for tkc run: one sentence naming a bad key
+        return c  # type: ignore[return-value]
     except ConfigError:
         raise
     except Exception as e:  # Hydra's override parser and composition errors: one sentence
