@@ -12,17 +12,18 @@ from omegaconf import OmegaConf
 
 
 @pytest.mark.slow
-def test_calibrate_output_is_used_through_config_dir(tmp_path, tkc_cli):
-    cal = tkc_cli(["calibrate", "task=gear", "sensor=sim", "robot=sim", "--step-deg", "0"], cwd=tmp_path)
+def test_calibrate_write_output_is_used_through_config_dir(tmp_path, tkc_cli):
+    cal = tkc_cli(["calibrate", "task=gear", "sensor=sim", "robot=sim", "--step-deg", "0",
+                   "--write", "my_conf/sensor/mini_cal.yaml"], cwd=tmp_path)
     assert cal.returncode == 0, cal.stderr
-    written = tmp_path / "conf_local" / "sensor" / "sim_calibrated.yaml"
+    written = tmp_path / "my_conf" / "sensor" / "mini_cal.yaml"
     assert written.is_file()
     calib = OmegaConf.to_container(OmegaConf.load(written))["calibration"]
     # the printed hint is the command a user copies: run it as printed
     hint = re.search(r"use it with: (tkc run .*) \.\.\.$", cal.stdout.strip(), flags=re.M)
     assert hint, cal.stdout
     args = shlex.split(hint.group(1))[2:]
-    assert args[:2] == ["--config-dir", "conf_local"] and "sensor=sim_calibrated" in args
+    assert args[:2] == ["--config-dir", "my_conf"] and "sensor=mini_cal" in args
 
     shown = tkc_cli(["run", *args, "--cfg", "job"], cwd=tmp_path)
     assert shown.returncode == 0, shown.stderr
@@ -33,7 +34,7 @@ def test_calibrate_output_is_used_through_config_dir(tmp_path, tkc_cli):
     run = tkc_cli(["run", *args, "task=gear", "seed=0", "hydra.run.dir=out"], cwd=tmp_path)
     assert run.returncode == 0, run.stderr
     s = json.loads((tmp_path / "out" / "summary.json").read_text())
-    assert s["choices"]["sensor"] == "sim_calibrated" and s["iterations"] >= 1
+    assert s["choices"]["sensor"] == "mini_cal" and s["iterations"] >= 1
     used = OmegaConf.to_container(OmegaConf.load(tmp_path / "out" / "config.yaml"))["sensor"]["calibration"]
     assert used["center_px"] == pytest.approx(calib["center_px"])
 
