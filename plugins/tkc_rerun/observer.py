@@ -254,6 +254,6 @@ class RerunObserver(Observer):
 
     def close(self) -> None:
         try:
-            self.rec.flush()
+            self.rec.flush(timeout_sec=5.0)  # a viewer that went away must not hold the run
         finally:
             self.rec.disconnect()

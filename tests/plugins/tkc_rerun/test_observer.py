@@ -162,3 +162,12 @@ def test_outliers_are_grey_and_inliers_coloured_by_score(tmp_path):
     assert sorted(e for e in ent if e.startswith("/heatmaps/")) == ["/heatmaps/kp_00", "/heatmaps/kp_01", "/heatmaps/kp_02"]
     (_, err), = ent["/error/estimate_mm"]
     assert err["Scalars:scalars"][0] == pytest.approx(0.1)
+
+
+def test_connect_must_be_host_port(tmp_path, tkc_cli):
+    pytest.importorskip("rerun", reason=NEEDS)
+    from tkc_rerun.observer import _grpc_url
+
+    assert _grpc_url("10.0.0.2:9876") == "rerun+http://10.0.0.2:9876/proxy"
+    p = tkc_cli(["run", "viz=rerun", "viz.connect=localhost", "hydra.run.dir=run"], cwd=tmp_path)
+    assert p.returncode == 2 and "viz.connect must be HOST:PORT" in p.stderr and "Traceback" not in p.stderr
