@@ -138,11 +138,12 @@ def bad_group_override(argv: list[str], config_name: str = "config") -> str | No
         key = key.lstrip("+~")
         if not key:
             return f"override {a!r} has no key; write key=value, e.g. task=gear or seed=3"
+        shown = value if value.isprintable() and value.strip() == value else repr(value)
         if "." in key or "/" in key or (_GROUP_VALUE.match(value) and value != "null") or value.startswith(("choice(", "glob(")):
             continue
         opts = group_options(key, config_name)
         if opts:
-            return f"{key}={value} is not an option name of {key!r}; the options are {', '.join(opts)}"
+            return f"{key}={shown} is not an option name of {key!r}; the options are {', '.join(opts)}"
     return None
 
 

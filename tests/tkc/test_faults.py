@@ -7,9 +7,7 @@ where a run folder exists, and that every file left behind in the output folders
 """
 from __future__ import annotations
 
-import contextlib
 import csv
-import io
 import json
 import os
 import shutil
@@ -19,63 +17,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-import yaml
-
-from tkc.cli import main
-
-# ---- helpers ----------------------------------------------------------------------------------
-
-
-def tkc(args, capsys=None):
-    """``tkc ARGS`` in-process: ``(exit code, stdout, stderr)``."""
-    if capsys is not None:
-        capsys.readouterr()
-        rc = main([str(a) for a in args])
-        cap = capsys.readouterr()
-        return rc, cap.out, cap.err
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        rc = main([str(a) for a in args])
-    return rc, out.getvalue(), err.getvalue()
-
-
-def one_error_line(err: str) -> str:
-    """The single ``tkc: error:`` line of ``err`` (fails if there are more lines or a traceback)."""
-    lines = [s for s in err.splitlines() if s.strip()]
-    assert "Traceback" not in err, err
-    assert len(lines) == 1, f"expected one line on stderr, got {len(lines)}:\n{err}"
-    assert lines[0].startswith("tkc: error: "), lines[0]
-    msg = lines[0][len("tkc: error: "):]
-    assert msg and "\n" not in msg
-    return msg
-
-
-def assert_files_parse(root: Path) -> int:
-    """Every file below ``root`` parses by its kind (JSON, JSON lines, CSV, YAML, PNG); returns the count."""
-    n = 0
-    for p in Path(root).rglob("*"):
-        if not p.is_file():
-            continue
-        n += 1
-        s = p.suffix.lower()
-        if p.name.endswith(".tmp") or ".tmp." in p.name:
-            raise AssertionError(f"a temporary file was left behind: {p}")
-        if s == ".json":
-            json.loads(p.read_text())
-        elif s == ".jsonl":
-            for line in p.read_text().splitlines():
-                json.loads(line)
-        elif s == ".csv":
-            rows = list(csv.reader(p.open(newline="")))
-            assert rows and all(len(r) == len(rows[0]) for r in rows), p
-        elif s == ".yaml":
-            yaml.safe_load(p.read_text())
-        elif s == ".png":
-            assert cv2.imread(str(p), cv2.IMREAD_UNCHANGED) is not None, p
-        elif s == ".npz":
-            with np.load(p) as z:
-                list(z.files)
-    return n
+from fault_helpers import assert_files_parse, one_error_line, run_tkc_inprocess as tkc
 
 
 def summary(run_dir: Path) -> dict:

@@ -1,0 +1,197 @@
+"""Property-based fuzzing (hypothesis) of tkc's input files and overrides: whatever a
+demo.json, dataset.json, trials.csv or an override holds, tkc either accepts it or raises a
+TkcError with one line (never another exception, never a traceback), and a command leaves only
+files that parse."""
+from __future__ import annotations
+
+import json
+import math
+import tempfile
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from tkc.demo import Demonstration
+from tkc.errors import TkcError
+from tkc.eval.dataset import read_dataset
+
+json_scalars = st.none() | st.booleans() | st.integers(-10**6, 10**6) | \
+    st.floats(allow_nan=True, allow_infinity=True) | st.text(max_size=12)
+json_values = st.recursive(json_scalars, lambda c: st.lists(c, max_size=4) | st.dictionaries(st.text(max_size=8), c, max_size=4),
+                           max_leaves=12)
+
+GOOD_DEMO = {"format": "tkc-demo", "version": 1, "task": "gear", "keypoints_uv": [[79.0, 61.0], [240.0, 61.0]],
+             "gripper_width_mm": 30.0,
+             "calibration": {"mm_per_px": [0.0634, 0.0634], "center_px": [159.5, 119.5], "axes": [[1, 0], [0, 1]],
+                             "image_size": [240, 320]},
+             "image": "goal.png", "background": "background.png", "source": "sim", "created": "2026-01-01T00:00:00"}
+
+settings.register_profile("tkc", deadline=None, suppress_health_check=[HealthCheck.too_slow])
+settings.load_profile("tkc")
+
+
+def _mutated(base: dict):
+    """A JSON document derived from ``base``: fields replaced by arbitrary JSON, deleted or added,
+    or the whole document replaced."""
+    keys = st.sampled_from(sorted(base))
+    edit = st.one_of(
+        st.tuples(st.just("set"), keys, json_values),
+        st.tuples(st.just("del"), keys, st.none()),
+        st.tuples(st.just("add"), st.text(max_size=8), json_values),
+    )
+
+    def apply(edits):
+        d = json.loads(json.dumps(base))
+        for op, k, v in edits:
+            if op == "del":
+                d.pop(k, None)
+            else:
+                d[k] = v
+        return d
+
+    return st.one_of(st.lists(edit, min_size=1, max_size=4).map(apply), json_values)
+
+
+def _write_demo_folder(root: Path) -> Path:
+    d = root / "demo"
+    d.mkdir(parents=True)
+    img = np.zeros((240, 320, 3), np.uint8)
+    img[50:70, 70:90] = 200
+    cv2.imwrite(str(d / "goal.png"), img)
+    cv2.imwrite(str(d / "background.png"), np.zeros_like(img))
+    return d
+
+
+def _one_line(e: BaseException) -> None:
+    msg = str(e)
+    assert msg and "\n" not in msg and "Traceback" not in msg, msg
+
+
+def _dump(doc) -> str:
+    return json.dumps(doc, allow_nan=True)
+
+
+@given(doc=_mutated(GOOD_DEMO))
+@settings(max_examples=300)
+def test_demo_json_loads_or_says_why_in_one_line(doc):
+    with tempfile.TemporaryDirectory() as t:
+        d = _write_demo_folder(Path(t))
+        (d / "demo.json").write_text(_dump(doc))
+        try:
+            demo = Demonstration.load(d)
+        except TkcError as e:
+            _one_line(e)
+            return
+        assert demo.image.shape == (240, 320, 3)
+        assert demo.keypoints_uv.ndim == 2 and demo.keypoints_uv.shape[1] == 2
+        assert math.isfinite(demo.gripper_width_mm) and demo.gripper_width_mm >= 0
+
+
+@given(text=st.text(max_size=200) | st.binary(max_size=200))
+@settings(max_examples=150)
+def test_demo_json_of_arbitrary_bytes(text):
+    with tempfile.TemporaryDirectory() as t:
+        d = _write_demo_folder(Path(t))
+        (d / "demo.json").write_bytes(text if isinstance(text, bytes) else text.encode())
+        with pytest.raises(TkcError) as e:
+            Demonstration.load(d)
+        _one_line(e.value)
+
+
+GOOD_DATASET = {"format": "tkc-dataset", "version": 1, "task": "gear", "source": "sim", "created": "2026-01-01"}
+
+
+def _write_dataset(root: Path) -> Path:
+    ds = root / "ds"
+    d = _write_demo_folder(ds)
+    (d / "demo.json").write_text(json.dumps(GOOD_DEMO))
+    (ds / "images").mkdir()
+    cv2.imwrite(str(ds / "images" / "000000.png"), np.zeros((240, 320, 3), np.uint8))
+    (ds / "dataset.json").write_text(json.dumps(GOOD_DATASET))
+    (ds / "trials.csv").write_text("trial,image,x_mm,z_mm,theta_deg\n0,images/000000.png,1.0,2.0,0.0\n")
+    return ds
+
+
+@given(doc=_mutated(GOOD_DATASET))
+@settings(max_examples=200)
+def test_dataset_json_reads_or_says_why_in_one_line(doc):
+    with tempfile.TemporaryDirectory() as t:
+        ds = _write_dataset(Path(t))
+        (ds / "dataset.json").write_text(_dump(doc))
+        try:
+            r = read_dataset(ds)
+        except TkcError as e:
+            _one_line(e)
+            return
+        assert len(r) == 1
+
+
+cell = st.one_of(st.sampled_from(["0", "1", "-2.5", "images/000000.png", "", "nan", "inf", "1e400", "abc", '"',
+                                  "images/none.png", "1.5", " 3 "]), st.text(max_size=6))
+row = st.lists(cell, min_size=0, max_size=7).map(lambda cs: ",".join(cs))
+
+
+@given(header=st.sampled_from(["trial,image,x_mm,z_mm,theta_deg", "trial,image,x_mm", "", "image,trial,theta_deg,z_mm,x_mm"])
+       | st.text(max_size=30),
+       rows=st.lists(row, max_size=5))
+@settings(max_examples=300)
+def test_trials_csv_reads_or_says_why_in_one_line(header, rows):
+    with tempfile.TemporaryDirectory() as t:
+        ds = _write_dataset(Path(t))
+        (ds / "trials.csv").write_text("\n".join([header, *rows]) + "\n")
+        try:
+            r = read_dataset(ds)
+        except TkcError as e:
+            _one_line(e)
+            return
+        truth = r.truth()
+        assert np.isfinite(truth).all()
+        assert len({tr.trial for tr in r.trials}) == len(r)
+
+
+key = st.sampled_from(["seed", "task", "descriptor", "solver", "loop.tau_mm", "loop.max_iters", "loop.nosuch",
+                       "safety.max_step_mm", "task.keypoints_uv", "+extra", "++seed", "~seed", "", "nosuch",
+                       "descriptor.stride", "hydra.run.dir"])
+value = st.one_of(st.sampled_from(["3", "-1", "abc", "null", "[1,2", "[[1,2],[3,4]]", "{a:1}", "1,2", "gear", "''",
+                                   "${oc.env:NOPE}", "${nosuch}", "range(3)", "choice(a,b)", "=", "\\"]),
+                  st.text(max_size=10))
+override = st.one_of(st.tuples(key, value).map(lambda kv: f"{kv[0]}={kv[1]}"), st.text(max_size=15))
+
+
+@pytest.mark.slow
+@given(ov=override)
+@settings(max_examples=80)
+def test_an_override_composes_or_says_why_in_one_line(ov):
+    """``compose`` is what tkc match / dataset use; tkc run gets the same sentences (jobguard)."""
+    from tkc.eval.commands import compose
+
+    try:
+        cfg = compose("config", [ov])
+    except TkcError as e:
+        _one_line(e)
+        return
+    assert isinstance(cfg, dict) and "task" in cfg
+
+
+@pytest.mark.slow
+@given(doc=_mutated(GOOD_DEMO))
+@settings(max_examples=25)
+def test_tkc_run_on_a_fuzzed_demo_prints_one_line_and_leaves_parseable_files(doc):
+    from fault_helpers import assert_files_parse, run_tkc_inprocess
+
+    with tempfile.TemporaryDirectory() as t:
+        d = _write_demo_folder(Path(t) / "in")
+        (d / "demo.json").write_text(_dump(doc))
+        out = Path(t) / "out"
+        rc, _, err = run_tkc_inprocess(["run", f"task.demo={d}", "loop.max_iters=1", f"hydra.run.dir={out / 'run'}"])
+        assert "Traceback" not in err
+        if rc != 0:
+            lines = [s for s in err.splitlines() if s.strip()]
+            assert len(lines) == 1 and lines[0].startswith("tkc: error: "), err
+            s = json.loads((out / "run" / "summary.json").read_text())
+            assert s["status"] == "error" and s["error"] == lines[0][len("tkc: error: "):]
+        assert_files_parse(out)
