@@ -52,11 +52,11 @@ def _demo(tmp_path, size=(240, 320)):
 
 BAD = [
     (["descriptor.name=nope"], "unknown descriptor 'nope'; available descriptors: "),
-    (["descriptor=nope"], "Could not find 'descriptor/nope'"),
+    (["descriptor=nope"], "descriptor=nope is not an option of 'descriptor'; the options are "),
     (["task.demo=/does/not/exist"], "no demonstration at '/does/not/exist'"),
     (["task.keypoints_uv=[[10,10],[400,10]]"], "lie outside the 320x240 image"),
     (["solver=two_point", "task.keypoints_uv=[[79,61],[240,61],[160,100]]"], "two_point needs exactly 2 keypoints"),
-    (["descriptor.stride=abc"], "invalid options"),
+    (["descriptor.stride=abc"], "descriptor.stride must be an integer"),
     (["seed=[1"], "cannot read 'seed=[1' as an override"),
     (["seed=abc"], "seed must be an integer"),
     (["sensor.calibration.axes=[[2,0],[0,1]]"], "orthonormal"),
