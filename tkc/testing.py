@@ -208,6 +208,11 @@ def check_descriptor(model: Any, shift_px: tuple[float, float] = SHIFT_PX, size:
     _check_dense(one, size, "describe_one")
     if tuple(one.desc.shape) != tuple(out[0].desc.shape):
         _fail(f"describe_one gives {tuple(one.desc.shape)} but describe gives {tuple(out[0].desc.shape)}")
+    a, b = one.desc.detach().float().flatten(1), out[0].desc.detach().float().flatten(1)
+    cos = torch.nn.functional.cosine_similarity(a, b, dim=0, eps=1e-12)
+    if float(cos.mean()) < 0.99:
+        _fail(f"an image described alone and in a batch of two differs (mean cosine {float(cos.mean()):.3f}): each "
+              f"image's descriptors must not depend on the other images of the batch")
     gd, cd = out
     pts = _interior_points(size, shift_px)
     found = _nearest_match(gd, cd, pts)
@@ -240,6 +245,8 @@ def check_correspondence(corr: Any, shift_px: tuple[float, float] = SHIFT_PX, si
     if cu.shape != (k, 2) or sc.shape != (k,) or np.asarray(m.goal_uv).shape != (k, 2):
         _fail(f"for {k} keypoints, Matches must hold goal_uv/current_uv [{k}, 2] and scores [{k}]; got "
               f"{np.asarray(m.goal_uv).shape}, {cu.shape}, {sc.shape}")
+    if m.valid is not None and np.asarray(m.valid).shape != (k,):
+        _fail(f"Matches.valid must be None or [{k}] bool, got shape {np.asarray(m.valid).shape}")
     if not np.all(np.isfinite(sc)) or sc.min() < -1e-6 or sc.max() > 1 + 1e-6:
         _fail(f"scores must be finite confidences in [0, 1], got [{np.nanmin(sc):.3f}, {np.nanmax(sc):.3f}]")
     err = np.linalg.norm(cu - (pts + np.asarray(shift_px)), axis=1)

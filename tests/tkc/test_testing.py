@@ -76,6 +76,18 @@ def test_descriptor_whose_cells_are_not_where_u_v_say_fails():
         testing.check_descriptor(Transposed())
 
 
+def test_batch_dependent_descriptors_fail():
+    class BatchNormed(Grad):  # normalises over the whole batch: an image's descriptors depend on the others
+        def describe(self, images):
+            out = super().describe(images)
+            stack = torch.stack([d.desc for d in out])
+            stack = (stack - stack.mean(0)) / (stack.std(0) + 1e-6) if len(out) > 1 else stack
+            return [DenseDescriptors(x, d.u, d.v, d.image_size) for x, d in zip(stack, out)]
+
+    with pytest.raises(ConformanceError, match="alone and in a batch"):
+        testing.check_descriptor(BatchNormed())
+
+
 def test_correspondence_returning_grid_cells_fails():
     from tkc_classic.argmax import ArgmaxCorrespondence
 
