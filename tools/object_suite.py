@@ -8,7 +8,7 @@ summary table, with the same default configuration for all of them.
 
 Objects (conf/task): gear, block, key, text (tuned on in round 1) and coin, pads, relief, thread,
 grid (new; thread and grid are genuinely ambiguous: straight ridges and a regular pad array).
-Outcomes: success (converged, true error < loop.success_mm), false convergence (converged but off),
+Outcomes: success (converged, true error < loop.success_mm and < 2 deg), false convergence (converged but off),
 ambiguous / refused (ended with a reason), bound (a step refused at a safety bound), max_iters.
 Runs in-process (no subprocess per run); every run folder is kept under OUT/<task>/<seed>.
 """
@@ -26,8 +26,9 @@ AMBIGUOUS = {"thread", "grid"}  # the contact does not determine the pose
 
 
 def outcome(s: dict) -> str:
-    if s.get("converged"):
-        return "success" if s.get("success") else "false_convergence"
+    if s.get("converged"):  # converged: also the rotation must hold (2 x loop.tau_deg)
+        ok = s.get("success") and (s.get("final_error_deg") or 0.0) < 2.0
+        return "success" if ok else "false_convergence"
     st = s.get("status", "error")
     if st == "refused" and "safety." in str(s.get("reason", s.get("error", ""))):
         return "bound"
