@@ -113,6 +113,7 @@ def test_without_save_or_display_the_recording_goes_into_the_run_folder(tmp_path
     assert [t for t, _ in read_rrd(rrd)["/current/image"]] == [0]
 
 
+@pytest.mark.slow  # a dataset and an eval job in subprocesses (~25 s here)
 def test_eval_records_a_timeline_of_trials(tmp_path, tkc_cli):
     pytest.importorskip("rerun", reason=NEEDS)
     p = tkc_cli(["dataset", "ds", "--task", "block", "--trials", "4"], cwd=tmp_path)
