@@ -182,3 +182,23 @@ def test_plots_are_svg_with_one_mark_per_value():
     d = distribution_plot({"x": [0.1, 0.2, 0.3], "y": [1.0]}, "mm", threshold=2.0)
     assert d.count("<circle") == 4 and d.count("<rect") == 2
     assert "nothing to plot" in line_plot({"a": []})
+
+
+def test_eval_sweep_report_pools_trials_per_configuration(tmp_path):
+    for job, desc, errs in (("0", "sift", [0.1, 0.3, 2.5]), ("1", "ncc", [0.2, 0.2])):
+        d = tmp_path / job
+        d.mkdir()
+        (d / "summary.json").write_text(json.dumps({
+            "kind": "eval", "status": "ok", "n": len(errs), "gross_mm": 2.0, "dataset": "ds", "dataset_task": "gear",
+            "choices": {"task": "gear", "descriptor": desc, "correspondence": "argmax", "solver": "ransac"},
+            "overrides": [f"descriptor={desc}"], "figures": []}))
+        (d / "predictions.csv").write_text("trial,error_mm,error_deg\n" + "".join(f"{i},{e},0.1\n" for i, e in enumerate(errs)))
+    assert kind_of(tmp_path) == "sweep"
+    text = render(tmp_path)
+    table = text.split('id="table-eval"')[1].split("</table>")[0]
+    assert table.count("<tr>") == 3  # header + two configurations
+    assert ">sift<" in table and ">ncc<" in table
+    svg = text.split("Error distribution per configuration")[1].split("</svg>")[0]
+    assert svg.count("<circle") == 5 and svg.count("<rect") == 2  # every trial, a box per configuration
+    assert (tmp_path / "0" / "report.html").is_file()  # each job's own report, linked
+    assert 'href="0/report.html"' in text
