@@ -131,7 +131,8 @@ def problems() -> list[str]:
     out = []
     for group in (*(GROUP_PREFIX + k for k in KINDS), "tkc.command"):
         for name, (winner, others) in sorted(clashes(group).items()):
-            why = (f"listed in ${PREFER_ENV}" if normalize_dist(winner) in os.environ.get(PREFER_ENV, "").lower()
+            prefer = {normalize_dist(d) for d in os.environ.get(PREFER_ENV, "").split(",") if d.strip()}
+            why = (f"listed in ${PREFER_ENV}" if normalize_dist(winner) in prefer
                    else "the built-in wins" if normalize_dist(winner) == BUILTIN_DIST else "first by name")
             out.append(f"{group} {name!r} is registered by {winner} and {', '.join(others)}; using {winner}'s "
                        f"({why}; set {PREFER_ENV}={others[0]} to use the other); the other's option YAML "
