@@ -32,7 +32,9 @@ def _fake_sweep(root: Path) -> Path:
 
 def test_callback_aggregates_each_configuration_over_seeds(tmp_path, capsys):
     sweep = _fake_sweep(tmp_path / "sweep")
-    SweepTable().on_multirun_end(OmegaConf.create({"hydra": {"sweep": {"dir": str(sweep)}}}))
+    with pytest.raises(SystemExit) as ended:  # a job failed: the sweep's exit code, after the table
+        SweepTable().on_multirun_end(OmegaConf.create({"hydra": {"sweep": {"dir": str(sweep)}}}))
+    assert ended.value.code == 1
     rows = list(csv.DictReader((sweep / "table.csv").open()))
     assert [r["task"] for r in rows] == ["gear", "block"]
     gear, block = rows
