@@ -18,7 +18,9 @@ BLOCK_CORNERS_UV = np.array([[19.0, 66.0], [300.0, 66.0]])  # conf/task/block.ya
 def test_block_left_corner_matches_the_right_one_at_a_large_offset(rig):
     """Sec. V of the paper: with the left corner out of view the matcher picks the right one."""
     s, r = rig(robot={"regrasp_noise": {"x_mm": 0.0, "z_mm": 0.0, "theta_deg": 0.0}})
-    desc, corr = build("descriptor", {"name": "sift"}), build("correspondence", {"name": "argmax"})
+    # the paper's matcher: grey SIFT, argmax without the mutual check
+    desc = build("descriptor", {"name": "sift", "channels": "gray"})
+    corr = build("correspondence", {"name": "argmax", "mutual": False})
     r.go_to_demonstration()
     goal = desc.describe_one(s.capture())
     su = s.world.calibration.mm_per_px[0]
