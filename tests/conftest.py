@@ -9,3 +9,12 @@ from tkc_testing import run_tkc
 @pytest.fixture
 def tkc_cli():
     return run_tkc
+
+
+def pytest_collection_modifyitems(config, items):
+    """Tiers: a test using ``tkc_cli`` runs ``tkc`` in a subprocess, so it is ``slow`` (CI runs
+    everything; ``pytest -m "not slow"`` is the quick tier). Other slow tests (closed loops,
+    other subprocesses) say ``@pytest.mark.slow`` themselves."""
+    for item in items:
+        if "tkc_cli" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.slow)

@@ -1,4 +1,5 @@
 """`pip install .` (a wheel, not editable) gives a working tkc: conf/ and plugins/ ship."""
+import pytest
 from __future__ import annotations
 
 import json
@@ -23,6 +24,7 @@ def test_every_package_directory_is_listed():
             assert name in listed, f"package {name} ({init.parent}) is missing from pyproject's packages list"
 
 
+@pytest.mark.slow  # subprocess: builds and installs the wheel
 def test_wheel_install_runs(tmp_path):
     wheel_dir, target = tmp_path / "wheel", tmp_path / "site"
     subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w",

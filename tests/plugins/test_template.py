@@ -1,6 +1,7 @@
 """The plugin template as its author uses it: installed (a real dist-info), its own pytest runs
 tkc.testing's conformance suite on its plugins and passes; it depends on tkc's distribution
 name, never PyPI's unrelated `tkc`."""
+import pytest
 from __future__ import annotations
 
 import shutil
@@ -31,6 +32,7 @@ def test_template_depends_on_the_tkc_distribution_name():
     assert ours == "tkc-tactile" and deps == [ours]
 
 
+@pytest.mark.slow  # subprocess: pytest of the template
 def test_template_conformance_suite_passes(tmp_path):
     site = tmp_path / "site"
     install_template(site)
@@ -42,6 +44,7 @@ def test_template_conformance_suite_passes(tmp_path):
     assert "2 passed" in p.stdout, p.stdout
 
 
+@pytest.mark.slow  # subprocess: pytest of the template
 def test_a_broken_template_fails_its_own_suite(tmp_path):
     site = tmp_path / "site"
     install_template(site)

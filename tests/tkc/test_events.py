@@ -39,6 +39,7 @@ def test_viz_defaults_to_no_observer_and_rerun_selects_one():
     assert "rerun" in ev.available()
 
 
+@pytest.mark.slow  # closed loop
 def test_a_run_sends_demonstration_captures_estimates_commands_and_result(tmp_path):
     s = loop.run(_cfg(["task=gear", "seed=0"], ["events_testing:Recorder"]), tmp_path / "run", echo=lambda _: None)
     records = [json.loads(line) for line in (tmp_path / "run" / "iterations.jsonl").read_text().splitlines()]
@@ -65,6 +66,7 @@ def test_a_run_sends_demonstration_captures_estimates_commands_and_result(tmp_pa
     assert Recorder.events[-1].summary["status"] == "converged"
 
 
+@pytest.mark.slow  # closed loop
 def test_a_refused_step_is_sent_with_its_reason(tmp_path):
     with pytest.raises(SafetyError):
         loop.run(_cfg(["task=gear", "seed=0", "safety.max_step_mm=0.5"], ["events_testing:Recorder"]), tmp_path / "r",
@@ -76,6 +78,7 @@ def test_a_refused_step_is_sent_with_its_reason(tmp_path):
     assert res.kind == "result" and res.summary["status"] == "refused" and "max_step_mm" in res.summary["error"]
 
 
+@pytest.mark.slow  # closed loop
 def test_a_failing_observer_warns_once_and_the_run_goes_on(tmp_path, capsys):
     s = loop.run(_cfg(["task=block", "seed=1"], ["events_testing:Broken", "events_testing:Recorder"]), tmp_path / "r",
                  echo=lambda _: None)

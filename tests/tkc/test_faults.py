@@ -271,6 +271,7 @@ def test_sweep_dir_below_a_regular_file(tmp_path, capsys):
     assert rc == 2 and "cannot write" in one_error_line(err)
 
 
+@pytest.mark.slow  # closed loop
 def test_rerun_into_a_run_folder_is_refused_and_keeps_the_first_run(tmp_path, capsys, base):
     run = tmp_path / "out" / "run"
     shutil.copytree(base / "good", run)
@@ -283,6 +284,7 @@ def test_rerun_into_a_run_folder_is_refused_and_keeps_the_first_run(tmp_path, ca
     assert_files_parse(run)
 
 
+@pytest.mark.slow  # closed loop
 def test_unexpected_exception_is_status_error_with_error_txt(tmp_path, capsys):
     run = tmp_path / "out" / "run"
     run.mkdir(parents=True)
@@ -389,6 +391,7 @@ def test_eval_cache_dir_checked_before_work(tmp_path, capsys, dataset, cache):
     assert_files_parse(tmp_path / "out")
 
 
+@pytest.mark.slow  # end-to-end eval
 def test_a_failing_cache_write_warns_and_keeps_the_results(tmp_path, capsys, dataset):
     cache = tmp_path / "out" / "cache"
     rc, _, err = tkc(["eval", f"dataset={dataset}", f"eval.cache_dir={cache}", f"hydra.run.dir={tmp_path / 'out' / 'a'}"],
@@ -485,6 +488,7 @@ def test_match_bad_images_and_keypoints(tmp_path, capsys, base, args, expected):
     assert not out.exists()
 
 
+@pytest.mark.slow  # end-to-end match
 def test_match_json_prints_only_json(tmp_path, capsys, base):
     out = tmp_path / "m.png"
     rc, so, err = tkc(["match", base / "good" / "demo" / "goal.png", base / "good" / "images" / "iter_000.png",
@@ -595,6 +599,7 @@ def _connected(dev) -> bool:
     return bool(getattr(dev, "is_connected", getattr(dev, "_connected", False)))
 
 
+@pytest.mark.slow  # closed loop
 @pytest.mark.parametrize("n", [3, 5])
 def test_ctrl_c_during_a_run(tmp_path, capsys, monkeypatch, n):
     from tkc_sim.robot import SimRobot
@@ -618,6 +623,7 @@ def test_ctrl_c_during_a_run(tmp_path, capsys, monkeypatch, n):
     assert_files_parse(tmp_path / "out")
 
 
+@pytest.mark.slow  # closed loop
 def test_ctrl_c_during_a_move(tmp_path, capsys, monkeypatch):
     from tkc_sim.robot import SimRobot
 
@@ -633,6 +639,7 @@ def test_ctrl_c_during_a_move(tmp_path, capsys, monkeypatch):
     assert_files_parse(tmp_path / "out")
 
 
+@pytest.mark.slow  # end-to-end dataset
 def test_ctrl_c_during_dataset_generation_leaves_a_valid_dataset(tmp_path, capsys, monkeypatch):
     from tkc.eval.dataset import read_dataset
     from tkc_sim.sensor import SimSensor
@@ -648,6 +655,7 @@ def test_ctrl_c_during_dataset_generation_leaves_a_valid_dataset(tmp_path, capsy
     assert_files_parse(out)
 
 
+@pytest.mark.slow  # end-to-end eval
 def test_ctrl_c_during_eval(tmp_path, capsys, monkeypatch, dataset):
     from tkc.eval import dataset as dataset_mod
 
@@ -671,6 +679,7 @@ def test_ctrl_c_during_eval(tmp_path, capsys, monkeypatch, dataset):
     assert_files_parse(tmp_path / "out")
 
 
+@pytest.mark.slow  # closed-loop sweep
 def test_sweep_with_crashing_jobs_still_writes_its_tables(tmp_path, capsys, demo, base):
     bad_types = tmp_path / "in" / "bad_types"
     shutil.copytree(demo, bad_types)

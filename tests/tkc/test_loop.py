@@ -15,6 +15,7 @@ def _cfg(task, fixed, *more):
     return compose([f"task={task}", f"robot.fixed_offset={{x_mm: {fixed[0]}, z_mm: {fixed[1]}, theta_deg: {fixed[2]}}}", *more])
 
 
+@pytest.mark.slow  # closed loop
 @pytest.mark.parametrize("fixed", [(-4.5, -4.0, 0.0), (4.0, 3.5, 2.0), (0.0, -4.5, -2.5), (4.8, 0.0, 1.0), (-2.0, 4.5, 0.0)])
 def test_gear_converges_from_across_the_range(tmp_path, fixed):
     s = loop.run(_cfg("gear", fixed), tmp_path, echo=lambda *_: None)
@@ -27,6 +28,7 @@ def test_gear_converges_from_across_the_range(tmp_path, fixed):
     assert "command_sent" in recs[0] and "true_offset" in recs[0]
 
 
+@pytest.mark.slow  # closed loop
 @pytest.mark.parametrize("fixed", [(-2.5, 2.1, 0.7), (-3.7, 1.9, 2.7), (3.0, -1.0, 0.0), (4.2, -1.4, 1.4)])
 def test_block_converges_when_a_corner_has_left_the_field(tmp_path, fixed):
     # the block's corners sit 1.2 mm inside the field: at these offsets one corner is out of view,
@@ -37,6 +39,7 @@ def test_block_converges_when_a_corner_has_left_the_field(tmp_path, fixed):
     assert any(r["partial"] or not all(r["valid"]) for r in recs[:-1])
 
 
+@pytest.mark.slow  # closed loop
 def test_step_beyond_bound_stops_without_moving(tmp_path, monkeypatch):
     from tkc_sim.robot import SimRobot
 
@@ -50,6 +53,7 @@ def test_step_beyond_bound_stops_without_moving(tmp_path, monkeypatch):
     assert json.loads((tmp_path / "iterations.jsonl").read_text())["action"] == "refused"
 
 
+@pytest.mark.slow  # closed loop
 @pytest.mark.parametrize("fixed", [(4.4, -4.1, 0.0), (-2.35, -4.9, -1.7)])
 def test_block_recovers_when_both_corners_left_the_view(tmp_path, fixed):
     # both top corners are outside the image: no keypoint can be matched; the contact images
@@ -62,12 +66,14 @@ def test_block_recovers_when_both_corners_left_the_view(tmp_path, fixed):
     assert off["status"] == "refused" and off["total_motion"] == {"x_mm": 0.0, "z_mm": 0.0, "theta_deg": 0.0}
 
 
+@pytest.mark.slow  # closed loop
 def test_unsure_coarse_registration_is_refused(tmp_path):
     s = loop.run(_cfg("block", (4.4, -4.1, 0.0), "pipeline.coarse_min_ncc=1.01"), tmp_path, echo=lambda *_: None)
     assert s["status"] == "refused" and "coarse registration of the contact images is unsure" in s["reason"]
     assert s["total_motion"] == {"x_mm": 0.0, "z_mm": 0.0, "theta_deg": 0.0}
 
 
+@pytest.mark.slow  # closed loop
 def test_unconfident_step_is_refused(tmp_path):
     s = loop.run(_cfg("gear", (3.0, 2.0, 0.0), "confidence.min_score=1.01", "pipeline.coarse_registration=false"),
                  tmp_path, echo=lambda *_: None)
@@ -75,6 +81,7 @@ def test_unconfident_step_is_refused(tmp_path):
     assert s["iterations"] == 1 and s["total_motion"] == {"x_mm": 0.0, "z_mm": 0.0, "theta_deg": 0.0}
 
 
+@pytest.mark.slow  # closed loop
 def test_robot_error_stops_loop_and_keeps_the_record(tmp_path, monkeypatch):
     from tkc_sim.robot import SimRobot
 
@@ -90,6 +97,7 @@ def test_robot_error_stops_loop_and_keeps_the_record(tmp_path, monkeypatch):
     assert (tmp_path / "demo" / "demo.json").is_file() and (tmp_path / "images" / "iter_000.png").is_file()
 
 
+@pytest.mark.slow  # closed loop (three runs)
 def test_seed_makes_runs_reproducible(tmp_path):
     a = loop.run(compose(["task=gear", "seed=7"]), tmp_path / "a", echo=lambda *_: None)
     b = loop.run(compose(["task=gear", "seed=7"]), tmp_path / "b", echo=lambda *_: None)
@@ -98,6 +106,7 @@ def test_seed_makes_runs_reproducible(tmp_path):
     assert a["initial_true_offset"] != c["initial_true_offset"]
 
 
+@pytest.mark.slow  # closed loop
 def test_coarse_registration_never_steps_when_the_contact_is_already_aligned(tmp_path):
     # keypoints unusable (min_score unreachable) but the object is only 0.3 mm off: a coarse step
     # could not bring anything back into view, so the run is refused instead of looping

@@ -95,6 +95,7 @@ def test_report_html_of_a_run_is_self_contained(run_dir, tkc_cli):
     assert "|dP| estimated" in text and ">tau<" in text  # the plot's legend
 
 
+@pytest.mark.slow  # subprocess: a tkc run and a browser
 def test_run_report_in_chromium(run_dir, browser, tmp_path):
     from tkc.report_html import write_report
 

@@ -69,6 +69,7 @@ def test_report_merges_sweep_folders(tmp_path, capsys):
     assert main(["report", str(tmp_path / "empty")]) == 2
 
 
+@pytest.mark.slow  # closed-loop sweep
 def test_closed_loop_sweep_in_the_simulator(tmp_path, monkeypatch, capsys):
     from tkc.cli import main
 

@@ -1,4 +1,5 @@
 """The benchmark's baseline computes the same descriptors as tkc (so its speed-up compares like with like)."""
+import pytest
 from __future__ import annotations
 
 import torch
@@ -35,6 +36,7 @@ def test_sensor_images_pairs_are_shifted():
     assert not (imgs[2] == imgs[0]).all()
 
 
+@pytest.mark.slow  # subprocesses: one per configuration
 def test_bench_command_prints_rows_floor_and_agreement(tmp_path, capsys):
     out = tmp_path / "bench.json"
     assert bench.main(["--size", "48x64", "--load-size", "48", "--repeats", "1", "--pairs", "1", "--no-baseline", "--json", str(out)]) == 0

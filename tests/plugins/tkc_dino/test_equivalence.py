@@ -71,6 +71,7 @@ def test_scale_factor_interpolation_differs_from_size(ref):
     assert (ours - by_size).abs().max() > 1e-3
 
 
+@pytest.mark.slow  # full-size ViT-S/8 twice
 def test_sensor_image_at_default_settings(ref, image):
     """240x320 -> 224x298 -> 55x73 grid, layer 3 key, binned: the paper's pipeline on a small ViT."""
     img = image(240, 320, seed=7)
@@ -81,6 +82,7 @@ def test_sensor_image_at_default_settings(ref, image):
     torch.testing.assert_close(as_rows(ours.desc), want, rtol=1e-5, atol=1e-5)
 
 
+@pytest.mark.slow  # full-size ViT-S/8 twice
 def test_full_size_vits8_matches_reference(ref, image):
     """ViT-S/8 at full size (embed 384, 6 heads, 12 blocks), layer 9 key, stride 4, on a smaller image."""
     from tkc_dino.specs import SPECS

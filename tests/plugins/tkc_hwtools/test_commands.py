@@ -26,6 +26,7 @@ def texture(seed: int, h: int = 240, w: int = 320) -> np.ndarray:
     return np.ascontiguousarray(np.kron(small, np.ones((8, 8, 1), np.uint8)))
 
 
+@pytest.mark.slow  # end-to-end command in the simulator
 def test_demo_in_the_simulator_with_automatic_keypoints(tmp_path):
     out = tmp_path / "demo"
     assert demo_cmd.main(["--out", str(out), "task=gear", "--k", "3", *SIM]) == 0
@@ -71,6 +72,7 @@ def test_demo_on_the_hardware_path_replay_sensor_franka_dry_run(tmp_path):
     assert np.array_equal(demo.background, texture(0)) and np.array_equal(demo.image, texture(1))
 
 
+@pytest.mark.slow  # end-to-end command in the simulator
 def test_calibrate_recovers_a_rotated_anisotropic_mounting_in_the_simulator(tmp_path, capsys):
     yaml_path = tmp_path / "conf" / "sensor" / "sim_cal.yaml"
     truth = ["sensor.calibration.axes=[[0,1],[1,0]]", "sensor.calibration.mm_per_px=[0.07,0.06]",
@@ -90,6 +92,7 @@ def test_calibrate_recovers_a_rotated_anisotropic_mounting_in_the_simulator(tmp_
     assert cfg["sensor"]["name"] == "sim" and cfg["sensor"]["calibration"]["axes"] == [[0.0, 1.0], [1.0, 0.0]]
 
 
+@pytest.mark.slow  # end-to-end command in the simulator
 def test_record_in_the_simulator_writes_the_evaluation_format(tmp_path):
     out = tmp_path / "ds"
     assert record_cmd.main(["--out", str(out), "--trials", "3", "task=gear", *SIM]) == 0

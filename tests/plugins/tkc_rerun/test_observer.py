@@ -35,6 +35,7 @@ def _texts(rows):
     return [_text(r) for _, r in rows]
 
 
+@pytest.mark.slow  # subprocess
 def test_without_the_sdk_viz_rerun_says_what_to_install(tmp_path):
     code = ("import sys\n"
             "class Block:\n"

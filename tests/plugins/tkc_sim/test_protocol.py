@@ -53,6 +53,7 @@ def test_paper_protocol_preset_composes():
     assert cfg.hydra.sweeper.params.seed == "range(0,20)"
 
 
+@pytest.mark.slow  # closed loop
 @pytest.mark.parametrize("task", ["block", pytest.param("key", marks=pytest.mark.slow)])
 def test_paper_protocol_runs(tmp_path, task):
     res = subprocess.run([sys.executable, "-m", "tkc.cli", "run", "+experiment=paper_protocol", f"task={task}", "seed=1",

@@ -18,6 +18,7 @@ def _tkc(args, capsys):
     return rc, out.out, out.err
 
 
+@pytest.mark.slow  # end-to-end match
 def test_match_prints_the_displacement_and_writes_figures(tmp_path, monkeypatch, capsys, texture_image):
     monkeypatch.chdir(tmp_path)
     goal = texture_image(seed=3)
@@ -52,6 +53,7 @@ def test_match_bad_input_is_one_line(tmp_path, monkeypatch, capsys, args, msg):
     assert "Traceback" not in err
 
 
+@pytest.mark.slow  # end-to-end dataset + eval
 def test_dataset_in_the_simulator_then_eval(tmp_path, monkeypatch, capsys):
     from tkc.cli import main
 

@@ -17,6 +17,7 @@ def _cfg(tmp_path, *overrides):
                     *overrides], config_name="eval")
 
 
+@pytest.mark.slow  # end-to-end eval
 def test_sift_on_exact_warps_is_accurate_and_writes_the_job_folder(tmp_path, syn_dataset):
     ds = read_dataset(syn_dataset)
     s = evaluate(_cfg(tmp_path), ds, tmp_path / "job", extra={"choices": {"descriptor": "sift"}, "overrides": []})
@@ -41,6 +42,7 @@ def test_sift_on_exact_warps_is_accurate_and_writes_the_job_folder(tmp_path, syn
     assert read_image(tmp_path / "job" / "errors.png").shape[2] == 3
 
 
+@pytest.mark.slow  # end-to-end eval
 def test_cache_hit_does_not_recompute_descriptors(tmp_path, syn_dataset, monkeypatch):
     ds = read_dataset(syn_dataset)
     first = evaluate(_cfg(tmp_path, "solver=rigid"), ds, tmp_path / "a")
@@ -58,6 +60,7 @@ def test_cache_hit_does_not_recompute_descriptors(tmp_path, syn_dataset, monkeyp
     assert third["cache"] == "miss" and sum(calls) == 1 + len(ds)
 
 
+@pytest.mark.slow  # end-to-end eval
 def test_registration_baseline_is_exact_on_pure_warps(tmp_path, syn_dataset):
     s = evaluate(_cfg(tmp_path, "descriptor=ncc", "correspondence=ecc"), read_dataset(syn_dataset), tmp_path / "j")
     assert s["d_error_mm"] < 0.05 and s["angle_error_deg"] < 0.2
@@ -66,6 +69,7 @@ def test_registration_baseline_is_exact_on_pure_warps(tmp_path, syn_dataset):
         "trial_000000_matches.png", "trial_000005_matches.png"]
 
 
+@pytest.mark.slow  # end-to-end eval
 def test_rescore_changes_only_the_threshold_metrics(tmp_path, syn_dataset):
     s = evaluate(_cfg(tmp_path), read_dataset(syn_dataset), tmp_path / "j")
     rows = list(csv.DictReader((tmp_path / "j" / "predictions.csv").open()))
@@ -109,6 +113,7 @@ def test_visible_metrics():
     assert np.isnan(visible_metrics(np.array([1.0]), np.array([False]))["d_error_visible_mm"])
 
 
+@pytest.mark.slow  # end-to-end eval
 def test_keypoints_leaving_the_image_are_counted(tmp_path, make_syn):
     # +-9 mm moves the keypoints (u = 100, 220; v = 80, 150) out of the 320x240 view in some trials
     ds = read_dataset(make_syn(tmp_path / "far", n=8, range_mm=9.0, theta_deg=0.0))
@@ -119,6 +124,7 @@ def test_keypoints_leaving_the_image_are_counted(tmp_path, make_syn):
     assert s["visible_rate"] == pytest.approx(sum(vis) / len(vis), abs=1e-4)
 
 
+@pytest.mark.slow  # end-to-end eval
 def test_coarse_registration_is_evaluated_on_the_trials_real_images(tmp_path):
     # block trials whose corners left the view: offline, the coarse contact registration must see
     # each trial's own image (the replayed matches stand for it), exactly as `tkc run` would

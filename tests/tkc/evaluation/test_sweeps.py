@@ -37,6 +37,7 @@ def _check(sweep: Path, rows: list[dict]) -> None:
     assert len(list(csv.DictReader((sweep / "results.csv").open()))) == 4
 
 
+@pytest.mark.slow  # end-to-end eval sweep
 def test_basic_launcher_2x2(tmp_path, tiny, capsys, monkeypatch):
     from tkc.cli import main  # in-process: the subprocess CLI is covered by the joblib test
 
