@@ -69,6 +69,11 @@ def resolve(
     """
     if weights is not None and str(weights) != "":
         path = Path(os.path.expanduser(str(weights)))
+        if path.is_dir():
+            raise InputError(
+                f"descriptor.weights={weights} is a folder; point it at the checkpoint file {spec.file_name} "
+                f"(e.g. descriptor.weights={path / spec.file_name})"
+            )
         if not path.is_file():
             raise InputError(
                 f"descriptor.weights={weights} does not exist; point it at {spec.file_name} "
@@ -126,6 +131,8 @@ def expected_shapes(spec: ViTSpec) -> dict[str, tuple[int, ...]]:
 
 
 def _read(path: Path, spec: ViTSpec) -> object:
+    from tkc.fsutil import one_line  # a quoted torch error cut at a word, not mid-word
+
     size = path.stat().st_size
     hint = f"delete it and download {spec.url} again, or pass descriptor.weights=PATH"
     try:
@@ -141,7 +148,7 @@ def _read(path: Path, spec: ViTSpec) -> object:
     except Exception as e:  # truncated zip, pickle garbage, ...
         raise InputError(
             f"{path} ({size} bytes) is not a readable PyTorch checkpoint, probably truncated or corrupt "
-            f"({type(e).__name__}: {str(e).splitlines()[0][:120] if str(e) else ''}); {hint}"
+            f"({type(e).__name__}: {one_line(str(e), 120)}); {hint}"
         ) from e
 
 
