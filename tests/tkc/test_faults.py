@@ -711,3 +711,22 @@ def test_corrupt_png_prints_only_tkcs_sentence(tmp_path, tkc_cli, base):
                  "-k", "79,61", "240,61", "--out", str(tmp_path / "m.png")], cwd=tmp_path)
     assert p.returncode == 2
     assert "could not be read" in one_error_line(p.stderr) and "libpng" not in p.stderr
+
+
+@pytest.mark.parametrize("what,expected", [("folder", "is a folder"), ("garbage", "not a readable PyTorch checkpoint"),
+                                           ("missing", "does not exist")])
+def test_dino_weights(tmp_path, capsys, what, expected):
+    w = tmp_path / "in" / "w.pth"
+    w.parent.mkdir()
+    if what == "folder":
+        w.mkdir()
+    elif what == "garbage":
+        w.write_bytes(b"garbage!")
+    run = tmp_path / "out" / "run"
+    rc, _, err = tkc(["run", "descriptor=dino_vits8", f"descriptor.weights={w}", f"hydra.run.dir={run}"], capsys)
+    assert rc == 2
+    msg = one_error_line(err)
+    assert expected in msg and not msg.endswith(("-", "_"))  # a quoted error is cut at a word
+    s = summary(run)
+    assert s["status"] == "error" and s["error"] == msg
+    assert_files_parse(tmp_path / "out")
