@@ -41,7 +41,7 @@ def hydra_app(config_name: str, task: Callable[[Any], Any], argv: Sequence[str],
     from hydra.types import RunMode
 
     from tkc.config import register_plugin_configs
-    from tkc.jobguard import guard_job, hydra_argv, hydra_errors
+    from tkc.jobguard import guard_job, hydra_argv, hydra_errors, sweep_tables_after_interrupt
 
     register_plugin_configs()
 
@@ -50,9 +50,10 @@ def hydra_app(config_name: str, task: Callable[[Any], Any], argv: Sequence[str],
         try:
             return guard_job(task, cfg)  # Ctrl-C and unexpected exceptions as TkcErrors, summary.json written
         except TkcError as e:
-            error(str(e))
-            if isinstance(e, Interrupted):  # Ctrl-C ends a sweep too
+            if isinstance(e, Interrupted):  # Ctrl-C ends a sweep too, after writing its tables so far
+                error(str(e) + sweep_tables_after_interrupt())
                 raise SystemExit(e.exit_code)
+            error(str(e))
             if HydraConfig.get().mode == RunMode.MULTIRUN:
                 # the sweep goes on; the job's summary.json records the error (a refused step is a
                 # trial outcome; any other error fails the sweep's exit code, see tkc.sweep)

@@ -204,3 +204,23 @@ def hydra_argv(argv: list[str], prog: str = "tkc run") -> list[str]:
     for o in overrides:
         rest.remove(o)
     return [*rest, *overrides]
+
+
+def sweep_tables_after_interrupt() -> str:
+    """In a multirun interrupted by Ctrl-C: write the sweep's tables of the jobs so far (Hydra's
+    end-of-sweep callback does not run); returns a clause for the message ('' if none)."""
+    try:
+        from hydra.core.hydra_config import HydraConfig
+        from hydra.types import RunMode
+
+        hc = HydraConfig.get()
+        if hc.mode != RunMode.MULTIRUN:
+            return ""
+        from tkc.eval.table import write_tables
+
+        sweep = Path(hc.sweep.dir)
+        with contextlib.redirect_stdout(None):
+            res = write_tables([sweep], sweep, plots=False)
+        return f"; the sweep's tables of {res['jobs']} job(s) so far are in {str(sweep)!r}" if res["jobs"] else ""
+    except Exception:  # the tables are a courtesy here: never mask the interruption
+        return ""

@@ -730,3 +730,19 @@ def test_dino_weights(tmp_path, capsys, what, expected):
     s = summary(run)
     assert s["status"] == "error" and s["error"] == msg
     assert_files_parse(tmp_path / "out")
+
+
+def test_ctrl_c_in_a_sweep_ends_it_and_writes_the_tables_so_far(tmp_path, capsys, monkeypatch):
+    from tkc_sim.sensor import SimSensor
+
+    # job 0: background, goal, 1 iteration (3 captures); job 1 is interrupted at its 2nd capture
+    _SigintAt(monkeypatch, SimSensor, "capture", 5)
+    sweep = tmp_path / "out" / "sweep"
+    rc, out, err = tkc(["run", "-m", "seed=0,1,2", "loop.max_iters=1", f"hydra.sweep.dir={sweep}"], capsys)
+    assert rc == 130
+    msg = one_error_line(err)
+    assert msg.startswith("interrupted during iteration 0") and "tables of 2 job(s) so far" in msg
+    rows = list(csv.DictReader((sweep / "results.csv").open()))
+    assert [r["status"] for r in rows][1:] == ["interrupted"] and len(rows) == 2
+    assert not (sweep / "2").exists()  # the sweep ended
+    assert_files_parse(sweep)
