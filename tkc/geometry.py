@@ -57,6 +57,9 @@ class SensorCalibration:
         messages); missing keys take the GelSight Mini defaults; a scalar ``mm_per_px`` is both axes."""
         from tkc.settings import validate_node
 
+        if cfg is not None and not isinstance(cfg, Mapping):
+            raise ConfigError(f"{key} holds {cfg!r}; expected a mapping with mm_per_px, center_px, axes and image_size "
+                              f"(as 'tkc calibrate' writes it)")
         cfg = dict(cfg or {})
         m = cfg.get("mm_per_px")
         if isinstance(m, (int, float)) and not isinstance(m, bool):

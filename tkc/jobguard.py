@@ -103,10 +103,42 @@ def hydra_sentence(e: BaseException) -> str:
         return one_line(msg) + "; give a value of that type"
     if re.search(r"Multiple values for (\S+)", msg):
         return one_line(msg) + "; give each key once"
+    lines = [s.strip() for s in msg.splitlines() if s.strip()]
     first = one_line(msg) or type(e).__name__
+    if first.endswith(":") and len(lines) > 1:  # "In 'sensor/x': ConfigTypeError raised while composing config:"
+        first = f"{first} {one_line(lines[1])}"
+        if m := re.search(r"full_key: (\S+)", msg):
+            first += f" (at {m.group(1)})"
+        first += "; fix that config file or override"
     if cause is not None and one_line(str(cause)) and one_line(str(cause)) not in first:
         first += f" ({one_line(str(cause))})"
     return first.rstrip(".")
+
+
+def _yaml_sentence(e: BaseException, argv: list[str]) -> str:
+    """A YAML file of the config could not be parsed: name it when it is in a --config-dir."""
+    import yaml
+
+    where = ""
+    mark = getattr(e, "problem_mark", None)
+    at = f", line {mark.line + 1} column {mark.column + 1}" if mark is not None else ""
+    dirs = [argv[i + 1] for i, a in enumerate(argv[:-1]) if a in ("--config-dir", "-cd")]
+    dirs += [a.split("=", 1)[1] for a in argv if a.startswith(("--config-dir=", "-cd="))]
+    for d in dirs:
+        for p in sorted(Path(d).rglob("*.yaml")):
+            try:
+                yaml.safe_load(p.read_text())
+            except yaml.YAMLError as err:
+                m = getattr(err, "problem_mark", None)
+                where = f"{str(p)!r}" + (f" line {m.line + 1} column {m.column + 1}" if m is not None else "")
+                break
+            except OSError:
+                continue
+        if where:
+            break
+    what = f"the config file {where}" if where else f"a config YAML file{at}"
+    return (f"{what} is not valid YAML ({type(e).__name__}: {one_line(getattr(e, 'problem', None) or str(e))}); "
+            f"fix that file (tkc plugins --check lists the plugins' config packages)")
 
 
 def group_options(group: str, config_name: str = "config") -> list[str]:
@@ -176,6 +208,8 @@ def hydra_errors(argv: list[str] | None = None, config_name: str = "config") -> 
             raise ConfigError(s) from None
         if isinstance(e, (HydraException, OmegaConfBaseException)):
             raise ConfigError(hydra_sentence(e)) from None
+        if type(e).__module__.startswith("yaml"):
+            raise ConfigError(_yaml_sentence(e, list(argv or []))) from None
         if isinstance(e, ValueError):
             raise ConfigError(one_line(str(e)) or "invalid arguments; see 'tkc run --help'") from None
         raise ConfigError(f"Hydra could not compose the config from {' '.join(argv or []) or '(no overrides)'} "

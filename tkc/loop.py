@@ -39,7 +39,11 @@ def check_bounds(command: Pose2D, total: Pose2D, s: LoopSettings) -> None:
 
 
 def sensor_calibration(sensor_cfg: Mapping[str, Any]) -> SensorCalibration:
-    return SensorCalibration.from_config(sensor_cfg.get("calibration"))
+    cal = sensor_cfg.get("calibration")
+    if cal is not None and not isinstance(cal, Mapping):
+        raise ConfigError(f"sensor.calibration holds {cal!r}; expected a mapping with mm_per_px, center_px, axes and "
+                          f"image_size (as 'tkc calibrate' writes it)")
+    return SensorCalibration.from_config(cal)
 
 
 def build_rig(cfg: Mapping[str, Any], context: registry.BuildContext) -> tuple[Sensor, Robot]:

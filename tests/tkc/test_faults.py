@@ -746,3 +746,31 @@ def test_ctrl_c_in_a_sweep_ends_it_and_writes_the_tables_so_far(tmp_path, capsys
     assert [r["status"] for r in rows][1:] == ["interrupted"] and len(rows) == 2
     assert not (sweep / "2").exists()  # the sweep ended
     assert_files_parse(sweep)
+
+
+# ---- calibration files (a sensor YAML as 'tkc calibrate' writes it, used with --config-dir) -------
+
+CALIBRATION_FILES = [
+    ("calibration a string", "defaults:\n  - sim\n  - _self_\ncalibration: oops\n", "sensor.calibration"),
+    ("calibration a list", "defaults:\n  - sim\n  - _self_\ncalibration: [1, 2]\n", "Cannot merge"),
+    ("mm_per_px letters", "defaults:\n  - sim\n  - _self_\ncalibration:\n  mm_per_px: abc\n", "mm_per_px"),
+    ("center_px one number", "defaults:\n  - sim\n  - _self_\ncalibration:\n  center_px: [1]\n", "center_px"),
+    ("axes not 2x2", "defaults:\n  - sim\n  - _self_\ncalibration:\n  axes: [[1, 0]]\n", "axes"),
+    ("unknown key", "defaults:\n  - sim\n  - _self_\ncalibration:\n  nosuch: 1\n", "nosuch"),
+    ("not YAML", "calibration: [1,\n  x: 2\n", "is not valid YAML"),
+]
+
+
+@pytest.mark.parametrize("text,expected", [c[1:] for c in CALIBRATION_FILES], ids=[c[0] for c in CALIBRATION_FILES])
+def test_calibration_file(tmp_path, capsys, text, expected):
+    conf = tmp_path / "in" / "conf_local"
+    (conf / "sensor").mkdir(parents=True)
+    (conf / "sensor" / "sim_calibrated.yaml").write_text(text)
+    run = tmp_path / "out" / "run"
+    rc, _, err = tkc(["run", "--config-dir", conf, "sensor=sim_calibrated", f"hydra.run.dir={run}"], capsys)
+    assert rc == 2, err
+    msg = one_error_line(err)
+    assert expected in msg, msg
+    if "YAML" in expected:
+        assert "sim_calibrated.yaml" in msg
+    assert_files_parse(tmp_path / "out") if (tmp_path / "out").exists() else None
