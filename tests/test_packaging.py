@@ -1,5 +1,4 @@
 """`pip install .` (a wheel, not editable) gives a working tkc: conf/ and plugins/ ship."""
-import pytest
 from __future__ import annotations
 
 import json
@@ -8,6 +7,8 @@ import subprocess
 import sys
 import tomllib
 from pathlib import Path
+
+import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 

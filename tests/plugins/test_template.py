@@ -1,7 +1,6 @@
 """The plugin template as its author uses it: installed (a real dist-info), its own pytest runs
 tkc.testing's conformance suite on its plugins and passes; it depends on tkc's distribution
 name, never PyPI's unrelated `tkc`."""
-import pytest
 from __future__ import annotations
 
 import shutil
@@ -9,6 +8,8 @@ import subprocess
 import sys
 import tomllib
 from pathlib import Path
+
+import pytest
 
 REPO = Path(__file__).resolve().parents[2]
 TEMPLATE = REPO / "plugins" / "tkc-plugin-template"

@@ -1,7 +1,7 @@
 """The benchmark's baseline computes the same descriptors as tkc (so its speed-up compares like with like)."""
-import pytest
 from __future__ import annotations
 
+import pytest
 import torch
 
 from tkc_dino import bench
