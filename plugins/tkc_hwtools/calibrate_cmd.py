@@ -115,7 +115,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     cfg = compose_config(a.overrides, a.config_dir)
     sensor_name = str(cfg["sensor"].get("name", "sensor"))
     path = Path(a.write) if a.write else Path("conf_local") / "sensor" / f"{sensor_name}_calibrated.yaml"
-    path.parent.mkdir(parents=True, exist_ok=True)
+    from tkc.fsutil import check_output_file
+
+    check_output_file(path, "calibration file")  # before the robot moves
     context = build_context(cfg, path.parent)
     pipeline = build_pipeline(cfg, context)
     sensor, robot = build_rig(cfg, context)

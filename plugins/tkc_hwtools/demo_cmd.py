@@ -118,6 +118,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     out = Path(a.out)
     if (out / "demo.json").exists():
         raise InputError(f"{str(out)!r} already holds a demonstration; choose another --out or remove it")
+    from tkc.fsutil import check_output_dir
+
+    check_output_dir(out, "--out demonstration folder")  # before the robot moves
     cfg = compose_config(a.overrides, a.config_dir)
     demo = record_demo(cfg, out, a.keypoints, a.k, a.border_px, a.min_separation_px, a.grasp_width_mm)
     kp = "; ".join(f"({u:.0f}, {v:.0f})" for u, v in demo.keypoints_uv)

@@ -120,6 +120,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     a = parse(p, sys.argv[1:] if argv is None else argv)
     if a.trials < 1 or a.range_mm < 0 or a.theta_deg < 0 or a.max_step_mm <= 0:
         raise InputError("--trials must be >= 1, --range-mm and --theta-deg non-negative, --max-step-mm positive")
+    from tkc.fsutil import check_output_dir
+
+    check_output_dir(a.out, "--out dataset folder")  # before the robot moves
     overrides = list(a.overrides) + ([f"task.demo={a.demo}"] if a.demo else [])
     cfg = compose_config(overrides, a.config_dir)
     out = record(cfg, Path(a.out), a.trials, a.range_mm, a.theta_deg, a.max_step_mm, overwrite=a.overwrite)

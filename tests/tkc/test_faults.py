@@ -774,3 +774,28 @@ def test_calibration_file(tmp_path, capsys, text, expected):
     if "YAML" in expected:
         assert "sim_calibrated.yaml" in msg
     assert_files_parse(tmp_path / "out") if (tmp_path / "out").exists() else None
+
+
+# ---- hardware tools (in the simulator) -------------------------------------------------------------
+
+@pytest.mark.parametrize("args,expected", [
+    (["record", "--out", "{f}/ds", "-n", "2"], "is a file, not a folder"),
+    (["record", "--out", "/proc/tkc-no-such/ds", "-n", "2"], "not writable"),
+    (["record", "--out", "{new}", "-n", "abc"], "--trials"),
+    (["record", "--out", "{new}", "-n", "2", "--demo", "{bad}"], "gripper_width_mm"),
+    (["demo", "--out", "{f}/demo"], "is a file, not a folder"),
+    (["demo", "--out", "/proc/tkc-no-such/demo"], "not writable"),
+    (["calibrate", "--write", "{f}/x.yaml"], "is a file, not a folder"),
+    (["calibrate", "--write", "{d}"], "is a folder"),
+], ids=["record-below-file", "record-proc", "record-trials", "record-bad-demo", "demo-below-file", "demo-proc",
+        "calibrate-below-file", "calibrate-folder"])
+def test_hardware_tools_outputs_and_inputs(tmp_path, capsys, demo, args, expected):
+    (tmp_path / "f").write_text("x")
+    (tmp_path / "d").mkdir()
+    _edit_json(demo / "demo.json", _set("gripper_width_mm", "wide"))
+    args = [a.format(f=tmp_path / "f", d=tmp_path / "d", new=tmp_path / "out" / "new", bad=demo) for a in args]
+    rc, _, err = tkc(args, capsys)
+    assert rc == 2, err
+    assert expected in one_error_line(err)
+    assert (tmp_path / "f").read_text() == "x"
+    assert_files_parse(tmp_path / "out") if (tmp_path / "out").exists() else None
