@@ -36,7 +36,7 @@ pipeline:                       # one default for every object (defaults: tkc.pi
   candidates: 8                 # separated optima refined
   ambiguity_margin: 0.1         # runner-up within margin*(1 - best correlation) -> ambiguous (never converged)
   min_ncc: 0.4                  # verification: least correlation of the aligned contact images
-  min_coverage: 0.25            # verification: least fraction of the goal's contact in view
+  min_coverage: 0.15            # verification: least fraction of the goal's contact in view
   precision_mm: 0.08            # a direction constrained worse than this (1 sigma) is unconstrained
 
 confidence:

@@ -46,18 +46,34 @@ def contact_image(image: Image, background: Image | None, sigma_px: float = 1.0,
     return (cv2.GaussianBlur(diff, (0, 0), sigma_px) if sigma_px > 0 else diff) - low
 
 
-def normalise(contact: np.ndarray, window_px: float = 8.0, floor: float | None = None) -> np.ndarray:
-    """Local contrast normalisation: ``contact / sqrt(blur(|contact|^2) + floor^2)``.
+def contact_magnitude(image: Image, background: Image | None, sigma_px: float = 1.5,
+                      highpass_px: float = 12.0) -> np.ndarray:
+    """How strongly each place is touched: ``[H, W, 1]`` float32, locally zero-mean.
 
-    Strong structure (a deep groove) and weak structure (shallow cuts) then weigh alike in a
-    correlation. ``floor`` (default: three times the image's noise level, estimated as the
-    median absolute value — most of a tactile image is not touched) keeps flat gel at ~0.
+    The length over the colour channels of :func:`contact_image`, band-passed once more. Unsigned,
+    so it does not depend on which LED lights a slope — the same edge looks alike wherever it lies
+    on the sensor and however deep it is pressed, which the signed colour image does not.
+    """
+    c = contact_image(image, background, sigma_px, highpass_px)
+    m = np.sqrt((c * c).sum(2))
+    return (m - cv2.GaussianBlur(m, (0, 0), highpass_px))[..., None]
+
+
+def normalise(contact: np.ndarray, window_px: float = 8.0, floor: float | None = None) -> np.ndarray:
+    """Soft local contrast normalisation: ``contact * sqrt(E) / (E + floor^2)``, ``E = blur(|contact|^2)``.
+
+    Where there is structure (E >> floor^2) this is ``contact / sqrt(E)``: strong structure (a deep
+    groove) and weak structure (shallow cuts) weigh alike in a correlation. Where there is only
+    noise (E << floor^2) the gain falls to zero, so the sensor's per-grasp pattern on flat gel does
+    not dominate the score. ``floor``: three times the image's noise level, estimated as the
+    median absolute value (most of a tactile image is not touched).
     """
     e = (contact * contact).sum(2) if contact.ndim == 3 else contact * contact
     if floor is None:
         floor = 3.0 * float(np.median(np.abs(contact))) + 1e-6
-    local = np.sqrt(cv2.GaussianBlur(e, (0, 0), window_px) + floor * floor)
-    return contact / (local[..., None] if contact.ndim == 3 else local)
+    local = cv2.GaussianBlur(e, (0, 0), window_px)
+    gain = np.sqrt(local) / (local + floor * floor)  # ~1/sqrt(local) on structure, -> 0 on flat gel
+    return contact * (gain[..., None] if contact.ndim == 3 else gain)
 
 
 def shrink(x: np.ndarray, scale: int) -> np.ndarray:

@@ -124,7 +124,7 @@ class ContactEstimator:
 
     def __init__(self, calibration: SensorCalibration, max_rotation_deg: float = 10.0, theta_step_deg: float = 2.0,
                  max_shift_mm: float = 9.0, coarse_scale: int = 8, candidates: int = 8, min_separation_mm: float = 1.0,
-                 ambiguity_margin: float = 0.1, min_ncc: float = 0.4, min_coverage: float = 0.25,
+                 ambiguity_margin: float = 0.1, min_ncc: float = 0.4, min_coverage: float = 0.15,
                  precision_mm: float = 0.08, refine_scale: int = 2) -> None:
         self.calibration = calibration
         self.max_rotation_deg, self.theta_step_deg = float(max_rotation_deg), float(theta_step_deg)
@@ -141,8 +141,8 @@ class ContactEstimator:
         return float(np.mean(self.calibration.mm_per_px))
 
     def contact(self, image: Image) -> np.ndarray:
-        """The normalised contact image ``[H, W, 3]`` of a sensor image (see tkc.alignment)."""
-        return al.normalise(al.contact_image(image, self._background))
+        """The normalised contact magnitude ``[H, W, 1]`` of a sensor image (see tkc.alignment)."""
+        return al.normalise(al.contact_magnitude(image, self._background))
 
     def set_goal(self, goal: Image, background: Image | None) -> None:
         """Prepare the goal's contact at every scale used (once per task)."""
@@ -181,8 +181,9 @@ class ContactEstimator:
             w1 = al.refine_scaled(self._goal[mid], cur[mid], w0, mid, blur=5)
             h0 = self._hyp(w0, cur, mid, src)
             h1 = self._hyp(w1, cur, mid, src) if w1 is not None else h0
-            h = h1 if h1.ncc >= h0.ncc and abs(h1.pose.theta_deg) <= self.max_rotation_deg + 1 else h0
-            hyps.append(h)
+            if abs(h1.pose.theta_deg) > self.max_rotation_deg:
+                continue  # its optimum lies outside the rotation prior (e.g. a gear turned one tooth)
+            hyps.append(h1 if h1.ncc >= h0.ncc else h0)
         hyps = [h for h in hyps if np.isfinite(h.ncc)]
         if not hyps:
             return ContactResult(None, reason="the current image has no contact that overlaps the demonstration's; "
@@ -193,7 +194,7 @@ class ContactEstimator:
         h_start = self._hyp(hyps[0].warp, cur, rs, hyps[0].source)
         w2 = al.refine_scaled(self._goal[rs], cur[rs], hyps[0].warp, rs)
         h2 = self._hyp(w2, cur, rs, "refined") if w2 is not None else h_start
-        refined = w2 is not None and h2.ncc >= h_start.ncc and abs(h2.pose.theta_deg) <= self.max_rotation_deg + 1
+        refined = w2 is not None and h2.ncc >= h_start.ncc and abs(h2.pose.theta_deg) <= self.max_rotation_deg
         best = h2 if refined else h_start
         res = ContactResult(best, refined=refined, candidates=hyps)
         if best.ncc < self.min_ncc or best.coverage < self.min_coverage:
@@ -225,7 +226,7 @@ class ContactEstimator:
             res.unconstrained_dir = (float(d[0] / n), float(d[1] / n)) if n > 1e-9 else None
             for r, _, _ in close:  # rivals in two independent directions: no translation is constrained
                 e = np.array([r.pose.x_mm - best.pose.x_mm, r.pose.z_mm - best.pose.z_mm])
-                if n > 1e-9 and np.linalg.norm(e) > 1e-9 and abs(np.cross(d / n, e / np.linalg.norm(e))) > 0.5:
+                if n > 1e-9 and np.linalg.norm(e) > 1e-9 and abs(d[0] * e[1] - d[1] * e[0]) / (n * float(np.linalg.norm(e))) > 0.5:
                     res.translation_free = True
             where = ("x or z" if res.translation_free else direction_name(res.unconstrained_dir)
                      if res.unconstrained_dir else "rotation")

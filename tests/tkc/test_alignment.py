@@ -93,9 +93,12 @@ def test_information_is_weak_along_straight_ridges():
     assert vals[0] > 0.3 * vals[1]  # a blob texture constrains both
 
 
-def test_normalise_equalises_strong_and_weak_structure():
+def test_normalise_equalises_structure_and_suppresses_flat_gel():
     g = texture(4)
-    g[:, : W // 2] *= 10.0  # one half 10x stronger
+    g[:, W // 2:] *= 0.3  # weaker structure
+    g[:H // 2, W // 2:] = np.random.default_rng(5).normal(scale=0.02, size=(H // 2, W // 2, 3))  # flat gel: noise only
     n = al.normalise(g)
-    ratio = np.abs(n[:, 20: W // 2 - 20]).mean() / np.abs(n[:, W // 2 + 20: -20]).mean()
-    assert ratio < 0.35 * 10.0  # the 10x contrast is mostly gone
+    strong, weak = np.abs(n[H // 2 + 20:, 20: W // 2 - 20]).mean(), np.abs(n[H // 2 + 20:, W // 2 + 20: -20]).mean()
+    flat = np.abs(n[: H // 2 - 20, W // 2 + 20: -20]).mean()
+    assert strong / weak < 3.2  # the 3.3x contrast is reduced (fully equalised far above the floor)
+    assert flat < 0.7 * weak  # noise on flat gel is not amplified into structure

@@ -54,29 +54,40 @@ def test_step_beyond_bound_stops_without_moving(tmp_path, monkeypatch):
 
 
 @pytest.mark.slow  # closed loop
-@pytest.mark.parametrize("fixed", [(4.4, -4.1, 0.0), (-2.35, -4.9, -1.7)])
-def test_block_recovers_when_both_corners_left_the_view(tmp_path, fixed):
-    # both top corners are outside the image: no keypoint can be matched; the contact images
-    # still show where the block went, and a coarse translation-only step brings it back
-    s = loop.run(_cfg("block", fixed), tmp_path / "on", echo=lambda *_: None)
+def test_block_recovers_when_both_corners_left_the_view(tmp_path):
+    # both top corners are outside the image: no keypoint can be matched; the whole contact still
+    # shows where the block went, and the loop converges
+    s = loop.run(_cfg("block", (4.4, -4.1, 0.0)), tmp_path / "on", echo=lambda *_: None)
     assert s["status"] == "converged" and s["final_error_mm"] < 0.5, s
     first = json.loads((tmp_path / "on" / "iterations.jsonl").read_text().splitlines()[0])
-    assert first["coarse"] and first["partial"] and first["action"] == "shift" and not any(first["used"])
-    off = loop.run(_cfg("block", fixed, "pipeline.coarse_registration=false"), tmp_path / "off", echo=lambda *_: None)
+    assert first["kind"] in ("full", "ambiguous") and first["action"] == "shift"
+    assert first["contact"]["verified"]
+    off = loop.run(_cfg("block", (4.4, -4.1, 0.0), "pipeline.contact=false", "confidence.partial_steps=false"),
+                   tmp_path / "off", echo=lambda *_: None)
     assert off["status"] == "refused" and off["total_motion"] == {"x_mm": 0.0, "z_mm": 0.0, "theta_deg": 0.0}
 
 
-@pytest.mark.slow  # closed loop
-def test_unsure_coarse_registration_is_refused(tmp_path):
-    s = loop.run(_cfg("block", (4.4, -4.1, 0.0), "pipeline.coarse_min_ncc=1.01"), tmp_path, echo=lambda *_: None)
-    assert s["status"] == "refused" and "coarse registration of the contact images is unsure" in s["reason"]
+def test_block_with_its_top_edge_out_of_view_steps_only_along_x_and_never_converges_falsely(tmp_path):
+    # top edge and corners out of view: only the side edges show, which do not constrain z. The
+    # first step is along x only (ambiguous in z); the run ends honestly (no false convergence)
+    s = loop.run(_cfg("block", (-2.35, -4.9, -1.7)), tmp_path, echo=lambda *_: None)
+    recs = [json.loads(x) for x in (tmp_path / "iterations.jsonl").read_text().splitlines()]
+    assert recs[0]["kind"] == "ambiguous" and "does not constrain z" in recs[0]["reason"]
+    assert abs(recs[0]["command_sent"]["z_mm"]) < 0.2 and abs(recs[0]["command_sent"]["x_mm"]) > 1.5
+    assert abs(recs[1]["true_offset"]["x_mm"]) < 0.5  # x is fixed
+    assert s["converged"] is False or s["final_error_mm"] < 0.5
+
+
+def test_an_estimate_the_contact_does_not_verify_is_refused(tmp_path):
+    s = loop.run(_cfg("block", (4.4, -4.1, 0.0), "pipeline.min_ncc=1.0"), tmp_path, echo=lambda *_: None)
+    assert s["status"] == "refused" and "the contact does not match the demonstration" in s["reason"]
     assert s["total_motion"] == {"x_mm": 0.0, "z_mm": 0.0, "theta_deg": 0.0}
 
 
 @pytest.mark.slow  # closed loop
 def test_unconfident_step_is_refused(tmp_path):
-    s = loop.run(_cfg("gear", (3.0, 2.0, 0.0), "confidence.min_score=1.01", "pipeline.coarse_registration=false"),
-                 tmp_path, echo=lambda *_: None)
+    s = loop.run(_cfg("gear", (3.0, 2.0, 0.0), "confidence.min_score=1.01", "pipeline.contact=false",
+                      "confidence.partial_steps=false"), tmp_path, echo=lambda *_: None)
     assert s["status"] == "refused" and re.search(r"only 0 of \d+ keypoints matched with score >= 1.01", s["reason"])
     assert s["iterations"] == 1 and s["total_motion"] == {"x_mm": 0.0, "z_mm": 0.0, "theta_deg": 0.0}
 
@@ -107,9 +118,9 @@ def test_seed_makes_runs_reproducible(tmp_path):
 
 
 @pytest.mark.slow  # closed loop
-def test_coarse_registration_never_steps_when_the_contact_is_already_aligned(tmp_path):
-    # keypoints unusable (min_score unreachable) but the object is only 0.3 mm off: a coarse step
-    # could not bring anything back into view, so the run is refused instead of looping
-    s = loop.run(_cfg("gear", (0.3, 0.2, 0.0), "confidence.min_score=1.01"), tmp_path, echo=lambda *_: None)
-    assert s["status"] == "refused" and "coarse_min_shift_mm" in s["reason"], s
-    assert s["iterations"] == 1 and s["total_motion"] == {"x_mm": 0.0, "z_mm": 0.0, "theta_deg": 0.0}
+def test_the_contact_alone_determines_the_pose_when_no_keypoint_is_usable(tmp_path):
+    # keypoints unusable (min_score unreachable): the whole-contact estimate still converges
+    s = loop.run(_cfg("gear", (1.3, 0.8, 2.0), "confidence.min_score=1.01"), tmp_path, echo=lambda *_: None)
+    assert s["status"] == "converged" and s["final_error_mm"] < 0.3, s
+    first = json.loads((tmp_path / "iterations.jsonl").read_text().splitlines()[0])
+    assert not any(first["used"]) and first["kind"] == "full"

@@ -19,7 +19,7 @@ import numpy as np
 
 CACHE_VERSION = 2  # 2: keys include the plugins' distributions, versions and code
 PREDICTION_COLUMNS = ("trial", "image", "true_x_mm", "true_z_mm", "true_theta_deg", "x_mm", "z_mm", "theta_deg",
-                      "error_mm", "error_deg", "visible", "residual_mm", "used", "confident", "coarse", "min_score", "scores",
+                      "error_mm", "error_deg", "visible", "residual_mm", "used", "inliers", "confident", "kind", "min_score", "scores",
                       "current_uv")
 
 
@@ -97,7 +97,6 @@ def read_predictions(path: str | Path) -> list[dict[str, Any]]:
                 row[k] = float(r[k]) if r.get(k) not in (None, "") else float("nan")
             row["trial"] = int(r["trial"])
             row["confident"] = str(r.get("confident")).lower() == "true"
-            row["coarse"] = str(r.get("coarse")).lower() == "true"
             if "visible" in r:
                 row["visible"] = str(r.get("visible")).lower() == "true"
             out.append(row)

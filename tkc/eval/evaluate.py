@@ -10,7 +10,6 @@ The job folder gets ``summary.json`` (metrics, choices), ``predictions.csv`` (on
 """
 from __future__ import annotations
 
-import copy
 import json
 import math
 import sys
@@ -63,25 +62,6 @@ def true_current_uv(offset: Pose2D, goal_uv: np.ndarray, calib) -> np.ndarray:
     ``Estimate.transform = Estimate.displacement^-1``).
     """
     return calib.mm_to_px(offset.inverse().apply(calib.px_to_mm(goal_uv)))
-
-
-class _Placeholder(DescriptorModel):
-    """Stands in for the descriptor while cached matches are replayed (describes nothing)."""
-
-    def describe(self, images):
-        z = torch.zeros(1, 1, 1)
-        return [DenseDescriptors(z, torch.zeros(1), torch.zeros(1), tuple(np.asarray(im).shape[:2])) for im in images]
-
-
-class _Replay(Correspondence):
-    """Returns the matches set for the trial being solved."""
-
-    def __init__(self) -> None:
-        self.current: Matches | None = None
-
-    def match(self, goal, current, goal_uv) -> Matches:
-        assert self.current is not None
-        return self.current
 
 
 def compute_matches(pipeline: Pipeline, dataset: Dataset, goal_uv: np.ndarray, keep: Sequence[int],
@@ -159,21 +139,16 @@ def evaluate(cfg: Mapping[str, Any], dataset: Dataset, out_dir: str | Path, extr
             cache_state = "write failed"
             print(f"tkc eval: warning: could not write the matches cache in {str(cache.root)!r} ({e.strerror or e}); "
                   f"the results are kept, the next run recomputes the matches", file=sys.stderr)
-    # the solver runs through the same pipeline (same settings), with the matches replayed
-    replay = _Replay()
-    solver_pipe = copy.copy(pipeline)
-    solver_pipe.descriptor, solver_pipe.correspondence = _Placeholder(), replay
-    # phase 2: the configured solver through the pipeline, replaying the matches
+    # phase 2: the same pipeline stages (solve, contact registration, refine, verify) with the
+    # cached matches as an input
     truth = dataset.truth()
     preds = np.zeros((len(dataset), 3))
     rows: list[dict[str, Any]] = []
     estimates = []
     for i, t in enumerate(dataset.trials):
-        replay.current = Matches(goal_uv, arrays["current_uv"][i], arrays["scores"][i], arrays.get(f"heatmaps_{i}"),
-                                 valid=arrays["valid"][i] if "valid" in arrays else None)
-        # the replayed matches stand for the current image; the coarse contact registration (when
-        # the keypoints give no confident estimate) needs the image itself
-        est = solver_pipe.estimate(dataset.image(i) if solver_pipe.coarse_registration else demo.image)
+        cached = Matches(goal_uv, arrays["current_uv"][i], arrays["scores"][i], arrays.get(f"heatmaps_{i}"),
+                         valid=arrays["valid"][i] if "valid" in arrays else None)
+        est = pipeline.estimate(dataset.image(i), matches=cached)
         d = est.displacement
         preds[i] = (d.x_mm, d.z_mm, d.theta_deg)
         estimates.append(est)
@@ -181,7 +156,8 @@ def evaluate(cfg: Mapping[str, Any], dataset: Dataset, out_dir: str | Path, extr
                      "true_theta_deg": t.theta_deg, "x_mm": round(d.x_mm, 5), "z_mm": round(d.z_mm, 5),
                      "theta_deg": round(d.theta_deg, 5), "residual_mm": round(est.residual_mm, 5) if math.isfinite(est.residual_mm) else "",
                      "used": int(np.sum(est.used)) if getattr(est, "used", None) is not None else len(goal_uv),
-                     "confident": est.confident, "coarse": est.coarse,
+                     "confident": est.confident, "kind": est.kind,
+                     "inliers": int(np.sum(est.inliers)) if est.inliers is not None else "",
                      "min_score": round(float(np.min(est.matches.scores)), 5),
                      "scores": json.dumps(np.round(est.matches.scores, 4).tolist()),
                      "current_uv": json.dumps(np.round(est.matches.current_uv, 3).tolist())})

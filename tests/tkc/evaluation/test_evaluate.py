@@ -35,8 +35,10 @@ def test_sift_on_exact_warps_is_accurate_and_writes_the_job_folder(tmp_path, syn
     from tkc.demo import read_image
 
     figs = sorted(p.name for p in (tmp_path / "job" / "figures").iterdir())
-    assert figs == ["trial_000000_heatmaps.png", "trial_000000_matches.png",
-                    "trial_000005_heatmaps.png", "trial_000005_matches.png"]
+    # the 2 sampled trials (first, last) and the 2 worst, each as matches + heatmaps
+    assert {"trial_000000_heatmaps.png", "trial_000000_matches.png",
+            "trial_000005_heatmaps.png", "trial_000005_matches.png"} <= set(figs) and len(figs) <= 8
+    assert all(f.endswith(("_matches.png", "_heatmaps.png")) for f in figs)
     assert read_image(tmp_path / "job" / "figures" / "trial_000000_matches.png").shape == (2 * 240 + 22, 4 * 320, 3)
     assert read_image(tmp_path / "job" / "figures" / "trial_000000_heatmaps.png").shape == (240, 2 * 320, 3)
     assert read_image(tmp_path / "job" / "errors.png").shape[2] == 3
@@ -65,8 +67,9 @@ def test_registration_baseline_is_exact_on_pure_warps(tmp_path, syn_dataset):
     s = evaluate(_cfg(tmp_path, "descriptor=ncc", "correspondence=ecc"), read_dataset(syn_dataset), tmp_path / "j")
     assert s["d_error_mm"] < 0.05 and s["angle_error_deg"] < 0.2
     # ecc has no heatmaps: only the match pictures
-    assert sorted(p.name for p in (tmp_path / "j" / "figures").iterdir()) == [
-        "trial_000000_matches.png", "trial_000005_matches.png"]
+    figs = {p.name for p in (tmp_path / "j" / "figures").iterdir()}
+    assert {"trial_000000_matches.png", "trial_000005_matches.png"} <= figs and len(figs) <= 4
+    assert not any("heatmaps" in f for f in figs)
 
 
 @pytest.mark.slow  # end-to-end eval
@@ -124,19 +127,17 @@ def test_keypoints_leaving_the_image_are_counted(tmp_path, make_syn):
     assert s["visible_rate"] == pytest.approx(sum(vis) / len(vis), abs=1e-4)
 
 
-@pytest.mark.slow  # end-to-end eval
-def test_coarse_registration_is_evaluated_on_the_trials_real_images(tmp_path):
-    # block trials whose corners left the view: offline, the coarse contact registration must see
-    # each trial's own image (the replayed matches stand for it), exactly as `tkc run` would
+def test_the_contact_stages_are_evaluated_on_the_trials_real_images(tmp_path):
+    # offline, the contact registration/refinement/verification sees each trial's own image (the
+    # cached matches are an input of the same pipeline), exactly as `tkc run` would
     from tkc.eval.generate import generate
 
     generate(compose(["task=block", "seed=3"]), tmp_path / "ds", 10, 5.0, 0.0, progress="false", echo=lambda *_: None)
     ds = read_dataset(tmp_path / "ds")
     on = evaluate(_cfg(tmp_path, "task=block"), ds, tmp_path / "on")
-    off = evaluate(_cfg(tmp_path, "task=block", "pipeline.coarse_registration=false"), ds, tmp_path / "off")
+    off = evaluate(_cfg(tmp_path, "task=block", "pipeline.contact=false"), ds, tmp_path / "off")
     rows_on = list(csv.DictReader((tmp_path / "on" / "predictions.csv").open()))
-    rows_off = list(csv.DictReader((tmp_path / "off" / "predictions.csv").open()))
-    coarse = [i for i, r in enumerate(rows_on) if r["coarse"] == "True"]
-    assert coarse and all(rows_off[i]["confident"] == "False" for i in coarse)
-    assert all(float(rows_on[i]["error_mm"]) < float(rows_off[i]["error_mm"]) for i in coarse)
+    assert {r["kind"] for r in rows_on} <= {"full", "partial", "ambiguous", "refused"}
+    full = [r for r in rows_on if r["kind"] == "full"]
+    assert len(full) >= 5 and max(float(r["error_mm"]) for r in full) < 0.2
     assert on["d_error_mm"] < off["d_error_mm"]
