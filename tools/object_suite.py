@@ -5,6 +5,7 @@ summary table, with the same default configuration for all of them.
     python tools/object_suite.py --out suite --seeds 40                 # +experiment=stress
     python tools/object_suite.py --out suite --protocol paper_protocol  # the paper's protocol
     python tools/object_suite.py --out suite --tasks key thread -- pipeline.contact=false   # an ablation
+    python tools/object_suite.py --out suite --offline 200              # the offline 200-trial protocol
 
 Objects (conf/task): gear, block, key, text (tuned on in round 1) and coin, pads, relief, thread,
 grid (new; thread and grid are genuinely ambiguous: straight ridges and a regular pad array).
@@ -54,6 +55,37 @@ def run_one(task: str, seed: int, protocol: str | None, extra: list[str], out: P
     return s
 
 
+def offline(task: str, trials: int, extra: list[str], out: Path) -> dict:
+    """The paper's offline protocol on one object: ``trials`` grasps at offsets uniform in +-5 mm
+    (theta 0), estimated once each with the default pipeline; errors over all trials and over the
+    trials whose estimate is ``full`` (verified, unambiguous: the ones the loop would trust)."""
+    import csv
+
+    import numpy as np
+
+    from tkc.eval.commands import compose
+    from tkc.eval.dataset import read_dataset
+    from tkc.eval.evaluate import evaluate
+    from tkc.eval.generate import generate
+
+    ds_dir = out / "datasets" / task
+    if not (ds_dir / "dataset.json").exists():
+        generate(compose("config", [f"task={task}", "seed=1000"]), ds_dir, trials, 5.0, 0.0, progress="false",
+                 echo=lambda *_: None)
+    job = out / "offline" / task
+    evaluate(compose("eval", [f"task={task}", f"dataset={ds_dir}", "eval.cache_dir=null", "eval.figures=0",
+                              "eval.progress=false", *extra]), read_dataset(ds_dir), job, echo=lambda *_: None)
+    rows = list(csv.DictReader((job / "predictions.csv").open()))
+    err = np.array([float(r["error_mm"]) for r in rows])
+    full = np.array([r.get("kind") == "full" for r in rows])
+    f = err[full]
+    return {"task": task, "trials": len(rows), "median_mm": round(float(np.median(err)), 4), "mean_mm": round(float(err.mean()), 4),
+            "gross_%": round(100 * float((err > 2.0).mean()), 1), "full_%": round(100 * float(full.mean()), 1),
+            "full_median_mm": round(float(np.median(f)), 4) if len(f) else None,
+            "full_mean_mm": round(float(f.mean()), 4) if len(f) else None,
+            "full_gross": int((f > 2.0).sum()), "full_max_mm": round(float(f.max()), 3) if len(f) else None}
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", default="suite")
@@ -61,10 +93,23 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--first-seed", type=int, default=0)
     ap.add_argument("--protocol", default="stress", help="experiment preset (conf/experiment), '' for the defaults")
     ap.add_argument("--tasks", nargs="+", default=TASKS)
+    ap.add_argument("--offline", type=int, default=0, metavar="N",
+                    help="run the offline protocol with N trials per object instead of the closed loop")
     ap.add_argument("extra", nargs="*", help="config overrides for every run (after --)")
     a = ap.parse_args(argv)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
+    if a.offline:
+        rows = []
+        for task in a.tasks:
+            rows.append(offline(task, a.offline, a.extra, out))
+            print(json.dumps(rows[-1]), flush=True)
+        cols = list(rows[0])
+        table = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+        table += ["| " + " | ".join(str(r[k]) for k in cols) + " |" for r in rows]
+        (out / "offline.md").write_text("\n".join(table) + "\n")
+        print("\n".join(table))
+        return 0
     rows = []
     for task in a.tasks:
         t0 = time.perf_counter()

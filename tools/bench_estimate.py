@@ -1,0 +1,91 @@
+#!/usr/bin/env python
+"""Cost and accuracy of one estimate, the default pipeline beside the keypoint-only pipeline of
+round 1 (``pipeline.contact=false``), on the same simulated images, interleaved.
+
+    python tools/bench_estimate.py --tasks gear block key --images 10 [--descriptor sift]
+
+Prints per task: median / best ms per estimate (describe + match + solve [+ register + refine +
+verify]) and the median error, for both configurations, and the ratio.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def scene(task: str, n: int, seed: int, extra: list[str]):
+    from tkc import registry
+    from tkc.eval.commands import compose
+    from tkc.loop import build_rig, obtain_demo, sensor_calibration
+    from tkc.types import Pose2D
+
+    cfg = compose("config", [f"task={task}", f"seed={seed}", *extra])
+    calib = sensor_calibration(cfg["sensor"])
+    ctx = registry.BuildContext(task=cfg["task"], seed=seed, run_dir=Path("."), calibration=calib)
+    sensor, robot = build_rig(cfg, ctx)
+    rng = np.random.default_rng(seed)
+    with sensor, robot:
+        demo = obtain_demo(cfg["task"], sensor, robot, calib)
+        shots = []
+        for _ in range(n):
+            robot.release()
+            robot.world.offset = Pose2D(*rng.uniform(-5, 5, 2), rng.uniform(-3, 3))
+            robot.grasp(0.0)
+            shots.append((sensor.capture(), robot.true_offset()))
+    return cfg, demo, shots
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--tasks", nargs="+", default=["gear", "block", "key", "text"])
+    ap.add_argument("--images", type=int, default=10)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("extra", nargs="*", help="overrides for both configurations")
+    a = ap.parse_args(argv)
+    from tkc import registry
+    from tkc.pipeline import build_pipeline
+
+    import torch
+
+    torch.set_num_threads(1)
+    configs = {"default": [], "keypoints only (round 1)": ["pipeline.contact=false"]}
+    print(f"{'task':<8} {'configuration':<26} {'median ms':>10} {'best ms':>8} {'median err mm':>14} {'kinds':>20}")
+    for task in a.tasks:
+        cfg0, demo, shots = scene(task, a.images, a.seed, a.extra)
+        pipes = {}
+        for name, ov in configs.items():
+            from tkc.eval.commands import compose
+
+            p = build_pipeline(compose("config", [f"task={task}", *a.extra, *ov]),
+                               registry.BuildContext(task=cfg0["task"], calibration=demo.calibration))
+            p.set_goal(demo)
+            p.estimate(shots[0][0])  # warm-up
+            pipes[name] = p
+        times = {k: [] for k in pipes}
+        errs = {k: [] for k in pipes}
+        kinds = {k: {} for k in pipes}
+        for img, truth in shots:  # interleaved: a drifting machine affects both alike
+            for name, p in pipes.items():
+                t0 = time.perf_counter()
+                est = p.estimate(img)
+                times[name].append(1e3 * (time.perf_counter() - t0))
+                d = est.displacement
+                errs[name].append(math.hypot(d.x_mm - truth.x_mm, d.z_mm - truth.z_mm))
+                kinds[name][est.kind] = kinds[name].get(est.kind, 0) + 1
+        base = statistics.median(times["keypoints only (round 1)"])
+        for name in pipes:
+            med = statistics.median(times[name])
+            ks = ",".join(f"{k}:{v}" for k, v in sorted(kinds[name].items()))
+            print(f"{task:<8} {name:<26} {med:>10.1f} {min(times[name]):>8.1f} {statistics.median(errs[name]):>14.3f} {ks:>20}"
+                  + (f"   x{med / base:.2f} of round 1" if name == "default" else ""))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
