@@ -30,6 +30,7 @@ pipeline:                       # one default for every object (defaults: tkc.pi
   extra_min_separation_px: 24   # spacing of the proposed points, px
   extra_min_ratio: 0.0          # ... each at least this fraction as distinctive as the least distinctive demo keypoint
   contact: true                 # whole-contact registration + sub-pixel refinement + verification of every estimate
+  refine: true                  # ... the sub-pixel ECC refinement (kept only where it improves the score)
   max_rotation_deg: 10          # rotation prior of the contact search (a grasp turns the object at most this)
   theta_step_deg: 2             # ... its angle grid
   max_shift_mm: 9               # ... largest translation considered

@@ -120,18 +120,19 @@ class ContactEstimator:
         precision_mm: the 1-sigma precision a step needs along every direction (from tau);
             a direction with a larger Cramér-Rao bound is unconstrained.
         refine_scale: pixels per cell of the final sub-pixel alignment.
+        refine: False skips the ECC refinements (an ablation: the search grid's precision only).
     """
 
     def __init__(self, calibration: SensorCalibration, max_rotation_deg: float = 10.0, theta_step_deg: float = 2.0,
                  max_shift_mm: float = 9.0, coarse_scale: int = 8, candidates: int = 8, min_separation_mm: float = 1.0,
                  ambiguity_margin: float = 0.1, min_ncc: float = 0.4, min_coverage: float = 0.15,
-                 precision_mm: float = 0.08, refine_scale: int = 2) -> None:
+                 precision_mm: float = 0.08, refine_scale: int = 2, refine: bool = True) -> None:
         self.calibration = calibration
         self.max_rotation_deg, self.theta_step_deg = float(max_rotation_deg), float(theta_step_deg)
         self.max_shift_mm, self.coarse_scale = float(max_shift_mm), int(coarse_scale)
         self.candidates, self.min_separation_mm = int(candidates), float(min_separation_mm)
         self.ambiguity_margin, self.min_ncc, self.min_coverage = float(ambiguity_margin), float(min_ncc), float(min_coverage)
-        self.precision_mm, self.refine_scale = float(precision_mm), int(refine_scale)
+        self.precision_mm, self.refine_scale, self.refine = float(precision_mm), int(refine_scale), bool(refine)
         self._background: Image | None = None
         self._goal: dict[int, np.ndarray] = {}
         self._info: np.ndarray | None = None
@@ -178,7 +179,7 @@ class ContactEstimator:
         mid = 4
         hyps: list[Hypothesis] = []
         for w0, src in starts:
-            w1 = al.refine_scaled(self._goal[mid], cur[mid], w0, mid, blur=5)
+            w1 = al.refine_scaled(self._goal[mid], cur[mid], w0, mid, blur=5) if self.refine else None
             h0 = self._hyp(w0, cur, mid, src)
             h1 = self._hyp(w1, cur, mid, src) if w1 is not None else h0
             if abs(h1.pose.theta_deg) > self.max_rotation_deg:
@@ -192,7 +193,7 @@ class ContactEstimator:
         # stage 2: the best at sub-pixel precision (kept only if it scores better)
         rs = self.refine_scale
         h_start = self._hyp(hyps[0].warp, cur, rs, hyps[0].source)
-        w2 = al.refine_scaled(self._goal[rs], cur[rs], hyps[0].warp, rs)
+        w2 = al.refine_scaled(self._goal[rs], cur[rs], hyps[0].warp, rs) if self.refine else None
         h2 = self._hyp(w2, cur, rs, "refined") if w2 is not None else h_start
         refined = w2 is not None and h2.ncc >= h_start.ncc and abs(h2.pose.theta_deg) <= self.max_rotation_deg
         best = h2 if refined else h_start

@@ -46,6 +46,7 @@ class PipelineSettings:
     extra_min_separation_px: float = opt(24.0, "spacing of the proposed points, px", gt=0)
     extra_min_ratio: float = opt(0.0, "each at least this fraction as distinctive as the least distinctive demo keypoint", ge=0)
     contact: bool = opt(True, "whole-contact registration, refinement and verification of every estimate")
+    refine: bool = opt(True, "sub-pixel ECC refinement of the contact hypotheses (kept only where the score improves)")
     max_rotation_deg: float = opt(10.0, "rotation prior of the contact search, deg", gt=0, le=45)
     theta_step_deg: float = opt(2.0, "angle grid of the contact search, deg", gt=0, le=10)
     max_shift_mm: float = opt(9.0, "largest translation the contact search considers, mm", gt=0)
@@ -131,7 +132,7 @@ class Pipeline:
             self.contact = ContactEstimator(
                 demo.calibration, max_rotation_deg=s.max_rotation_deg, theta_step_deg=s.theta_step_deg,
                 max_shift_mm=s.max_shift_mm, candidates=s.candidates, ambiguity_margin=s.ambiguity_margin,
-                min_ncc=s.min_ncc, min_coverage=s.min_coverage, precision_mm=s.precision_mm)
+                min_ncc=s.min_ncc, min_coverage=s.min_coverage, precision_mm=s.precision_mm, refine=s.refine)
             self.contact.set_goal(demo.image, demo.background)
 
     def _propose(self, fixed: np.ndarray, n: int) -> np.ndarray:
