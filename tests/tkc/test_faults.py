@@ -540,6 +540,7 @@ DATASETS = [
 ]
 
 
+@pytest.mark.slow  # end-to-end eval
 @pytest.mark.parametrize("damage,expected", [c[1:] for c in DATASETS], ids=[c[0] for c in DATASETS])
 def test_eval_bad_dataset(tmp_path, capsys, dataset, damage, expected):
     damage(dataset)
@@ -732,6 +733,7 @@ def test_dino_weights(tmp_path, capsys, what, expected):
     assert_files_parse(tmp_path / "out")
 
 
+@pytest.mark.slow  # closed-loop sweep
 def test_ctrl_c_in_a_sweep_ends_it_and_writes_the_tables_so_far(tmp_path, capsys, monkeypatch):
     from tkc_sim.sensor import SimSensor
 

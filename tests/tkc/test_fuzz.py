@@ -75,6 +75,7 @@ def _dump(doc) -> str:
     return json.dumps(doc, allow_nan=True)
 
 
+@pytest.mark.slow  # property-based: many examples
 @given(doc=_mutated(GOOD_DEMO))
 @settings(max_examples=300)
 def test_demo_json_loads_or_says_why_in_one_line(doc):
@@ -91,6 +92,7 @@ def test_demo_json_loads_or_says_why_in_one_line(doc):
         assert math.isfinite(demo.gripper_width_mm) and demo.gripper_width_mm >= 0
 
 
+@pytest.mark.slow  # property-based: many examples
 @given(text=st.text(max_size=200) | st.binary(max_size=200))
 @settings(max_examples=150)
 def test_demo_json_of_arbitrary_bytes(text):
@@ -116,6 +118,7 @@ def _write_dataset(root: Path) -> Path:
     return ds
 
 
+@pytest.mark.slow  # property-based: many examples
 @given(doc=_mutated(GOOD_DATASET))
 @settings(max_examples=200)
 def test_dataset_json_reads_or_says_why_in_one_line(doc):
@@ -135,6 +138,7 @@ cell = st.one_of(st.sampled_from(["0", "1", "-2.5", "images/000000.png", "", "na
 row = st.lists(cell, min_size=0, max_size=7).map(lambda cs: ",".join(cs))
 
 
+@pytest.mark.slow  # property-based: many examples
 @given(header=st.sampled_from(["trial,image,x_mm,z_mm,theta_deg", "trial,image,x_mm", "", "image,trial,theta_deg,z_mm,x_mm"])
        | st.text(max_size=30),
        rows=st.lists(row, max_size=5))

@@ -67,6 +67,7 @@ def test_block_recovers_when_both_corners_left_the_view(tmp_path):
     assert off["status"] == "refused" and off["total_motion"] == {"x_mm": 0.0, "z_mm": 0.0, "theta_deg": 0.0}
 
 
+@pytest.mark.slow  # closed loop
 def test_block_with_its_top_edge_out_of_view_steps_only_along_x_and_never_converges_falsely(tmp_path):
     # top edge and corners out of view: only the side edges show, which do not constrain z. The
     # first step is along x only (ambiguous in z); the run ends honestly (no false convergence)
@@ -78,6 +79,7 @@ def test_block_with_its_top_edge_out_of_view_steps_only_along_x_and_never_conver
     assert s["converged"] is False or s["final_error_mm"] < 0.5
 
 
+@pytest.mark.slow  # closed loop
 def test_an_estimate_the_contact_does_not_verify_is_refused(tmp_path):
     s = loop.run(_cfg("block", (4.4, -4.1, 0.0), "pipeline.min_ncc=1.0"), tmp_path, echo=lambda *_: None)
     assert s["status"] == "refused" and "the contact does not match the demonstration" in s["reason"]

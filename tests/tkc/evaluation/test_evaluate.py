@@ -127,6 +127,7 @@ def test_keypoints_leaving_the_image_are_counted(tmp_path, make_syn):
     assert s["visible_rate"] == pytest.approx(sum(vis) / len(vis), abs=1e-4)
 
 
+@pytest.mark.slow  # end-to-end eval
 def test_the_contact_stages_are_evaluated_on_the_trials_real_images(tmp_path):
     # offline, the contact registration/refinement/verification sees each trial's own image (the
     # cached matches are an input of the same pipeline), exactly as `tkc run` would
