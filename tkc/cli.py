@@ -100,12 +100,21 @@ def start_job(cfg: Any) -> tuple[dict[str, Any], Path, dict[str, Any]]:
     one-sentence ConfigError) and writes the resolved config into the output dir."""
     from omegaconf import OmegaConf
 
+    from hydra.core.hydra_config import HydraConfig
+
+    from tkc.errors import ConfigError
     from tkc.runlog import RunLog
     from tkc.settings import validate
 
-    validate(cfg)
     info = job_info()
     out = Path(info["output_dir"])
+    try:
+        validate(cfg)
+    except ConfigError as e:  # the job's summary says which configuration was refused (sweep tables)
+        kind = {"eval": {"kind": "eval"}}.get(str(HydraConfig.get().job.name), {})
+        RunLog(out).write_summary({**kind, "status": "error", "success": False, "error": str(e),
+                                   "error_type": type(e).__name__, **info})
+        raise
     RunLog(out).write_config(cfg)
     return info, out, OmegaConf.to_container(cfg, resolve=True)
 
