@@ -426,6 +426,10 @@ def main(argv: list[str] | None = None) -> int:
         from tkc.errors import ConfigError
 
         raise ConfigError(f"--size {a.size!r} must be HEIGHTxWIDTH in pixels, e.g. 240x320") from None
+    if a.json:
+        from tkc.fsutil import check_output_file
+
+        check_output_file(a.json, "--json file")  # before minutes of timing
     device = "cuda" if a.device == "cuda" or (a.device == "auto" and torch.cuda.is_available()) else "cpu"
     base = {"model": a.model, "size": [h, w], "repeats": a.repeats, "keypoints": a.keypoints, "threads": a.threads,
             "load_size": a.load_size}

@@ -439,7 +439,8 @@ def test_sim_check_arguments(tmp_path, capsys, args, expected):
     (["--threads", "-1"], "--threads"),
     (["--keypoints", "x"], "--keypoints"),
     (["--model", "nosuch"], "--model"),
-], ids=["size-abc", "size-0", "size-half", "repeats-0", "threads-neg", "keypoints-x", "model"])
+    (["--json", "/proc/tkc-no-such/b.json"], "--json file"),
+], ids=["size-abc", "size-0", "size-half", "repeats-0", "threads-neg", "keypoints-x", "model", "json-proc"])
 def test_bench_arguments(capsys, args, expected):
     rc, out, err = tkc(["bench", *args], capsys)
     assert rc == 2 and expected in one_error_line(err), err
