@@ -459,6 +459,7 @@ MATCH = [
     ("keypoint one number", ["{goal}", "{cur}", "-k", "79", "240,61"], "must be u,v"),
     ("keypoint three numbers", ["{goal}", "{cur}", "-k", "1,2,3", "240,61"], "must be u,v"),
     ("negative keypoint", ["{goal}", "{cur}", "-k", "-5,61", "240,61"], "outside"),
+    ("negative keypoint with =", ["{goal}", "{cur}", "--keypoints=-5,61", "240,61"], "outside"),
     ("keypoint beyond the image", ["{goal}", "{cur}", "-k", "1000,61", "240,61"], "outside"),
     ("no keypoints", ["{goal}", "{cur}"], "--keypoints"),
     ("unknown option", ["{goal}", "{cur}", "-k", "79,61", "240,61", "--nosuch"], "unknown option"),

@@ -120,6 +120,7 @@ def report_main(argv: Sequence[str]) -> int:
 # ---- tkc match -----------------------------------------------------------------------------------
 
 _NEGATIVE_KP = __import__("re").compile(r"^-[\d.]+,[-+]?[\d.]+$")
+_KEYPOINT = __import__("re").compile(r"^[-+]?[\d.]+,[-+]?[\d.]+$")
 
 
 def _keypoint(s: str) -> list[float]:
@@ -157,6 +158,9 @@ def match_main(argv: Sequence[str]) -> int:
     out = check_output_file(a.out, "--out figure")
     if out.suffix.lower() not in (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff"):
         raise InputError(f"--out {a.out!r} has no image extension; give a .png (or .jpg) file name")
+    # keypoints that argparse left among the overrides (--keypoints=U,V U,V ...) are keypoints
+    a.keypoints += [o for o in overrides if _KEYPOINT.match(o.strip())]
+    overrides = [o for o in overrides if not _KEYPOINT.match(o.strip())]
     overrides += [k for k in a.keypoints if "=" in k]  # overrides written right after the keypoints
     try:
         keypoints = [_keypoint(k) for k in a.keypoints if "=" not in k]
