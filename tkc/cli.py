@@ -48,7 +48,8 @@ def hydra_app(config_name: str, task: Callable[[Any], Any], argv: Sequence[str],
     @hydra.main(config_path="pkg://tkc.conf", config_name=config_name, version_base="1.3")
     def _app(cfg: Any) -> Any:
         try:
-            return guard_job(task, cfg)  # Ctrl-C and unexpected exceptions as TkcErrors, summary.json written
+            # Ctrl-C and unexpected exceptions as TkcErrors, summary.json written
+            return guard_job(task, cfg, kind="eval" if config_name == "eval" else None)
         except TkcError as e:
             if isinstance(e, Interrupted):  # Ctrl-C ends a sweep too, after writing its tables so far
                 error(str(e) + sweep_tables_after_interrupt())

@@ -37,8 +37,14 @@ def ensure_summary(folder: Path | None, e: TkcError, kind: str | None = None) ->
     if folder is None or (folder / "summary.json").exists():
         return
     status = "interrupted" if isinstance(e, Interrupted) else "error"
+    try:  # the choices and overrides, so that tables place the job in its configuration
+        from tkc.cli import job_info
+
+        info = job_info()
+    except Exception:
+        info = {}
     s: dict[str, Any] = {**({"kind": kind} if kind else {}), "status": status, "success": False,
-                         "error": str(e), "error_type": type(e).__name__}
+                         "error": str(e), "error_type": type(e).__name__, **info}
     with contextlib.suppress(OSError):
         atomic_write_text(folder / "summary.json", json.dumps(s, indent=2))
 

@@ -679,6 +679,7 @@ def test_ctrl_c_during_eval(tmp_path, capsys, monkeypatch, dataset):
     assert msg.startswith("interrupted")
     s = summary(run)
     assert s["status"] == "interrupted" and s["error"] == msg
+    assert s["kind"] == "eval" and s["choices"]["solver"]  # placed in its configuration by tkc report
     assert_files_parse(tmp_path / "out")
 
 
