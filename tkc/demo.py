@@ -39,10 +39,30 @@ def read_image(path: str | Path) -> Image:
     from tkc.fsutil import quiet_native_stderr
 
     with quiet_native_stderr():  # a corrupt PNG: tkc's sentence below, not libpng's line
-        img = cv2.imread(str(p), cv2.IMREAD_COLOR)
+        img = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
+        if img is not None and not (img.ndim == 3 and img.shape[2] == 3 and img.dtype == np.uint8):
+            if img.ndim == 2 or img.shape[2] == 1:
+                _warn_greyscale(p)
+            img = cv2.imread(str(p), cv2.IMREAD_COLOR)  # OpenCV's conversion to 8-bit BGR
     if img is None:
         raise InputError(f"image {str(p)!r} could not be read as an image; give a PNG or JPEG file")
     return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+
+
+_GREYSCALE_WARNED: set[str] = set()
+
+
+def _warn_greyscale(p: Path) -> None:
+    """Once per folder: a greyscale file is used as RGB with three equal channels."""
+    folder = str(p.parent)
+    if folder in _GREYSCALE_WARNED:
+        return
+    _GREYSCALE_WARNED.add(folder)
+    import sys
+
+    print(f"tkc: warning: image {str(p)!r} is greyscale; it is used as RGB with three equal channels (a GelSight "
+          f"image is colour: check the camera's settings; said once per folder)",
+          file=sys.stderr)
 
 
 def write_image(path: str | Path, image: Image) -> None:

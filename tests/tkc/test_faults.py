@@ -804,3 +804,14 @@ def test_hardware_tools_outputs_and_inputs(tmp_path, capsys, demo, args, expecte
     assert expected in one_error_line(err)
     assert (tmp_path / "f").read_text() == "x"
     assert_files_parse(tmp_path / "out") if (tmp_path / "out").exists() else None
+
+
+def test_greyscale_images_are_used_with_one_warning(tmp_path, capsys, base):
+    for name, src in (("g.png", base / "good" / "demo" / "goal.png"), ("c.png", base / "good" / "images" / "iter_000.png")):
+        cv2.imwrite(str(tmp_path / name), cv2.cvtColor(cv2.imread(str(src)), cv2.COLOR_BGR2GRAY))
+    rc, out, err = tkc(["match", tmp_path / "g.png", tmp_path / "c.png", "-k", "79,61", "240,61",
+                        "--out", tmp_path / "m.png"], capsys)
+    assert rc == 0, err
+    (line,) = [s for s in err.splitlines() if s.strip()]  # once for the folder, not once per image
+    assert line.startswith("tkc: warning: ") and "is greyscale" in line
+    assert "dP = (" in out
