@@ -441,7 +441,10 @@ def register_node(name: str, schema: type) -> None:
 
 
 def _params(factory: Callable[..., Any]) -> tuple[dict[str, inspect.Parameter], bool, dict[str, Any]]:
-    sig = inspect.signature(factory)
+    try:
+        sig = inspect.signature(factory)
+    except (TypeError, ValueError):  # no introspectable signature: nothing to check, anything goes
+        return {}, True, {}
     params = {n: p for n, p in sig.parameters.items()
               if n not in ("self", "context") and p.kind not in (p.VAR_KEYWORD, p.VAR_POSITIONAL)}
     takes_kwargs = any(p.kind is p.VAR_KEYWORD for p in sig.parameters.values())

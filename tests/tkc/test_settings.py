@@ -164,3 +164,7 @@ def test_a_refused_configuration_in_a_sweep_is_recorded_with_its_overrides(capsy
     s = json.loads((tmp_path / "sweep" / "0" / "summary.json").read_text())
     assert s["status"] == "error" and s["error"] == "loop.tau_mm must be > 0, got -1"
     assert s["overrides"] == ["loop.tau_mm=-1"] and s["choices"]["task"] == "gear"
+
+
+def test_a_factory_without_a_signature_is_not_checked():
+    assert check_options(dict, {"anything": 1}, "solver") == {"anything": 1}
