@@ -186,8 +186,6 @@ class ContactEstimator:
                 continue  # its optimum lies outside the rotation prior (e.g. a gear turned one tooth)
             hyps.append(h1 if h1.ncc >= h0.ncc else h0)
         hyps = [h for h in hyps if np.isfinite(h.ncc)]
-        seen = [h for h in hyps if h.coverage >= self.min_coverage]
-        hyps = seen or hyps  # a pose that puts the goal's contact out of view cannot be verified: rank the others
         if not hyps:
             return ContactResult(None, reason="the current image has no contact that overlaps the demonstration's; "
                                               "is the object in the gripper?")

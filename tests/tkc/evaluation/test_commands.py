@@ -1,6 +1,7 @@
 """tkc match, tkc dataset (in the simulator), tkc eval on the generated dataset."""
 import csv
 import json
+import re
 
 import numpy as np
 import pytest
@@ -29,11 +30,13 @@ def test_match_prints_the_displacement_and_writes_figures(tmp_path, monkeypatch,
                          "--out", "fig.png"], capsys)
     assert rc == 0, err
     # content 16 px left = +16 px * 0.0634 mm/px of gripper offset to +x (the gripper must move -x)
-    assert "dP = (+1.014 mm, " in out and "residual 0.000 mm" in out, out
+    # (the whole-contact refinement sees np.roll's wrapped strip too: within 0.005 mm = 0.08 px)
+    got = float(re.search(r"dP = \(([-+0-9.]+) mm, ", out).group(1))
+    assert got == pytest.approx(1.0144, abs=0.005) and "residual 0.000 mm" in out, out
     assert read_image(tmp_path / "fig.png").shape == (502, 1280, 3)
     assert read_image(tmp_path / "fig_heatmaps.png").shape == (240, 640, 3)
     rc, out, _ = _tkc(["match", "g.png", "c.png", "-k", "100,80", "220,152", "descriptor=ncc", "--json"], capsys)
-    assert json.loads(out[: out.rindex("}") + 1])["displacement"]["x_mm"] == pytest.approx(1.0144, abs=1e-3)
+    assert json.loads(out[: out.rindex("}") + 1])["displacement"]["x_mm"] == pytest.approx(1.0144, abs=5e-3)
 
 
 @pytest.mark.parametrize("args, msg", [

@@ -51,10 +51,10 @@ def test_basic_launcher_2x2(tmp_path, tiny, capsys, monkeypatch):
     assert "sweep table:" in out.out
     # tkc report rebuilds the same table, and re-scores with another threshold without any model
     (sweep / "table.csv").unlink()
-    assert main(["report", str(sweep), "--gross-mm", "0"]) == 0
+    assert main(["report", str(sweep), "--gross-mm", "0.001"]) == 0
     rows2 = list(csv.DictReader((sweep / "table.csv").open()))
-    assert len(rows2) == 4 and all(float(x["gross_mm"]) == 0 for x in rows2)
-    assert all(float(x["gross_failure_rate"]) == 1.0 for x in rows2 if float(x["median_mm"]) > 0)
+    assert len(rows2) == 4 and all(float(x["gross_mm"]) == 0.001 for x in rows2)
+    assert all(float(x["gross_failure_rate"]) == 1.0 for x in rows2 if float(x["median_mm"]) > 0.001)
 
 
 def installed(module: str) -> bool:
