@@ -46,6 +46,23 @@ def contact_image(image: Image, background: Image | None, sigma_px: float = 1.0,
     return (cv2.GaussianBlur(diff, (0, 0), sigma_px) if sigma_px > 0 else diff) - low
 
 
+def contact_strength(image: Image, background: Image, scale: int = 4, sigma_px: float = 2.0,
+                     highpass_px: float = 16.0) -> np.ndarray:
+    """How much each place differs from the no-contact frame: ``[H//scale, W//scale]`` float32.
+
+    The difference ``image - background`` band-passed (Gaussian blur of ``sigma_px`` minus one of
+    ``highpass_px``: keeps edges and relief, drops slow illumination drift), its absolute value
+    summed over the colour channels, minus its median (the noise floor; most of a tactile image
+    is not touched), clipped at 0, area-downsampled by ``scale``.
+    """
+    diff = image.astype(np.float32) - background.astype(np.float32)
+    d = cv2.GaussianBlur(diff, (0, 0), sigma_px) - cv2.GaussianBlur(diff, (0, 0), highpass_px)
+    s = np.abs(d).sum(axis=2)
+    s = np.maximum(s - np.median(s), 0.0)
+    h, w = s.shape
+    return cv2.resize(s, (max(1, w // scale), max(1, h // scale)), interpolation=cv2.INTER_AREA)
+
+
 def contact_magnitude(image: Image, background: Image | None, sigma_px: float = 1.5,
                       highpass_px: float = 12.0) -> np.ndarray:
     """How strongly each place is touched: ``[H, W, 1]`` float32, locally zero-mean.

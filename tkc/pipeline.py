@@ -139,7 +139,7 @@ class Pipeline:
         """Up to ``n`` distinctive goal points on the contact (where the goal differs from the
         no-contact frame), spread apart and away from the border; how many is decided by the image."""
         from tkc.keypoints import distinctiveness
-        from tkc.registration import contact_strength
+        from tkc.alignment import contact_strength
 
         assert self.goal is not None and self.demo is not None
         uv, score = distinctiveness(self.goal)

@@ -31,8 +31,8 @@ def outcome(s: dict) -> str:
         ok = s.get("success") and (s.get("final_error_deg") or 0.0) < 2.0
         return "success" if ok else "false_convergence"
     st = s.get("status", "error")
-    if st == "refused" and "safety." in str(s.get("reason", s.get("error", ""))):
-        return "bound"
+    if st in ("refused", "error") and "beyond safety." in str(s.get("reason", s.get("error", ""))):
+        return "bound"  # a step refused at a safety bound (the loop raises SafetyError: status error)
     return st if st in ("ambiguous", "refused", "max_iters", "interrupted") else "error"
 
 

@@ -107,3 +107,26 @@ def test_closed_loop_converges_precisely_on_a_new_object(task, tmp_path):
     cfg = compose([f"task={task}", "seed=1"])
     s = loop.run(cfg, tmp_path / "r", echo=lambda *_: None)
     assert s["status"] == "converged" and s["success"] and s["final_error_mm"] < 0.25
+
+
+@pytest.mark.parametrize("shift", [(-60, 35), (72, -50), (10, 70)])
+def test_real_gelsight_contact_moved_across_the_sensor(shift):
+    # a real GelSight Mini ball press (shipped with tkc_sim) moved by a known shift over the real
+    # background, with fresh sensor noise: recovered to a fraction of a pixel (a ball does not
+    # show rotation, so the search is translation-only here)
+    import cv2
+
+    from tkc.geometry import SensorCalibration
+    from tkc_sim.check import DATA
+
+    bg = np.load(DATA / "gelsight_mini_taxim.npz")["background"]
+    press = np.load(DATA / "gelsight_mini_balls.npz")["imgs"][3]
+    diff = press.astype(np.float32) - bg
+    moved = cv2.warpAffine(diff, np.float32([[1, 0, shift[0]], [0, 1, shift[1]]]), (320, 240), borderValue=0)
+    current = np.clip(bg + moved + np.random.default_rng(4).normal(0, 1.0, diff.shape), 0, 255).astype(np.uint8)
+    ce = ContactEstimator(SensorCalibration(), max_rotation_deg=0.5, theta_step_deg=0.5)
+    ce.set_goal(press, bg)
+    r = ce.estimate(current)
+    assert r.verified
+    w = r.best.warp
+    assert abs(w[0, 2] - shift[0]) < 0.5 and abs(w[1, 2] - shift[1]) < 0.5
