@@ -42,8 +42,19 @@ def contact_image(image: Image, background: Image | None, sigma_px: float = 1.0,
     diff = image.astype(np.float32)
     if background is not None:
         diff = diff - background.astype(np.float32)
-    low = cv2.GaussianBlur(diff, (0, 0), highpass_px)
+    low = smooth(diff, highpass_px)
     return (cv2.GaussianBlur(diff, (0, 0), sigma_px) if sigma_px > 0 else diff) - low
+
+
+def smooth(x: np.ndarray, sigma_px: float) -> np.ndarray:
+    """A wide Gaussian blur, computed on a 4x smaller grid and resized back (the result is smooth
+    at that scale anyway; ~10x cheaper than the full-resolution kernel)."""
+    if sigma_px < 8:
+        return cv2.GaussianBlur(x, (0, 0), sigma_px)
+    h, w = x.shape[:2]
+    small = cv2.resize(x, (w // 4, h // 4), interpolation=cv2.INTER_AREA)
+    out = cv2.resize(cv2.GaussianBlur(small, (0, 0), sigma_px / 4), (w, h), interpolation=cv2.INTER_LINEAR)
+    return out.reshape(x.shape)
 
 
 def contact_strength(image: Image, background: Image, scale: int = 4, sigma_px: float = 2.0,
@@ -73,7 +84,7 @@ def contact_magnitude(image: Image, background: Image | None, sigma_px: float = 
     """
     c = contact_image(image, background, sigma_px, highpass_px)
     m = np.sqrt((c * c).sum(2))
-    return (m - cv2.GaussianBlur(m, (0, 0), highpass_px))[..., None]
+    return (m - smooth(m, highpass_px))[..., None]
 
 
 def normalise(contact: np.ndarray, window_px: float = 8.0, floor: float | None = None) -> np.ndarray:

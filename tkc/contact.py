@@ -173,7 +173,9 @@ class ContactEstimator:
         vol = al.search(self._goal[cs], cur[cs], tuple(self.calibration.center_px), cs, thetas,
                         self.max_shift_mm / self._mm_per_px)
         sep_px = self.min_separation_mm / self._mm_per_px
-        starts = [(vol.warp(i), "registration") for i, _ in vol.peaks(sep_px, self.candidates)]
+        peaks = vol.peaks(sep_px, self.candidates)
+        # optima scoring under half the best cannot win after refinement: not refined (cost)
+        starts = [(vol.warp(i), "registration") for i, v in peaks if v >= 0.5 * peaks[0][1]] if peaks else []
         starts += [(al.pose_to_warp(p, self.calibration), "keypoints") for p in proposals]
         # stage 1: every start refined on a coarse grid, scored there
         mid = 4
@@ -190,13 +192,26 @@ class ContactEstimator:
             return ContactResult(None, reason="the current image has no contact that overlaps the demonstration's; "
                                               "is the object in the gripper?")
         hyps.sort(key=lambda h: -h.ncc)
-        # stage 2: the best at sub-pixel precision (kept only if it scores better)
+        # stage 2: the best three distinct hypotheses at sub-pixel precision (each refinement kept
+        # only if it scores better), then the best of them
         rs = self.refine_scale
-        h_start = self._hyp(hyps[0].warp, cur, rs, hyps[0].source)
-        w2 = al.refine_scaled(self._goal[rs], cur[rs], hyps[0].warp, rs) if self.refine else None
-        h2 = self._hyp(w2, cur, rs, "refined") if w2 is not None else h_start
-        refined = w2 is not None and h2.ncc >= h_start.ncc and abs(h2.pose.theta_deg) <= self.max_rotation_deg
-        best = h2 if refined else h_start
+        top: list[Hypothesis] = []
+        for h in hyps:
+            if all(self._distinct(h, t) for t in top):
+                top.append(h)
+            if len(top) == 3:
+                break
+        final: list[tuple[Hypothesis, bool]] = []
+        for h in top:
+            h_start = self._hyp(h.warp, cur, rs, h.source)
+            w2 = al.refine_scaled(self._goal[rs], cur[rs], h.warp, rs) if self.refine else None
+            h2 = self._hyp(w2, cur, rs, "refined") if w2 is not None else h_start
+            ok = w2 is not None and h2.ncc >= h_start.ncc and abs(h2.pose.theta_deg) <= self.max_rotation_deg
+            final.append((h2, True) if ok else (h_start, False))
+        final.sort(key=lambda t: -t[0].ncc)
+        best, refined = final[0]
+        hyps = [h for h, _ in final[1:]] + [h for h in hyps if all(self._distinct(h, t) for t in top)]
+        hyps.insert(0, best)
         res = ContactResult(best, refined=refined, candidates=hyps)
         if best.ncc < self.min_ncc or best.coverage < self.min_coverage:
             res.reason = (f"the contact does not match the demonstration (correlation {best.ncc:.2f}, "
