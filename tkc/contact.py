@@ -125,7 +125,7 @@ class ContactEstimator:
 
     def __init__(self, calibration: SensorCalibration, max_rotation_deg: float = 10.0, theta_step_deg: float = 2.0,
                  max_shift_mm: float = 9.0, coarse_scale: int = 8, candidates: int = 8, min_separation_mm: float = 1.0,
-                 ambiguity_margin: float = 0.1, min_ncc: float = 0.4, min_coverage: float = 0.15,
+                 ambiguity_margin: float = 0.05, min_ncc: float = 0.4, min_coverage: float = 0.15,
                  precision_mm: float = 0.08, refine_scale: int = 2, refine: bool = True) -> None:
         self.calibration = calibration
         self.max_rotation_deg, self.theta_step_deg = float(max_rotation_deg), float(theta_step_deg)
