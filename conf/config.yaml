@@ -35,7 +35,7 @@ pipeline:                       # one default for every object (defaults: tkc.pi
   theta_step_deg: 2             # ... its angle grid
   max_shift_mm: 9               # ... largest translation considered
   candidates: 8                 # separated optima refined
-  ambiguity_margin: 0.05        # runner-up within margin*(1 - best correlation) -> ambiguous (never converged)
+  ambiguity_margin: 0.05        # a rival within margin x the score's 1-mm drop (shared pixels) -> ambiguous (never converged)
   min_ncc: 0.4                  # verification: least correlation of the aligned contact images
   min_coverage: 0.15            # verification: least fraction of the goal's contact in view
   precision_mm: 0.08            # a direction constrained worse than this (1 sigma) is unconstrained

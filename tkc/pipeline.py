@@ -51,7 +51,7 @@ class PipelineSettings:
     theta_step_deg: float = opt(2.0, "angle grid of the contact search, deg", gt=0, le=10)
     max_shift_mm: float = opt(9.0, "largest translation the contact search considers, mm", gt=0)
     candidates: int = opt(8, "separated optima of the search that are refined", ge=1, le=64)
-    ambiguity_margin: float = opt(0.05, "a runner-up within margin * (1 - best correlation) makes the estimate ambiguous", ge=0, le=1)
+    ambiguity_margin: float = opt(0.05, "a rival within margin * the score's drop 1 mm away (its sharpness), on shared pixels, makes the estimate ambiguous", ge=0, le=1)
     min_ncc: float = opt(0.4, "verification: least correlation of the aligned contact images", ge=-1, le=1)
     min_coverage: float = opt(0.15, "verification: least fraction of the goal's contact in view", ge=0, le=1)
     precision_mm: float = opt(0.08, "a direction whose 1-sigma precision is worse than this is unconstrained, mm", gt=0)
