@@ -201,19 +201,13 @@ def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstrati
             echo(line + " -> converged")
             summary.update(status="converged", converged=True)
             break
-        if stuck:
-            rec["action"] = "ambiguous"
+        if stuck or not est.confident:  # ends the run with the reason; nothing moves
+            status = "ambiguous" if stuck else "refused"
+            rec["action"] = status
             log.append(rec)
-            echo(line + f" -> ambiguous ({est.reason})")
+            echo(line + f" -> {status} ({est.reason})")
             events.emit(ev.Refusal(i, est.reason, rec))
-            summary.update(status="ambiguous", reason=est.reason)
-            break
-        if not est.confident:
-            rec["action"] = "refused"
-            log.append(rec)
-            echo(line + f" -> refused ({est.reason})")
-            events.emit(ev.Refusal(i, est.reason, rec))
-            summary.update(status="refused", reason=est.reason)
+            summary.update(status=status, reason=est.reason)
             break
         try:
             check_bounds(est.command, total, s)
