@@ -20,8 +20,8 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import asdict, dataclass, fields
-from typing import Any, Mapping, Optional
+from dataclasses import dataclass
+from typing import Any, Mapping
 
 import numpy as np
 
@@ -31,7 +31,7 @@ from tkc.demo import Demonstration
 from tkc.errors import ConfigError, InputError
 from tkc.geometry import SensorCalibration
 from tkc.interfaces import Correspondence, DescriptorModel, DisplacementSolver
-from tkc.settings import opt, register_node
+from tkc.settings import opt, register_node, validate_node
 from tkc.types import DenseDescriptors, Estimate, Image, Matches, Pose2D, SolverResult
 
 
@@ -261,17 +261,8 @@ def _constrained(res: ContactResult) -> Pose2D:
 
 
 def _node(cfg: Mapping[str, Any], name: str, schema: type, task_hints: Mapping[str, Any] | None) -> Any:
-    merged = {**dict(cfg.get(name) or {}), **dict(task_hints or {})}  # the task's optional hints win
-    known = {f.name for f in fields(schema)}
-    bad = set(merged) - known
-    if bad:
-        raise ConfigError(f"unknown {name} option(s) {sorted(bad)}; known: {sorted(known)}")
-    defaults = asdict(schema())
-    try:
-        return schema(**{k: float(v) if isinstance(defaults[k], float) and isinstance(v, int) and not isinstance(v, bool)
-                         else v for k, v in merged.items()})
-    except (TypeError, ValueError) as e:
-        raise ConfigError(f"invalid {name} value: {e}") from None
+    """The typed node ``cfg[name]`` with a task's optional hints overriding keys (checked by the schema)."""
+    return validate_node(schema, {**dict(cfg.get(name) or {}), **dict(task_hints or {})}, name)
 
 
 def build_pipeline(cfg: Mapping[str, Any], context: registry.BuildContext | None = None) -> Pipeline:
