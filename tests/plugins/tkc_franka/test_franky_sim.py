@@ -41,8 +41,8 @@ def test_relative_moves_read_back_and_grasp_release(sim):
         assert r.gripper_width_mm() > 60.0
         r.grasp(30.0)  # franky-sim reports success for any grasp in range
         assert r.gripper_width_mm() == pytest.approx(30.0, abs=5.0)
-        r.release()
-        assert r.gripper_width_mm() > 60.0
+        r.release()  # to the grasp width + release_margin_mm (10 by default, as in conf/robot/franka.yaml)
+        assert r.gripper_width_mm() == pytest.approx(40.0, abs=5.0)
 
 
 def test_tkc_record_drives_the_protocol_simulator_and_returns_to_the_reference(sim, tmp_path):
