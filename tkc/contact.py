@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -92,6 +92,14 @@ class ContactResult:
         }
 
 
+MID = 4  #: pixels per cell of stage 1's refinement
+PROBES = ((1.0, 0.0), (0.0, 1.0), (0.7071, 0.7071), (0.7071, -0.7071))  #: probe directions (image u, v)
+
+
+def _translation(a: Pose2D, b: Pose2D) -> np.ndarray:
+    return np.array([a.x_mm - b.x_mm, a.z_mm - b.z_mm])
+
+
 def direction_name(d: tuple[float, float]) -> str:
     """``x``, ``z`` or ``the direction (dx, dz)`` for a unit vector in the gripper plane."""
     dx, dz = abs(d[0]), abs(d[1])
@@ -160,40 +168,55 @@ class ContactEstimator:
         da = math.hypot(a.pose.x_mm - b.pose.x_mm, a.pose.z_mm - b.pose.z_mm)
         return da >= self.min_separation_mm or abs(a.pose.theta_deg - b.pose.theta_deg) >= 3 * self.theta_step_deg
 
-    def estimate(self, image: Image, proposals: list[Pose2D] = ()) -> ContactResult:  # type: ignore[assignment]
+    def estimate(self, image: Image, proposals: Sequence[Pose2D] = ()) -> ContactResult:
         """Hypotheses from the global search and ``proposals`` (e.g. the keypoint fit), refined,
         verified and tested for ambiguity."""
         if not self._goal:
             raise RuntimeError("ContactEstimator.set_goal() must be called before estimate()")
         c = self.contact(image)
         cur = {s: al.shrink(c, s) for s in self._goal}
+        hyps = self._candidates(cur, proposals)
+        if not hyps:
+            return ContactResult(None, reason="the current image has no contact that overlaps the demonstration's; "
+                                              "is the object in the gripper?")
+        best, refined, hyps = self._best(cur, hyps)
+        res = ContactResult(best, refined=refined, candidates=hyps)
+        if best.ncc < self.min_ncc or best.coverage < self.min_coverage:
+            res.reason = (f"the contact does not match the demonstration (correlation {best.ncc:.2f}, "
+                          f"{100 * best.coverage:.0f}% of the goal's contact in view; needs >= {self.min_ncc} and "
+                          f">= {100 * self.min_coverage:.0f}%)")
+            return res
+        res.verified = True
+        self._global_ambiguity(res, cur, hyps)
+        self._local_degeneracy(res)
+        return res
+
+    def _candidates(self, cur: dict[int, np.ndarray], proposals: Sequence[Pose2D]) -> list[Hypothesis]:
+        """Stage 1: the separated optima of the global search and the proposals, each refined on
+        a 4-px grid and scored there, best first; optima whose refinement leaves the rotation
+        prior are dropped (e.g. a gear turned by one tooth)."""
         cs = self.coarse_scale
         n_th = max(1, int(round(self.max_rotation_deg / self.theta_step_deg)))
         thetas = np.arange(-n_th, n_th + 1) * self.theta_step_deg
         vol = al.search(self._goal[cs], cur[cs], tuple(self.calibration.center_px), cs, thetas,
                         self.max_shift_mm / self._mm_per_px)
-        sep_px = self.min_separation_mm / self._mm_per_px
-        peaks = vol.peaks(sep_px, self.candidates)
+        peaks = vol.peaks(self.min_separation_mm / self._mm_per_px, self.candidates)
         # optima scoring under half the best cannot win after refinement: not refined (cost)
         starts = [(vol.warp(i), "registration") for i, v in peaks if v >= 0.5 * peaks[0][1]] if peaks else []
         starts += [(al.pose_to_warp(p, self.calibration), "keypoints") for p in proposals]
-        # stage 1: every start refined on a coarse grid, scored there
-        mid = 4
         hyps: list[Hypothesis] = []
         for w0, src in starts:
-            w1 = al.refine_scaled(self._goal[mid], cur[mid], w0, mid, blur=5) if self.refine else None
-            h0 = self._hyp(w0, cur, mid, src)
-            h1 = self._hyp(w1, cur, mid, src) if w1 is not None else h0
+            w1 = al.refine_scaled(self._goal[MID], cur[MID], w0, MID, blur=5) if self.refine else None
+            h0 = self._hyp(w0, cur, MID, src)
+            h1 = self._hyp(w1, cur, MID, src) if w1 is not None else h0
             if abs(h1.pose.theta_deg) > self.max_rotation_deg:
-                continue  # its optimum lies outside the rotation prior (e.g. a gear turned one tooth)
+                continue
             hyps.append(h1 if h1.ncc >= h0.ncc else h0)
-        hyps = [h for h in hyps if np.isfinite(h.ncc)]
-        if not hyps:
-            return ContactResult(None, reason="the current image has no contact that overlaps the demonstration's; "
-                                              "is the object in the gripper?")
-        hyps.sort(key=lambda h: -h.ncc)
-        # stage 2: the best three distinct hypotheses at sub-pixel precision (each refinement kept
-        # only if it scores better), then the best of them
+        return sorted((h for h in hyps if np.isfinite(h.ncc)), key=lambda h: -h.ncc)
+
+    def _best(self, cur: dict[int, np.ndarray], hyps: list[Hypothesis]) -> tuple[Hypothesis, bool, list[Hypothesis]]:
+        """Stage 2: the three best distinct hypotheses at sub-pixel precision (each refinement
+        kept only if it scores better); ``(best, refined, every hypothesis with the best first)``."""
         rs = self.refine_scale
         top: list[Hypothesis] = []
         for h in hyps:
@@ -210,59 +233,60 @@ class ContactEstimator:
             final.append((h2, True) if ok else (h_start, False))
         final.sort(key=lambda t: -t[0].ncc)
         best, refined = final[0]
-        hyps = [h for h, _ in final[1:]] + [h for h in hyps if all(self._distinct(h, t) for t in top)]
-        hyps.insert(0, best)
-        res = ContactResult(best, refined=refined, candidates=hyps)
-        if best.ncc < self.min_ncc or best.coverage < self.min_coverage:
-            res.reason = (f"the contact does not match the demonstration (correlation {best.ncc:.2f}, "
-                          f"{100 * best.coverage:.0f}% of the goal's contact in view; needs >= {self.min_ncc} and "
-                          f">= {100 * self.min_coverage:.0f}%)")
-            return res
-        res.verified = True
-        # ambiguity: competitors scored against the best on the pixels both see. They are the
-        # other optima of the global search (one period away) and the best moved by
-        # min_separation along 4 directions (anything along straight ridges or a featureless relief)
-        step = self.min_separation_mm / self._mm_per_px
-        probes = [Hypothesis(best.warp + np.array([[0, 0, du], [0, 0, dv]]) * step, best.pose, source="probe")
-                  for du, dv in ((1, 0), (0, 1), (0.7071, 0.7071), (0.7071, -0.7071))]
+        rest = [h for h, _ in final[1:]] + [h for h in hyps if all(self._distinct(h, t) for t in top)]
+        return best, refined, [best, *rest]
+
+    def _global_ambiguity(self, res: ContactResult, cur: dict[int, np.ndarray], hyps: list[Hypothesis]) -> None:
+        """Rivals scored against the best on the pixels both see: the other optima (one period
+        away) and the best moved by ``min_separation_mm`` along 4 directions (anything along
+        straight ridges or a featureless relief). A rival within ``ambiguity_margin`` of the
+        score's sharpness (its largest drop among the probes) makes ``res`` ambiguous."""
+        best = res.best
+        assert best is not None
+        rs, step = self.refine_scale, self.min_separation_mm / self._mm_per_px
+        probes = []
+        for du, dv in PROBES:
+            w = best.warp + np.array([[0.0, 0.0, du * step], [0.0, 0.0, dv * step]])
+            probes.append(Hypothesis(w, al.warp_to_pose(w, self.calibration), source="probe"))
         rivals = [h for h in hyps[1:] if self._distinct(h, best)] + probes
-        for r in rivals:
-            r.pose = al.warp_to_pose(r.warp, self.calibration)
         pairs = [(r, *al.compare(self._goal[rs], cur[rs], [best.warp, r.warp], rs)) for r in rivals]
-        # the score's drop 1 separation away in its most constrained direction: the scale against
-        # which a rival's drop is judged (the curvature of the alignment score)
         sharp = max((sb - sr for r, sb, sr in pairs if r.source == "probe"), default=0.0)
         close = [(r, sr, sb) for r, sb, sr in pairs if sb - sr < self.ambiguity_margin * max(sharp, 1e-6)]
-        if close:
-            runner, s_r, s_best = max(close, key=lambda t: t[1])
-            res.runner_up = Hypothesis(runner.warp, runner.pose, s_r, source=runner.source)
-            d = np.array([runner.pose.x_mm - best.pose.x_mm, runner.pose.z_mm - best.pose.z_mm])
-            n = float(np.linalg.norm(d))
-            res.ambiguous = True
-            res.unconstrained_dir = (float(d[0] / n), float(d[1] / n)) if n > 1e-9 else None
-            for r, _, _ in close:  # rivals in two independent directions: no translation is constrained
-                e = np.array([r.pose.x_mm - best.pose.x_mm, r.pose.z_mm - best.pose.z_mm])
-                if n > 1e-9 and np.linalg.norm(e) > 1e-9 and abs(d[0] * e[1] - d[1] * e[0]) / (n * float(np.linalg.norm(e))) > 0.5:
-                    res.translation_free = True
-            where = ("x or z" if res.translation_free else direction_name(res.unconstrained_dir)
-                     if res.unconstrained_dir else "rotation")
-            kind = "along straight ridges or a featureless relief" if runner.source == "probe" else "one period of a repeating structure"
-            res.reason = (f"the contact does not constrain {where}: a pose {n:.2f} mm away explains the image nearly as "
-                          f"well (correlation {s_r:.3f} vs {s_best:.3f}; {kind})")
-        else:
+        if not close:
             res.runner_up = next((h for h in hyps[1:] if self._distinct(h, best)), None)
-        # local degeneracy: the Cramér-Rao bound of the alignment with the best pose's residual as noise
-        std = self._local_std(best)
-        if std is not None:
-            weak_std, strong_std, weak_dir = std
-            res.std_mm = (weak_std, strong_std)
-            if weak_std > self.precision_mm and not res.ambiguous:
-                res.ambiguous = True
-                res.unconstrained_dir = weak_dir
-                res.reason = (f"the contact does not constrain {direction_name(weak_dir)}: the image is nearly invariant "
-                              f"along it (precision {weak_std:.2f} mm > {self.precision_mm:.2f} mm needed; straight "
-                              f"ridges or a featureless relief)")
-        return res
+            return
+        runner, s_r, s_best = max(close, key=lambda t: t[1])
+        res.runner_up = Hypothesis(runner.warp, runner.pose, s_r, source=runner.source)
+        d = _translation(runner.pose, best.pose)
+        n = float(np.linalg.norm(d))
+        res.ambiguous = True
+        res.unconstrained_dir = (float(d[0] / n), float(d[1] / n)) if n > 1e-9 else None
+        for r, _, _ in close:  # rivals in two independent directions: no translation is constrained
+            e = _translation(r.pose, best.pose)
+            ne = float(np.linalg.norm(e))
+            if n > 1e-9 and ne > 1e-9 and abs(d[0] * e[1] - d[1] * e[0]) / (n * ne) > 0.5:
+                res.translation_free = True
+        where = ("x or z" if res.translation_free else direction_name(res.unconstrained_dir)
+                 if res.unconstrained_dir else "rotation")
+        kind = "along straight ridges or a featureless relief" if runner.source == "probe" else "one period of a repeating structure"
+        res.reason = (f"the contact does not constrain {where}: a pose {n:.2f} mm away explains the image nearly as "
+                      f"well (correlation {s_r:.3f} vs {s_best:.3f}; {kind})")
+
+    def _local_degeneracy(self, res: ContactResult) -> None:
+        """The Cramér-Rao bound of the alignment (best pose's residual as noise): a direction
+        constrained worse than ``precision_mm`` makes ``res`` ambiguous."""
+        assert res.best is not None
+        std = self._local_std(res.best)
+        if std is None:
+            return
+        weak_std, strong_std, weak_dir = std
+        res.std_mm = (weak_std, strong_std)
+        if weak_std > self.precision_mm and not res.ambiguous:
+            res.ambiguous = True
+            res.unconstrained_dir = weak_dir
+            res.reason = (f"the contact does not constrain {direction_name(weak_dir)}: the image is nearly invariant "
+                          f"along it (precision {weak_std:.2f} mm > {self.precision_mm:.2f} mm needed; straight "
+                          f"ridges or a featureless relief)")
 
     def _local_std(self, best: Hypothesis) -> tuple[float, float, tuple[float, float]] | None:
         """1-sigma translation precision (weakest, strongest, weakest direction in (x, z))."""
