@@ -28,3 +28,23 @@ def run_tkc(args: list[str], cwd: Path, env: dict | None = None, timeout: float 
     exe = Path(sys.executable).with_name("tkc")
     e = {**os.environ, "HYDRA_FULL_ERROR": "0", **(env or {})}
     return subprocess.run([str(exe), *args], cwd=cwd, env=e, capture_output=True, text=True, timeout=timeout)
+
+
+TEMPLATE = REPO / "plugins" / "tkc-plugin-template"
+
+
+def install_template(site: Path) -> None:
+    """Install the template plugin into ``site`` as a test-local dist-info (real metadata and
+    entry points read from its pyproject.toml, no pip)."""
+    import shutil
+    import tomllib
+
+    shutil.copytree(TEMPLATE / "tkc_template", site / "tkc_template")
+    meta = tomllib.loads((TEMPLATE / "pyproject.toml").read_text())["project"]
+    info = site / f"tkc_plugin_template-{meta['version']}.dist-info"
+    info.mkdir(parents=True)
+    (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {meta['name']}\nVersion: {meta['version']}\n")
+    lines = []
+    for group, eps in meta["entry-points"].items():
+        lines += [f"[{group}]", *(f"{k} = {v}" for k, v in eps.items())]
+    (info / "entry_points.txt").write_text("\n".join(lines) + "\n")

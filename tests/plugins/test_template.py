@@ -10,21 +10,7 @@ import tomllib
 from pathlib import Path
 
 import pytest
-
-REPO = Path(__file__).resolve().parents[2]
-TEMPLATE = REPO / "plugins" / "tkc-plugin-template"
-
-
-def install_template(site: Path) -> None:
-    shutil.copytree(TEMPLATE / "tkc_template", site / "tkc_template")
-    meta = tomllib.loads((TEMPLATE / "pyproject.toml").read_text())["project"]
-    info = site / f"tkc_plugin_template-{meta['version']}.dist-info"
-    info.mkdir(parents=True)
-    (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {meta['name']}\nVersion: {meta['version']}\n")
-    lines = []
-    for group, eps in meta["entry-points"].items():
-        lines += [f"[{group}]", *(f"{k} = {v}" for k, v in eps.items())]
-    (info / "entry_points.txt").write_text("\n".join(lines) + "\n")
+from tkc_testing import REPO, TEMPLATE, install_template
 
 
 def test_template_depends_on_the_tkc_distribution_name():

@@ -3,16 +3,12 @@ from __future__ import annotations
 
 import json
 import shutil
-import tomllib
-from pathlib import Path
 
 import pytest
 
 from tkc import registry
 from tkc.errors import ConfigError
-
-REPO = Path(__file__).resolve().parents[2]
-TEMPLATE = REPO / "plugins" / "tkc-plugin-template"
+from tkc_testing import install_template
 
 
 def test_builtins_are_registered_through_entry_points():
@@ -41,23 +37,10 @@ def test_build_sets_name_and_passes_options():
     assert d.name == "sift" and d.stride == 8
 
 
-def make_local_dist(site: Path) -> None:
-    """Install the template plugin as a test-local dist-info (real metadata, no pip)."""
-    shutil.copytree(TEMPLATE / "tkc_template", site / "tkc_template")
-    meta = tomllib.loads((TEMPLATE / "pyproject.toml").read_text())["project"]
-    info = site / f"tkc_plugin_template-{meta['version']}.dist-info"
-    info.mkdir(parents=True)
-    (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {meta['name']}\nVersion: {meta['version']}\n")
-    lines = []
-    for group, eps in meta["entry-points"].items():
-        lines.append(f"[{group}]")
-        lines += [f"{k} = {v}" for k, v in eps.items()]
-    (info / "entry_points.txt").write_text("\n".join(lines) + "\n")
-
 
 def test_third_party_plugin_is_listed_and_runs(tmp_path, tkc_cli):
     site = tmp_path / "site"
-    make_local_dist(site)
+    install_template(site)
     env = {"PYTHONPATH": str(site)}
     p = tkc_cli(["plugins"], cwd=tmp_path, env=env)
     assert p.returncode == 0, p.stderr
@@ -74,7 +57,7 @@ def test_third_party_plugin_is_listed_and_runs(tmp_path, tkc_cli):
 
 def test_plugin_without_yaml_gets_a_default_option(tmp_path, tkc_cli):
     site = tmp_path / "site"
-    make_local_dist(site)
+    install_template(site)
     shutil.rmtree(site / "tkc_template" / "conf" / "descriptor")
     r = tkc_cli(["run", "descriptor=template_grad", "task=gear", "hydra.run.dir=out"], cwd=tmp_path,
                 env={"PYTHONPATH": str(site)})
