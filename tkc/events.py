@@ -33,7 +33,8 @@ from typing import Any, Callable, Mapping, Protocol, runtime_checkable
 
 import numpy as np
 
-from tkc.errors import ConfigError, TkcError
+from tkc import registry
+from tkc.errors import ConfigError
 
 GROUP = "tkc.observer"
 
@@ -302,17 +303,7 @@ def build_observer(name: str, options: Mapping[str, Any], context: Any = None) -
     if unknown:
         raise ConfigError(f"observer {name!r} has no option {', '.join(map(repr, unknown))} (viz.{name}); its options "
                           f"are: {', '.join(p for p in params if p not in ('self', 'context')) or 'none'}")
-    try:
-        obs = factory(**kwargs)
-    except TkcError:
-        raise
-    except (TypeError, ValueError) as e:
-        raise ConfigError(f"observer {name!r}: invalid options {kwargs!r}: {e}") from e
-    try:
-        obs.name = name
-    except AttributeError:
-        pass
-    return obs
+    return registry.instantiate("observer", name, factory, kwargs)
 
 
 def observer_names(viz: Any) -> list[str]:

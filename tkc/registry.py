@@ -27,7 +27,7 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
-from tkc.errors import ConfigError
+from tkc.errors import ConfigError, TkcError
 
 KINDS = ("descriptor", "correspondence", "solver", "sensor", "robot")
 GROUP_PREFIX = "tkc."
@@ -212,10 +212,18 @@ def build(kind: str, cfg: Mapping[str, Any], context: BuildContext | None = None
         )
     if "context" in params:
         cfg["context"] = context or BuildContext()
+    return instantiate(kind, name, factory, cfg)
+
+
+def instantiate(kind: str, name: str, factory: Any, kwargs: dict[str, Any]) -> Any:
+    """``factory(**kwargs)`` named ``name``: a plugin's own TkcError passes through; a TypeError or
+    ValueError becomes one ConfigError naming the plugin and its options."""
     try:
-        obj = factory(**cfg)
+        obj = factory(**kwargs)
+    except TkcError:
+        raise
     except (TypeError, ValueError) as e:
-        raise ConfigError(f"{kind} {name!r}: invalid options {cfg_repr(cfg)}: {e}") from e
+        raise ConfigError(f"{kind} {name!r}: invalid options {cfg_repr(kwargs)}: {e}") from e
     try:
         obj.name = name
     except AttributeError:
