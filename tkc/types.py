@@ -204,7 +204,6 @@ class Estimate:
     timings_s: dict[str, float] = field(default_factory=dict)
     used: np.ndarray | None = None
     partial: bool = False
-    coarse: bool = False
     kind: str = "full"
     inliers: np.ndarray | None = None
     contact: Any = None
@@ -218,7 +217,7 @@ class Estimate:
         return Estimate(matches=matches, transform=transform, displacement=transform.inverse(), command=transform,
                         residual_mm=residual_mm, confident=kind != "refused", reason=reason,
                         timings_s=dict(timings_s or {}), used=used, partial=kind in ("partial", "ambiguous"),
-                        coarse=False, kind=kind, inliers=inliers, contact=contact)
+                        kind=kind, inliers=inliers, contact=contact)
 
     def record(self) -> dict[str, Any]:
         """A JSON-serialisable summary."""
