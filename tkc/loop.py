@@ -4,17 +4,15 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
 
-from tkc import registry
-from tkc.demo import Demonstration, check_keypoints
+from tkc import app, registry
+from tkc.demo import Demonstration
 from tkc.errors import ConfigError, HardwareError, InputError, InternalError, Interrupted, SafetyError, TkcError
 from tkc.fsutil import describe_exception, record_failure
-from tkc.geometry import SensorCalibration
 from tkc.interfaces import Demonstrable, GroundTruth, Robot, Sensor, hardware_devices
 from tkc.pipeline import Pipeline, build_pipeline
 from tkc import events as ev
@@ -38,48 +36,6 @@ def check_bounds(command: Pose2D, total: Pose2D, s: LoopSettings) -> None:
         )
 
 
-def sensor_calibration(sensor_cfg: Mapping[str, Any]) -> SensorCalibration:
-    cal = sensor_cfg.get("calibration")
-    if cal is not None and not isinstance(cal, Mapping):
-        raise ConfigError(f"sensor.calibration holds {cal!r}; expected a mapping with mm_per_px, center_px, axes and "
-                          f"image_size (as 'tkc calibrate' writes it)")
-    return SensorCalibration.from_config(cal)
-
-
-def build_rig(cfg: Mapping[str, Any], context: registry.BuildContext) -> tuple[Sensor, Robot]:
-    """Sensor and robot from ``cfg.sensor`` / ``cfg.robot`` (the sensor's ``calibration`` is not an option)."""
-    sensor_cfg = {k: v for k, v in dict(cfg["sensor"]).items() if k != "calibration"}
-    sensor = registry.build("sensor", sensor_cfg, context)
-    robot = registry.build("robot", dict(cfg["robot"]), context)
-    return sensor, robot
-
-
-def obtain_demo(task: Mapping[str, Any], sensor: Sensor, robot: Robot, calib: SensorCalibration) -> Demonstration:
-    """Load ``task.demo`` (its own keypoints, or ``task.demo_keypoints_uv`` if given), or record one in a
-    simulator that can go to the demonstrated grasp (keypoints from ``task.keypoints_uv``)."""
-    if task.get("demo"):
-        demo = Demonstration.load(task["demo"])
-        if task.get("demo_keypoints_uv"):  # replace the recorded keypoints: +task.demo_keypoints_uv=[[u,v],...]
-            demo.keypoints_uv = check_keypoints(list(task["demo_keypoints_uv"]), demo.image_size,
-                                                "task.demo_keypoints_uv")
-        return demo
-    if not isinstance(robot, Demonstrable):
-        raise ConfigError(
-            f"task.demo is not set and robot {robot.name!r} cannot demonstrate by itself; record a demonstration "
-            f"with 'tkc demo' and pass task.demo=PATH"
-        )
-    if not task.get("keypoints_uv"):
-        raise ConfigError(f"task {task.get('name')!r} has no keypoints_uv for its simulated demonstration; set task.keypoints_uv")
-    robot.release()
-    background = sensor.capture()  # nothing in contact: the background frame
-    robot.go_to_demonstration()
-    image = sensor.capture()
-    kp = check_keypoints(list(task["keypoints_uv"]), image.shape[:2], "task.keypoints_uv")
-    width = robot.gripper_width_mm() or 0.0
-    return Demonstration(image=image, keypoints_uv=kp, gripper_width_mm=width, calibration=calib,
-                         task=str(task.get("name", "")), source=type(robot).__name__, background=background)
-
-
 def run(cfg: Mapping[str, Any], run_dir: str | Path, extra: Mapping[str, Any] | None = None,
         echo=print) -> dict[str, Any]:
     """Run Algorithm 1 once. Writes the run folder and returns the summary.
@@ -92,20 +48,13 @@ def run(cfg: Mapping[str, Any], run_dir: str | Path, extra: Mapping[str, Any] | 
     t_start = time.perf_counter()
     try:
         settings = LoopSettings.from_config(cfg.get("loop"), cfg.get("safety"))
-        calib = sensor_calibration(cfg["sensor"])
-        try:
-            seed = int(cfg.get("seed", 0))
-        except (TypeError, ValueError):
-            raise ConfigError(f"seed must be an integer, got {cfg.get('seed')!r}") from None
-        context = registry.BuildContext(task=cfg["task"], seed=seed, run_dir=Path(run_dir),
-                                        calibration=calib)
-        if seed < 0:
-            raise ConfigError(f"seed must be an integer >= 0, got {seed}")
+        context = app.build_context(cfg, run_dir)  # the calibration, the seed (a bad one is a ConfigError)
+        calib = context.calibration
         if cfg["task"].get("demo"):  # a broken demonstration file fails before any device is built or connected
             Demonstration.load(cfg["task"]["demo"])
         registry.seed_everything(context.seed)
         pipeline = build_pipeline(cfg, context)
-        sensor, robot = build_rig(cfg, context)
+        sensor, robot = app.build_rig(cfg, context)
         hardware = hardware_devices(sensor, robot)
         if hardware and extra and extra.get("parallel_launcher"):
             what = " and ".join(f"{'sensor' if d is sensor else 'robot'} {d.name!r}" for d in hardware)
@@ -115,7 +64,7 @@ def run(cfg: Mapping[str, Any], run_dir: str | Path, extra: Mapping[str, Any] | 
             )
         events = ev.build_observers(cfg, context, summary)  # viz: observers of the loop's events
         with sensor, robot, events:
-            demo = obtain_demo(cfg["task"], sensor, robot, calib)
+            demo = app.obtain_demo(cfg["task"], sensor, robot, calib)
             log.write_demo(demo)
             pipeline.set_goal(demo)
             events.emit(ev.Demonstration(demo))

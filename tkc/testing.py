@@ -393,7 +393,7 @@ def build(kind: str, name: str, overrides: Sequence[str] = (), run_dir: str | Pa
     """Build a registered plugin from its config option as ``tkc run {kind}={name}`` would (task
     ``gear``, so that the simulator has an object)."""
     from tkc import registry
-    from tkc.eval.commands import compose
+    from tkc.app import compose
     from tkc.geometry import SensorCalibration
 
     cfg = compose("config", [f"{kind}={name}", *overrides])

@@ -20,14 +20,12 @@ import numpy as np
 
 
 def scene(task: str, n: int, seed: int, extra: list[str]):
-    from tkc import registry
-    from tkc.eval.commands import compose
-    from tkc.loop import build_rig, obtain_demo, sensor_calibration
+    from tkc.app import build_context, build_rig, compose, obtain_demo
     from tkc.types import Pose2D
 
     cfg = compose("config", [f"task={task}", f"seed={seed}", *extra])
-    calib = sensor_calibration(cfg["sensor"])
-    ctx = registry.BuildContext(task=cfg["task"], seed=seed, run_dir=Path("."), calibration=calib)
+    ctx = build_context(cfg, ".")
+    calib = ctx.calibration
     sensor, robot = build_rig(cfg, ctx)
     rng = np.random.default_rng(seed)
     with sensor, robot:
@@ -60,7 +58,7 @@ def main(argv: list[str] | None = None) -> int:
         cfg0, demo, shots = scene(task, a.images, a.seed, a.extra)
         pipes = {}
         for name, ov in configs.items():
-            from tkc.eval.commands import compose
+            from tkc.app import compose
 
             p = build_pipeline(compose("config", [f"task={task}", *a.extra, *ov]),
                                registry.BuildContext(task=cfg0["task"], calibration=demo.calibration))

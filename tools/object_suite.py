@@ -39,7 +39,7 @@ def outcome(s: dict) -> str:
 def run_one(task: str, seed: int, protocol: str | None, extra: list[str], out: Path) -> dict:
     from tkc import loop
     from tkc.errors import TkcError
-    from tkc.eval.commands import compose
+    from tkc.app import compose
 
     overrides = [f"task={task}", f"seed={seed}", *([f"+experiment={protocol}"] if protocol else []), *extra]
     cfg = compose("config", overrides)
@@ -63,7 +63,7 @@ def offline(task: str, trials: int, extra: list[str], out: Path) -> dict:
 
     import numpy as np
 
-    from tkc.eval.commands import compose
+    from tkc.app import compose
     from tkc.eval.dataset import read_dataset
     from tkc.eval.evaluate import evaluate
     from tkc.eval.generate import generate

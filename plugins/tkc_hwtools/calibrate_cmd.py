@@ -20,6 +20,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from tkc.app import build_context, build_rig
 from tkc.demo import Demonstration, write_image
 from tkc.errors import InputError
 from tkc.geometry import SensorCalibration
@@ -29,9 +30,7 @@ from tkc.pipeline import Pipeline, build_pipeline
 from tkc.types import Pose2D
 
 from tkc_hwtools.calibration_fit import CalibrationFit, Observation, calibration_moves, fit_calibration
-from tkc.loop import build_rig
-
-from tkc_hwtools.config import add_common, build_context, compose_config, parse
+from tkc_hwtools.config import add_common, compose_config, parse
 from tkc_hwtools.demo_cmd import grasp_demonstration
 
 

@@ -1,14 +1,13 @@
-"""Config and rig for the hardware commands: Hydra compose with the same groups and overrides
-as ``tkc run`` (``descriptor=... sensor=... robot=... task=...``), never a launcher."""
+"""Config for the hardware commands: Hydra compose (:func:`tkc.app.compose`) with the same
+groups and overrides as ``tkc run`` (``descriptor=... sensor=... robot=... task=...``), never a
+launcher; the rig and the plugins' context come from :mod:`tkc.app`."""
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
 from typing import Any, Sequence
 
-from tkc import registry
 from tkc.errors import ConfigError
-from tkc.geometry import SensorCalibration
 
 NO_LAUNCHER = ("this command drives the configured sensor and robot once and never runs under a launcher "
                "(hardware must not run in parallel); drop -m / hydra/launcher=...")
@@ -24,11 +23,7 @@ def compose_config(overrides: Sequence[str], config_dir: str | None = None) -> d
     Raises:
         ConfigError: a malformed override, an unknown option, or a multirun request.
     """
-    from hydra import compose, initialize_config_module
-    from hydra.core.global_hydra import GlobalHydra
-    from omegaconf import OmegaConf
-
-    from tkc.config import register_plugin_configs
+    from tkc.app import compose
     from tkc.settings import validate
 
     overrides = list(overrides)
@@ -37,30 +32,14 @@ def compose_config(overrides: Sequence[str], config_dir: str | None = None) -> d
     bad = [o for o in overrides if o.startswith("-")]
     if bad:
         raise ConfigError(f"unknown option(s) {bad}; see --help")
-    if config_dir:
-        d = Path(config_dir).expanduser().resolve()
-        if not d.is_dir():
-            raise ConfigError(f"--config-dir {str(d)!r} is not a folder")
-        overrides.append(f"hydra.searchpath=[file://{d}]")
-    register_plugin_configs()
-    GlobalHydra.instance().clear()
+    if config_dir and not Path(config_dir).expanduser().is_dir():
+        raise ConfigError(f"--config-dir {str(Path(config_dir).expanduser().resolve())!r} is not a folder")
     try:
-        with initialize_config_module("tkc.conf", version_base="1.3"):
-            cfg = compose("config", overrides=overrides)
-        c = OmegaConf.to_container(cfg, resolve=True)
-        validate(c)  # the typed schema, as for tkc run: one sentence naming a bad key
-        return c  # type: ignore[return-value]
-    except ConfigError:
-        raise
-    except Exception as e:  # Hydra's override parser and composition errors: one sentence
-        msg = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-        raise ConfigError(f"bad config or override: {msg}") from None
-
-
-def build_context(cfg: dict[str, Any], out_dir: Path) -> registry.BuildContext:
-    calib = SensorCalibration.from_config(cfg["sensor"].get("calibration"))
-    return registry.BuildContext(task=cfg.get("task") or {}, seed=int(cfg.get("seed", 0)), run_dir=out_dir,
-                                 calibration=calib)
+        c = compose("config", overrides, config_dir)
+    except ConfigError as e:  # Hydra's override parser and composition errors: one sentence
+        raise ConfigError(f"bad config or override: {e}") from None
+    validate(c)  # the typed schema, as for tkc run: one sentence naming a bad key
+    return c
 
 
 def add_common(p: argparse.ArgumentParser) -> None:

@@ -18,15 +18,14 @@ from typing import Any, Sequence
 import numpy as np
 
 from tkc import registry
+from tkc.app import build_context, build_rig
 from tkc.demo import Demonstration, check_keypoints, write_image
 from tkc.errors import ConfigError, InputError
 from tkc.interfaces import Demonstrable, Robot, Sensor
 from tkc.keypoints import keypoint_figure, propose_keypoints
 from tkc.types import Image
 
-from tkc.loop import build_rig
-
-from tkc_hwtools.config import add_common, build_context, compose_config, parse
+from tkc_hwtools.config import add_common, compose_config, parse
 
 
 def parse_keypoints(text: str) -> np.ndarray:

@@ -18,13 +18,13 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from tkc.app import build_context, build_rig, obtain_demo
 from tkc.demo import Demonstration
 from tkc.errors import ConfigError, InputError
 from tkc.interfaces import Demonstrable, GroundTruth, KinematicOffset, Robot, Sensor
-from tkc.loop import build_rig, obtain_demo
 from tkc.types import Pose2D
 
-from tkc_hwtools.config import add_common, build_context, compose_config, parse
+from tkc_hwtools.config import add_common, compose_config, parse
 
 
 def pose_root(p: Pose2D, n: int) -> Pose2D:

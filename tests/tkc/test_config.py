@@ -5,9 +5,9 @@ import pytest
 from tkc_testing import compose
 
 from tkc import registry
+from tkc.app import sensor_calibration
 from tkc.config import builtin_options, register_plugin_configs
 from tkc.errors import TkcError
-from tkc.loop import sensor_calibration
 
 OPTIONS = builtin_options()
 

@@ -12,8 +12,8 @@ import pytest
 from tkc_testing import REPO, compose
 
 from tkc import loop, registry
+from tkc.app import build_rig, obtain_demo, sensor_calibration
 from tkc.contact import ContactEstimator, direction_name
-from tkc.loop import build_rig, obtain_demo, sensor_calibration
 from tkc.types import Pose2D
 
 

@@ -171,7 +171,7 @@ override = st.one_of(st.tuples(key, value).map(lambda kv: f"{kv[0]}={kv[1]}"), s
 @settings(max_examples=80)
 def test_an_override_composes_or_says_why_in_one_line(ov):
     """``compose`` is what tkc match / dataset use; tkc run gets the same sentences (jobguard)."""
-    from tkc.eval.commands import compose
+    from tkc.app import compose
 
     try:
         cfg = compose("config", [ov])

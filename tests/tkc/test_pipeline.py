@@ -7,7 +7,7 @@ from tkc_testing import compose
 
 from tkc import registry
 from tkc.errors import ConfigError, InputError
-from tkc.loop import build_rig, obtain_demo, sensor_calibration
+from tkc.app import build_rig, obtain_demo, sensor_calibration
 from tkc.pipeline import build_pipeline
 
 

@@ -110,18 +110,18 @@ class _Arm(Robot):
 
 
 def test_hardware_is_refused_under_a_parallel_launcher(tmp_path, monkeypatch):
-    from tkc import loop
+    from tkc import app, loop
     from tkc_testing import compose
 
     arm = _Arm()
-    real = loop.build_rig
+    real = app.build_rig
 
     def rig(cfg, context):
         sensor, _ = real(cfg, context)
         arm.name = "franka"
         return sensor, arm
 
-    monkeypatch.setattr(loop, "build_rig", rig)
+    monkeypatch.setattr(app, "build_rig", rig)
     cfg = compose(["task=gear"])
     with pytest.raises(ConfigError, match="parallel launcher"):
         loop.run(cfg, tmp_path / "run", extra={"parallel_launcher": "hydra_plugins.x.JoblibLauncher"})

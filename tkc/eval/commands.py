@@ -10,35 +10,10 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from tkc.app import compose
 from tkc.cliargs import ArgumentParser, nonneg_float, nonneg_int, positive_float, positive_int
 from tkc.errors import ConfigError, InputError, Interrupted, TkcError
 from tkc.fsutil import atomic_write_text, check_output_dir, check_output_file
-
-
-def compose(config_name: str, overrides: Sequence[str]) -> dict[str, Any]:
-    """A resolved tkc config (``config`` or ``eval``) with Hydra overrides, outside a Hydra app."""
-    from hydra import compose as _compose
-    from hydra import initialize_config_module
-    from hydra.core.global_hydra import GlobalHydra
-    from hydra.errors import HydraException
-    from omegaconf import OmegaConf
-    from omegaconf.errors import OmegaConfBaseException
-
-    from tkc.config import register_plugin_configs
-
-    register_plugin_configs()
-    GlobalHydra.instance().clear()
-    try:
-        with initialize_config_module("tkc.conf", version_base="1.3"):
-            cfg = _compose(config_name, overrides=list(overrides))
-        return OmegaConf.to_container(cfg, resolve=True)  # type: ignore[return-value]
-    except (HydraException, OmegaConfBaseException, ValueError, TypeError) as e:
-        from tkc.jobguard import bad_group_override, hydra_sentence
-
-        user = [o for o in overrides if not o.startswith("++task.pipeline.extra_keypoints")]  # only what was typed
-        raise ConfigError(bad_group_override(user, config_name) or hydra_sentence(e)) from None
-    finally:
-        GlobalHydra.instance().clear()
 
 
 # ---- tkc eval ------------------------------------------------------------------------------------
@@ -134,9 +109,8 @@ def _keypoint(s: str) -> list[float]:
 def match_main(argv: Sequence[str]) -> int:
     """``tkc match GOAL.png CURRENT.png --keypoints u,v u,v [OVERRIDES...]``."""
     from tkc.demo import Demonstration, read_image, write_image
-    from tkc.loop import sensor_calibration
+    from tkc.app import build_context, sensor_calibration
     from tkc.pipeline import build_pipeline
-    from tkc.registry import BuildContext
     from tkc.viz import heatmap_figure, match_figure
 
     p = ArgumentParser(
@@ -178,7 +152,7 @@ def match_main(argv: Sequence[str]) -> int:
 
         calib = SensorCalibration.from_config({**calib.as_dict(), "image_size": list(goal.shape[:2])})
     demo = Demonstration(image=goal, keypoints_uv=np.asarray(keypoints), gripper_width_mm=0.0, calibration=calib)
-    pipe = build_pipeline(cfg, BuildContext(task=cfg.get("task") or {}, calibration=calib))
+    pipe = build_pipeline(cfg, build_context(cfg, calibration=calib))
     pipe.set_goal(demo)
     est = pipe.estimate(cur)
     write_image(out, match_figure(goal, cur, est.matches))

@@ -22,6 +22,7 @@ import torch
 
 from tkc import events as tkc_events
 from tkc import registry
+from tkc.app import build_context
 from tkc.demo import check_keypoints, write_image
 from tkc.errors import ConfigError
 from tkc.eval.cache import MatchesCache, matches_key, write_predictions
@@ -110,8 +111,7 @@ def evaluate(cfg: Mapping[str, Any], dataset: Dataset, out_dir: str | Path, extr
     demo = dataset.demo
     if ev.get("keypoints_uv"):
         demo.keypoints_uv = check_keypoints(list(ev["keypoints_uv"]), demo.image_size, "eval.keypoints_uv")
-    context = registry.BuildContext(task=cfg.get("task") or {}, seed=int(cfg.get("seed", 0)), run_dir=out,
-                                    calibration=demo.calibration)
+    context = build_context(cfg, out, calibration=demo.calibration)
     registry.seed_everything(context.seed)
     pipeline = build_pipeline(cfg, context)
     pipeline.set_goal(demo)  # describes the goal once; checks K against the solver; may add keypoints

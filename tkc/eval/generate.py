@@ -9,11 +9,11 @@ from pathlib import Path
 from typing import Any, Callable, Mapping
 
 from tkc import registry
+from tkc.app import build_context, build_rig, obtain_demo
 from tkc.errors import ConfigError
 from tkc.eval.dataset import DatasetWriter
 from tkc.eval.evaluate import progress_bar
 from tkc.interfaces import Demonstrable, GroundTruth
-from tkc.loop import build_rig, obtain_demo, sensor_calibration
 
 
 def _git_commit(path: Path) -> str:
@@ -72,9 +72,8 @@ def generate(cfg: Mapping[str, Any], out: str | Path, trials: int, range_mm: flo
     robot_cfg["initial_offset"] = {"x_mm": float(range_mm), "z_mm": float(range_mm), "theta_deg": float(theta_deg)}
     robot_cfg["fixed_offset"] = None
     cfg["robot"] = robot_cfg
-    calib = sensor_calibration(cfg["sensor"])
-    context = registry.BuildContext(task=cfg["task"], seed=int(cfg.get("seed", 0)), run_dir=Path(out),
-                                    calibration=calib)
+    context = build_context(cfg, out)
+    calib = context.calibration
     registry.seed_everything(context.seed)
     sensor, robot = build_rig(cfg, context)
     if robot.is_hardware or not isinstance(robot, (Demonstrable,)) or not isinstance(robot, GroundTruth):
