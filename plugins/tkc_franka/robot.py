@@ -4,14 +4,18 @@ All motion is relative to the end effector; the sensor plane maps to two EE axes
 (:mod:`tkc_franka.mapping`). Every motion is bounded here as well as in the loop: per step,
 in total from the pose at connect, and by a workspace box in the base frame. Any franky error
 stops the arm, clears the error once (``recover_from_errors``) and ends the run with a
-:class:`~tkc.errors.HardwareError`.
+:class:`~tkc.errors.HardwareError`; a Ctrl-C during a move stops the arm and ends the run as
+interrupted (:func:`_sigint_noted`).
 """
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
+import signal
+import threading
 from types import ModuleType
-from typing import Annotated, Any, Callable, Sequence, TypeVar
+from typing import Annotated, Any, Callable, Iterator, Sequence, TypeVar
 
 import numpy as np
 
@@ -45,6 +49,37 @@ def _first_line(e: BaseException) -> str:
     """libfranka messages carry extra lines (e.g. control_command_success_rate); keep the first."""
     text = str(e).strip()
     return text.splitlines()[0] if text else type(e).__name__
+
+
+@contextlib.contextmanager
+def _sigint_noted() -> Iterator[list[BaseException]]:
+    """Note what the SIGINT handler raises while franky waits for the arm.
+
+    franky's ``join_motion`` runs Python's signal handlers while it waits; when one raises
+    (Ctrl-C: KeyboardInterrupt), franky preempts the motion and raises its own exception
+    (libfranka's "Move command preempted!") in place of the KeyboardInterrupt. The list yielded
+    holds what the handler raised, so the caller can raise it again. The previous handler is
+    chained (it decides whether a SIGINT interrupts) and restored on exit; outside the main
+    thread, or when SIGINT is ignored or not handled by Python, nothing is installed.
+    """
+    raised: list[BaseException] = []
+    previous = signal.getsignal(signal.SIGINT)
+    if threading.current_thread() is not threading.main_thread() or not callable(previous):
+        yield raised
+        return
+
+    def note(signum: int, frame: Any) -> Any:
+        try:
+            return previous(signum, frame)
+        except BaseException as e:
+            raised.append(e)
+            raise
+
+    signal.signal(signal.SIGINT, note)
+    try:
+        yield raised
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 class FrankaRobot(Robot):
@@ -225,23 +260,35 @@ class FrankaRobot(Robot):
 
     # -- franky calls ------------------------------------------------------------------------
     def _guard(self, what: str, fn: Callable[[], T]) -> T:
-        """Run a franky call; on any franky error stop, recover once, raise HardwareError."""
+        """Run a franky call; on any franky error stop, recover once, raise HardwareError. A
+        Ctrl-C stops the arm too and is raised again, also where franky turned it into its own
+        exception or swallowed it (:func:`_sigint_noted`)."""
         fr = self._franky
         assert fr is not None
-        try:
-            return fn()
-        except KeyboardInterrupt:  # Ctrl-C while the arm moves: stop it before the run ends
-            log.warning("interrupted during %s: stopping the arm", what)
-            self._stop_and_recover()
-            raise
-        except fr.Exception as e:
-            log.error("franka %s failed: %s", what, e)
-            recovered = self._stop_and_recover()
-            raise HardwareError(
-                f"the Franka failed during {what} ({_first_line(e)}); the arm was stopped and "
-                f"{'its error cleared' if recovered else 'error recovery FAILED (use Desk)'}; check the "
-                f"object and the surroundings before the next run"
-            ) from None
+        with _sigint_noted() as interrupt:
+            try:
+                result = fn()
+            except KeyboardInterrupt:  # Ctrl-C while the arm moves: stop it before the run ends
+                log.warning("interrupted during %s: stopping the arm", what)
+                self._stop_and_recover()
+                raise
+            except fr.Exception as e:
+                if interrupt:  # franky preempted the motion for the Ctrl-C ("Move command preempted!")
+                    log.warning("interrupted during %s (franky: %s): stopping the arm", what, _first_line(e))
+                    self._stop_and_recover()
+                    raise interrupt[0] from None
+                log.error("franka %s failed: %s", what, e)
+                recovered = self._stop_and_recover()
+                raise HardwareError(
+                    f"the Franka failed during {what} ({_first_line(e)}); the arm was stopped and "
+                    f"{'its error cleared' if recovered else 'error recovery FAILED (use Desk)'}; check the "
+                    f"object and the surroundings before the next run"
+                ) from None
+            if interrupt:  # franky swallowed the handler's exception and finished the call
+                log.warning("interrupted during %s: stopping the arm", what)
+                self._stop_and_recover()
+                raise interrupt[0] from None
+            return result
 
     def _stop_and_recover(self) -> bool:
         fr = self._franky
