@@ -68,6 +68,10 @@ class ContactResult:
         reason: one sentence when not verified or ambiguous.
         refined: whether sub-pixel refinement improved the best pose's score.
         translation_free: rivals lie in two independent directions: no translation is constrained.
+        partial_view: not verifiable because too little of the goal's contact is in view, but the
+            visible part matches: a damped step may bring more of it into view (never a convergence).
+        partial_pose: that step's motion (goal -> current, as ``best.pose``): ``PARTIAL_GAIN`` times
+            the least-motion pose among the best and the rivals that explain the view nearly as well.
     """
 
     best: Hypothesis | None
@@ -80,6 +84,8 @@ class ContactResult:
     refined: bool = False
     candidates: list[Hypothesis] = field(default_factory=list)
     translation_free: bool = False
+    partial_view: bool = False
+    partial_pose: Pose2D | None = None
 
     def record(self) -> dict[str, Any]:
         return {
@@ -88,11 +94,13 @@ class ContactResult:
             "verified": self.verified, "ambiguous": self.ambiguous, "refined": self.refined,
             "unconstrained_dir": None if self.unconstrained_dir is None else [round(v, 3) for v in self.unconstrained_dir],
             "std_mm": None if self.std_mm is None else [round(v, 4) for v in self.std_mm],
-            "reason": self.reason,
+            "partial_view": self.partial_view, "reason": self.reason,
         }
 
 
 MID = 4  #: pixels per cell of stage 1's refinement
+PARTIAL_GAIN = 0.5  #: fraction of the most cautious explanation a partial-view step moves
+PARTIAL_VIEW_COVERAGE = 0.5  #: below this fraction of the goal's contact in view, distinct rivals mean a partial view
 PROBES = ((1.0, 0.0), (0.0, 1.0), (0.7071, 0.7071), (0.7071, -0.7071))  #: probe directions (image u, v)
 
 
@@ -129,18 +137,22 @@ class ContactEstimator:
             a direction with a larger Cramér-Rao bound is unconstrained.
         refine_scale: pixels per cell of the final sub-pixel alignment.
         refine: False skips the ECC refinements (an ablation: the search grid's precision only).
+        min_partial_coverage: with less than ``min_coverage`` but at least this fraction of the
+            goal's contact in view, a good unrivalled match is ``partial_view`` (a damped step).
     """
 
     def __init__(self, calibration: SensorCalibration, max_rotation_deg: float = 10.0, theta_step_deg: float = 2.0,
                  max_shift_mm: float = 9.0, coarse_scale: int = 8, candidates: int = 8, min_separation_mm: float = 1.0,
                  ambiguity_margin: float = 0.05, min_ncc: float = 0.4, min_coverage: float = 0.15,
-                 precision_mm: float = 0.08, refine_scale: int = 2, refine: bool = True) -> None:
+                 precision_mm: float = 0.08, refine_scale: int = 2, refine: bool = True,
+                 min_partial_coverage: float = 0.05) -> None:
         self.calibration = calibration
         self.max_rotation_deg, self.theta_step_deg = float(max_rotation_deg), float(theta_step_deg)
         self.max_shift_mm, self.coarse_scale = float(max_shift_mm), int(coarse_scale)
         self.candidates, self.min_separation_mm = int(candidates), float(min_separation_mm)
         self.ambiguity_margin, self.min_ncc, self.min_coverage = float(ambiguity_margin), float(min_ncc), float(min_coverage)
         self.precision_mm, self.refine_scale, self.refine = float(precision_mm), int(refine_scale), bool(refine)
+        self.min_partial_coverage = float(min_partial_coverage)
         self._background: Image | None = None
         self._goal: dict[int, np.ndarray] = {}
         self._info: np.ndarray | None = None
@@ -185,9 +197,20 @@ class ContactEstimator:
             res.reason = (f"the contact does not match the demonstration (correlation {best.ncc:.2f}, "
                           f"{100 * best.coverage:.0f}% of the goal's contact in view; needs >= {self.min_ncc} and "
                           f">= {100 * self.min_coverage:.0f}%)")
+            if best.ncc >= self.min_ncc and best.coverage >= self.min_partial_coverage:
+                close = self._global_ambiguity(res, cur, hyps, probe_rivals=False)
+                self._partial_view(res, close, f"only {100 * best.coverage:.0f}% of the goal's contact is in view "
+                                               f"(correlation {best.ncc:.2f}; {100 * self.min_coverage:.0f}% are "
+                                               f"needed to verify)")
             return res
         res.verified = True
-        self._global_ambiguity(res, cur, hyps)
+        close = self._global_ambiguity(res, cur, hyps)
+        if res.ambiguous and close and best.coverage < PARTIAL_VIEW_COVERAGE:
+            # distinct explanations while most of the goal's contact is out of view: what tells them
+            # apart may be outside the view, so the view itself is the ambiguity
+            self._partial_view(res, close, f"{res.reason}, with only {100 * best.coverage:.0f}% of the goal's "
+                                           f"contact in view")
+            return res
         self._local_degeneracy(res)
         return res
 
@@ -236,7 +259,26 @@ class ContactEstimator:
         rest = [h for h, _ in final[1:]] + [h for h in hyps if all(self._distinct(h, t) for t in top)]
         return best, refined, [best, *rest]
 
-    def _global_ambiguity(self, res: ContactResult, cur: dict[int, np.ndarray], hyps: list[Hypothesis]) -> None:
+    def _partial_view(self, res: ContactResult, close: list[Hypothesis], why: str) -> None:
+        """Part of the goal's contact is out of view: ``res`` becomes a partial view whose step is
+        ``PARTIAL_GAIN`` times the least-motion pose among the best and its ``close`` rivals (the most
+        cautious explanation; it brings more of the contact into view). Never a convergence."""
+        best = res.best
+        assert best is not None
+        res.ambiguous, res.unconstrained_dir, res.translation_free = False, None, False
+        # the discrete explanations that verify on their own overlap (the shared-pixel comparison
+        # ignores contact one of them predicts where the view shows none); a probe's flatness (an
+        # edge leaving the view) says nothing about where along it the object is
+        explanations = [best.pose] + [r.pose for r in close if r.source != "probe" and r.ncc >= self.min_ncc]
+        p, k = min(explanations, key=lambda q: q.norm_mm), PARTIAL_GAIN
+        res.partial_view = True
+        res.partial_pose = Pose2D(k * p.x_mm, k * p.z_mm, k * p.theta_deg)
+        res.reason = (f"{why}: a damped step toward the "
+                      f"{'least-motion of ' + str(len(explanations)) + ' explanations' if len(explanations) > 1 else 'estimate'} "
+                      f"brings more of it into view")
+
+    def _global_ambiguity(self, res: ContactResult, cur: dict[int, np.ndarray], hyps: list[Hypothesis],
+                          probe_rivals: bool = True) -> list[Hypothesis]:
         """Rivals scored against the best on the pixels both see: the other optima (one period
         away) and the best moved by ``min_separation_mm`` along 4 directions (anything along
         straight ridges or a featureless relief). A rival within ``ambiguity_margin`` of the
@@ -251,10 +293,11 @@ class ContactEstimator:
         rivals = [h for h in hyps[1:] if self._distinct(h, best)] + probes
         pairs = [(r, *al.compare(self._goal[rs], cur[rs], [best.warp, r.warp], rs)) for r in rivals]
         sharp = max((sb - sr for r, sb, sr in pairs if r.source == "probe"), default=0.0)
-        close = [(r, sr, sb) for r, sb, sr in pairs if sb - sr < self.ambiguity_margin * max(sharp, 1e-6)]
+        close = [(r, sr, sb) for r, sb, sr in pairs
+                 if sb - sr < self.ambiguity_margin * max(sharp, 1e-6) and (probe_rivals or r.source != "probe")]
         if not close:
             res.runner_up = next((h for h in hyps[1:] if self._distinct(h, best)), None)
-            return
+            return []
         runner, s_r, s_best = max(close, key=lambda t: t[1])
         res.runner_up = Hypothesis(runner.warp, runner.pose, s_r, source=runner.source)
         d = _translation(runner.pose, best.pose)
@@ -271,6 +314,7 @@ class ContactEstimator:
         kind = "along straight ridges or a featureless relief" if runner.source == "probe" else "one period of a repeating structure"
         res.reason = (f"the contact does not constrain {where}: a pose {n:.2f} mm away explains the image nearly as "
                       f"well (correlation {s_r:.3f} vs {s_best:.3f}; {kind})")
+        return [r for r, _, _ in close]
 
     def _local_degeneracy(self, res: ContactResult) -> None:
         """The Cramér-Rao bound of the alignment (best pose's residual as noise): a direction

@@ -54,6 +54,7 @@ class PipelineSettings:
     ambiguity_margin: float = opt(0.05, "a rival within margin * the score's drop 1 mm away (its sharpness), on shared pixels, makes the estimate ambiguous", ge=0, le=1)
     min_ncc: float = opt(0.4, "verification: least correlation of the aligned contact images", ge=-1, le=1)
     min_coverage: float = opt(0.15, "verification: least fraction of the goal's contact in view", ge=0, le=1)
+    min_partial_coverage: float = opt(0.05, "below min_coverage but at least this in view, a matching contact gives a damped partial step (never converged)", ge=0, le=1)
     precision_mm: float = opt(0.08, "a direction whose 1-sigma precision is worse than this is unconstrained, mm", gt=0)
 
 
@@ -132,7 +133,8 @@ class Pipeline:
             self.contact = ContactEstimator(
                 demo.calibration, max_rotation_deg=s.max_rotation_deg, theta_step_deg=s.theta_step_deg,
                 max_shift_mm=s.max_shift_mm, candidates=s.candidates, ambiguity_margin=s.ambiguity_margin,
-                min_ncc=s.min_ncc, min_coverage=s.min_coverage, precision_mm=s.precision_mm, refine=s.refine)
+                min_ncc=s.min_ncc, min_coverage=s.min_coverage, precision_mm=s.precision_mm, refine=s.refine,
+                min_partial_coverage=s.min_partial_coverage)
             self.contact.set_goal(demo.image, demo.background)
 
     def _propose(self, fixed: np.ndarray, n: int) -> np.ndarray:
@@ -225,6 +227,8 @@ class Pipeline:
         res = self.contact.estimate(image, [fit.pose] if fit is not None else [])
         timings["contact"] = time.perf_counter() - t2
         rms = fit.rms if fit is not None else math.inf
+        if res.partial_view and res.partial_pose is not None:  # part of the contact out of view: a damped step
+            return Estimate.of(res.partial_pose, "partial", reason=res.reason, residual_mm=rms, contact=res, **common)
         if res.best is None or not res.verified:
             reason = res.reason + (f"; {why}" if why else "")
             pose = res.best.pose if res.best is not None else Pose2D()

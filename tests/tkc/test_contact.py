@@ -76,6 +76,47 @@ def test_no_contact_is_refused_with_a_reason():
     assert "contact" in r.reason
 
 
+def test_a_view_showing_little_of_the_goal_gives_a_damped_step_toward_it_never_a_verified_pose():
+    # the block moved ~5 mm so that its top edge and corners leave the view: one straight edge
+    # shows, which cannot verify the pose; the step is half the most cautious explanation
+    demo, shots = _scene("block", [Pose2D(2.84, -4.57, 1.97), Pose2D(0.5, -5.0, 0.0)])
+    ce = _estimator(demo)
+    for image, truth in shots:
+        r = ce.estimate(image)
+        want = truth.inverse()
+        assert r.partial_view and not r.ambiguous, r.reason
+        assert "brings more of it into view" in r.reason and "in view" in r.reason
+        p = r.partial_pose
+        assert p is not None and p.norm_mm <= 0.5 * r.best.pose.norm_mm + 1e-9
+        # the step goes toward the truth: what is left afterwards is smaller than the offset now
+        left = math.hypot(want.x_mm - p.x_mm, want.z_mm - p.z_mm)
+        assert left < 0.75 * math.hypot(want.x_mm, want.z_mm), (p, want)
+
+
+def test_a_partial_view_is_a_partial_estimate_in_the_pipeline():
+    from tkc.pipeline import build_pipeline
+
+    demo, shots = _scene("block", [Pose2D(2.84, -4.57, 1.97)])
+    cfg = compose(["task=block"])
+    pipe = build_pipeline(cfg)
+    pipe.set_goal(demo)
+    est = pipe.estimate(shots[0][0])
+    assert est.kind == "partial" and est.confident and est.partial
+    assert est.command == est.contact.partial_pose
+
+
+@pytest.mark.slow
+def test_the_block_far_off_converges_through_partial_views(tmp_path):
+    # stress seed 17: the block starts 5.4 mm off with only 8 % of its goal contact in view
+    # (refused before partial views); it now converges, never on a partial estimate
+    cfg = compose(["task=block", "seed=17", "+experiment=stress"])
+    s = loop.run(cfg, tmp_path / "r", echo=lambda *_: None)
+    recs = [json.loads(x) for x in (tmp_path / "r" / "iterations.jsonl").read_text().splitlines()]
+    assert recs[0]["kind"] == "partial" and recs[0]["contact"]["partial_view"]
+    assert s["status"] == "converged" and s["success"], s
+    assert recs[-1]["kind"] == "full"
+
+
 def test_direction_names():
     assert direction_name((1.0, 0.05)) == "x" and direction_name((-0.1, -1.0)) == "z"
     assert direction_name((0.7071, 0.7071)).startswith("the direction")
