@@ -6,6 +6,7 @@ objects at the points where something happens::
     Demonstration   the goal: image, keypoints, gripper width (once per run / eval job)
     Capture         a current tactile image (loop: once per iteration)
     Estimated       the pipeline's estimate for it (matches, scores, inliers, dP, the true dP in simulation)
+    Iteration       the loop's decision for it: the run log's record and the outcome (stop, refuse, shift)
     Command         the relative motion sent to the robot (release, shift, re-grasp)
     Refusal         the loop stopped instead of moving (unconfident estimate or a safety bound)
     Trial           one offline-eval trial: image, estimate, ground truth and error
@@ -22,6 +23,11 @@ entry-point group ``tkc.observer`` and chosen by the ``viz`` config node::
 
 A failing observer never stops the run: :class:`Observers` prints one warning for it and keeps
 calling it (a viewer that went away costs nothing but that line).
+
+The run's own records are observers too, but required ones: the loop sends its events through a
+:class:`Stream` to the run log (:class:`tkc.runlog.RunLogObserver`: the run folder) and the
+console (:class:`tkc.console.ConsoleObserver`: one line per iteration) first -- their failure
+stops the run like any other error -- and then to the ``viz`` observers.
 """
 from __future__ import annotations
 
@@ -85,6 +91,31 @@ class Estimated(Event):
     tau_mm: float | None = None
     tau_deg: float | None = None
     kind = "estimated"
+
+
+@dataclass
+class Iteration(Event):
+    """The loop's decision at ``iteration``, once per iteration after :class:`Estimated`.
+
+    Attributes:
+        estimate: the :class:`tkc.types.Estimate` decided on.
+        record: the run log's record of the iteration (``iterations.jsonl``; its ``action`` is
+            ``stop``, ``ambiguous``, ``refused`` or ``shift``).
+        outcome: ``converged``, ``ambiguous`` or ``refused`` (unconfident: nothing moves),
+            ``bound`` (a safety bound refused the step) or ``shift``.
+        truth: the true dP (simulator only), else None.
+        step: the estimate's kind as the loop read it (``full``, ``partial``, ``ambiguous``).
+        reason: why the loop stopped (``refused``, ``ambiguous``, ``bound``), else None.
+    """
+
+    iteration: int
+    estimate: Any
+    record: Mapping[str, Any]
+    outcome: str
+    truth: Any = None
+    step: str = "full"
+    reason: str | None = None
+    kind = "iteration"
 
 
 @dataclass
@@ -262,6 +293,21 @@ class Observers:
 
 
 NO_OBSERVERS = Observers()
+
+
+class Stream:
+    """The loop's event stream: each event goes to the ``sinks`` first -- the run log and the
+    console, required: an exception of theirs stops the run like any error of the loop -- then
+    to the optional ``observers`` (the ``viz`` plugins, each failure isolated by :class:`Observers`)."""
+
+    def __init__(self, sinks: list[EventSink] | None = None, observers: Observers = NO_OBSERVERS) -> None:
+        self.sinks = list(sinks or [])
+        self.observers = observers
+
+    def emit(self, event: Event) -> None:
+        for sink in self.sinks:
+            sink.handle(event)
+        self.observers.emit(event)
 
 
 # ---- the tkc.observer plugins --------------------------------------------------------------------

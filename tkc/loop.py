@@ -1,13 +1,15 @@
 """Algorithm 1 of the paper: demonstration, then grasp -> capture -> estimate -> release, shift,
-re-grasp until |dP| < tau, with every motion bounded and every step recorded."""
+re-grasp until |dP| < tau, with every motion bounded and every step recorded.
+
+The run is assembled by :mod:`tkc.app` (context, rig, demonstration). The loop reports what it
+does only as events (:mod:`tkc.events`): the run log (:class:`tkc.runlog.RunLogObserver`), the
+console (:class:`tkc.console.ConsoleObserver`) and the ``viz`` observers consume them."""
 from __future__ import annotations
 
 import math
 import time
 from pathlib import Path
 from typing import Any, Mapping
-
-import numpy as np
 
 from tkc import app, registry
 from tkc.demo import Demonstration
@@ -16,7 +18,8 @@ from tkc.fsutil import describe_exception, record_failure
 from tkc.interfaces import Demonstrable, GroundTruth, Robot, Sensor, hardware_devices
 from tkc.pipeline import Pipeline, build_pipeline
 from tkc import events as ev
-from tkc.runlog import RunLog
+from tkc.console import ConsoleObserver
+from tkc.runlog import RunLog, RunLogObserver, figure_path
 from tkc.settings import LoopSettings  # noqa: F401  (the loop/safety schema; re-exported)
 from tkc.types import Pose2D
 
@@ -63,12 +66,12 @@ def run(cfg: Mapping[str, Any], run_dir: str | Path, extra: Mapping[str, Any] | 
                 f"launcher {extra['parallel_launcher']!r}; use the basic launcher (drop hydra/launcher=...)"
             )
         events = ev.build_observers(cfg, context, summary)  # viz: observers of the loop's events
+        stream = ev.Stream([RunLogObserver(log), ConsoleObserver(echo)], events)  # the run folder and console first
         with sensor, robot, events:
             demo = app.obtain_demo(cfg["task"], sensor, robot, calib)
-            log.write_demo(demo)
+            stream.emit(ev.Demonstration(demo))  # written to the run folder before set_goal can fail
             pipeline.set_goal(demo)
-            events.emit(ev.Demonstration(demo))
-            _execute(pipeline, sensor, robot, demo, settings, log, summary, echo, events)
+            _execute(pipeline, sensor, robot, demo, settings, summary, stream)
     except TkcError as e:
         summary.update(status="error", error=str(e), error_type=type(e).__name__)
         raise
@@ -109,8 +112,20 @@ def _truth(robot: Robot) -> Pose2D | None:
     return robot.true_offset() if isinstance(robot, GroundTruth) else None
 
 
+def _record(i: int, est: Any, truth: Pose2D | None) -> dict[str, Any]:
+    """The run log's record of iteration ``i`` so far (the action is added once decided)."""
+    rec: dict[str, Any] = {"iteration": i, **est.record(), "image": figure_path("images", i),
+                           "matches_figure": figure_path("matches", i)}
+    if truth is not None:
+        d = est.displacement
+        rec["true_offset"] = _rounded(truth)
+        rec["estimate_error_mm"] = round(math.hypot(d.x_mm - truth.x_mm, d.z_mm - truth.z_mm), 4)
+        rec["estimate_error_deg"] = round(abs(_wrap(d.theta_deg - truth.theta_deg)), 4)
+    return rec
+
+
 def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstration, s: LoopSettings,
-             log: RunLog, summary: dict[str, Any], echo, events: ev.Observers = ev.NO_OBSERVERS) -> None:
+             summary: dict[str, Any], events: ev.Stream) -> None:
     if isinstance(robot, Demonstrable):
         robot.start_trial()
     else:
@@ -132,29 +147,18 @@ def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstrati
         small = d.norm_mm < s.tau_mm and abs(d.theta_deg) < s.tau_deg
         converged = kind == "full" and small  # verified, unambiguous and within tau
         stuck = kind == "ambiguous" and small  # only the unconstrained part is left: nothing to step
-        rec: dict[str, Any] = {"iteration": i, **est.record(), "image": log.write_image("images", i, image),
-                               "matches_figure": log.write_matches(i, demo.image, image, est.matches)}
-        if truth is not None:
-            rec["true_offset"] = _rounded(truth)
-            rec["estimate_error_mm"] = round(math.hypot(d.x_mm - truth.x_mm, d.z_mm - truth.z_mm), 4)
-            rec["estimate_error_deg"] = round(abs(_wrap(d.theta_deg - truth.theta_deg)), 4)
-        line = (f"iter {i}: dP = ({d.x_mm:+.3f} mm, {d.z_mm:+.3f} mm, {d.theta_deg:+.2f} deg) |dP| = {d.norm_mm:.3f} mm"
-                f" scores {np.array2string(est.matches.scores, precision=2)}")
-        if truth is not None:
-            line += f" | true ({truth.x_mm:+.3f}, {truth.z_mm:+.3f}, {truth.theta_deg:+.2f}) err {rec['estimate_error_mm']:.3f} mm"
+        rec = _record(i, est, truth)
         summary["iterations"] = i + 1
         summary["last_estimate"] = _rounded(d)
         if converged:
             rec["action"] = "stop"
-            log.append(rec)
-            echo(line + " -> converged")
+            events.emit(ev.Iteration(i, est, rec, "converged", truth, kind))
             summary.update(status="converged", converged=True)
             break
         if stuck or not est.confident:  # ends the run with the reason; nothing moves
             status = "ambiguous" if stuck else "refused"
             rec["action"] = status
-            log.append(rec)
-            echo(line + f" -> {status} ({est.reason})")
+            events.emit(ev.Iteration(i, est, rec, status, truth, kind, est.reason))
             events.emit(ev.Refusal(i, est.reason, rec))
             summary.update(status=status, reason=est.reason)
             break
@@ -162,16 +166,13 @@ def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstrati
             check_bounds(est.command, total, s)
         except SafetyError as e:
             rec["action"] = "refused"
-            log.append(rec)
-            echo(line + " -> refused (bound)")
+            events.emit(ev.Iteration(i, est, rec, "bound", truth, kind, str(e)))
             events.emit(ev.Refusal(i, str(e), rec))
             summary.update(status="refused", reason=str(e))
             raise
         rec["action"] = "shift"
         rec["command_sent"] = _rounded(est.command)
-        log.append(rec)
-        echo(line + (" -> step along the constrained directions only (ambiguous)" if kind == "ambiguous"
-                     else " -> partial (translation-only) step" if kind == "partial" else " -> release, shift, re-grasp"))
+        events.emit(ev.Iteration(i, est, rec, "shift", truth, kind))
         events.emit(ev.Command(i, est.command, ev.step_kind(est), rec))
         try:
             robot.release()

@@ -9,6 +9,10 @@ Layout (inside Hydra's output dir)::
     matches/iter_NNN.png goal and current side by side, correspondences drawn, coloured by score
     heatmaps/iter_NNN.png each keypoint's similarity over the current image (when the correspondence has them)
     summary.json         the result (written last; on a crash it holds the error)
+
+:class:`RunLogObserver` writes the demonstration, the figures and the records from the loop's
+events (:mod:`tkc.events`); the loop itself writes ``summary.json`` (also when it fails before
+any event).
 """
 from __future__ import annotations
 
@@ -19,8 +23,15 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf
 
+from tkc import events as ev
 from tkc.demo import Demonstration, write_image
 from tkc.types import Image, Matches
+
+
+def figure_path(kind: str, index: int) -> str:
+    """The run-folder path of iteration ``index``'s figure of ``kind`` (``images``, ``matches``,
+    ``heatmaps``), as the records name it: ``images/iter_003.png``."""
+    return f"{kind}/iter_{index:03d}.png"
 
 
 class RunLog:
@@ -38,18 +49,18 @@ class RunLog:
         return demo.save(self.root / "demo")
 
     def write_image(self, kind: str, index: int, image: Image) -> str:
-        rel = f"{kind}/iter_{index:03d}.png"
+        rel = figure_path(kind, index)
         write_image(self.root / rel, image)
         return rel
 
     def write_matches(self, index: int, goal: Image, current: Image, matches: Matches) -> str:
         from tkc.viz import heatmap_figure, match_figure
 
-        rel = f"matches/iter_{index:03d}.png"
+        rel = figure_path("matches", index)
         write_image(self.root / rel, match_figure(goal, current, matches))
         hm = heatmap_figure(current, matches)  # None when the correspondence gives no heatmaps
         if hm is not None:
-            write_image(self.root / f"heatmaps/iter_{index:03d}.png", hm)
+            write_image(self.root / figure_path("heatmaps", index), hm)
         return rel
 
     def append(self, record: dict[str, Any]) -> None:
@@ -62,3 +73,24 @@ class RunLog:
         tmp = self.root / "summary.json.tmp"
         tmp.write_text(json.dumps(summary, indent=2))
         tmp.replace(self.root / "summary.json")
+
+
+class RunLogObserver(ev.Observer):
+    """The run folder from the loop's events: ``demo/`` (:class:`~tkc.events.Demonstration`),
+    the current image and the match figure of each iteration (:class:`~tkc.events.Estimated`)
+    and its record in ``iterations.jsonl`` (:class:`~tkc.events.Iteration`)."""
+
+    name = "runlog"
+
+    def __init__(self, log: RunLog) -> None:
+        self.log = log
+
+    def on_demonstration(self, e: ev.Demonstration) -> None:
+        self.log.write_demo(e.demo)
+
+    def on_estimated(self, e: ev.Estimated) -> None:
+        self.log.write_image("images", e.iteration, e.image)
+        self.log.write_matches(e.iteration, e.goal, e.image, e.estimate.matches)
+
+    def on_iteration(self, e: ev.Iteration) -> None:
+        self.log.append(dict(e.record))

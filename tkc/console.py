@@ -1,0 +1,45 @@
+"""The console reporter of a run: one line per loop iteration, from the loop's events.
+
+    iter 0: dP = (+1.234 mm, -0.567 mm, +0.00 deg) |dP| = 1.358 mm scores [0.93 0.91] -> release, shift, re-grasp
+"""
+from __future__ import annotations
+
+from typing import Any, Callable
+
+import numpy as np
+
+from tkc import events as ev
+
+#: what follows ``->`` for each outcome of a shift, by the estimate's kind
+SHIFTS = {"ambiguous": "step along the constrained directions only (ambiguous)",
+          "partial": "partial (translation-only) step"}
+
+
+def iteration_line(e: ev.Iteration) -> str:
+    """The console line of one iteration: dP, the scores, the true dP and the error (simulator
+    only), and what the loop did."""
+    d, truth = e.estimate.displacement, e.truth
+    line = (f"iter {e.iteration}: dP = ({d.x_mm:+.3f} mm, {d.z_mm:+.3f} mm, {d.theta_deg:+.2f} deg) "
+            f"|dP| = {d.norm_mm:.3f} mm scores {np.array2string(e.estimate.matches.scores, precision=2)}")
+    if truth is not None:
+        line += (f" | true ({truth.x_mm:+.3f}, {truth.z_mm:+.3f}, {truth.theta_deg:+.2f}) "
+                 f"err {e.record['estimate_error_mm']:.3f} mm")
+    if e.outcome == "converged":
+        return line + " -> converged"
+    if e.outcome == "bound":
+        return line + " -> refused (bound)"
+    if e.outcome in ("ambiguous", "refused"):
+        return line + f" -> {e.outcome} ({e.reason})"
+    return line + " -> " + SHIFTS.get(e.step, "release, shift, re-grasp")
+
+
+class ConsoleObserver(ev.Observer):
+    """Prints :func:`iteration_line` for every :class:`~tkc.events.Iteration` through ``echo``."""
+
+    name = "console"
+
+    def __init__(self, echo: Callable[[str], Any] = print) -> None:
+        self.echo = echo
+
+    def on_iteration(self, e: ev.Iteration) -> None:
+        self.echo(iteration_line(e))
