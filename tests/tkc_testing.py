@@ -11,16 +11,10 @@ SHARED = REPO.parent / "shared"
 
 
 def compose(overrides: list[str] | None = None, config_name: str = "config"):
-    """A composed tkc config (dict) as `tkc run OVERRIDES` would see it."""
-    from hydra import compose as hcompose, initialize_config_module
-    from omegaconf import OmegaConf
+    """A composed tkc config (dict) as `tkc run OVERRIDES` would see it (:func:`tkc.app.compose`)."""
+    from tkc.app import compose as app_compose
 
-    from tkc.config import register_plugin_configs
-
-    register_plugin_configs()
-    with initialize_config_module("tkc.conf", version_base="1.3"):
-        cfg = hcompose(config_name, overrides=list(overrides or []))
-    return OmegaConf.to_container(cfg, resolve=True)
+    return app_compose(config_name, list(overrides or []))
 
 
 def run_tkc(args: list[str], cwd: Path, env: dict | None = None, timeout: float = 300) -> subprocess.CompletedProcess:
