@@ -12,6 +12,18 @@ import numpy as np
 import yaml
 
 
+def tiered(cases, ids, quick):
+    """The ``pytest.param``s of a fault matrix: the cases whose id is in ``quick`` (a representative
+    few) stay in the quick tier, ``pytest -m "not slow"``; every other case is marked ``slow``.
+    CI (``pytest -q``) runs them all. An id in ``quick`` that names no case is an error."""
+    import pytest
+
+    ids = list(ids)
+    unknown = set(quick) - set(ids)
+    assert not unknown, f"tiered: no case has the id(s) {sorted(unknown)}"
+    return [pytest.param(*case, id=i, marks=() if i in quick else pytest.mark.slow) for case, i in zip(cases, ids)]
+
+
 def run_tkc_inprocess(args, capsys=None):
     """``tkc ARGS`` in-process: ``(exit code, stdout, stderr)``."""
     from tkc.cli import main

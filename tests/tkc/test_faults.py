@@ -4,6 +4,9 @@ demonstrations, datasets, overrides, paths, signals).
 Every case runs the command in-process (``tkc.cli.main``) and asserts the exit code, exactly one
 line on stderr (``tkc: error: ...``, no traceback), the status and reason in ``summary.json``
 where a run folder exists, and that every file left behind in the output folders parses.
+
+Tiers: each matrix keeps a few representative cases in the quick tier (``tiered(..., quick={...})``);
+its other cases, closed loops and end-to-end runs are ``slow``. ``pytest -q`` (CI) runs them all.
 """
 from __future__ import annotations
 
@@ -17,7 +20,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-from fault_helpers import assert_files_parse, one_error_line, run_tkc_inprocess as tkc
+from fault_helpers import assert_files_parse, one_error_line, run_tkc_inprocess as tkc, tiered
 
 
 def summary(run_dir: Path) -> dict:
@@ -127,7 +130,10 @@ DEMO_FIELDS = [
 ]
 
 
-@pytest.mark.parametrize("key,value,expected", DEMO_FIELDS, ids=[f"{k}={v!r}" for k, v, _ in DEMO_FIELDS])
+@pytest.mark.parametrize("key,value,expected", tiered(
+    DEMO_FIELDS, [f"{k}={v!r}" for k, v, _ in DEMO_FIELDS],
+    quick={"gripper_width_mm='wide'", "calibration={'mm_per_px': -1}", "image='missing.png'", "version=2",
+           "keypoints_uv=[[1000, 10]]"}))
 def test_demo_field_of_wrong_type_or_range(tmp_path, capsys, demo, key, value, expected):
     _edit_json(demo / "demo.json", _set(key, value))
     _run_bad_demo(tmp_path, capsys, demo, expected)
@@ -158,13 +164,15 @@ DEMO_FILES = [
 ]
 
 
-@pytest.mark.parametrize("damage,expected", [c[1:] for c in DEMO_FILES], ids=[c[0] for c in DEMO_FILES])
+@pytest.mark.parametrize("damage,expected", tiered(
+    [c[1:] for c in DEMO_FILES], [c[0] for c in DEMO_FILES],
+    quick={"truncated JSON", "no demo.json", "corrupt goal.png"}))
 def test_demo_file_damaged(tmp_path, capsys, demo, damage, expected):
     damage(demo)
     _run_bad_demo(tmp_path, capsys, demo, expected)
 
 
-@pytest.mark.parametrize("where", ["nonexistent", "file"])
+@pytest.mark.parametrize("where", tiered([("nonexistent",), ("file",)], ["nonexistent", "file"], quick={"file"}))
 def test_demo_path_that_is_no_demonstration(tmp_path, capsys, where):
     p = tmp_path / "in" / "x"
     if where == "file":
@@ -216,7 +224,9 @@ OVERRIDES = [
 ]
 
 
-@pytest.mark.parametrize("overrides,expected", OVERRIDES, ids=[" ".join(o) for o, _ in OVERRIDES])
+@pytest.mark.parametrize("overrides,expected", tiered(
+    OVERRIDES, [" ".join(o) for o, _ in OVERRIDES],
+    quick={"task=nonexistent", "loop.nosuch=1", "seed=[1", "-m task=gear,nonexistent"}))
 def test_bad_override(tmp_path, capsys, overrides, expected):
     out = tmp_path / "out"
     rc, _, err = tkc(["run", *overrides, f"hydra.run.dir={out / 'run'}", f"hydra.sweep.dir={out / 'sweep'}"], capsys)
@@ -240,7 +250,8 @@ EVAL_OVERRIDES = [
 ]
 
 
-@pytest.mark.parametrize("overrides,expected", EVAL_OVERRIDES, ids=[" ".join(o) for o, _ in EVAL_OVERRIDES])
+@pytest.mark.parametrize("overrides,expected", tiered(
+    EVAL_OVERRIDES, [" ".join(o) for o, _ in EVAL_OVERRIDES], quick={"eval.nosuch=1"}))
 def test_bad_eval_override(tmp_path, capsys, dataset, overrides, expected):
     out = tmp_path / "out"
     rc, _, err = tkc(["eval", f"dataset={dataset}", *overrides, f"hydra.run.dir={out / 'run'}",
@@ -310,7 +321,7 @@ def test_match_out_paths(tmp_path, capsys, base):
         assert so == ""
 
 
-@pytest.mark.parametrize("args,expected", [
+@pytest.mark.parametrize("args,expected", tiered([
     (["--out", "{f}/rep"], "is a file"),
     (["--out", "/proc/tkc-no-such"], "not writable"),
     (["{nodir}"], "is not a folder"),
@@ -320,7 +331,8 @@ def test_match_out_paths(tmp_path, capsys, base):
     (["--gross-mm", "abc"], "--gross-mm"),
     (["--gross-mm", "nan"], "--gross-mm"),
     (["--nosuch"], "unrecognized arguments"),
-], ids=["out-below-file", "out-proc", "no-dir", "empty-dir", "gross-neg", "gross-0", "gross-abc", "gross-nan", "unknown"])
+], ["out-below-file", "out-proc", "no-dir", "empty-dir", "gross-neg", "gross-0", "gross-abc", "gross-nan", "unknown"],
+    quick={"out-below-file", "empty-dir", "gross-nan"}))
 def test_report_arguments(tmp_path, capsys, base, args, expected):
     (tmp_path / "f").write_text("x")
     (tmp_path / "empty").mkdir()
@@ -349,7 +361,7 @@ def test_report_names_every_job_it_leaves_out(tmp_path, capsys, base):
     assert_files_parse(sweep / "0")
 
 
-@pytest.mark.parametrize("args,expected", [
+@pytest.mark.parametrize("args,expected", tiered([
     (["{f}/ds"], "is a file"),
     (["/proc/tkc-no-such/ds"], "not writable"),
     (["{ds}"], "already holds a dataset"),
@@ -364,8 +376,9 @@ def test_report_names_every_job_it_leaves_out(tmp_path, capsys, base):
     (["{new}", "--task", "nosuch"], "the options are"),
     (["{new}", "loop.nosuch=1"], "not a config key"),
     (["{new}", "robot=nosuch"], "the options are"),
-], ids=["below-file", "proc", "existing", "non-empty", "trials-0", "trials-abc", "seed-neg", "range-neg",
-        "theta-nan", "progress", "unknown-option", "task", "key", "robot"])
+], ["below-file", "proc", "existing", "non-empty", "trials-0", "trials-abc", "seed-neg", "range-neg",
+    "theta-nan", "progress", "unknown-option", "task", "key", "robot"],
+    quick={"below-file", "existing", "trials-0", "theta-nan", "key"}))
 def test_dataset_arguments(tmp_path, capsys, dataset, args, expected):
     (tmp_path / "f").write_text("x")
     (tmp_path / "full").mkdir()
@@ -377,7 +390,8 @@ def test_dataset_arguments(tmp_path, capsys, dataset, args, expected):
     assert_files_parse(dataset)
 
 
-@pytest.mark.parametrize("cache", ["{f}/cache", "/proc/tkc-no-such/cache"], ids=["below-file", "proc"])
+@pytest.mark.parametrize("cache", tiered([("{f}/cache",), ("/proc/tkc-no-such/cache",)], ["below-file", "proc"],
+                                          quick={"below-file"}))
 def test_eval_cache_dir_checked_before_work(tmp_path, capsys, dataset, cache):
     (tmp_path / "f").write_text("x")
     run = tmp_path / "out" / "run"
@@ -413,7 +427,7 @@ def test_a_failing_cache_write_warns_and_keeps_the_results(tmp_path, capsys, dat
     assert_files_parse(tmp_path / "out")
 
 
-@pytest.mark.parametrize("args,expected", [
+@pytest.mark.parametrize("args,expected", tiered([
     (["--real", "/nonexistent"], "--real"),
     (["--out", "{d}"], "is a folder"),
     (["--out", "{f}/x.png"], "is a file"),
@@ -421,7 +435,8 @@ def test_a_failing_cache_write_warns_and_keeps_the_results(tmp_path, capsys, dat
     (["--every", "0"], "--every"),
     (["--every", "abc"], "--every"),
     (["--ball-radius-mm", "-1"], "--ball-radius-mm"),
-], ids=["real", "out-dir", "out-below-file", "json-below-file", "every-0", "every-abc", "radius"])
+], ["real", "out-dir", "out-below-file", "json-below-file", "every-0", "every-abc", "radius"],
+    quick={"real", "out-below-file", "every-0"}))
 def test_sim_check_arguments(tmp_path, capsys, args, expected):
     (tmp_path / "f").write_text("x")
     (tmp_path / "d").mkdir()
@@ -431,7 +446,7 @@ def test_sim_check_arguments(tmp_path, capsys, args, expected):
     assert "picture:" not in out
 
 
-@pytest.mark.parametrize("args,expected", [
+@pytest.mark.parametrize("args,expected", tiered([
     (["--size", "abc"], "--size"),
     (["--size", "0x5"], "--size"),
     (["--size", "240x"], "--size"),
@@ -440,7 +455,8 @@ def test_sim_check_arguments(tmp_path, capsys, args, expected):
     (["--keypoints", "x"], "--keypoints"),
     (["--model", "nosuch"], "--model"),
     (["--json", "/proc/tkc-no-such/b.json"], "--json file"),
-], ids=["size-abc", "size-0", "size-half", "repeats-0", "threads-neg", "keypoints-x", "model", "json-proc"])
+], ["size-abc", "size-0", "size-half", "repeats-0", "threads-neg", "keypoints-x", "model", "json-proc"],
+    quick={"size-abc", "repeats-0", "model", "json-proc"}))
 def test_bench_arguments(capsys, args, expected):
     rc, out, err = tkc(["bench", *args], capsys)
     assert rc == 2 and expected in one_error_line(err), err
@@ -471,7 +487,9 @@ MATCH = [
 ]
 
 
-@pytest.mark.parametrize("args,expected", [c[1:] for c in MATCH], ids=[c[0] for c in MATCH])
+@pytest.mark.parametrize("args,expected", tiered(
+    [c[1:] for c in MATCH], [c[0] for c in MATCH],
+    quick={"goal corrupt", "keypoint letters", "keypoint beyond the image", "unknown key"}))
 def test_match_bad_images_and_keypoints(tmp_path, capsys, base, args, expected):
     x = tmp_path / "in"
     x.mkdir()
@@ -542,8 +560,8 @@ DATASETS = [
 ]
 
 
-@pytest.mark.slow  # end-to-end eval
-@pytest.mark.parametrize("damage,expected", [c[1:] for c in DATASETS], ids=[c[0] for c in DATASETS])
+@pytest.mark.parametrize("damage,expected", tiered(
+    [c[1:] for c in DATASETS], [c[0] for c in DATASETS], quick={"dataset.json truncated", "trials.csv missing column"}))
 def test_eval_bad_dataset(tmp_path, capsys, dataset, damage, expected):
     damage(dataset)
     run = tmp_path / "out" / "run"
@@ -717,8 +735,9 @@ def test_corrupt_png_prints_only_tkcs_sentence(tmp_path, tkc_cli, base):
     assert "could not be read" in one_error_line(p.stderr) and "libpng" not in p.stderr
 
 
-@pytest.mark.parametrize("what,expected", [("folder", "is a folder"), ("garbage", "not a readable PyTorch checkpoint"),
-                                           ("missing", "does not exist")])
+@pytest.mark.parametrize("what,expected", tiered(
+    [("folder", "is a folder"), ("garbage", "not a readable PyTorch checkpoint"), ("missing", "does not exist")],
+    ["folder", "garbage", "missing"], quick={"garbage"}))
 def test_dino_weights(tmp_path, capsys, what, expected):
     w = tmp_path / "in" / "w.pth"
     w.parent.mkdir()
@@ -766,7 +785,8 @@ CALIBRATION_FILES = [
 ]
 
 
-@pytest.mark.parametrize("text,expected", [c[1:] for c in CALIBRATION_FILES], ids=[c[0] for c in CALIBRATION_FILES])
+@pytest.mark.parametrize("text,expected", tiered(
+    [c[1:] for c in CALIBRATION_FILES], [c[0] for c in CALIBRATION_FILES], quick={"mm_per_px letters", "not YAML"}))
 def test_calibration_file(tmp_path, capsys, text, expected):
     conf = tmp_path / "in" / "conf_local"
     (conf / "sensor").mkdir(parents=True)
@@ -783,7 +803,7 @@ def test_calibration_file(tmp_path, capsys, text, expected):
 
 # ---- hardware tools (in the simulator) -------------------------------------------------------------
 
-@pytest.mark.parametrize("args,expected", [
+@pytest.mark.parametrize("args,expected", tiered([
     (["record", "--out", "{f}/ds", "-n", "2"], "is a file, not a folder"),
     (["record", "--out", "/proc/tkc-no-such/ds", "-n", "2"], "not writable"),
     (["record", "--out", "{new}", "-n", "abc"], "--trials"),
@@ -792,8 +812,9 @@ def test_calibration_file(tmp_path, capsys, text, expected):
     (["demo", "--out", "/proc/tkc-no-such/demo"], "not writable"),
     (["calibrate", "--write", "{f}/x.yaml"], "is a file, not a folder"),
     (["calibrate", "--write", "{d}"], "is a folder"),
-], ids=["record-below-file", "record-proc", "record-trials", "record-bad-demo", "demo-below-file", "demo-proc",
-        "calibrate-below-file", "calibrate-folder"])
+], ["record-below-file", "record-proc", "record-trials", "record-bad-demo", "demo-below-file", "demo-proc",
+    "calibrate-below-file", "calibrate-folder"],
+    quick={"record-below-file", "record-bad-demo", "demo-proc", "calibrate-folder"}))
 def test_hardware_tools_outputs_and_inputs(tmp_path, capsys, demo, args, expected):
     (tmp_path / "f").write_text("x")
     (tmp_path / "d").mkdir()

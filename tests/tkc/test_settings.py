@@ -8,6 +8,7 @@ from typing import Annotated
 
 import pytest
 import yaml
+from fault_helpers import tiered
 
 from tkc import registry, settings
 from tkc.cli import main
@@ -21,7 +22,7 @@ def run_cli(capsys, tmp_path, *overrides: str) -> tuple[int, list[str]]:
     return code, capsys.readouterr().err.strip().splitlines()
 
 
-@pytest.mark.parametrize("override, message", [
+BAD_VALUES = [
     ("loop.tau_mm=-1", "tkc: error: loop.tau_mm must be > 0, got -1"),
     ("loop.tau_mm=abc", "tkc: error: loop.tau_mm must be a number > 0, got 'abc'"),
     ("descriptor.stride=1000", "tkc: error: descriptor.stride must be in [1, 64], got 1000"),
@@ -32,7 +33,12 @@ def run_cli(capsys, tmp_path, *overrides: str) -> tuple[int, list[str]]:
     ("task.keypoints_uv=[[1,2,3]]", "tkc: error: task.keypoints_uv[0] must be a list of 2 values, got [1, 2, 3]"),
     ("sensor.calibration.mm_per_px=[0.06,-1]", "tkc: error: sensor.calibration.mm_per_px[1] must be > 0, got -1"),
     ("robot.slip={probability: 2}", "tkc: error: robot.slip.probability must be in [0, 1], got 2"),
-])
+]
+
+
+@pytest.mark.parametrize("override, message", tiered(
+    BAD_VALUES, [o for o, _ in BAD_VALUES],
+    quick={"loop.tau_mm=abc", "descriptor.stride=1000", "descriptor.channels=bgr", "task.keypoints_uv=[[1,2,3]]"}))
 def test_a_bad_value_is_refused_at_composition_in_one_sentence(capsys, tmp_path, override, message):
     code, err = run_cli(capsys, tmp_path, override)
     assert code == 2

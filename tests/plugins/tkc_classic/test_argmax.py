@@ -36,8 +36,9 @@ def test_ncc_refinement_is_subpixel():
     g = _texture(1)
     c = _shift(g, 5.4, -3.3)
     d = DenseSift()
-    coarse = ArgmaxCorrespondence().match(d.describe_one(g), d.describe_one(c), KP)
-    fine = ArgmaxCorrespondence(refine="ncc").match(d.describe_one(g), d.describe_one(c), KP)
+    dg, dc = d.describe_one(g), d.describe_one(c)  # described once, matched twice
+    coarse = ArgmaxCorrespondence().match(dg, dc, KP)
+    fine = ArgmaxCorrespondence(refine="ncc").match(dg, dc, KP)
     truth = KP + [5.4, -3.3]
     assert np.abs(fine.current_uv - truth).max() < 0.25
     assert np.abs(fine.current_uv - truth).max() < np.abs(coarse.current_uv - truth).max()
@@ -56,8 +57,9 @@ def test_mutual_check_rejects_the_opposite_corner():
     g, c = _corner_image(40), _corner_image(110)
     kp = np.array([[40.0, 60.0], [280.0, 60.0]])
     d = DenseSift()
-    plain = ArgmaxCorrespondence(mutual=False).match(d.describe_one(g), d.describe_one(c), kp)
-    m = ArgmaxCorrespondence(mutual=True).match(d.describe_one(g), d.describe_one(c), kp)
+    dg, dc = d.describe_one(g), d.describe_one(c)  # described once, matched twice
+    plain = ArgmaxCorrespondence(mutual=False).match(dg, dc, kp)
+    m = ArgmaxCorrespondence(mutual=True).match(dg, dc, kp)
     assert np.allclose(m.current_uv[0], [110, 60], atol=4) and m.valid[0]
     assert not m.valid[1]  # whatever it matched, it is not the right corner any more
     assert plain.valid is None
