@@ -38,7 +38,9 @@ pipeline:                       # one default for every object (defaults: tkc.pi
   ambiguity_margin: 0.05        # a rival within margin x the score's 1-mm drop (shared pixels) -> ambiguous (never converged)
   min_ncc: 0.4                  # verification: least correlation of the aligned contact images
   min_coverage: 0.15            # verification: least fraction of the goal's contact in view
-  min_partial_coverage: 0.05    # ... below it but at least this in view: a damped partial step (never converged)
+  chance_margin: 0.1            # ... and at least this above the goal's chance level (phase-randomised surrogates)
+  partial_views: true           # most of the goal's contact out of view, the view matching: a damped step, never converged
+  min_partial_coverage: 0.05    # ... at least this in view
   precision_mm: 0.08            # a direction constrained worse than this (1 sigma) is unconstrained
 
 confidence:

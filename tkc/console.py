@@ -30,6 +30,9 @@ def iteration_line(e: ev.Iteration) -> str:
         return line + " -> refused (bound)"
     if e.outcome in ("ambiguous", "refused"):
         return line + f" -> {e.outcome} ({e.reason})"
+    why = getattr(e.estimate, "reason", "")
+    if e.step == "partial" and why:  # says why: part of the contact out of view, or too few pairs
+        return line + f" -> partial step ({why})"
     return line + " -> " + SHIFTS.get(e.step, "release, shift, re-grasp")
 
 

@@ -60,12 +60,13 @@ class ContactResult:
     Attributes:
         best: the verified-best hypothesis (refined), or None when nothing could be scored.
         runner_up: the best clearly different hypothesis, or None.
-        verified: the best explains the image (ncc >= min_ncc and coverage >= min_coverage).
+        verified: the best explains the image (ncc >= ncc_floor and coverage >= min_coverage).
         ambiguous: another pose explains it nearly as well, or a direction is unconstrained.
         unconstrained_dir: ``(x, z)`` unit vector (gripper frame) of the direction the contact does
             not pin down, or None.
         std_mm: ``(along the weakest direction, along the strongest)`` 1-sigma precision, mm.
         reason: one sentence when not verified or ambiguous.
+        ncc_floor: the correlation the best needed: ``min_ncc`` or the goal's chance level + margin.
         refined: whether sub-pixel refinement improved the best pose's score.
         translation_free: rivals lie in two independent directions: no translation is constrained.
         partial_view: not verifiable because too little of the goal's contact is in view, but the
@@ -86,6 +87,7 @@ class ContactResult:
     translation_free: bool = False
     partial_view: bool = False
     partial_pose: Pose2D | None = None
+    ncc_floor: float = 0.0
 
     def record(self) -> dict[str, Any]:
         return {
@@ -94,11 +96,12 @@ class ContactResult:
             "verified": self.verified, "ambiguous": self.ambiguous, "refined": self.refined,
             "unconstrained_dir": None if self.unconstrained_dir is None else [round(v, 3) for v in self.unconstrained_dir],
             "std_mm": None if self.std_mm is None else [round(v, 4) for v in self.std_mm],
-            "partial_view": self.partial_view, "reason": self.reason,
+            "partial_view": self.partial_view, "ncc_floor": round(self.ncc_floor, 3), "reason": self.reason,
         }
 
 
 MID = 4  #: pixels per cell of stage 1's refinement
+CHANCE_SURROGATES = 6  #: phase-randomised surrogates of the goal's contact that measure its chance level
 PARTIAL_GAIN = 0.5  #: fraction of the most cautious explanation a partial-view step moves
 PARTIAL_VIEW_COVERAGE = 0.5  #: below this fraction of the goal's contact in view, distinct rivals mean a partial view
 PROBES = ((1.0, 0.0), (0.0, 1.0), (0.7071, 0.7071), (0.7071, -0.7071))  #: probe directions (image u, v)
@@ -139,20 +142,25 @@ class ContactEstimator:
         refine: False skips the ECC refinements (an ablation: the search grid's precision only).
         min_partial_coverage: with less than ``min_coverage`` but at least this fraction of the
             goal's contact in view, a good unrivalled match is ``partial_view`` (a damped step).
+        partial_views: False turns partial views off (an ablation: refused or ambiguous instead).
+        chance_margin: the correlation floor is at least the goal's chance level
+            (:meth:`chance_ncc`, measured once in :meth:`set_goal`) plus this; >= 1 skips it.
     """
 
     def __init__(self, calibration: SensorCalibration, max_rotation_deg: float = 10.0, theta_step_deg: float = 2.0,
                  max_shift_mm: float = 9.0, coarse_scale: int = 8, candidates: int = 8, min_separation_mm: float = 1.0,
                  ambiguity_margin: float = 0.05, min_ncc: float = 0.4, min_coverage: float = 0.15,
                  precision_mm: float = 0.08, refine_scale: int = 2, refine: bool = True,
-                 min_partial_coverage: float = 0.05) -> None:
+                 min_partial_coverage: float = 0.05, chance_margin: float = 0.1,
+                 partial_views: bool = True) -> None:
         self.calibration = calibration
         self.max_rotation_deg, self.theta_step_deg = float(max_rotation_deg), float(theta_step_deg)
         self.max_shift_mm, self.coarse_scale = float(max_shift_mm), int(coarse_scale)
         self.candidates, self.min_separation_mm = int(candidates), float(min_separation_mm)
         self.ambiguity_margin, self.min_ncc, self.min_coverage = float(ambiguity_margin), float(min_ncc), float(min_coverage)
         self.precision_mm, self.refine_scale, self.refine = float(precision_mm), int(refine_scale), bool(refine)
-        self.min_partial_coverage = float(min_partial_coverage)
+        self.min_partial_coverage, self.chance_margin = float(min_partial_coverage), float(chance_margin)
+        self.chance, self.partial_views = -1.0, bool(partial_views)
         self._background: Image | None = None
         self._goal: dict[int, np.ndarray] = {}
         self._info: np.ndarray | None = None
@@ -171,6 +179,7 @@ class ContactEstimator:
         g = self.contact(goal)
         self._goal = {s: al.shrink(g, s) for s in {1, 2, 4, self.coarse_scale, self.refine_scale}}
         self._info = al.information(g, tuple(self.calibration.center_px), scale=2)
+        self.chance = self.chance_ncc() if self.chance_margin < 1.0 else -1.0
 
     def _hyp(self, warp: np.ndarray, cur: dict[int, np.ndarray], scale: int, source: str) -> Hypothesis:
         s = al.score(self._goal[scale], cur[scale], warp, scale)
@@ -179,6 +188,30 @@ class ContactEstimator:
     def _distinct(self, a: Hypothesis, b: Hypothesis) -> bool:
         da = math.hypot(a.pose.x_mm - b.pose.x_mm, a.pose.z_mm - b.pose.z_mm)
         return da >= self.min_separation_mm or abs(a.pose.theta_deg - b.pose.theta_deg) >= 3 * self.theta_step_deg
+
+    def chance_ncc(self, surrogates: int = CHANCE_SURROGATES, seed: int = 0) -> float:
+        """The best correlation the search and refinement reach between the goal's contact and
+        unrelated contact images of the same power spectrum (phase-randomised surrogates of the
+        goal's: the same blur, edge energy and orientation statistics, no structure); the maximum
+        over ``surrogates``. Edge-dominated contacts (a key, straight ridges) reach far higher
+        chance correlations than textured ones."""
+        g = self._goal[1]
+        rng = np.random.default_rng(seed)
+        f = np.fft.rfft2(g, axes=(0, 1))
+        best = -1.0
+        for _ in range(surrogates):
+            phase = np.exp(1j * rng.uniform(0.0, 2 * np.pi, f.shape[:2]))[..., None]
+            c = np.fft.irfft2(f * phase, s=g.shape[:2], axes=(0, 1)).astype(np.float32)
+            cur = {s: al.shrink(c, s) for s in self._goal}
+            hyps = self._candidates(cur, ())
+            if hyps:
+                best = max(best, self._best(cur, hyps)[0].ncc)
+        return best
+
+    @property
+    def ncc_floor(self) -> float:
+        """The verification floor: ``min_ncc``, raised to the goal's chance level plus ``chance_margin``."""
+        return max(self.min_ncc, self.chance + self.chance_margin)
 
     def estimate(self, image: Image, proposals: Sequence[Pose2D] = ()) -> ContactResult:
         """Hypotheses from the global search and ``proposals`` (e.g. the keypoint fit), refined,
@@ -193,11 +226,13 @@ class ContactEstimator:
                                               "is the object in the gripper?")
         best, refined, hyps = self._best(cur, hyps)
         res = ContactResult(best, refined=refined, candidates=hyps)
-        if best.ncc < self.min_ncc or best.coverage < self.min_coverage:
+        floor = res.ncc_floor = self.ncc_floor
+        if best.ncc < floor or best.coverage < self.min_coverage:
+            chance = f"; this goal's contact reaches {self.chance:.2f} by chance" if floor > self.min_ncc else ""
             res.reason = (f"the contact does not match the demonstration (correlation {best.ncc:.2f}, "
-                          f"{100 * best.coverage:.0f}% of the goal's contact in view; needs >= {self.min_ncc} and "
-                          f">= {100 * self.min_coverage:.0f}%)")
-            if best.ncc >= self.min_ncc and best.coverage >= self.min_partial_coverage:
+                          f"{100 * best.coverage:.0f}% of the goal's contact in view; needs >= {floor:.2f} and "
+                          f">= {100 * self.min_coverage:.0f}%{chance})")
+            if self.partial_views and best.ncc >= floor and best.coverage >= self.min_partial_coverage:
                 close = self._global_ambiguity(res, cur, hyps, probe_rivals=False)
                 self._partial_view(res, close, f"only {100 * best.coverage:.0f}% of the goal's contact is in view "
                                                f"(correlation {best.ncc:.2f}; {100 * self.min_coverage:.0f}% are "
@@ -205,7 +240,7 @@ class ContactEstimator:
             return res
         res.verified = True
         close = self._global_ambiguity(res, cur, hyps)
-        if res.ambiguous and close and best.coverage < PARTIAL_VIEW_COVERAGE:
+        if self.partial_views and res.ambiguous and close and best.coverage < PARTIAL_VIEW_COVERAGE:
             # distinct explanations while most of the goal's contact is out of view: what tells them
             # apart may be outside the view, so the view itself is the ambiguity
             self._partial_view(res, close, f"{res.reason}, with only {100 * best.coverage:.0f}% of the goal's "
@@ -269,7 +304,7 @@ class ContactEstimator:
         # the discrete explanations that verify on their own overlap (the shared-pixel comparison
         # ignores contact one of them predicts where the view shows none); a probe's flatness (an
         # edge leaving the view) says nothing about where along it the object is
-        explanations = [best.pose] + [r.pose for r in close if r.source != "probe" and r.ncc >= self.min_ncc]
+        explanations = [best.pose] + [r.pose for r in close if r.source != "probe" and r.ncc >= self.ncc_floor]
         p, k = min(explanations, key=lambda q: q.norm_mm), PARTIAL_GAIN
         res.partial_view = True
         res.partial_pose = Pose2D(k * p.x_mm, k * p.z_mm, k * p.theta_deg)

@@ -54,6 +54,8 @@ class PipelineSettings:
     ambiguity_margin: float = opt(0.05, "a rival within margin * the score's drop 1 mm away (its sharpness), on shared pixels, makes the estimate ambiguous", ge=0, le=1)
     min_ncc: float = opt(0.4, "verification: least correlation of the aligned contact images", ge=-1, le=1)
     min_coverage: float = opt(0.15, "verification: least fraction of the goal's contact in view", ge=0, le=1)
+    chance_margin: float = opt(0.1, "verification: the correlation floor is at least the goal's chance level (phase-randomised surrogates of its contact) + this; >= 1 skips the measurement", ge=0)
+    partial_views: bool = opt(True, "most of the goal's contact out of view but the view matches: a damped step (never converged) instead of a refusal")
     min_partial_coverage: float = opt(0.05, "below min_coverage but at least this in view, a matching contact gives a damped partial step (never converged)", ge=0, le=1)
     precision_mm: float = opt(0.08, "a direction whose 1-sigma precision is worse than this is unconstrained, mm", gt=0)
 
@@ -134,7 +136,8 @@ class Pipeline:
                 demo.calibration, max_rotation_deg=s.max_rotation_deg, theta_step_deg=s.theta_step_deg,
                 max_shift_mm=s.max_shift_mm, candidates=s.candidates, ambiguity_margin=s.ambiguity_margin,
                 min_ncc=s.min_ncc, min_coverage=s.min_coverage, precision_mm=s.precision_mm, refine=s.refine,
-                min_partial_coverage=s.min_partial_coverage)
+                min_partial_coverage=s.min_partial_coverage, chance_margin=s.chance_margin,
+                partial_views=s.partial_views)
             self.contact.set_goal(demo.image, demo.background)
 
     def _propose(self, fixed: np.ndarray, n: int) -> np.ndarray:

@@ -117,6 +117,38 @@ def test_the_block_far_off_converges_through_partial_views(tmp_path):
     assert recs[-1]["kind"] == "full"
 
 
+def _surrogate(demo, seed: int) -> np.ndarray:
+    """A structure-free image with the goal's contact spectrum: the background plus the goal's
+    difference image with random Fourier phases."""
+    d = demo.image.astype(np.float32) - demo.background
+    f = np.fft.rfft2(d, axes=(0, 1))
+    phase = np.exp(1j * np.random.default_rng(seed).uniform(0, 2 * np.pi, f.shape[:2]))[..., None]
+    return np.clip(demo.background + np.fft.irfft2(f * phase, s=d.shape[:2], axes=(0, 1)), 0, 255).astype(np.uint8)
+
+
+def test_the_verification_floor_rises_to_the_goal_s_chance_level():
+    floors = {}
+    for task in ("gear", "block", "key"):
+        demo, _ = _scene(task, [])
+        ce = _estimator(demo)
+        floors[task] = ce.ncc_floor
+        assert ce.ncc_floor == max(ce.min_ncc, ce.chance + ce.chance_margin)
+    # edge-dominated contacts correlate with unrelated images far more than a textured gear
+    assert floors["gear"] == pytest.approx(0.4) and floors["block"] > 0.45 and floors["key"] > 0.45
+
+
+@pytest.mark.parametrize("task", ["block", "key", "text"])
+def test_an_image_with_the_goal_s_spectrum_but_no_structure_is_never_verified_as_a_pose(task):
+    # without the chance floor (chance_margin >= 1) one of these verifies as a full block pose
+    demo, _ = _scene(task, [])
+    ce = _estimator(demo)
+    for seed in range(100, 108):
+        r = ce.estimate(_surrogate(demo, seed))
+        assert not (r.verified and not r.ambiguous and not r.partial_view), (seed, r.record())
+        if not r.verified and r.best is not None and ce.min_ncc <= r.best.ncc < ce.ncc_floor:
+            assert "by chance" in r.reason
+
+
 def test_direction_names():
     assert direction_name((1.0, 0.05)) == "x" and direction_name((-0.1, -1.0)) == "z"
     assert direction_name((0.7071, 0.7071)).startswith("the direction")

@@ -56,6 +56,9 @@ def test_the_console_prints_one_line_per_iteration_as_the_loop_did():
     ]
     assert head == "dP = (+1.000 mm, -0.500 mm, +0.00 deg) |dP| = 1.118 mm scores [0.93 0.9 ]"
     assert iteration_line(_iteration(7, "converged", full)) == f"iter 7: {head} -> converged"
+    view = _estimate(kind="partial", reason="only 8% of the goal's contact is in view")
+    assert iteration_line(_iteration(8, "shift", view)) == (
+        f"iter 8: {head} -> partial step (only 8% of the goal's contact is in view)")
 
 
 def test_the_run_log_writes_the_demo_figures_and_records_of_the_events(tmp_path):
