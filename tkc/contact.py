@@ -101,9 +101,12 @@ class ContactResult:
 
 
 MID = 4  #: pixels per cell of stage 1's refinement
+BEST_BLURS: tuple[int, ...] = (1,)  #: ECC pre-filter sizes tried for each of the three best (stage 2)
+POLISH = True  #: a last full-resolution alignment of the best (the precision stage)
+POLISH_ITERATIONS = 20  #: it starts within a fraction of a pixel: few ECC iterations
 CHANCE_SURROGATES = 6  #: phase-randomised surrogates of the goal's contact that measure its chance level
 PARTIAL_GAIN = 0.5  #: fraction of the most cautious explanation a partial-view step moves
-PARTIAL_VIEW_COVERAGE = 0.5  #: below this fraction of the goal's contact in view, distinct rivals mean a partial view
+PARTIAL_VIEW_COVERAGE = 0.5  #: with less of the goal's contact in view an estimate is a partial view, never full
 PROBES = ((1.0, 0.0), (0.0, 1.0), (0.7071, 0.7071), (0.7071, -0.7071))  #: probe directions (image u, v)
 
 
@@ -225,6 +228,10 @@ class ContactEstimator:
             return ContactResult(None, reason="the current image has no contact that overlaps the demonstration's; "
                                               "is the object in the gripper?")
         best, refined, hyps = self._best(cur, hyps)
+        if self.refine and POLISH:
+            best, polished = self._polish(cur, best)
+            refined = refined or polished
+            hyps = [best, *hyps[1:]]
         res = ContactResult(best, refined=refined, candidates=hyps)
         floor = res.ncc_floor = self.ncc_floor
         if best.ncc < floor or best.coverage < self.min_coverage:
@@ -240,11 +247,13 @@ class ContactEstimator:
             return res
         res.verified = True
         close = self._global_ambiguity(res, cur, hyps)
-        if self.partial_views and res.ambiguous and close and best.coverage < PARTIAL_VIEW_COVERAGE:
-            # distinct explanations while most of the goal's contact is out of view: what tells them
-            # apart may be outside the view, so the view itself is the ambiguity
-            self._partial_view(res, close, f"{res.reason}, with only {100 * best.coverage:.0f}% of the goal's "
-                                           f"contact in view")
+        if self.partial_views and best.coverage < PARTIAL_VIEW_COVERAGE:
+            # most of the goal's contact is out of view: what would tell the explanations apart (or
+            # show this one wrong) may be outside it, so the estimate is never trusted as full
+            why = (f"{res.reason}, with only {100 * best.coverage:.0f}% of the goal's contact in view" if res.ambiguous
+                   else f"only {100 * best.coverage:.0f}% of the goal's contact is in view (a verified estimate needs "
+                        f"{100 * PARTIAL_VIEW_COVERAGE:.0f}%)")
+            self._partial_view(res, close, why)
             return res
         self._local_degeneracy(res)
         return res
@@ -285,10 +294,15 @@ class ContactEstimator:
         final: list[tuple[Hypothesis, bool]] = []
         for h in top:
             h_start = self._hyp(h.warp, cur, rs, h.source)
-            w2 = al.refine_scaled(self._goal[rs], cur[rs], h.warp, rs) if self.refine else None
-            h2 = self._hyp(w2, cur, rs, "refined") if w2 is not None else h_start
-            ok = w2 is not None and h2.ncc >= h_start.ncc and abs(h2.pose.theta_deg) <= self.max_rotation_deg
-            final.append((h2, True) if ok else (h_start, False))
+            best_h, ok_any = h_start, False
+            for blur in (BEST_BLURS if self.refine else ()):  # a narrow and a wide basin of convergence
+                w2 = al.refine_scaled(self._goal[rs], cur[rs], h.warp, rs, blur=blur)
+                if w2 is None:
+                    continue
+                h2 = self._hyp(w2, cur, rs, "refined")
+                if h2.ncc >= best_h.ncc and abs(h2.pose.theta_deg) <= self.max_rotation_deg:
+                    best_h, ok_any = h2, True
+            final.append((best_h, ok_any))
         final.sort(key=lambda t: -t[0].ncc)
         best, refined = final[0]
         rest = [h for h, _ in final[1:]] + [h for h in hyps if all(self._distinct(h, t) for t in top)]
@@ -311,6 +325,22 @@ class ContactEstimator:
         res.reason = (f"{why}: a damped step toward the "
                       f"{'least-motion of ' + str(len(explanations)) + ' explanations' if len(explanations) > 1 else 'estimate'} "
                       f"brings more of it into view")
+
+    def _polish(self, cur: dict[int, np.ndarray], best: Hypothesis) -> tuple[Hypothesis, bool]:
+        """Stage 3: the best alone aligned once more at full resolution (kept only if its
+        full-resolution score improves); ``(best, polished)``. Its score and coverage are then
+        re-measured on the verification grid as before."""
+        w = al.refine_scaled(self._goal[1], cur[1], best.warp, 1, iterations=POLISH_ITERATIONS, eps=1e-4)
+        if w is None:
+            return best, False
+        before = al.score(self._goal[1], cur[1], best.warp, 1).ncc
+        after = al.score(self._goal[1], cur[1], w, 1).ncc
+        if not after > before:
+            return best, False
+        h = self._hyp(w, cur, self.refine_scale, "refined")
+        if abs(h.pose.theta_deg) > self.max_rotation_deg:
+            return best, False
+        return h, True
 
     def _global_ambiguity(self, res: ContactResult, cur: dict[int, np.ndarray], hyps: list[Hypothesis],
                           probe_rivals: bool = True) -> list[Hypothesis]:

@@ -57,8 +57,9 @@ def run_one(task: str, seed: int, protocol: str | None, extra: list[str], out: P
 
 def offline(task: str, trials: int, extra: list[str], out: Path) -> dict:
     """The paper's offline protocol on one object: ``trials`` grasps at offsets uniform in +-5 mm
-    (theta 0), estimated once each with the default pipeline; errors over all trials and over the
-    trials whose estimate is ``full`` (verified, unambiguous: the ones the loop would trust)."""
+    (theta 0), estimated once each with the default pipeline; errors over all trials, over the
+    trials whose estimate is ``full`` (verified, unambiguous: the ones the loop would trust) and
+    over those whose keypoints truly lie in the current view."""
     import csv
 
     import numpy as np
@@ -79,11 +80,18 @@ def offline(task: str, trials: int, extra: list[str], out: Path) -> dict:
     err = np.array([float(r["error_mm"]) for r in rows])
     full = np.array([r.get("kind") == "full" for r in rows])
     f = err[full]
+    vis = np.array([str(r.get("visible")).lower() == "true" for r in rows])
+    v = err[vis]
     return {"task": task, "trials": len(rows), "median_mm": round(float(np.median(err)), 4), "mean_mm": round(float(err.mean()), 4),
             "gross_%": round(100 * float((err > 2.0).mean()), 1), "full_%": round(100 * float(full.mean()), 1),
             "full_median_mm": round(float(np.median(f)), 4) if len(f) else None,
             "full_mean_mm": round(float(f.mean()), 4) if len(f) else None,
-            "full_gross": int((f > 2.0).sum()), "full_max_mm": round(float(f.max()), 3) if len(f) else None}
+            "full_gross": int((f > 2.0).sum()), "full_max_mm": round(float(f.max()), 3) if len(f) else None,
+            # the keypoints truly in the current view (the paper's condition for its offline numbers)
+            "visible_%": round(100 * float(vis.mean()), 1),
+            "visible_median_mm": round(float(np.median(v)), 4) if len(v) else None,
+            "visible_mean_mm": round(float(v.mean()), 4) if len(v) else None,
+            "visible_gross": int((v > 2.0).sum())}
 
 
 def main(argv: list[str] | None = None) -> int:
