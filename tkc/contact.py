@@ -102,7 +102,6 @@ class ContactResult:
 
 MID = 4  #: pixels per cell of stage 1's refinement
 BEST_BLURS: tuple[int, ...] = (1,)  #: ECC pre-filter sizes tried for each of the three best (stage 2)
-POLISH = True  #: a last full-resolution alignment of the best (the precision stage)
 POLISH_ITERATIONS = 20  #: it starts within a fraction of a pixel: few ECC iterations
 CHANCE_SURROGATES = 6  #: phase-randomised surrogates of the goal's contact that measure its chance level
 PARTIAL_GAIN = 0.5  #: fraction of the most cautious explanation a partial-view step moves
@@ -145,6 +144,7 @@ class ContactEstimator:
         refine: False skips the ECC refinements (an ablation: the search grid's precision only).
         min_partial_coverage: with less than ``min_coverage`` but at least this fraction of the
             goal's contact in view, a good unrivalled match is ``partial_view`` (a damped step).
+        polish: False skips the last full-resolution alignment of the best (stage 3).
         partial_views: False turns partial views off (an ablation: refused or ambiguous instead).
         chance_margin: the correlation floor is at least the goal's chance level
             (:meth:`chance_ncc`, measured once in :meth:`set_goal`) plus this; >= 1 skips it.
@@ -155,7 +155,7 @@ class ContactEstimator:
                  ambiguity_margin: float = 0.05, min_ncc: float = 0.4, min_coverage: float = 0.15,
                  precision_mm: float = 0.08, refine_scale: int = 2, refine: bool = True,
                  min_partial_coverage: float = 0.05, chance_margin: float = 0.1,
-                 partial_views: bool = True) -> None:
+                 partial_views: bool = True, polish: bool = True) -> None:
         self.calibration = calibration
         self.max_rotation_deg, self.theta_step_deg = float(max_rotation_deg), float(theta_step_deg)
         self.max_shift_mm, self.coarse_scale = float(max_shift_mm), int(coarse_scale)
@@ -163,7 +163,7 @@ class ContactEstimator:
         self.ambiguity_margin, self.min_ncc, self.min_coverage = float(ambiguity_margin), float(min_ncc), float(min_coverage)
         self.precision_mm, self.refine_scale, self.refine = float(precision_mm), int(refine_scale), bool(refine)
         self.min_partial_coverage, self.chance_margin = float(min_partial_coverage), float(chance_margin)
-        self.chance, self.partial_views = -1.0, bool(partial_views)
+        self.chance, self.partial_views, self.polish = -1.0, bool(partial_views), bool(polish)
         self._background: Image | None = None
         self._goal: dict[int, np.ndarray] = {}
         self._info: np.ndarray | None = None
@@ -228,7 +228,7 @@ class ContactEstimator:
             return ContactResult(None, reason="the current image has no contact that overlaps the demonstration's; "
                                               "is the object in the gripper?")
         best, refined, hyps = self._best(cur, hyps)
-        if self.refine and POLISH:
+        if self.refine and self.polish:
             best, polished = self._polish(cur, best)
             refined = refined or polished
             hyps = [best, *hyps[1:]]

@@ -149,6 +149,31 @@ def test_an_image_with_the_goal_s_spectrum_but_no_structure_is_never_verified_as
             assert "by chance" in r.reason
 
 
+@pytest.mark.parametrize("shift", [(12.3, -7.6), (-30.45, 20.7)])
+def test_the_full_resolution_polish_recovers_a_sub_pixel_shift_of_a_real_imprint(shift):
+    # a real GelSight Mini ball press moved by a known sub-pixel shift: within 0.06 px with the
+    # polish, about twice that without it
+    import cv2
+
+    from tkc.geometry import SensorCalibration
+    from tkc_sim.check import DATA
+
+    bg = np.load(DATA / "gelsight_mini_taxim.npz")["background"]
+    press = np.load(DATA / "gelsight_mini_balls.npz")["imgs"][3]
+    diff = press.astype(np.float32) - bg
+    moved = cv2.warpAffine(diff, np.float32([[1, 0, shift[0]], [0, 1, shift[1]]]), (320, 240),
+                           flags=cv2.INTER_CUBIC, borderValue=0)
+    current = np.clip(bg + moved + np.random.default_rng(4).normal(0, 1.0, diff.shape), 0, 255).astype(np.uint8)
+    errors = {}
+    for polish in (False, True):
+        ce = ContactEstimator(SensorCalibration(), max_rotation_deg=0.5, theta_step_deg=0.5, polish=polish)
+        ce.set_goal(press, bg)
+        r = ce.estimate(current)
+        assert r.verified
+        errors[polish] = math.hypot(r.best.warp[0, 2] - shift[0], r.best.warp[1, 2] - shift[1])
+    assert errors[True] < 0.06 and errors[True] < errors[False]
+
+
 def test_direction_names():
     assert direction_name((1.0, 0.05)) == "x" and direction_name((-0.1, -1.0)) == "z"
     assert direction_name((0.7071, 0.7071)).startswith("the direction")
