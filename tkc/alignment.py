@@ -314,6 +314,12 @@ def score(goal: np.ndarray, current: np.ndarray, warp: np.ndarray, scale: int = 
 def compare(goal: np.ndarray, current: np.ndarray, warps: list[np.ndarray], scale: int = 1) -> list[float]:
     """Scores of several warps on the pixels all of them see (a fair comparison: what enters or
     leaves the view at one pose does not count for or against it). Contact images shrunk by ``scale``."""
+    return compare_shared(goal, current, warps, scale)[0]
+
+
+def compare_shared(goal: np.ndarray, current: np.ndarray, warps: list[np.ndarray],
+                   scale: int = 1) -> tuple[list[float], float]:
+    """:func:`compare` and the fraction of the goal's contact energy on the shared pixels."""
     g = goal.reshape(*goal.shape[:2], -1)
     outs, valid = [], np.ones(goal.shape[:2], bool)
     for w in warps:
@@ -326,7 +332,8 @@ def compare(goal: np.ndarray, current: np.ndarray, warps: list[np.ndarray], scal
     for c in outs:
         cc, gc = float((c * c * m).sum()), float((g * c * m).sum())
         res.append(gc / math.sqrt(gg * cc) if gg > 1e-12 and cc > 1e-12 else 0.0)
-    return res
+    tot = float((g * g).sum())
+    return res, (gg / tot if tot > 1e-12 else 0.0)
 
 
 def _scale_warp(warp: np.ndarray, scale: int) -> np.ndarray:

@@ -67,6 +67,7 @@ class ContactResult:
         std_mm: ``(along the weakest direction, along the strongest)`` 1-sigma precision, mm.
         reason: one sentence when not verified or ambiguous.
         ncc_floor: the correlation the best needed: ``min_ncc`` or the goal's chance level + margin.
+        dismissed: rivals that the previous grasp's view rejected (see ContactEstimator.moved).
         refined: whether sub-pixel refinement improved the best pose's score.
         translation_free: rivals lie in two independent directions: no translation is constrained.
         partial_view: not verifiable because too little of the goal's contact is in view, but the
@@ -88,6 +89,7 @@ class ContactResult:
     partial_view: bool = False
     partial_pose: Pose2D | None = None
     ncc_floor: float = 0.0
+    dismissed: int = 0
 
     def record(self) -> dict[str, Any]:
         return {
@@ -96,7 +98,8 @@ class ContactResult:
             "verified": self.verified, "ambiguous": self.ambiguous, "refined": self.refined,
             "unconstrained_dir": None if self.unconstrained_dir is None else [round(v, 3) for v in self.unconstrained_dir],
             "std_mm": None if self.std_mm is None else [round(v, 4) for v in self.std_mm],
-            "partial_view": self.partial_view, "ncc_floor": round(self.ncc_floor, 3), "reason": self.reason,
+            "partial_view": self.partial_view, "ncc_floor": round(self.ncc_floor, 3),
+            "dismissed_by_previous_grasp": self.dismissed, "reason": self.reason,
         }
 
 
@@ -164,6 +167,9 @@ class ContactEstimator:
         self.precision_mm, self.refine_scale, self.refine = float(precision_mm), int(refine_scale), bool(refine)
         self.min_partial_coverage, self.chance_margin = float(min_partial_coverage), float(chance_margin)
         self.chance, self.partial_views, self.polish = -1.0, bool(partial_views), bool(polish)
+        self._last: dict[int, np.ndarray] | None = None  # the last estimate's contact pyramid
+        self._history: tuple[dict[int, np.ndarray], Pose2D] | None = None  # (that view, motion since)
+        self._before: tuple[dict[int, np.ndarray], Pose2D] | None = None  # the one this estimate uses
         self._background: Image | None = None
         self._goal: dict[int, np.ndarray] = {}
         self._info: np.ndarray | None = None
@@ -223,6 +229,7 @@ class ContactEstimator:
             raise RuntimeError("ContactEstimator.set_goal() must be called before estimate()")
         c = self.contact(image)
         cur = {s: al.shrink(c, s) for s in self._goal}
+        self._before, self._history, self._last = self._history, None, cur
         hyps = self._candidates(cur, proposals)
         if not hyps:
             return ContactResult(None, reason="the current image has no contact that overlaps the demonstration's; "
@@ -342,6 +349,30 @@ class ContactEstimator:
             return best, False
         return h, True
 
+    def moved(self, command: Pose2D) -> None:
+        """The gripper was moved by ``command`` (the last estimate's) since the last estimate: the
+        next estimate may use that view as evidence (:meth:`_told_apart_before`)."""
+        self._history = (self._last, command) if self._last is not None else None
+
+    def _told_apart_before(self, best: Hypothesis, rival: Hypothesis, sharp: float) -> bool:
+        """Whether the previous grasp's view, moved by the commanded motion, rejects ``rival``:
+        both poses carried back to that view (``command * pose``, refined there by ECC) and
+        compared on the pixels both see; a rival that explained that view clearly worse than the
+        best (beyond the same margin) is not a competitor. A periodic structure explains both
+        views equally well at every period, so it stays ambiguous."""
+        assert self._before is not None
+        view, command = self._before
+        rs = self.refine_scale
+        warps = []
+        for h in (best, rival):
+            w = al.pose_to_warp(command.compose(h.pose), self.calibration)
+            w1 = al.refine_scaled(self._goal[rs], view[rs], w, rs) if self.refine else None
+            if w1 is not None and al.score(self._goal[rs], view[rs], w1, rs).ncc > al.score(self._goal[rs], view[rs], w, rs).ncc:
+                w = w1
+            warps.append(w)
+        (pb, pr), share = al.compare_shared(self._goal[rs], view[rs], warps, rs)
+        return share >= self.min_coverage and pb - pr >= self.ambiguity_margin * max(sharp, 1e-6)
+
     def _global_ambiguity(self, res: ContactResult, cur: dict[int, np.ndarray], hyps: list[Hypothesis],
                           probe_rivals: bool = True) -> list[Hypothesis]:
         """Rivals scored against the best on the pixels both see: the other optima (one period
@@ -360,6 +391,10 @@ class ContactEstimator:
         sharp = max((sb - sr for r, sb, sr in pairs if r.source == "probe"), default=0.0)
         close = [(r, sr, sb) for r, sb, sr in pairs
                  if sb - sr < self.ambiguity_margin * max(sharp, 1e-6) and (probe_rivals or r.source != "probe")]
+        if self._before is not None and close:  # the previous grasp may already tell them apart
+            kept = [t for t in close if not self._told_apart_before(best, t[0], sharp)]
+            res.dismissed += len(close) - len(kept)
+            close = kept
         if not close:
             res.runner_up = next((h for h in hyps[1:] if self._distinct(h, best)), None)
             return []

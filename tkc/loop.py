@@ -183,6 +183,7 @@ def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstrati
         except Exception as e:  # any robot error stops the loop
             raise HardwareError(f"robot {robot.name!r} failed during release/shift/re-grasp: {e}; the loop has stopped") from e
         total = total.compose(est.command)
+        pipeline.moved(est.command)  # the last view, moved by the command, is evidence for the next
     truth = _truth(robot)
     if truth is not None:
         summary["final_true_offset"] = _rounded(truth)

@@ -240,6 +240,12 @@ class Pipeline:
             return Estimate.of(_constrained(res), "ambiguous", reason=res.reason, residual_mm=rms, contact=res, **common)
         return Estimate.of(res.best.pose, "full", residual_mm=rms, contact=res, **common)
 
+    def moved(self, command: Pose2D) -> None:
+        """The loop moved the gripper by ``command`` since the last estimate (see
+        :meth:`tkc.contact.ContactEstimator.moved`: that view becomes evidence for the next one)."""
+        if self.contact is not None:
+            self.contact.moved(command)
+
     def _keypoints_only(self, fit: SolverResult | None, used: np.ndarray, why: str, matches: Matches,
                         common: dict[str, Any]) -> Estimate:
         """The paper's path: the keypoint fit alone (no contact verification)."""

@@ -174,6 +174,50 @@ def test_the_full_resolution_polish_recovers_a_sub_pixel_shift_of_a_real_imprint
     assert errors[True] < 0.06 and errors[True] < errors[False]
 
 
+def _two_grasps(task: str, start: Pose2D, seed: int = 0):
+    """(demo, first image, command, second image): the gripper at ``start``, then moved by the
+    first image's best estimate (as the loop would), re-grasped and imaged again."""
+    cfg = compose([f"task={task}", f"seed={seed}"])
+    calib = sensor_calibration(cfg["sensor"])
+    ctx = registry.BuildContext(task=cfg["task"], seed=seed, calibration=calib)
+    sensor, robot = build_rig(cfg, ctx)
+    with sensor, robot:
+        demo = obtain_demo(cfg["task"], sensor, robot, calib)
+        robot.release()
+        robot.world.offset = start
+        robot.grasp(0.0)
+        first = sensor.capture()
+        ce = _estimator(demo)
+        command = ce.estimate(first).best.pose
+        robot.release()
+        robot.move_relative(command)
+        robot.grasp(0.0)
+        second = sensor.capture()
+    return demo, first, command, second
+
+
+def test_a_period_of_a_regular_array_stays_ambiguous_with_the_previous_grasp_as_evidence():
+    demo, first, command, second = _two_grasps("grid", Pose2D(2.6, -1.3, 1.0))
+    ce = _estimator(demo)
+    ce.estimate(first)
+    ce.moved(command)
+    r = ce.estimate(second)
+    assert r.verified and r.ambiguous, r.record()  # every period explains both views alike
+
+
+@pytest.mark.slow
+def test_the_previous_grasp_rejects_a_rival_it_explained_clearly_worse(tmp_path):
+    # stress seed 29 on the key: the first grasp is ambiguous along the shaft (a rival 3.2 mm
+    # away); at the second the rival is elsewhere (8.9 mm away), and carried back to the first
+    # view it explains it clearly worse: dismissed, and the run converges (before: ambiguous)
+    cfg = compose(["task=key", "seed=29", "+experiment=stress"])
+    s = loop.run(cfg, tmp_path / "r", echo=lambda *_: None)
+    recs = [json.loads(x) for x in (tmp_path / "r" / "iterations.jsonl").read_text().splitlines()]
+    assert recs[0]["kind"] == "ambiguous" and recs[0]["contact"]["dismissed_by_previous_grasp"] == 0
+    assert any(r["contact"]["dismissed_by_previous_grasp"] > 0 for r in recs[1:])
+    assert s["status"] == "converged" and s["success"], s
+
+
 def test_direction_names():
     assert direction_name((1.0, 0.05)) == "x" and direction_name((-0.1, -1.0)) == "z"
     assert direction_name((0.7071, 0.7071)).startswith("the direction")

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import math
 import re
 
 import pytest
@@ -60,7 +61,7 @@ def test_block_recovers_when_both_corners_left_the_view(tmp_path):
     s = loop.run(_cfg("block", (4.4, -4.1, 0.0)), tmp_path / "on", echo=lambda *_: None)
     assert s["status"] == "converged" and s["final_error_mm"] < 0.5, s
     first = json.loads((tmp_path / "on" / "iterations.jsonl").read_text().splitlines()[0])
-    assert first["kind"] in ("full", "ambiguous") and first["action"] == "shift"
+    assert first["kind"] in ("full", "ambiguous", "partial") and first["action"] == "shift"
     assert first["contact"]["verified"]
     off = loop.run(_cfg("block", (4.4, -4.1, 0.0), "pipeline.contact=false", "confidence.partial_steps=false"),
                    tmp_path / "off", echo=lambda *_: None)
@@ -68,15 +69,18 @@ def test_block_recovers_when_both_corners_left_the_view(tmp_path):
 
 
 @pytest.mark.slow  # closed loop
-def test_block_with_its_top_edge_out_of_view_steps_only_along_x_and_never_converges_falsely(tmp_path):
+def test_block_with_its_top_edge_out_of_view_takes_a_damped_step_then_converges(tmp_path):
     # top edge and corners out of view: only the side edges show, which do not constrain z. The
-    # first step is along x only (ambiguous in z); the run ends honestly (no false convergence)
+    # first estimate is a partial view (never a convergence): a damped step toward the most
+    # cautious explanation brings the top edge into view, and the next grasps verify and converge
     s = loop.run(_cfg("block", (-2.35, -4.9, -1.7)), tmp_path, echo=lambda *_: None)
     recs = [json.loads(x) for x in (tmp_path / "iterations.jsonl").read_text().splitlines()]
-    assert recs[0]["kind"] == "ambiguous" and "does not constrain z" in recs[0]["reason"]
-    assert abs(recs[0]["command_sent"]["z_mm"]) < 0.2 and abs(recs[0]["command_sent"]["x_mm"]) > 1.5
-    assert abs(recs[1]["true_offset"]["x_mm"]) < 0.5  # x is fixed
-    assert s["converged"] is False or s["final_error_mm"] < 0.5
+    assert recs[0]["kind"] == "partial" and recs[0]["contact"]["partial_view"]
+    assert "does not constrain z" in recs[0]["reason"] and "in view" in recs[0]["reason"]
+    before, after = recs[0]["true_offset"], recs[1]["true_offset"]
+    assert math.hypot(after["x_mm"], after["z_mm"]) < 0.6 * math.hypot(before["x_mm"], before["z_mm"])
+    assert all(r["action"] != "stop" or r["kind"] == "full" for r in recs)
+    assert s["status"] == "converged" and s["final_error_mm"] < 0.5, s
 
 
 @pytest.mark.slow  # closed loop
