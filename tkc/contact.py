@@ -169,7 +169,6 @@ class ContactEstimator:
         self.chance, self.partial_views, self.polish = -1.0, bool(partial_views), bool(polish)
         self._last: dict[int, np.ndarray] | None = None  # the last estimate's contact pyramid
         self._history: tuple[dict[int, np.ndarray], Pose2D] | None = None  # (that view, motion since)
-        self._before: tuple[dict[int, np.ndarray], Pose2D] | None = None  # the one this estimate uses
         self._background: Image | None = None
         self._goal: dict[int, np.ndarray] = {}
         self._info: np.ndarray | None = None
@@ -229,7 +228,7 @@ class ContactEstimator:
             raise RuntimeError("ContactEstimator.set_goal() must be called before estimate()")
         c = self.contact(image)
         cur = {s: al.shrink(c, s) for s in self._goal}
-        self._before, self._history, self._last = self._history, None, cur
+        before, self._history, self._last = self._history, None, cur  # the previous view is used once
         hyps = self._candidates(cur, proposals)
         if not hyps:
             return ContactResult(None, reason="the current image has no contact that overlaps the demonstration's; "
@@ -247,13 +246,13 @@ class ContactEstimator:
                           f"{100 * best.coverage:.0f}% of the goal's contact in view; needs >= {floor:.2f} and "
                           f">= {100 * self.min_coverage:.0f}%{chance})")
             if self.partial_views and best.ncc >= floor and best.coverage >= self.min_partial_coverage:
-                close = self._global_ambiguity(res, cur, hyps, probe_rivals=False)
+                close = self._global_ambiguity(res, cur, hyps, before, probe_rivals=False)
                 self._partial_view(res, close, f"only {100 * best.coverage:.0f}% of the goal's contact is in view "
                                                f"(correlation {best.ncc:.2f}; {100 * self.min_coverage:.0f}% are "
                                                f"needed to verify)")
             return res
         res.verified = True
-        close = self._global_ambiguity(res, cur, hyps)
+        close = self._global_ambiguity(res, cur, hyps, before)
         if self.partial_views and best.coverage < PARTIAL_VIEW_COVERAGE:
             # most of the goal's contact is out of view: what would tell the explanations apart (or
             # show this one wrong) may be outside it, so the estimate is never trusted as full
@@ -354,14 +353,14 @@ class ContactEstimator:
         next estimate may use that view as evidence (:meth:`_told_apart_before`)."""
         self._history = (self._last, command) if self._last is not None else None
 
-    def _told_apart_before(self, best: Hypothesis, rival: Hypothesis, sharp: float) -> bool:
+    def _told_apart_before(self, best: Hypothesis, rival: Hypothesis, sharp: float,
+                           before: tuple[dict[int, np.ndarray], Pose2D]) -> bool:
         """Whether the previous grasp's view, moved by the commanded motion, rejects ``rival``:
         both poses carried back to that view (``command * pose``, refined there by ECC) and
         compared on the pixels both see; a rival that explained that view clearly worse than the
         best (beyond the same margin) is not a competitor. A periodic structure explains both
         views equally well at every period, so it stays ambiguous."""
-        assert self._before is not None
-        view, command = self._before
+        view, command = before
         rs = self.refine_scale
         warps = []
         for h in (best, rival):
@@ -374,11 +373,14 @@ class ContactEstimator:
         return share >= self.min_coverage and pb - pr >= self.ambiguity_margin * max(sharp, 1e-6)
 
     def _global_ambiguity(self, res: ContactResult, cur: dict[int, np.ndarray], hyps: list[Hypothesis],
+                          before: tuple[dict[int, np.ndarray], Pose2D] | None = None,
                           probe_rivals: bool = True) -> list[Hypothesis]:
         """Rivals scored against the best on the pixels both see: the other optima (one period
         away) and the best moved by ``min_separation_mm`` along 4 directions (anything along
         straight ridges or a featureless relief). A rival within ``ambiguity_margin`` of the
-        score's sharpness (its largest drop among the probes) makes ``res`` ambiguous."""
+        score's sharpness (its largest drop among the probes) makes ``res`` ambiguous, unless
+        ``before`` (the previous view and the motion since) tells it apart; ``probe_rivals=False``
+        ignores the probes as rivals. Returns the rivals that stay close."""
         best = res.best
         assert best is not None
         rs, step = self.refine_scale, self.min_separation_mm / self._mm_per_px
@@ -391,8 +393,8 @@ class ContactEstimator:
         sharp = max((sb - sr for r, sb, sr in pairs if r.source == "probe"), default=0.0)
         close = [(r, sr, sb) for r, sb, sr in pairs
                  if sb - sr < self.ambiguity_margin * max(sharp, 1e-6) and (probe_rivals or r.source != "probe")]
-        if self._before is not None and close:  # the previous grasp may already tell them apart
-            kept = [t for t in close if not self._told_apart_before(best, t[0], sharp)]
+        if before is not None and close:  # the previous grasp may already tell them apart
+            kept = [t for t in close if not self._told_apart_before(best, t[0], sharp, before)]
             res.dismissed += len(close) - len(kept)
             close = kept
         if not close:
