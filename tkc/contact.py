@@ -6,14 +6,21 @@ For a goal (the demonstration) and a current image it
 1. searches every rotation within the prior and every shift for the contact images' best
    alignments (coarse, rotation-aware, global), adds any pose the keypoint stage proposes,
 2. refines each candidate by direct alignment (ECC), first coarse then at sub-pixel precision,
-3. verifies the best by the correlation of the warped goal contact with the current one, and
+   and polishes the best at full resolution,
+3. verifies the best by the correlation of the warped goal contact with the current one (at
+   least ``min_ncc`` and the goal's own chance level + ``chance_margin``),
 4. calls it *ambiguous* when a clearly different pose explains the image nearly as well (one
-   period along a repeating structure, or anywhere along straight ridges), or when the local
-   information matrix leaves a direction unconstrained at the precision ``tau`` asks for.
+   period along a repeating structure, or anywhere along straight ridges) and the previous
+   grasp's view (after the commanded motion, :meth:`ContactEstimator.moved`) does not tell
+   them apart, or when the local information matrix leaves a direction unconstrained at the
+   precision ``tau`` asks for, and
+5. calls it a *partial view* when most of the goal's contact is out of view: a damped step
+   toward the most cautious explanation, never a convergence.
 
-Every threshold is relative to what the images themselves show: the ambiguity margin is a
-fraction of the score's own peak sharpness (its drop 1 mm away in the best-constrained direction); the local precision is the
-Cramér-Rao bound of the alignment with the noise level taken from the best pose's residual.
+Every threshold is relative to what the images themselves show: the correlation floor to the
+goal's chance level, the ambiguity margin to the score's own peak sharpness (its drop 1 mm away
+in the best-constrained direction); the local precision is the Cramér-Rao bound of the
+alignment with the noise level taken from the best pose's residual.
 """
 from __future__ import annotations
 
