@@ -144,9 +144,6 @@ def pose_to_warp(pose: Pose2D, calib: SensorCalibration) -> np.ndarray:
     return (np.linalg.inv(m) @ pose.matrix() @ m)[:2]
 
 
-INTERIOR_PEAKS = True  #: only maxima with every neighbour scored count as peaks
-
-
 def _pad_fft(x: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     return np.fft.rfft2(x, s=shape, axes=(0, 1))
 
@@ -204,12 +201,12 @@ class SearchResult:
                     neigh = np.maximum(neigh, pad[1 + dt:1 + dt + t, 1 + dv:1 + dv + h, 1 + du:1 + du + w])
         # a maximum of the score, not of the search window: every neighbour scored (one on the
         # window's border or beside an unscored, too-small overlap only looks like a peak)
+        scored = np.isfinite(pad[1:-1])  # [T, h+2, w+2]: which shifts (and the border) are scored
         interior = np.ones_like(finite, bool)
         for dv in (-1, 0, 1):
             for du in (-1, 0, 1):
-                interior &= np.isfinite(np.pad(finite, ((0, 0), (1, 1), (1, 1)), constant_values=-np.inf)[
-                    :, 1 + dv:1 + dv + h, 1 + du:1 + du + w])
-        is_max = (finite >= neigh) & np.isfinite(finite) & (interior if INTERIOR_PEAKS else True)
+                interior &= scored[:, 1 + dv:1 + dv + h, 1 + du:1 + du + w]
+        is_max = (finite >= neigh) & np.isfinite(finite) & interior
         idx = np.argwhere(is_max)
         vals = finite[is_max]
         order = np.argsort(-vals)

@@ -111,7 +111,6 @@ class ContactResult:
 
 
 MID = 4  #: pixels per cell of stage 1's refinement
-BEST_BLURS: tuple[int, ...] = (1,)  #: ECC pre-filter sizes tried for each of the three best (stage 2)
 POLISH_ITERATIONS = 20  #: it starts within a fraction of a pixel: few ECC iterations
 CHANCE_SURROGATES = 6  #: phase-randomised surrogates of the goal's contact that measure its chance level
 PARTIAL_GAIN = 0.5  #: fraction of the most cautious explanation a partial-view step moves
@@ -307,15 +306,10 @@ class ContactEstimator:
         final: list[tuple[Hypothesis, bool]] = []
         for h in top:
             h_start = self._hyp(h.warp, cur, rs, h.source)
-            best_h, ok_any = h_start, False
-            for blur in (BEST_BLURS if self.refine else ()):  # a narrow and a wide basin of convergence
-                w2 = al.refine_scaled(self._goal[rs], cur[rs], h.warp, rs, blur=blur)
-                if w2 is None:
-                    continue
-                h2 = self._hyp(w2, cur, rs, "refined")
-                if h2.ncc >= best_h.ncc and abs(h2.pose.theta_deg) <= self.max_rotation_deg:
-                    best_h, ok_any = h2, True
-            final.append((best_h, ok_any))
+            w2 = al.refine_scaled(self._goal[rs], cur[rs], h.warp, rs) if self.refine else None
+            h2 = self._hyp(w2, cur, rs, "refined") if w2 is not None else h_start
+            ok = w2 is not None and h2.ncc >= h_start.ncc and abs(h2.pose.theta_deg) <= self.max_rotation_deg
+            final.append((h2, True) if ok else (h_start, False))
         final.sort(key=lambda t: -t[0].ncc)
         best, refined = final[0]
         rest = [h for h, _ in final[1:]] + [h for h in hyps if all(self._distinct(h, t) for t in top)]
