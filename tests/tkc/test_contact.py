@@ -5,26 +5,32 @@ from __future__ import annotations
 
 import json
 import math
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 import pytest
 from tkc_testing import REPO, compose
 
-from tkc import loop, registry
-from tkc.app import build_rig, obtain_demo, sensor_calibration
+from tkc import loop
+from tkc.app import build_context, build_rig, obtain_demo
 from tkc.contact import ContactEstimator, direction_name
 from tkc.types import Pose2D
 
 
-def _scene(task: str, offsets: list[Pose2D], seed: int = 0):
-    """(demo, [(image, true dP), ...]) rendered at exact gripper offsets."""
+@contextmanager
+def _rig(task: str, seed: int = 0):
+    """The simulated sensor and robot of ``task``, connected, and its demonstration."""
     cfg = compose([f"task={task}", f"seed={seed}"])
-    calib = sensor_calibration(cfg["sensor"])
-    ctx = registry.BuildContext(task=cfg["task"], seed=seed, calibration=calib)
+    ctx = build_context(cfg)
     sensor, robot = build_rig(cfg, ctx)
     with sensor, robot:
-        demo = obtain_demo(cfg["task"], sensor, robot, calib)
+        yield obtain_demo(cfg["task"], sensor, robot, ctx.calibration), sensor, robot
+
+
+def _scene(task: str, offsets: list[Pose2D], seed: int = 0):
+    """(demo, [(image, true dP), ...]) rendered at exact gripper offsets."""
+    with _rig(task, seed) as (demo, sensor, robot):
         shots = []
         for p in offsets:
             robot.release()
@@ -177,12 +183,7 @@ def test_the_full_resolution_polish_recovers_a_sub_pixel_shift_of_a_real_imprint
 def _two_grasps(task: str, start: Pose2D, seed: int = 0):
     """(demo, first image, command, second image): the gripper at ``start``, then moved by the
     first image's best estimate (as the loop would), re-grasped and imaged again."""
-    cfg = compose([f"task={task}", f"seed={seed}"])
-    calib = sensor_calibration(cfg["sensor"])
-    ctx = registry.BuildContext(task=cfg["task"], seed=seed, calibration=calib)
-    sensor, robot = build_rig(cfg, ctx)
-    with sensor, robot:
-        demo = obtain_demo(cfg["task"], sensor, robot, calib)
+    with _rig(task, seed) as (demo, sensor, robot):
         robot.release()
         robot.world.offset = start
         robot.grasp(0.0)
