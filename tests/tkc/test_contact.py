@@ -82,6 +82,23 @@ def test_no_contact_is_refused_with_a_reason():
     assert "contact" in r.reason
 
 
+def test_a_faint_relief_is_verified_only_where_correct_and_otherwise_refused_as_no_better_than_chance():
+    # 0.1-0.4 mm smooth bumps under the simulator's per-grasp pattern: the true pose correlates
+    # barely above phase-randomised surrogates of the goal (0.2-0.47 against 0.19)
+    demo, shots = _scene("relief", [Pose2D(2.0, -1.5, 1.0), Pose2D(-3.0, 2.0, -2.0), Pose2D(4.0, 4.0, 3.0)])
+    ce = _estimator(demo)
+    outcomes = set()
+    for image, truth in shots:
+        r = ce.estimate(image)
+        want = truth.inverse()
+        if r.verified:
+            assert math.hypot(r.best.pose.x_mm - want.x_mm, r.best.pose.z_mm - want.z_mm) < 0.1
+        elif r.best is not None and r.best.ncc < ce.chance + ce.chance_margin:
+            assert "no better than chance" in r.reason and f"{ce.chance:.2f} by chance" in r.reason
+            outcomes.add("chance")
+    assert "chance" in outcomes
+
+
 def test_a_view_showing_little_of_the_goal_gives_a_damped_step_toward_it_never_a_verified_pose():
     # the block moved ~5 mm so that its top edge and corners leave the view: one straight edge
     # shows, which cannot verify the pose; the step is half the most cautious explanation
