@@ -10,6 +10,12 @@ one sentence naming the key and the allowed range::
     tkc run loop.tau_mm=-1        ->  tkc: error: loop.tau_mm must be > 0, got -1
     tkc run descriptor.stride=1000 -> tkc: error: descriptor.stride must be in [1, 64], got 1000
 
+:func:`validate` returns a :class:`Settings`: the typed objects code below the CLI reads
+(``settings.loop``, ``.task``, ``.eval``, ``.pipeline``, ``.confidence``, ``.plugin(kind)``,
+``.calibration``, ``.seed``); ``tkc.loop.run``, ``tkc.pipeline.build_pipeline``,
+``tkc.eval.evaluate.evaluate`` and the ``tkc.app`` helpers take it (a plain config given to them
+is checked once, on entry).
+
 Ranges are declared next to the default: ``opt(0.25, gt=0)`` in a dataclass, or
 ``Annotated[int, Range(ge=1, le=64)]`` in a constructor signature. A third-party plugin needs
 nothing from this module: its constructor's type hints are checked as they are (unknown option ->
@@ -37,10 +43,13 @@ from typing import Annotated, Any, Callable, Literal, Mapping, Optional, Union
 
 from tkc.errors import ConfigError
 
+if typing.TYPE_CHECKING:  # registered by tkc.pipeline (which imports this module)
+    from tkc.pipeline import ConfidenceSettings, PipelineSettings
+
 __all__ = [
     "Range", "opt", "LoopConfig", "SafetyConfig", "LoopSettings", "TaskConfig", "EvalConfig",
     "NODE_SCHEMAS", "register_node", "validate", "validate_node", "check_options", "plugin_options",
-    "checked", "Settings",
+    "checked", "Settings", "PluginChoice",
 ]
 
 
@@ -543,19 +552,74 @@ def checked(prefix: str) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
 # the whole config
 
 
+@dataclass(frozen=True)
+class PluginChoice:
+    """The plugin selected for one kind (``descriptor=sift``): its name and its options, checked
+    against its constructor (:func:`check_options`; the plugin's own ``name`` option as ``name``)."""
+
+    kind: str
+    name: str
+    options: dict[str, Any] = field(default_factory=dict)
+
+    def as_config(self) -> dict[str, Any]:
+        """The config node again (``{"name": NAME, **options}``), as :func:`tkc.registry.build` takes it."""
+        return {"name": self.name, **{_disp(k): v for k, v in self.options.items()}}
+
+
 @dataclass
 class Settings:
-    """A composed config, checked: typed objects per node and checked plugin options."""
+    """A composed config, checked once (:func:`validate`): what code below the CLI reads.
+
+    Attributes:
+        seed: the run's seed (>= 0).
+        loop: the ``loop`` and ``safety`` nodes (:class:`LoopSettings`).
+        choices: kind -> the selected :class:`PluginChoice` (read with :meth:`plugin`).
+        calibration: the sensor's :class:`~tkc.geometry.SensorCalibration` (None without a sensor node).
+        nodes: node name -> its dataclass as configured (``task``, ``eval``, ``pipeline`` ...).
+        effective: the nodes a task may override (``pipeline``, ``confidence``), hints applied.
+        plugins: kind -> the checked options (as in :attr:`choices`).
+        viz: the ``viz`` node (observers and their options; checked when they are built).
+        dataset: ``tkc eval``'s dataset folder (None elsewhere).
+    """
 
     seed: int = 0
     loop: LoopSettings = field(default_factory=LoopSettings)
     nodes: dict[str, Any] = field(default_factory=dict)
     plugins: dict[str, dict[str, Any]] = field(default_factory=dict)
     calibration: Any = None
+    choices: dict[str, PluginChoice] = field(default_factory=dict)
+    effective: dict[str, Any] = field(default_factory=dict)
+    viz: dict[str, Any] = field(default_factory=dict)
+    dataset: Optional[str] = None
 
     @property
-    def task(self) -> TaskConfig | None:
-        return self.nodes.get("task")
+    def task(self) -> TaskConfig:
+        """The ``task`` node (defaults when the config has none)."""
+        return self.nodes.get("task") or TaskConfig()
+
+    @property
+    def eval(self) -> EvalConfig:
+        """The ``eval`` node (``tkc eval``; defaults when the config has none)."""
+        return self.nodes.get("eval") or EvalConfig()
+
+    @property
+    def pipeline(self) -> "PipelineSettings":
+        """The ``pipeline`` node with the task's ``pipeline:`` hints applied."""
+        return self.effective["pipeline"]
+
+    @property
+    def confidence(self) -> "ConfidenceSettings":
+        """The ``confidence`` node with the task's ``confidence:`` hints applied."""
+        return self.effective["confidence"]
+
+    def plugin(self, kind: str) -> PluginChoice:
+        """The selected plugin of ``kind``; a ConfigError if the config selects none."""
+        if kind not in self.choices:
+            from tkc import registry
+
+            raise ConfigError(f"the {kind} config has no 'name'; set {kind}=NAME (one of: "
+                              f"{', '.join(registry.names(kind))})")
+        return self.choices[kind]
 
 
 def _plain(cfg: Any) -> Any:
@@ -569,12 +633,14 @@ def _plain(cfg: Any) -> Any:
     return cfg
 
 
-def validate(cfg: Any) -> Settings:
+def validate(cfg: Settings | Mapping[str, Any]) -> Settings:
     """Check a composed config (``tkc run`` / ``tkc eval``) and return its typed objects.
 
     Checks ``seed``, every node in :data:`NODE_SCHEMAS` that the config has (``task.<node>``
     hints against the node's schema, partially), the sensor ``calibration`` and every plugin
     group's options against the selected plugin's constructor.
+
+    A :class:`Settings` is returned as it is (it was checked when it was made).
 
     Raises:
         ConfigError: one sentence naming the first bad key and what it allows.
@@ -584,6 +650,8 @@ def validate(cfg: Any) -> Settings:
     from tkc import registry
     from tkc.geometry import SensorCalibration
 
+    if isinstance(cfg, Settings):
+        return cfg
     for m in SCHEMA_MODULES:
         importlib.import_module(m)
     c = _plain(cfg)
@@ -594,9 +662,16 @@ def validate(cfg: Any) -> Settings:
         if name in c:
             s.nodes[name] = validate_node(schema, c[name], name)
     task = c.get("task") or {}
-    for name in TASK_HINTS:
-        if name in NODE_SCHEMAS and isinstance(task, AbcMapping) and task.get(name):
-            validate_node(NODE_SCHEMAS[name], task[name], f"task.{name}", partial=True)
+    for name in TASK_HINTS:  # the node as the pipeline reads it: the task's hints override its keys
+        if name not in NODE_SCHEMAS:
+            continue
+        hints = (task.get(name) if isinstance(task, AbcMapping) else None) or {}
+        if hints:
+            validate_node(NODE_SCHEMAS[name], hints, f"task.{name}", partial=True)  # a bad hint named as such
+        s.effective[name] = validate_node(NODE_SCHEMAS[name], {**dict(c.get(name) or {}), **dict(hints)}, name)
+    viz = c.get("viz")
+    s.viz = dict(viz) if isinstance(viz, AbcMapping) else {}
+    s.dataset = c.get("dataset")
     s.loop = LoopSettings(**dataclasses.asdict(s.nodes.get("loop", LoopConfig())),
                           **dataclasses.asdict(s.nodes.get("safety", SafetyConfig())))
     for kind in registry.KINDS:
@@ -611,4 +686,5 @@ def validate(cfg: Any) -> Settings:
             s.calibration = SensorCalibration.from_config(opts.pop("calibration", None))
         factory = registry.load(kind, str(node["name"]))
         s.plugins[kind] = check_options(factory, opts, kind, label=f"{kind} {node['name']!r}")
+        s.choices[kind] = PluginChoice(kind, str(node["name"]), s.plugins[kind])
     return s
