@@ -309,6 +309,12 @@ class Stream:
             sink.handle(event)
         self.observers.emit(event)
 
+    def finish(self, summary: Mapping[str, Any]) -> None:
+        """The end of the run: :class:`Result` to the sinks (the run log writes ``summary.json``);
+        the optional observers get theirs when they are closed (:meth:`Observers.close`)."""
+        for sink in self.sinks:
+            sink.handle(Result(summary))
+
 
 # ---- the tkc.observer plugins --------------------------------------------------------------------
 
@@ -364,10 +370,11 @@ def observer_names(viz: Any) -> list[str]:
     return [str(n) for n in names]
 
 
-def build_observers(cfg: Mapping[str, Any], context: Any = None, summary: dict[str, Any] | None = None,
+def build_observers(cfg: Any, context: Any = None, summary: dict[str, Any] | None = None,
                     warn: Callable[[str], Any] | None = None) -> Observers:
-    """The :class:`Observers` chosen by ``cfg['viz']`` (none when absent)."""
-    viz = cfg.get("viz") if isinstance(cfg, Mapping) else None
+    """The :class:`Observers` chosen by the ``viz`` node of ``cfg`` (a :class:`tkc.settings.Settings`
+    or a plain config; none when absent)."""
+    viz = cfg.get("viz") if isinstance(cfg, Mapping) else getattr(cfg, "viz", None)
     viz = dict(viz) if isinstance(viz, Mapping) else {}
     obs = [build_observer(n, viz, context) for n in observer_names(viz)]
     return Observers(obs, summary=summary, warn=warn)

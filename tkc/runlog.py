@@ -11,8 +11,8 @@ Layout (inside Hydra's output dir)::
     summary.json         the result (written last; on a crash it holds the error)
 
 :class:`RunLogObserver` writes the demonstration, the figures and the records from the loop's
-events (:mod:`tkc.events`); the loop itself writes ``summary.json`` (also when it fails before
-any event).
+events (:mod:`tkc.events`), and ``summary.json`` from the :class:`~tkc.events.Result` the loop
+sends at its end (also when the run failed before any other event).
 """
 from __future__ import annotations
 
@@ -77,8 +77,9 @@ class RunLog:
 
 class RunLogObserver(ev.Observer):
     """The run folder from the loop's events: ``demo/`` (:class:`~tkc.events.Demonstration`),
-    the current image and the match figure of each iteration (:class:`~tkc.events.Estimated`)
-    and its record in ``iterations.jsonl`` (:class:`~tkc.events.Iteration`)."""
+    the current image and the match figure of each iteration (:class:`~tkc.events.Estimated`),
+    its record in ``iterations.jsonl`` (:class:`~tkc.events.Iteration`) and ``summary.json``
+    (:class:`~tkc.events.Result`)."""
 
     name = "runlog"
 
@@ -94,3 +95,6 @@ class RunLogObserver(ev.Observer):
 
     def on_iteration(self, e: ev.Iteration) -> None:
         self.log.append(dict(e.record))
+
+    def on_result(self, e: ev.Result) -> None:
+        self.log.write_summary(dict(e.summary))
