@@ -6,14 +6,18 @@ One place for what ``tkc run`` (:mod:`tkc.loop`), ``tkc eval``, ``tkc dataset``,
 and the hardware commands (``tkc demo``, ``tkc calibrate``, ``tkc record``) all do before their
 own work::
 
-    cfg = compose("config", ["task=gear", "seed=3"])     # outside a Hydra app
-    context = build_context(cfg, run_dir)                 # task, seed, run folder, calibration
-    sensor, robot = build_rig(cfg, context)               # not yet connected
+    settings = settings_of(compose("config", ["task=gear", "seed=3"]))  # checked once: typed objects
+    context = build_context(settings, run_dir)            # task, seed, run folder, calibration
+    sensor, robot = build_rig(settings, context)          # not yet connected
     with sensor, robot:
-        demo = obtain_demo(cfg["task"], sensor, robot, context.calibration)
+        demo = obtain_demo(settings.task, sensor, robot, context.calibration)
+
+Each helper takes the :class:`~tkc.settings.Settings`; a plain config (a mapping or DictConfig)
+is also accepted and checked on entry (:func:`settings_of`).
 """
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
@@ -22,6 +26,7 @@ from tkc.demo import Demonstration, check_keypoints
 from tkc.errors import ConfigError
 from tkc.geometry import SensorCalibration
 from tkc.interfaces import Demonstrable, Robot, Sensor
+from tkc.settings import Settings, TaskConfig, validate, validate_node
 
 
 def compose(config_name: str = "config", overrides: Sequence[str] = (), config_dir: str | Path | None = None
@@ -85,32 +90,50 @@ def config_seed(cfg: Mapping[str, Any]) -> int:
     return seed
 
 
-def build_context(cfg: Mapping[str, Any], run_dir: str | Path = ".",
+def settings_of(cfg: Settings | Mapping[str, Any]) -> Settings:
+    """``cfg`` if it is a :class:`~tkc.settings.Settings`, else the plain config checked once
+    (:func:`tkc.settings.validate`; the seed first, worded as :func:`config_seed` words it)."""
+    if isinstance(cfg, Settings):
+        return cfg
+    from tkc.settings import _plain
+
+    c = _plain(cfg)
+    config_seed(c)
+    return validate(c)
+
+
+def build_context(cfg: Settings | Mapping[str, Any], run_dir: str | Path = ".",
                   calibration: SensorCalibration | None = None) -> registry.BuildContext:
-    """The plugins' :class:`~tkc.registry.BuildContext` for a run in ``run_dir``: ``cfg.task``,
-    the seed and the calibration (``calibration``, else the one of ``cfg.sensor``)."""
-    calib = calibration if calibration is not None else sensor_calibration(cfg.get("sensor") or {})
-    return registry.BuildContext(task=cfg.get("task") or {}, seed=config_seed(cfg), run_dir=Path(run_dir),
+    """The plugins' :class:`~tkc.registry.BuildContext` for a run in ``run_dir``: the task (as a
+    mapping of all :class:`~tkc.settings.TaskConfig` keys), the seed and the calibration
+    (``calibration``, else the configured sensor's)."""
+    s = settings_of(cfg)
+    calib = calibration if calibration is not None else (
+        s.calibration if s.calibration is not None else SensorCalibration.from_config(None))
+    return registry.BuildContext(task=dataclasses.asdict(s.task), seed=s.seed, run_dir=Path(run_dir),
                                  calibration=calib)
 
 
-def build_rig(cfg: Mapping[str, Any], context: registry.BuildContext) -> tuple[Sensor, Robot]:
-    """Sensor and robot from ``cfg.sensor`` / ``cfg.robot`` (the sensor's ``calibration`` is not an
-    option), built but not yet connected (enter them as context managers)."""
-    sensor_cfg = {k: v for k, v in dict(cfg["sensor"]).items() if k != "calibration"}
-    sensor = registry.build("sensor", sensor_cfg, context)
-    robot = registry.build("robot", dict(cfg["robot"]), context)
+def build_rig(cfg: Settings | Mapping[str, Any], context: registry.BuildContext) -> tuple[Sensor, Robot]:
+    """The selected sensor and robot (the sensor's ``calibration`` is not an option), built but not
+    yet connected (enter them as context managers)."""
+    s = settings_of(cfg)
+    sensor = registry.build("sensor", s.plugin("sensor").as_config(), context)
+    robot = registry.build("robot", s.plugin("robot").as_config(), context)
     return sensor, robot
 
 
-def obtain_demo(task: Mapping[str, Any], sensor: Sensor, robot: Robot, calib: SensorCalibration) -> Demonstration:
+def obtain_demo(task: TaskConfig | Mapping[str, Any], sensor: Sensor, robot: Robot, calib: SensorCalibration
+                ) -> Demonstration:
     """Load ``task.demo`` (its own keypoints, or ``task.demo_keypoints_uv`` if given), or record one in a
     simulator that can go to the demonstrated grasp (keypoints from ``task.keypoints_uv``); the
-    sensor and robot are connected."""
-    if task.get("demo"):
-        demo = Demonstration.load(task["demo"])
-        if task.get("demo_keypoints_uv"):  # replace the recorded keypoints: +task.demo_keypoints_uv=[[u,v],...]
-            demo.keypoints_uv = check_keypoints(list(task["demo_keypoints_uv"]), demo.image_size,
+    sensor and robot are connected. A plain ``task`` mapping is checked against :class:`TaskConfig`."""
+    if not isinstance(task, TaskConfig):
+        task = validate_node(TaskConfig, task, "task")
+    if task.demo:
+        demo = Demonstration.load(task.demo)
+        if task.demo_keypoints_uv:  # replace the recorded keypoints: +task.demo_keypoints_uv=[[u,v],...]
+            demo.keypoints_uv = check_keypoints(list(task.demo_keypoints_uv), demo.image_size,
                                                 "task.demo_keypoints_uv")
         return demo
     if not isinstance(robot, Demonstrable):
@@ -118,13 +141,13 @@ def obtain_demo(task: Mapping[str, Any], sensor: Sensor, robot: Robot, calib: Se
             f"task.demo is not set and robot {robot.name!r} cannot demonstrate by itself; record a demonstration "
             f"with 'tkc demo' and pass task.demo=PATH"
         )
-    if not task.get("keypoints_uv"):
-        raise ConfigError(f"task {task.get('name')!r} has no keypoints_uv for its simulated demonstration; set task.keypoints_uv")
+    if not task.keypoints_uv:
+        raise ConfigError(f"task {task.name!r} has no keypoints_uv for its simulated demonstration; set task.keypoints_uv")
     robot.release()
     background = sensor.capture()  # nothing in contact: the background frame
     robot.go_to_demonstration()
     image = sensor.capture()
-    kp = check_keypoints(list(task["keypoints_uv"]), image.shape[:2], "task.keypoints_uv")
+    kp = check_keypoints(list(task.keypoints_uv), image.shape[:2], "task.keypoints_uv")
     width = robot.gripper_width_mm() or 0.0
     return Demonstration(image=image, keypoints_uv=kp, gripper_width_mm=width, calibration=calib,
-                         task=str(task.get("name", "")), source=type(robot).__name__, background=background)
+                         task=task.name, source=type(robot).__name__, background=background)

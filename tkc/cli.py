@@ -7,10 +7,13 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Sequence
 
 from tkc import registry
 from tkc.errors import Interrupted, SafetyError, TkcError
+
+if TYPE_CHECKING:
+    from tkc.settings import Settings
 
 USAGE = """usage: tkc COMMAND [ARGS...]
 
@@ -95,12 +98,10 @@ def job_info() -> dict[str, Any]:
     return info
 
 
-def start_job(cfg: Any) -> tuple[dict[str, Any], Path, dict[str, Any]]:
-    """Prologue of every Hydra job: ``(job_info(), output dir, resolved config as a dict)``;
-    checks the config against the schema (:func:`tkc.settings.validate`: a bad key or value is a
+def start_job(cfg: Any) -> tuple[dict[str, Any], Path, Settings]:
+    """Prologue of every Hydra job: ``(job_info(), output dir, the checked Settings)``; checks the
+    config once against the schema (:func:`tkc.settings.validate`: a bad key or value is a
     one-sentence ConfigError) and writes the resolved config into the output dir."""
-    from omegaconf import OmegaConf
-
     from hydra.core.hydra_config import HydraConfig
 
     from tkc.errors import ConfigError
@@ -110,14 +111,14 @@ def start_job(cfg: Any) -> tuple[dict[str, Any], Path, dict[str, Any]]:
     info = job_info()
     out = Path(info["output_dir"])
     try:
-        validate(cfg)
+        settings = validate(cfg)
     except ConfigError as e:  # the job's summary says which configuration was refused (sweep tables)
         kind = {"eval": {"kind": "eval"}}.get(str(HydraConfig.get().job.name), {})
         RunLog(out).write_summary({**kind, "status": "error", "success": False, "error": str(e),
                                    "error_type": type(e).__name__, **info})
         raise
     RunLog(out).write_config(cfg)
-    return info, out, OmegaConf.to_container(cfg, resolve=True)
+    return info, out, settings
 
 
 def run_main(argv: Sequence[str]) -> int:
@@ -130,11 +131,11 @@ def run_task(cfg: Any) -> dict[str, Any]:
     from tkc import loop
 
     loop.check_fresh_run_dir(job_info()["output_dir"])  # before config.yaml of an earlier run is replaced
-    info, out, c = start_job(cfg)
+    info, out, settings = start_job(cfg)
     ch = info["choices"]
     print(f"tkc run: task={ch.get('task')} descriptor={ch.get('descriptor')} correspondence={ch.get('correspondence')} "
-          f"solver={ch.get('solver')} sensor={ch.get('sensor')} robot={ch.get('robot')} seed={c.get('seed')} -> {out}")
-    s = loop.run(c, out, extra=info)
+          f"solver={ch.get('solver')} sensor={ch.get('sensor')} robot={ch.get('robot')} seed={settings.seed} -> {out}")
+    s = loop.run(settings, out, extra=info)
     res = f"result: {s['status']}, success={s['success']}, iterations={s['iterations']}"
     if "final_error_mm" in s:
         res += (f", final true offset {s['final_error_mm']:.3f} mm / {s['final_error_deg']:.2f} deg"

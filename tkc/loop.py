@@ -1,15 +1,16 @@
 """Algorithm 1 of the paper: demonstration, then grasp -> capture -> estimate -> release, shift,
 re-grasp until |dP| < tau, with every motion bounded and every step recorded.
 
-The run is assembled by :mod:`tkc.app` (context, rig, demonstration). The loop reports what it
-does only as events (:mod:`tkc.events`): the run log (:class:`tkc.runlog.RunLogObserver`), the
+The run is assembled by :mod:`tkc.app` (context, rig, demonstration) from the checked
+:class:`~tkc.settings.Settings`. The loop reports what it does only as events (:mod:`tkc.events`):
+the run log (:class:`tkc.runlog.RunLogObserver`: the run folder, ``summary.json`` included), the
 console (:class:`tkc.console.ConsoleObserver`) and the ``viz`` observers consume them."""
 from __future__ import annotations
 
 import math
 import time
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 from tkc import app, registry
 from tkc.demo import Demonstration
@@ -20,7 +21,7 @@ from tkc.pipeline import Pipeline, build_pipeline
 from tkc import events as ev
 from tkc.console import ConsoleObserver
 from tkc.runlog import RunLog, RunLogObserver, figure_path
-from tkc.settings import LoopSettings  # noqa: F401  (the loop/safety schema; re-exported)
+from tkc.settings import LoopSettings, Settings  # LoopSettings: the loop/safety schema (re-exported)
 from tkc.types import Pose2D
 
 
@@ -39,25 +40,29 @@ def check_bounds(command: Pose2D, total: Pose2D, s: LoopSettings) -> None:
         )
 
 
-def run(cfg: Mapping[str, Any], run_dir: str | Path, extra: Mapping[str, Any] | None = None,
-        echo=print) -> dict[str, Any]:
-    """Run Algorithm 1 once. Writes the run folder and returns the summary.
+def run(cfg: Settings | Mapping[str, Any], run_dir: str | Path, extra: Mapping[str, Any] | None = None,
+        echo: Callable[[str], Any] = print) -> dict[str, Any]:
+    """Run Algorithm 1 once with checked settings. Writes the run folder and returns the summary.
 
-    ``extra`` is merged into the summary (e.g. the Hydra choices and overrides of a sweep job).
+    Args:
+        cfg: the :class:`~tkc.settings.Settings` (``tkc run`` passes the ones it checked); a plain
+            config is checked here, once (:func:`tkc.app.settings_of`).
+        extra: merged into the summary (e.g. the Hydra choices and overrides of a sweep job).
+        echo: where the console lines go.
     """
     check_fresh_run_dir(run_dir)
-    log = RunLog(run_dir)
+    # the run folder and the console first; the viz observers join once built
+    stream = ev.Stream([RunLogObserver(RunLog(run_dir)), ConsoleObserver(echo)])
     summary: dict[str, Any] = {"status": "error", "success": False, "converged": False, "iterations": 0, **(extra or {})}
     t_start = time.perf_counter()
     try:
-        settings = LoopSettings.from_config(cfg.get("loop"), cfg.get("safety"))
-        context = app.build_context(cfg, run_dir)  # the calibration, the seed (a bad one is a ConfigError)
-        calib = context.calibration
-        if cfg["task"].get("demo"):  # a broken demonstration file fails before any device is built or connected
-            Demonstration.load(cfg["task"]["demo"])
+        s = app.settings_of(cfg)  # a bad key or value is a ConfigError in summary.json
+        context = app.build_context(s, run_dir)
+        if s.task.demo:  # a broken demonstration file fails before any device is built or connected
+            Demonstration.load(s.task.demo)
         registry.seed_everything(context.seed)
-        pipeline = build_pipeline(cfg, context)
-        sensor, robot = app.build_rig(cfg, context)
+        pipeline = build_pipeline(s, context)
+        sensor, robot = app.build_rig(s, context)
         hardware = hardware_devices(sensor, robot)
         if hardware and extra and extra.get("parallel_launcher"):
             what = " and ".join(f"{'sensor' if d is sensor else 'robot'} {d.name!r}" for d in hardware)
@@ -65,13 +70,13 @@ def run(cfg: Mapping[str, Any], run_dir: str | Path, extra: Mapping[str, Any] | 
                 f"{what} {'is' if len(hardware) == 1 else 'are'} real hardware and may not run under the parallel "
                 f"launcher {extra['parallel_launcher']!r}; use the basic launcher (drop hydra/launcher=...)"
             )
-        events = ev.build_observers(cfg, context, summary)  # viz: observers of the loop's events
-        stream = ev.Stream([RunLogObserver(log), ConsoleObserver(echo)], events)  # the run folder and console first
+        events = ev.build_observers(s, context, summary)  # viz: observers of the loop's events
+        stream.observers = events
         with sensor, robot, events:
-            demo = app.obtain_demo(cfg["task"], sensor, robot, calib)
+            demo = app.obtain_demo(s.task, sensor, robot, context.calibration)
             stream.emit(ev.Demonstration(demo))  # written to the run folder before set_goal can fail
             pipeline.set_goal(demo)
-            _execute(pipeline, sensor, robot, demo, settings, summary, stream)
+            _execute(pipeline, sensor, robot, demo, s.loop, summary, stream)
     except TkcError as e:
         summary.update(status="error", error=str(e), error_type=type(e).__name__)
         raise
@@ -88,7 +93,7 @@ def run(cfg: Mapping[str, Any], run_dir: str | Path, extra: Mapping[str, Any] | 
         raise InternalError(msg) from e
     finally:
         summary["wall_s"] = round(time.perf_counter() - t_start, 3)
-        log.write_summary(summary)
+        stream.finish(summary)  # summary.json, also when the run failed before any other event
     return summary
 
 

@@ -31,7 +31,7 @@ from tkc.demo import Demonstration
 from tkc.errors import ConfigError, InputError
 from tkc.geometry import SensorCalibration
 from tkc.interfaces import Correspondence, DescriptorModel, DisplacementSolver
-from tkc.settings import opt, register_node, validate_node
+from tkc.settings import Settings, opt, register_node
 from tkc.types import DenseDescriptors, Estimate, Image, Matches, Pose2D, SolverResult
 
 
@@ -273,20 +273,17 @@ def _constrained(res: ContactResult) -> Pose2D:
     return Pose2D(p.x_mm - along * d[0], p.z_mm - along * d[1], p.theta_deg)
 
 
-def _node(cfg: Mapping[str, Any], name: str, schema: type, task_hints: Mapping[str, Any] | None) -> Any:
-    """The typed node ``cfg[name]`` with a task's optional hints overriding keys (checked by the schema)."""
-    return validate_node(schema, {**dict(cfg.get(name) or {}), **dict(task_hints or {})}, name)
+def build_pipeline(cfg: Settings | Mapping[str, Any], context: registry.BuildContext | None = None) -> Pipeline:
+    """The pipeline of checked settings: the selected ``descriptor``, ``correspondence`` and
+    ``solver``, and the ``pipeline`` / ``confidence`` nodes with the task's hints applied
+    (:attr:`Settings.pipeline <tkc.settings.Settings.pipeline>`). A plain config is checked on
+    entry (:func:`tkc.app.settings_of`)."""
+    from tkc.app import settings_of
 
-
-def build_pipeline(cfg: Mapping[str, Any], context: registry.BuildContext | None = None) -> Pipeline:
-    """Build from a composed config with ``descriptor``, ``correspondence``, ``solver``, ``confidence``
-    and ``pipeline`` (a task's optional ``pipeline:`` / ``confidence:`` nodes override keys)."""
-    task = cfg.get("task") or {}
-    settings = _node(cfg, "pipeline", PipelineSettings, task.get("pipeline"))
-    confidence = _node(cfg, "confidence", ConfidenceSettings, task.get("confidence"))
+    s = settings_of(cfg)
     return Pipeline(
-        registry.build("descriptor", cfg["descriptor"], context),
-        registry.build("correspondence", cfg["correspondence"], context),
-        registry.build("solver", cfg["solver"], context),
-        settings, confidence,
+        registry.build("descriptor", s.plugin("descriptor").as_config(), context),
+        registry.build("correspondence", s.plugin("correspondence").as_config(), context),
+        registry.build("solver", s.plugin("solver").as_config(), context),
+        s.pipeline, s.confidence,
     )

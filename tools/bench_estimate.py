@@ -20,16 +20,17 @@ import numpy as np
 
 
 def scene(task: str, n: int, seed: int, extra: list[str]):
-    from tkc.app import build_context, build_rig, compose, obtain_demo
+    from tkc.app import build_context, build_rig, compose, obtain_demo, settings_of
     from tkc.types import Pose2D
 
     cfg = compose("config", [f"task={task}", f"seed={seed}", *extra])
-    ctx = build_context(cfg, ".")
+    settings = settings_of(cfg)  # checked once
+    ctx = build_context(settings, ".")
     calib = ctx.calibration
-    sensor, robot = build_rig(cfg, ctx)
+    sensor, robot = build_rig(settings, ctx)
     rng = np.random.default_rng(seed)
     with sensor, robot:
-        demo = obtain_demo(cfg["task"], sensor, robot, calib)
+        demo = obtain_demo(settings.task, sensor, robot, calib)
         shots = []
         for _ in range(n):
             robot.release()

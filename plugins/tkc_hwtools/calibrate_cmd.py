@@ -20,7 +20,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from tkc.app import build_context, build_rig
+from tkc.app import build_context, build_rig, settings_of
 from tkc.demo import Demonstration, write_image
 from tkc.errors import InputError
 from tkc.geometry import SensorCalibration
@@ -117,9 +117,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     from tkc.fsutil import check_output_file
 
     check_output_file(path, "calibration file")  # before the robot moves
-    context = build_context(cfg, path.parent)
-    pipeline = build_pipeline(cfg, context)
-    sensor, robot = build_rig(cfg, context)
+    settings = settings_of(cfg)  # checked once
+    context = build_context(settings, path.parent)
+    pipeline = build_pipeline(settings, context)
+    sensor, robot = build_rig(settings, context)
     moves = calibration_moves(a.step_mm, a.step_deg, a.repeats)
     with sensor, robot:
         obs, demo = collect(sensor, robot, pipeline, moves, a.k, a.grasp_width_mm, out=path.parent)

@@ -18,7 +18,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from tkc import registry
-from tkc.app import build_context, build_rig
+from tkc.app import build_context, build_rig, settings_of
 from tkc.demo import Demonstration, check_keypoints, write_image
 from tkc.errors import ConfigError, InputError
 from tkc.interfaces import Demonstrable, Robot, Sensor
@@ -82,9 +82,10 @@ def record_demo(cfg: dict[str, Any], out: Path, keypoints: str = "auto", k: int 
                 min_separation_px: float | None = None, grasp_width_mm: float | None = None,
                 sensor: Sensor | None = None, robot: Robot | None = None, echo=print) -> Demonstration:
     """Capture the goal image at the demonstrated grasp and write the demonstration folder ``out``."""
-    context = build_context(cfg, out)
+    settings = settings_of(cfg)  # checked once
+    context = build_context(settings, out)
     if sensor is None or robot is None:
-        sensor, robot = build_rig(cfg, context)
+        sensor, robot = build_rig(settings, context)
     with sensor, robot:
         background = grasp_demonstration(robot, grasp_width_mm, sensor)
         image = sensor.capture()

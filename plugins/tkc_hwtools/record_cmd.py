@@ -18,7 +18,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from tkc.app import build_context, build_rig, obtain_demo
+from tkc.app import build_context, build_rig, obtain_demo, settings_of
 from tkc.demo import Demonstration
 from tkc.errors import ConfigError, InputError
 from tkc.interfaces import Demonstrable, GroundTruth, KinematicOffset, Robot, Sensor
@@ -64,11 +64,12 @@ def record(cfg: dict[str, Any], out: Path, trials: int, range_mm: float, theta_d
     """Record ``trials`` images at random offsets from the demonstrated grasp into ``out``."""
     from tkc.eval.dataset import DatasetWriter
 
-    context = build_context(cfg, out)
+    settings = settings_of(cfg)  # checked once
+    context = build_context(settings, out)
     if sensor is None or robot is None:
-        sensor, robot = build_rig(cfg, context)
-    task = dict(cfg.get("task") or {})
-    if not task.get("demo") and not isinstance(robot, Demonstrable):
+        sensor, robot = build_rig(settings, context)
+    task = settings.task
+    if not task.demo and not isinstance(robot, Demonstrable):
         raise ConfigError("tkc record on a real robot needs a demonstration: record one with 'tkc demo --out DEMO', "
                           "leave the gripper at that grasp, and pass --demo DEMO (or task.demo=DEMO)")
     rng = context.rng("record")

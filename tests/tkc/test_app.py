@@ -2,6 +2,7 @@
 (run, eval, dataset, match, demo, calibrate, record) gets them."""
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -118,3 +119,38 @@ def test_every_command_assembles_through_tkc_app():
         assert not hasattr(mod, "build_rig") or mod.build_rig is app.build_rig
     assert tkc.eval.commands.compose is app.compose
     assert Demonstration  # the type obtain_demo returns
+
+
+def test_the_helpers_take_the_checked_settings_and_a_plain_config_is_checked_once(gear, tmp_path, monkeypatch):
+    from tkc import settings
+
+    s = app.settings_of(gear)
+    assert isinstance(s, settings.Settings) and app.settings_of(s) is s
+    calls = []
+    monkeypatch.setattr(app, "validate", lambda c: calls.append(c) or settings.validate(c))
+    ctx = app.build_context(s, tmp_path)
+    sensor, robot = app.build_rig(s, ctx)
+    assert calls == []  # Settings are used as they are: nothing is checked twice
+    assert ctx.seed == 3 and ctx.task["name"] == "gear" and ctx.task == dataclasses.asdict(s.task)
+    assert ctx.calibration == s.calibration and isinstance(sensor, Sensor) and isinstance(robot, Robot)
+    with sensor, robot:
+        demo = app.obtain_demo(s.task, sensor, robot, ctx.calibration)
+    assert demo.task == "gear" and np.allclose(demo.keypoints_uv, gear["task"]["keypoints_uv"])
+    app.build_context(gear, tmp_path)
+    assert len(calls) == 1  # a plain config: checked once, on entry
+
+
+def test_build_pipeline_of_settings_is_the_pipeline_of_the_config(tmp_path):
+    from tkc.pipeline import build_pipeline
+
+    cfg = app.compose("config", ["task=block", "descriptor.stride=8", "++task.pipeline.min_ncc=0.3"])
+    s = app.settings_of(cfg)
+    a, b = build_pipeline(s), build_pipeline(cfg)
+    for p in (a, b):
+        assert (p.descriptor.name, p.correspondence.name, p.solver.name) == ("sift", "argmax", "ransac")
+        assert p.descriptor.stride == 8
+    assert a.settings == b.settings == s.pipeline and a.settings.min_ncc == 0.3  # the task's hint applied
+    assert a.confidence == b.confidence == s.confidence
+    assert vars(a.descriptor).keys() == vars(b.descriptor).keys()
+    with pytest.raises(ConfigError, match=r"^descriptor.stride must be in \[1, 64\], got 1000$"):
+        build_pipeline({**cfg, "descriptor": {**cfg["descriptor"], "stride": 1000}})

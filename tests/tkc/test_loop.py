@@ -130,3 +130,49 @@ def test_the_contact_alone_determines_the_pose_when_no_keypoint_is_usable(tmp_pa
     assert s["status"] == "converged" and s["final_error_mm"] < 0.3, s
     first = json.loads((tmp_path / "iterations.jsonl").read_text().splitlines()[0])
     assert not any(first["used"]) and first["kind"] == "full"
+
+
+@pytest.mark.slow  # closed loop (two one-iteration runs)
+def test_run_takes_settings_and_a_plain_config_is_checked_once(tmp_path, monkeypatch):
+    from tkc import app, settings
+
+    cfg = _cfg("gear", (1.0, -0.5, 0.0), "loop.max_iters=1")
+    calls = []
+    monkeypatch.setattr(app, "validate", lambda c: calls.append(c) or settings.validate(c))
+    a = loop.run(cfg, tmp_path / "dict", echo=lambda *_: None)
+    assert len(calls) == 1  # the plain config: checked once, on entry (loop and safety included)
+    s = settings.validate(cfg)
+    b = loop.run(s, tmp_path / "settings", echo=lambda *_: None)
+    assert len(calls) == 1  # the Settings are used as they are
+    drop = ("wall_s",)
+    assert {k: v for k, v in a.items() if k not in drop} == {k: v for k, v in b.items() if k not in drop}
+    assert a["iterations"] == 1 and json.loads((tmp_path / "settings" / "summary.json").read_text())["iterations"] == 1
+
+
+def test_a_config_refused_on_entry_still_writes_the_summary(tmp_path):
+    from tkc.errors import ConfigError
+
+    with pytest.raises(ConfigError, match=r"^loop.tau_mm must be > 0, got -1$"):
+        loop.run(compose(["task=gear", "loop.tau_mm=-1"]), tmp_path, echo=lambda *_: None)
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["status"] == "error" and s["error_type"] == "ConfigError" and "wall_s" in s
+    assert not (tmp_path / "iterations.jsonl").exists() and not (tmp_path / "demo").exists()
+
+
+def test_tkc_run_passes_the_settings_it_checked_to_the_loop(tmp_path, monkeypatch, capsys):
+    from tkc import settings
+    from tkc.cli import main
+
+    seen = []
+
+    def fake_run(cfg, out, extra=None, echo=print):
+        seen.append(cfg)
+        return {"status": "converged", "success": True, "iterations": 1}
+
+    monkeypatch.setattr(loop, "run", fake_run)
+    assert main(["run", "task=block", "seed=5", f"hydra.run.dir={tmp_path / 'out'}"]) == 0
+    (s,) = seen
+    assert isinstance(s, settings.Settings) and s.seed == 5 and s.task.name == "block"
+    out = capsys.readouterr().out.splitlines()
+    assert out[0].startswith("tkc run: task=block descriptor=sift ") and " seed=5 -> " in out[0]
+    assert out[-1] == "result: converged, success=True, iterations=1"

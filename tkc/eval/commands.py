@@ -24,18 +24,18 @@ def eval_task(cfg: Any) -> dict[str, Any]:
     from tkc.eval.dataset import read_dataset
     from tkc.eval.evaluate import evaluate
 
-    info, out, c = start_job(cfg)
+    info, out, settings = start_job(cfg)
     ch = info["choices"]
     label = f"{ch.get('descriptor')}/{ch.get('correspondence')}/{ch.get('solver')}"
     try:
-        if not c.get("dataset"):
+        if not settings.dataset:
             raise ConfigError("no dataset given; pass dataset=PATH (make one with 'tkc dataset OUT --task gear')")
-        ds = read_dataset(c["dataset"])
-        task_name = (c.get("task") or {}).get("name")
+        ds = read_dataset(settings.dataset)
+        task_name = settings.task.name
         if ds.task and task_name and ds.task != task_name:
             print(f"tkc eval: warning: the dataset's task is {ds.task!r} but task={task_name!r} is configured; its "
                   f"pipeline hints apply (pass task={ds.task} if that config exists)", file=sys.stderr)
-        s = evaluate(c, ds, out, extra=info)
+        s = evaluate(settings, ds, out, extra=info)
     except TkcError as e:
         atomic_write_text(out / "summary.json", json.dumps({"kind": "eval", "status": "error", "error": str(e),
                                                             "error_type": type(e).__name__, **info}, indent=2))
@@ -109,7 +109,7 @@ def _keypoint(s: str) -> list[float]:
 def match_main(argv: Sequence[str]) -> int:
     """``tkc match GOAL.png CURRENT.png --keypoints u,v u,v [OVERRIDES...]``."""
     from tkc.demo import Demonstration, read_image, write_image
-    from tkc.app import build_context, sensor_calibration
+    from tkc.app import build_context, settings_of
     from tkc.pipeline import build_pipeline
     from tkc.viz import heatmap_figure, match_figure
 
@@ -144,15 +144,15 @@ def match_main(argv: Sequence[str]) -> int:
         if getattr(a, g):
             overrides.append(f"{g}={getattr(a, g)}")
     # the keypoints given are the ones matched: no task-proposed extras unless asked for after this
-    cfg = compose("config", ["++task.pipeline.extra_keypoints=0", *overrides])
+    settings = settings_of(compose("config", ["++task.pipeline.extra_keypoints=0", *overrides]))  # checked once
     goal, cur = read_image(a.goal), read_image(a.current)
-    calib = sensor_calibration(cfg["sensor"])
+    calib = settings.calibration
     if tuple(calib.image_size) != goal.shape[:2]:
         from tkc.geometry import SensorCalibration
 
         calib = SensorCalibration.from_config({**calib.as_dict(), "image_size": list(goal.shape[:2])})
     demo = Demonstration(image=goal, keypoints_uv=np.asarray(keypoints), gripper_width_mm=0.0, calibration=calib)
-    pipe = build_pipeline(cfg, build_context(cfg, calibration=calib))
+    pipe = build_pipeline(settings, build_context(settings, calibration=calib))
     pipe.set_goal(demo)
     est = pipe.estimate(cur)
     write_image(out, match_figure(goal, cur, est.matches))

@@ -22,15 +22,16 @@ import torch
 
 from tkc import events as tkc_events
 from tkc import registry
-from tkc.app import build_context
+from tkc.app import build_context, settings_of
 from tkc.demo import check_keypoints, write_image
 from tkc.errors import ConfigError
 from tkc.eval.cache import MatchesCache, matches_key, write_predictions
 from tkc.fsutil import atomic_write_text, check_output_dir
 from tkc.eval.dataset import Dataset
-from tkc.eval.metrics import GROSS_MM, summarize, trial_errors, wrap_deg
+from tkc.eval.metrics import summarize, trial_errors, wrap_deg
 from tkc.interfaces import Correspondence, DescriptorModel
 from tkc.pipeline import Pipeline, build_pipeline
+from tkc.settings import Settings
 from tkc.types import DenseDescriptors, Matches, Pose2D
 
 #: metric columns of an eval row, in table order.
@@ -95,44 +96,44 @@ def compute_matches(pipeline: Pipeline, dataset: Dataset, goal_uv: np.ndarray, k
     return out
 
 
-def evaluate(cfg: Mapping[str, Any], dataset: Dataset, out_dir: str | Path, extra: Mapping[str, Any] | None = None,
-             echo: Callable[[str], Any] = print) -> dict[str, Any]:
-    """Evaluate the pipeline of ``cfg`` (descriptor, correspondence, solver, confidence, eval) on
-    ``dataset``; writes the job folder ``out_dir`` and returns the summary."""
+def evaluate(cfg: Settings | Mapping[str, Any], dataset: Dataset, out_dir: str | Path,
+             extra: Mapping[str, Any] | None = None, echo: Callable[[str], Any] = print) -> dict[str, Any]:
+    """Evaluate the pipeline of the checked settings (descriptor, correspondence, solver,
+    pipeline, confidence, eval) on ``dataset``; writes the job folder ``out_dir`` and returns the
+    summary. A plain config is checked on entry (:func:`tkc.app.settings_of`)."""
     t_start = time.perf_counter()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    ev = dict(cfg.get("eval") or {})
-    gross = float(ev.get("gross_mm", GROSS_MM))
-    n_fig = int(ev.get("figures", 4))
-    progress = ev.get("progress", "auto")
+    s = settings_of(cfg)
+    ev = s.eval
+    gross, n_fig, progress = ev.gross_mm, ev.figures, ev.progress
     if len(dataset) == 0:
         raise ConfigError(f"dataset {str(dataset.root)!r} has no trials; generate or record some first")
     demo = dataset.demo
-    if ev.get("keypoints_uv"):
-        demo.keypoints_uv = check_keypoints(list(ev["keypoints_uv"]), demo.image_size, "eval.keypoints_uv")
-    context = build_context(cfg, out, calibration=demo.calibration)
+    if ev.keypoints_uv:
+        demo.keypoints_uv = check_keypoints(list(ev.keypoints_uv), demo.image_size, "eval.keypoints_uv")
+    context = build_context(s, out, calibration=demo.calibration)
     registry.seed_everything(context.seed)
-    pipeline = build_pipeline(cfg, context)
+    pipeline = build_pipeline(s, context)
     pipeline.set_goal(demo)  # describes the goal once; checks K against the solver; may add keypoints
-    events = tkc_events.build_observers(cfg, context)  # viz: a timeline of trials (tkc.events)
+    events = tkc_events.build_observers(s, context)  # viz: a timeline of trials (tkc.events)
     events.emit(tkc_events.Demonstration(demo))
     kp = getattr(pipeline, "keypoints_uv", None)
     goal_uv = np.asarray(demo.keypoints_uv if kp is None else kp, dtype=np.float64)
     fig_idx = sample_indices(len(dataset), n_fig)
 
-    if ev.get("cache_dir"):
-        check_output_dir(ev["cache_dir"], "eval.cache_dir folder")  # before any trial is computed
-    cache = MatchesCache(ev.get("cache_dir"))
-    task_pipe = (cfg.get("task") or {}).get("pipeline") or {}
-    prep = {k: v for k, v in {**dict(cfg.get("pipeline") or {}), **dict(task_pipe)}.items()
-            if k in ("subtract_background", "background_gain")}  # what changes the described images
-    key = matches_key(dataset.fingerprint(), {**dict(cfg["descriptor"]), "_preprocess": prep}, cfg["correspondence"], goal_uv)
+    if ev.cache_dir:
+        check_output_dir(ev.cache_dir, "eval.cache_dir folder")  # before any trial is computed
+    cache = MatchesCache(ev.cache_dir)
+    prep = {"subtract_background": s.pipeline.subtract_background,  # what changes the described images
+            "background_gain": s.pipeline.background_gain}
+    key = matches_key(dataset.fingerprint(), {**s.plugin("descriptor").as_config(), "_preprocess": prep},
+                      s.plugin("correspondence").as_config(), goal_uv)
     arrays = cache.load(key)
     cache_state = "hit"
     if arrays is None or arrays["current_uv"].shape[:2] != (len(dataset), len(goal_uv)):
         cache_state = "miss" if cache.root else "off"
-        arrays = compute_matches(pipeline, dataset, goal_uv, fig_idx, int(ev.get("batch_size", 8)), progress)
+        arrays = compute_matches(pipeline, dataset, goal_uv, fig_idx, ev.batch_size, progress)
         try:
             cache.save(key, arrays)
         except OSError as e:  # the results are kept; only the next run recomputes them
@@ -191,7 +192,7 @@ def evaluate(cfg: Mapping[str, Any], dataset: Dataset, out_dir: str | Path, extr
             figures.append(rel)
     from tkc.viz import error_distribution_plot
 
-    label = "/".join(str(cfg[g].get("name", g)) for g in ("descriptor", "correspondence", "solver"))
+    label = "/".join(s.plugin(g).name for g in ("descriptor", "correspondence", "solver"))
     error_distribution_plot({label: err_mm}, out / "errors.png", title=f"{dataset.task}: eq. (1) per trial", threshold=gross)
 
     extra = dict(extra or {})

@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any, Callable, Mapping
 
 from tkc import registry
-from tkc.app import build_context, build_rig, obtain_demo
+from tkc.app import build_context, build_rig, obtain_demo, settings_of
 from tkc.errors import ConfigError
 from tkc.eval.dataset import DatasetWriter
 from tkc.eval.evaluate import progress_bar
@@ -72,10 +72,11 @@ def generate(cfg: Mapping[str, Any], out: str | Path, trials: int, range_mm: flo
     robot_cfg["initial_offset"] = {"x_mm": float(range_mm), "z_mm": float(range_mm), "theta_deg": float(theta_deg)}
     robot_cfg["fixed_offset"] = None
     cfg["robot"] = robot_cfg
-    context = build_context(cfg, out)
+    settings = settings_of(cfg)  # checked once
+    context = build_context(settings, out)
     calib = context.calibration
     registry.seed_everything(context.seed)
-    sensor, robot = build_rig(cfg, context)
+    sensor, robot = build_rig(settings, context)
     if robot.is_hardware or not isinstance(robot, (Demonstrable,)) or not isinstance(robot, GroundTruth):
         raise ConfigError(
             f"robot {robot.name!r} is not a simulator with ground truth; 'tkc dataset' generates in simulation "
@@ -83,10 +84,10 @@ def generate(cfg: Mapping[str, Any], out: str | Path, trials: int, range_mm: flo
         )
     extra = {"protocol": {"x_mm": [-range_mm, range_mm], "z_mm": [-range_mm, range_mm],
                           "theta_deg": [-theta_deg, theta_deg], "distribution": "uniform", "trials": int(trials),
-                          "seed": int(cfg.get("seed", 0))},
+                          "seed": settings.seed},
              "renderer": renderer_info(sensor, cfg["sensor"])}
     with sensor, robot:
-        demo = obtain_demo(cfg["task"], sensor, robot, calib)
+        demo = obtain_demo(settings.task, sensor, robot, calib)
         demo.source = "sim"
         with DatasetWriter(out, demo, source="sim", extra=extra, overwrite=overwrite) as w, \
                 progress_bar(trials, f"dataset {demo.task}", progress) as bar:
