@@ -216,7 +216,7 @@ def cost_metrics(n: int = 10) -> tuple[dict[str, float], list[np.ndarray]]:
         sensor, robot = SimSensor(ctx), SimRobot(ctx)
         robot.go_to_demonstration()
         img = sensor.capture()
-        ind = sensor.world.indentation_mm(sensor.supersample)
+        ind = sensor.world.indentation_mm(sensor.supersample, sensor.renderer.margin_px)
         rng = np.random.default_rng(0)
         m[f"cost.render_cpu_ms_{kind}"] = cpu_ms(lambda: sensor.renderer.render(ind, rng), n)
         m[f"cost.capture_cpu_ms_{kind}"] = cpu_ms(sensor.capture, n)

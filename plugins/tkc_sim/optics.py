@@ -197,7 +197,7 @@ class Renderer:
     """
 
     #: recorded with generated datasets; bump when the rendered images change.
-    version = "taxim-mini-2"
+    version = "taxim-mini-3"
 
     def __init__(self, image_size=(240, 320), mm_per_px=(0.0634, 0.0634), background: str = "taxim_mini",
                  flat_reference: bool = True, deform: bool = True, contact_gain: float = 1.0,
@@ -247,22 +247,33 @@ class Renderer:
         coef = (self.poly if table is None else table)[idx]  # [HW, 3, 6]
         return torch.einsum("nck,nk->nc", coef, self.features).reshape(self.h, self.w, 3)
 
+    @property
+    def margin_px(self) -> int:
+        """Pixels of indentation :meth:`gel_surface` wants beyond each image border: the gel's
+        spread near a border depends on the object outside the view (without them the deformation
+        blurs reflect the view's own contact at the border, which distorts edges near it by an
+        amount anchored to the image, not to the object)."""
+        if not self.deform:
+            return 0
+        widest = max((*self.calib.pyramid_sigma_mm, self.calib.final_sigma_mm)) / min(self.su, self.sv)
+        return int(math.ceil(2.5 * widest))
+
     def gel_surface(self, indent_mm: torch.Tensor) -> torch.Tensor:
-        """Deformed gel ``[H, W]`` (mm towards the camera, >= 0) for an indentation ``[H, W]`` (mm)."""
-        if indent_mm.shape != (self.h, self.w):
+        """Deformed gel ``[H, W]`` (mm towards the camera, >= 0) for an indentation ``[H + 2m, W + 2m]``
+        (mm): the image's pixels plus ``m >= 0`` pixels beyond each border (see :attr:`margin_px`)."""
+        m = (indent_mm.shape[0] - self.h) // 2 if indent_mm.ndim == 2 else -1
+        if m < 0 or indent_mm.shape != (self.h + 2 * m, self.w + 2 * m):
             raise ConfigError(f"sim optics: indentation of shape {tuple(indent_mm.shape)} for a {self.h}x{self.w} sensor")
         d = indent_mm.float().clamp(min=0.0)
-        if not self.deform:
-            return d
         depth = float(d.max())
-        if depth <= 0:
-            return d
+        if not self.deform or depth <= 0:
+            return d[m:m + self.h, m:m + self.w]
         mask = d > self.calib.contact_scale * depth
         out = d
         for s in self.calib.pyramid_sigma_mm:
             out = torch.where(mask, d, self._smooth(out, s / self.su, s / self.sv))
         s = self.calib.final_sigma_mm
-        return blur(out, (s / self.su, s / self.sv))
+        return blur(out, (s / self.su, s / self.sv))[m:m + self.h, m:m + self.w]
 
     @staticmethod
     def _smooth(x: torch.Tensor, su: float, sv: float) -> torch.Tensor:
@@ -276,7 +287,8 @@ class Renderer:
         return F.interpolate(small, size=(h, w), mode="bilinear", align_corners=False)[0, 0]
 
     def contact_diff(self, indent_mm: torch.Tensor) -> torch.Tensor:
-        """Colour change ``[H, W, 3]`` float (levels) caused by the contact."""
+        """Colour change ``[H, W, 3]`` float (levels) caused by the contact (``indent_mm`` as in
+        :meth:`gel_surface`)."""
         return self._lookup(self.bins(indent_mm)) * self.contact_gain
 
     def bins(self, indent_mm: torch.Tensor) -> torch.Tensor:

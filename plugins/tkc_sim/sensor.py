@@ -60,6 +60,6 @@ class SimSensor(Sensor):
             if self.world.grasp_count != self._capture_of:
                 self.renderer.new_capture(self.rng)
                 self._capture_of = self.world.grasp_count
-            return self.renderer.render(self.world.indentation_mm(self.supersample), self.rng)
+            return self.renderer.render(self.world.indentation_mm(self.supersample, self.renderer.margin_px), self.rng)
         finally:
             torch.set_num_threads(saved)

@@ -68,13 +68,16 @@ class SimWorld:
         self.last_slip = Pose2D()
         self._grids: dict[str, torch.Tensor] = {}
 
-    def _pix_mm(self) -> torch.Tensor:
-        """Gripper-plane mm ``[H*W, 2]`` of the pixel centres."""
-        if "grid" not in self._grids:
+    def _pix_mm(self, margin: int = 0) -> torch.Tensor:
+        """Gripper-plane mm ``[(H + 2m) * (W + 2m), 2]`` of the pixel centres, ``m = margin`` pixels
+        beyond each image border."""
+        key = f"grid{margin}"
+        if key not in self._grids:
             h, w = self.calibration.image_size
-            vv, uu = np.meshgrid(np.arange(h, dtype=np.float64), np.arange(w, dtype=np.float64), indexing="ij")
-            self._grids["grid"] = torch.from_numpy(self.calibration.px_to_mm(np.stack([uu.ravel(), vv.ravel()], 1))).float()
-        return self._grids["grid"]
+            vv, uu = np.meshgrid(np.arange(-margin, h + margin, dtype=np.float64),
+                                 np.arange(-margin, w + margin, dtype=np.float64), indexing="ij")
+            self._grids[key] = torch.from_numpy(self.calibration.px_to_mm(np.stack([uu.ravel(), vv.ravel()], 1))).float()
+        return self._grids[key]
 
     def _sub_mm(self, s: int) -> torch.Tensor:
         """mm offsets ``[s*s, 2]`` of an s x s grid of sub-pixel centres around a pixel centre."""
@@ -94,16 +97,18 @@ class SimWorld:
         qz = p[:, 0] * m[1, 0] + p[:, 1] * m[1, 1] + m[1, 2]
         return self.obj.height_mm(qx, qz)
 
-    def indentation_mm(self, supersample: int = 1) -> torch.Tensor:
-        """Gel indentation ``[H, W]`` (mm) at each image pixel for the current grasp (0 if released).
+    def indentation_mm(self, supersample: int = 1, margin: int = 0) -> torch.Tensor:
+        """Gel indentation ``[H + 2m, W + 2m]`` (mm) at each image pixel and ``m = margin`` pixels
+        beyond each border, for the current grasp (0 if released).
 
         With ``supersample`` s > 1, pixels whose 3x3 neighbourhood is not uniform (edges, slopes)
         are averaged over s x s sub-pixel samples: anti-aliased edges at a fraction of the cost.
         """
         h, w = self.calibration.image_size
+        h, w = h + 2 * margin, w + 2 * margin
         if not self.grasped:
             return torch.zeros(h, w)
-        p = self._pix_mm()
+        p = self._pix_mm(margin)
         ind = torch.clamp(self._height(p) + self.press_depth_mm, min=0.0)
         s = int(supersample)
         if s > 1:

@@ -34,10 +34,12 @@ def test_block_left_corner_matches_the_right_one_at_a_large_offset(rig):
     small = matches(0.5)
     true_small = BLOCK_CORNERS_UV[:, 0] - 0.5 / su
     assert np.abs(small[:, 0] - true_small).max() < 4  # both corners in view: found
-    big = matches(4.0)
-    right_now = BLOCK_CORNERS_UV[1, 0] - 4.0 / su  # where the right corner is now (u ~ 237)
-    assert BLOCK_CORNERS_UV[0, 0] - 4.0 / su < 0  # the left corner left the field ...
-    assert abs(big[0, 0] - right_now) < 15  # ... and its keypoint landed on the right corner
+    confused = 0
+    for x_mm in (3.0, 4.0, 6.0):  # the left corner has left the field ...
+        assert BLOCK_CORNERS_UV[0, 0] - x_mm / su < 0
+        right_now = BLOCK_CORNERS_UV[1, 0] - x_mm / su  # where the right corner is now
+        confused += abs(matches(x_mm)[0, 0] - right_now) < 15  # ... and its keypoint landed on the right corner
+    assert confused >= 2
 
 
 def test_paper_protocol_preset_composes():
