@@ -33,6 +33,8 @@ def iteration_line(e: ev.Iteration) -> str:
     why = getattr(e.estimate, "reason", "")
     if e.step == "partial" and why:  # says why: part of the contact out of view, or too few pairs
         return line + f" -> partial step ({why})"
+    if e.step == "ambiguous" and getattr(getattr(e.estimate, "contact", None), "cautious_pose", None) is not None:
+        return line + " -> damped step toward the least-motion explanation (ambiguous between separate poses)"
     return line + " -> " + SHIFTS.get(e.step, "release, shift, re-grasp")
 
 

@@ -81,6 +81,10 @@ class ContactResult:
             visible part matches: a damped step may bring more of it into view (never a convergence).
         partial_pose: that step's motion (goal -> current, as ``best.pose``): ``PARTIAL_GAIN`` times
             the least-motion pose among the best and the rivals that explain the view nearly as well.
+        cautious_pose: when ambiguous between separate poses only (one period of a repeating or
+            nearly repeating structure; no direction is unconstrained), the same damped step toward
+            the least-motion explanation: it changes the view, which may tell them apart. Never a
+            convergence.
     """
 
     best: Hypothesis | None
@@ -95,6 +99,7 @@ class ContactResult:
     translation_free: bool = False
     partial_view: bool = False
     partial_pose: Pose2D | None = None
+    cautious_pose: Pose2D | None = None
     ncc_floor: float = 0.0
     dismissed: int = 0
 
@@ -106,6 +111,7 @@ class ContactResult:
             "unconstrained_dir": None if self.unconstrained_dir is None else [round(v, 3) for v in self.unconstrained_dir],
             "std_mm": None if self.std_mm is None else [round(v, 4) for v in self.std_mm],
             "partial_view": self.partial_view, "ncc_floor": round(self.ncc_floor, 3),
+            "cautious_step": None if self.cautious_pose is None else {k: round(v, 4) for k, v in self.cautious_pose.as_dict().items()},
             "dismissed_by_previous_grasp": self.dismissed, "reason": self.reason,
         }
 
@@ -271,8 +277,20 @@ class ContactEstimator:
                         f"{100 * PARTIAL_VIEW_COVERAGE:.0f}%)")
             self._partial_view(res, close, why)
             return res
+        if res.ambiguous and all(r.source != "probe" for r in close):  # separate explanations only
+            res.cautious_pose, n = self._least_motion(best, close)
+            res.reason += f"; a damped step toward the least-motion of {n} explanations may tell them apart"
         self._local_degeneracy(res)
         return res
+
+    def _least_motion(self, best: Hypothesis, close: list[Hypothesis]) -> tuple[Pose2D, int]:
+        """``PARTIAL_GAIN`` times the least-motion pose among the best and its ``close`` rivals that
+        verify on their own overlap (the most cautious of the explanations), and how many there are.
+        A probe's flatness (an edge leaving the view, straight ridges) says nothing about where
+        along it the object is: probes are not explanations."""
+        explanations = [best.pose] + [r.pose for r in close if r.source != "probe" and r.ncc >= self.ncc_floor]
+        p, k = min(explanations, key=lambda q: q.norm_mm), PARTIAL_GAIN
+        return Pose2D(k * p.x_mm, k * p.z_mm, k * p.theta_deg), len(explanations)
 
     def _candidates(self, cur: dict[int, np.ndarray], proposals: Sequence[Pose2D]) -> list[Hypothesis]:
         """Stage 1: the separated optima of the global search and the proposals, each refined on
@@ -326,15 +344,12 @@ class ContactEstimator:
         best = res.best
         assert best is not None
         res.ambiguous, res.unconstrained_dir, res.translation_free = False, None, False
-        # the discrete explanations that verify on their own overlap (the shared-pixel comparison
-        # ignores contact one of them predicts where the view shows none); a probe's flatness (an
-        # edge leaving the view) says nothing about where along it the object is
-        explanations = [best.pose] + [r.pose for r in close if r.source != "probe" and r.ncc >= self.ncc_floor]
-        p, k = min(explanations, key=lambda q: q.norm_mm), PARTIAL_GAIN
+        # the shared-pixel comparison ignores contact one explanation predicts where the view
+        # shows none: only those that verify on their own overlap count
         res.partial_view = True
-        res.partial_pose = Pose2D(k * p.x_mm, k * p.z_mm, k * p.theta_deg)
+        res.partial_pose, n = self._least_motion(best, close)
         res.reason = (f"{why}: a damped step toward the "
-                      f"{'least-motion of ' + str(len(explanations)) + ' explanations' if len(explanations) > 1 else 'estimate'} "
+                      f"{'least-motion of ' + str(n) + ' explanations' if n > 1 else 'estimate'} "
                       f"brings more of it into view")
 
     def _polish(self, cur: dict[int, np.ndarray], best: Hypothesis) -> tuple[Hypothesis, bool]:

@@ -237,7 +237,8 @@ class Pipeline:
             pose = res.best.pose if res.best is not None else Pose2D()
             return Estimate.of(pose, "refused", reason=reason, residual_mm=rms, contact=res, **common)
         if res.ambiguous:
-            return Estimate.of(_constrained(res), "ambiguous", reason=res.reason, residual_mm=rms, contact=res, **common)
+            step = res.cautious_pose if res.cautious_pose is not None else _constrained(res)
+            return Estimate.of(step, "ambiguous", reason=res.reason, residual_mm=rms, contact=res, **common)
         return Estimate.of(res.best.pose, "full", residual_mm=rms, contact=res, **common)
 
     def moved(self, command: Pose2D) -> None:

@@ -66,6 +66,11 @@ def test_a_regular_pad_array_one_period_off_is_ambiguous():
         assert r.verified and r.ambiguous
         assert "does not constrain" in r.reason
         assert r.runner_up is not None
+        # separate explanations: a damped step toward the least-motion one (never a convergence)
+        explanations = [r.best.pose] + [h.pose for h in r.candidates[1:] if ce._distinct(h, r.best)]
+        least = min(p.norm_mm for p in explanations)
+        assert r.cautious_pose is not None and r.cautious_pose.norm_mm <= 0.5 * least + 1e-9
+        assert r.cautious_pose.norm_mm <= 0.5 * r.best.pose.norm_mm + 1e-9
 
 
 def test_straight_ridges_leave_the_along_ridge_direction_unconstrained():
@@ -73,6 +78,7 @@ def test_straight_ridges_leave_the_along_ridge_direction_unconstrained():
     r = _estimator(demo).estimate(shots[0][0])
     assert r.ambiguous and "does not constrain" in r.reason
     assert r.unconstrained_dir is not None
+    assert r.cautious_pose is None  # anywhere along the ridges: only the constrained directions move
 
 
 def test_no_contact_is_refused_with_a_reason():
