@@ -34,6 +34,21 @@ def test_flat_gel_renders_as_background_and_contact_changes_colour():
     left, right = diff[100:140, 96:104].mean((0, 1)), diff[100:140, 216:224].mean((0, 1))
     assert (left - right).abs().max() > 20
 
+def test_the_gel_near_the_border_deforms_with_the_object_beyond_the_view_not_a_reflection():
+    r = Renderer()
+    m, big = r.margin_px, 120
+    assert m >= 2.5 * 0.9 / 0.0634  # 2.5 x the widest deformation blur (0.9 mm)
+    world = torch.zeros(240 + 2 * big, 320 + 2 * big)
+    world[:, : big + 15] = 0.5  # a pressed face whose edge lies 15 px inside the view's left border
+    reference = r.gel_surface(world)  # as if the gel and the object went on for 120 px
+    with_margin = r.gel_surface(world[big - m: big + 240 + m, big - m: big + 320 + m])
+    reflected = r.gel_surface(world[big: big + 240, big: big + 320])  # the view alone (taxim-mini-2)
+    err, old = (with_margin - reference).abs().max(), (reflected - reference).abs().max()
+    assert err < 0.01 * 0.5 and old > 5 * err
+    with pytest.raises(ConfigError, match="indentation of shape"):
+        r.gel_surface(torch.zeros(240 + 2, 320 + 4))
+
+
 def test_output_contract_and_noise_statistics():
     r = Renderer(noise_std=0.9, pattern_std=1.2, offset_std=1.2)
     rng = np.random.default_rng(0)
