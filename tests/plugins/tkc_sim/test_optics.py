@@ -44,7 +44,7 @@ def test_the_gel_near_the_border_deforms_with_the_object_beyond_the_view_not_a_r
     with_margin = r.gel_surface(world[big - m: big + 240 + m, big - m: big + 320 + m])
     reflected = r.gel_surface(world[big: big + 240, big: big + 320])  # the view alone (taxim-mini-2)
     err, old = (with_margin - reference).abs().max(), (reflected - reference).abs().max()
-    assert err < 0.01 * 0.5 and old > 5 * err
+    assert err < 1e-4 and old > 1e-3  # mm: the reflection moves the edge region by ~2 um, the margin not at all
     with pytest.raises(ConfigError, match="indentation of shape"):
         r.gel_surface(torch.zeros(240 + 2, 320 + 4))
 
