@@ -9,19 +9,12 @@
 # SLURM ('tkc[slurm]'): hydra/launcher=submitit_slurm hydra.launcher.partition=...
 defaults:
   - config
+  - /tkc_defaults/eval@eval   # every key at its default: the dataclass tkc.settings.EvalConfig documents each
   - _self_
 
 # A dataset folder (see docs/evaluation.md); by default one per task, made with
 #   tkc dataset datasets/gear --task gear --trials 200
 dataset: datasets/${task.name}
-
-eval:
-  gross_mm: 2.0        # an error above this (mm) is a gross failure
-  figures: 4           # trials drawn as match + heatmap pictures into <job>/figures/
-  cache_dir: .tkc-cache  # matches cache shared by jobs (null = off); keyed by dataset+descriptor+correspondence
-  batch_size: 8        # images per descriptor call
-  progress: auto       # tqdm bar: auto (only on a terminal) | true | false
-  keypoints_uv: null   # override the demonstration's keypoints [[u, v], ...]
 
 hydra:
   job:

@@ -1,9 +1,7 @@
-# The paper's f^C: cosine similarity to every current cell, argmax.
+# The paper's f^C: cosine similarity to every current cell, argmax (+ the mutual cycle check).
+# Options and defaults: `tkc plugins` (from the constructor of tkc_classic.argmax.ArgmaxCorrespondence; its docstring documents each).
+defaults:
+  - /tkc_defaults/correspondence/argmax@_here_   # every option with its Python default
+  - _self_
+
 name: argmax
-subpixel: false
-keep_heatmaps: true
-mutual: true       # cycle check: reject matches whose back-match misses the goal keypoint
-mutual_px: 12.0
-refine: none       # "ncc": sub-pixel refinement by local normalised cross-correlation
-refine_patch_px: 41
-refine_radius_px: 8

@@ -1,21 +1,11 @@
 # GelSight Mini through OpenCV/V4L2 (plugin tkc_gelsight). Found by name; set serial to choose
 # among several sensors, or device (/dev/videoN, a /dev/v4l/by-id link, an index) to skip discovery.
+# sensor.calibration (mm_per_px, center_px, axes, image_size) defaults to tkc.geometry.SensorCalibration:
+# the vendor figures for 240x320.
+# Measure your setup's with `tkc calibrate sensor=gelsight_mini robot=franka`.
+# Options and defaults: `tkc plugins` (from the constructor of tkc_gelsight.sensor.GelSightMini; its docstring documents each).
+defaults:
+  - /tkc_defaults/sensor/gelsight_mini@_here_   # every option with its Python default
+  - _self_
+
 name: gelsight_mini
-device: null
-serial: null
-width: 3280          # the Mini's only stream mode: 3280x2464 MJPG
-height: 2464
-fourcc: MJPG
-crop: 0.15           # vendor crop of each border
-output_size: [240, 320]
-warmup_frames: 15    # first frames after opening are dark
-frame_timeout_s: 2.0 # no new frame this long = frozen/unplugged -> reconnect once, then fail
-open_timeout_s: 8.0
-fresh_frames: 1      # capture() waits for a frame newer than the call
-reconnect: true
-# Per-setup values: measure them with `tkc calibrate sensor=gelsight_mini robot=franka`.
-calibration:
-  mm_per_px: [0.0634, 0.0634]   # vendor FAQ value at 240x320
-  center_px: [159.5, 119.5]
-  axes: [[1.0, 0.0], [0.0, -1.0]]
-  image_size: [240, 320]

@@ -1,11 +1,9 @@
-# Replays a folder of images (name order) or a video file as the sensor: sensor.source=PATH.
+# Replays a folder of images (name order) or a video file as the sensor: sensor.source=PATH (required).
+# sensor.calibration (mm_per_px, center_px, axes, image_size) defaults to tkc.geometry.SensorCalibration:
+# the vendor figures for 240x320.
+# Options and defaults: `tkc plugins` (from the constructor of tkc_gelsight.replay.ReplaySensor; its docstring documents each).
+defaults:
+  - /tkc_defaults/sensor/replay@_here_   # every option with its Python default
+  - _self_
+
 name: replay
-source: ???
-loop: true
-crop: null           # null: the vendor 0.15 for raw camera frames, none for frames already 240x320
-output_size: [240, 320]
-calibration:
-  mm_per_px: [0.0634, 0.0634]
-  center_px: [159.5, 119.5]
-  axes: [[1.0, 0.0], [0.0, -1.0]]
-  image_size: [240, 320]

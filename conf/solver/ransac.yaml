@@ -1,6 +1,7 @@
 # Robust rigid fit over K >= 2 pairs (2-point hypotheses, inliers, refit).
+# Options and defaults: `tkc plugins` (from the constructor of tkc_classic.solvers.RansacSolver; its docstring documents each).
+defaults:
+  - /tkc_defaults/solver/ransac@_here_   # every option with its Python default
+  - _self_
+
 name: ransac
-inlier_mm: 0.4
-min_inliers: 2
-weighted: true
-max_rotation_deg: 10   # prior: a grasp turns the object by at most this; wider hypotheses are discarded (null = none)
