@@ -178,3 +178,47 @@ def test_matches_cache_key_follows_the_plugins_version_and_code(tmp_path, monkey
     assert key("b", "0.1.0", "class D:\n    pass\n") == base  # same dist, version and code: same key
     assert key("c", "0.2.0", "class D:\n    pass\n") != base  # a new version
     assert key("d", "0.1.0", "class D:\n    x = 1\n") != base  # edited code, same version
+
+
+SHORT = '''
+class D:
+    """A third-party descriptor with plain type hints and its own ``name`` option."""
+    def __init__(self, cell_px: int = 8, gain: float = 1.0, rows: tuple = (1, 2), name: str = "mine"):
+        pass
+
+
+class S:
+    def __init__(self, k: int = 3, source: str = "???"):
+        pass
+'''
+
+
+def test_a_third_party_yaml_may_list_its_generated_defaults_node(tmp_path, tkc_cli):
+    """Defaults come from the constructor: a plugin's YAML may be just ``name:`` and the generated
+    ``/tkc_defaults/<kind>/<name>@_here_`` node (plus what it overrides); a plugin without a YAML
+    composes with every option at its default; a broken plugin whose YAML lists its node still
+    composes, and selecting it gives the plugin's own sentence."""
+    site = tmp_path / "site"
+    head = "defaults:\n  - /tkc_defaults/descriptor/{n}@_here_\n  - _self_\nname: {n}\n"
+    fake_dist(site, "short-yaml", {"tkc.descriptor": {"short": "short_yaml.d:D", "broken_short": "short_yaml.broken:B"},
+                                   "tkc.solver": {"bare": "short_yaml.d:S"},
+                                   "tkc.conf": {"short_yaml": "short_yaml.conf"}},
+              {"short_yaml/__init__.py": "", "short_yaml/d.py": SHORT,
+               "short_yaml/broken.py": "raise ImportError('libGL.so.1: cannot open shared object file')\n",
+               "short_yaml/conf/__init__.py": "",
+               "short_yaml/conf/descriptor/short.yaml": head.format(n="short") + "gain: 2.0\n",
+               "short_yaml/conf/descriptor/broken_short.yaml": head.format(n="broken_short")})
+    env = {"PYTHONPATH": str(site)}
+    r = tkc_cli(["run", "descriptor=short", "solver=bare", "--cfg", "job"], cwd=tmp_path, env=env)
+    assert r.returncode == 0 and "Traceback" not in r.stderr, r.stderr
+    import yaml
+
+    cfg = yaml.safe_load(r.stdout)
+    assert cfg["descriptor"] == {"name": "short", "cell_px": 8, "gain": 2.0, "rows": [1, 2], "name_": "mine"}
+    assert cfg["solver"] == {"name": "bare", "k": 3, "source": "???"}
+    b = tkc_cli(["run", "descriptor=broken_short", f"hydra.run.dir={tmp_path / 'out'}"], cwd=tmp_path, env=env)
+    err = [l for l in b.stderr.splitlines() if l.startswith("tkc: error: ")]
+    assert b.returncode == 2 and len(err) == 1 and "Traceback" not in b.stderr, b.stderr
+    assert "descriptor plugin 'broken_short'" in err[0] and "failed to import" in err[0] and "libGL" in err[0], err
+    s = tkc_cli(["run", "solver=bare", f"hydra.run.dir={tmp_path / 'out2'}"], cwd=tmp_path, env=env)
+    assert "tkc: error: solver.source is required by solver 'bare'; set solver.source=..." in s.stderr, s.stderr

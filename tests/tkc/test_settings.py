@@ -3,6 +3,7 @@ default per option."""
 from __future__ import annotations
 
 import dataclasses
+import inspect
 from importlib import resources
 from typing import Annotated
 
@@ -118,36 +119,94 @@ def _plain(v):
     return float(v) if isinstance(v, int) and not isinstance(v, bool) else v
 
 
-@pytest.mark.parametrize("kind", registry.KINDS)
-def test_every_builtin_option_yaml_states_its_constructors_defaults(kind):
-    """One default per option: a YAML may restate a default (to document it), never change it."""
-    for f in (resources.files("tkc.conf") / kind).iterdir():
-        if not f.name.endswith(".yaml"):
-            continue
-        node = yaml.safe_load(f.read_text())
-        name = node.pop("name")
-        node.pop("calibration", None)
-        opts = plugin_options(registry.load(kind, name))
-        for key, value in node.items():
-            default = opts[key]["default"]
-            if value == "???":  # a required option
-                continue
-            assert _plain(value) == _plain(default), f"{kind}/{f.name}: {key}: YAML {value!r} != constructor {default!r}"
+def _python_defaults(group: str, name: str) -> dict:
+    """What a built-in YAML ``<group>/<name>.yaml`` must not restate: the plugin's constructor
+    defaults (a sensor's calibration: SensorCalibration's), or the observer's (viz)."""
+    from tkc import events
+
+    if group == "viz":
+        return {k: o["default"] for k, o in plugin_options(events.available()[name].load()).items()}
+    out = {k: o["default"] for k, o in plugin_options(registry.load(group, name)).items()}
+    if group == "sensor":
+        out["calibration"] = SensorCalibration()
+    return out
 
 
-def test_the_core_yaml_states_the_schemas_defaults():
+def _builtin_option_yamls() -> list[tuple[str, str]]:
+    return sorted((g, f.name[: -len(".yaml")]) for g in (*registry.KINDS, "viz")
+                  for f in (resources.files("tkc.conf") / g).iterdir() if f.name.endswith(".yaml"))
+
+
+def test_no_builtin_yaml_restates_a_python_default():
+    """Defaults live in Python only (constructor or dataclass): a built-in YAML selects and
+    overrides; a key whose value equals the Python default fails, naming the file and the key."""
     import importlib
 
     for m in settings.SCHEMA_MODULES:
         importlib.import_module(m)
-    stated = {**_yaml("config.yaml"), **_yaml("eval.yaml")}
+    restated = []
+    for group, name in _builtin_option_yamls():
+        node = _yaml(f"{group}/{name}.yaml") or {}
+        if group == "viz" and not node.get("observers"):
+            continue  # viz=none: a selection, no observer options
+        defaults = _python_defaults(group, node["observers"][0] if group == "viz" else name)
+        for key, value in node.items():
+            if key in ("defaults", "name", "observers"):
+                continue
+            if key in defaults and value != "???" and _plain(value) == _plain(defaults[key]):
+                restated.append(f"conf/{group}/{name}.yaml: {key}")
+    for f in ("config.yaml", "eval.yaml"):
+        for node, values in _yaml(f).items():
+            schema = settings.NODE_SCHEMAS.get(node)
+            if schema is None or node == "task" or not isinstance(values, dict):
+                continue
+            fields = {fl.name: getattr(schema(), fl.name) for fl in dataclasses.fields(schema)}
+            restated += [f"conf/{f}: {node}.{k}" for k, v in values.items()
+                         if k in fields and _plain(v) == _plain(fields[k])]
+    assert restated == [], "these YAML keys restate their Python default (drop them): " + "; ".join(restated)
+
+
+def test_every_builtin_option_yaml_lists_its_generated_defaults_node():
+    for group, name in _builtin_option_yamls():
+        node = _yaml(f"{group}/{name}.yaml") or {}
+        if group == "viz" and not node.get("observers"):
+            continue
+        target = node["observers"][0] if group == "viz" else name
+        assert f"/tkc_defaults/{group}/{target}@_here_" in node.get("defaults", []), f"conf/{group}/{name}.yaml"
+
+
+@pytest.mark.parametrize("group, name", [o for o in _builtin_option_yamls() if o != ("viz", "none")])
+def test_the_composed_config_holds_every_constructor_option_with_its_default(group, name):
+    """``tkc run --cfg job`` and the run folder's config.yaml still show every option: the
+    generated node holds each constructor option (its own ``name`` as ``name_``; required ones as
+    ``???``) at its default, unless the YAML overrides it deliberately."""
+    from tkc_testing import compose
+
+    node = compose([f"{group}={name}"])[group]
+    stated = _yaml(f"{group}/{name}.yaml") or {}
+    defaults = _python_defaults(group, stated["observers"][0] if group == "viz" else name)
+    assert set(defaults) <= set(node), f"{group}={name}: missing {sorted(set(defaults) - set(node))}"
+    for key, default in defaults.items():
+        want = stated[key] if key in stated else ("???" if default is inspect.Parameter.empty else default)
+        assert _plain(node[key]) == _plain(want), f"{group}={name}: {key} = {node[key]!r}, Python default {default!r}"
+    if group in registry.KINDS:
+        assert node["name"] == name
+
+
+def test_the_composed_config_holds_every_core_field_with_its_dataclass_default():
+    from tkc_testing import compose
+
+    from tkc.app import compose as app_compose
+
+    run, ev = compose([]), app_compose("eval", [])
     nodes = [n for n in settings.NODE_SCHEMAS if n != "task"]
-    assert {"loop", "safety", "eval"} <= set(nodes)
+    assert {"loop", "safety", "pipeline", "confidence", "eval"} <= set(nodes)
     for node in nodes:
-        schema = settings.NODE_SCHEMAS[node]
-        assert _plain(stated[node]) == _plain(schema()), f"{node}: the YAML and {schema.__name__} disagree"
+        cfg = ev if node == "eval" else run
+        assert _plain(cfg[node]) == _plain(settings.NODE_SCHEMAS[node]()), node
+        assert node == "eval" or _plain(ev[node]) == _plain(run[node]), f"eval's {node} differs from run's"
     for sensor in ("sim", "replay", "gelsight_mini"):
-        calib = _yaml(f"sensor/{sensor}.yaml")["calibration"]
+        calib = compose([f"sensor={sensor}"])["sensor"]["calibration"]
         assert _plain(SensorCalibration.from_config(calib)) == _plain(SensorCalibration()), sensor
 
 
