@@ -5,6 +5,8 @@
 #   tkc run -m +experiment=paper_protocol task=gear 'seed=range(100,150)'   # 50 trials, seeds 100..149
 #   tkc run +experiment=paper_protocol task=block seed=3              # one trial
 # The same offsets for an offline dataset: tkc dataset datasets/block --task block --trials 200 --range-mm 5
+# Every robot value of the protocol is stated, also where it equals the sim robot's current default
+# (tkc_sim.robot.SimRobot): the protocol stays the same if a default changes.
 robot:
   initial_offset: {x_mm: 5.0, z_mm: 5.0, theta_deg: 0.0}   # uniform half-ranges
   fixed_offset: null
