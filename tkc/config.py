@@ -3,8 +3,8 @@
 A third-party package contributes options in one of two ways, both without touching tkc:
   * a ``tkc.conf`` entry point naming a package whose folders are config groups
     (``descriptor/NAME.yaml`` ...): every YAML there becomes an option;
-  * nothing at all: a registered plugin without a YAML gets the option ``{name: NAME}``
-    (its constructor defaults).
+  * nothing at all: a registered plugin without a YAML gets as its option the node generated
+    from its constructor (``name: NAME`` and every option at its default; see below).
 
 A broken contribution never takes the others down: a conf package that fails to import (a
 missing dependency, OpenCV's missing libGL ...), a YAML that does not parse, a YAML whose
@@ -45,6 +45,7 @@ the node (the constructor still applies it).
 """
 from __future__ import annotations
 
+import copy
 import dataclasses
 import inspect
 import re
@@ -187,7 +188,7 @@ def defaults_schema(values: Mapping[str, Any], cls_name: str) -> type:
     fields = []
     for k, v in values.items():
         if isinstance(v, (list, dict)):
-            f = dataclasses.field(default_factory=lambda v=v: __import__("copy").deepcopy(v))
+            f = dataclasses.field(default_factory=lambda v=v: copy.deepcopy(v))
         else:
             f = dataclasses.field(default=v)
         fields.append((k, Any, f))

@@ -2,8 +2,9 @@
 from each plugin's constructor signature.
 
 Defaults live in one place: the dataclass below (core nodes) or the plugin's constructor (plugin
-options); the YAML files in ``conf/`` select and override them (``tests/tkc/test_settings.py``
-checks that every value a YAML file states equals the default it restates). Types and ranges are
+options). :mod:`tkc.config` generates from them the ConfigStore nodes ``tkc_defaults/...`` that the
+YAML files in ``conf/`` list in their defaults lists; the YAML files only select and override
+(``tests/tkc/test_settings.py`` fails on a YAML key that restates its Python default). Types and ranges are
 checked when a job's config is composed (:func:`validate`, called by ``tkc.cli.start_job``), with
 one sentence naming the key and the allowed range::
 
