@@ -163,6 +163,8 @@ class ContactEstimator:
         partial_views: False turns partial views off (an ablation: refused or ambiguous instead).
         chance_margin: the correlation floor is at least the goal's chance level
             (:meth:`chance_ncc`, measured once in :meth:`set_goal`) plus this; >= 1 skips it.
+        cautious_steps: False never sets ``cautious_pose`` (an ablation: an ambiguity between
+            separate poses steps along the constrained directions only, as along a continuum).
     """
 
     def __init__(self, calibration: SensorCalibration, max_rotation_deg: float = 10.0, theta_step_deg: float = 2.0,
@@ -170,7 +172,7 @@ class ContactEstimator:
                  ambiguity_margin: float = 0.05, min_ncc: float = 0.4, min_coverage: float = 0.15,
                  precision_mm: float = 0.08, refine_scale: int = 2, refine: bool = True,
                  min_partial_coverage: float = 0.05, chance_margin: float = 0.1,
-                 partial_views: bool = True, polish: bool = True) -> None:
+                 partial_views: bool = True, polish: bool = True, cautious_steps: bool = True) -> None:
         self.calibration = calibration
         self.max_rotation_deg, self.theta_step_deg = float(max_rotation_deg), float(theta_step_deg)
         self.max_shift_mm, self.coarse_scale = float(max_shift_mm), int(coarse_scale)
@@ -179,6 +181,7 @@ class ContactEstimator:
         self.precision_mm, self.refine_scale, self.refine = float(precision_mm), int(refine_scale), bool(refine)
         self.min_partial_coverage, self.chance_margin = float(min_partial_coverage), float(chance_margin)
         self.chance, self.partial_views, self.polish = -1.0, bool(partial_views), bool(polish)
+        self.cautious_steps = bool(cautious_steps)
         self._last: dict[int, np.ndarray] | None = None  # the last estimate's contact pyramid
         self._history: tuple[dict[int, np.ndarray], Pose2D] | None = None  # (that view, motion since)
         self._background: Image | None = None
@@ -277,7 +280,7 @@ class ContactEstimator:
                         f"{100 * PARTIAL_VIEW_COVERAGE:.0f}%)")
             self._partial_view(res, close, why)
             return res
-        if res.ambiguous and all(r.source != "probe" for r in close):  # separate explanations only
+        if self.cautious_steps and res.ambiguous and all(r.source != "probe" for r in close):  # separate explanations only
             res.cautious_pose, n = self._least_motion(best, close)
             res.reason += f"; a damped step toward the least-motion of {n} explanations may tell them apart"
         self._local_degeneracy(res)

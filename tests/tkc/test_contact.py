@@ -71,6 +71,10 @@ def test_a_regular_pad_array_one_period_off_is_ambiguous():
         least = min(p.norm_mm for p in explanations)
         assert r.cautious_pose is not None and r.cautious_pose.norm_mm <= 0.5 * least + 1e-9
         assert r.cautious_pose.norm_mm <= 0.5 * r.best.pose.norm_mm + 1e-9
+    off = ContactEstimator(demo.calibration, cautious_steps=False)  # the ablation
+    off.set_goal(demo.image, demo.background)
+    r = off.estimate(shots[0][0])
+    assert r.ambiguous and r.cautious_pose is None
 
 
 def test_straight_ridges_leave_the_along_ridge_direction_unconstrained():
