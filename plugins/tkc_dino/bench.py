@@ -328,6 +328,10 @@ def forward_cost(model: str, size: tuple[int, int], layer: int = 9, stride: int 
             "exps": float(layer * spec.num_heads * t * t)}
 
 
+#: a square GEMM probe that takes longer than this once is the last (larger ones add nothing but time)
+GEMM_PROBE_S = 0.05
+
+
 def _best_time(fn: Any, repeats: int = 7) -> float:
     fn()
     best = float("inf")
@@ -348,7 +352,10 @@ def floor(model: str, size: tuple[int, int], device: str = "cpu", repeats: int =
     dev = torch.device(device)
     t, d = int(cost["tokens"]), SPECS[model].embed_dim
     rates = []
-    for m, k, n in ((t, d, 4 * d), (4096, 4096, 4096)):
+    # the model's own GEMM shape, then square ones growing to 4096 while one product stays cheap:
+    # a CPU without bf16 units (no AVX512-BF16 / AMX) multiplies 4096^3 in bf16 in about a minute
+    shapes = [(t, d, 4 * d)] + [(n, n, n) for n in (512, 1024, 2048, 4096)]
+    for m, k, n in shapes:
         a = torch.randn(m, k, device=dev).bfloat16()
         b = torch.randn(k, n, device=dev).bfloat16()
 
@@ -357,7 +364,12 @@ def floor(model: str, size: tuple[int, int], device: str = "cpu", repeats: int =
             if dev.type == "cuda":
                 torch.cuda.synchronize()
 
+        t0 = time.perf_counter()
+        mm()
+        once = time.perf_counter() - t0
         rates.append(2 * m * k * n / _best_time(mm, repeats))
+        if m == k == n and once > GEMM_PROBE_S:  # the rate has saturated long before this size
+            break
     x = torch.randn(1 << 19, device=dev)
     y = torch.empty_like(x)
 
