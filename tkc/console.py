@@ -12,6 +12,7 @@ from tkc import events as ev
 
 #: what follows ``->`` for each outcome of a shift, by the estimate's kind
 SHIFTS = {"ambiguous": "step along the constrained directions only (ambiguous)",
+          "cautious": "damped step toward the least-motion explanation (ambiguous between separate poses)",
           "partial": "partial (translation-only) step"}
 
 
@@ -33,8 +34,9 @@ def iteration_line(e: ev.Iteration) -> str:
     why = getattr(e.estimate, "reason", "")
     if e.step == "partial" and why:  # says why: part of the contact out of view, or too few pairs
         return line + f" -> partial step ({why})"
-    if e.step == "ambiguous" and getattr(getattr(e.estimate, "contact", None), "cautious_pose", None) is not None:
-        return line + " -> damped step toward the least-motion explanation (ambiguous between separate poses)"
+    contact = getattr(e.estimate, "contact", None)
+    if e.step == "ambiguous" and contact is not None and contact.cautious_pose is not None:
+        return line + " -> " + SHIFTS["cautious"]
     return line + " -> " + SHIFTS.get(e.step, "release, shift, re-grasp")
 
 

@@ -256,11 +256,12 @@ class ContactEstimator:
         res = ContactResult(best, refined=refined, candidates=hyps)
         floor = res.ncc_floor = self.ncc_floor
         if best.ncc < floor or best.coverage < self.min_coverage:
-            chance = f"; this goal's contact reaches {self.chance:.2f} by chance" if floor > self.min_ncc else ""
-            if 0 <= self.chance and best.ncc < self.chance + self.chance_margin:  # the search found only chance
-                chance = (f"; this goal's contact reaches {self.chance:.2f} by chance, so the best match is no better "
-                          f"than chance: its structure is too faint to tell from the sensor's noise, or this is "
-                          f"another object")
+            chance = ""
+            if floor > self.min_ncc or 0 <= self.chance and best.ncc < self.chance + self.chance_margin:
+                chance = f"; this goal's contact reaches {self.chance:.2f} by chance"
+                if best.ncc < self.chance + self.chance_margin:  # the search found only chance
+                    chance += (", so the best match is no better than chance: its structure is too faint to tell "
+                               "from the sensor's noise, or this is another object")
             res.reason = (f"the contact does not match the demonstration (correlation {best.ncc:.2f}, "
                           f"{100 * best.coverage:.0f}% of the goal's contact in view; needs >= {floor:.2f} and "
                           f">= {100 * self.min_coverage:.0f}%{chance})")
