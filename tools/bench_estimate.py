@@ -1,11 +1,14 @@
 #!/usr/bin/env python
-"""Cost and accuracy of one estimate, the default pipeline beside the keypoint-only pipeline of
-round 1 (``pipeline.contact=false``), on the same simulated images, interleaved.
+"""Cost and accuracy of one estimate: the default pipeline beside the same pipeline with kornia's
+own dense-SIFT pooling (``descriptor.pooling=kornia``: the pipeline before the OpenCV pooling) and
+the keypoint-only pipeline of round 1 (``pipeline.contact=false`` with kornia's pooling), on the
+same simulated images, interleaved.
 
-    python tools/bench_estimate.py --tasks gear block key --images 10 [--descriptor sift]
+    python tools/bench_estimate.py --tasks gear block key --images 10 [extra overrides]
 
 Prints per task: median / best ms per estimate (describe + match + solve [+ register + refine +
-verify]) and the median error, for both configurations, and the ratio.
+verify]) and the median error, per configuration, and the default's ratios to the other two.
+With a descriptor other than SIFT selected (an extra override) the kornia-pooling rows are skipped.
 """
 from __future__ import annotations
 
@@ -17,6 +20,10 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+
+SLOW = "default, kornia pooling"
+ROUND1 = "keypoints only (round 1)"
 
 
 def scene(task: str, n: int, seed: int, extra: list[str]):
@@ -53,10 +60,13 @@ def main(argv: list[str] | None = None) -> int:
     import torch
 
     torch.set_num_threads(1)
-    configs = {"default": [], "keypoints only (round 1)": ["pipeline.contact=false"]}
-    print(f"{'task':<8} {'configuration':<26} {'median ms':>10} {'best ms':>8} {'median err mm':>14} {'kinds':>20}")
+    print(f"{'task':<8} {'configuration':<30} {'median ms':>10} {'best ms':>8} {'median err mm':>14} {'kinds':>20}")
     for task in a.tasks:
         cfg0, demo, shots = scene(task, a.images, a.seed, a.extra)
+        sift = cfg0["descriptor"]["name"] == "sift"
+        configs = {"default": [], SLOW: ["descriptor.pooling=kornia"], ROUND1: ["pipeline.contact=false", "descriptor.pooling=kornia"]}
+        if not sift:
+            configs = {"default": [], ROUND1: ["pipeline.contact=false"]}
         pipes = {}
         for name, ov in configs.items():
             from tkc.app import compose
@@ -77,12 +87,13 @@ def main(argv: list[str] | None = None) -> int:
                 d = est.displacement
                 errs[name].append(math.hypot(d.x_mm - truth.x_mm, d.z_mm - truth.z_mm))
                 kinds[name][est.kind] = kinds[name].get(est.kind, 0) + 1
-        base = statistics.median(times["keypoints only (round 1)"])
+        meds = {name: statistics.median(t) for name, t in times.items()}
         for name in pipes:
-            med = statistics.median(times[name])
             ks = ",".join(f"{k}:{v}" for k, v in sorted(kinds[name].items()))
-            print(f"{task:<8} {name:<26} {med:>10.1f} {min(times[name]):>8.1f} {statistics.median(errs[name]):>14.3f} {ks:>20}"
-                  + (f"   x{med / base:.2f} of round 1" if name == "default" else ""))
+            ratios = "".join(f"   x{meds[name] / meds[other]:.2f} of {label}" for other, label in
+                             ((SLOW, "kornia pooling"), (ROUND1, "round 1")) if name == "default" and other in meds)
+            print(f"{task:<8} {name:<30} {meds[name]:>10.1f} {min(times[name]):>8.1f} "
+                  f"{statistics.median(errs[name]):>14.3f} {ks:>20}{ratios}")
     return 0
 
 

@@ -1,8 +1,17 @@
-"""Dense SIFT descriptors on a regular grid (kornia's DenseSIFTDescriptor)."""
+"""Dense SIFT descriptors on a regular grid: kornia's DenseSIFTDescriptor, pooled ~4x faster.
+
+kornia pools the angular histograms with a 2-D convolution and then gathers the 4x4 spatial bins
+with a dilated 8 -> 128-channel convolution whose kernel is an identity (a reshape). On a CPU both
+are slow for these shapes (~90 ms for three 240x320 planes on a 2-core VM). :func:`dense_sift`
+keeps kornia's gradient histograms and computes the same pooling as a separable OpenCV filter
+(the pooling kernel is an outer product of two triangles) and the gather as strided slices;
+the descriptors equal kornia's to float rounding (tests/plugins compare them).
+"""
 from __future__ import annotations
 
 from typing import Annotated, Literal, Sequence
 
+import cv2
 import numpy as np
 import torch
 from kornia.feature import DenseSIFTDescriptor
@@ -23,12 +32,15 @@ class DenseSift(DescriptorModel):
         blur_sigma: Gaussian pre-blur in pixels (0 = none); suppresses gel texture noise.
         channels: ``"gray"`` (128-d) or ``"rgb"`` (one descriptor per colour channel, 384-d:
             a GelSight slope lights one channel and darkens another, which grey can cancel).
+        pooling: ``"opencv"`` (:func:`dense_sift`, ~4x faster on a CPU) or ``"kornia"`` (kornia's
+            own convolutions: the reference, and what round 1 ran); equal to float rounding.
     """
 
     @checked("descriptor")
     def __init__(self, bin_size: Annotated[int, Range(ge=1, le=32)] = 6, stride: Annotated[int, Range(ge=1, le=64)] = 4,
-                 blur_sigma: Annotated[float, Range(ge=0)] = 1.0, channels: Literal["gray", "rgb"] = "rgb") -> None:
-        self.channels = channels
+                 blur_sigma: Annotated[float, Range(ge=0)] = 1.0, channels: Literal["gray", "rgb"] = "rgb",
+                 pooling: Literal["opencv", "kornia"] = "opencv") -> None:
+        self.channels, self.pooling = channels, pooling
         self.bin_size, self.stride, self.blur_sigma = int(bin_size), int(stride), float(blur_sigma)
         extent = self.bin_size * 3 + 1  # 4 bins, dilated by bin_size
         self.half = extent // 2
@@ -46,7 +58,7 @@ class DenseSift(DescriptorModel):
 
             k = int(2 * round(3 * self.blur_sigma) + 1)
             planes = kornia.filters.gaussian_blur2d(planes, (k, k), (self.blur_sigma, self.blur_sigma))
-        desc = self.sift(planes)  # [B*P, 128, h, w]
+        desc = dense_sift(self.sift, planes) if self.pooling == "opencv" else self.sift(planes)  # [B*P, 128, h, w]
         desc = desc.reshape(x.shape[0], -1, *desc.shape[-2:])  # [B, 128*P, h, w]
         h, w = desc.shape[-2:]
         # output cell i covers input [s*i - half, s*i - half + extent): centre at s*i (+0.5 for even extents)
@@ -55,3 +67,46 @@ class DenseSift(DescriptorModel):
         v = torch.arange(h, dtype=torch.float32) * self.stride + off
         H, W = x.shape[-2:]
         return [DenseDescriptors(d, u, v, (int(H), int(W)), image=np.asarray(im)) for d, im in zip(desc, images)]
+
+
+def dense_sift(sift: DenseSIFTDescriptor, planes: torch.Tensor) -> torch.Tensor:
+    """``sift(planes)`` (``[N, 1, H, W]`` float32 -> ``[N, A * S * S, h, w]``, RootSIFT) with the
+    spatial pooling done by OpenCV and strided slices; equal to kornia's result to float rounding.
+
+    The normalisation is kornia's (L2, clip at ``clipval``, L2, then RootSIFT's L1 and square
+    root) with the second L2 step folded into the L1 one (``l1(l2(c)) == l1(c)``).
+    """
+    a, nb, bs, st, pad = sift.num_ang_bins, sift.num_spatial_bins, sift.spatial_bin_size, sift.stride, sift.pad
+    hist = sift.get_gradient_histograms(planes).float().contiguous()  # [N, A, H, W]
+    n, _, hh, ww = hist.shape
+    half_k = bs / 2.0  # kornia's pooling kernel: outer(tri, tri) / half_k^2, centred at bs // 2
+    tri = ((half_k - np.abs(np.arange(bs) + 0.5 - half_k)) / half_k).astype(np.float32)
+    c = bs // 2
+    ph, pw = hh + (bs + 1) % 2, ww + (bs + 1) % 2  # the 2-D convolution's output size (padding bs // 2)
+    pooled = np.zeros((n, a, ph + 2 * pad, pw + 2 * pad), np.float32)  # zero-padded for the gather
+    src = hist.reshape(n * a, hh, ww).numpy()
+    for i in range(n * a):  # correlate with the kernel anchored at its first tap, on a zero-padded map
+        p = cv2.copyMakeBorder(src[i], c, bs, c, bs, cv2.BORDER_CONSTANT, value=0)
+        out = cv2.sepFilter2D(p, cv2.CV_32F, tri, tri, anchor=(0, 0), borderType=cv2.BORDER_CONSTANT)
+        pooled[i // a, i % a, pad:pad + ph, pad:pad + pw] = out[:ph, :pw]
+    hp, wp = pooled.shape[-2:]
+    span = (nb - 1) * bs
+    ho, wo = (hp - span - 1) // st + 1, (wp - span - 1) // st + 1
+    if ho < 1 or wo < 1:
+        raise RuntimeError(f"image {hh}x{ww} is too small for dense SIFT with bin size {bs}")
+    d = np.empty((n, a, nb * nb, ho, wo), np.float32)  # channel a * S * S + ky * S + kx, as kornia's
+    for ky in range(nb):
+        for kx in range(nb):
+            d[:, :, ky * nb + kx] = pooled[:, :, bs * ky: bs * ky + st * (ho - 1) + 1: st,
+                                           bs * kx: bs * kx + st * (wo - 1) + 1: st]
+    d = d.reshape(n, a * nb * nb, ho * wo)
+    norm = np.sqrt(np.einsum("nck,nck->nk", d, d))
+    d *= (1.0 / np.maximum(norm, 1e-12))[:, None]  # a zero histogram stays zero
+    np.minimum(d, float(sift.clipval), out=d)  # histograms are >= 0: clamp(0, clipval)
+    if sift.rootsift:
+        d /= np.maximum(d.sum(axis=1), 1e-12)[:, None]
+        d += sift.eps
+        np.sqrt(d, out=d)
+    else:
+        d *= (1.0 / np.maximum(np.sqrt(np.einsum("nck,nck->nk", d, d)), 1e-12))[:, None]
+    return torch.from_numpy(d.reshape(n, a * nb * nb, ho, wo))
