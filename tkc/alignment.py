@@ -221,9 +221,71 @@ class SearchResult:
         return out
 
 
-def search(goal: np.ndarray, current: np.ndarray, center_px: tuple[float, float], scale: int,
+@dataclass
+class SearchPlan:
+    """The goal's side of :func:`search`, computed once per goal (a task) and reused for every
+    current image: per angle the spectra of the rotated, weighted goal contact and the overlap
+    terms that do not depend on the current image (its mask is all ones).
+
+    Attributes:
+        shape: ``(h, w, C)`` of the shrunk contact images it was made for.
+        fft_shape: padded FFT size; ``max_shift``: cells searched each way.
+        thetas_deg: ``[T]`` angles; ``center_px``, ``scale``: as :func:`search`'s.
+        goal_spectra: per angle, the rfft of the rotated weighted goal ``[C]`` planes.
+        mask_spectra: per angle, the rfft of the rotated weight map.
+        goal_energy, overlap: per angle ``[2S+1, 2S+1]``: the goal's energy and weight inside each
+            shift's overlap.
+        total_weight: per angle, the rotated weight map's sum.
+    """
+
+    shape: tuple[int, int, int]
+    fft_shape: tuple[int, int]
+    max_shift: int
+    thetas_deg: np.ndarray
+    center_px: tuple[float, float]
+    scale: int
+    goal_spectra: list[np.ndarray]
+    mask_spectra: list[np.ndarray]
+    goal_energy: list[np.ndarray]
+    overlap: list[np.ndarray]
+    total_weight: list[float]
+
+
+def _window(a: np.ndarray, s: int, shape: tuple[int, int]) -> np.ndarray:
+    sel = np.r_[-s:s + 1]
+    return a[np.ix_(sel % shape[0], sel % shape[1])]
+
+
+def plan_search(goal: np.ndarray, center_px: tuple[float, float], scale: int, thetas_deg: np.ndarray,
+                max_shift_px: float, goal_weight: np.ndarray | None = None) -> SearchPlan:
+    """The goal's part of :func:`search` (see :class:`SearchPlan`); ``goal`` is ``[h, w, C]``
+    shrunk by ``scale``."""
+    h, w = goal.shape[:2]
+    c = goal.shape[2] if goal.ndim == 3 else 1
+    g3 = goal.reshape(h, w, c).astype(np.float32)
+    s = max(1, int(round(max_shift_px / scale)))
+    shape = (h + s + 1, w + s + 1)
+    fm = _pad_fft(np.ones((h, w), np.float32), shape)  # the current's mask (all valid)
+    center = ((center_px[0] + 0.5) / scale - 0.5, (center_px[1] + 0.5) / scale - 0.5)
+    wgt = np.ones((h, w), np.float32) if goal_weight is None else goal_weight.astype(np.float32)
+    plan = SearchPlan((h, w, c), shape, s, np.asarray(thetas_deg, float), center_px, scale, [], [], [], [], [])
+    for th in thetas_deg:
+        m = rotation_warp(float(th), center)
+        gr = cv2.warpAffine(g3, m, (w, h), flags=cv2.INTER_LINEAR, borderValue=0).reshape(h, w, c)
+        mr = cv2.warpAffine(wgt, m, (w, h), flags=cv2.INTER_LINEAR, borderValue=0)
+        # corr(a, b)(s) = sum_x a(x) b(x + s)  ->  irfft(conj(A) B)
+        fmr = _pad_fft(mr, shape)
+        plan.goal_spectra.append(np.conj(_pad_fft(gr * mr[..., None], shape)))
+        plan.mask_spectra.append(np.conj(fmr))
+        plan.goal_energy.append(_window(np.fft.irfft2(np.conj(_pad_fft((gr * gr).sum(2) * mr, shape)) * fm, s=shape), s, shape))
+        plan.overlap.append(_window(np.fft.irfft2(np.conj(fmr) * fm, s=shape), s, shape))
+        plan.total_weight.append(float(mr.sum()))
+    return plan
+
+
+def search(goal: np.ndarray | None, current: np.ndarray, center_px: tuple[float, float], scale: int,
            thetas_deg: np.ndarray, max_shift_px: float, min_overlap: float = 0.3,
-           goal_weight: np.ndarray | None = None) -> SearchResult:
+           goal_weight: np.ndarray | None = None, plan: SearchPlan | None = None) -> SearchResult:
     """Score every rotation in ``thetas_deg`` and every shift up to ``max_shift_px``.
 
     Args:
@@ -231,38 +293,29 @@ def search(goal: np.ndarray, current: np.ndarray, center_px: tuple[float, float]
         center_px: rotation centre in full-image pixels.
         min_overlap: shifts whose overlap holds less than this fraction of the goal are not scored.
         goal_weight: optional ``[h, w]`` weights of the goal's cells (default 1).
+        plan: the goal's part, precomputed by :func:`plan_search` with these arguments (then
+            ``goal`` and ``goal_weight`` are not used); computed here when None.
     The score is the cosine of the two contact images over the overlap (zero-mean by their band-pass).
     """
-    h, w = goal.shape[:2]
-    c = goal.shape[2] if goal.ndim == 3 else 1
-    g3 = goal.reshape(h, w, c).astype(np.float32)
+    if plan is None:
+        assert goal is not None
+        plan = plan_search(goal, center_px, scale, thetas_deg, max_shift_px, goal_weight)
+    h, w, c = plan.shape
+    if current.shape[:2] != (h, w):
+        raise ValueError(f"current contact {current.shape[:2]} does not match the search plan's {(h, w)}")
     c3 = current.reshape(h, w, c).astype(np.float32)
-    s = max(1, int(round(max_shift_px / scale)))
-    shape = (h + s + 1, w + s + 1)
-    ones = np.ones((h, w), np.float32)
+    s, shape = plan.max_shift, plan.fft_shape
     fc = _pad_fft(c3, shape)                        # current, per channel
     fc2 = _pad_fft((c3 * c3).sum(2), shape)        # current energy
-    fm = _pad_fft(ones, shape)                     # current mask (all valid)
-    center = ((center_px[0] + 0.5) / scale - 0.5, (center_px[1] + 0.5) / scale - 0.5)
-    wgt = ones if goal_weight is None else goal_weight.astype(np.float32)
-    vols = np.full((len(thetas_deg), 2 * s + 1, 2 * s + 1), -np.inf)
-    for ti, th in enumerate(thetas_deg):
-        m = rotation_warp(float(th), center)
-        gr = cv2.warpAffine(g3, m, (w, h), flags=cv2.INTER_LINEAR, borderValue=0).reshape(h, w, c)
-        mr = cv2.warpAffine(wgt, m, (w, h), flags=cv2.INTER_LINEAR, borderValue=0)
-        gm = gr * mr[..., None]
-        fg = _pad_fft(gm, shape)
-        # corr(a, b)(s) = sum_x a(x) b(x + s)  ->  irfft(conj(A) B)
-        p = np.fft.irfft2((np.conj(fg) * fc).sum(2), s=shape)
-        qg = np.fft.irfft2(np.conj(_pad_fft((gr * gr).sum(2) * mr, shape)) * fm, s=shape)
-        qc = np.fft.irfft2(np.conj(_pad_fft(mr, shape)) * fc2, s=shape)
-        n = np.fft.irfft2(np.conj(_pad_fft(mr, shape)) * fm, s=shape)
-        sel = np.r_[-s:s + 1]
-        p, qg, qc, n = (a[np.ix_(sel % shape[0], sel % shape[1])] for a in (p, qg, qc, n))
+    vols = np.full((len(plan.thetas_deg), 2 * s + 1, 2 * s + 1), -np.inf)
+    for ti in range(len(plan.thetas_deg)):
+        p = _window(np.fft.irfft2((plan.goal_spectra[ti] * fc).sum(2), s=shape), s, shape)
+        qc = _window(np.fft.irfft2(plan.mask_spectra[ti] * fc2, s=shape), s, shape)
+        qg, n = plan.goal_energy[ti], plan.overlap[ti]
         den = np.sqrt(np.clip(qg, 0, None) * np.clip(qc, 0, None))
-        ok = (n >= min_overlap * float(mr.sum())) & (den > 1e-9)
+        ok = (n >= min_overlap * plan.total_weight[ti]) & (den > 1e-9)
         vols[ti] = np.where(ok, p / np.where(ok, den, 1.0), -np.inf)
-    return SearchResult(np.asarray(thetas_deg, float), vols, scale, center_px)
+    return SearchResult(plan.thetas_deg, vols, scale, center_px)
 
 
 def warp_into_goal(current: np.ndarray, warp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

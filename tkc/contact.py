@@ -187,6 +187,7 @@ class ContactEstimator:
         self._background: Image | None = None
         self._goal: dict[int, np.ndarray] = {}
         self._info: np.ndarray | None = None
+        self._plan: al.SearchPlan | None = None
 
     @property
     def _mm_per_px(self) -> float:
@@ -202,6 +203,10 @@ class ContactEstimator:
         g = self.contact(goal)
         self._goal = {s: al.shrink(g, s) for s in {1, 2, 4, self.coarse_scale, self.refine_scale}}
         self._info = al.information(g, tuple(self.calibration.center_px), scale=2)
+        n_th = max(1, int(round(self.max_rotation_deg / self.theta_step_deg)))
+        cs = self.coarse_scale  # the global search's goal side, once
+        self._plan = al.plan_search(self._goal[cs], tuple(self.calibration.center_px), cs,
+                                    np.arange(-n_th, n_th + 1) * self.theta_step_deg, self.max_shift_mm / self._mm_per_px)
         self.chance = self.chance_ncc() if self.chance_margin < 1.0 else -1.0
 
     def _hyp(self, warp: np.ndarray, cur: dict[int, np.ndarray], scale: int, source: str) -> Hypothesis:
@@ -300,11 +305,9 @@ class ContactEstimator:
         """Stage 1: the separated optima of the global search and the proposals, each refined on
         a 4-px grid and scored there, best first; optima whose refinement leaves the rotation
         prior are dropped (e.g. a gear turned by one tooth)."""
-        cs = self.coarse_scale
-        n_th = max(1, int(round(self.max_rotation_deg / self.theta_step_deg)))
-        thetas = np.arange(-n_th, n_th + 1) * self.theta_step_deg
-        vol = al.search(self._goal[cs], cur[cs], tuple(self.calibration.center_px), cs, thetas,
-                        self.max_shift_mm / self._mm_per_px)
+        assert self._plan is not None
+        vol = al.search(None, cur[self.coarse_scale], tuple(self.calibration.center_px), self.coarse_scale,
+                        self._plan.thetas_deg, self.max_shift_mm / self._mm_per_px, plan=self._plan)
         peaks = vol.peaks(self.min_separation_mm / self._mm_per_px, self.candidates)
         # optima scoring under half the best cannot win after refinement: not refined (cost)
         starts = [(vol.warp(i), "registration") for i, v in peaks if v >= 0.5 * peaks[0][1]] if peaks else []

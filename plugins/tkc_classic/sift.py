@@ -54,10 +54,16 @@ class DenseSift(DescriptorModel):
         else:
             planes = x.reshape(-1, 1, *x.shape[-2:])  # [B*3, 1, H, W]
         if self.blur_sigma > 0:
-            import kornia
-
             k = int(2 * round(3 * self.blur_sigma) + 1)
-            planes = kornia.filters.gaussian_blur2d(planes, (k, k), (self.blur_sigma, self.blur_sigma))
+            if self.pooling == "kornia":
+                import kornia
+
+                planes = kornia.filters.gaussian_blur2d(planes, (k, k), (self.blur_sigma, self.blur_sigma))
+            else:  # the same kernel and reflect-101 border, ~5x faster
+                src = planes.reshape(-1, *planes.shape[-2:]).numpy()
+                planes = torch.from_numpy(np.stack([
+                    cv2.GaussianBlur(np.ascontiguousarray(p), (k, k), self.blur_sigma, borderType=cv2.BORDER_REFLECT_101)
+                    for p in src]))[:, None]
         desc = dense_sift(self.sift, planes) if self.pooling == "opencv" else self.sift(planes)  # [B*P, 128, h, w]
         desc = desc.reshape(x.shape[0], -1, *desc.shape[-2:])  # [B, 128*P, h, w]
         h, w = desc.shape[-2:]

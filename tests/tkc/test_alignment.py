@@ -61,6 +61,20 @@ def test_search_then_refine_recovers_a_known_rotation_and_shift(theta, shift):
     assert al.score(g, c, fine).ncc > al.score(g, c, coarse).ncc
 
 
+def test_a_search_plan_made_once_gives_the_same_volume_for_every_image():
+    g = al.shrink(texture(4), 8)
+    thetas = np.arange(-6, 6.1, 2.0)
+    plan = al.plan_search(g, CENTER, 8, thetas, 48)
+    for shift in ((16.0, -8.0), (-24.0, 8.0)):
+        c = al.shrink(moved(texture(4), al.rotation_warp(2.0, CENTER, shift)), 8)
+        direct = al.search(g, c, CENTER, 8, thetas, 48).scores
+        planned = al.search(None, c, CENTER, 8, thetas, 48, plan=plan).scores
+        assert np.array_equal(np.isfinite(direct), np.isfinite(planned))
+        assert np.allclose(direct[np.isfinite(direct)], planned[np.isfinite(planned)], atol=1e-9)
+    with pytest.raises(ValueError, match="search plan"):
+        al.search(None, al.shrink(texture(4), 4), CENTER, 8, thetas, 48, plan=plan)
+
+
 def test_refinement_improves_a_known_subpixel_shift():
     g = texture(2)
     truth = al.rotation_warp(0.0, CENTER, (3.37, -1.62))
