@@ -318,6 +318,46 @@ def search(goal: np.ndarray | None, current: np.ndarray, center_px: tuple[float,
     return SearchResult(plan.thetas_deg, vols, scale, center_px)
 
 
+@dataclass(frozen=True)
+class Repeat:
+    """A translation under which the goal's contact repeats itself (a period of a lattice, the
+    spacing of parallel ridges).
+
+    Attributes:
+        shift_px: ``(du, dv)`` in full-resolution goal pixels: ``goal(x + shift) ~ goal(x)``.
+        ncc: the goal's correlation with itself shifted so, over the overlap.
+        valley: the lowest correlation on the straight path from no shift to ``shift``.
+    """
+
+    shift_px: tuple[float, float]
+    ncc: float
+    valley: float
+
+
+def repeats(goal: np.ndarray, center_px: tuple[float, float], scale: int, max_shift_px: float,
+            min_separation_px: float, floor: float, valley_max: float, count: int = 8) -> list[Repeat]:
+    """Where the goal's contact repeats: local maxima of its autocorrelation over translations
+    (``goal`` ``[h, w, C]`` shrunk by ``scale``; the overlap-normalised correlation of
+    :func:`search` at no rotation) that reach ``floor`` and are separated from the unshifted
+    goal by a valley at or below ``valley_max`` on the straight path between them: the
+    structure decorrelates and correlates again. A straight edge or ridge, whose
+    autocorrelation falls off monotonically along it, has no repeat along it."""
+    vol = search(goal, goal, center_px, scale, np.array([0.0]), max_shift_px)
+    peaks = vol.peaks(min_separation_px, count + 1)
+    s = vol.max_shift
+    out: list[Repeat] = []
+    for (_, iv, iu), v in peaks:
+        dv, du = iv - s, iu - s
+        if math.hypot(du, dv) * scale < min_separation_px or v < floor:
+            continue
+        n = 2 * max(abs(du), abs(dv))
+        path = [vol.scores[0, s + int(round(dv * k / n)), s + int(round(du * k / n))] for k in range(1, n)]
+        valley = float(min(path)) if path else float(v)
+        if valley <= valley_max:
+            out.append(Repeat((float(du * scale), float(dv * scale)), float(v), valley))
+    return out[:count]
+
+
 def warp_into_goal(current: np.ndarray, warp: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``current(W x)`` on the goal's pixel grid and its validity ``[H, W]`` (bool)."""
     h, w = current.shape[:2]

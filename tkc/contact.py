@@ -75,6 +75,8 @@ class ContactResult:
         reason: one sentence when not verified or ambiguous.
         ncc_floor: the correlation the best needed: ``min_ncc`` or the goal's chance level + margin.
         dismissed: rivals that the previous grasp's view rejected (see ContactEstimator.moved).
+        repeat_rivals: rivals at one of the goal's repeats that verify on their own (each makes
+            the estimate ambiguous; see ContactEstimator's ``repeats``).
         refined: whether sub-pixel refinement improved the best pose's score.
         translation_free: rivals lie in two independent directions: no translation is constrained.
         partial_view: not verifiable because too little of the goal's contact is in view, but the
@@ -102,6 +104,7 @@ class ContactResult:
     cautious_pose: Pose2D | None = None
     ncc_floor: float = 0.0
     dismissed: int = 0
+    repeat_rivals: int = 0
 
     def record(self) -> dict[str, Any]:
         return {
@@ -112,7 +115,7 @@ class ContactResult:
             "std_mm": None if self.std_mm is None else [round(v, 4) for v in self.std_mm],
             "partial_view": self.partial_view, "ncc_floor": round(self.ncc_floor, 3),
             "cautious_step": None if self.cautious_pose is None else {k: round(v, 4) for k, v in self.cautious_pose.as_dict().items()},
-            "dismissed_by_previous_grasp": self.dismissed, "reason": self.reason,
+            "dismissed_by_previous_grasp": self.dismissed, "repeat_rivals": self.repeat_rivals, "reason": self.reason,
         }
 
 
@@ -165,6 +168,10 @@ class ContactEstimator:
             (:meth:`chance_ncc`, measured once in :meth:`set_goal`) plus this; >= 1 skips it.
         cautious_steps: False never sets ``cautious_pose`` (an ablation: an ambiguity between
             separate poses steps along the constrained directions only, as along a continuum).
+        repeats: find where the goal's contact repeats itself (:func:`tkc.alignment.repeats`,
+            once in :meth:`set_goal`); the best pose moved by a repeat is then always a rival, and
+            one that verifies on its own makes the estimate ambiguous however the scores differ
+            (False: an ablation; the score margin alone decides).
     """
 
     def __init__(self, calibration: SensorCalibration, max_rotation_deg: float = 10.0, theta_step_deg: float = 2.0,
@@ -172,7 +179,8 @@ class ContactEstimator:
                  ambiguity_margin: float = 0.05, min_ncc: float = 0.4, min_coverage: float = 0.15,
                  precision_mm: float = 0.08, refine_scale: int = 2, refine: bool = True,
                  min_partial_coverage: float = 0.05, chance_margin: float = 0.1,
-                 partial_views: bool = True, polish: bool = True, cautious_steps: bool = True) -> None:
+                 partial_views: bool = True, polish: bool = True, cautious_steps: bool = True,
+                 repeats: bool = True) -> None:
         self.calibration = calibration
         self.max_rotation_deg, self.theta_step_deg = float(max_rotation_deg), float(theta_step_deg)
         self.max_shift_mm, self.coarse_scale = float(max_shift_mm), int(coarse_scale)
@@ -181,7 +189,8 @@ class ContactEstimator:
         self.precision_mm, self.refine_scale, self.refine = float(precision_mm), int(refine_scale), bool(refine)
         self.min_partial_coverage, self.chance_margin = float(min_partial_coverage), float(chance_margin)
         self.chance, self.partial_views, self.polish = -1.0, bool(partial_views), bool(polish)
-        self.cautious_steps = bool(cautious_steps)
+        self.cautious_steps, self.use_repeats = bool(cautious_steps), bool(repeats)
+        self.repeats: list[al.Repeat] = []  # where the goal's contact repeats itself (set_goal)
         self._last: dict[int, np.ndarray] | None = None  # the last estimate's contact pyramid
         self._history: tuple[dict[int, np.ndarray], Pose2D] | None = None  # (that view, motion since)
         self._background: Image | None = None
@@ -208,6 +217,11 @@ class ContactEstimator:
         self._plan = al.plan_search(self._goal[cs], tuple(self.calibration.center_px), cs,
                                     np.arange(-n_th, n_th + 1) * self.theta_step_deg, self.max_shift_mm / self._mm_per_px)
         self.chance = self.chance_ncc() if self.chance_margin < 1.0 else -1.0
+        self.repeats = []
+        if self.use_repeats:  # a lattice or parallel ridges: the goal decorrelates, then matches itself again
+            self.repeats = al.repeats(self._goal[MID], tuple(self.calibration.center_px), MID,
+                                      self.max_shift_mm / self._mm_per_px, self.min_separation_mm / self._mm_per_px,
+                                      floor=self.ncc_floor, valley_max=max(self.chance, 0.0))
 
     def _hyp(self, warp: np.ndarray, cur: dict[int, np.ndarray], scale: int, source: str) -> Hypothesis:
         s = al.score(self._goal[scale], cur[scale], warp, scale)
@@ -288,7 +302,9 @@ class ContactEstimator:
             return res
         if self.cautious_steps and res.ambiguous and all(r.source != "probe" for r in close):  # separate explanations only
             res.cautious_pose, n = self._least_motion(best, close)
-            res.reason += f"; a damped step toward the least-motion of {n} explanations may tell them apart"
+            res.reason += (f"; a damped step toward the least-motion of {n} explanations (the nearest period)"
+                           if res.repeat_rivals else
+                           f"; a damped step toward the least-motion of {n} explanations may tell them apart")
         self._local_degeneracy(res)
         return res
 
@@ -399,6 +415,30 @@ class ContactEstimator:
         (pb, pr), share = al.compare_shared(self._goal[rs], view[rs], warps, rs)
         return share >= self.min_coverage and pb - pr >= self.ambiguity_margin * max(sharp, 1e-6)
 
+    def _repeat_rivals(self, best: Hypothesis, cur: dict[int, np.ndarray], hyps: list[Hypothesis],
+                       min_coverage: float) -> list[Hypothesis]:
+        """The best pose moved by each of the goal's repeats (``current(W(x + T)) ~ goal(x)``):
+        an existing hypothesis there, or one refined from there by ECC; kept when it verifies on
+        its own (correlation >= the floor, coverage >= ``min_coverage``) within the priors."""
+        rs, out = self.refine_scale, []
+        for r in self.repeats:
+            w = best.warp.copy()
+            w[:, 2] = best.warp[:, :2] @ np.asarray(r.shift_px) + best.warp[:, 2]
+            h = self._hyp(w, cur, rs, "repeat")
+            near = [k for k in hyps[1:] if not self._distinct(k, h) and self._distinct(k, best)]
+            if near:
+                h = max(near, key=lambda k: k.ncc)
+            elif self.refine:
+                w1 = al.refine_scaled(self._goal[rs], cur[rs], w, rs)
+                h1 = self._hyp(w1, cur, rs, "repeat") if w1 is not None else h
+                h = h1 if h1.ncc >= h.ncc else h
+            ok = (h.ncc >= self.ncc_floor and h.coverage >= min_coverage and self._distinct(h, best)
+                  and abs(h.pose.theta_deg) <= self.max_rotation_deg
+                  and math.hypot(h.pose.x_mm, h.pose.z_mm) <= self.max_shift_mm)
+            if ok and all(h is not k for k in out):
+                out.append(h)
+        return out
+
     def _global_ambiguity(self, res: ContactResult, cur: dict[int, np.ndarray], hyps: list[Hypothesis],
                           before: tuple[dict[int, np.ndarray], Pose2D] | None = None,
                           probe_rivals: bool = True) -> list[Hypothesis]:
@@ -407,7 +447,10 @@ class ContactEstimator:
         straight ridges or a featureless relief). A rival within ``ambiguity_margin`` of the
         score's sharpness (its largest drop among the probes) makes ``res`` ambiguous, unless
         ``before`` (the previous view and the motion since) tells it apart; ``probe_rivals=False``
-        ignores the probes as rivals. Returns the rivals that stay close."""
+        ignores the probes as rivals. The best moved by one of the goal's repeats is close
+        whenever it verifies on its own: where the goal matches itself, a score difference
+        between the two is the sensor's position-dependent appearance, not evidence, and the
+        previous view has the same repeat. Returns the rivals that stay close."""
         best = res.best
         assert best is not None
         rs, step = self.refine_scale, self.min_separation_mm / self._mm_per_px
@@ -415,19 +458,24 @@ class ContactEstimator:
         for du, dv in PROBES:
             w = best.warp + np.array([[0.0, 0.0, du * step], [0.0, 0.0, dv * step]])
             probes.append(Hypothesis(w, al.warp_to_pose(w, self.calibration), source="probe"))
-        rivals = [h for h in hyps[1:] if self._distinct(h, best)] + probes
+        reps = self._repeat_rivals(best, cur, hyps, min(self.min_coverage, best.coverage)) if self.repeats else []
+        res.repeat_rivals = len(reps)
+        rivals = [h for h in hyps[1:] if self._distinct(h, best) and all(h is not k for k in reps)] + reps + probes
         pairs = [(r, *al.compare(self._goal[rs], cur[rs], [best.warp, r.warp], rs)) for r in rivals]
         sharp = max((sb - sr for r, sb, sr in pairs if r.source == "probe"), default=0.0)
+        repeat = {id(k) for k in reps}
         close = [(r, sr, sb) for r, sb, sr in pairs
-                 if sb - sr < self.ambiguity_margin * max(sharp, 1e-6) and (probe_rivals or r.source != "probe")]
-        if before is not None and close:  # the previous grasp may already tell them apart
-            kept = [t for t in close if not self._told_apart_before(best, t[0], sharp, before)]
+                 if id(r) in repeat or (sb - sr < self.ambiguity_margin * max(sharp, 1e-6)
+                                        and (probe_rivals or r.source != "probe"))]
+        if before is not None and close:  # the previous grasp may already tell them apart (not a repeat)
+            kept = [t for t in close if id(t[0]) in repeat or not self._told_apart_before(best, t[0], sharp, before)]
             res.dismissed += len(close) - len(kept)
             close = kept
         if not close:
             res.runner_up = next((h for h in hyps[1:] if self._distinct(h, best)), None)
             return []
-        runner, s_r, s_best = max(close, key=lambda t: t[1])
+        # a continuum (a close probe: straight ridges) is named before a period: it leaves a direction free
+        runner, s_r, s_best = max(close, key=lambda t: (t[0].source == "probe", t[1]))
         res.runner_up = Hypothesis(runner.warp, runner.pose, s_r, source=runner.source)
         d = _translation(runner.pose, best.pose)
         n = float(np.linalg.norm(d))
@@ -440,6 +488,14 @@ class ContactEstimator:
                 res.translation_free = True
         where = ("x or z" if res.translation_free else direction_name(res.unconstrained_dir)
                  if res.unconstrained_dir else "rotation")
+        if id(runner) in repeat:
+            along = direction_name(res.unconstrained_dir) if res.unconstrained_dir else "the image plane"
+            res.reason = (f"the contact fixes the pose only up to its period: the demonstration's contact repeats "
+                          f"itself {n:.2f} mm away along {along} (a lattice or parallel ridges) and the pose there also "
+                          f"explains the image (correlation {s_r:.3f} vs {s_best:.3f}; between repeats a score "
+                          f"difference is the sensor's appearance, not evidence); if the grasp is known to be within "
+                          f"{n / 2:.1f} mm, set pipeline.max_shift_mm below that")
+            return [r for r, _, _ in close]
         kind = "along straight ridges or a featureless relief" if runner.source == "probe" else "one period of a repeating structure"
         res.reason = (f"the contact does not constrain {where}: a pose {n:.2f} mm away explains the image nearly as "
                       f"well (correlation {s_r:.3f} vs {s_best:.3f}; {kind})")

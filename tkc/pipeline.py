@@ -58,6 +58,7 @@ class PipelineSettings:
     partial_views: bool = opt(True, "most of the goal's contact out of view but the view matches: a damped step (never converged) instead of a refusal")
     min_partial_coverage: float = opt(0.05, "below min_coverage but at least this in view, a matching contact gives a damped partial step (never converged)", ge=0, le=1)
     cautious_steps: bool = opt(True, "ambiguous between separate poses only (a period, a near-repeat): a damped step toward the least-motion explanation (never converged); false: only along the constrained directions")
+    repeats: bool = opt(True, "where the goal's contact repeats itself (a lattice, parallel ridges), the best pose moved by a repeat is a rival: ambiguous when it verifies, whatever the score gap")
     precision_mm: float = opt(0.08, "a direction whose 1-sigma precision is worse than this is unconstrained, mm", gt=0)
 
 
@@ -138,7 +139,7 @@ class Pipeline:
                 max_shift_mm=s.max_shift_mm, candidates=s.candidates, ambiguity_margin=s.ambiguity_margin,
                 min_ncc=s.min_ncc, min_coverage=s.min_coverage, precision_mm=s.precision_mm, refine=s.refine,
                 min_partial_coverage=s.min_partial_coverage, chance_margin=s.chance_margin,
-                partial_views=s.partial_views, cautious_steps=s.cautious_steps)
+                partial_views=s.partial_views, cautious_steps=s.cautious_steps, repeats=s.repeats)
             self.contact.set_goal(demo.image, demo.background)
 
     def _propose(self, fixed: np.ndarray, n: int) -> np.ndarray:

@@ -8,7 +8,8 @@ summary table, with the same default configuration for all of them.
     python tools/object_suite.py --out suite --offline 200              # the offline 200-trial protocol
 
 Objects (conf/task): gear, block, key, text (tuned on in round 1) and coin, pads, relief, thread,
-grid (new; thread and grid are genuinely ambiguous: straight ridges and a regular pad array).
+grid, studs (new; thread, grid and studs are genuinely ambiguous: straight ridges, a regular pad
+array, a lattice of round studs with an 8 mm period).
 Outcomes: success (converged, true error < loop.success_mm and < 2 deg), false convergence (converged but off),
 ambiguous / refused (ended with a reason), bound (a step refused at a safety bound), max_iters.
 Runs in-process (no subprocess per run); every run folder is kept under OUT/<task>/<seed>.
@@ -22,8 +23,8 @@ import time
 from collections import Counter
 from pathlib import Path
 
-TASKS = ["gear", "block", "key", "text", "coin", "pads", "relief", "thread", "grid"]
-AMBIGUOUS = {"thread", "grid"}  # the contact does not determine the pose
+TASKS = ["gear", "block", "key", "text", "coin", "pads", "relief", "thread", "grid", "studs"]
+AMBIGUOUS = {"thread", "grid", "studs"}  # the contact does not determine the pose
 
 
 def outcome(s: dict) -> str:
@@ -149,5 +150,16 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def cli(argv: list[str] | None = None) -> int:
+    """:func:`main` with a wrong override or object ending in one sentence (exit 2)."""
+    from tkc.errors import TkcError
+
+    try:
+        return main(argv)
+    except TkcError as e:
+        print(f"object_suite: {e}", file=sys.stderr)
+        return 2
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(cli())

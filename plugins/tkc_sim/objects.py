@@ -355,6 +355,31 @@ class Pads:
 
 
 @dataclass
+class Studs:
+    """A brick's top: round studs on a square lattice (LEGO's 8 mm pitch, 4.8 mm studs 1.7 mm
+    high) on a plate wider than the sensor. Periodic with a period larger than the grasp error
+    but inside the search: genuinely ambiguous one period away, and the sensor's appearance
+    differs between the studs' places."""
+
+    pitch_mm: float = 8.0
+    diameter_mm: float = 4.8
+    height_mm_: float = 1.7
+    plate_mm: tuple[float, float] = (48.0, 40.0)
+    offset_mm: tuple[float, float] = (4.0, 4.0)  # a stud centre (the lattice is not centred on the grasp)
+    thickness_mm: float = 9.6
+
+    def height_mm(self, x: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
+        fx = torch.remainder((x - self.offset_mm[0]) / self.pitch_mm + 0.5, 1.0) - 0.5
+        fz = torch.remainder((z - self.offset_mm[1]) / self.pitch_mm + 0.5, 1.0) - 0.5
+        r = torch.hypot(fx, fz) * self.pitch_mm
+        top = torch.clamp(self.diameter_mm / 2 - r - 0.1, max=0.0)  # a 0.1 mm chamfer round the top
+        h = torch.where(r <= self.diameter_mm / 2, top, torch.full_like(x, -self.height_mm_))
+        hx, hz = self.plate_mm[0] / 2, self.plate_mm[1] / 2
+        inside = torch.minimum(hx - x.abs(), hz - z.abs())
+        return torch.where(inside >= 0, h, torch.full_like(h, OFF))
+
+
+@dataclass
 class Coin:
     """A coin-like part: a raised rim of ``rim_mm`` width at ``radius_mm``, a field with irregular
     embossing (``marks`` raised strokes of random length and direction), reeding-free edge."""
@@ -386,7 +411,7 @@ class Coin:
 
 
 OBJECTS = {"gear": Gear, "block": Block, "key": Key, "text": Text, "heightmap": HeightMap,
-           "thread": Thread, "relief": Relief, "pads": Pads, "coin": Coin}
+           "thread": Thread, "relief": Relief, "pads": Pads, "coin": Coin, "studs": Studs}
 
 
 def build_object(cfg: Mapping[str, Any]) -> Any:

@@ -75,6 +75,33 @@ def test_a_search_plan_made_once_gives_the_same_volume_for_every_image():
         al.search(None, al.shrink(texture(4), 4), CENTER, 8, thetas, 48, plan=plan)
 
 
+def _lattice(pitch: int = 64, radius: int = 18) -> np.ndarray:
+    """Rings of a square lattice of round studs ``[H, W, 1]`` (band-passed like a contact image)."""
+    img = np.zeros((H, W), np.float32)
+    for v in range(-pitch, H + pitch, pitch):
+        for u in range(-pitch, W + pitch, pitch):
+            cv2.circle(img, (u + 20, v + 30), radius, 1.0, -1)
+    return (cv2.GaussianBlur(img, (0, 0), 1.5) - cv2.GaussianBlur(img, (0, 0), 12.0))[..., None]
+
+
+def _edge() -> np.ndarray:
+    """One straight horizontal edge across the whole image ``[H, W, 1]``."""
+    img = np.zeros((H, W), np.float32)
+    img[H // 2:] = 1.0
+    return (cv2.GaussianBlur(img, (0, 0), 1.5) - cv2.GaussianBlur(img, (0, 0), 12.0))[..., None]
+
+
+def test_repeats_are_a_lattice_s_periods_and_nothing_in_a_texture_or_along_an_edge():
+    kw = dict(center_px=CENTER, scale=4, max_shift_px=140, min_separation_px=16, floor=0.4, valley_max=0.2)
+    reps = al.repeats(al.shrink(_lattice(), 4), **kw)
+    got = {(round(r.shift_px[0] / 4), round(r.shift_px[1] / 4)) for r in reps}  # in 4-px cells
+    assert {(-16, 0), (0, -16), (0, 16), (16, 0)} <= got  # one period (64 px) along u and v
+    assert all(du % 16 == 0 and dv % 16 == 0 for du, dv in got)  # and only whole periods
+    assert all(r.ncc > 0.8 and r.valley < 0.2 for r in reps)
+    assert al.repeats(al.shrink(texture(5)[..., :1], 4), **kw) == []
+    assert al.repeats(al.shrink(_edge(), 4), **kw) == []  # along the edge it only falls off: no valley
+
+
 def test_refinement_improves_a_known_subpixel_shift():
     g = texture(2)
     truth = al.rotation_warp(0.0, CENTER, (3.37, -1.62))

@@ -64,7 +64,7 @@ def test_a_regular_pad_array_one_period_off_is_ambiguous():
     for image, _ in shots:
         r = ce.estimate(image)
         assert r.verified and r.ambiguous
-        assert "does not constrain" in r.reason
+        assert "only up to its period" in r.reason and r.repeat_rivals >= 1  # the array repeats itself
         assert r.runner_up is not None
         # separate explanations: a damped step toward the least-motion one (never a convergence)
         explanations = [r.best.pose] + [h.pose for h in r.candidates[1:] if ce._distinct(h, r.best)]
@@ -75,6 +75,30 @@ def test_a_regular_pad_array_one_period_off_is_ambiguous():
     off.set_goal(demo.image, demo.background)
     r = off.estimate(shots[0][0])
     assert r.ambiguous and r.cautious_pose is None
+
+
+@pytest.mark.parametrize("task", ["gear", "block", "key", "text", "coin", "pads"])
+def test_objects_whose_contact_determines_the_pose_have_no_repeats(task):
+    demo, _ = _scene(task, [])
+    assert _estimator(demo).repeats == []  # a straight edge or a near-repeat is not a period
+
+
+def test_a_lattice_of_studs_is_ambiguous_one_period_away_whatever_the_score_gap():
+    demo, shots = _scene("studs", [Pose2D(1.5, -2.0, 3.0), Pose2D(-3.0, 2.5, -4.0), Pose2D(0.1, 0.1, 0.0)])
+    ce = _estimator(demo)
+    periods = sorted({round(math.hypot(*np.asarray(r.shift_px) * demo.calibration.mm_per_px), 1) for r in ce.repeats})
+    assert periods and periods[0] == pytest.approx(8.0, abs=0.3)  # the 8 mm pitch
+    for image, _ in shots:
+        r = ce.estimate(image)
+        assert r.verified and r.ambiguous and r.repeat_rivals >= 1, r.reason
+        assert "repeats itself" in r.reason and "pipeline.max_shift_mm" in r.reason
+    ablation = ContactEstimator(demo.calibration, repeats=False)
+    ablation.set_goal(demo.image, demo.background)
+    assert ablation.repeats == []
+    narrow = ContactEstimator(demo.calibration, max_shift_mm=3.5)  # the grasp is known to within half a period
+    narrow.set_goal(demo.image, demo.background)
+    r = narrow.estimate(shots[2][0])
+    assert narrow.repeats == [] and r.verified and not r.ambiguous, r.reason
 
 
 def test_straight_ridges_leave_the_along_ridge_direction_unconstrained():
@@ -258,7 +282,7 @@ def test_the_default_configuration_has_no_per_task_estimation_hints():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("task", ["thread", "grid"])
+@pytest.mark.parametrize("task", ["thread", "grid", "studs"])
 def test_an_ambiguous_object_is_never_reported_converged(task, tmp_path):
     for seed in range(3):
         cfg = compose([f"task={task}", f"seed={seed}", "+experiment=stress"])
@@ -266,7 +290,7 @@ def test_an_ambiguous_object_is_never_reported_converged(task, tmp_path):
         assert not s["converged"], s
         assert s["status"] in ("ambiguous", "refused", "max_iters")
         if s["status"] == "ambiguous":
-            assert "does not constrain" in s["reason"]
+            assert "does not constrain" in s["reason"] or "only up to its period" in s["reason"]
         recs = [json.loads(x) for x in (tmp_path / f"{seed}" / "iterations.jsonl").read_text().splitlines()]
         assert all(r["kind"] != "full" or r["action"] != "stop" for r in recs)
 
