@@ -300,11 +300,11 @@ class ContactEstimator:
                         f"{100 * PARTIAL_VIEW_COVERAGE:.0f}%)")
             self._partial_view(res, close, why)
             return res
-        if self.cautious_steps and res.ambiguous and all(r.source != "probe" for r in close):  # separate explanations only
+        # separate explanations only, and not a repeat of the goal (a new view cannot tell repeats apart:
+        # the step is then along the constrained directions, rotation for a lattice)
+        if self.cautious_steps and res.ambiguous and not res.repeat_rivals and all(r.source != "probe" for r in close):
             res.cautious_pose, n = self._least_motion(best, close)
-            res.reason += (f"; a damped step toward the least-motion of {n} explanations (the nearest period)"
-                           if res.repeat_rivals else
-                           f"; a damped step toward the least-motion of {n} explanations may tell them apart")
+            res.reason += f"; a damped step toward the least-motion of {n} explanations may tell them apart"
         self._local_degeneracy(res)
         return res
 

@@ -177,7 +177,8 @@ class HeightMap:
     def __post_init__(self) -> None:
         if self.array is None:
             if not self.path:
-                raise ConfigError("a heightmap object needs 'path' (a .npy in mm or a grey image)")
+                raise ConfigError("a heightmap object needs a path: set task.object.path=PART.npy (heights in mm) "
+                                  "or a grey PNG/TIFF (with task.object.relief_mm)")
             p = Path(str(self.path)).expanduser()
             if not p.is_file():
                 raise ConfigError(f"height map {str(p)!r} does not exist; give the path of a .npy (mm) or a grey PNG")

@@ -63,15 +63,22 @@ def test_a_regular_pad_array_one_period_off_is_ambiguous():
     ce = _estimator(demo)
     for image, _ in shots:
         r = ce.estimate(image)
-        assert r.verified and r.ambiguous
+        assert r.verified and r.ambiguous and r.runner_up is not None
         assert "only up to its period" in r.reason and r.repeat_rivals >= 1  # the array repeats itself
-        assert r.runner_up is not None
-        # separate explanations: a damped step toward the least-motion one (never a convergence)
-        explanations = [r.best.pose] + [h.pose for h in r.candidates[1:] if ce._distinct(h, r.best)]
+        # a new view cannot tell repeats apart: no damped step; no translation is constrained
+        assert r.cautious_pose is None and r.translation_free
+    # without the repeat test the score margin still finds the period: separate explanations, a
+    # damped step toward the least-motion one (never a convergence)
+    margin = ContactEstimator(demo.calibration, repeats=False)
+    margin.set_goal(demo.image, demo.background)
+    for image, _ in shots:
+        r = margin.estimate(image)
+        assert r.verified and r.ambiguous and "does not constrain" in r.reason
+        explanations = [r.best.pose] + [h.pose for h in r.candidates[1:] if margin._distinct(h, r.best)]
         least = min(p.norm_mm for p in explanations)
         assert r.cautious_pose is not None and r.cautious_pose.norm_mm <= 0.5 * least + 1e-9
         assert r.cautious_pose.norm_mm <= 0.5 * r.best.pose.norm_mm + 1e-9
-    off = ContactEstimator(demo.calibration, cautious_steps=False)  # the ablation
+    off = ContactEstimator(demo.calibration, cautious_steps=False, repeats=False)  # the ablation
     off.set_goal(demo.image, demo.background)
     r = off.estimate(shots[0][0])
     assert r.ambiguous and r.cautious_pose is None

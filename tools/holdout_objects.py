@@ -1,0 +1,116 @@
+#!/usr/bin/env python
+"""Held-out objects: parts no default was chosen on, as height maps, through the closed loop with
+the default configuration (``task=heightmap``), one table. A check that tkc generalises: every
+object either converges or ends ambiguous / refused with a reason, never converged off.
+
+    python tools/holdout_objects.py --out holdout --seeds 10                 # +experiment=stress
+    python tools/holdout_objects.py --out holdout --objects studs knurl -- pipeline.repeats=false
+
+Objects (written as .npy height maps, mm, 0.05 mm/px, 44 x 34 mm, under OUT/maps):
+  studs      round studs 4.8 mm on an 8 mm lattice, off-centre (ambiguous one period away)
+  knurl      a diamond knurl, 1 mm pitch (ambiguous)
+  wave       smooth straight waves, 3 mm period (ambiguous along them)
+  qr         random 1 mm squares, 0.3 mm high
+  hexnut     a hex nut's face: 17 mm across flats, 9 mm bore
+  screw      a domed screw head with a cross slot
+  scratches  a plate with a few thin scratches and shallow dents
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections import Counter
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from object_suite import outcome, run_one  # noqa: E402
+
+MM_PER_PX = 0.05
+AMBIGUOUS = {"studs", "knurl", "wave"}
+
+
+def height_maps(seed: int = 11) -> dict[str, np.ndarray]:
+    """The held-out objects' height maps ``[680, 880]`` (mm; the contact face is the maximum)."""
+    h_px, w_px = 680, 880
+    v, u = np.mgrid[0:h_px, 0:w_px]
+    x, z = (u - w_px / 2) * MM_PER_PX, -(v - h_px / 2) * MM_PER_PX
+    rng = np.random.default_rng(seed)
+    maps: dict[str, np.ndarray] = {}
+    studs = np.zeros((h_px, w_px))
+    for cx in np.arange(-16, 16.1, 8):
+        for cz in np.arange(-12, 12.1, 8):
+            studs = np.maximum(studs, np.where(np.hypot(x - cx - 4, z - cz - 4) < 2.4, 1.7, 0.0))
+    maps["studs"] = cv2.GaussianBlur(studs, (0, 0), 1.5)
+    a, b = np.abs((x + z) % 1.0 - 0.5), np.abs((x - z) % 1.0 - 0.5)
+    maps["knurl"] = -0.6 * np.maximum(a, b)
+    maps["wave"] = 0.15 * np.cos(2 * np.pi * x / 3.0)
+    cells = rng.random((int(h_px * MM_PER_PX) + 2, int(w_px * MM_PER_PX) + 2)) > 0.5
+    iq, iu = (v * MM_PER_PX).astype(int), (u * MM_PER_PX).astype(int)
+    maps["qr"] = cv2.GaussianBlur(np.where(cells[iq, iu], 0.3, 0.0), (0, 0), 1.0)
+    ang, r = np.arctan2(z, x), np.hypot(x, z)
+    across = 8.5 / np.cos(((ang + np.pi / 6) % (np.pi / 3)) - np.pi / 6)
+    maps["hexnut"] = cv2.GaussianBlur(np.where((r < across) & (r > 4.5), 0.0, -2.0), (0, 0), 2.0)
+    dome = np.where(r < 7, -0.02 * r ** 2, -3.0)
+    slot = ((np.abs(x) < 0.6) | (np.abs(z) < 0.6)) & (r < 5.5)
+    maps["screw"] = cv2.GaussianBlur(np.where(slot, dome - 1.0, dome), (0, 0), 1.0)
+    plate = np.zeros((h_px, w_px))
+    for _ in range(12):
+        p0 = (int(rng.uniform(0, w_px)), int(rng.uniform(0, h_px)))
+        p1 = (int(rng.uniform(0, w_px)), int(rng.uniform(0, h_px)))
+        cv2.line(plate, p0, p1, -0.08, thickness=int(rng.integers(2, 5)))
+    for _ in range(6):
+        cv2.circle(plate, (int(rng.uniform(0, w_px)), int(rng.uniform(0, h_px))), int(rng.uniform(10, 30)), -0.15, -1)
+    maps["scratches"] = cv2.GaussianBlur(plate, (0, 0), 1.0)
+    return {k: m.astype(np.float32) for k, m in maps.items()}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--out", default="holdout")
+    ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--protocol", default="stress", help="experiment preset (conf/experiment), '' for the defaults")
+    ap.add_argument("--objects", nargs="+", default=None, help="a subset of the objects (default: all)")
+    ap.add_argument("extra", nargs="*", help="config overrides for every run (after --)")
+    a = ap.parse_args(argv)
+    out = Path(a.out)
+    (out / "maps").mkdir(parents=True, exist_ok=True)
+    maps = height_maps()
+    names = a.objects or list(maps)
+    unknown = sorted(set(names) - set(maps))
+    if unknown:
+        print(f"holdout_objects: unknown object(s) {', '.join(unknown)}; available: {', '.join(maps)}", file=sys.stderr)
+        return 2
+    rows = []
+    for name in names:
+        path = out / "maps" / f"{name}.npy"
+        np.save(path, maps[name])
+        extra = [f"task.object.path={path.resolve()}", f"task.object.mm_per_px={MM_PER_PX}", *a.extra]
+        t0, c = time.perf_counter(), Counter()
+        for seed in range(a.seeds):
+            c[outcome(run_one("heightmap", seed, a.protocol or None, extra, out / name))] += 1
+        rows.append({"object": name, "ambiguous_object": name in AMBIGUOUS, "runs": a.seeds,
+                     "success_%": round(100 * c["success"] / a.seeds, 1), "false_convergence": c["false_convergence"],
+                     "ambiguous": c["ambiguous"], "refused": c["refused"], "bound": c["bound"],
+                     "max_iters": c["max_iters"], "error": c["error"], "wall_s": round(time.perf_counter() - t0, 1)})
+        print(json.dumps(rows[-1]), flush=True)
+    cols = list(rows[0])
+    table = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    table += ["| " + " | ".join(str(r[k]) for k in cols) + " |" for r in rows]
+    (out / "table.md").write_text("\n".join(table) + "\n")
+    print("\n".join(table))
+    return 0
+
+
+if __name__ == "__main__":
+    from tkc.errors import TkcError
+
+    try:
+        sys.exit(main())
+    except TkcError as e:
+        print(f"holdout_objects: {e}", file=sys.stderr)
+        sys.exit(2)
