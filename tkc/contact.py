@@ -202,9 +202,10 @@ class ContactEstimator:
     def _mm_per_px(self) -> float:
         return float(np.mean(self.calibration.mm_per_px))
 
-    def contact(self, image: Image) -> np.ndarray:
-        """The normalised contact magnitude ``[H, W, 1]`` of a sensor image (see tkc.alignment)."""
-        return al.normalise(al.contact_magnitude(image, self._background))
+    def contact(self, image: Image, background: Image | None = None) -> np.ndarray:
+        """The normalised contact magnitude ``[H, W, 1]`` of a sensor image (see tkc.alignment),
+        against ``background`` (default: the goal's no-contact frame)."""
+        return al.normalise(al.contact_magnitude(image, self._background if background is None else background))
 
     def set_goal(self, goal: Image, background: Image | None) -> None:
         """Prepare the goal's contact at every scale used (once per task)."""
@@ -255,12 +256,13 @@ class ContactEstimator:
         """The verification floor: ``min_ncc``, raised to the goal's chance level plus ``chance_margin``."""
         return max(self.min_ncc, self.chance + self.chance_margin)
 
-    def estimate(self, image: Image, proposals: Sequence[Pose2D] = ()) -> ContactResult:
+    def estimate(self, image: Image, proposals: Sequence[Pose2D] = (), background: Image | None = None) -> ContactResult:
         """Hypotheses from the global search and ``proposals`` (e.g. the keypoint fit), refined,
-        verified and tested for ambiguity."""
+        verified and tested for ambiguity. ``background``: a no-contact frame of this grasp, whose
+        noise and drift the goal's contact does not share (default: the demonstration's frame)."""
         if not self._goal:
             raise RuntimeError("ContactEstimator.set_goal() must be called before estimate()")
-        c = self.contact(image)
+        c = self.contact(image, background)
         cur = {s: al.shrink(c, s) for s in self._goal}
         before, self._history, self._last = self._history, None, cur  # the previous view is used once
         hyps = self._candidates(cur, proposals)

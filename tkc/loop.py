@@ -131,9 +131,15 @@ def _record(i: int, est: Any, truth: Pose2D | None) -> dict[str, Any]:
 
 def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstration, s: LoopSettings,
              summary: dict[str, Any], events: ev.Stream) -> None:
+    frame = None  # this grasp's no-contact frame (loop.fresh_background), taken with the fingers open
     if isinstance(robot, Demonstrable):
+        if s.fresh_background:
+            robot.release()
+            frame = sensor.capture()
         robot.start_trial()
     else:
+        if s.fresh_background:
+            frame = sensor.capture()  # the fingers are still open
         robot.grasp(demo.gripper_width_mm)
     truth = _truth(robot)
     if truth is not None:
@@ -144,7 +150,8 @@ def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstrati
     for i in range(s.max_iters):
         image = sensor.capture()
         events.emit(ev.Capture(i, image))
-        est = pipeline.estimate(image)
+        background = frame if frame is not None and pipeline.untouched(frame) else None
+        est = pipeline.estimate(image, background=background)
         truth = _truth(robot)
         events.emit(ev.Estimated(i, image, est, demo.image, truth, s.tau_mm, s.tau_deg))
         d = est.displacement
@@ -153,6 +160,9 @@ def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstrati
         converged = kind == "full" and small  # verified, unambiguous and within tau
         stuck = kind == "ambiguous" and small  # only the unconstrained part is left: nothing to step
         rec = _record(i, est, truth)
+        if s.fresh_background:
+            rec["background"] = ("fresh" if background is not None else
+                                 "demonstration (the open-finger frame showed contact)" if frame is not None else "demonstration")
         summary["iterations"] = i + 1
         summary["last_estimate"] = _rounded(d)
         if converged:
@@ -182,6 +192,12 @@ def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstrati
         try:
             robot.release()
             robot.move_relative(est.command)
+        except TkcError:
+            raise
+        except Exception as e:  # any robot error stops the loop
+            raise HardwareError(f"robot {robot.name!r} failed during release/shift/re-grasp: {e}; the loop has stopped") from e
+        frame = sensor.capture() if s.fresh_background else None  # the fingers are open
+        try:
             robot.grasp(demo.gripper_width_mm)
         except TkcError:
             raise

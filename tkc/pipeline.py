@@ -96,11 +96,13 @@ class Pipeline:
         self.goal: DenseDescriptors | None = None
         self.keypoints_uv: np.ndarray | None = None
         self.contact: ContactEstimator | None = None
+        self._goal_strength: float | None = None
 
     # ---- preprocess -------------------------------------------------------------------------
-    def preprocess(self, image: Image) -> Image:
-        """The image the descriptor sees: background-subtracted if configured and available."""
-        bg = self.demo.background if self.demo is not None else None
+    def preprocess(self, image: Image, background: Image | None = None) -> Image:
+        """The image the descriptor sees: background-subtracted if configured and available
+        (``background``: this grasp's no-contact frame, default the demonstration's)."""
+        bg = background if background is not None else self.demo.background if self.demo is not None else None
         if not self.settings.subtract_background or bg is None:
             return image
         diff = 128.0 + self.settings.background_gain * (image.astype(np.float32) - bg.astype(np.float32))
@@ -125,7 +127,7 @@ class Pipeline:
             exactly = "exactly" if most == need else "at most"
             raise ConfigError(f"solver {self.solver.name} needs {exactly} {most} keypoints, the demonstration has {k}; "
                               f"use solver=rigid or solver=ransac")
-        self.demo = demo
+        self.demo, self._goal_strength = demo, None
         self.goal = self.descriptor.describe_one(self.preprocess(demo.image))
         self.keypoints_uv = demo.keypoints_uv
         s = self.settings
@@ -175,11 +177,11 @@ class Pipeline:
         return np.asarray(chosen, dtype=np.float64).reshape(-1, 2)
 
     # ---- describe + match + solve -----------------------------------------------------------
-    def match(self, image: Image, goal_uv: np.ndarray | None = None) -> Matches:
+    def match(self, image: Image, goal_uv: np.ndarray | None = None, background: Image | None = None) -> Matches:
         """Describe ``image`` and match the goal keypoints in it."""
         assert self.goal is not None
         goal_uv = self.keypoints_uv if goal_uv is None else np.asarray(goal_uv, dtype=np.float64)
-        cur = self.descriptor.describe_one(self.preprocess(image))
+        cur = self.descriptor.describe_one(self.preprocess(image, background))
         return self.correspondence.match(self.goal, cur, goal_uv)
 
     def solve(self, matches: Matches) -> tuple[SolverResult | None, np.ndarray, str]:
@@ -204,11 +206,13 @@ class Pipeline:
         return res, used, ""
 
     # ---- the whole estimate -----------------------------------------------------------------
-    def estimate(self, image: Image, goal_uv: np.ndarray | None = None, matches: Matches | None = None) -> Estimate:
+    def estimate(self, image: Image, goal_uv: np.ndarray | None = None, matches: Matches | None = None,
+                 background: Image | None = None) -> Estimate:
         """Estimate dP from one current image (uint8 ``[H, W, 3]`` RGB of the demonstration's size).
 
         ``matches``: precomputed correspondences (offline eval replays cached ones); the image is
-        then used by the contact stages only.
+        then used by the contact stages only. ``background``: a no-contact frame of this grasp
+        (see :meth:`untouched`), default the demonstration's.
         """
         if self.demo is None or self.goal is None:
             raise RuntimeError("Pipeline.set_goal(demo) must be called before estimate()")
@@ -218,9 +222,11 @@ class Pipeline:
                 f"current image is {_shape(image)} but the demonstration's goal image is {_shape(self.demo.image)}; "
                 f"capture with the same sensor settings as the demonstration"
             )
+        if background is not None and np.asarray(background).shape != image.shape:
+            raise InputError(f"the no-contact frame is {_shape(np.asarray(background))} but the image is {_shape(image)}")
         t0 = time.perf_counter()
         if matches is None:
-            matches = self.match(image, goal_uv)
+            matches = self.match(image, goal_uv, background)
         t1 = time.perf_counter()
         fit, used, why = self.solve(matches)
         t2 = time.perf_counter()
@@ -229,7 +235,7 @@ class Pipeline:
         common = dict(matches=matches, used=used, inliers=inliers, timings_s=timings)
         if self.contact is None:
             return self._keypoints_only(fit, used, why, matches, common)
-        res = self.contact.estimate(image, [fit.pose] if fit is not None else [])
+        res = self.contact.estimate(image, [fit.pose] if fit is not None else [], background=background)
         timings["contact"] = time.perf_counter() - t2
         rms = fit.rms if fit is not None else math.inf
         if res.partial_view and res.partial_pose is not None:  # part of the contact out of view: a damped step
@@ -242,6 +248,22 @@ class Pipeline:
             step = res.cautious_pose if res.cautious_pose is not None else _constrained(res)
             return Estimate.of(step, "ambiguous", reason=res.reason, residual_mm=rms, contact=res, **common)
         return Estimate.of(res.best.pose, "full", residual_mm=rms, contact=res, **common)
+
+    def untouched(self, frame: Image) -> bool:
+        """Whether ``frame`` (taken with the gripper open) shows no contact: its difference to the
+        demonstration's background frame stays below a quarter of the goal's own contact
+        (the 99.5th percentile of :func:`tkc.alignment.contact_strength`). False without a
+        demonstration background, or for a frame of another size."""
+        from tkc.alignment import contact_strength
+
+        demo = self.demo
+        frame = np.asarray(frame)
+        if demo is None or demo.background is None or frame.shape != demo.background.shape:
+            return False
+        if self._goal_strength is None:
+            self._goal_strength = float(np.percentile(contact_strength(demo.image, demo.background), 99.5))
+        here = float(np.percentile(contact_strength(frame, demo.background), 99.5))
+        return here <= 0.25 * self._goal_strength
 
     def moved(self, command: Pose2D) -> None:
         """The loop moved the gripper by ``command`` since the last estimate (see

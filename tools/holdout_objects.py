@@ -14,6 +14,7 @@ Objects (written as .npy height maps, mm, 0.05 mm/px, 44 x 34 mm, under OUT/maps
   hexnut     a hex nut's face: 17 mm across flats, 9 mm bore
   screw      a domed screw head with a cross slot
   scratches  a plate with a few thin scratches and shallow dents
+  bar        a flat bar 20 mm wide: its two straight long edges near the view's borders leave z free
 """
 from __future__ import annotations
 
@@ -31,7 +32,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from object_suite import outcome, run_one  # noqa: E402
 
 MM_PER_PX = 0.05
-AMBIGUOUS = {"studs", "knurl", "wave"}
+AMBIGUOUS = {"studs", "knurl", "wave", "bar"}
 
 
 def height_maps(seed: int = 11) -> dict[str, np.ndarray]:
@@ -66,6 +67,7 @@ def height_maps(seed: int = 11) -> dict[str, np.ndarray]:
     for _ in range(6):
         cv2.circle(plate, (int(rng.uniform(0, w_px)), int(rng.uniform(0, h_px))), int(rng.uniform(10, 30)), -0.15, -1)
     maps["scratches"] = cv2.GaussianBlur(plate, (0, 0), 1.0)
+    maps["bar"] = np.where(np.abs(x) < 10.0, 0.0, -2.0)
     return {k: m.astype(np.float32) for k, m in maps.items()}
 
 

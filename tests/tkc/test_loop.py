@@ -176,3 +176,46 @@ def test_tkc_run_passes_the_settings_it_checked_to_the_loop(tmp_path, monkeypatc
     out = capsys.readouterr().out.splitlines()
     assert out[0].startswith("tkc run: task=block descriptor=sift ") and " seed=5 -> " in out[0]
     assert out[-1] == "result: converged, success=True, iterations=1"
+
+
+def _flat_plate(tmp_path):
+    """A flat plate exactly as wide as the view: its two straight edges lie at the image's left and
+    right borders, so nothing on it fixes z."""
+    import numpy as np
+
+    path = tmp_path / "plate.npy"
+    np.save(path, np.zeros((400, 400)))
+    return [f"task=heightmap", f"task.object.path={path}"]
+
+
+@pytest.mark.slow  # closed loop (two runs)
+def test_a_fresh_background_per_grasp_keeps_a_flat_plate_from_converging_off(tmp_path):
+    # one background frame subtracted from goal and current puts its noise and drift into both at the
+    # same pixels: they correlate at no motion, which pinned z at zero (2 mm off) without this
+    s = loop.run(compose(_flat_plate(tmp_path) + ["seed=0"]), tmp_path / "fresh", echo=lambda *_: None)
+    assert not s["converged"] or s["final_error_mm"] < 0.5, s
+    recs = [json.loads(l) for l in (tmp_path / "fresh" / "iterations.jsonl").read_text().splitlines()]
+    assert recs and all(r["background"] == "fresh" for r in recs)
+    s = loop.run(compose(_flat_plate(tmp_path) + ["seed=0", "loop.fresh_background=false"]), tmp_path / "old",
+                 echo=lambda *_: None)
+    assert s["converged"] and not s["success"]  # the failure this guards against
+    recs = [json.loads(l) for l in (tmp_path / "old" / "iterations.jsonl").read_text().splitlines()]
+    assert all("background" not in r for r in recs)
+
+
+def test_an_open_finger_frame_showing_contact_is_not_used_as_background():
+    from tkc.app import build_context, build_rig, obtain_demo
+    from tkc.pipeline import build_pipeline
+
+    cfg = compose(["task=gear"])
+    ctx = build_context(cfg)
+    sensor, robot = build_rig(cfg, ctx)
+    pipe = build_pipeline(cfg, ctx)
+    with sensor, robot:
+        demo = obtain_demo(cfg["task"], sensor, robot, ctx.calibration)
+        robot.release()
+        open_frame = sensor.capture()
+    pipe.set_goal(demo)
+    assert pipe.untouched(open_frame)
+    assert not pipe.untouched(demo.image)  # the goal itself shows contact
+    assert not pipe.untouched(open_frame[:100])  # another size
