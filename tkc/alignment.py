@@ -58,18 +58,19 @@ def smooth(x: np.ndarray, sigma_px: float) -> np.ndarray:
 
 
 def contact_strength(image: Image, background: Image, scale: int = 4, sigma_px: float = 2.0,
-                     highpass_px: float = 16.0) -> np.ndarray:
+                     highpass_px: float = 16.0, floor: bool = True) -> np.ndarray:
     """How much each place differs from the no-contact frame: ``[H//scale, W//scale]`` float32.
 
     The difference ``image - background`` band-passed (Gaussian blur of ``sigma_px`` minus one of
     ``highpass_px``: keeps edges and relief, drops slow illumination drift), its absolute value
     summed over the colour channels, minus its median (the noise floor; most of a tactile image
-    is not touched), clipped at 0, area-downsampled by ``scale``.
+    is not touched), clipped at 0, area-downsampled by ``scale`` (``floor=False``: the sum itself).
     """
     diff = image.astype(np.float32) - background.astype(np.float32)
     d = cv2.GaussianBlur(diff, (0, 0), sigma_px) - cv2.GaussianBlur(diff, (0, 0), highpass_px)
     s = np.abs(d).sum(axis=2)
-    s = np.maximum(s - np.median(s), 0.0)
+    if floor:
+        s = np.maximum(s - np.median(s), 0.0)
     h, w = s.shape
     return cv2.resize(s, (max(1, w // scale), max(1, h // scale)), interpolation=cv2.INTER_AREA)
 

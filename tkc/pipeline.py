@@ -75,6 +75,9 @@ register_node("pipeline", PipelineSettings)
 register_node("confidence", ConfidenceSettings)
 
 
+UNTOUCHED_PEAK = 3.5  #: a no-contact frame's 99.5th-percentile difference is ~2.7x its median (noise, drift); contact >= 4x
+
+
 def _shape(img: np.ndarray) -> str:
     return "x".join(map(str, img.shape))
 
@@ -250,10 +253,12 @@ class Pipeline:
         return Estimate.of(res.best.pose, "full", residual_mm=rms, contact=res, **common)
 
     def untouched(self, frame: Image) -> bool:
-        """Whether ``frame`` (taken with the gripper open) shows no contact: its difference to the
-        demonstration's background frame stays below a quarter of the goal's own contact
-        (the 99.5th percentile of :func:`tkc.alignment.contact_strength`). False without a
-        demonstration background, or for a frame of another size."""
+        """Whether ``frame`` (taken with the gripper open) shows no contact. Its band-passed
+        difference to the demonstration's background (:func:`tkc.alignment.contact_strength`
+        before the noise floor is taken off) has no outliers (the 99.5th percentile within
+        ``UNTOUCHED_PEAK`` times the median: noise and the sensor's drift only), or stays below a
+        quarter of the goal's own contact. False without a demonstration background, or for a
+        frame of another size."""
         from tkc.alignment import contact_strength
 
         demo = self.demo
@@ -261,9 +266,10 @@ class Pipeline:
         if demo is None or demo.background is None or frame.shape != demo.background.shape:
             return False
         if self._goal_strength is None:
-            self._goal_strength = float(np.percentile(contact_strength(demo.image, demo.background), 99.5))
-        here = float(np.percentile(contact_strength(frame, demo.background), 99.5))
-        return here <= 0.25 * self._goal_strength
+            self._goal_strength = float(np.percentile(contact_strength(demo.image, demo.background, floor=False), 99.5))
+        s = contact_strength(frame, demo.background, floor=False)
+        peak, typical = float(np.percentile(s, 99.5)), float(np.median(s))
+        return peak <= UNTOUCHED_PEAK * typical or peak <= 0.25 * self._goal_strength
 
     def moved(self, command: Pose2D) -> None:
         """The loop moved the gripper by ``command`` since the last estimate (see

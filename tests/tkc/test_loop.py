@@ -218,4 +218,15 @@ def test_an_open_finger_frame_showing_contact_is_not_used_as_background():
     pipe.set_goal(demo)
     assert pipe.untouched(open_frame)
     assert not pipe.untouched(demo.image)  # the goal itself shows contact
+    ghost = open_frame.astype(float) + 0.3 * (demo.image.astype(float) - demo.background.astype(float))
+    assert not pipe.untouched(ghost.clip(0, 255).astype("uint8"))  # a fading imprint: 30 % of the goal's contact
     assert not pipe.untouched(open_frame[:100])  # another size
+
+
+@pytest.mark.slow  # closed loop
+def test_a_weak_contact_still_gets_its_fresh_background(tmp_path):
+    # the flat plate's goal shows only two faint edges: the open-finger frame must still count as untouched
+    s = loop.run(compose(_flat_plate(tmp_path) + ["seed=1"]), tmp_path / "r", echo=lambda *_: None)
+    recs = [json.loads(l) for l in (tmp_path / "r" / "iterations.jsonl").read_text().splitlines()]
+    assert recs and all(r["background"] == "fresh" for r in recs), [r["background"] for r in recs]
+    assert not s["converged"] or s["final_error_mm"] < 0.5, s
