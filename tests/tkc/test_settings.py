@@ -214,7 +214,7 @@ def test_tkc_plugins_shows_each_plugins_options_with_defaults(capsys):
     assert main(["plugins"]) == 0
     out = capsys.readouterr().out.splitlines()
     i = next(i for i, line in enumerate(out) if line.strip().startswith("sift "))
-    assert out[i + 1].strip() == "options: bin_size=6 (in [1, 32]) stride=4 (in [1, 64]) blur_sigma=1.0 (>= 0) channels=rgb"
+    assert out[i + 1].strip() == "options: bin_size=6 (in [1, 32]) stride=4 (in [1, 64]) blur_sigma=1.0 (>= 0) channels=rgb pooling=opencv"
 
 
 def test_tkc_eval_checks_its_node_too(capsys, tmp_path):
