@@ -29,7 +29,7 @@ import cv2
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from object_suite import outcome, run_one  # noqa: E402
+from object_suite import markdown_table, outcome, run_one  # noqa: E402
 
 MM_PER_PX = 0.05
 AMBIGUOUS = {"studs", "knurl", "wave", "bar"}
@@ -100,11 +100,9 @@ def main(argv: list[str] | None = None) -> int:
                      "ambiguous": c["ambiguous"], "refused": c["refused"], "bound": c["bound"],
                      "max_iters": c["max_iters"], "error": c["error"], "wall_s": round(time.perf_counter() - t0, 1)})
         print(json.dumps(rows[-1]), flush=True)
-    cols = list(rows[0])
-    table = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
-    table += ["| " + " | ".join(str(r[k]) for k in cols) + " |" for r in rows]
-    (out / "table.md").write_text("\n".join(table) + "\n")
-    print("\n".join(table))
+    table = markdown_table(rows)
+    (out / "table.md").write_text(table + "\n")
+    print(table)
     return 0
 
 

@@ -27,6 +27,13 @@ TASKS = ["gear", "block", "key", "text", "coin", "pads", "relief", "thread", "gr
 AMBIGUOUS = {"thread", "grid", "studs"}  # the contact does not determine the pose
 
 
+def markdown_table(rows: list[dict]) -> str:
+    """One markdown table of ``rows`` (the first row's keys are the columns)."""
+    cols = list(rows[0])
+    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    return "\n".join(lines + ["| " + " | ".join(str(r[k]) for k in cols) + " |" for r in rows])
+
+
 def outcome(s: dict) -> str:
     if s.get("converged"):  # converged: also the rotation must hold (2 x loop.tau_deg)
         ok = s.get("success") and (s.get("final_error_deg") or 0.0) < 2.0
@@ -113,11 +120,9 @@ def main(argv: list[str] | None = None) -> int:
         for task in a.tasks:
             rows.append(offline(task, a.offline, a.extra, out))
             print(json.dumps(rows[-1]), flush=True)
-        cols = list(rows[0])
-        table = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
-        table += ["| " + " | ".join(str(r[k]) for k in cols) + " |" for r in rows]
-        (out / "offline.md").write_text("\n".join(table) + "\n")
-        print("\n".join(table))
+        table = markdown_table(rows)
+        (out / "offline.md").write_text(table + "\n")
+        print(table)
         return 0
     rows = []
     for task in a.tasks:
@@ -141,12 +146,10 @@ def main(argv: list[str] | None = None) -> int:
         lines += [f"| {p['seed']} | {p['outcome']} | {p['iterations']} | {p['final_error_mm']} | {str(p['reason'])[:160]} |" for p in per]
         (out / f"{task}.md").write_text("\n".join(lines) + "\n")
         print(json.dumps(row), flush=True)
-    cols = list(rows[0])
-    table = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
-    table += ["| " + " | ".join(str(r[k]) for k in cols) + " |" for r in rows]
-    (out / "table.md").write_text("\n".join(table) + "\n")
+    table = markdown_table(rows)
+    (out / "table.md").write_text(table + "\n")
     (out / "table.json").write_text(json.dumps(rows, indent=1))
-    print("\n".join(table))
+    print(table)
     return 0
 
 
