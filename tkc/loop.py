@@ -129,6 +129,17 @@ def _record(i: int, est: Any, truth: Pose2D | None) -> dict[str, Any]:
     return rec
 
 
+def _robot_steps(robot: Robot, *steps: Callable[[], Any]) -> None:
+    """Run robot commands in order; any robot error stops the loop (a HardwareError sentence)."""
+    try:
+        for step in steps:
+            step()
+    except TkcError:
+        raise
+    except Exception as e:
+        raise HardwareError(f"robot {robot.name!r} failed during release/shift/re-grasp: {e}; the loop has stopped") from e
+
+
 def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstration, s: LoopSettings,
              summary: dict[str, Any], events: ev.Stream) -> None:
     frame = None  # this grasp's no-contact frame (loop.fresh_background), taken with the fingers open
@@ -189,20 +200,9 @@ def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstrati
         rec["command_sent"] = _rounded(est.command)
         events.emit(ev.Iteration(i, est, rec, "shift", truth, kind))
         events.emit(ev.Command(i, est.command, ev.step_kind(est), rec))
-        try:
-            robot.release()
-            robot.move_relative(est.command)
-        except TkcError:
-            raise
-        except Exception as e:  # any robot error stops the loop
-            raise HardwareError(f"robot {robot.name!r} failed during release/shift/re-grasp: {e}; the loop has stopped") from e
+        _robot_steps(robot, robot.release, lambda: robot.move_relative(est.command))
         frame = sensor.capture() if s.fresh_background else None  # the fingers are open
-        try:
-            robot.grasp(demo.gripper_width_mm)
-        except TkcError:
-            raise
-        except Exception as e:  # any robot error stops the loop
-            raise HardwareError(f"robot {robot.name!r} failed during release/shift/re-grasp: {e}; the loop has stopped") from e
+        _robot_steps(robot, lambda: robot.grasp(demo.gripper_width_mm))
         total = total.compose(est.command)
         pipeline.moved(est.command)  # the last view, moved by the command, is evidence for the next
     truth = _truth(robot)

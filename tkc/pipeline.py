@@ -75,7 +75,10 @@ register_node("pipeline", PipelineSettings)
 register_node("confidence", ConfidenceSettings)
 
 
-UNTOUCHED_PEAK = 3.5  #: a no-contact frame's 99.5th-percentile difference is ~2.7x its median (noise, drift); contact >= 4x
+#: a no-contact frame's 99.5th-percentile difference to the background is ~2.7x its median (noise,
+#: drift); frames with contact measured 3.9 (the relief) to 14 (the block), except full-field ridges
+#: (the thread, 3.0): such a frame passes, and a contact taken against it fails verification
+UNTOUCHED_PEAK = 3.5
 
 
 def _shape(img: np.ndarray) -> str:
