@@ -18,3 +18,5 @@ pipeline:
   subtract_background: false  # raw images
   contact: false              # no whole-contact registration / verification
   extra_keypoints: 0          # the demonstration's keypoints only
+loop:
+  fresh_background: false    # no open-finger frame before each grasp (the paper uses no background)

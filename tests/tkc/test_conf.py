@@ -16,7 +16,7 @@ def test_the_paper_preset_switches_every_improvement_off():
     assert c["correspondence"]["mutual"] is False
     assert c["confidence"]["partial_steps"] is False and c["confidence"]["max_residual_mm"] == 1000
     assert c["pipeline"]["subtract_background"] is False and c["pipeline"]["contact"] is False
-    assert c["pipeline"]["extra_keypoints"] == 0
+    assert c["pipeline"]["extra_keypoints"] == 0 and c["loop"]["fresh_background"] is False
     settings.validate(c)  # every key it sets is a known, valid option
 
 
