@@ -201,7 +201,8 @@ def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstrati
         events.emit(ev.Iteration(i, est, rec, "shift", truth, kind))
         events.emit(ev.Command(i, est.command, ev.step_kind(est), rec))
         _robot_steps(robot, robot.release, lambda: robot.move_relative(est.command))
-        frame = sensor.capture() if s.fresh_background else None  # the fingers are open
+        # the fingers are open: the next grasp's no-contact frame (none after the last iteration)
+        frame = sensor.capture() if s.fresh_background and i + 1 < s.max_iters else None
         _robot_steps(robot, lambda: robot.grasp(demo.gripper_width_mm))
         total = total.compose(est.command)
         pipeline.moved(est.command)  # the last view, moved by the command, is evidence for the next

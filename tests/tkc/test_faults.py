@@ -621,19 +621,21 @@ def _connected(dev) -> bool:
 
 
 @pytest.mark.slow  # closed loop
-@pytest.mark.parametrize("n", [3, 5])
+@pytest.mark.parametrize("n", [4, 8])
 def test_ctrl_c_during_a_run(tmp_path, capsys, monkeypatch, n):
     from tkc_sim.robot import SimRobot
     from tkc_sim.sensor import SimSensor
 
-    sig = _SigintAt(monkeypatch, SimSensor, "capture", n)  # capture 1 and 2: background and goal of the demo
+    # captures 1 and 2: the demo's background and goal; then per iteration the open-finger frame
+    # and the image (n = 4, 8: the images of iterations 0 and 2)
+    sig = _SigintAt(monkeypatch, SimSensor, "capture", n)
     moves = _SigintAt(monkeypatch, SimRobot, "move_relative", 10**6)
     run = tmp_path / "out" / "run"
     rc, out, err = tkc(["run", "loop.max_iters=6", "loop.tau_mm=0.001", "loop.tau_deg=0.001",
                         f"hydra.run.dir={run}"], capsys)
     assert rc == 130
     msg = one_error_line(err)
-    kept = n - 3
+    kept = (n - 4) // 2
     assert msg == f"interrupted during iteration {kept}; {kept} record(s) kept in {str(run)!r}"
     s = summary(run)
     assert s["status"] == "interrupted" and s["error"] == msg and s["success"] is False
@@ -759,8 +761,9 @@ def test_dino_weights(tmp_path, capsys, what, expected):
 def test_ctrl_c_in_a_sweep_ends_it_and_writes_the_tables_so_far(tmp_path, capsys, monkeypatch):
     from tkc_sim.sensor import SimSensor
 
-    # job 0: background, goal, 1 iteration (3 captures); job 1 is interrupted at its 2nd capture
-    _SigintAt(monkeypatch, SimSensor, "capture", 5)
+    # job 0: background, goal, the open-finger frame, 1 iteration (4 captures); job 1 is
+    # interrupted at its 2nd capture
+    _SigintAt(monkeypatch, SimSensor, "capture", 6)
     sweep = tmp_path / "out" / "sweep"
     rc, out, err = tkc(["run", "-m", "seed=0,1,2", "loop.max_iters=1", f"hydra.sweep.dir={sweep}"], capsys)
     assert rc == 130

@@ -50,9 +50,13 @@ def test_300_iteration_loop_on_the_replay_sensor(tmp_path, good):
     frames = tmp_path / "frames"
     frames.mkdir()
     # the object seen 2 px to one side, then the other: every estimate is a small confident step
-    # that never converges (tau below it) and never accumulates (the steps cancel)
-    cv2.imwrite(str(frames / "a.png"), np.roll(goal, 2, axis=1))
-    cv2.imwrite(str(frames / "b.png"), np.roll(goal, -2, axis=1))
+    # that never converges (tau below it) and never accumulates (the steps cancel); before each
+    # grasp the loop captures a no-contact frame with the fingers open: the background
+    open_frame = cv2.imread(str(good / "demo" / "background.png"))
+    cv2.imwrite(str(frames / "0_open.png"), open_frame)
+    cv2.imwrite(str(frames / "1_a.png"), np.roll(goal, 2, axis=1))
+    cv2.imwrite(str(frames / "2_open.png"), open_frame)
+    cv2.imwrite(str(frames / "3_b.png"), np.roll(goal, -2, axis=1))
     args = ["run", "sensor=replay", f"sensor.source={frames}", "robot=sim", f"task.demo={good / 'demo'}",
             "loop.tau_mm=0.001", "loop.tau_deg=0.001"]
     rc, _, err = tkc([*args, "loop.max_iters=20", f"hydra.run.dir={tmp_path / 'warm'}"])  # warm-up
