@@ -224,8 +224,8 @@ class SearchResult:
 
 @dataclass
 class SearchPlan:
-    """The goal's side of :func:`search`, computed once per goal (a task) and reused for every
-    current image: per angle the spectra of the rotated, weighted goal contact and the overlap
+    """The goal's side of :func:`search`, computed once per goal (a task); :meth:`search` scores
+    each current image against it. Per angle the spectra of the rotated, weighted goal contact and the overlap
     terms that do not depend on the current image (its mask is all ones).
 
     Attributes:
@@ -250,6 +250,25 @@ class SearchPlan:
     goal_energy: list[np.ndarray]
     overlap: list[np.ndarray]
     total_weight: list[float]
+
+    def search(self, current: np.ndarray, min_overlap: float = 0.3) -> SearchResult:
+        """:func:`search` of ``current`` (``[h, w, C]``, shrunk like the goal) against the planned goal."""
+        h, w, c = self.shape
+        if current.shape[:2] != (h, w):
+            raise ValueError(f"current contact {current.shape[:2]} does not match the search plan's {(h, w)}")
+        c3 = current.reshape(h, w, c).astype(np.float32)
+        s, shape = self.max_shift, self.fft_shape
+        fc = _pad_fft(c3, shape)                        # current, per channel
+        fc2 = _pad_fft((c3 * c3).sum(2), shape)        # current energy
+        vols = np.full((len(self.thetas_deg), 2 * s + 1, 2 * s + 1), -np.inf)
+        for ti in range(len(self.thetas_deg)):
+            p = _window(np.fft.irfft2((self.goal_spectra[ti] * fc).sum(2), s=shape), s, shape)
+            qc = _window(np.fft.irfft2(self.mask_spectra[ti] * fc2, s=shape), s, shape)
+            qg, n = self.goal_energy[ti], self.overlap[ti]
+            den = np.sqrt(np.clip(qg, 0, None) * np.clip(qc, 0, None))
+            ok = (n >= min_overlap * self.total_weight[ti]) & (den > 1e-9)
+            vols[ti] = np.where(ok, p / np.where(ok, den, 1.0), -np.inf)
+        return SearchResult(self.thetas_deg, vols, self.scale, self.center_px)
 
 
 def _window(a: np.ndarray, s: int, shape: tuple[int, int]) -> np.ndarray:
@@ -284,9 +303,9 @@ def plan_search(goal: np.ndarray, center_px: tuple[float, float], scale: int, th
     return plan
 
 
-def search(goal: np.ndarray | None, current: np.ndarray, center_px: tuple[float, float], scale: int,
+def search(goal: np.ndarray, current: np.ndarray, center_px: tuple[float, float], scale: int,
            thetas_deg: np.ndarray, max_shift_px: float, min_overlap: float = 0.3,
-           goal_weight: np.ndarray | None = None, plan: SearchPlan | None = None) -> SearchResult:
+           goal_weight: np.ndarray | None = None) -> SearchResult:
     """Score every rotation in ``thetas_deg`` and every shift up to ``max_shift_px``.
 
     Args:
@@ -294,29 +313,11 @@ def search(goal: np.ndarray | None, current: np.ndarray, center_px: tuple[float,
         center_px: rotation centre in full-image pixels.
         min_overlap: shifts whose overlap holds less than this fraction of the goal are not scored.
         goal_weight: optional ``[h, w]`` weights of the goal's cells (default 1).
-        plan: the goal's part, precomputed by :func:`plan_search` with these arguments (then
-            ``goal`` and ``goal_weight`` are not used); computed here when None.
     The score is the cosine of the two contact images over the overlap (zero-mean by their band-pass).
+    For many current images of one goal, plan once (:func:`plan_search`) and call
+    :meth:`SearchPlan.search` for each.
     """
-    if plan is None:
-        assert goal is not None
-        plan = plan_search(goal, center_px, scale, thetas_deg, max_shift_px, goal_weight)
-    h, w, c = plan.shape
-    if current.shape[:2] != (h, w):
-        raise ValueError(f"current contact {current.shape[:2]} does not match the search plan's {(h, w)}")
-    c3 = current.reshape(h, w, c).astype(np.float32)
-    s, shape = plan.max_shift, plan.fft_shape
-    fc = _pad_fft(c3, shape)                        # current, per channel
-    fc2 = _pad_fft((c3 * c3).sum(2), shape)        # current energy
-    vols = np.full((len(plan.thetas_deg), 2 * s + 1, 2 * s + 1), -np.inf)
-    for ti in range(len(plan.thetas_deg)):
-        p = _window(np.fft.irfft2((plan.goal_spectra[ti] * fc).sum(2), s=shape), s, shape)
-        qc = _window(np.fft.irfft2(plan.mask_spectra[ti] * fc2, s=shape), s, shape)
-        qg, n = plan.goal_energy[ti], plan.overlap[ti]
-        den = np.sqrt(np.clip(qg, 0, None) * np.clip(qc, 0, None))
-        ok = (n >= min_overlap * plan.total_weight[ti]) & (den > 1e-9)
-        vols[ti] = np.where(ok, p / np.where(ok, den, 1.0), -np.inf)
-    return SearchResult(plan.thetas_deg, vols, scale, center_px)
+    return plan_search(goal, center_px, scale, thetas_deg, max_shift_px, goal_weight).search(current, min_overlap)
 
 
 @dataclass(frozen=True)

@@ -324,8 +324,7 @@ class ContactEstimator:
         a 4-px grid and scored there, best first; optima whose refinement leaves the rotation
         prior are dropped (e.g. a gear turned by one tooth)."""
         assert self._plan is not None
-        vol = al.search(None, cur[self.coarse_scale], tuple(self.calibration.center_px), self.coarse_scale,
-                        self._plan.thetas_deg, self.max_shift_mm / self._mm_per_px, plan=self._plan)
+        vol = self._plan.search(cur[self.coarse_scale])
         peaks = vol.peaks(self.min_separation_mm / self._mm_per_px, self.candidates)
         # optima scoring under half the best cannot win after refinement: not refined (cost)
         starts = [(vol.warp(i), "registration") for i, v in peaks if v >= 0.5 * peaks[0][1]] if peaks else []
@@ -426,12 +425,13 @@ class ContactEstimator:
         for r in self.repeats:
             w = best.warp.copy()
             w[:, 2] = best.warp[:, :2] @ np.asarray(r.shift_px) + best.warp[:, 2]
-            h = self._hyp(w, cur, rs, "repeat")
-            near = [k for k in hyps[1:] if not self._distinct(k, h) and self._distinct(k, best)]
+            at = Hypothesis(w, al.warp_to_pose(w, self.calibration), source="repeat")  # the pose only, unscored
+            near = [k for k in hyps[1:] if not self._distinct(k, at) and self._distinct(k, best)]
             if near:
                 h = max(near, key=lambda k: k.ncc)
-            elif self.refine:
-                w1 = al.refine_scaled(self._goal[rs], cur[rs], w, rs)
+            else:
+                h = self._hyp(w, cur, rs, "repeat")
+                w1 = al.refine_scaled(self._goal[rs], cur[rs], w, rs) if self.refine else None
                 h1 = self._hyp(w1, cur, rs, "repeat") if w1 is not None else h
                 h = h1 if h1.ncc >= h.ncc else h
             ok = (h.ncc >= self.ncc_floor and h.coverage >= min_coverage and self._distinct(h, best)

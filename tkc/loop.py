@@ -143,14 +143,13 @@ def _robot_steps(robot: Robot, *steps: Callable[[], Any]) -> None:
 def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstration, s: LoopSettings,
              summary: dict[str, Any], events: ev.Stream) -> None:
     frame = None  # this grasp's no-contact frame (loop.fresh_background), taken with the fingers open
+    if s.fresh_background:
+        if isinstance(robot, Demonstrable):
+            robot.release()  # from the demonstration's grasp (a hardware gripper is still open)
+        frame = sensor.capture()
     if isinstance(robot, Demonstrable):
-        if s.fresh_background:
-            robot.release()
-            frame = sensor.capture()
         robot.start_trial()
     else:
-        if s.fresh_background:
-            frame = sensor.capture()  # the fingers are still open
         robot.grasp(demo.gripper_width_mm)
     truth = _truth(robot)
     if truth is not None:

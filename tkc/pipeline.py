@@ -133,8 +133,13 @@ class Pipeline:
             exactly = "exactly" if most == need else "at most"
             raise ConfigError(f"solver {self.solver.name} needs {exactly} {most} keypoints, the demonstration has {k}; "
                               f"use solver=rigid or solver=ransac")
-        self.demo, self._goal_strength = demo, None
+        self.demo = demo
         self.goal = self.descriptor.describe_one(self.preprocess(demo.image))
+        self._goal_strength = None  # what a contact looks like here (Pipeline.untouched)
+        if demo.background is not None:
+            from tkc.alignment import contact_strength
+
+            self._goal_strength = float(np.percentile(contact_strength(demo.image, demo.background, floor=False), 99.5))
         self.keypoints_uv = demo.keypoints_uv
         s = self.settings
         n_extra = s.extra_keypoints if most is None else min(s.extra_keypoints, most - k)
@@ -268,8 +273,7 @@ class Pipeline:
         frame = np.asarray(frame)
         if demo is None or demo.background is None or frame.shape != demo.background.shape:
             return False
-        if self._goal_strength is None:
-            self._goal_strength = float(np.percentile(contact_strength(demo.image, demo.background, floor=False), 99.5))
+        assert self._goal_strength is not None  # set with the goal
         s = contact_strength(frame, demo.background, floor=False)
         peak, typical = float(np.percentile(s, 99.5)), float(np.median(s))
         return peak <= UNTOUCHED_PEAK * typical or peak <= 0.25 * self._goal_strength

@@ -68,11 +68,11 @@ def test_a_search_plan_made_once_gives_the_same_volume_for_every_image():
     for shift in ((16.0, -8.0), (-24.0, 8.0)):
         c = al.shrink(moved(texture(4), al.rotation_warp(2.0, CENTER, shift)), 8)
         direct = al.search(g, c, CENTER, 8, thetas, 48).scores
-        planned = al.search(None, c, CENTER, 8, thetas, 48, plan=plan).scores
+        planned = plan.search(c).scores
         assert np.array_equal(np.isfinite(direct), np.isfinite(planned))
         assert np.allclose(direct[np.isfinite(direct)], planned[np.isfinite(planned)], atol=1e-9)
     with pytest.raises(ValueError, match="search plan"):
-        al.search(None, al.shrink(texture(4), 4), CENTER, 8, thetas, 48, plan=plan)
+        plan.search(al.shrink(texture(4), 4))
 
 
 def _lattice(pitch: int = 64, radius: int = 18) -> np.ndarray:
