@@ -136,7 +136,7 @@ def run_task(cfg: Any) -> dict[str, Any]:
     print(f"tkc run: task={ch.get('task')} descriptor={ch.get('descriptor')} correspondence={ch.get('correspondence')} "
           f"solver={ch.get('solver')} sensor={ch.get('sensor')} robot={ch.get('robot')} seed={settings.seed} -> {out}")
     s = loop.run(settings, out, extra=info)
-    res = f"result: {s['status']}, success={s['success']}, iterations={s['iterations']}"
+    res = f"result: {s['status']}{' (theta free)' if s.get('theta_free') else ''}, success={s['success']}, iterations={s['iterations']}"
     if "final_error_mm" in s:
         res += (f", final true offset {s['final_error_mm']:.3f} mm / {s['final_error_deg']:.2f} deg"
                 f" (started at {s['initial_error_mm']:.3f} mm)")

@@ -26,7 +26,7 @@ def iteration_line(e: ev.Iteration) -> str:
         line += (f" | true ({truth.x_mm:+.3f}, {truth.z_mm:+.3f}, {truth.theta_deg:+.2f}) "
                  f"err {e.record['estimate_error_mm']:.3f} mm")
     if e.outcome == "converged":
-        return line + " -> converged"
+        return line + (" -> converged in x, z; theta free (" + e.estimate.reason + ")" if e.estimate.theta_free else " -> converged")
     if e.outcome == "bound":
         return line + " -> refused (bound)"
     if e.outcome in ("ambiguous", "refused"):

@@ -54,6 +54,7 @@ class Hypothesis:
     coverage: float = 0.0
     residual: float = math.inf
     source: str = "registration"
+    motion: np.ndarray | None = None  #: an eigen-probe's ``(du, dv, dtheta_rad)`` (:func:`eigen_motions`)
 
     def record(self) -> dict[str, Any]:
         return {"pose": {k: round(v, 4) for k, v in self.pose.as_dict().items()}, "ncc": round(self.ncc, 4),
@@ -87,6 +88,11 @@ class ContactResult:
             nearly repeating structure; no direction is unconstrained), the same damped step toward
             the least-motion explanation: it changes the view, which may tell them apart. Never a
             convergence.
+        theta_free: the goal's contact is symmetric under rotation about ``symmetry_center_px``
+            (goal pixels; a washer, a round peg): x and z are verified, the rotation is not. ``best``
+            is then the equivalent pose without rotation (the symmetry centre's motion).
+        free_kind: what leaves the pose free: ``period``, ``repeat``, ``continuum`` (a translation
+            direction), ``rotation`` (theta free) or ``""``.
     """
 
     best: Hypothesis | None
@@ -105,6 +111,9 @@ class ContactResult:
     ncc_floor: float = 0.0
     dismissed: int = 0
     repeat_rivals: int = 0
+    theta_free: bool = False
+    symmetry_center_px: tuple[float, float] | None = None
+    free_kind: str = ""
 
     def record(self) -> dict[str, Any]:
         return {
@@ -115,7 +124,10 @@ class ContactResult:
             "std_mm": None if self.std_mm is None else [round(v, 4) for v in self.std_mm],
             "partial_view": self.partial_view, "ncc_floor": round(self.ncc_floor, 3),
             "cautious_step": None if self.cautious_pose is None else {k: round(v, 4) for k, v in self.cautious_pose.as_dict().items()},
-            "dismissed_by_previous_grasp": self.dismissed, "repeat_rivals": self.repeat_rivals, "reason": self.reason,
+            "dismissed_by_previous_grasp": self.dismissed, "repeat_rivals": self.repeat_rivals,
+            "theta_free": self.theta_free, "free": self.free_kind or None,
+            "symmetry_center_px": None if self.symmetry_center_px is None else [round(v, 2) for v in self.symmetry_center_px],
+            "reason": self.reason,
         }
 
 
@@ -125,6 +137,8 @@ CHANCE_SURROGATES = 6  #: phase-randomised surrogates of the goal's contact that
 PARTIAL_GAIN = 0.5  #: fraction of the most cautious explanation a partial-view step moves
 PARTIAL_VIEW_COVERAGE = 0.5  #: with less of the goal's contact in view an estimate is a partial view, never full
 PROBES = ((1.0, 0.0), (0.0, 1.0), (0.7071, 0.7071), (0.7071, -0.7071))  #: probe directions (image u, v)
+AXIS_DEG = 3.0  #: a free direction within this of an axis is named by the axis
+ROTATION_SHARE = 0.7  #: a weak eigen-motion whose rotation part (at the contact's radius) exceeds this is a rotation
 
 
 def _translation(a: Pose2D, b: Pose2D) -> np.ndarray:
@@ -132,13 +146,59 @@ def _translation(a: Pose2D, b: Pose2D) -> np.ndarray:
 
 
 def direction_name(d: tuple[float, float]) -> str:
-    """``x``, ``z`` or ``the direction (dx, dz)`` for a unit vector in the gripper plane."""
+    """``x``, ``z`` (within ``AXIS_DEG`` of the axis) or ``the direction (dx, dz) in (x, z), N deg
+    from z`` for a unit vector in the gripper plane."""
     dx, dz = abs(d[0]), abs(d[1])
-    if dx >= math.cos(math.radians(25)):
+    if dx >= math.cos(math.radians(AXIS_DEG)):
         return "x"
-    if dz >= math.cos(math.radians(25)):
+    if dz >= math.cos(math.radians(AXIS_DEG)):
         return "z"
-    return f"the direction ({d[0]:+.2f}, {d[1]:+.2f}) in (x, z)"
+    off = math.degrees(math.atan2(dx, dz))
+    near, deg = ("z", off) if off <= 45 else ("x", 90 - off)
+    return f"the direction ({d[0]:+.3f}, {d[1]:+.3f}) in (x, z), {deg:.1f} deg from {near}"
+
+
+def eigen_motions(info: np.ndarray, radius_px: float, count: int = 2) -> list[np.ndarray]:
+    """The ``count`` least-constrained motions of an alignment whose information matrix ``info``
+    (3x3 over image translation (du, dv) px and rotation rad about the rotation centre) is given:
+    eigenvectors of ``T info T`` with ``T = diag(1, 1, 1 / radius_px)`` (the rotation counted as
+    the motion of the contact at its RMS radius), weakest first, each ``(du, dv, dtheta_rad)`` with
+    the unit-norm eigenvector (``|(du, dv, radius_px * dtheta)| = 1``)."""
+    t = np.diag([1.0, 1.0, 1.0 / max(radius_px, 1.0)])
+    vals, vecs = np.linalg.eigh(t @ info @ t)
+    return [t @ vecs[:, i] for i in range(min(count, 3))]
+
+
+def motion_warp(motion: np.ndarray, scale_px: float, center_px: tuple[float, float]) -> np.ndarray:
+    """``3x3`` image motion of ``scale_px`` times ``motion`` ``(du, dv, dtheta_rad)``: rotation
+    about ``center_px`` then translation (goal pixels)."""
+    m = np.vstack([al.rotation_warp(math.degrees(scale_px * float(motion[2])), center_px,
+                                    (scale_px * float(motion[0]), scale_px * float(motion[1]))), [0.0, 0.0, 1.0]])
+    return m
+
+
+def contact_radius_px(contact: np.ndarray, center_px: tuple[float, float]) -> float:
+    """RMS distance of a contact image's energy ``[H, W(, C)]`` from ``center_px``, px."""
+    e = contact * contact
+    e = e.sum(2) if e.ndim == 3 else e
+    v, u = np.mgrid[0:e.shape[0], 0:e.shape[1]]
+    r2 = (u - center_px[0]) ** 2 + (v - center_px[1]) ** 2
+    tot = float(e.sum())
+    return math.sqrt(float((e * r2).sum()) / tot) if tot > 0 else 1.0
+
+
+def rotation_share(motion: np.ndarray, radius_px: float) -> float:
+    """The rotation's part of a unit eigen-motion ``(du, dv, dtheta_rad)``, in [0, 1]."""
+    return abs(float(motion[2]) * radius_px) / max(float(np.hypot(np.hypot(motion[0], motion[1]), motion[2] * radius_px)), 1e-12)
+
+
+def fixed_point(m: np.ndarray) -> tuple[float, float] | None:
+    """The fixed point of a ``3x3`` rigid image motion (its centre of rotation), None for a translation."""
+    a = np.eye(2) - m[:2, :2]
+    if abs(np.linalg.det(a)) < 1e-10:
+        return None
+    c = np.linalg.solve(a, m[:2, 2])
+    return float(c[0]), float(c[1])
 
 
 class ContactEstimator:
@@ -196,6 +256,8 @@ class ContactEstimator:
         self._background: Image | None = None
         self._goal: dict[int, np.ndarray] = {}
         self._info: np.ndarray | None = None
+        self._radius_px = 1.0
+        self._eigen: list[np.ndarray] = []
         self._plan: al.SearchPlan | None = None
 
     @property
@@ -213,6 +275,8 @@ class ContactEstimator:
         g = self.contact(goal)
         self._goal = {s: al.shrink(g, s) for s in {1, 2, 4, self.coarse_scale, self.refine_scale}}
         self._info = al.information(g, tuple(self.calibration.center_px), scale=2)
+        self._radius_px = contact_radius_px(g, tuple(self.calibration.center_px))
+        self._eigen = eigen_motions(self._info, self._radius_px)
         n_th = max(1, int(round(self.max_rotation_deg / self.theta_step_deg)))
         cs = self.coarse_scale  # the global search's goal side, once
         self._plan = al.plan_search(self._goal[cs], tuple(self.calibration.center_px), cs,
@@ -307,6 +371,11 @@ class ContactEstimator:
         if self.cautious_steps and res.ambiguous and not res.repeat_rivals and all(r.source != "probe" for r in close):
             res.cautious_pose, n = self._least_motion(best, close)
             res.reason += f"; a damped step toward the least-motion of {n} explanations may tell them apart"
+        if res.theta_free and not res.ambiguous:
+            self.without_rotation(res)
+            res.reason = (f"the contact does not constrain the rotation: the demonstration's contact is symmetric under "
+                          f"rotation about ({res.symmetry_center_px[0]:.0f}, {res.symmetry_center_px[1]:.0f}) px "
+                          f"(a washer, a round part); x and z are verified, theta is free")
         self._local_degeneracy(res)
         return res
 
@@ -460,6 +529,11 @@ class ContactEstimator:
         for du, dv in PROBES:
             w = best.warp + np.array([[0.0, 0.0, du * step], [0.0, 0.0, dv * step]])
             probes.append(Hypothesis(w, al.warp_to_pose(w, self.calibration), source="probe"))
+        center = tuple(self.calibration.center_px)
+        for e in self._eigen:  # the least-constrained motions of the goal, any direction, and rotation
+            for sign in (1.0, -1.0):  # goal(M x) ~ goal(x)  =>  current(W M x) ~ goal(x)
+                w = (np.vstack([best.warp, [0.0, 0.0, 1.0]]) @ motion_warp(sign * e, step, center))[:2]
+                probes.append(Hypothesis(w, al.warp_to_pose(w, self.calibration), source="probe", motion=sign * e))
         reps = self._repeat_rivals(best, cur, hyps, min(self.min_coverage, best.coverage)) if self.repeats else []
         res.repeat_rivals = len(reps)
         rivals = [h for h in hyps[1:] if self._distinct(h, best) and all(h is not k for k in reps)] + reps + probes
@@ -473,6 +547,7 @@ class ContactEstimator:
             kept = [t for t in close if id(t[0]) in repeat or not self._told_apart_before(best, t[0], sharp, before)]
             res.dismissed += len(close) - len(kept)
             close = kept
+        close = self._rotation_free(res, close, step)
         if not close:
             res.runner_up = next((h for h in hyps[1:] if self._distinct(h, best)), None)
             return []
@@ -503,11 +578,41 @@ class ContactEstimator:
                       f"well (correlation {s_r:.3f} vs {s_best:.3f}; {kind})")
         return [r for r, _, _ in close]
 
+    def _rotation_free(self, res: ContactResult, close: list[tuple[Hypothesis, float, float]],
+                       step: float) -> list[tuple[Hypothesis, float, float]]:
+        """A close eigen-probe that is mostly a rotation (the goal's contact is symmetric under
+        rotation about a point: a washer, a round peg) sets ``res.theta_free`` and the symmetry
+        centre; the rivals that are the best turned about that centre (the centre lands where the
+        best puts it) are the same explanation of x and z and leave ``close``. Returns what stays."""
+        rot = [t for t in close if t[0].motion is not None and rotation_share(t[0].motion, self._radius_px) >= ROTATION_SHARE]
+        if not rot:
+            return close
+        c = fixed_point(motion_warp(rot[0][0].motion, step, tuple(self.calibration.center_px)))
+        if c is None:
+            return close
+        assert res.best is not None
+        res.theta_free, res.symmetry_center_px, res.free_kind = True, c, "rotation"
+        at = res.best.warp @ np.array([c[0], c[1], 1.0])
+        tol = 0.5 * self.min_separation_mm / self._mm_per_px
+        turned = {id(t[0]) for t in rot}
+        return [t for t in close if id(t[0]) not in turned and (t[0].source == "probe" or
+                float(np.hypot(*(t[0].warp @ np.array([c[0], c[1], 1.0]) - at))) >= tol)]
+
+    def without_rotation(self, res: ContactResult) -> None:
+        """``res.best`` replaced by the equivalent pose without rotation (theta free: the
+        symmetry centre's motion; the rotation is not claimed)."""
+        assert res.best is not None and res.symmetry_center_px is not None
+        b = res.best
+        turn = np.vstack([al.rotation_warp(-al.warp_angle_deg(b.warp), res.symmetry_center_px), [0.0, 0.0, 1.0]])
+        w = (np.vstack([b.warp, [0.0, 0.0, 1.0]]) @ turn)[:2]
+        res.best = Hypothesis(w, al.warp_to_pose(w, self.calibration), b.ncc, b.coverage, b.residual, b.source)
+        res.candidates = [res.best, *res.candidates[1:]]
+
     def _local_degeneracy(self, res: ContactResult) -> None:
         """The Cramér-Rao bound of the alignment (best pose's residual as noise): a direction
         constrained worse than ``precision_mm`` makes ``res`` ambiguous."""
         assert res.best is not None
-        std = self._local_std(res.best)
+        std = self._local_std(res.best, conditional=res.theta_free)
         if std is None:
             return
         weak_std, strong_std, weak_dir = std
@@ -519,8 +624,9 @@ class ContactEstimator:
                           f"along it (precision {weak_std:.2f} mm > {self.precision_mm:.2f} mm needed; straight "
                           f"ridges or a featureless relief)")
 
-    def _local_std(self, best: Hypothesis) -> tuple[float, float, tuple[float, float]] | None:
-        """1-sigma translation precision (weakest, strongest, weakest direction in (x, z))."""
+    def _local_std(self, best: Hypothesis, conditional: bool = False) -> tuple[float, float, tuple[float, float]] | None:
+        """1-sigma translation precision (weakest, strongest, weakest direction in (x, z));
+        ``conditional``: with the rotation held fixed (theta free: x, z of the symmetry centre)."""
         if self._info is None or not math.isfinite(best.residual):
             return None
         info = self._info * max(best.coverage, 1e-3) / max(best.residual, 1e-6) ** 2
@@ -528,6 +634,8 @@ class ContactEstimator:
             cov = np.linalg.inv(info + np.eye(3) * 1e-12)
         except np.linalg.LinAlgError:
             return None
+        if conditional:
+            cov = np.linalg.inv(info[:2, :2] + np.eye(2) * 1e-12)
         t = cov[:2, :2] * self._mm_per_px ** 2  # marginal translation covariance, mm^2 (image axes)
         vals, vecs = np.linalg.eigh(t)
         axes = np.asarray(self.calibration.axes, float)

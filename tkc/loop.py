@@ -179,6 +179,8 @@ def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstrati
             rec["action"] = "stop"
             events.emit(ev.Iteration(i, est, rec, "converged", truth, kind))
             summary.update(status="converged", converged=True)
+            if est.theta_free:  # x and z verified; the rotation is not claimed
+                summary.update(theta_free=True, theta="free", reason=est.reason)
             break
         if stuck or not est.confident:  # ends the run with the reason; nothing moves
             status = "ambiguous" if stuck else "refused"
@@ -210,10 +212,19 @@ def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstrati
         summary["final_true_offset"] = _rounded(truth)
         summary["final_error_mm"] = round(truth.norm_mm, 4)
         summary["final_error_deg"] = round(abs(truth.theta_deg), 4)
-        summary["success"] = bool(summary["converged"] and truth.norm_mm < s.success_mm)
+        summary["success"] = success(summary, truth, s)
     else:
         summary["success"] = bool(summary["converged"])
     summary["total_motion"] = _rounded(total)
+
+
+def success(summary: dict[str, Any], truth: Pose2D, s: LoopSettings) -> bool:
+    """Simulation only: converged, the true position error below ``success_mm`` and the true
+    rotation error below ``success_deg`` (default ``2 * tau_deg``), unless the run reported the
+    rotation free (``theta_free``: a rotationally symmetric contact claims no rotation)."""
+    limit_deg = s.success_deg if s.success_deg is not None else 2.0 * s.tau_deg
+    rotation_ok = bool(summary.get("theta_free")) or abs(_wrap(truth.theta_deg)) < limit_deg
+    return bool(summary["converged"] and truth.norm_mm < s.success_mm and rotation_ok)
 
 
 def _wrap(deg: float) -> float:

@@ -258,7 +258,8 @@ class Pipeline:
         if res.ambiguous:
             step = res.cautious_pose if res.cautious_pose is not None else _constrained(res)
             return Estimate.of(step, "ambiguous", reason=res.reason, residual_mm=rms, contact=res, **common)
-        return Estimate.of(res.best.pose, "full", residual_mm=rms, contact=res, **common)
+        return Estimate.of(res.best.pose, "full", residual_mm=rms, contact=res, reason=res.reason if res.theta_free else "",
+                           theta_free=res.theta_free, **common)
 
     def untouched(self, frame: Image) -> bool:
         """Whether ``frame`` (taken with the gripper open) shows no contact. Its band-passed

@@ -365,6 +365,7 @@ class LoopConfig:
     tau_deg: float = opt(1.0, "... and |theta| < tau_deg", gt=0)
     max_iters: int = opt(6, "most captures per run", ge=1)
     success_mm: float = opt(0.5, "simulation only: converged and true error below this = success", gt=0)
+    success_deg: Optional[float] = opt(None, "simulation only: ... and true rotation error below this, deg (null: 2 x tau_deg; not required where the run reports theta free)", gt=0)
     fresh_background: bool = opt(True, "capture a no-contact frame with the gripper open before each grasp and take that grasp's contact against it (the demonstration's background frame, its noise and drift, is then not common to every difference image); the demonstration's is used where that frame shows contact")
 
 
@@ -386,6 +387,8 @@ class LoopSettings(SafetyConfig, LoopConfig):
         tau_mm, tau_deg: stop when |dP| < tau_mm and |theta| < tau_deg.
         max_iters: most captures per run.
         success_mm: in simulation, a converged run is a success if the true error is below this.
+        success_deg: ... and its true rotation error below this (None: ``2 * tau_deg``); a run that
+            converged with theta free (a rotationally symmetric contact) is judged in x, z only.
         fresh_background: a no-contact frame before each grasp is that grasp's background.
         max_step_mm, max_step_deg: largest single commanded shift.
         max_total_mm, max_total_deg: largest accumulated shift from the first grasp.

@@ -193,6 +193,8 @@ class Estimate:
         inliers: ``[K]`` bool, the pairs the solver kept.
         contact: the contact stages' verdict (tkc.contact.ContactResult) or None.
         timings_s: seconds per stage.
+        theta_free: the contact does not determine the rotation (rotationally symmetric): the
+            transform holds no rotation and a convergence is in x and z only.
     """
 
     matches: Matches
@@ -208,17 +210,18 @@ class Estimate:
     kind: str = "full"
     inliers: np.ndarray | None = None
     contact: Any = None
+    theta_free: bool = False
 
     @staticmethod
     def of(transform: Pose2D, kind: str, *, matches: Matches, residual_mm: float, reason: str = "",
            used: np.ndarray | None = None, inliers: np.ndarray | None = None, contact: Any = None,
-           timings_s: dict[str, float] | None = None) -> "Estimate":
+           timings_s: dict[str, float] | None = None, theta_free: bool = False) -> "Estimate":
         """An estimate of ``kind`` for the object motion ``transform`` (goal -> current)."""
         assert kind in ESTIMATE_KINDS, kind
         return Estimate(matches=matches, transform=transform, displacement=transform.inverse(), command=transform,
                         residual_mm=residual_mm, confident=kind != "refused", reason=reason,
                         timings_s=dict(timings_s or {}), used=used, partial=kind in ("partial", "ambiguous"),
-                        kind=kind, inliers=inliers, contact=contact)
+                        kind=kind, inliers=inliers, contact=contact, theta_free=theta_free)
 
     def record(self) -> dict[str, Any]:
         """A JSON-serialisable summary."""
@@ -231,6 +234,7 @@ class Estimate:
             "used": self.used.tolist() if self.used is not None else None,
             "inliers": self.inliers.tolist() if self.inliers is not None else None,
             "partial": self.partial,
+            "theta_free": self.theta_free,
             "displacement": self.displacement.as_dict(),
             "command": self.command.as_dict(),
             "residual_mm": round(self.residual_mm, 4) if math.isfinite(self.residual_mm) else None,

@@ -15,6 +15,9 @@ Objects (written as .npy height maps, mm, 0.05 mm/px, 44 x 34 mm, under OUT/maps
   screw      a domed screw head with a cross slot
   scratches  a plate with a few thin scratches and shallow dents
   bar        a flat bar 20 mm wide: its two straight long edges near the view's borders leave z free
+  washer     a flat washer (annulus 5.5 / 13 mm): x and z are fixed, the rotation is not (theta free)
+  slanted    straight bars of random widths 6 degrees off the image axes (free along the bars)
+  hexhead    a flat hexagonal head with raised lettering (the contact grows with the press)
 """
 from __future__ import annotations
 
@@ -32,7 +35,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from object_suite import markdown_table, outcome, run_one  # noqa: E402
 
 MM_PER_PX = 0.05
-AMBIGUOUS = {"studs", "knurl", "wave", "bar"}
+AMBIGUOUS = {"studs", "knurl", "wave", "bar", "slanted"}
+SYMMETRIC = {"washer"}  #: theta is free: converged in x, z with theta reported free, or ambiguous
 
 
 def height_maps(seed: int = 11) -> dict[str, np.ndarray]:
@@ -68,6 +72,18 @@ def height_maps(seed: int = 11) -> dict[str, np.ndarray]:
         cv2.circle(plate, (int(rng.uniform(0, w_px)), int(rng.uniform(0, h_px))), int(rng.uniform(10, 30)), -0.15, -1)
     maps["scratches"] = cv2.GaussianBlur(plate, (0, 0), 1.0)
     maps["bar"] = np.where(np.abs(x) < 10.0, 0.0, -2.0)
+    maps["washer"] = cv2.GaussianBlur(np.where((r < 6.5) & (r > 2.75), 0.0, -1.5), (0, 0), 1.5)
+    t = np.radians(6.0)
+    across = x * np.cos(t) + z * np.sin(t)  # the bars run along (-sin t, cos t): 6 deg off the z axis
+    edges = np.cumsum(rng.uniform(0.6, 2.5, 40)) - 30.0
+    inside = (np.searchsorted(edges, across) % 2) == 1
+    maps["slanted"] = cv2.GaussianBlur(np.where(inside, 0.0, -0.5), (0, 0), 1.0)
+    hexface = np.where(r < 6.5 / np.cos(((ang + np.pi / 6) % (np.pi / 3)) - np.pi / 6), -0.45, -3.0)
+    from tkc_sim.objects import text_height_map
+
+    letters = text_height_map("M8 10.9", 2.2, MM_PER_PX, 0.45, (w_px * MM_PER_PX, h_px * MM_PER_PX), 0.35)
+    maps["hexhead"] = cv2.GaussianBlur(np.where(hexface > -1.0, np.maximum(hexface, letters[:h_px, :w_px]), hexface),
+                                       (0, 0), 1.0)
     return {k: m.astype(np.float32) for k, m in maps.items()}
 
 
@@ -95,8 +111,10 @@ def main(argv: list[str] | None = None) -> int:
         t0, c = time.perf_counter(), Counter()
         for seed in range(a.seeds):
             c[outcome(run_one("heightmap", seed, a.protocol or None, extra, out / name))] += 1
-        rows.append({"object": name, "ambiguous_object": name in AMBIGUOUS, "runs": a.seeds,
-                     "success_%": round(100 * c["success"] / a.seeds, 1), "false_convergence": c["false_convergence"],
+        ok = c["success"] + (c["theta_free"] if name in SYMMETRIC else 0)  # a symmetric part: x, z with theta free
+        rows.append({"object": name, "ambiguous_object": name in AMBIGUOUS, "symmetric": name in SYMMETRIC, "runs": a.seeds,
+                     "success_%": round(100 * ok / a.seeds, 1), "theta_free": c["theta_free"],
+                     "false_convergence": c["false_convergence"],
                      "ambiguous": c["ambiguous"], "refused": c["refused"], "bound": c["bound"],
                      "max_iters": c["max_iters"], "error": c["error"], "wall_s": round(time.perf_counter() - t0, 1)})
         print(json.dumps(rows[-1]), flush=True)

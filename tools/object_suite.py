@@ -35,9 +35,10 @@ def markdown_table(rows: list[dict]) -> str:
 
 
 def outcome(s: dict) -> str:
-    if s.get("converged"):  # converged: also the rotation must hold (2 x loop.tau_deg)
-        ok = s.get("success") and (s.get("final_error_deg") or 0.0) < 2.0
-        return "success" if ok else "false_convergence"
+    if s.get("converged"):  # success: the true position and rotation (2 x loop.tau_deg) errors hold
+        if not s.get("success"):
+            return "false_convergence"
+        return "theta_free" if s.get("theta_free") else "success"  # theta free: x, z only, no rotation claimed
     st = s.get("status", "error")
     if st in ("refused", "error") and "beyond safety." in str(s.get("reason", s.get("error", ""))):
         return "bound"  # a step refused at a safety bound (the loop raises SafetyError: status error)
@@ -136,7 +137,7 @@ def main(argv: list[str] | None = None) -> int:
         errs = sorted(p["final_error_mm"] for p in per if p["outcome"] == "success" and p["final_error_mm"] is not None)
         n = len(per)
         row = {"task": task, "ambiguous_object": task in AMBIGUOUS, "runs": n, "success_%": round(100 * c["success"] / n, 1),
-               "false_convergence": c["false_convergence"], "ambiguous": c["ambiguous"], "refused": c["refused"],
+               "theta_free": c["theta_free"], "false_convergence": c["false_convergence"], "ambiguous": c["ambiguous"], "refused": c["refused"],
                "bound": c["bound"], "max_iters": c["max_iters"], "error": c["error"],
                "median_final_error_mm": round(errs[len(errs) // 2], 3) if errs else None,
                "mean_iterations": round(sum(p["iterations"] or 0 for p in per) / n, 2), "wall_s": round(time.perf_counter() - t0, 1)}
