@@ -1,6 +1,6 @@
 # tkc run: the paper's Algorithm 1. Every key can be overridden on the command line.
 defaults:
-  - descriptor: sift
+  - descriptor: contact   # the registration field (tkc.field); keypoints by dense RootSIFT
   - correspondence: argmax
   - solver: ransac
   - sensor: sim

@@ -453,6 +453,8 @@ def refine_scaled(goal: np.ndarray, current: np.ndarray, warp: np.ndarray, scale
     ``blur``: ECC's Gaussian pre-filter size (odd; larger widens the basin of convergence)."""
     g = np.ascontiguousarray(goal, dtype=np.float32)
     c = np.ascontiguousarray(current, dtype=np.float32)
+    if g.ndim == 3 and g.shape[2] > 1:  # a multi-channel field (OpenCV's ECC takes one channel)
+        return refine_field(g, c, warp, scale, iterations, blur=blur)
     mask = np.full(g.shape[:2], 255, np.uint8)
     w0 = _scale_warp(warp, scale).astype(np.float32)
     try:
@@ -464,6 +466,55 @@ def refine_scaled(goal: np.ndarray, current: np.ndarray, warp: np.ndarray, scale
         return None
     a = np.array([[1 / scale, 0, 0.5 / scale - 0.5], [0, 1 / scale, 0.5 / scale - 0.5], [0, 0, 1]])
     return (np.linalg.inv(a) @ np.vstack([w.astype(np.float64), [0, 0, 1]]) @ a)[:2]
+
+
+def refine_field(goal: np.ndarray, current: np.ndarray, warp: np.ndarray, scale: int, iterations: int = 60,
+                 eps_px: float = 1e-3, blur: int = 1) -> np.ndarray | None:
+    """:func:`refine_scaled` for ``[h, w, C]`` fields with any C: Euclidean inverse-compositional
+    Gauss-Newton (Baker & Matthews 2004) with a per-iteration gain (like ECC, invariant to the
+    current field's contrast), over the pixels the warped current covers. ``warp`` and the result
+    are full-resolution; None when the overlap is too small or the system is singular."""
+    a = np.array([[1 / scale, 0, 0.5 / scale - 0.5], [0, 1 / scale, 0.5 / scale - 0.5], [0, 0, 1]])
+    w3 = a @ np.vstack([np.asarray(warp, np.float64), [0, 0, 1]]) @ np.linalg.inv(a)
+    g, c = goal, current
+    if blur > 1:
+        k = blur | 1
+        g = cv2.GaussianBlur(g, (k, k), 0).reshape(goal.shape)
+        c = cv2.GaussianBlur(c, (k, k), 0).reshape(current.shape)
+    h, w, ch = g.shape
+    gx = cv2.Sobel(g, cv2.CV_32F, 1, 0, ksize=3).reshape(h, w, ch) / 8.0
+    gy = cv2.Sobel(g, cv2.CV_32F, 0, 1, ksize=3).reshape(h, w, ch) / 8.0
+    ctr = ((w - 1) / 2.0, (h - 1) / 2.0)
+    vv, uu = np.mgrid[0:h, 0:w].astype(np.float32)
+    jr = gx * (-(vv - ctr[1]))[..., None] + gy * (uu - ctr[0])[..., None]
+    sd = np.stack([gx, gy, jr], -1).reshape(h * w, ch, 3)  # steepest-descent images per channel
+    gf = g.reshape(h * w, ch)
+    radius = math.hypot(w, h) / 2.0
+    for _ in range(iterations):
+        cw, valid = warp_into_goal(c, w3[:2])
+        m = valid.reshape(-1)
+        if m.sum() < 0.1 * h * w:
+            return None
+        cf = cw.reshape(h * w, ch)[m]
+        gm, sdm = gf[m], sd[m]
+        cc = float((cf * cf).sum())
+        if cc <= 1e-12:
+            return None
+        gain = float((gf[m] * cf).sum()) / cc
+        r = gain * cf - gm                                  # [n, C]
+        hess = np.einsum("nci,ncj->ij", sdm, sdm)
+        b = np.einsum("nci,nc->i", sdm, r)
+        try:
+            dp = np.linalg.solve(hess + np.eye(3) * 1e-9 * max(float(np.trace(hess)), 1e-12), b)
+        except np.linalg.LinAlgError:
+            return None
+        mm = np.vstack([rotation_warp(math.degrees(dp[2]), ctr, (dp[0], dp[1])), [0, 0, 1]])
+        w3 = w3 @ np.linalg.inv(mm)
+        if math.hypot(dp[0], dp[1]) + abs(dp[2]) * radius < eps_px:
+            break
+    if not np.isfinite(w3).all():
+        return None
+    return (np.linalg.inv(a) @ w3 @ a)[:2]
 
 
 def information(goal: np.ndarray, center_px: tuple[float, float], scale: int = 2) -> np.ndarray:

@@ -31,6 +31,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from tkc import alignment as al
+from tkc.field import FieldFn, contact_field
 from tkc.geometry import SensorCalibration
 from tkc.types import Image, Pose2D
 
@@ -232,6 +233,8 @@ class ContactEstimator:
             once in :meth:`set_goal`); the best pose moved by a repeat is then always a rival, and
             one that verifies on its own makes the estimate ambiguous however the scores differ
             (False: an ablation; the score margin alone decides).
+        field: ``(image, background) -> [H, W, C]`` the dense field registered (default the contact
+            field; :func:`tkc.field.field_of` makes one of any descriptor).
     """
 
     def __init__(self, calibration: SensorCalibration, max_rotation_deg: float = 10.0, theta_step_deg: float = 2.0,
@@ -240,8 +243,9 @@ class ContactEstimator:
                  precision_mm: float = 0.08, refine_scale: int = 2, refine: bool = True,
                  min_partial_coverage: float = 0.05, chance_margin: float = 0.1,
                  partial_views: bool = True, polish: bool = True, cautious_steps: bool = True,
-                 repeats: bool = True) -> None:
+                 repeats: bool = True, field: FieldFn | None = None) -> None:
         self.calibration = calibration
+        self._field: FieldFn = field or contact_field
         self.max_rotation_deg, self.theta_step_deg = float(max_rotation_deg), float(theta_step_deg)
         self.max_shift_mm, self.coarse_scale = float(max_shift_mm), int(coarse_scale)
         self.candidates, self.min_separation_mm = int(candidates), float(min_separation_mm)
@@ -265,9 +269,9 @@ class ContactEstimator:
         return float(np.mean(self.calibration.mm_per_px))
 
     def contact(self, image: Image, background: Image | None = None) -> np.ndarray:
-        """The normalised contact magnitude ``[H, W, 1]`` of a sensor image (see tkc.alignment),
-        against ``background`` (default: the goal's no-contact frame)."""
-        return al.normalise(al.contact_magnitude(image, self._background if background is None else background))
+        """The registration field ``[H, W, C]`` of a sensor image (default :func:`tkc.field.contact_field`,
+        the normalised contact magnitude), against ``background`` (default: the goal's no-contact frame)."""
+        return self._field(image, self._background if background is None else background)
 
     def set_goal(self, goal: Image, background: Image | None) -> None:
         """Prepare the goal's contact at every scale used (once per task)."""

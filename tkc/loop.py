@@ -76,6 +76,8 @@ def run(cfg: Settings | Mapping[str, Any], run_dir: str | Path, extra: Mapping[s
             demo = app.obtain_demo(s.task, sensor, robot, context.calibration)
             stream.emit(ev.Demonstration(demo))  # written to the run folder before set_goal can fail
             pipeline.set_goal(demo)
+            if pipeline.field_info:  # what the registration aligns (the descriptor's field)
+                summary["field"] = pipeline.field_info
             _execute(pipeline, sensor, robot, demo, s.loop, summary, stream)
     except TkcError as e:
         summary.update(status="error", error=str(e), error_type=type(e).__name__)

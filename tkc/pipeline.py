@@ -29,6 +29,7 @@ from tkc import registry
 from tkc.contact import ContactEstimator, ContactResult
 from tkc.demo import Demonstration
 from tkc.errors import ConfigError, InputError
+from tkc.field import field_of
 from tkc.geometry import SensorCalibration
 from tkc.interfaces import Correspondence, DescriptorModel, DisplacementSolver
 from tkc.settings import Settings, opt, register_node
@@ -103,6 +104,8 @@ class Pipeline:
         self.keypoints_uv: np.ndarray | None = None
         self.contact: ContactEstimator | None = None
         self._goal_strength: float | None = None
+        self._described: tuple[Image, Image | None, DenseDescriptors] | None = None
+        self.field_info: dict[str, Any] = {}
 
     # ---- preprocess -------------------------------------------------------------------------
     def preprocess(self, image: Image, background: Image | None = None) -> Image:
@@ -134,7 +137,8 @@ class Pipeline:
             raise ConfigError(f"solver {self.solver.name} needs {exactly} {most} keypoints, the demonstration has {k}; "
                               f"use solver=rigid or solver=ransac")
         self.demo = demo
-        self.goal = self.descriptor.describe_one(self.preprocess(demo.image))
+        self._described = None
+        self.goal = self.describe_image(demo.image)
         self._goal_strength = None  # what a contact looks like here (Pipeline.untouched)
         if demo.background is not None:
             from tkc.alignment import contact_strength
@@ -146,13 +150,15 @@ class Pipeline:
         if n_extra > 0:  # a solver with a fixed K (two_point) gets no extras
             self.keypoints_uv = np.concatenate([demo.keypoints_uv, self._propose(demo.keypoints_uv, n_extra)])
         self.contact = None
+        self.field_info = {}
         if s.contact:
+            field, self.field_info = field_of(self.descriptor, self.describe_image, demo.image, demo.background)
             self.contact = ContactEstimator(
                 demo.calibration, max_rotation_deg=s.max_rotation_deg, theta_step_deg=s.theta_step_deg,
                 max_shift_mm=s.max_shift_mm, candidates=s.candidates, ambiguity_margin=s.ambiguity_margin,
                 min_ncc=s.min_ncc, min_coverage=s.min_coverage, precision_mm=s.precision_mm, refine=s.refine,
                 min_partial_coverage=s.min_partial_coverage, chance_margin=s.chance_margin,
-                partial_views=s.partial_views, cautious_steps=s.cautious_steps, repeats=s.repeats)
+                partial_views=s.partial_views, cautious_steps=s.cautious_steps, repeats=s.repeats, field=field)
             self.contact.set_goal(demo.image, demo.background)
 
     def _propose(self, fixed: np.ndarray, n: int) -> np.ndarray:
@@ -192,8 +198,20 @@ class Pipeline:
         """Describe ``image`` and match the goal keypoints in it."""
         assert self.goal is not None
         goal_uv = self.keypoints_uv if goal_uv is None else np.asarray(goal_uv, dtype=np.float64)
-        cur = self.descriptor.describe_one(self.preprocess(image, background))
+        cur = self.describe_image(image, background)
         return self.correspondence.match(self.goal, cur, goal_uv)
+
+    def describe_image(self, image: Image, background: Image | None = None) -> DenseDescriptors:
+        """The descriptor's output for ``image`` (preprocessed against ``background``); the last
+        one is kept, so the keypoint stage and a descriptor field describe an image once."""
+        if background is None and self.demo is not None:
+            background = self.demo.background  # what preprocess uses then
+        last = self._described
+        if last is not None and last[0] is image and last[1] is background:
+            return last[2]
+        d = self.descriptor.describe_one(self.preprocess(image, background))
+        self._described = (image, background, d)  # holds the arrays: their ids stay theirs
+        return d
 
     def solve(self, matches: Matches) -> tuple[SolverResult | None, np.ndarray, str]:
         """The keypoint fit: ``(result or None, used mask [K], reason if None)``."""

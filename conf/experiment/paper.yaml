@@ -1,10 +1,10 @@
 # @package _global_
 # The paper's configuration (Sec. IV): two demonstrated keypoints, the two-point estimate, raw
-# grey SIFT (the default descriptor; with descriptor=dino_* drop the descriptor node below), no
-# checks, no whole-contact stage. Every improvement of tkc is switched off here for comparison:
+# grey SIFT (with descriptor=dino_* drop the descriptor node below), no checks, no whole-contact stage. Every improvement of tkc is switched off here for comparison:
 #   tkc run +experiment=paper task=gear
 #   tkc run -m +experiment=paper task=gear,block 'seed=range(40)'
 defaults:
+  - override /descriptor: sift
   - override /solver: two_point
 
 descriptor:
