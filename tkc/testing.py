@@ -17,7 +17,9 @@ registered plugin and reports one line per plugin. What is checked:
 * descriptor: ``describe`` and ``describe_one`` exist; the result is a list of
   :class:`~tkc.types.DenseDescriptors` with torch tensors; ``u``/``v`` are increasing pixel
   coordinates of the grid (not grid indices); a textured image shifted by a known number of
-  pixels is recovered from the descriptors by nearest-neighbour matching;
+  pixels is recovered from the descriptors by nearest-neighbour matching; the registration field
+  (its own ``field()`` or its descriptors projected, :func:`check_field`) is ``[H, W, C]``,
+  finite, and moves with the image;
 * correspondence: a known translation of an image is recovered from a reference descriptor
   (normalised patches); the result is a :class:`~tkc.types.Matches` of the right shapes, with
   scores in [0, 1];
@@ -224,6 +226,39 @@ def check_descriptor(model: Any, shift_px: tuple[float, float] = SHIFT_PX, size:
         _fail(f"a texture shifted by ({shift_px[0]:+.0f}, {shift_px[1]:+.0f}) px is recovered as "
               f"({rec[0]:+.1f}, {rec[1]:+.1f}) px by matching its descriptors (tolerance {tol:.1f} px): check that "
               f"u/v are pixel coordinates of the cells and that desc[:, iy, ix] describes pixel (u[ix], v[iy])")
+    check_field(model, shift_px, size)
+
+
+def check_field(model: Any, shift_px: tuple[float, float] = SHIFT_PX, size: tuple[int, int] = IMAGE_SIZE) -> None:
+    """The descriptor's registration field (its own ``field()``, or its descriptors projected by
+    :class:`tkc.field.DescriptorField`) is ``[H, W, C]``, finite, and moves with the image: the
+    current field shifted back by the known shift matches the goal's better than shifted the
+    other way (a field in another frame, transposed or mirrored fails)."""
+    from tkc.field import field_of
+
+    goal, cur = shifted_pair(shift_px, size)
+    fn, _ = field_of(model, lambda im, bg: model.describe_one(im), goal, None)
+    g, c = np.asarray(fn(goal, None)), np.asarray(fn(cur, None))
+    for name, f in (("goal", g), ("current", c)):
+        if f.ndim != 3 or f.shape[:2] != tuple(size):
+            _fail(f"the registration field must be [H, W, C] = [{size[0]}, {size[1]}, C], got {list(f.shape)} for the {name}")
+        if not np.isfinite(f).all():
+            _fail("the registration field holds NaN or inf values: every value must be finite")
+    du, dv = int(round(shift_px[0])), int(round(shift_px[1]))
+    m = max(abs(du), abs(dv)) + 8
+    h, w = size
+
+    def cos(su: int, sv: int) -> float:
+        a = g[m:h - m, m:w - m]
+        b = c[m + sv:h - m + sv, m + su:w - m + su]
+        den = math.sqrt(float((a * a).sum()) * float((b * b).sum()))
+        return float((a * b).sum()) / den if den > 0 else 0.0
+
+    right, wrong = cos(du, dv), cos(-du, -dv)
+    if not (right > 0.5 and right > wrong + 0.1):
+        _fail(f"the registration field does not move with the image: shifted by ({du:+d}, {dv:+d}) px it matches the "
+              f"goal's with cosine {right:.2f} (the opposite shift {wrong:.2f}); field(image) must be [H, W, C] on the "
+              f"image's own pixel grid, row v, column u")
 
 
 def check_correspondence(corr: Any, shift_px: tuple[float, float] = SHIFT_PX, size: tuple[int, int] = IMAGE_SIZE,

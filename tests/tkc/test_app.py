@@ -147,7 +147,7 @@ def test_build_pipeline_of_settings_is_the_pipeline_of_the_config(tmp_path):
     s = app.settings_of(cfg)
     a, b = build_pipeline(s), build_pipeline(cfg)
     for p in (a, b):
-        assert (p.descriptor.name, p.correspondence.name, p.solver.name) == ("sift", "argmax", "ransac")
+        assert (p.descriptor.name, p.correspondence.name, p.solver.name) == ("contact", "argmax", "ransac")
         assert p.descriptor.stride == 8
     assert a.settings == b.settings == s.pipeline and a.settings.min_ncc == 0.3  # the task's hint applied
     assert a.confidence == b.confidence == s.confidence

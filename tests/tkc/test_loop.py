@@ -174,7 +174,7 @@ def test_tkc_run_passes_the_settings_it_checked_to_the_loop(tmp_path, monkeypatc
     (s,) = seen
     assert isinstance(s, settings.Settings) and s.seed == 5 and s.task.name == "block"
     out = capsys.readouterr().out.splitlines()
-    assert out[0].startswith("tkc run: task=block descriptor=sift ") and " seed=5 -> " in out[0]
+    assert out[0].startswith("tkc run: task=block descriptor=contact ") and " seed=5 -> " in out[0]
     assert out[-1] == "result: converged, success=True, iterations=1"
 
 

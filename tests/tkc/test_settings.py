@@ -250,8 +250,8 @@ def test_settings_give_every_node_below_the_cli_as_a_typed_object():
     assert s.pipeline.min_ncc == 0.3 and s.pipeline.extra_keypoints == 0  # the task's hint applied ...
     assert s.nodes["pipeline"].extra_keypoints == 8  # ... to the node as configured
     d = s.plugin("descriptor")
-    assert isinstance(d, settings.PluginChoice) and (d.kind, d.name) == ("descriptor", "sift") and d.options["stride"] == 8
-    assert d.options == s.plugins["descriptor"] and d.as_config() == {"name": "sift", **d.options}
+    assert isinstance(d, settings.PluginChoice) and (d.kind, d.name) == ("descriptor", "contact") and d.options["stride"] == 8
+    assert d.options == s.plugins["descriptor"] and d.as_config() == {"name": "contact", **d.options}
     assert "calibration" not in s.plugin("sensor").options and isinstance(s.calibration, SensorCalibration)
     assert sorted(s.choices) == sorted(registry.KINDS) and s.viz == {"observers": []} and s.dataset is None
     with pytest.raises(ConfigError, match=r"^the solver config has no 'name'; set solver=NAME \(one of: .*ransac"):

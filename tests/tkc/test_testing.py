@@ -172,3 +172,37 @@ def test_robot_lifecycle_and_capabilities_are_protocols():
     a = Arm()
     testing.check_device(a)
     assert isinstance(a, KinematicOffset) and not isinstance(a, (Demonstrable, GroundTruth))
+
+
+def test_the_field_check_passes_real_fields_and_catches_one_in_another_frame():
+    import numpy as np
+
+    from tkc import registry, testing
+
+    good = registry.build("descriptor", {"name": "contact"})
+    testing.check_field(good)
+    testing.check_field(registry.build("descriptor", {"name": "ncc"}))  # projected descriptors
+
+    class Mirrored:
+        name = "mirrored"
+
+        def describe(self, images):
+            return good.describe(images)
+
+        def describe_one(self, image):
+            return good.describe_one(image)
+
+        def field(self, image, background):  # the field of the image turned by 180 degrees
+            return np.ascontiguousarray(good.field(image, background)[::-1, ::-1])
+
+    with pytest.raises(testing.ConformanceError, match="does not move with the image"):
+        testing.check_field(Mirrored())
+
+    class NotFinite(Mirrored):
+        def field(self, image, background):
+            f = good.field(image, background).copy()
+            f[0, 0, 0] = np.nan
+            return f
+
+    with pytest.raises(testing.ConformanceError, match="NaN or inf"):
+        testing.check_field(NotFinite())
