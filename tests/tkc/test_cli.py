@@ -30,7 +30,7 @@ def test_multirun_writes_one_table(tmp_path, tkc_cli):
     assert len(rows) == 4
     assert sorted((r["task"], r["overrides"]) for r in rows) == sorted(
         (t, f"task={t} seed={s}") for t in ("gear", "block") for s in (0, 1))
-    assert all(r["descriptor"] == "sift" and r["status"] for r in rows)
+    assert all(r["descriptor"] == "contact" and r["status"] for r in rows)
     for i in range(4):
         assert (tmp_path / "sweep" / str(i) / "summary.json").is_file()
 

@@ -104,7 +104,7 @@ def test_plugins_check_reports_per_plugin_with_broken_distributions(tmp_path, tk
     assert c.returncode == 1  # the broken plugin fails the check ...
     line = {l.split()[0]: l for l in c.stdout.splitlines() if l.startswith("  ")}
     assert "BROKEN" in line["broken_desc"] and "broken-cv" in line["broken_desc"] and "libGL" in line["broken_desc"]
-    for ok in ("sift", "argmax", "ransac", "rigid"):  # ... and nothing else
+    for ok in ("contact", "sift", "argmax", "ransac", "rigid"):  # ... and nothing else
         assert line[ok].rstrip().endswith("ok"), line[ok]
     assert_reported(c.stderr)
 
