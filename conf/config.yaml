@@ -15,6 +15,7 @@ defaults:
   - /tkc_defaults/safety@safety
   - /tkc_defaults/pipeline@pipeline      # one default for every object (a task may override keys)
   - /tkc_defaults/confidence@confidence
+  - /tkc_defaults/record@record          # record.bag=RUN.mcap: the run as a ROS 2 bag (docs/ros.md)
   - _self_
 
 seed: 0

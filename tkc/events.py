@@ -377,4 +377,15 @@ def build_observers(cfg: Any, context: Any = None, summary: dict[str, Any] | Non
     viz = cfg.get("viz") if isinstance(cfg, Mapping) else getattr(cfg, "viz", None)
     viz = dict(viz) if isinstance(viz, Mapping) else {}
     obs = [build_observer(n, viz, context) for n in observer_names(viz)]
+    bag = record_bag(cfg)
+    if bag:  # record.bag=PATH: the ROS 2 bag recorder (tkc_ros), built here so a bad path fails first
+        obs.append(build_observer("rosbag", {"bag": bag}, context))
     return Observers(obs, summary=summary, warn=warn)
+
+
+def record_bag(cfg: Any) -> str | None:
+    """``record.bag`` of a config or :class:`tkc.settings.Settings` (None when unset)."""
+    nodes = getattr(cfg, "nodes", None)
+    rec = nodes.get("record") if isinstance(nodes, Mapping) else (cfg.get("record") if isinstance(cfg, Mapping) else None)
+    bag = rec.get("bag") if isinstance(rec, Mapping) else getattr(rec, "bag", None)
+    return str(bag) if bag else None

@@ -48,7 +48,7 @@ if typing.TYPE_CHECKING:  # registered by tkc.pipeline (which imports this modul
     from tkc.pipeline import ConfidenceSettings, PipelineSettings
 
 __all__ = [
-    "Range", "opt", "LoopConfig", "SafetyConfig", "LoopSettings", "TaskConfig", "EvalConfig",
+    "Range", "opt", "LoopConfig", "SafetyConfig", "LoopSettings", "TaskConfig", "EvalConfig", "RecordConfig",
     "NODE_SCHEMAS", "register_node", "validate", "validate_node", "check_options", "plugin_options",
     "checked", "Settings", "PluginChoice",
 ]
@@ -425,12 +425,20 @@ class EvalConfig:
     keypoints_uv: Optional[list[Pixel]] = opt(None, "override the demonstration's keypoints")
 
 
+@dataclass(frozen=True)
+class RecordConfig:
+    """Config node ``record``: extra records of a run (``tkc run``, ``tkc eval``) beyond its folder."""
+
+    bag: Optional[str] = opt(None, "write the run as a ROS 2 bag: PATH.mcap (one MCAP file) or a rosbag2 folder; pip install '.[ros]', docs/ros.md")
+
+
 #: node name -> dataclass; :func:`validate` checks ``cfg[name]`` against it when present
 NODE_SCHEMAS: dict[str, type] = {
     "loop": LoopConfig,
     "safety": SafetyConfig,
     "task": TaskConfig,
     "eval": EvalConfig,
+    "record": RecordConfig,
 }
 
 #: modules that register their nodes' schemas on import (imported by :func:`validate`)

@@ -1,4 +1,5 @@
-"""Replay a folder of images or a video file as a sensor, through the same crop and resize."""
+"""Replay a folder of images, a video file or a ROS 2 bag's image topic as a sensor, through the
+same crop and resize."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -20,17 +21,28 @@ class ReplaySensor(Sensor):
     """Plays recorded frames; each ``capture()`` returns the next one.
 
     Args:
-        source: a folder of images (sorted by name) or a video file.
+        source: a folder of images (sorted by name), a video file, or a rosbag2 bag (a bag folder,
+            ``.mcap`` or ``.db3``; needs ``pip install '.[ros]'``, docs/ros.md).
+        path: the same as ``source`` (``sensor.path=BAG``); give one of the two.
+        topic: the bag's image topic (sensor_msgs/msg/Image or CompressedImage); ``None`` = its
+            only image topic.
         loop: start again at the end; otherwise the end raises InputError.
         crop: border fraction cropped from each side; ``None`` = the vendor 0.15 for frames
             larger than ``output_size`` (raw camera frames), 0 for frames already at that size.
         output_size: ``[height, width]`` of the delivered image.
     """
 
-    def __init__(self, source: str, loop: bool = True, crop: float | None = None, output_size: Any = OUTPUT_SIZE) -> None:
+    def __init__(self, source: str | None = None, loop: bool = True, crop: float | None = None,
+                 output_size: Any = OUTPUT_SIZE, path: str | None = None, topic: str | None = None) -> None:
+        if source and path and str(source) != str(path):
+            raise InputError(f"give the replay sensor one of sensor.source and sensor.path, not both ({source!r}, {path!r})")
+        source = source or path
         if not source:
-            raise InputError("the replay sensor needs sensor.source=FOLDER_OR_VIDEO")
+            raise InputError("the replay sensor needs sensor.source=FOLDER_OR_VIDEO (or sensor.path=BAG for a ROS 2 bag)")
         self.source = Path(str(source)).expanduser()
+        self.topic = str(topic) if topic else None
+        self._bag: Any = None
+        self._bag_frames: Any = None
         self.loop = bool(loop)
         self.crop = None if crop is None else check_crop(crop)
         self.output_size = check_size(output_size)
@@ -40,9 +52,16 @@ class ReplaySensor(Sensor):
         self.frames_delivered = 0
 
     def connect(self) -> None:
-        if self._files is not None or self._cap is not None:
+        if self.is_connected:
             return
-        if self.source.is_dir():
+        from tkc_ros.bag import is_bag
+
+        if self.source.exists() and is_bag(self.source):
+            self._open_bag()
+        elif self.topic:
+            raise InputError(f"sensor.topic is set but {str(self.source)!r} is not a ROS 2 bag (a rosbag2 folder, "
+                             f".mcap or .db3 file)" + ("" if self.source.exists() else "; it does not exist"))
+        elif self.source.is_dir():
             files = sorted(p for p in self.source.iterdir() if p.suffix.lower() in IMAGE_EXTS)
             if not files:
                 raise InputError(f"replay folder {str(self.source)!r} holds no images ({', '.join(IMAGE_EXTS)})")
@@ -58,7 +77,32 @@ class ReplaySensor(Sensor):
             raise InputError(f"replay source {str(self.source)!r} is not a video OpenCV can read")
         return cap
 
+    def _open_bag(self) -> None:
+        from tkc_ros.bag import BagImages
+
+        self._bag = BagImages(self.source, self.topic)
+        self._bag_frames = self._bag.frames()
+
+    def _next_bag_frame(self) -> np.ndarray:
+        from tkc_ros.bag import check_geometry
+
+        for _ in range(2):
+            nxt = next(self._bag_frames, None)
+            if nxt is not None:
+                i, _, bgr = nxt
+                check_geometry(bgr.shape, self.output_size, self.crop,
+                               f"message {i} of topic {self._bag.topic!r} in bag {str(self.source)!r}")
+                return bgr
+            if not self.loop or self.frames_delivered == 0:
+                self._end()
+            self._bag_frames = self._bag.frames()  # from the first message again
+        self._end()
+        raise AssertionError  # unreachable
+
     def disconnect(self) -> None:
+        if self._bag is not None:
+            self._bag.close()
+        self._bag = self._bag_frames = None
         if self._cap is not None:
             self._cap.release()
         self._cap = None
@@ -67,7 +111,7 @@ class ReplaySensor(Sensor):
 
     @property
     def is_connected(self) -> bool:
-        return self._files is not None or self._cap is not None
+        return self._files is not None or self._cap is not None or self._bag is not None
 
     def _process(self, bgr: np.ndarray) -> Image:
         crop = self.crop
@@ -80,7 +124,9 @@ class ReplaySensor(Sensor):
 
     def capture(self) -> Image:
         self.connect()
-        if self._files is not None:
+        if self._bag is not None:
+            bgr = self._next_bag_frame()
+        elif self._files is not None:
             if self._index >= len(self._files):
                 if not self.loop:
                     self._end()

@@ -1,0 +1,116 @@
+"""ROS 2 messages <-> tkc values: images (sensor_msgs) and in-plane poses (geometry_msgs).
+
+The pose of a :class:`tkc.types.Pose2D` ``(x_mm, z_mm, theta_deg)`` in the gripper frame
+:data:`FRAME_ID` is a ``geometry_msgs/msg/Pose``: position ``(x_mm, 0, z_mm) / 1000`` metres and
+an orientation of ``theta_deg`` about the sensor normal ``n = x × z`` (= -y of the right-handed
+frame whose x and z are tkc's gripper axes): a positive theta turns +x towards +z, as in tkc.
+"""
+from __future__ import annotations
+
+import math
+from functools import lru_cache
+from typing import Any
+
+import cv2
+import numpy as np
+
+from tkc.errors import ConfigError, InputError
+from tkc.types import Pose2D
+
+INSTALL = "ROS 2 bags need the rosbags library, which is not installed: pip install rosbags (tkc's \"ros\" extra: pip install '.[ros]')"
+#: the frame of every pose tkc writes: the gripper frame of docs/conventions.md (x, z in the sensor plane)
+FRAME_ID = "tkc_gripper"
+IMAGE = "sensor_msgs/msg/Image"
+COMPRESSED = "sensor_msgs/msg/CompressedImage"
+IMAGE_TYPES = (IMAGE, COMPRESSED)
+#: raw encodings read (8-bit); rgba8/bgra8 drop alpha
+ENCODINGS = ("rgb8", "bgr8", "mono8", "rgba8", "bgra8")
+
+
+def require_rosbags() -> None:
+    """A ConfigError naming the extra to install when ``rosbags`` is missing."""
+    try:
+        import rosbags  # noqa: F401
+    except ImportError:
+        raise ConfigError(INSTALL) from None
+
+
+@lru_cache(maxsize=1)
+def typestore() -> Any:
+    """The ROS 2 Humble message definitions (the CDR layout of the types tkc uses is the same in
+    Humble, Iron and Jazzy)."""
+    require_rosbags()
+    from rosbags.typesys import Stores, get_typestore
+
+    return get_typestore(Stores.ROS2_HUMBLE)
+
+
+def to_bgr(msg: Any, msgtype: str, where: str) -> np.ndarray:
+    """A sensor_msgs Image or CompressedImage as an ``[H, W, 3]`` uint8 BGR frame (OpenCV's order).
+
+    Raises:
+        InputError: an encoding tkc does not read, a data size that does not match the header,
+            or compressed data OpenCV cannot decode; ``where`` names the message.
+    """
+    if msgtype == COMPRESSED:
+        buf = np.frombuffer(bytes(msg.data), np.uint8)
+        img = cv2.imdecode(buf, cv2.IMREAD_COLOR) if buf.size else None
+        if img is None:
+            raise InputError(f"{where}: the CompressedImage (format {msg.format!r}) could not be decoded by OpenCV; "
+                             f"record jpeg or png images")
+        return img
+    enc = str(msg.encoding).lower()
+    if enc not in ENCODINGS:
+        raise InputError(f"{where}: image encoding {msg.encoding!r} is not read by tkc; record "
+                         f"{', '.join(ENCODINGS[:3])} (8 bits per channel) or a jpeg/png CompressedImage")
+    ch = {"mono8": 1, "rgb8": 3, "bgr8": 3}.get(enc, 4)
+    h, w, step = int(msg.height), int(msg.width), int(msg.step)
+    data = np.frombuffer(bytes(msg.data), np.uint8)
+    if h <= 0 or w <= 0 or step < w * ch or data.size < h * step:
+        raise InputError(f"{where}: the image header says {w}x{h} px {enc} (step {step}) but it holds {data.size} "
+                         f"bytes; the message is corrupt")
+    img = data[: h * step].reshape(h, step)[:, : w * ch].reshape(h, w, ch)
+    if enc == "mono8":
+        return cv2.cvtColor(np.ascontiguousarray(img[..., 0]), cv2.COLOR_GRAY2BGR)
+    if enc in ("rgb8", "rgba8"):
+        return np.ascontiguousarray(img[..., 2::-1])
+    return np.ascontiguousarray(img[..., :3])
+
+
+def stamp(ns: int) -> Any:
+    """A ``builtin_interfaces/msg/Time`` of nanoseconds since the epoch."""
+    ts = typestore()
+    return ts.types["builtin_interfaces/msg/Time"](sec=int(ns // 1_000_000_000), nanosec=int(ns % 1_000_000_000))
+
+
+def header(ns: int, frame_id: str = FRAME_ID) -> Any:
+    return typestore().types["std_msgs/msg/Header"](stamp=stamp(ns), frame_id=frame_id)
+
+
+def image_msg(rgb: np.ndarray, ns: int, frame_id: str = "tkc_sensor") -> Any:
+    """An ``rgb8`` ``sensor_msgs/msg/Image`` of a uint8 ``[H, W, 3]`` RGB image."""
+    rgb = np.ascontiguousarray(rgb, dtype=np.uint8)
+    h, w = rgb.shape[:2]
+    return typestore().types[IMAGE](header=header(ns, frame_id), height=h, width=w, encoding="rgb8",
+                                    is_bigendian=0, step=w * 3, data=rgb.reshape(-1))
+
+
+def pose_msg(p: Pose2D, ns: int, frame_id: str = FRAME_ID) -> Any:
+    """A ``geometry_msgs/msg/PoseStamped`` of an in-plane pose (mm, deg -> m, quaternion)."""
+    t = typestore().types
+    half = math.radians(p.theta_deg) / 2.0
+    pose = t["geometry_msgs/msg/Pose"](
+        position=t["geometry_msgs/msg/Point"](x=p.x_mm / 1000.0, y=0.0, z=p.z_mm / 1000.0),
+        orientation=t["geometry_msgs/msg/Quaternion"](x=0.0, y=-math.sin(half), z=0.0, w=math.cos(half)))
+    return t["geometry_msgs/msg/PoseStamped"](header=header(ns, frame_id), pose=pose)
+
+
+def pose2d_of(msg: Any) -> Pose2D:
+    """The in-plane pose (mm, mm, deg) of a ``geometry_msgs/msg/PoseStamped`` written by :func:`pose_msg`."""
+    q, pos = msg.pose.orientation, msg.pose.position
+    theta = math.degrees(2.0 * math.atan2(-q.y, q.w))
+    return Pose2D(pos.x * 1000.0, pos.z * 1000.0, (theta + 180.0) % 360.0 - 180.0)
+
+
+def string_msg(text: str) -> Any:
+    return typestore().types["std_msgs/msg/String"](data=text)
