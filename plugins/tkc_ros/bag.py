@@ -40,9 +40,10 @@ def _storage(p: Path) -> Path:
 
 def corrupt(path: Path, e: BaseException, at: str = "") -> InputError:
     """The sentence of a bag rosbags cannot read."""
-    why = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-    return InputError(f"bag {str(path)!r} is truncated or corrupt{at} ({why}); re-record it (an MCAP file cut "
-                      f"short by a crash can be repaired with: mcap recover IN.mcap -o OUT.mcap)")
+    why = (str(e).strip().splitlines() or [type(e).__name__])[0].rstrip(".")
+    mcap = path.suffix == ".mcap" or (path.is_dir() and any(f.suffix == ".mcap" for f in path.iterdir()))
+    fix = "; re-record it" + (" or repair it with the mcap CLI: mcap recover IN.mcap -o OUT.mcap" if mcap else "")
+    return InputError(f"bag {str(path)!r} is truncated or corrupt{at} ({why}){fix}")
 
 
 def describe_topics(topics: dict[str, tuple[str, int]]) -> str:
