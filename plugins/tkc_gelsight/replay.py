@@ -99,6 +99,11 @@ class ReplaySensor(Sensor):
         self._end()
         raise AssertionError  # unreachable
 
+    @property
+    def bag_messages(self) -> int | None:
+        """The number of images on the bag's topic (connected to a bag), else None."""
+        return None if self._bag is None else int(self._bag.count)
+
     def disconnect(self) -> None:
         if self._bag is not None:
             self._bag.close()

@@ -177,7 +177,8 @@ def match_main(argv: Sequence[str]) -> int:
 # ---- tkc dataset ---------------------------------------------------------------------------------
 
 def dataset_main(argv: Sequence[str]) -> int:
-    """``tkc dataset OUT [--task gear] [--trials 200] [--seed 0] [--range-mm 5] [--theta-deg 0] [OVERRIDES...]``."""
+    """``tkc dataset OUT [--task gear] [--trials 200] [--seed 0] [--range-mm 5] [--theta-deg 0] [OVERRIDES...]``,
+    or ``tkc dataset OUT --bag BAG --offsets CSV --demo DEMO [--topic T]`` (a ROS 2 bag, docs/ros.md)."""
     from tkc.eval.generate import generate
 
     p = ArgumentParser(
@@ -192,10 +193,16 @@ def dataset_main(argv: Sequence[str]) -> int:
     p.add_argument("--theta-deg", type=nonneg_float, default=0.0)
     p.add_argument("--overwrite", action="store_true")
     p.add_argument("--progress", default="auto", choices=["auto", "true", "false"])
+    p.add_argument("--bag", help="instead of the simulator: the images of a ROS 2 bag (pip install '.[ros]')")
+    p.add_argument("--topic", help="the bag's image topic (default: its only one)")
+    p.add_argument("--offsets", help="with --bag: CSV of each image's true dP, columns [index,]x_mm,z_mm,theta_deg")
+    p.add_argument("--demo", help="with --bag: the demonstration folder the offsets are measured from")
     a, overrides = p.parse_known_args(list(argv))
     bad = [o for o in overrides if o.startswith("-")]
     if bad:
         raise ConfigError(f"unknown option(s) {bad}; see 'tkc dataset --help'")
+    if a.bag or a.offsets or a.topic:
+        return _bag_dataset(a, overrides)
     cfg = compose("config", [f"task={a.task}", f"seed={a.seed}", *overrides])
     check_output_dir(a.out, "dataset folder")  # before the simulator starts
     try:
@@ -209,6 +216,19 @@ def dataset_main(argv: Sequence[str]) -> int:
             n = 0
         raise Interrupted(f"interrupted after {n} trial(s); {str(a.out)!r} is a valid dataset of those "
                           f"(rerun with --overwrite for all {a.trials})") from None
+    return 0
+
+
+def _bag_dataset(a: argparse.Namespace, overrides: list[str]) -> int:
+    """``tkc dataset OUT --bag BAG --offsets CSV --demo DEMO``: the dataset of a recorded bag."""
+    if not (a.bag and a.offsets and a.demo) or overrides:
+        raise ConfigError("a dataset from a bag needs --bag BAG --offsets CSV --demo DEMO (and optionally --topic T), "
+                          "and no simulator options" + (f"; got {' '.join(overrides)}" if overrides else ""))
+    from tkc_ros.dataset import bag_dataset
+
+    check_output_dir(a.out, "dataset folder")
+    n = bag_dataset(a.out, a.bag, a.offsets, a.demo, topic=a.topic, overwrite=a.overwrite)
+    print(f"tkc dataset: {n} trials from {a.bag} -> {a.out} (evaluate: tkc eval dataset={a.out})")
     return 0
 
 
