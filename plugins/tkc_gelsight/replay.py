@@ -54,7 +54,7 @@ class ReplaySensor(Sensor):
     def connect(self) -> None:
         if self.is_connected:
             return
-        from tkc_ros.bag import is_bag
+        from tkc_gelsight.bag import is_bag
 
         if self.source.exists() and is_bag(self.source):
             self._open_bag()
@@ -78,13 +78,13 @@ class ReplaySensor(Sensor):
         return cap
 
     def _open_bag(self) -> None:
-        from tkc_ros.bag import BagImages
+        from tkc_gelsight.bag import BagImages
 
         self._bag = BagImages(self.source, self.topic)
         self._bag_frames = self._bag.frames()
 
     def _next_bag_frame(self) -> np.ndarray:
-        from tkc_ros.bag import check_geometry
+        from tkc_gelsight.bag import check_geometry
 
         for _ in range(2):
             nxt = next(self._bag_frames, None)
@@ -103,6 +103,11 @@ class ReplaySensor(Sensor):
     def bag_messages(self) -> int | None:
         """The number of images on the bag's topic (connected to a bag), else None."""
         return None if self._bag is None else int(self._bag.count)
+
+    @property
+    def bag_topic(self) -> str | None:
+        """The topic replayed (connected to a bag), else None."""
+        return None if self._bag is None else str(self._bag.topic)
 
     def disconnect(self) -> None:
         if self._bag is not None:

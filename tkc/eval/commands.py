@@ -224,7 +224,7 @@ def _bag_dataset(a: argparse.Namespace, overrides: list[str]) -> int:
     if not (a.bag and a.offsets and a.demo) or overrides:
         raise ConfigError("a dataset from a bag needs --bag BAG --offsets CSV --demo DEMO (and optionally --topic T), "
                           "and no simulator options" + (f"; got {' '.join(overrides)}" if overrides else ""))
-    from tkc_ros.dataset import bag_dataset
+    from tkc.eval.bag_dataset import bag_dataset
 
     check_output_dir(a.out, "dataset folder")
     n = bag_dataset(a.out, a.bag, a.offsets, a.demo, topic=a.topic, overwrite=a.overwrite)

@@ -7,16 +7,73 @@ image encoding tkc does not read.
 """
 from __future__ import annotations
 
+from functools import lru_cache
 from pathlib import Path
 from typing import Any, Iterator
 
+import cv2
 import numpy as np
 
-from tkc.errors import InputError
-
-from tkc_ros.messages import IMAGE_TYPES, require_rosbags, to_bgr, typestore
+from tkc.errors import ConfigError, InputError
 
 STORAGE_SUFFIXES = (".mcap", ".db3")
+INSTALL = "ROS 2 bags need the rosbags library, which is not installed: pip install rosbags (tkc's \"ros\" extra: pip install '.[ros]')"
+IMAGE = "sensor_msgs/msg/Image"
+COMPRESSED = "sensor_msgs/msg/CompressedImage"
+IMAGE_TYPES = (IMAGE, COMPRESSED)
+#: raw encodings read (8-bit); rgba8/bgra8 drop alpha
+ENCODINGS = ("rgb8", "bgr8", "mono8", "rgba8", "bgra8")
+
+
+def require_rosbags() -> None:
+    """A ConfigError naming the extra to install when ``rosbags`` is missing."""
+    try:
+        import rosbags  # noqa: F401
+    except ImportError:
+        raise ConfigError(INSTALL) from None
+
+
+@lru_cache(maxsize=1)
+def typestore() -> Any:
+    """ROS 2 Humble's message definitions, for bags that embed none (rosbags reads a bag's own first)."""
+    require_rosbags()
+    from rosbags.typesys import Stores, get_typestore
+
+    return get_typestore(Stores.ROS2_HUMBLE)
+
+
+def to_bgr(msg: Any, msgtype: str, where: str) -> np.ndarray:
+    """A sensor_msgs Image or CompressedImage as an ``[H, W, 3]`` uint8 BGR frame (OpenCV's order).
+
+    Raises:
+        InputError: an encoding tkc does not read, a data size that does not match the header,
+            or compressed data OpenCV cannot decode; ``where`` names the message.
+    """
+    if msgtype == COMPRESSED:
+        buf = np.frombuffer(bytes(msg.data), np.uint8)
+        img = cv2.imdecode(buf, cv2.IMREAD_COLOR) if buf.size else None
+        if img is None:
+            raise InputError(f"{where}: the CompressedImage (format {msg.format!r}) could not be decoded by OpenCV; "
+                             f"record jpeg or png images")
+        return img
+    enc = str(msg.encoding).lower()
+    if enc not in ENCODINGS:
+        raise InputError(f"{where}: image encoding {msg.encoding!r} is not read by tkc; record "
+                         f"{', '.join(ENCODINGS[:3])} (8 bits per channel) or a jpeg/png CompressedImage")
+    ch = {"mono8": 1, "rgb8": 3, "bgr8": 3}.get(enc, 4)
+    h, w, step = int(msg.height), int(msg.width), int(msg.step)
+    data = np.frombuffer(bytes(msg.data), np.uint8)
+    if h <= 0 or w <= 0 or step < w * ch or data.size < h * step:
+        raise InputError(f"{where}: the image header says {w}x{h} px {enc} (step {step}) but it holds {data.size} "
+                         f"bytes; the message is corrupt")
+    img = data[: h * step].reshape(h, step)[:, : w * ch].reshape(h, w, ch)
+    if enc == "mono8":
+        return cv2.cvtColor(np.ascontiguousarray(img[..., 0]), cv2.COLOR_GRAY2BGR)
+    if enc in ("rgb8", "rgba8"):
+        return np.ascontiguousarray(img[..., 2::-1])
+    return np.ascontiguousarray(img[..., :3])
+
+
 
 
 def is_bag(path: str | Path) -> bool:

@@ -4,7 +4,8 @@ from a bag's image topic and a CSV of the true offsets of its images, for ``tkc 
 The CSV has the columns ``x_mm,z_mm,theta_deg`` (the true dP of each image, in the gripper frame:
 docs/conventions.md) and optionally ``index``: the image's 0-based position on the topic. Without
 ``index`` the rows are the topic's images in recording order, one row each. Images go through the
-replay sensor's crop and resize to the demonstration's size, as ``sensor=replay`` delivers them.
+replay sensor's crop and resize to the demonstration's size: the images are read by that sensor
+(``sensor=replay``, through the registry), so they are exactly what a replay of the bag delivers.
 """
 from __future__ import annotations
 
@@ -62,18 +63,21 @@ def _row(row: dict[str, Any], line: int, p: Path, has_index: bool) -> tuple[int 
 def bag_dataset(out: str | Path, bag: str | Path, offsets: str | Path, demo: str | Path, topic: str | None = None,
                 crop: float | None = None, overwrite: bool = False) -> int:
     """Write the dataset ``out``; returns the number of trials."""
+    from tkc import registry
     from tkc.demo import Demonstration
     from tkc.eval.dataset import DatasetWriter
-    from tkc_gelsight.replay import ReplaySensor
 
     rows = read_offsets(offsets)
     d = Demonstration.load(demo)
-    sensor = ReplaySensor(path=str(bag), topic=topic, loop=False, crop=crop, output_size=list(d.image_size))
+    if not Path(bag).exists():
+        raise InputError(f"--bag {str(bag)!r} does not exist; give a rosbag2 folder, .mcap or .db3 file")
+    sensor = registry.build("sensor", {"name": "replay", "path": str(bag), "topic": topic, "loop": False, "crop": crop,
+                                       "output_size": list(d.image_size)}, registry.BuildContext())
     with sensor:
-        n = sensor.bag_messages
+        n = getattr(sensor, "bag_messages", None)
         if n is None:
             raise InputError(f"--bag {str(bag)!r} is not a ROS 2 bag (a rosbag2 folder, .mcap or .db3 file)")
-        t = sensor.topic or sensor._bag.topic
+        t = getattr(sensor, "bag_topic", None) or topic
         indexed = rows[0][0] is not None
         if not indexed and len(rows) != n:
             raise InputError(f"offsets CSV {str(offsets)!r} has {len(rows)} rows but topic {t!r} of bag {str(bag)!r} "
