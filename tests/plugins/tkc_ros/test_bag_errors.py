@@ -86,6 +86,24 @@ def test_a_corrupt_message_is_named(tmp_path):
                             f"(step 960) but it holds 1000 bytes; the message is corrupt")
 
 
+def test_an_encoding_tkc_does_not_read_is_named(tmp_path):
+    from rosbags.rosbag2 import Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    from .conftest import image_msg
+
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    typ, msg = image_msg(ts, frames(1)[0], "rgb8", 5)
+    msg.encoding = "16UC1"
+    with Writer(tmp_path / "b", version=8) as w:
+        c = w.add_connection(TOPIC, typ, typestore=ts)
+        w.write(c, 5, ts.serialize_cdr(msg, typ))
+    with pytest.raises(InputError) as e:
+        first_capture(path=str(tmp_path / "b"))
+    assert str(e.value) == (f"message 0 of '{TOPIC}' in {str(tmp_path / 'b')!r}: image encoding '16UC1' is not read by "
+                            f"tkc; record rgb8, bgr8, mono8 (8 bits per channel) or a jpeg/png CompressedImage")
+
+
 @pytest.mark.parametrize("shape", [(400, 400), (120, 160), (480, 320)])
 def test_images_of_another_sensors_geometry_are_refused(tmp_path, shape):
     h, w = shape
