@@ -71,12 +71,15 @@ def compose(config_name: str = "config", overrides: Sequence[str] = (), config_d
 
 
 def sensor_calibration(sensor_cfg: Mapping[str, Any]) -> SensorCalibration:
-    """The :class:`SensorCalibration` of ``cfg.sensor`` (its ``calibration`` node; the default when absent)."""
+    """The :class:`SensorCalibration` of ``cfg.sensor`` (its ``calibration`` node over its ``profile``'s
+    geometry, :mod:`tkc.profiles`; the default when absent)."""
+    from tkc.profiles import calibration_of
+
     cal = sensor_cfg.get("calibration")
     if cal is not None and not isinstance(cal, Mapping):
         raise ConfigError(f"sensor.calibration holds {cal!r}; expected a mapping with mm_per_px, center_px, axes and "
                           f"image_size (as 'tkc calibrate' writes it)")
-    return SensorCalibration.from_config(cal)
+    return calibration_of(sensor_cfg.get("profile"), cal)
 
 
 def config_seed(cfg: Mapping[str, Any]) -> int:
@@ -132,6 +135,9 @@ def obtain_demo(task: TaskConfig | Mapping[str, Any], sensor: Sensor, robot: Rob
         task = validate_node(TaskConfig, task, "task")
     if task.demo:
         demo = Demonstration.load(task.demo)
+        from tkc.profiles import check_same_sensor
+
+        check_same_sensor(demo.calibration, calib, f"the demonstration {task.demo!r}")
         if task.demo_keypoints_uv:  # replace the recorded keypoints: +task.demo_keypoints_uv=[[u,v],...]
             demo.keypoints_uv = check_keypoints(list(task.demo_keypoints_uv), demo.image_size,
                                                 "task.demo_keypoints_uv")

@@ -228,6 +228,10 @@ def plugin_defaults(kind: str, name: str, factory: Callable[..., Any]) -> dict[s
         from tkc.geometry import SensorCalibration
 
         out["calibration"] = _config_value(SensorCalibration())
+    if kind == "sensor" and "profile" not in out:
+        from tkc.profiles import DEFAULT
+
+        out["profile"] = DEFAULT  # tkc.profiles: the calibration's defaults (sensor.profile=digit)
     return out
 
 

@@ -694,7 +694,9 @@ def validate(cfg: Settings | Mapping[str, Any]) -> Settings:
                               f"{', '.join(registry.names(kind))})")
         opts = {k: v for k, v in node.items() if k != "name"}
         if kind == "sensor":
-            s.calibration = SensorCalibration.from_config(opts.pop("calibration", None))
+            from tkc.profiles import calibration_of  # sensor.profile: the calibration's defaults
+
+            s.calibration = calibration_of(opts.pop("profile", None), opts.pop("calibration", None))
         factory = registry.load(kind, str(node["name"]))
         s.plugins[kind] = check_options(factory, opts, kind, label=f"{kind} {node['name']!r}")
         s.choices[kind] = PluginChoice(kind, str(node["name"]), s.plugins[kind])

@@ -397,10 +397,13 @@ def build(kind: str, name: str, overrides: Sequence[str] = (), run_dir: str | Pa
     from tkc.geometry import SensorCalibration
 
     cfg = compose("config", [f"{kind}={name}", *overrides])
-    calib = SensorCalibration.from_config((cfg.get("sensor") or {}).get("calibration"))
+    from tkc.profiles import calibration_of
+
+    sensor_cfg = cfg.get("sensor") or {}
+    calib = calibration_of(sensor_cfg.get("profile"), sensor_cfg.get("calibration"))
     ctx = registry.BuildContext(task=cfg.get("task") or {}, seed=0,
                                 run_dir=Path(run_dir or tempfile.mkdtemp(prefix="tkc-check-")), calibration=calib)
-    node = {k: v for k, v in dict(cfg[kind]).items() if not (kind == "sensor" and k == "calibration")}
+    node = {k: v for k, v in dict(cfg[kind]).items() if not (kind == "sensor" and k in ("calibration", "profile"))}
     return registry.build(kind, node, ctx)
 
 

@@ -1,0 +1,109 @@
+"""Sensor profiles: the geometry a sensor delivers, by name (``sensor.profile=digit``).
+
+A profile is a :class:`~tkc.geometry.SensorCalibration` (image size, mm per pixel, the rotation
+centre, the axes) plus the sensor's frame rate and a description. It gives the defaults of
+``sensor.calibration``: keys of ``sensor.calibration`` that a config or ``tkc calibrate`` set to
+another value than the GelSight Mini's default win over the profile's (a measured calibration is
+always more exact than a datasheet). The simulator renders at the chosen geometry
+(:mod:`tkc_sim`: the world samples the object at these pixels; the Taxim optics are the Mini's).
+
+Built-in: ``gelsight_mini`` (the default) and ``digit`` (320 x 240 at 60 fps). Another sensor is
+one :func:`register` call, or simply its measured ``sensor.calibration`` (docs/sensors.md).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+from tkc.errors import ConfigError
+from tkc.geometry import SensorCalibration
+
+DEFAULT = "gelsight_mini"
+
+
+@dataclass(frozen=True)
+class SensorProfile:
+    """A sensor's geometry.
+
+    Attributes:
+        name: what ``sensor.profile`` selects.
+        calibration: the delivered image's geometry (pixels, mm per pixel, centre, axes).
+        fps: frames per second the sensor delivers.
+        description: one line for listings.
+        optics: how the simulator's optics relate to this sensor's (where they are approximate).
+    """
+
+    name: str
+    calibration: SensorCalibration
+    fps: float
+    description: str
+    optics: str
+
+    @property
+    def field_mm(self) -> tuple[float, float]:
+        """Imaged area ``(width_mm, height_mm)``."""
+        return self.calibration.field_mm
+
+
+PROFILES: dict[str, SensorProfile] = {}
+
+
+def register(profile: SensorProfile) -> None:
+    """Add (or replace) a profile; ``sensor.profile=NAME`` then selects it."""
+    PROFILES[profile.name] = profile
+
+
+register(SensorProfile(
+    DEFAULT, SensorCalibration(), 25.0,
+    "GelSight Mini: 240x320 px after the vendor crop and resize, 0.0634 mm/px (vendor figure), 20.3 x 15.2 mm",
+    "exact: Taxim's polynomial table and no-contact frame of a real GelSight Mini"))
+register(SensorProfile(
+    "digit", SensorCalibration(mm_per_px=(0.04, 0.04), center_px=(159.5, 119.5), image_size=(240, 320)), 60.0,
+    "DIGIT (Meta / GelSight): 320x240 px at 60 fps, about 0.04 mm/px, 12.8 x 9.6 mm",
+    "approximate: the DIGIT geometry (pixels, field) with the GelSight Mini's optics (Taxim table and background "
+    "frame resized): colours, shading and noise are the Mini's, not a DIGIT's"))
+
+
+def get(name: str | None) -> SensorProfile:
+    """The profile ``name`` (None = the default), or a ConfigError listing the known ones."""
+    key = DEFAULT if name is None else str(name)
+    if key not in PROFILES:
+        raise ConfigError(f"unknown sensor.profile {key!r}; the profiles are: {', '.join(sorted(PROFILES))} "
+                          f"(or measure your sensor's sensor.calibration with 'tkc calibrate')")
+    return PROFILES[key]
+
+
+def calibration_of(profile: str | None, calibration: Mapping[str, Any] | None) -> SensorCalibration:
+    """The sensor's calibration: ``profile``'s, with the keys of ``calibration`` that differ from
+    the default (GelSight Mini) values applied over it."""
+    base = get(profile).calibration
+    if calibration is not None and not isinstance(calibration, Mapping):
+        return SensorCalibration.from_config(calibration)  # its own one-sentence error
+    given = SensorCalibration.from_config(calibration).as_dict()  # checked, normalised (scalar mm_per_px ...)
+    default = SensorCalibration().as_dict()
+    merged = {**base.as_dict(), **{k: v for k, v in given.items() if v != default[k]}}
+    return SensorCalibration.from_config(merged)
+
+
+def _geometry(c: SensorCalibration) -> str:
+    h, w = c.image_size
+    su, sv = c.mm_per_px
+    return f"{w}x{h} px, {su:g}" + (f"/{sv:g}" if sv != su else "") + " mm/px"
+
+
+def check_same_sensor(demo: SensorCalibration, sensor: SensorCalibration, where: str, tol: float = 0.1) -> None:
+    """Refuse a demonstration of another sensor's geometry: another image size, or mm per pixel
+    differing by more than ``tol`` (10 %: a refined calibration of the same sensor differs less).
+
+    Raises:
+        ConfigError: one sentence naming both geometries and the profile that fits the demonstration.
+    """
+    ratio = [a / b for a, b in zip(demo.mm_per_px, sensor.mm_per_px)]
+    if tuple(demo.image_size) == tuple(sensor.image_size) and all(abs(r - 1.0) <= tol for r in ratio):
+        return
+    fits = [p.name for p in PROFILES.values() if tuple(p.calibration.image_size) == tuple(demo.image_size)
+            and all(abs(a / b - 1.0) <= tol for a, b in zip(demo.mm_per_px, p.calibration.mm_per_px))]
+    hint = f"sensor.profile={fits[0]}" if fits else "the demonstration's sensor.calibration"
+    raise ConfigError(f"{where} was recorded at {_geometry(demo)} but the sensor is configured at {_geometry(sensor)} "
+                      f"(sensor.profile, sensor.calibration): another sensor's geometry; record a demonstration with "
+                      f"this sensor, or configure the demonstration's ({hint})")
