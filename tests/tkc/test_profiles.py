@@ -1,0 +1,69 @@
+"""Sensor profiles (sensor.profile=digit): the calibration's geometry, the simulator rendering at
+it, and a demonstration of another sensor's geometry refused in one sentence."""
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from tkc import profiles
+from tkc.errors import ConfigError
+from tkc.geometry import SensorCalibration
+from tkc.settings import validate
+from tkc_testing import compose
+
+
+def test_the_digit_profile_is_320x240_at_004_mm_per_px():
+    p = profiles.get("digit")
+    assert p.calibration.image_size == (240, 320) and p.calibration.mm_per_px == (0.04, 0.04)
+    assert p.fps == 60 and p.field_mm == pytest.approx((12.8, 9.6))
+    assert profiles.get(None).calibration == SensorCalibration()  # the GelSight Mini by default
+
+
+def test_sensor_profile_selects_the_calibration_and_measured_keys_win():
+    for sensor in ("sim", "replay", "gelsight_mini"):
+        over = [f"sensor={sensor}", "sensor.profile=digit"] + (["sensor.source=x"] if sensor == "replay" else [])
+        assert validate(compose(over)).calibration.mm_per_px == (0.04, 0.04), sensor
+    s = validate(compose(["sensor.profile=digit", "sensor.calibration.center_px=[150,110]"]))
+    assert s.calibration.mm_per_px == (0.04, 0.04) and s.calibration.center_px == (150.0, 110.0)
+    assert "profile" not in s.plugin("sensor").options  # tkc's key, like calibration, not the plugin's
+    assert validate(compose([])).calibration == SensorCalibration()
+
+
+def test_an_unknown_profile_is_one_sentence(capsys, tmp_path):
+    from tkc.cli import main
+
+    assert main(["run", "sensor.profile=dgit", f"hydra.run.dir={tmp_path / 'r'}"]) == 2
+    assert capsys.readouterr().err.strip().splitlines()[-1] == (
+        "tkc: error: unknown sensor.profile 'dgit'; the profiles are: digit, gelsight_mini (or measure your sensor's "
+        "sensor.calibration with 'tkc calibrate')")
+
+
+def test_a_demonstration_of_another_geometry_is_refused():
+    mini, digit = SensorCalibration(), profiles.get("digit").calibration
+    profiles.check_same_sensor(mini, SensorCalibration(mm_per_px=(0.066, 0.066)), "d")  # a refined calibration: fine
+    with pytest.raises(ConfigError) as e:
+        profiles.check_same_sensor(digit, mini, "the demonstration 'D'")
+    assert str(e.value) == ("the demonstration 'D' was recorded at 320x240 px, 0.04 mm/px but the sensor is configured "
+                            "at 320x240 px, 0.0634 mm/px (sensor.profile, sensor.calibration): another sensor's "
+                            "geometry; record a demonstration with this sensor, or configure the demonstration's "
+                            "(sensor.profile=digit)")
+    with pytest.raises(ConfigError, match=r"recorded at 640x480 px, 0.02 mm/px .* configure the demonstration's "
+                                          r"\(the demonstration's sensor.calibration\)"):
+        profiles.check_same_sensor(SensorCalibration(mm_per_px=(0.02, 0.02), center_px=(319.5, 239.5),
+                                                     image_size=(480, 640)), mini, "d")
+
+
+@pytest.mark.slow  # closed loops
+def test_a_digit_geometry_run_converges_and_its_demonstration_is_refused_by_a_mini(tmp_path):
+    from tkc import loop
+
+    for seed in (0, 1):
+        s = loop.run(compose(["task=gear", f"seed={seed}", "sensor.profile=digit"]), tmp_path / f"run{seed}")
+        assert s["status"] == "converged" and s["success"], s
+        assert s["final_error_mm"] < 0.25
+    demo = json.loads((tmp_path / "run0" / "demo" / "demo.json").read_text())
+    assert demo["calibration"]["mm_per_px"] == [0.04, 0.04]
+    with pytest.raises(ConfigError, match=r"\(sensor.profile=digit\)$"):
+        loop.run(compose(["task=gear", f"task.demo={tmp_path / 'run0' / 'demo'}"]), tmp_path / "mini")
+    assert not (tmp_path / "mini" / "iterations.jsonl").exists()
