@@ -127,3 +127,13 @@ def test_an_existing_bag_is_refused_before_the_run_starts(tmp_path, capsys):
                    f"(a bag is never overwritten)")
     assert not (tmp_path / "run" / "iterations.jsonl").exists()
     assert (tmp_path / "RUN.mcap").read_bytes() == b"an earlier run"
+
+
+def test_a_bag_path_that_cannot_be_created_is_one_sentence(tmp_path):
+    pytest.importorskip("rosbags", reason=NEEDS)
+    from tkc.errors import ConfigError
+    from tkc_ros.recorder import BagRecorder
+
+    (tmp_path / "f").write_text("a file")
+    with pytest.raises(ConfigError, match=r"^record.bag '.*/f/x.mcap' cannot be written \(.*\); give a writable path$"):
+        BagRecorder(str(tmp_path / "f" / "x.mcap"))
