@@ -69,7 +69,7 @@ class ReplaySensor(Sensor):
         elif self.source.is_file():
             self._cap = self._open_video()
         else:
-            raise InputError(f"replay source {str(self.source)!r} does not exist; give a folder of images or a video file")
+            raise InputError(f"replay source {str(self.source)!r} does not exist; give a folder of images, a video file or a ROS 2 bag")
 
     def _open_video(self) -> cv2.VideoCapture:
         cap = cv2.VideoCapture(str(self.source))
