@@ -67,3 +67,30 @@ def test_a_digit_geometry_run_converges_and_its_demonstration_is_refused_by_a_mi
     with pytest.raises(ConfigError, match=r"\(sensor.profile=digit\)$"):
         loop.run(compose(["task=gear", f"task.demo={tmp_path / 'run0' / 'demo'}"]), tmp_path / "mini")
     assert not (tmp_path / "mini" / "iterations.jsonl").exists()
+
+
+def test_a_digit_shaped_320x240_video_goes_through_the_adapters_unscaled(tmp_path):
+    """A 320x240 MJPG stream (a DIGIT's frame shape) through the OpenCV adapter (as a camera with
+    width/height 320x240 and no crop) and the replay sensor: 240x320 images, not cropped or scaled."""
+    import cv2
+    import numpy as np
+
+    from tkc_gelsight.replay import ReplaySensor
+    from tkc_gelsight.sensor import GelSightMini
+
+    path = tmp_path / "digit.avi"
+    vw = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 30.0, (320, 240))
+    assert vw.isOpened()
+    frame = np.zeros((240, 320, 3), np.uint8)
+    frame[:, :160] = (200, 60, 20)  # BGR: the left half blue, the right half dark
+    for _ in range(20):
+        vw.write(frame)
+    vw.release()
+    with GelSightMini(device=str(path), width=320, height=240, crop=0.0, warmup_frames=0, frame_timeout_s=2.0) as s:
+        a = s.capture()
+    with ReplaySensor(source=str(path)) as r:
+        b = r.capture()
+    for img in (a, b):
+        assert img.shape == (240, 320, 3)
+        assert abs(float(np.median(img[:, :150, 2])) - 200) < 8  # RGB: blue channel of the left half
+        assert float(np.median(img[:, 170:, 2])) < 10  # the right half: nothing cropped or shifted
