@@ -48,7 +48,7 @@ if typing.TYPE_CHECKING:  # registered by tkc.pipeline (which imports this modul
     from tkc.pipeline import ConfidenceSettings, PipelineSettings
 
 __all__ = [
-    "Range", "opt", "LoopConfig", "SafetyConfig", "LoopSettings", "TaskConfig", "EvalConfig",
+    "Range", "opt", "LoopConfig", "SafetyConfig", "LoopSettings", "TaskConfig", "EvalConfig", "RecordConfig",
     "NODE_SCHEMAS", "register_node", "validate", "validate_node", "check_options", "plugin_options",
     "checked", "Settings", "PluginChoice",
 ]
@@ -428,12 +428,20 @@ class EvalConfig:
     keypoints_uv: Optional[list[Pixel]] = opt(None, "override the demonstration's keypoints")
 
 
+@dataclass(frozen=True)
+class RecordConfig:
+    """Config node ``record``: extra records of a run (``tkc run``, ``tkc eval``) beyond its folder."""
+
+    bag: Optional[str] = opt(None, "write the run as a ROS 2 bag: PATH.mcap (one MCAP file) or a rosbag2 folder; pip install '.[ros]', docs/ros.md")
+
+
 #: node name -> dataclass; :func:`validate` checks ``cfg[name]`` against it when present
 NODE_SCHEMAS: dict[str, type] = {
     "loop": LoopConfig,
     "safety": SafetyConfig,
     "task": TaskConfig,
     "eval": EvalConfig,
+    "record": RecordConfig,
 }
 
 #: modules that register their nodes' schemas on import (imported by :func:`validate`)
@@ -689,7 +697,9 @@ def validate(cfg: Settings | Mapping[str, Any]) -> Settings:
                               f"{', '.join(registry.names(kind))})")
         opts = {k: v for k, v in node.items() if k != "name"}
         if kind == "sensor":
-            s.calibration = SensorCalibration.from_config(opts.pop("calibration", None))
+            from tkc.profiles import calibration_of  # sensor.profile: the calibration's defaults
+
+            s.calibration = calibration_of(opts.pop("profile", None), opts.pop("calibration", None))
         factory = registry.load(kind, str(node["name"]))
         s.plugins[kind] = check_options(factory, opts, kind, label=f"{kind} {node['name']!r}")
         s.choices[kind] = PluginChoice(kind, str(node["name"]), s.plugins[kind])
