@@ -92,8 +92,11 @@ class ContactResult:
         theta_free: the goal's contact is symmetric under rotation about ``symmetry_center_px``
             (goal pixels; a washer, a round peg): x and z are verified, the rotation is not. ``best``
             is then the equivalent pose without rotation (the symmetry centre's motion).
-        free_kind: what leaves the pose free: ``period``, ``repeat``, ``continuum`` (a translation
-            direction), ``rotation`` (theta free) or ``""``.
+        free_kind: what leaves the pose free: ``period`` (separate explanations), ``repeat`` (a
+            repeat of the goal), ``continuum`` (a translation direction), ``rotation`` (theta free),
+            ``partial`` (most of the contact out of view) or ``""``.
+        eigenvalues: the goal's information along its least-constrained motions (see
+            :func:`eigen_motions`; per unit noise variance), weakest first.
     """
 
     best: Hypothesis | None
@@ -115,6 +118,7 @@ class ContactResult:
     theta_free: bool = False
     symmetry_center_px: tuple[float, float] | None = None
     free_kind: str = ""
+    eigenvalues: tuple[float, ...] = ()
 
     def record(self) -> dict[str, Any]:
         return {
@@ -127,6 +131,7 @@ class ContactResult:
             "cautious_step": None if self.cautious_pose is None else {k: round(v, 4) for k, v in self.cautious_pose.as_dict().items()},
             "dismissed_by_previous_grasp": self.dismissed, "repeat_rivals": self.repeat_rivals,
             "theta_free": self.theta_free, "free": self.free_kind or None,
+            "eigenvalues": [float(f"{v:.4g}") for v in self.eigenvalues],
             "symmetry_center_px": None if self.symmetry_center_px is None else [round(v, 2) for v in self.symmetry_center_px],
             "reason": self.reason,
         }
@@ -165,9 +170,15 @@ def eigen_motions(info: np.ndarray, radius_px: float, count: int = 2) -> list[np
     eigenvectors of ``T info T`` with ``T = diag(1, 1, 1 / radius_px)`` (the rotation counted as
     the motion of the contact at its RMS radius), weakest first, each ``(du, dv, dtheta_rad)`` with
     the unit-norm eigenvector (``|(du, dv, radius_px * dtheta)| = 1``)."""
+    return eigen_analysis(info, radius_px, count)[1]
+
+
+def eigen_analysis(info: np.ndarray, radius_px: float, count: int = 2) -> tuple[list[float], list[np.ndarray]]:
+    """``(eigenvalues, motions)`` of :func:`eigen_motions`, weakest first."""
     t = np.diag([1.0, 1.0, 1.0 / max(radius_px, 1.0)])
     vals, vecs = np.linalg.eigh(t @ info @ t)
-    return [t @ vecs[:, i] for i in range(min(count, 3))]
+    n = min(count, 3)
+    return [float(v) for v in vals[:n]], [t @ vecs[:, i] for i in range(n)]
 
 
 def motion_warp(motion: np.ndarray, scale_px: float, center_px: tuple[float, float]) -> np.ndarray:
@@ -262,6 +273,7 @@ class ContactEstimator:
         self._info: np.ndarray | None = None
         self._radius_px = 1.0
         self._eigen: list[np.ndarray] = []
+        self._eigenvalues: list[float] = []
         self._plan: al.SearchPlan | None = None
 
     @property
@@ -280,7 +292,7 @@ class ContactEstimator:
         self._goal = {s: al.shrink(g, s) for s in {1, 2, 4, self.coarse_scale, self.refine_scale}}
         self._info = al.information(g, tuple(self.calibration.center_px), scale=2)
         self._radius_px = contact_radius_px(g, tuple(self.calibration.center_px))
-        self._eigen = eigen_motions(self._info, self._radius_px)
+        self._eigenvalues, self._eigen = eigen_analysis(self._info, self._radius_px)
         n_th = max(1, int(round(self.max_rotation_deg / self.theta_step_deg)))
         cs = self.coarse_scale  # the global search's goal side, once
         self._plan = al.plan_search(self._goal[cs], tuple(self.calibration.center_px), cs,
@@ -342,7 +354,7 @@ class ContactEstimator:
             best, polished = self._polish(cur, best)
             refined = refined or polished
             hyps = [best, *hyps[1:]]
-        res = ContactResult(best, refined=refined, candidates=hyps)
+        res = ContactResult(best, refined=refined, candidates=hyps, eigenvalues=tuple(self._eigenvalues))
         floor = res.ncc_floor = self.ncc_floor
         if best.ncc < floor or best.coverage < self.min_coverage:
             chance = ""
@@ -443,7 +455,7 @@ class ContactEstimator:
         res.ambiguous, res.unconstrained_dir, res.translation_free = False, None, False
         # the shared-pixel comparison ignores contact one explanation predicts where the view
         # shows none: only those that verify on their own overlap count
-        res.partial_view = True
+        res.partial_view, res.free_kind = True, "partial"
         res.partial_pose, n = self._least_motion(best, close)
         res.reason = (f"{why}: a damped step toward the "
                       f"{'least-motion of ' + str(n) + ' explanations' if n > 1 else 'estimate'} "
@@ -569,6 +581,7 @@ class ContactEstimator:
                 res.translation_free = True
         where = ("x or z" if res.translation_free else direction_name(res.unconstrained_dir)
                  if res.unconstrained_dir else "rotation")
+        res.free_kind = "repeat" if id(runner) in repeat else "continuum" if runner.source == "probe" else "period"
         if id(runner) in repeat:
             along = direction_name(res.unconstrained_dir) if res.unconstrained_dir else "the image plane"
             res.reason = (f"the contact fixes the pose only up to its period: the demonstration's contact repeats "
@@ -622,7 +635,7 @@ class ContactEstimator:
         weak_std, strong_std, weak_dir = std
         res.std_mm = (weak_std, strong_std)
         if weak_std > self.precision_mm and not res.ambiguous:
-            res.ambiguous = True
+            res.ambiguous, res.free_kind = True, "continuum"
             res.unconstrained_dir = weak_dir
             res.reason = (f"the contact does not constrain {direction_name(weak_dir)}: the image is nearly invariant "
                           f"along it (precision {weak_std:.2f} mm > {self.precision_mm:.2f} mm needed; straight "
