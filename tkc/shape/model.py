@@ -1,0 +1,78 @@
+"""The colour -> surface gradient model: a polynomial regression, fitted by ridge least squares.
+
+Inputs per pixel: the colour change ``d = (image - background) / 64`` (RGB) and the normalised
+position ``(x, y)`` in [-1, 1] (the LEDs light the gel unevenly). Features: every monomial of
+``d`` up to ``colour_degree`` (the constant included) times every monomial of ``(x, y)`` up to
+``position_degree``. Outputs: the slopes ``(gx, gy) = (dh/du, dh/dv)`` (mm of height per mm
+along u and v; ``h`` positive into the gel).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from itertools import combinations_with_replacement
+
+import numpy as np
+
+COLOUR_SCALE = 64.0
+
+
+def _monomials(n_vars: int, degree: int) -> list[tuple[int, ...]]:
+    out: list[tuple[int, ...]] = [()]
+    for k in range(1, degree + 1):
+        out += list(combinations_with_replacement(range(n_vars), k))
+    return out
+
+
+def features(diff: np.ndarray, xy: np.ndarray, colour_degree: int, position_degree: int) -> np.ndarray:
+    """``[N, F]`` float64 features of colour changes ``diff [N, 3]`` (levels) at positions ``xy [N, 2]``."""
+    d = np.asarray(diff, dtype=np.float64) / COLOUR_SCALE
+    xy = np.asarray(xy, dtype=np.float64)
+    cols = [np.prod(d[:, list(m)], axis=1) if m else np.ones(len(d)) for m in _monomials(3, colour_degree)]
+    pos = [np.prod(xy[:, list(m)], axis=1) if m else np.ones(len(d)) for m in _monomials(2, position_degree)]
+    return np.stack([c * p for p in pos for c in cols], 1)
+
+
+def positions(h: int, w: int) -> np.ndarray:
+    """Normalised ``(x, y)`` ``[H*W, 2]`` of every pixel (row-major)."""
+    vv, uu = np.mgrid[0:h, 0:w].astype(np.float64)
+    return np.stack([(2 * uu / max(w - 1, 1) - 1).ravel(), (2 * vv / max(h - 1, 1) - 1).ravel()], 1)
+
+
+@dataclass
+class PolyModel:
+    """``coef [F, 2]``: features -> (gx, gy)."""
+
+    colour_degree: int
+    position_degree: int
+    coef: np.ndarray
+
+    kind = "poly"
+
+    @classmethod
+    def fit(cls, diff: np.ndarray, xy: np.ndarray, grad: np.ndarray, weight: np.ndarray | None = None,
+            colour_degree: int = 3, position_degree: int = 2, ridge: float = 1e-4) -> "PolyModel":
+        f = features(diff, xy, colour_degree, position_degree)
+        wt = np.ones(len(f)) if weight is None else np.asarray(weight, dtype=np.float64)
+        fw = f * wt[:, None]
+        a = fw.T @ f + ridge * len(f) * np.eye(f.shape[1])
+        b = fw.T @ np.asarray(grad, dtype=np.float64)
+        return cls(colour_degree, position_degree, np.linalg.solve(a, b))
+
+    def predict(self, diff: np.ndarray, xy: np.ndarray) -> np.ndarray:
+        """``[N, 2]`` slopes for ``diff [N, 3]`` (levels) at ``xy [N, 2]``."""
+        if len(diff) == 0:
+            return np.zeros((0, 2))
+        return features(diff, xy, self.colour_degree, self.position_degree) @ self.coef
+
+    def as_dict(self) -> dict:
+        return {"kind": self.kind, "colour_degree": self.colour_degree, "position_degree": self.position_degree,
+                "coef": np.round(self.coef, 8).tolist()}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "PolyModel":
+        cd, pd = int(d["colour_degree"]), int(d["position_degree"])
+        coef = np.asarray(d["coef"], dtype=np.float64)
+        n = len(_monomials(3, cd)) * len(_monomials(2, pd))
+        if coef.shape != (n, 2) or not np.all(np.isfinite(coef)):
+            raise ValueError(f"coefficients of shape {coef.shape} (expected {(n, 2)}, finite)")
+        return cls(cd, pd, coef)

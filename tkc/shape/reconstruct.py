@@ -1,0 +1,70 @@
+"""Reconstruction: colour change -> slopes (the calibration's model) -> height (Poisson) and normals.
+
+Conventions: ``height_mm`` [H, W] float32, mm, 0 = the undeformed gel, positive = pressed into the
+gel; ``normals`` [H, W, 3] float32 unit vectors ``(-gx, -gy, 1) / |.|`` of the surface
+``z = height_mm(u, v)`` (``gx = dh/du``, ``gy = dh/dv`` per mm; a flat gel is ``(0, 0, 1)``);
+``contact`` [H, W] bool where the colour change shows contact.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from tkc.shape.calibration import Calibration
+from tkc.shape.circles import colour_change
+from tkc.shape.model import positions
+from tkc.shape.poisson import integrate
+
+#: colour distance (levels, blurred) below which a pixel's slope is taken as zero (noise).
+MASK_FLOOR = 6.0
+
+
+@dataclass
+class Shape:
+    """A reconstructed gel surface (see the module docstring for the conventions)."""
+
+    height_mm: np.ndarray
+    normals: np.ndarray
+    contact: np.ndarray
+    mm_per_px: tuple[float, float]
+
+    @property
+    def depth_mm(self) -> float:
+        """Press depth: the peak height."""
+        return float(self.height_mm.max())
+
+    @property
+    def contact_area_mm2(self) -> float:
+        return float(self.contact.sum() * self.mm_per_px[0] * self.mm_per_px[1])
+
+
+def slopes(image: np.ndarray, background: np.ndarray, calibration: Calibration) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(gx, gy, mask)``: the model's slopes where the colour changes, zero elsewhere."""
+    h, w = image.shape[:2]
+    mag = colour_change(image, background)
+    mask = cv2.dilate((mag > MASK_FLOOR).astype(np.uint8), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))) > 0
+    idx = np.flatnonzero(mask)
+    diff = (image.astype(np.float64) - background.astype(np.float64)).reshape(-1, 3)[idx]
+    g = calibration.model.predict(diff, positions(h, w)[idx])
+    gx = np.zeros(h * w)
+    gy = np.zeros(h * w)
+    gx[idx], gy[idx] = g[:, 0], g[:, 1]
+    return gx.reshape(h, w), gy.reshape(h, w), mask
+
+
+class PoissonReconstruction:
+    """The default reconstruction model (registered as ``poisson`` in the ``tkc.reconstruction``
+    entry-point group): the calibration's colour -> slope model, then DCT Poisson integration."""
+
+    def reconstruct(self, image: np.ndarray, background: np.ndarray, calibration: Calibration) -> Shape:
+        gx, gy, mask = slopes(image, background, calibration)
+        su, sv = calibration.mm_per_px
+        hgt = integrate(gx * su, gy * sv)
+        # the no-contact gel is the zero level
+        hgt -= float(np.median(hgt[~mask])) if (~mask).any() else float(hgt.min())
+        n = np.stack([-gx, -gy, np.ones_like(gx)], -1)
+        n /= np.linalg.norm(n, axis=-1, keepdims=True)
+        contact = mask & (hgt > 0.02 * max(float(hgt.max()), 1e-9))
+        return Shape(hgt.astype(np.float32), n.astype(np.float32), contact, (su, sv))
