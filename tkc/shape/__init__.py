@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from tkc.shape.calibration import Calibration, calibrate
-from tkc.shape.reconstruct import PoissonReconstruction, Shape
+from tkc.shape.reconstruction import PoissonReconstruction, Shape
 
 GROUP = "tkc.reconstruction"
 DEFAULT = "poisson"

@@ -27,13 +27,15 @@ from tkc.shape.model import PolyModel, positions
 FORMAT = "tkc-shape-calibration"
 VERSION = 1
 #: fraction of the contact radius whose pixels are used (the rim is unreliable: the gel bends away).
-INNER = 0.7
+INNER = 0.8
 #: flat (no-contact) pixels are taken beyond this multiple of the contact radius plus SKIRT_MM (the
 #: gel around a contact is pulled down too, over a few mm: that skirt is neither sphere nor flat).
 OUTER = 1.5
 SKIRT_MM = 3.0
 #: background signature grid; a background whose signature differs by more (mean abs levels) is
 #: another sensor (or another lighting) than the calibration's.
+#: a press whose contact circle is less in view than this is refused.
+MIN_IN_VIEW = 0.75
 SIGNATURE_GRID = 4
 SIGNATURE_TOLERANCE = 25.0
 
@@ -145,15 +147,26 @@ def sphere_slopes(du_px: np.ndarray, dv_px: np.ndarray, ball_mm: float, mm_per_p
     return np.stack([-x / z, -y / z], 1)
 
 
+def in_view(c: Circle, shape: tuple[int, int]) -> float:
+    """Fraction of the circle's area inside the image."""
+    h, w = shape
+    g = np.linspace(-1, 1, 41)
+    gy, gx = np.meshgrid(g, g, indexing="ij")
+    disk = gx ** 2 + gy ** 2 <= 1
+    u, v = c.u + c.r * gx[disk], c.v + c.r * gy[disk]
+    return float(np.mean((u >= -0.5) & (u <= w - 0.5) & (v >= -0.5) & (v <= h - 0.5)))
+
+
 def check_press(c: Circle, shape: tuple[int, int], ball_mm: float, mm_per_px: tuple[float, float]) -> str:
     """Why a found circle cannot be used ("" if it can)."""
     h, w = shape
     r_mm = c.r * math.sqrt(mm_per_px[0] * mm_per_px[1])
     if c.r < 5:
         return f"shows a contact of radius {c.r:.1f} px, too small to calibrate on (press deeper)"
-    if c.u - c.r < 1 or c.v - c.r < 1 or c.u + c.r > w - 2 or c.v + c.r > h - 2:
-        return (f"has its contact circle (centre {c.u:.0f}, {c.v:.0f}, radius {c.r:.0f} px) cut by the image border; "
-                f"press nearer the middle")
+    inside = in_view(c, shape)
+    if inside < MIN_IN_VIEW:
+        return (f"has its contact circle (centre {c.u:.0f}, {c.v:.0f}, radius {c.r:.0f} px) cut by the image border "
+                f"({100 * inside:.0f} % of it in view, at least {100 * MIN_IN_VIEW:.0f} % needed); press nearer the middle")
     if r_mm >= 0.95 * ball_mm / 2:
         return (f"shows a contact of radius {r_mm:.2f} mm, impossible for a {ball_mm:g} mm ball (at most "
                 f"{ball_mm / 2:.2f} mm); check --ball-mm and --mm-per-px")
@@ -161,8 +174,9 @@ def check_press(c: Circle, shape: tuple[int, int], ball_mm: float, mm_per_px: tu
 
 
 def press_samples(image: np.ndarray, background: np.ndarray, c: Circle, ball_mm: float,
-                  mm_per_px: tuple[float, float], rng: np.random.Generator, flat_per_press: int = 4000):
-    """``(diff [N, 3], xy [N, 2], slopes [N, 2])``: the sphere inside ``INNER * r`` and flat
+                  mm_per_px: tuple[float, float], rng: np.random.Generator, flat_per_press: int = 4000,
+                  inner: float = INNER):
+    """``(diff [N, 3], xy [N, 2], slopes [N, 2])``: the sphere inside ``inner * r`` and flat
     pixels beyond ``OUTER * r + SKIRT_MM`` (sub-sampled) of one press."""
     h, w = image.shape[:2]
     diff = (image.astype(np.float64) - background.astype(np.float64)).reshape(-1, 3)
@@ -170,7 +184,7 @@ def press_samples(image: np.ndarray, background: np.ndarray, c: Circle, ball_mm:
     vv, uu = np.mgrid[0:h, 0:w].astype(np.float64)
     du, dv = (uu - c.u).ravel(), (vv - c.v).ravel()
     rr = np.hypot(du, dv)
-    ins = np.nonzero(rr < INNER * c.r)[0]
+    ins = np.nonzero(rr < inner * c.r)[0]
     out = np.nonzero(rr > OUTER * c.r + SKIRT_MM / math.sqrt(mm_per_px[0] * mm_per_px[1]))[0]
     out = rng.choice(out, size=min(flat_per_press, len(out)), replace=False) if len(out) else out
     g = np.concatenate([sphere_slopes(du[ins], dv[ins], ball_mm, mm_per_px), np.zeros((len(out), 2))])
@@ -187,7 +201,7 @@ def depth_of(c: Circle, ball_mm: float, mm_per_px: tuple[float, float]) -> float
 
 def calibrate(presses: Sequence[tuple[str, np.ndarray, float]], background: np.ndarray,
               mm_per_px: tuple[float, float], seed: int = 0, colour_degree: int = 3,
-              position_degree: int = 2) -> Calibration:
+              position_degree: int = 3, inner: float = INNER) -> Calibration:
     """Fit a calibration from ``(name, image, ball_mm)`` presses and their no-contact ``background``.
 
     Raises:
@@ -208,7 +222,7 @@ def calibrate(presses: Sequence[tuple[str, np.ndarray, float]], background: np.n
         res = PressResult(name, float(ball), None if reason else c, reason, found=c)
         if not reason:
             res.depth_mm = depth_of(c, ball, mm_per_px)
-            samples.append(press_samples(img, background, c, ball, mm_per_px, rng))
+            samples.append(press_samples(img, background, c, ball, mm_per_px, rng, inner=inner))
         results.append(res)
     if not samples:
         why = "; ".join(f"{r.name} {r.reason}" for r in results) or "none given"

@@ -50,7 +50,7 @@ class PolyModel:
 
     @classmethod
     def fit(cls, diff: np.ndarray, xy: np.ndarray, grad: np.ndarray, weight: np.ndarray | None = None,
-            colour_degree: int = 3, position_degree: int = 2, ridge: float = 1e-4) -> "PolyModel":
+            colour_degree: int = 3, position_degree: int = 3, ridge: float = 1e-4) -> "PolyModel":
         f = features(diff, xy, colour_degree, position_degree)
         wt = np.ones(len(f)) if weight is None else np.asarray(weight, dtype=np.float64)
         fw = f * wt[:, None]

@@ -4,7 +4,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from tkc.shape.reconstruct import Shape
+from tkc.shape.reconstruction import Shape
 
 
 def height_picture(image: np.ndarray, shape: Shape) -> np.ndarray:

@@ -4,7 +4,7 @@ boundaries, solved exactly for the 5-point Laplacian in the DCT-II basis (``scip
 Units: ``gx``, ``gy`` are height increments per pixel step (along u = columns and v = rows) at
 the pixel centres; ``h`` comes out in the same unit as the increments (mm when they are
 ``slope * mm_per_px``). The solution is defined up to a constant: this returns the one of zero
-mean; the caller picks the reference level (:func:`tkc.shape.reconstruct.reconstruct` sets the
+mean; the caller picks the reference level (:func:`tkc.shape.reconstruct` sets the
 no-contact gel to 0).
 """
 from __future__ import annotations
