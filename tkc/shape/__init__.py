@@ -30,8 +30,14 @@ def models() -> list[str]:
     return sorted(registry._resolve(GROUP)[0])
 
 
+_MODELS: dict[str, Any] = {}
+
+
 def model(name: str = DEFAULT) -> Any:
-    """A reconstruction model by its registered name (a name clash is decided as for plugins)."""
+    """A reconstruction model by its registered name (a name clash is decided as for plugins);
+    one instance per name and process."""
+    if name in _MODELS:
+        return _MODELS[name]
     from tkc import registry
     from tkc.errors import ConfigError
 
@@ -45,7 +51,8 @@ def model(name: str = DEFAULT) -> Any:
         dist, version = registry.dist_of(eps[name])
         raise ConfigError(f"reconstruction model {name!r} ({eps[name].value}, from {dist} {version}) failed to "
                           f"import{registry.where(e)}: {type(e).__name__}: {e}") from e
-    return factory()
+    _MODELS[name] = factory()
+    return _MODELS[name]
 
 
 def reconstruct(image: np.ndarray, background: np.ndarray, calibration: Calibration, using: Any = None) -> Shape:

@@ -23,13 +23,22 @@ def _monomials(n_vars: int, degree: int) -> list[tuple[int, ...]]:
     return out
 
 
+def _products(x: np.ndarray, degree: int) -> np.ndarray:
+    """``[N, M]``: every monomial of the columns of ``x [N, V]`` up to ``degree`` (the order of
+    :func:`_monomials`), each from the one of degree one lower."""
+    done: dict[tuple[int, ...], np.ndarray] = {(): np.ones(len(x), dtype=x.dtype)}
+    for m in _monomials(x.shape[1], degree)[1:]:
+        done[m] = done[m[:-1]] * x[:, m[-1]]
+    return np.stack(list(done.values()), 1)
+
+
 def features(diff: np.ndarray, xy: np.ndarray, colour_degree: int, position_degree: int) -> np.ndarray:
     """``[N, F]`` float64 features of colour changes ``diff [N, 3]`` (levels) at positions ``xy [N, 2]``."""
     d = np.asarray(diff, dtype=np.float64) / COLOUR_SCALE
     xy = np.asarray(xy, dtype=np.float64)
-    cols = [np.prod(d[:, list(m)], axis=1) if m else np.ones(len(d)) for m in _monomials(3, colour_degree)]
-    pos = [np.prod(xy[:, list(m)], axis=1) if m else np.ones(len(d)) for m in _monomials(2, position_degree)]
-    return np.stack([c * p for p in pos for c in cols], 1)
+    cols = _products(d, colour_degree)
+    pos = _products(xy, position_degree)
+    return (pos[:, :, None] * cols[:, None, :]).reshape(len(d), -1)
 
 
 def positions(h: int, w: int) -> np.ndarray:
@@ -63,6 +72,26 @@ class PolyModel:
         if len(diff) == 0:
             return np.zeros((0, 2))
         return features(diff, xy, self.colour_degree, self.position_degree) @ self.coef
+
+    def pixel_coefficients(self, h: int, w: int) -> np.ndarray:
+        """``[H*W, C, 2]`` float32: the position part of the model evaluated at every pixel (C colour
+        monomials), so that a frame costs only its colour monomials (:meth:`predict_frame`); cached."""
+        key = (h, w)
+        cache = self.__dict__.setdefault("_pixel_coef", {})
+        if key not in cache:
+            xy = positions(h, w)
+            nc = len(_monomials(3, self.colour_degree))
+            pos = _products(xy, self.position_degree)  # [N, P]
+            coef = self.coef.reshape(pos.shape[1], nc, 2)
+            cache[key] = np.einsum("np,pck->nck", pos, coef, optimize=True).astype(np.float32)
+        return cache[key]
+
+    def predict_frame(self, diff: np.ndarray, idx: np.ndarray, h: int, w: int) -> np.ndarray:
+        """``[len(idx), 2]`` slopes at the flat pixel indices ``idx`` of an ``h x w`` frame whose
+        colour changes there are ``diff [len(idx), 3]`` (same result as :meth:`predict`)."""
+        d = np.asarray(diff, dtype=np.float32) / COLOUR_SCALE
+        mono = _products(d, self.colour_degree)  # [n, C]
+        return np.einsum("nc,nck->nk", mono, self.pixel_coefficients(h, w)[idx], optimize=True)
 
     def as_dict(self) -> dict:
         return {"kind": self.kind, "colour_degree": self.colour_degree, "position_degree": self.position_degree,

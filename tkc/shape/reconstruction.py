@@ -14,7 +14,6 @@ import numpy as np
 
 from tkc.shape.calibration import Calibration
 from tkc.shape.circles import colour_change
-from tkc.shape.model import positions
 from tkc.shape.poisson import integrate
 
 #: colour distance (levels, blurred) below which a pixel's slope is taken as zero (noise).
@@ -46,8 +45,8 @@ def slopes(image: np.ndarray, background: np.ndarray, calibration: Calibration) 
     mag = colour_change(image, background)
     mask = cv2.dilate((mag > MASK_FLOOR).astype(np.uint8), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))) > 0
     idx = np.flatnonzero(mask)
-    diff = (image.astype(np.float64) - background.astype(np.float64)).reshape(-1, 3)[idx]
-    g = calibration.model.predict(diff, positions(h, w)[idx])
+    diff = (image.astype(np.float32) - background.astype(np.float32)).reshape(-1, 3)[idx]
+    g = calibration.model.predict_frame(diff, idx, h, w)
     gx = np.zeros(h * w)
     gy = np.zeros(h * w)
     gx[idx], gy[idx] = g[:, 0], g[:, 1]
@@ -63,8 +62,10 @@ class PoissonReconstruction:
         su, sv = calibration.mm_per_px
         hgt = integrate(gx * su, gy * sv)
         # the no-contact gel is the zero level
-        hgt -= float(np.median(hgt[~mask])) if (~mask).any() else float(hgt.min())
-        n = np.stack([-gx, -gy, np.ones_like(gx)], -1)
-        n /= np.linalg.norm(n, axis=-1, keepdims=True)
+        flat = hgt[~mask]
+        hgt -= float(np.median(flat[:: max(1, len(flat) // 4000)])) if len(flat) else float(hgt.min())
+        gx32, gy32 = gx.astype(np.float32), gy.astype(np.float32)
+        n = np.stack([-gx32, -gy32, np.ones_like(gx32)], -1)
+        n /= np.sqrt(gx32 * gx32 + gy32 * gy32 + 1)[..., None]
         contact = mask & (hgt > 0.02 * max(float(hgt.max()), 1e-9))
         return Shape(hgt.astype(np.float32), n.astype(np.float32), contact, (su, sv))
