@@ -4,7 +4,8 @@
 The gel is calibrated on simulated ball presses (the same renderer, 4-8 mm balls), then each
 object of the suite (conf/task/*.yaml) is pressed into the gel at the demonstrated grasp with
 each press depth; the error is against the simulator's deformed gel (exact truth), inside the
-contact (where the object indents the gel) and over the whole frame.
+contact (where the object indents the gel), there with the mean offset removed (a contact that
+fills the view has no undeformed gel in view, so its level is unobservable), and over the frame.
 
     python tools/shape_error.py                         # every object, press depths 0.3 0.5 0.7 mm
     python tools/shape_error.py --tasks gear relief --depths 0.5
@@ -82,9 +83,14 @@ def main(argv=None) -> int:
             contact = ind > 0
             rms_in, max_in = height_errors_um(s.height_mm, truth, contact)
             rms_all, max_all = height_errors_um(s.height_mm, truth)
+            # the level of a contact that fills the view is unobservable (no undeformed gel in view):
+            # the shape error with the mean offset over the contact removed
+            off = float((s.height_mm - truth)[contact].mean()) if contact.any() else 0.0
+            rms_rel, _ = height_errors_um(s.height_mm - off, truth, contact)
             rows.append({"object": task, "press mm": f"{depth:.2f}", "true peak mm": f"{truth.max():.3f}",
                          "peak mm": f"{s.depth_mm:.3f}", "contact %": f"{100 * contact.mean():.0f}",
                          "RMS µm (contact)": f"{rms_in:.1f}", "max µm (contact)": f"{max_in:.1f}",
+                         "RMS µm (contact, offset removed)": f"{rms_rel:.1f}",
                          "RMS µm (frame)": f"{rms_all:.1f}", "max µm (frame)": f"{max_all:.1f}", "ms": f"{ms:.0f}"})
     print(markdown_table(rows))
     rms = [float(x["RMS µm (contact)"]) for x in rows]
