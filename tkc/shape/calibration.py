@@ -167,7 +167,7 @@ def check_press(c: Circle, shape: tuple[int, int], ball_mm: float, mm_per_px: tu
     if inside < MIN_IN_VIEW:
         return (f"has its contact circle (centre {c.u:.0f}, {c.v:.0f}, radius {c.r:.0f} px) cut by the image border "
                 f"({100 * inside:.0f} % of it in view, at least {100 * MIN_IN_VIEW:.0f} % needed); press nearer the middle")
-    if r_mm >= 0.95 * ball_mm / 2:
+    if r_mm > 1.05 * ball_mm / 2:  # a contact reaches the ball's equator at most (5 % for the circle's error)
         return (f"shows a contact of radius {r_mm:.2f} mm, impossible for a {ball_mm:g} mm ball (at most "
                 f"{ball_mm / 2:.2f} mm); check --ball-mm and --mm-per-px")
     return ""
@@ -184,7 +184,8 @@ def press_samples(image: np.ndarray, background: np.ndarray, c: Circle, ball_mm:
     vv, uu = np.mgrid[0:h, 0:w].astype(np.float64)
     du, dv = (uu - c.u).ravel(), (vv - c.v).ravel()
     rr = np.hypot(du, dv)
-    ins = np.nonzero(rr < inner * c.r)[0]
+    rr_mm = np.hypot(du * mm_per_px[0], dv * mm_per_px[1])
+    ins = np.nonzero((rr < inner * c.r) & (rr_mm < 0.95 * ball_mm / 2))[0]
     out = np.nonzero(rr > OUTER * c.r + SKIRT_MM / math.sqrt(mm_per_px[0] * mm_per_px[1]))[0]
     out = rng.choice(out, size=min(flat_per_press, len(out)), replace=False) if len(out) else out
     g = np.concatenate([sphere_slopes(du[ins], dv[ins], ball_mm, mm_per_px), np.zeros((len(out), 2))])
