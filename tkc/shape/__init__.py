@@ -20,7 +20,7 @@ from tkc.shape.reconstruction import PoissonReconstruction, Shape
 GROUP = "tkc.reconstruction"
 DEFAULT = "poisson"
 
-__all__ = ["Calibration", "Shape", "calibrate", "reconstruct", "model", "models", "GROUP", "DEFAULT"]
+__all__ = ["Calibration", "PoissonReconstruction", "Shape", "calibrate", "reconstruct", "model", "models", "GROUP", "DEFAULT"]
 
 
 def models() -> list[str]:

@@ -24,7 +24,7 @@ def test_every_simulated_press_is_used():
 @pytest.mark.parametrize("k", range(len(HELD_OUT)))
 def test_held_out_presses_reconstruct_within_tolerance(k):
     bg, _, held = presses()
-    p, (diameter, depth, _) = held[k], HELD_OUT[k]
+    p, diameter = held[k], HELD_OUT[k][0]
     s = reconstruct(p.image, bg, calibration())
     assert s.height_mm.dtype == np.float32 and s.height_mm.shape == (240, 320)
     contact = p.indent_mm > 0
