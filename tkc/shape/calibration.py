@@ -36,6 +36,7 @@ SKIRT_MM = 3.0
 #: another sensor (or another lighting) than the calibration's.
 #: a press whose contact circle is less in view than this is refused.
 MIN_IN_VIEW = 0.75
+LIMIT = 1.05  # a contact reaches the equator at most (5 % for the circle's error)
 SIGNATURE_GRID = 4
 SIGNATURE_TOLERANCE = 25.0
 
@@ -167,7 +168,7 @@ def check_press(c: Circle, shape: tuple[int, int], ball_mm: float, mm_per_px: tu
     if inside < MIN_IN_VIEW:
         return (f"has its contact circle (centre {c.u:.0f}, {c.v:.0f}, radius {c.r:.0f} px) cut by the image border "
                 f"({100 * inside:.0f} % of it in view, at least {100 * MIN_IN_VIEW:.0f} % needed); press nearer the middle")
-    if r_mm > 1.05 * ball_mm / 2:  # a contact reaches the ball's equator at most (5 % for the circle's error)
+    if r_mm > LIMIT * ball_mm / 2:
         return (f"shows a contact of radius {r_mm:.2f} mm, impossible for a {ball_mm:g} mm ball (at most "
                 f"{ball_mm / 2:.2f} mm); check --ball-mm and --mm-per-px")
     return ""

@@ -18,6 +18,9 @@ from tkc.shape.poisson import integrate
 
 #: colour distance (levels, blurred) below which a pixel's slope is taken as zero (noise).
 MASK_FLOOR = 6.0
+#: the zero level: this (low) percentile of the height where the colour does not change. Not the median:
+#: an object's flat face pressed into the gel changes no colour either, and may fill most of the view.
+ZERO_PERCENTILE = 2.0
 
 
 @dataclass
@@ -63,7 +66,7 @@ class PoissonReconstruction:
         hgt = integrate(gx * su, gy * sv)
         # the no-contact gel is the zero level
         flat = hgt[~mask]
-        hgt -= float(np.median(flat[:: max(1, len(flat) // 4000)])) if len(flat) else float(hgt.min())
+        hgt -= float(np.percentile(flat[:: max(1, len(flat) // 4000)], ZERO_PERCENTILE)) if len(flat) else float(hgt.min())
         gx32, gy32 = gx.astype(np.float32), gy.astype(np.float32)
         n = np.stack([-gx32, -gy32, np.ones_like(gx32)], -1)
         n /= np.sqrt(gx32 * gx32 + gy32 * gy32 + 1)[..., None]

@@ -29,7 +29,7 @@ def test_held_out_presses_reconstruct_within_tolerance(k):
     assert s.height_mm.dtype == np.float32 and s.height_mm.shape == (240, 320)
     contact = p.indent_mm > 0
     rms, worst = height_errors_um(s.height_mm, p.height_mm, contact)
-    assert rms < 45 and worst < 90, (rms, worst)  # measured 17-39 µm RMS, 39-75 µm max
+    assert rms < 50 and worst < 100, (rms, worst)  # measured 16-44 µm RMS, 36-83 µm max
     assert s.depth_mm == pytest.approx(float(p.height_mm.max()), abs=0.08)
     # the calibration recovers the simulated ball's diameter (sphere fit above 30 % of the peak)
     d, _ = fit_sphere(s.height_mm, MM_PER_PX)
