@@ -3,7 +3,7 @@
 Conventions: ``height_mm`` [H, W] float32, mm, 0 = the undeformed gel, positive = pressed into the
 gel; ``normals`` [H, W, 3] float32 unit vectors ``(-gx, -gy, 1) / |.|`` of the surface
 ``z = height_mm(u, v)`` (``gx = dh/du``, ``gy = dh/dv`` per mm; a flat gel is ``(0, 0, 1)``);
-``contact`` [H, W] bool where the colour change shows contact.
+``contact`` [H, W] bool where the gel is pressed in by more than 0.02 mm and 5 % of the peak.
 """
 from __future__ import annotations
 
@@ -21,6 +21,8 @@ MASK_FLOOR = 6.0
 #: the zero level: this (low) percentile of the height where the colour does not change. Not the median:
 #: an object's flat face pressed into the gel changes no colour either, and may fill most of the view.
 ZERO_PERCENTILE = 2.0
+#: height (mm) above which a pixel counts as in contact (Shape.contact, contact_area_mm2).
+CONTACT_MM = 0.02
 
 
 @dataclass
@@ -70,5 +72,7 @@ class PoissonReconstruction:
         gx32, gy32 = gx.astype(np.float32), gy.astype(np.float32)
         n = np.stack([-gx32, -gy32, np.ones_like(gx32)], -1)
         n /= np.sqrt(gx32 * gx32 + gy32 * gy32 + 1)[..., None]
-        contact = mask & (hgt > 0.02 * max(float(hgt.max()), 1e-9))
+        # contact: pressed in by more than CONTACT_MM and 5 % of the peak (a face pressed flat
+        # changes no colour but is in contact)
+        contact = hgt > max(CONTACT_MM, 0.05 * float(hgt.max()))
         return Shape(hgt.astype(np.float32), n.astype(np.float32), contact, (su, sv))
