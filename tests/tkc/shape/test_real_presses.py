@@ -17,7 +17,8 @@ from tkc.shape.metrics import fit_sphere
 GELSLAM = SHARED / "data" / "gelsight_mini" / "gelslam"
 MM_PER_PX = (0.0634, 0.0634)  # the vendor's figure for the Mini at 240x320
 
-pytestmark = pytest.mark.skipif(not GELSLAM.is_dir(), reason=f"the shared real presses are not at {GELSLAM}")
+pytestmark = [pytest.mark.slow,  # calibrates on 24 real presses (~10 s)
+              pytest.mark.skipif(not GELSLAM.is_dir(), reason=f"the shared real presses are not at {GELSLAM}")]
 
 
 def _presses():
