@@ -38,7 +38,7 @@ class Circle:
 def colour_change(image: np.ndarray, background: np.ndarray) -> np.ndarray:
     """Per-pixel colour distance ``[H, W]`` float32 (levels) to the background, blurred 1.5 px."""
     d = image.astype(np.float32) - background.astype(np.float32)
-    mag = np.sqrt((d * d).sum(-1))
+    mag = np.sqrt(np.einsum("ijk,ijk->ij", d, d))
     return cv2.GaussianBlur(mag, (0, 0), 1.5)
 
 

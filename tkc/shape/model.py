@@ -91,7 +91,10 @@ class PolyModel:
         colour changes there are ``diff [len(idx), 3]`` (same result as :meth:`predict`)."""
         d = np.asarray(diff, dtype=np.float32) / COLOUR_SCALE
         mono = _products(d, self.colour_degree)  # [n, C]
-        return np.einsum("nc,nck->nk", mono, self.pixel_coefficients(h, w)[idx], optimize=True)
+        coef = self.pixel_coefficients(h, w)
+        if len(idx) == h * w:
+            return np.einsum("nc,nck->nk", mono, coef)
+        return np.einsum("nc,nck->nk", mono, coef[idx])
 
     def as_dict(self) -> dict:
         return {"kind": self.kind, "colour_degree": self.colour_degree, "position_degree": self.position_degree,
