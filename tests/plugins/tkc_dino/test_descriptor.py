@@ -136,3 +136,38 @@ def test_log_bin_small_grids_clamp_to_border():
     assert out[0, 16:18, 0, 0].tolist() == x[0, :, 0, 1].tolist()
     # level 1 = 3x3 mean over the valid cells only: both cells average the two
     assert out[0, 18:20, 0, 0].tolist() == pytest.approx(x[0, :, 0, :].mean(-1).tolist())
+
+
+@pytest.mark.slow  # DINO on simulated images, twice
+def test_a_random_weight_dino_changes_the_default_estimate(vits16_checkpoint):
+    # the measurement: with the registration on the contact intensity, a random-weight DINO
+    # gave SIFT's dP to 1e-8 mm; the registration now aligns the descriptor's own field
+    import math
+
+    from tkc_testing import compose
+
+    from tkc import registry
+    from tkc.app import build_rig, obtain_demo, sensor_calibration
+    from tkc.pipeline import build_pipeline
+    from tkc.types import Pose2D
+
+    dps = {}
+    for over in (["descriptor=sift"], ["descriptor=dino_vits16", f"descriptor.weights={vits16_checkpoint}",
+                                       "descriptor.load_size=112"]):
+        cfg = compose(["task=gear", *over])
+        calib = sensor_calibration(cfg["sensor"])
+        ctx = registry.BuildContext(task=cfg["task"], seed=0, calibration=calib)
+        pipe = build_pipeline(cfg, ctx)
+        sensor, robot = build_rig(cfg, ctx)
+        with sensor, robot:
+            demo = obtain_demo(cfg["task"], sensor, robot, calib)
+            robot.release()
+            robot.world.offset = Pose2D(1.5, -1.0, 2.0)
+            robot.grasp(0.0)
+            image = sensor.capture()
+        pipe.set_goal(demo)
+        assert pipe.field_info["field"].endswith("(projected)") and pipe.field_info["channels"] == 6
+        d = pipe.estimate(image).displacement
+        dps[over[0]] = d
+    a, b = dps.values()
+    assert math.hypot(a.x_mm - b.x_mm, a.z_mm - b.z_mm) > 1e-3 or abs(a.theta_deg - b.theta_deg) > 1e-3
