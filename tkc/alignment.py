@@ -469,7 +469,7 @@ def refine_scaled(goal: np.ndarray, current: np.ndarray, warp: np.ndarray, scale
 
 
 def refine_field(goal: np.ndarray, current: np.ndarray, warp: np.ndarray, scale: int, iterations: int = 60,
-                 eps_px: float = 1e-3, blur: int = 1) -> np.ndarray | None:
+                 eps_px: float = 5e-3, blur: int = 1) -> np.ndarray | None:
     """:func:`refine_scaled` for ``[h, w, C]`` fields with any C: Euclidean inverse-compositional
     Gauss-Newton (Baker & Matthews 2004) with a per-iteration gain (like ECC, invariant to the
     current field's contrast), over the pixels the warped current covers. ``warp`` and the result
@@ -488,22 +488,26 @@ def refine_field(goal: np.ndarray, current: np.ndarray, warp: np.ndarray, scale:
     vv, uu = np.mgrid[0:h, 0:w].astype(np.float32)
     jr = gx * (-(vv - ctr[1]))[..., None] + gy * (uu - ctr[0])[..., None]
     sd = np.stack([gx, gy, jr], -1).reshape(h * w, ch, 3)  # steepest-descent images per channel
+    hp = np.einsum("nci,ncj->nij", sd, sd).reshape(h * w, 9)  # each pixel's Hessian term, once
+    h_all = hp.sum(0)
     gf = g.reshape(h * w, ch)
     radius = math.hypot(w, h) / 2.0
     for _ in range(iterations):
         cw, valid = warp_into_goal(c, w3[:2])
         m = valid.reshape(-1)
-        if m.sum() < 0.1 * h * w:
+        n = int(m.sum())
+        if n < 0.1 * h * w:
             return None
-        cf = cw.reshape(h * w, ch)[m]
-        gm, sdm = gf[m], sd[m]
+        full = n == h * w
+        cf = cw.reshape(h * w, ch) if full else cw.reshape(h * w, ch)[m]
+        gm, sdm = (gf, sd) if full else (gf[m], sd[m])
         cc = float((cf * cf).sum())
         if cc <= 1e-12:
             return None
-        gain = float((gf[m] * cf).sum()) / cc
+        gain = float((gm * cf).sum()) / cc
         r = gain * cf - gm                                  # [n, C]
-        hess = np.einsum("nci,ncj->ij", sdm, sdm)
-        b = np.einsum("nci,nc->i", sdm, r)
+        hess = (h_all if full else hp[m].sum(0)).reshape(3, 3)
+        b = sdm.reshape(-1, 3).T @ r.reshape(-1)
         try:
             dp = np.linalg.solve(hess + np.eye(3) * 1e-9 * max(float(np.trace(hess)), 1e-12), b)
         except np.linalg.LinAlgError:
