@@ -46,6 +46,16 @@ def estimate_ms(run_dir: Path) -> list[float]:
     return out
 
 
+def _cell(c: Counter, runs: int) -> str:
+    """``successes/runs`` with ``(+N theta free)`` and ``, N FALSE`` where they occur."""
+    out = f"{c['success']}/{runs}"
+    if c["theta_free"]:
+        out += f" (+{c['theta_free']} theta free)"
+    if c["false_convergence"]:
+        out += f", {c['false_convergence']} FALSE"
+    return out
+
+
 def false_kind(s: dict, success_deg: float) -> str:
     """``position`` or ``rotation``: what a false convergence got wrong."""
     return "position" if (s.get("final_error_mm") or 0.0) >= 0.5 else "rotation"
@@ -62,7 +72,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("extra", nargs="*", help="config overrides for every run (after --)")
     a = ap.parse_args(argv)
     out = Path(a.out)
-    rows = []
+    rows, per_task = [], {}
     for desc in a.descriptors:
         for stage in a.stages:
             t0, c, falses, errs, ms = time.perf_counter(), Counter(), Counter(), [], []
@@ -74,6 +84,8 @@ def main(argv: list[str] | None = None) -> int:
                     s = run_one(task, seed, a.protocol or None, extra, sub)
                     o = outcome(s)
                     c[o] += 1
+                    cell = per_task.setdefault(f"{desc} / {stage}", {}).setdefault(task, Counter())
+                    cell[o] += 1
                     n += 1
                     if o == "false_convergence":
                         falses[false_kind(s, 2.0)] += 1
@@ -91,6 +103,9 @@ def main(argv: list[str] | None = None) -> int:
                          "determinable_tasks": len(determinable), "wall_s": round(time.perf_counter() - t0, 1)})
             print(json.dumps(rows[-1]), flush=True)
     table = markdown_table(rows)
+    # per task: successes (theta-free ends in brackets) / runs, and false convergences marked
+    tasks = [{"configuration": k, **{t: _cell(v.get(t, Counter()), a.seeds) for t in a.tasks}} for k, v in per_task.items()]
+    table += "\n\n" + markdown_table(tasks)
     out.mkdir(parents=True, exist_ok=True)
     (out / "table.md").write_text(table + "\n")
     print(table)
