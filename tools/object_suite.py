@@ -8,8 +8,10 @@ summary table, with the same default configuration for all of them.
     python tools/object_suite.py --out suite --offline 200              # the offline 200-trial protocol
 
 Objects (conf/task): gear, block, key, text (tuned on in round 1) and coin, pads, relief, thread,
-grid, studs (new; thread, grid and studs are genuinely ambiguous: straight ridges, a regular pad
-array, a lattice of round studs with an 8 mm period).
+grid, studs (thread, grid and studs are genuinely ambiguous: straight ridges, a regular pad
+array, a lattice of round studs with an 8 mm period), washer (rotationally symmetric: x, z are
+fixed, theta is not), bars (straight bars of random widths 6 degrees off the z axis: free along
+them) and hexhead (a flat hexagonal head with raised lettering, the contact growing with the press).
 Outcomes: success (converged, true error < loop.success_mm and < 2 deg), false convergence (converged but off),
 ambiguous / refused (ended with a reason), bound (a step refused at a safety bound), max_iters.
 Runs in-process (no subprocess per run); every run folder is kept under OUT/<task>/<seed>.
@@ -23,8 +25,9 @@ import time
 from collections import Counter
 from pathlib import Path
 
-TASKS = ["gear", "block", "key", "text", "coin", "pads", "relief", "thread", "grid", "studs"]
-AMBIGUOUS = {"thread", "grid", "studs"}  # the contact does not determine the pose
+TASKS = ["gear", "block", "key", "text", "coin", "pads", "relief", "thread", "grid", "studs", "washer", "bars", "hexhead"]
+AMBIGUOUS = {"thread", "grid", "studs", "bars"}  # the contact does not determine the pose
+SYMMETRIC = {"washer"}  # the contact does not determine the rotation: x, z with theta free is a success
 
 
 def markdown_table(rows: list[dict]) -> str:
@@ -134,9 +137,10 @@ def main(argv: list[str] | None = None) -> int:
             per.append({"seed": seed, "outcome": outcome(s), "iterations": s.get("iterations"),
                         "final_error_mm": s.get("final_error_mm"), "reason": s.get("reason", s.get("error", ""))})
         c = Counter(p["outcome"] for p in per)
-        errs = sorted(p["final_error_mm"] for p in per if p["outcome"] == "success" and p["final_error_mm"] is not None)
+        errs = sorted(p["final_error_mm"] for p in per if p["outcome"] in ("success", "theta_free") and p["final_error_mm"] is not None)
         n = len(per)
-        row = {"task": task, "ambiguous_object": task in AMBIGUOUS, "runs": n, "success_%": round(100 * c["success"] / n, 1),
+        ok = c["success"] + (c["theta_free"] if task in SYMMETRIC else 0)
+        row = {"task": task, "ambiguous_object": task in AMBIGUOUS, "runs": n, "success_%": round(100 * ok / n, 1),
                "theta_free": c["theta_free"], "false_convergence": c["false_convergence"], "ambiguous": c["ambiguous"], "refused": c["refused"],
                "bound": c["bound"], "max_iters": c["max_iters"], "error": c["error"],
                "median_final_error_mm": round(errs[len(errs) // 2], 3) if errs else None,

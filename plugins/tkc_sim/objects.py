@@ -411,8 +411,90 @@ class Coin:
         return torch.where(r <= self.radius_mm, _chamfer(self.radius_mm - r, 0.2) + h, torch.full_like(h, OFF))
 
 
+@dataclass
+class Washer:
+    """A flat washer (an annulus): x and z are fixed by the contact, the rotation is not.
+
+    Args:
+        inner_mm / outer_mm: hole and outer radius; center_mm: its centre in the object frame;
+        chamfer_mm: edge chamfer; thickness_mm: along the sensor normal.
+    """
+
+    inner_mm: float = 2.75
+    outer_mm: float = 6.5
+    center_mm: tuple[float, float] = (0.0, 0.0)
+    chamfer_mm: float = 0.2
+    thickness_mm: float = 1.6
+
+    def height_mm(self, x: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
+        r = torch.hypot(x - self.center_mm[0], z - self.center_mm[1])
+        return _chamfer(torch.minimum(self.outer_mm - r, r - self.inner_mm), self.chamfer_mm)
+
+
+@dataclass
+class Bars:
+    """Straight raised bars of random widths (0.6-2.5 mm, random gaps) at ``angle_deg`` from the
+    z axis, over a plate wider than the sensor: free along the bars, a direction that is not an
+    image axis; not periodic.
+
+    Args:
+        angle_deg: the bars' direction, counter-clockwise from +z; seed: widths and gaps;
+        depth_mm: bar height; plate_mm: the plate (width, height); thickness_mm: along the normal.
+    """
+
+    angle_deg: float = 6.0
+    seed: int = 5
+    depth_mm: float = 0.5
+    plate_mm: tuple[float, float] = (44.0, 34.0)
+    thickness_mm: float = 4.0
+
+    def height_mm(self, x: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
+        t = math.radians(self.angle_deg)
+        across = x * math.cos(t) + z * math.sin(t)
+        edges = torch.from_numpy(np.cumsum(np.random.default_rng(self.seed).uniform(0.6, 2.5, 60)) - 40.0).float()
+        on = (torch.searchsorted(edges, across.contiguous()) % 2) == 1
+        h = torch.where(on, torch.zeros_like(x), torch.full_like(x, -self.depth_mm))
+        inside = torch.minimum(self.plate_mm[0] / 2 - x.abs(), self.plate_mm[1] / 2 - z.abs())
+        return torch.where(inside >= 0, h, torch.full_like(h, OFF))
+
+
+@dataclass
+class HexHead:
+    """A flat hexagonal head with raised lettering: at a shallow press only the letters touch, at a
+    deep one the whole face (the contact grows with the press depth).
+
+    Args:
+        flats_mm: across flats; text / char_height_mm / stroke_mm: the lettering; relief_mm: how far
+        the letters stand above the face; chamfer_mm: the head's edge chamfer.
+    """
+
+    flats_mm: float = 13.0
+    text: str = "M8 10.9"
+    char_height_mm: float = 2.2
+    stroke_mm: float = 0.35
+    relief_mm: float = 0.45
+    chamfer_mm: float = 0.3
+    thickness_mm: float = 5.3
+    resolution_mm: float = 0.03
+
+    def __post_init__(self) -> None:
+        side = self.flats_mm * 1.2
+        arr = text_height_map(self.text, self.char_height_mm, self.resolution_mm, self.relief_mm, (side, side),
+                              self.stroke_mm)
+        self._letters = HeightMap(array=arr, mm_per_px=self.resolution_mm)
+
+    def height_mm(self, x: torch.Tensor, z: torch.Tensor) -> torch.Tensor:
+        ang = torch.atan2(z, x)
+        r = torch.hypot(x, z)
+        sector = torch.remainder(ang + math.pi / 6, math.pi / 3) - math.pi / 6
+        inside = self.flats_mm / 2 - r * torch.cos(sector)  # distance inside the hexagon's nearest flat
+        face = torch.maximum(self._letters.height_mm(x, z), torch.full_like(x, -self.relief_mm))
+        return torch.minimum(face, _chamfer(inside, self.chamfer_mm) - 0.0)
+
+
 OBJECTS = {"gear": Gear, "block": Block, "key": Key, "text": Text, "heightmap": HeightMap,
-           "thread": Thread, "relief": Relief, "pads": Pads, "coin": Coin, "studs": Studs}
+           "thread": Thread, "relief": Relief, "pads": Pads, "coin": Coin, "studs": Studs,
+           "washer": Washer, "bars": Bars, "hexhead": HexHead}
 
 
 def build_object(cfg: Mapping[str, Any]) -> Any:
