@@ -76,3 +76,75 @@ def assert_files_parse(root: Path) -> int:
             with np.load(p) as z:
                 list(z.files)
     return n
+
+
+NONFINITE = '''
+"""Third-party stages that return non-finite values (tests of "finite or nothing")."""
+import math
+
+import numpy as np
+import torch
+
+from tkc.types import Matches, Pose2D, SolverResult
+
+BAD = {"nan": math.nan, "inf": math.inf}
+
+
+class BadSolver:
+    """Returns the pose (bad, 0, 0) with a tight fit (rms 0 mm)."""
+    min_points = 2
+
+    def __init__(self, value: str = "nan", **options):
+        self.value = value
+
+    def solve(self, goal_mm, current_mm, scores):
+        return SolverResult(Pose2D(BAD[self.value], 0.0, 0.0), 0.0, None)
+
+
+class BadCorrespondence:
+    """Every match lands on a non-finite pixel with a perfect score."""
+
+    def __init__(self, value: str = "nan", **options):
+        self.value = value
+
+    def match(self, goal, current, goal_uv):
+        k = len(goal_uv)
+        return Matches(np.asarray(goal_uv, float), np.full((k, 2), BAD[self.value]), np.ones(k))
+
+
+class BadDescriptor:
+    """Descriptors that are all non-finite."""
+
+    def __init__(self, value: str = "nan", **options):
+        self.value = value
+
+    def describe(self, images):
+        from tkc.types import DenseDescriptors
+
+        out = []
+        for im in images:
+            h, w = im.shape[:2]
+            u, v = torch.arange(0, w, 4, dtype=torch.float32), torch.arange(0, h, 4, dtype=torch.float32)
+            out.append(DenseDescriptors(torch.full((8, len(v), len(u)), BAD[self.value]), u, v, (h, w), image=im))
+        return out
+
+    def describe_one(self, image):
+        return self.describe([image])[0]
+'''
+
+
+def nonfinite_site(site: Path) -> Path:
+    """Install the ``tkc-nonfinite`` distribution into ``site`` (real dist-info metadata, no pip):
+    ``solver=bad_solver``, ``correspondence=bad_corr``, ``descriptor=bad_desc``, each with an
+    option ``value`` (``nan`` or ``inf``)."""
+    pkg = site / "tkc_nonfinite"
+    pkg.mkdir(parents=True)
+    (pkg / "__init__.py").write_text(NONFINITE)
+    info = site / "tkc_nonfinite-0.1.0.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: tkc-nonfinite\nVersion: 0.1.0\n")
+    (info / "entry_points.txt").write_text(
+        "[tkc.solver]\nbad_solver = tkc_nonfinite:BadSolver\n"
+        "[tkc.correspondence]\nbad_corr = tkc_nonfinite:BadCorrespondence\n"
+        "[tkc.descriptor]\nbad_desc = tkc_nonfinite:BadDescriptor\n")
+    return site

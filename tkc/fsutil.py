@@ -6,17 +6,20 @@
 * :func:`check_output_dir` / :func:`check_output_file`: one sentence (an :class:`InputError`,
   exit code 2) when a folder cannot be created or written - below a regular file, on a read-only
   filesystem, in ``/proc`` - before any work is done.
+* :func:`json_text`: standard JSON for records and summaries (NaN and inf written as ``null``).
 * :func:`record_failure`: the traceback of an unexpected exception into ``error.txt`` of a run
   folder, and a one-sentence reason.
 """
 from __future__ import annotations
 
 import contextlib
+import json
+import math
 import os
 import tempfile
 import traceback
 from pathlib import Path
-from typing import Iterator
+from typing import Any, Iterator, Mapping
 
 from tkc.errors import InputError
 
@@ -50,6 +53,25 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
 
 def atomic_write_text(path: str | Path, text: str) -> Path:
     return atomic_write_bytes(path, text.encode())
+
+
+def finite_json(obj: Any) -> Any:
+    """``obj`` with every non-finite float (NaN, inf, also numpy's) replaced by None, tuples as
+    lists: what :func:`json_text` writes (standard JSON has no NaN or Infinity)."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, Mapping):
+        return {k: finite_json(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [finite_json(v) for v in obj]
+    if type(obj).__module__ == "numpy" and hasattr(obj, "item") and getattr(obj, "ndim", None) == 0:
+        return finite_json(obj.item())  # a numpy scalar (np.float32(nan), np.int64(3))
+    return obj
+
+
+def json_text(obj: Any, indent: int | None = None) -> str:
+    """Standard JSON of ``obj`` (non-finite numbers written as ``null``; never a NaN token)."""
+    return json.dumps(finite_json(obj), indent=indent, allow_nan=False)
 
 
 def _why(e: OSError) -> str:

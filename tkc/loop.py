@@ -17,7 +17,7 @@ from tkc.demo import Demonstration
 from tkc.errors import ConfigError, HardwareError, InputError, InternalError, Interrupted, SafetyError, TkcError
 from tkc.fsutil import describe_exception, record_failure
 from tkc.interfaces import Demonstrable, GroundTruth, Robot, Sensor, hardware_devices
-from tkc.pipeline import Pipeline, build_pipeline
+from tkc.pipeline import Pipeline, build_pipeline, finite_pose, show_pose
 from tkc import events as ev
 from tkc.console import ConsoleObserver
 from tkc.runlog import RunLog, RunLogObserver, figure_path
@@ -26,7 +26,13 @@ from tkc.types import Pose2D
 
 
 def check_bounds(command: Pose2D, total: Pose2D, s: LoopSettings) -> None:
-    """Raise SafetyError if a step, or the accumulated motion after it, exceeds a bound."""
+    """Raise SafetyError if a step is not finite, or it or the accumulated motion after it exceeds a
+    bound (a NaN compares False with every bound: it is refused first)."""
+    if not finite_pose(command):
+        raise SafetyError(
+            f"refusing a non-finite step {show_pose(command)}: the estimate holds NaN or inf (a bug in tkc or a "
+            f"plugin); nothing moved"
+        )
     if command.norm_mm > s.max_step_mm or abs(command.theta_deg) > s.max_step_deg:
         raise SafetyError(
             f"refusing a step of {command.norm_mm:.2f} mm / {command.theta_deg:.2f} deg: beyond safety.max_step_mm="

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 from typing import Any, Mapping
 
 import numpy as np
+import torch
 
 from tkc import registry
 from tkc.contact import ContactEstimator, ContactResult
@@ -85,6 +86,54 @@ def _shape(img: np.ndarray) -> str:
     return "x".join(map(str, img.shape))
 
 
+def _name(plugin: Any) -> str:
+    return str(getattr(plugin, "name", type(plugin).__name__))
+
+
+class NonFinite(Exception):
+    """A stage returned NaN or infinity; the message is the refusal's reason (one sentence)."""
+
+
+def finite_pose(p: Pose2D) -> bool:
+    """Whether all three components of ``p`` are finite numbers."""
+    return all(math.isfinite(float(v)) for v in (p.x_mm, p.z_mm, p.theta_deg))
+
+
+def show_pose(p: Pose2D) -> str:
+    """``(nan mm, +0.000 mm, +0.00 deg)``: a pose as a reason shows it."""
+    return f"({p.x_mm:+.3f} mm, {p.z_mm:+.3f} mm, {p.theta_deg:+.2f} deg)".replace("+nan", "nan").replace("+inf", "inf")
+
+
+def _check_descriptors(d: DenseDescriptors, who: str, what: str, then: str) -> None:
+    """Raise NonFinite if the descriptors ``d`` of ``what`` hold NaN or infinity (``then``: the
+    sentence's end)."""
+    if not bool(torch.isfinite(d.desc).all()):
+        raise NonFinite(f"descriptor {who!r} returned non-finite descriptors (NaN or inf) for {what}{then}")
+
+
+def _check_matches(m: Matches, who: str) -> None:
+    """Raise NonFinite if a valid match has a non-finite location or score."""
+    valid = m.valid_mask
+    uv, sc = np.asarray(m.current_uv, dtype=np.float64), np.asarray(m.scores, dtype=np.float64)
+    bad = valid & ~(np.isfinite(uv).all(axis=1) & np.isfinite(sc))
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise NonFinite(f"correspondence {who!r} returned a non-finite match for {int(bad.sum())} of {len(bad)} "
+                        f"keypoints (keypoint {i}: ({uv[i, 0]}, {uv[i, 1]}) px, score {sc[i]}); the step is refused "
+                        f"(a bug in the correspondence plugin)")
+
+
+def _drawable(m: Matches) -> Matches:
+    """``m`` with its non-finite matches marked invalid and put on their goal keypoint (records and
+    figures of a refused estimate stay finite)."""
+    uv, sc = np.asarray(m.current_uv, dtype=np.float64), np.asarray(m.scores, dtype=np.float64)
+    ok = np.isfinite(uv).all(axis=1) & np.isfinite(sc)
+    if ok.all():
+        return m
+    goal = np.asarray(m.goal_uv, dtype=np.float64)
+    return Matches(goal, np.where(ok[:, None], uv, goal), np.where(ok, sc, 0.0), None, m.valid_mask & ok)
+
+
 class Pipeline:
     """The stages, with the goal prepared once.
 
@@ -135,6 +184,11 @@ class Pipeline:
                               f"use solver=rigid or solver=ransac")
         self.demo = demo
         self.goal = self.descriptor.describe_one(self.preprocess(demo.image))
+        try:
+            _check_descriptors(self.goal, _name(self.descriptor), "the goal image",
+                               " (a bug in the descriptor plugin); pick another descriptor")
+        except NonFinite as e:
+            raise ConfigError(str(e)) from None
         self._goal_strength = None  # what a contact looks like here (Pipeline.untouched)
         if demo.background is not None:
             from tkc.alignment import contact_strength
@@ -193,10 +247,13 @@ class Pipeline:
         assert self.goal is not None
         goal_uv = self.keypoints_uv if goal_uv is None else np.asarray(goal_uv, dtype=np.float64)
         cur = self.descriptor.describe_one(self.preprocess(image, background))
+        _check_descriptors(cur, _name(self.descriptor), "the current image",
+                           "; the step is refused (a bug in the descriptor plugin)")
         return self.correspondence.match(self.goal, cur, goal_uv)
 
     def solve(self, matches: Matches) -> tuple[SolverResult | None, np.ndarray, str]:
-        """The keypoint fit: ``(result or None, used mask [K], reason if None)``."""
+        """The keypoint fit: ``(result or None, used mask [K], reason if None)``; raises
+        :class:`NonFinite` when the solver returns NaN or inf."""
         calib = self.calibration
         g_mm, c_mm = calib.px_to_mm(matches.goal_uv), calib.px_to_mm(matches.current_uv)
         used = matches.valid_mask & (np.asarray(matches.scores) >= self.confidence.min_score)
@@ -212,6 +269,9 @@ class Pipeline:
         else:
             inl = used.copy()
         res = SolverResult(res.pose, res.rms, inl)
+        if not finite_pose(res.pose) or math.isnan(res.rms):
+            raise NonFinite(f"solver {_name(self.solver)!r} returned a non-finite pose {show_pose(res.pose)} "
+                            f"with rms {res.rms} mm; the step is refused (a bug in the solver plugin)")
         if not math.isfinite(res.rms) or res.rms > self.confidence.max_residual_mm:
             return None, used, f"keypoint fit residual {res.rms:.3f} mm > max_residual_mm {self.confidence.max_residual_mm}"
         return res, used, ""
@@ -235,11 +295,35 @@ class Pipeline:
             )
         if background is not None and np.asarray(background).shape != image.shape:
             raise InputError(f"the no-contact frame is {_shape(np.asarray(background))} but the image is {_shape(image)}")
+        est = self._estimate(image, goal_uv, matches, background)
+        if not finite_pose(est.transform):  # the last line of defence: no stage may hand on NaN or inf
+            stage = "the contact stage" if self.contact is not None else "the keypoint step"
+            return self._refused_non_finite(f"{stage} returned a non-finite pose {show_pose(est.transform)}; "
+                                            f"the step is refused (a bug in tkc or a plugin)", est.matches)
+        return est
+
+    def _refused_non_finite(self, reason: str, matches: Matches | None) -> Estimate:
+        """A refused estimate (no motion) for a stage that returned NaN or inf; its matches finite."""
+        if matches is None:  # the descriptor failed: nothing was matched
+            k = len(self.keypoints_uv) if self.keypoints_uv is not None else 0
+            uv = np.asarray(self.keypoints_uv, dtype=np.float64).reshape(k, 2)
+            matches = Matches(uv, uv.copy(), np.zeros(k), None, np.zeros(k, bool))
+        m = _drawable(matches)
+        none = np.zeros(len(m.scores), bool)
+        return Estimate.of(Pose2D(), "refused", matches=m, reason=reason, residual_mm=math.inf, used=none, inliers=none)
+
+    def _estimate(self, image: Image, goal_uv: np.ndarray | None, matches: Matches | None,
+                  background: Image | None) -> Estimate:
+        """The stages of :meth:`estimate` on a checked image."""
         t0 = time.perf_counter()
-        if matches is None:
-            matches = self.match(image, goal_uv, background)
-        t1 = time.perf_counter()
-        fit, used, why = self.solve(matches)
+        try:
+            if matches is None:
+                matches = self.match(image, goal_uv, background)
+            _check_matches(matches, _name(self.correspondence))
+            t1 = time.perf_counter()
+            fit, used, why = self.solve(matches)
+        except NonFinite as e:
+            return self._refused_non_finite(str(e), matches)
         t2 = time.perf_counter()
         inliers = fit.inliers if fit is not None else np.zeros(len(used), bool)
         timings = {"describe_match": t1 - t0, "solve": t2 - t1}

@@ -16,7 +16,6 @@ sends at its end (also when the run failed before any other event).
 """
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
 from typing import Any
@@ -25,6 +24,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from tkc import events as ev
 from tkc.demo import Demonstration, write_image
+from tkc.fsutil import json_text
 from tkc.types import Image, Matches
 
 
@@ -65,13 +65,13 @@ class RunLog:
 
     def append(self, record: dict[str, Any]) -> None:
         with self._iters.open("a") as f:
-            f.write(json.dumps(record) + "\n")
+            f.write(json_text(record) + "\n")
             f.flush()
             os.fsync(f.fileno())
 
     def write_summary(self, summary: dict[str, Any]) -> None:
         tmp = self.root / "summary.json.tmp"
-        tmp.write_text(json.dumps(summary, indent=2))
+        tmp.write_text(json_text(summary, indent=2))
         tmp.replace(self.root / "summary.json")
 
 

@@ -1,8 +1,13 @@
 """The pipeline on simulated images: known offsets in, matching dP out; bad input refused."""
 from __future__ import annotations
 
+import json
+import math
+import re
+
 import numpy as np
 import pytest
+import torch
 from tkc_testing import compose
 
 from tkc import registry
@@ -78,3 +83,118 @@ def test_two_point_on_a_task_with_extra_keypoints_uses_only_the_demonstrated_two
     robot.start_trial()
     est = pipe.estimate(sensor.capture())
     assert len(est.matches.goal_uv) == 2
+
+
+# ---- finite or nothing: a stage returning NaN or inf is refused, naming the stage -----------------
+
+class _BadSolver:
+    name, min_points = "bad", 2
+
+    def __init__(self, pose, rms=0.0):
+        self.pose, self.rms = pose, rms
+
+    def solve(self, g, c, s):
+        from tkc.types import SolverResult
+        return SolverResult(self.pose, self.rms, None)
+
+
+class _BadCorrespondence:
+    name = "bad_corr"
+
+    def __init__(self, inner, value):
+        self.inner, self.value = inner, value
+
+    def match(self, goal, current, goal_uv):
+        m = self.inner.match(goal, current, goal_uv)
+        m.current_uv = np.asarray(m.current_uv, float).copy()
+        m.current_uv[0, 1] = self.value
+        return m
+
+
+class _BadDescriptor:
+    """``value`` everywhere (set after set_goal: the goal's descriptors were finite)."""
+    name = "bad_desc"
+
+    def __init__(self, inner, value):
+        self.inner, self.value = inner, value
+
+    def describe_one(self, image):
+        import dataclasses
+        d = self.inner.describe_one(image)
+        return dataclasses.replace(d, desc=torch.full_like(d.desc, self.value))
+
+
+def _bad(stage, value, pipe):
+    from tkc.types import Pose2D
+    if stage == "solver":
+        return "solver", _BadSolver(Pose2D(value, 0.0, 0.0))
+    if stage == "solver_rms":
+        return "solver", _BadSolver(Pose2D(1.0, 0.0, 0.0), rms=value)
+    if stage == "correspondence":
+        return "correspondence", _BadCorrespondence(pipe.correspondence, value)
+    return "descriptor", _BadDescriptor(pipe.descriptor, value)
+
+
+@pytest.mark.parametrize("contact", [pytest.param("true", marks=pytest.mark.slow), "false"])
+@pytest.mark.parametrize("stage,value,expected", [
+    ("solver", math.nan, r"solver 'bad' returned a non-finite pose \(nan mm, \+0.000 mm, \+0.00 deg\) with rms 0.0 mm"),
+    ("solver", math.inf, r"solver 'bad' returned a non-finite pose \(inf mm, "),
+    ("solver", -math.inf, r"solver 'bad' returned a non-finite pose \(-inf mm, "),
+    ("solver_rms", math.nan, r"solver 'bad' returned a non-finite pose \(\+1.000 mm, .* with rms nan mm"),
+    ("correspondence", math.nan, r"correspondence 'bad_corr' returned a non-finite match for 1 of \d+ keypoints \(keypoint 0: "),
+    ("correspondence", math.inf, r"correspondence 'bad_corr' returned a non-finite match .*, inf\) px"),
+    ("descriptor", math.nan, r"descriptor 'bad_desc' returned non-finite descriptors \(NaN or inf\) for the current image"),
+], ids=["solver-nan", "solver-inf", "solver-neg-inf", "solver-rms-nan", "corr-nan", "corr-inf", "desc-nan"])
+def test_a_stage_returning_nan_or_inf_is_refused_naming_it(stage, value, expected, contact):
+    from tkc.fsutil import json_text
+
+    pipe, sensor, robot, _ = _setup(["task=gear", f"pipeline.contact={contact}"], (1.5, -1.0, 0.0))
+    attr, bad = _bad(stage, value, pipe)
+    setattr(pipe, attr, bad)
+    robot.start_trial()
+    est = pipe.estimate(sensor.capture())
+    assert est.kind == "refused" and not est.confident, est
+    assert re.search(expected, est.reason), est.reason
+    assert est.reason.endswith("the step is refused (a bug in the " + attr + " plugin)"), est.reason
+    for p in (est.command, est.displacement, est.transform):
+        assert (p.x_mm, p.z_mm, p.theta_deg) == (0.0, 0.0, 0.0)
+    assert np.isfinite(est.matches.current_uv).all() and np.isfinite(est.matches.scores).all()
+    json.loads(json_text(est.record()), parse_constant=_no_constant)  # standard JSON
+
+
+def _no_constant(token):
+    raise AssertionError(f"{token} in a record")
+
+
+def test_a_nan_solver_with_the_contact_stage_is_refused():
+    """The quick tier's case with the contact stage on (the default)."""
+    test_a_stage_returning_nan_or_inf_is_refused_naming_it("solver", math.nan, r"solver 'bad' returned a non-finite pose", "true")
+
+
+def test_a_descriptor_with_non_finite_goal_descriptors_is_a_config_error():
+    pipe, sensor, robot, demo = _setup(["task=gear"], (0, 0, 0))
+    pipe.descriptor = _BadDescriptor(pipe.descriptor, math.nan)
+    with pytest.raises(ConfigError, match=r"descriptor 'bad_desc' returned non-finite descriptors \(NaN or inf\) for "
+                                          r"the goal image \(a bug in the descriptor plugin\); pick another descriptor"):
+        pipe.set_goal(demo)
+
+
+def test_invalid_matches_may_hold_nan():
+    """A correspondence may put NaN on a match it marks invalid: that match is left out, not refused."""
+    pipe, sensor, robot, _ = _setup(["task=gear", "pipeline.contact=false"], (1.5, -1.0, 0.0))
+    inner = pipe.correspondence
+
+    class Marks:
+        name = "marks"
+
+        def match(self, goal, current, goal_uv):
+            m = inner.match(goal, current, goal_uv)
+            m.current_uv = np.asarray(m.current_uv, float).copy()
+            m.current_uv[-1] = np.nan
+            m.valid = np.r_[m.valid_mask[:-1], False]
+            return m
+
+    pipe.correspondence = Marks()
+    robot.start_trial()
+    est = pipe.estimate(sensor.capture())
+    assert est.kind != "refused" and not est.used[-1], est.reason
