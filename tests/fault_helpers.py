@@ -50,8 +50,18 @@ def one_error_line(err: str) -> str:
     return msg
 
 
+def _no_constant(token: str):
+    raise AssertionError(f"{token} in a JSON file: standard JSON has no NaN or Infinity (write null)")
+
+
+def strict_json(text: str):
+    """``json.loads`` that fails on the non-standard tokens NaN, Infinity and -Infinity."""
+    return json.loads(text, parse_constant=_no_constant)
+
+
 def assert_files_parse(root: Path) -> int:
-    """Every file below ``root`` parses by its kind (JSON, JSON lines, CSV, YAML, PNG); returns the count."""
+    """Every file below ``root`` parses by its kind (JSON and JSON lines as standard JSON: no NaN or
+    Infinity; CSV, YAML, PNG); returns the count."""
     n = 0
     for p in Path(root).rglob("*"):
         if not p.is_file():
@@ -61,10 +71,10 @@ def assert_files_parse(root: Path) -> int:
         if p.name.endswith(".tmp") or ".tmp." in p.name:
             raise AssertionError(f"a temporary file was left behind: {p}")
         if s == ".json":
-            json.loads(p.read_text())
+            strict_json(p.read_text())
         elif s == ".jsonl":
             for line in p.read_text().splitlines():
-                json.loads(line)
+                strict_json(line)
         elif s == ".csv":
             rows = list(csv.reader(p.open(newline="")))
             assert rows and all(len(r) == len(rows[0]) for r in rows), p

@@ -16,12 +16,13 @@ registered plugin and reports one line per plugin. What is checked:
 
 * descriptor: ``describe`` and ``describe_one`` exist; the result is a list of
   :class:`~tkc.types.DenseDescriptors` with torch tensors; ``u``/``v`` are increasing pixel
-  coordinates of the grid (not grid indices); a textured image shifted by a known number of
-  pixels is recovered from the descriptors by nearest-neighbour matching;
+  coordinates of the grid (not grid indices); all finite; a textured image shifted by a known
+  number of pixels is recovered from the descriptors by nearest-neighbour matching;
 * correspondence: a known translation of an image is recovered from a reference descriptor
   (normalised patches); the result is a :class:`~tkc.types.Matches` of the right shapes, with
-  scores in [0, 1];
-* solver: a known rigid motion is recovered exactly from clean pairs, in the contract's direction
+  scores in [0, 1] and finite locations (a match without one is marked invalid);
+* solver: a finite pose and a numeric rms (NaN never, ``inf`` = no fit) for every input; a known
+  rigid motion is recovered exactly from clean pairs, in the contract's direction
   (``current ~ T.apply(goal)``), with ~0 RMS; with outliers the solver either still recovers the
   motion or says the fit is bad (an RMS that the pipeline refuses) -- never a tight fit for a
   wrong motion;
@@ -168,6 +169,10 @@ def _check_dense(d: Any, size: tuple[int, int], who: str) -> None:
         if not isinstance(getattr(d, field), torch.Tensor):
             _fail(f"{who}: DenseDescriptors.{field} is a {type(getattr(d, field)).__name__}, not a torch.Tensor "
                   f"(wrap arrays with torch.from_numpy)")
+    for field in ("desc", "u", "v"):
+        if getattr(d, field).is_floating_point() and not bool(torch.isfinite(getattr(d, field)).all()):
+            _fail(f"{who}: DenseDescriptors.{field} holds non-finite values (NaN or inf); descriptors and their "
+                  f"pixel coordinates must be finite")
     if d.desc.ndim != 3 or d.u.ndim != 1 or d.v.ndim != 1:
         _fail(f"{who}: desc must be [C, h, w] and u [w], v [h]; got {tuple(d.desc.shape)}, {tuple(d.u.shape)}, "
               f"{tuple(d.v.shape)}")
@@ -247,6 +252,11 @@ def check_correspondence(corr: Any, shift_px: tuple[float, float] = SHIFT_PX, si
               f"{np.asarray(m.goal_uv).shape}, {cu.shape}, {sc.shape}")
     if m.valid is not None and np.asarray(m.valid).shape != (k,):
         _fail(f"Matches.valid must be None or [{k}] bool, got shape {np.asarray(m.valid).shape}")
+    valid = np.ones(k, bool) if m.valid is None else np.asarray(m.valid, bool)
+    if not np.isfinite(cu[valid]).all():
+        bad = int((~np.isfinite(cu[valid]).all(axis=1)).sum())
+        _fail(f"{bad} of {int(valid.sum())} valid matches have a non-finite current_uv (NaN or inf): mark a match "
+              f"that has no location invalid (Matches.valid) instead")
     if not np.all(np.isfinite(sc)) or sc.min() < -1e-6 or sc.max() > 1 + 1e-6:
         _fail(f"scores must be finite confidences in [0, 1], got [{np.nanmin(sc):.3f}, {np.nanmax(sc):.3f}]")
     err = np.linalg.norm(cu - (pts + np.asarray(shift_px)), axis=1)
@@ -269,6 +279,14 @@ def _solve(solver: Any, g: np.ndarray, c: np.ndarray, s: np.ndarray) -> tuple[An
     return pose, float(rms)
 
 
+def _check_finite_fit(pose: Any, rms: float, given: str) -> None:
+    """A solver's pose is finite and its rms is a number (``inf`` = no fit is allowed, NaN is not)."""
+    vals = (float(pose.x_mm), float(pose.z_mm), float(pose.theta_deg))
+    if not all(math.isfinite(v) for v in vals) or math.isnan(rms):
+        _fail(f"{given} give the non-finite pose ({vals[0]}, {vals[1]}, {vals[2]}) with rms {rms} mm: a pose must be "
+              f"finite (NaN never fails a bound); return rms=inf to say there is no fit")
+
+
 def check_solver(solver: Any, seed: int = 0) -> None:
     """A solver recovers a known motion from clean pairs, and never reports a tight fit for a
     wrong motion when some pairs are outliers."""
@@ -283,6 +301,7 @@ def check_solver(solver: Any, seed: int = 0) -> None:
     pose, rms = _solve(solver, g, c, np.full(k, 0.9))
     if not hasattr(pose, "x_mm"):
         _fail(f"solve() must return a tkc.types.Pose2D first, got {type(pose).__name__}")
+    _check_finite_fit(pose, rms, f"{k} exact pairs")
     inv = truth.inverse()
     d = math.hypot(pose.x_mm - truth.x_mm, pose.z_mm - truth.z_mm)
     if d > 1e-3 or abs(pose.theta_deg - truth.theta_deg) > 1e-2:
@@ -302,6 +321,7 @@ def check_solver(solver: Any, seed: int = 0) -> None:
     s = np.full(k, 0.9)
     s[bad] = 0.5
     pose, rms = _solve(solver, g, c, s)
+    _check_finite_fit(pose, rms, f"{k} pairs with 3 outliers")
     d = math.hypot(pose.x_mm - truth.x_mm, pose.z_mm - truth.z_mm)
     wrong = d > 0.05 or abs(pose.theta_deg - truth.theta_deg) > 0.3
     if wrong and not (rms >= 0.3 or not math.isfinite(rms)):

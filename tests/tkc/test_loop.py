@@ -5,7 +5,9 @@ import json
 import math
 import re
 
+import numpy as np
 import pytest
+from fault_helpers import strict_json
 from tkc_testing import compose
 
 from tkc import loop
@@ -230,3 +232,46 @@ def test_a_weak_contact_still_gets_its_fresh_background(tmp_path):
     recs = [json.loads(l) for l in (tmp_path / "r" / "iterations.jsonl").read_text().splitlines()]
     assert recs and all(r["background"] == "fresh" for r in recs), [r["background"] for r in recs]
     assert not s["converged"] or s["final_error_mm"] < 0.5, s
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
+def test_check_bounds_refuses_a_non_finite_step(bad):
+    from tkc.settings import LoopSettings
+    from tkc.types import Pose2D
+
+    s = LoopSettings()
+    for cmd in (Pose2D(bad, 0.0, 0.0), Pose2D(0.0, bad, 0.0), Pose2D(0.0, 0.0, bad)):
+        with pytest.raises(SafetyError, match=r"refusing a non-finite step \(.*(nan|inf).*\): the estimate holds NaN or "
+                                              r"inf \(a bug in tkc or a plugin\); nothing moved"):
+            loop.check_bounds(cmd, Pose2D(), s)
+
+
+def test_a_non_finite_command_past_the_pipeline_never_reaches_the_robot(tmp_path, monkeypatch):
+    """Defence in depth: a pipeline (here one without the finite guard of Pipeline.estimate) that
+    hands a NaN command to the loop; move_relative (the hardware boundary) is never called."""
+    from tkc_sim.robot import SimRobot
+    from tkc.pipeline import Pipeline
+    from tkc.types import Estimate, Pose2D
+
+    class Unguarded(Pipeline):
+        def estimate(self, image, goal_uv=None, matches=None, background=None):
+            est = self._estimate(np.asarray(image), goal_uv, matches, background)
+            return Estimate.of(Pose2D(math.nan, 1.0, 0.0), "full", matches=est.matches, residual_mm=0.0,
+                               used=est.used, inliers=est.inliers)
+
+    build = loop.build_pipeline
+
+    def unguarded(cfg, context=None):
+        p = build(cfg, context)
+        return Unguarded(p.descriptor, p.correspondence, p.solver, p.settings, p.confidence)
+
+    moves = []
+    monkeypatch.setattr(SimRobot, "move_relative", lambda self, c: moves.append(c))
+    monkeypatch.setattr(loop, "build_pipeline", unguarded)
+    with pytest.raises(SafetyError, match="refusing a non-finite step"):
+        loop.run(_cfg("gear", (3.0, 2.0, 0.0), "pipeline.contact=false"), tmp_path, echo=lambda *_: None)
+    assert moves == []
+    s = strict_json((tmp_path / "summary.json").read_text())  # standard JSON: no NaN token
+    assert s["status"] == "error" and s["error_type"] == "SafetyError" and "non-finite step" in s["error"]
+    rec = strict_json((tmp_path / "iterations.jsonl").read_text())
+    assert rec["action"] == "refused" and rec["command"]["x_mm"] is None and "command_sent" not in rec

@@ -1,13 +1,13 @@
 """The pipeline on simulated images: known offsets in, matching dP out; bad input refused."""
 from __future__ import annotations
 
-import json
 import math
 import re
 
 import numpy as np
 import pytest
 import torch
+from fault_helpers import strict_json
 from tkc_testing import compose
 
 from tkc import registry
@@ -159,11 +159,7 @@ def test_a_stage_returning_nan_or_inf_is_refused_naming_it(stage, value, expecte
     for p in (est.command, est.displacement, est.transform):
         assert (p.x_mm, p.z_mm, p.theta_deg) == (0.0, 0.0, 0.0)
     assert np.isfinite(est.matches.current_uv).all() and np.isfinite(est.matches.scores).all()
-    json.loads(json_text(est.record()), parse_constant=_no_constant)  # standard JSON
-
-
-def _no_constant(token):
-    raise AssertionError(f"{token} in a record")
+    strict_json(json_text(est.record()))  # standard JSON
 
 
 def test_a_nan_solver_with_the_contact_stage_is_refused():

@@ -2,6 +2,8 @@
 author gets the contract wrong fails it with a sentence that says what to fix."""
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 import torch
@@ -125,6 +127,89 @@ def test_solver_claiming_a_tight_fit_for_a_wrong_motion_fails():
     with pytest.raises(ConformanceError, match="a wrong motion must come with a large rms"):
         testing.check_solver(Overconfident())
 
+
+# ---- non-finite values: a stage returning NaN or inf fails the kit ---------------------------------
+
+@pytest.mark.parametrize("pose,rms,expected", [
+    ((math.nan, 0.0, 0.0), 0.0, r"give the non-finite pose \(nan, 0.0, 0.0\) with rms 0.0 mm"),
+    ((0.0, math.inf, 0.0), 0.0, r"non-finite pose \(0.0, inf, 0.0\)"),
+    ((0.0, 0.0, -math.inf), 0.0, r"non-finite pose \(0.0, 0.0, -inf\)"),
+    ((1.2, -0.7, 4.0), math.nan, r"with rms nan mm"),
+], ids=["x-nan", "z-inf", "theta-neg-inf", "rms-nan"])
+def test_solver_returning_non_finite_values_fails(pose, rms, expected):
+    class Bad:
+        min_points = 2
+
+        def solve(self, g, c, s):
+            return Pose2D(*pose), rms
+
+    with pytest.raises(ConformanceError, match=expected + r".*: a pose must be finite"):
+        testing.check_solver(Bad())
+
+
+def test_solver_with_nan_only_for_outliers_fails():
+    """NaN where the outliers are is caught too (the first, clean check passes)."""
+    from tkc_classic.solvers import RigidSolver
+
+    class NanOnOutliers(RigidSolver):
+        def solve(self, g, c, s):
+            pose, rms = super().solve(g, c, s)
+            return (Pose2D(math.nan, math.nan, math.nan), 0.0) if len(g) > 8 else (pose, rms)
+
+    with pytest.raises(ConformanceError, match="12 pairs with 3 outliers give the non-finite pose"):
+        testing.check_solver(NanOnOutliers())
+
+
+@pytest.mark.parametrize("value", [math.nan, math.inf])
+def test_correspondence_returning_non_finite_locations_fails(value):
+    from tkc_classic.argmax import ArgmaxCorrespondence
+
+    class Bad(ArgmaxCorrespondence):
+        def __init__(self, invalid):
+            super().__init__()
+            self.invalid = invalid
+
+        def match(self, goal, current, goal_uv):
+            m = super().match(goal, current, goal_uv)
+            uv = np.asarray(m.current_uv, float).copy()
+            uv[0] = value
+            valid = np.r_[False, m.valid_mask[1:]] if self.invalid else m.valid
+            return Matches(m.goal_uv, uv, m.scores, None, valid)
+
+    with pytest.raises(ConformanceError, match=r"1 of \d+ valid matches have a non-finite current_uv"):
+        testing.check_correspondence(Bad(invalid=False))
+    testing.check_correspondence(Bad(invalid=True))  # a match marked invalid may hold NaN
+
+
+@pytest.mark.parametrize("field", ["desc", "u"])
+def test_descriptor_returning_non_finite_values_fails(field):
+    class Bad(Grad):
+        def describe(self, images):
+            out = super().describe(images)
+            for d in out:
+                t = getattr(d, field).clone()
+                t.view(-1)[0] = math.nan
+                setattr(d, field, t)
+            return out
+
+    with pytest.raises(ConformanceError, match=f"DenseDescriptors.{field} holds non-finite values"):
+        testing.check_descriptor(Bad())
+
+
+def test_plugins_check_fails_non_finite_plugins(tmp_path, tkc_cli):
+    """``tkc plugins --check`` on installed plugins returning NaN: each FAILED with the reason
+    (before: the NaN solver was reported ok)."""
+    from fault_helpers import nonfinite_site
+
+    site = nonfinite_site(tmp_path / "site")
+    c = tkc_cli(["plugins", "--check"], cwd=tmp_path, env={"PYTHONPATH": str(site)})
+    assert c.returncode == 1 and "Traceback" not in c.stderr, c.stderr
+    line = {l.split()[0]: l for l in c.stdout.splitlines() if l.startswith("  ")}
+    assert "FAILED (solver): 8 exact pairs give the non-finite pose (nan, 0.0, 0.0)" in line["bad_solver"]
+    assert "FAILED (correspondence): 16 of 16 valid matches have a non-finite current_uv" in line["bad_corr"]
+    assert "FAILED (descriptor): describe: DenseDescriptors.desc holds non-finite values" in line["bad_desc"]
+    for ok in ("sift", "argmax", "ransac", "rigid", "two_point"):
+        assert line[ok].rstrip().endswith("ok"), line[ok]
 
 class Cam(Sensor):
     def __init__(self, track=True, leak=False):
