@@ -35,3 +35,4 @@ positive_int = _number(int, "an integer >= 1", lambda v: v >= 1)
 nonneg_int = _number(int, "an integer >= 0", lambda v: v >= 0)
 positive_float = _number(float, "a number > 0", lambda v: v > 0)
 nonneg_float = _number(float, "a number >= 0", lambda v: v >= 0)
+seed_int = _number(int, "a seed in [0, 4294967296)", lambda v: 0 <= v < 2**32)  # what numpy accepts

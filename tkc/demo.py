@@ -90,6 +90,34 @@ def check_keypoints(keypoints_uv: Any, image_size: tuple[int, int], what: str = 
     return kp
 
 
+#: keypoints closer than this (px) are one point to a solver: a rotation cannot be measured from them
+MIN_KEYPOINT_SEPARATION_PX = 5.0
+
+
+def closest_pair(keypoints_uv: np.ndarray) -> tuple[int, int, float] | None:
+    """``(i, j, distance px)`` of the two closest keypoints, or None for fewer than two."""
+    kp = np.asarray(keypoints_uv, dtype=np.float64).reshape(-1, 2)
+    if len(kp) < 2:
+        return None
+    d = np.hypot(*(kp[:, None, :] - kp[None, :, :]).transpose(2, 0, 1))
+    d[np.diag_indices(len(kp))] = np.inf
+    i, j = np.unravel_index(int(np.argmin(d)), d.shape)
+    return int(min(i, j)), int(max(i, j)), float(d[i, j])
+
+
+def check_separation(keypoints_uv: np.ndarray, what: str, then: str,
+                     min_px: float = MIN_KEYPOINT_SEPARATION_PX) -> None:
+    """Raise InputError if two keypoints lie closer than ``min_px`` (coincident keypoints give a
+    solver no rotation: the paper's two-point solver then returns theta = 0); ``then``: what to do."""
+    pair = closest_pair(keypoints_uv)
+    if pair is None or pair[2] >= min_px:
+        return
+    i, j, dist = pair
+    kp = np.asarray(keypoints_uv, dtype=np.float64).reshape(-1, 2)
+    raise InputError(f"{what} {i} ({kp[i, 0]:g}, {kp[i, 1]:g}) and {j} ({kp[j, 0]:g}, {kp[j, 1]:g}) are {dist:.1f} px "
+                     f"apart, closer than {min_px:g} px: the rotation cannot be measured from them; {then}")
+
+
 @dataclass
 class Demonstration:
     """A demonstrated grasp.

@@ -13,13 +13,12 @@ and Hydra's own errors as one sentence.
 from __future__ import annotations
 
 import contextlib
-import json
 import re
 from pathlib import Path
 from typing import Any, Callable, Iterator
 
 from tkc.errors import ConfigError, InputError, InternalError, Interrupted, TkcError
-from tkc.fsutil import atomic_write_text, describe_exception, one_line, record_failure
+from tkc.fsutil import atomic_write_text, describe_exception, json_text, one_line, record_failure
 
 
 def job_dir() -> Path | None:
@@ -46,7 +45,7 @@ def ensure_summary(folder: Path | None, e: TkcError, kind: str | None = None) ->
     s: dict[str, Any] = {**({"kind": kind} if kind else {}), "status": status, "success": False,
                          "error": str(e), "error_type": type(e).__name__, **info}
     with contextlib.suppress(OSError):
-        atomic_write_text(folder / "summary.json", json.dumps(s, indent=2))
+        atomic_write_text(folder / "summary.json", json_text(s, indent=2))
 
 
 def guard_job(task: Callable[[Any], Any], cfg: Any, kind: str | None = None) -> Any:

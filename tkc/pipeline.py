@@ -28,7 +28,7 @@ import torch
 
 from tkc import registry
 from tkc.contact import ContactEstimator, ContactResult
-from tkc.demo import Demonstration
+from tkc.demo import Demonstration, check_separation
 from tkc.errors import ConfigError, InputError
 from tkc.geometry import SensorCalibration
 from tkc.interfaces import Correspondence, DescriptorModel, DisplacementSolver
@@ -49,8 +49,8 @@ class PipelineSettings:
     contact: bool = opt(True, "whole-contact registration, refinement and verification of every estimate")
     refine: bool = opt(True, "sub-pixel ECC refinement of the contact hypotheses (kept only where the score improves)")
     max_rotation_deg: float = opt(10.0, "rotation prior of the contact search, deg", gt=0, le=45)
-    theta_step_deg: float = opt(2.0, "angle grid of the contact search, deg", gt=0, le=10)
-    max_shift_mm: float = opt(9.0, "largest translation the contact search considers, mm", gt=0)
+    theta_step_deg: float = opt(2.0, "angle grid of the contact search, deg (>= 0.1: a finer grid only costs time)", ge=0.1, le=10)
+    max_shift_mm: float = opt(9.0, "largest translation the contact search considers, mm (the GelSight Mini's field is 15 x 20 mm)", gt=0, le=25)
     candidates: int = opt(8, "separated optima of the search that are refined", ge=1, le=64)
     ambiguity_margin: float = opt(0.05, "a rival within margin * the score's drop 1 mm away (its sharpness), on shared pixels, makes the estimate ambiguous", ge=0, le=1)
     min_ncc: float = opt(0.4, "verification: least correlation of the aligned contact images", ge=-1, le=1)
@@ -182,6 +182,10 @@ class Pipeline:
             exactly = "exactly" if most == need else "at most"
             raise ConfigError(f"solver {self.solver.name} needs {exactly} {most} keypoints, the demonstration has {k}; "
                               f"use solver=rigid or solver=ransac")
+        if need >= 2:  # a solver that measures rotation needs its keypoints apart
+            check_separation(demo.keypoints_uv, "the demonstration's keypoints",
+                             f"solver {_name(self.solver)!r} needs them apart; give distinct keypoints "
+                             f"(task.keypoints_uv, task.demo_keypoints_uv or tkc demo --keypoints)")
         self.demo = demo
         self.goal = self.descriptor.describe_one(self.preprocess(demo.image))
         try:

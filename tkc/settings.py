@@ -35,6 +35,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import inspect
+import math
 import types
 import typing
 from collections.abc import Mapping as AbcMapping, Sequence as AbcSequence
@@ -60,12 +61,14 @@ __all__ = [
 
 @dataclass(frozen=True)
 class Range:
-    """Allowed numeric range of a value (``gt``/``ge``/``lt``/``le``, each optional)."""
+    """Allowed numeric range of a value (``gt``/``ge``/``lt``/``le``, each optional). A float must
+    also be finite (NaN and infinity are refused, with or without a range) unless ``allow_inf``."""
 
     gt: float | None = None
     ge: float | None = None
     lt: float | None = None
     le: float | None = None
+    allow_inf: bool = False
 
     def describe(self) -> str:
         lo = f"({_num(self.gt)}" if self.gt is not None else (f"[{_num(self.ge)}" if self.ge is not None else None)
@@ -88,11 +91,13 @@ def _num(x: float) -> str:
 
 
 def opt(default: Any = dataclasses.MISSING, doc: str = "", *, default_factory: Any = dataclasses.MISSING,
-        gt: float | None = None, ge: float | None = None, lt: float | None = None, le: float | None = None) -> Any:
-    """A dataclass field with a default, an optional range and a one-line description."""
+        gt: float | None = None, ge: float | None = None, lt: float | None = None, le: float | None = None,
+        allow_inf: bool = False) -> Any:
+    """A dataclass field with a default, an optional range and a one-line description (a float is
+    finite unless ``allow_inf``)."""
     meta: dict[str, Any] = {"doc": doc}
-    if any(b is not None for b in (gt, ge, lt, le)):
-        meta["range"] = Range(gt=gt, ge=ge, lt=lt, le=le)
+    if any(b is not None for b in (gt, ge, lt, le)) or allow_inf:
+        meta["range"] = Range(gt=gt, ge=ge, lt=lt, le=le, allow_inf=allow_inf)
     if default_factory is not dataclasses.MISSING:
         return field(default_factory=default_factory, metadata=meta)
     return field(default=default, metadata=meta)
@@ -186,9 +191,19 @@ def check_value(key: str, value: Any, hint: Any, rng: Range | None = None) -> An
         if rng and base in (int, float):
             allowed += f" {rng.describe()}"
         raise ConfigError(f"{key} must be {allowed}, got {_show(value)}") from None
+    _check_finite(key, out, value, rng)
     if rng is not None and isinstance(out, (int, float)) and not isinstance(out, bool) and not rng.ok(out):
         raise ConfigError(f"{key} must be {rng.describe()}, got {_show(value)}")
     return out
+
+
+def _check_finite(key: str, out: Any, value: Any, rng: Range | None) -> None:
+    """A float value must be finite (NaN and infinity pass no bound meaningfully) unless its range
+    says ``allow_inf`` (then NaN is still refused)."""
+    if not isinstance(out, float) or math.isfinite(out) or (rng is not None and rng.allow_inf and not math.isnan(out)):
+        return
+    within = f" {rng.describe()}" if rng is not None and rng.describe() != "any number" else ""
+    raise ConfigError(f"{key} must be a finite number{within}, got {_show(value)}")
 
 
 def _show(v: Any) -> str:
@@ -244,7 +259,7 @@ def _check(key: str, value: Any, hint: Any) -> Any:
     if hint is int:
         if isinstance(value, int) and not isinstance(value, bool):
             return value
-        if isinstance(value, float) and value.is_integer():
+        if isinstance(value, float) and value.is_integer() and abs(value) <= 2**53:  # 1e308 is no count
             return int(value)
         raise _Mismatch
     if hint is float:
@@ -290,6 +305,10 @@ def _check(key: str, value: Any, hint: Any) -> Any:
             return value
         raise _Mismatch
     return value
+
+
+#: seeds numpy's legacy global generator accepts (np.random.seed); torch and random take any of these
+SEED_RANGE = Range(ge=0, lt=2**32)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -363,7 +382,7 @@ class LoopConfig:
 
     tau_mm: float = opt(0.25, "stop when |dP| < tau_mm ...", gt=0)
     tau_deg: float = opt(1.0, "... and |theta| < tau_deg", gt=0)
-    max_iters: int = opt(6, "most captures per run", ge=1)
+    max_iters: int = opt(6, "most captures per run", ge=1, le=10000)
     success_mm: float = opt(0.5, "simulation only: converged and true error below this = success", gt=0)
     fresh_background: bool = opt(True, "capture a no-contact frame with the gripper open before each grasp and take that grasp's contact against it (the demonstration's background frame, its noise and drift, is then not common to every difference image); the demonstration's is used where that frame shows contact")
 
@@ -660,7 +679,7 @@ def validate(cfg: Settings | Mapping[str, Any]) -> Settings:
     c = _plain(cfg)
     s = Settings()
     if "seed" in c:
-        s.seed = check_value("seed", c["seed"], int, Range(ge=0))
+        s.seed = check_value("seed", c["seed"], int, SEED_RANGE)
     for name, schema in NODE_SCHEMAS.items():
         if name in c:
             s.nodes[name] = validate_node(schema, c[name], name)

@@ -19,13 +19,16 @@ import numpy as np
 
 from tkc import registry
 from tkc.app import build_context, build_rig, settings_of
-from tkc.demo import Demonstration, check_keypoints, write_image
+from tkc.demo import Demonstration, check_keypoints, check_separation, write_image
 from tkc.errors import ConfigError, InputError
 from tkc.interfaces import Demonstrable, Robot, Sensor
 from tkc.keypoints import keypoint_figure, propose_keypoints
 from tkc.types import Image
 
 from tkc_hwtools.config import add_common, compose_config, parse
+
+
+KEYPOINTS_APART = "give keypoints that are apart (--keypoints 'u,v;u,v', or --min-separation-px for auto)"
 
 
 def parse_keypoints(text: str) -> np.ndarray:
@@ -96,6 +99,7 @@ def record_demo(cfg: dict[str, Any], out: Path, keypoints: str = "auto", k: int 
             raise InputError("the robot does not report its gripper width; give --grasp-width-mm")
         kp = choose_keypoints(keypoints, image, cfg, context, k, border_px, min_separation_px, echo=echo)
     kp = check_keypoints(kp, image.shape[:2], "keypoints")
+    check_separation(kp, "keypoints", KEYPOINTS_APART)
     demo = Demonstration(image=image, keypoints_uv=kp, gripper_width_mm=float(width), calibration=context.calibration,
                          task=str((cfg.get("task") or {}).get("name", "")),
                          source="robot" if robot.is_hardware else "sim", background=background)
@@ -116,6 +120,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     add_common(p)
     a = parse(p, sys.argv[1:] if argv is None else argv)
     out = Path(a.out)
+    if a.keypoints not in ("auto", "task", "click"):  # given pairs: checked before the robot moves
+        check_separation(parse_keypoints(a.keypoints), "keypoints", KEYPOINTS_APART)
     if (out / "demo.json").exists():
         raise InputError(f"{str(out)!r} already holds a demonstration; choose another --out or remove it")
     from tkc.fsutil import check_output_dir

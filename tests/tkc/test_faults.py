@@ -13,6 +13,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import re
 import shutil
 import signal
 from pathlib import Path
@@ -594,6 +595,52 @@ def test_commands(capsys, args, expected):
         assert "Traceback" not in err
         return
     assert rc == 2 and expected in one_error_line(err)
+
+
+# ---- finite or nothing: plugins returning NaN / inf (tkc run with a third-party distribution) ----
+
+NONFINITE_RUNS = [
+    (["solver=bad_solver", "+experiment=paper"], r"solver 'bad_solver' returned a non-finite pose \(nan mm, "),
+    (["solver=bad_solver", "pipeline.contact=false"], r"solver 'bad_solver' returned a non-finite pose \(nan mm, "),
+    (["solver=bad_solver"], r"solver 'bad_solver' returned a non-finite pose \(nan mm, "),
+    (["solver=bad_solver", "solver.value='inf'", "pipeline.contact=false"], r"non-finite pose \(inf mm, "),
+    (["correspondence=bad_corr", "+experiment=paper"], r"correspondence 'bad_corr' returned a non-finite match for 2 of 2"),
+    (["correspondence=bad_corr"], r"correspondence 'bad_corr' returned a non-finite match"),
+]
+
+
+@pytest.mark.parametrize("overrides,reason", NONFINITE_RUNS,
+                         ids=["solver-paper", "solver-no-contact", "solver-contact", "solver-inf", "corr-paper", "corr"])
+def test_a_plugin_returning_nan_never_moves_the_robot(tmp_path, tkc_cli, overrides, reason):
+    """Before: 'iter 0: dP = (+nan mm, ...) -> release, shift, re-grasp' twice, exit 0, NaN tokens
+    in summary.json. Now: refused at iteration 0 with the stage named, nothing moved."""
+    from fault_helpers import nonfinite_site
+
+    site = nonfinite_site(tmp_path / "site")
+    r = tkc_cli(["run", "task=gear", "loop.max_iters=2", *overrides, "hydra.run.dir=out"], cwd=tmp_path,
+                env={"PYTHONPATH": str(site)})
+    assert r.returncode == 0 and "Traceback" not in r.stderr, r.stderr
+    assert "nan mm" not in r.stdout.split("->")[0] and "release, shift" not in r.stdout, r.stdout
+    s = summary(tmp_path / "out")
+    assert s["status"] == "refused" and s["iterations"] == 1 and re.search(reason, s["reason"]), s
+    assert s["total_motion"] == {"x_mm": 0.0, "z_mm": 0.0, "theta_deg": 0.0}
+    assert s["final_true_offset"] == s["initial_true_offset"]  # the simulated gripper never moved
+    rec = [json.loads(l) for l in (tmp_path / "out" / "iterations.jsonl").read_text().splitlines()]
+    assert len(rec) == 1 and rec[0]["action"] == "refused" and rec[0]["kind"] == "refused" and "command_sent" not in rec[0]
+    assert_files_parse(tmp_path / "out")  # standard JSON everywhere: no NaN or Infinity token
+
+
+def test_a_descriptor_returning_nan_for_the_goal_is_one_sentence(tmp_path, tkc_cli):
+    from fault_helpers import nonfinite_site
+
+    site = nonfinite_site(tmp_path / "site")
+    r = tkc_cli(["run", "task=gear", "descriptor=bad_desc", "hydra.run.dir=out"], cwd=tmp_path,
+                env={"PYTHONPATH": str(site)})
+    assert r.returncode == 2
+    assert one_error_line(r.stderr) == ("descriptor 'bad_desc' returned non-finite descriptors (NaN or inf) for the goal "
+                                        "image (a bug in the descriptor plugin); pick another descriptor")
+    assert summary(tmp_path / "out")["error_type"] == "ConfigError"
+    assert_files_parse(tmp_path / "out")
 
 
 # ---- signals and crashes -------------------------------------------------------------------------

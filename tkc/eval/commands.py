@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 from typing import Any, Sequence
@@ -11,9 +10,9 @@ from typing import Any, Sequence
 import numpy as np
 
 from tkc.app import compose
-from tkc.cliargs import ArgumentParser, nonneg_float, nonneg_int, positive_float, positive_int
+from tkc.cliargs import ArgumentParser, nonneg_float, nonneg_int, positive_float, positive_int, seed_int
 from tkc.errors import ConfigError, InputError, Interrupted, TkcError
-from tkc.fsutil import atomic_write_text, check_output_dir, check_output_file
+from tkc.fsutil import atomic_write_text, check_output_dir, check_output_file, json_text
 
 
 # ---- tkc eval ------------------------------------------------------------------------------------
@@ -37,8 +36,8 @@ def eval_task(cfg: Any) -> dict[str, Any]:
                   f"pipeline hints apply (pass task={ds.task} if that config exists)", file=sys.stderr)
         s = evaluate(settings, ds, out, extra=info)
     except TkcError as e:
-        atomic_write_text(out / "summary.json", json.dumps({"kind": "eval", "status": "error", "error": str(e),
-                                                            "error_type": type(e).__name__, **info}, indent=2))
+        atomic_write_text(out / "summary.json", json_text({"kind": "eval", "status": "error", "error": str(e),
+                                                           "error_type": type(e).__name__, **info}, indent=2))
         raise
     print(f"tkc eval: {s['dataset_task']} {label} on {s['n']} trials: d_error = {s['d_error_mm']:.3f} +- "
           f"{s['d_error_std_mm']:.3f} mm (median {s['median_mm']:.3f}, p95 {s['p95_mm']:.3f}, max {s['max_mm']:.3f}), "
@@ -162,8 +161,8 @@ def match_main(argv: Sequence[str]) -> int:
         write_image(hm_path, hm)
     d = est.displacement
     if a.json:  # only JSON on stdout
-        print(json.dumps({**est.record(), "figure": str(out), **({"heatmaps": str(hm_path)} if hm is not None else {})},
-                         indent=2))
+        print(json_text({**est.record(), "figure": str(out), **({"heatmaps": str(hm_path)} if hm is not None else {})},
+                        indent=2))
         return 0
     else:
         for i, (g, c, s) in enumerate(zip(est.matches.goal_uv, est.matches.current_uv, est.matches.scores)):
@@ -187,7 +186,7 @@ def dataset_main(argv: Sequence[str]) -> int:
     p.add_argument("out", help="new dataset folder")
     p.add_argument("--task", default="gear")
     p.add_argument("--trials", "-n", type=positive_int, default=200)
-    p.add_argument("--seed", type=nonneg_int, default=0)
+    p.add_argument("--seed", type=seed_int, default=0)
     p.add_argument("--range-mm", type=nonneg_float, default=5.0)
     p.add_argument("--theta-deg", type=nonneg_float, default=0.0)
     p.add_argument("--overwrite", action="store_true")

@@ -122,9 +122,9 @@ class DatasetWriter:
         self.root.mkdir(parents=True, exist_ok=True)
         self.meta = {"format": FORMAT, "version": VERSION, "task": demo.task, "source": source,
                      "created": _dt.datetime.now().isoformat(timespec="seconds"), **dict(extra or {})}
-        from tkc.fsutil import atomic_write_text
+        from tkc.fsutil import atomic_write_text, json_text
 
-        atomic_write_text(self.root / "dataset.json", json.dumps(self.meta, indent=2))
+        atomic_write_text(self.root / "dataset.json", json_text(self.meta, indent=2))
         demo.save(self.root / "demo")
         self.demo = demo
         self._csv = (self.root / "trials.csv").open("w", newline="")

@@ -26,7 +26,7 @@ from tkc.app import build_context, settings_of
 from tkc.demo import check_keypoints, write_image
 from tkc.errors import ConfigError
 from tkc.eval.cache import MatchesCache, matches_key, write_predictions
-from tkc.fsutil import atomic_write_text, check_output_dir
+from tkc.fsutil import atomic_write_text, check_output_dir, json_text
 from tkc.eval.dataset import Dataset
 from tkc.eval.metrics import summarize, trial_errors, wrap_deg
 from tkc.interfaces import Correspondence, DescriptorModel
@@ -212,7 +212,7 @@ def evaluate(cfg: Settings | Mapping[str, Any], dataset: Dataset, out_dir: str |
         "match_ms": round(1000 * float(np.mean(arrays["match_s"])), 3),
         "cache": cache_state, "figures": figures, "wall_s": round(time.perf_counter() - t_start, 3),
     }
-    atomic_write_text(out / "summary.json", json.dumps(summary, indent=2))
+    atomic_write_text(out / "summary.json", json_text(summary, indent=2))
     events.summary = summary
     events.close()
     return summary
@@ -245,7 +245,7 @@ def rescore(job_dir: str | Path, gross_mm: float) -> dict[str, Any]:
     if rows and "visible" in rows[0]:
         m.update(visible_metrics(e, np.array([r["visible"] for r in rows], dtype=bool)))
     s.update({k: (round(v, 5) if isinstance(v, float) and math.isfinite(v) else v) for k, v in m.items()})
-    atomic_write_text(job / "summary.json", json.dumps(s, indent=2))
+    atomic_write_text(job / "summary.json", json_text(s, indent=2))
     return s
 
 
