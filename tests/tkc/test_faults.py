@@ -222,12 +222,34 @@ OVERRIDES = [
     (["-m", "loop.nosuch=1,2"], "loop.nosuch is not a config key"),
     (["-m", "task=gear,3"], "the options are"),
     (["--cfg", "job", "-m"], "Only one of"),
+    # bounded values (issue 21 item 8): each was accepted, "converged" off or crashed before
+    (["loop.tau_mm=inf"], "loop.tau_mm must be a finite number > 0, got inf"),
+    (["loop.tau_mm=nan"], "loop.tau_mm must be a finite number > 0, got nan"),
+    (["safety.max_step_mm=inf"], "safety.max_step_mm must be a finite number > 0, got inf"),
+    (["safety.max_total_deg=-inf"], "safety.max_total_deg must be a finite number > 0, got -inf"),
+    (["confidence.min_score=inf"], "confidence.min_score must be a finite number, got inf"),
+    (["loop.max_iters=1e308"], "loop.max_iters must be an integer in [1, 10000], got 1e+308"),
+    (["loop.max_iters=inf"], "loop.max_iters must be an integer in [1, 10000], got inf"),
+    (["seed=1180591620717411303424"], "seed must be in [0, 4294967296), got 1180591620717411303424"),
+    (["seed=4294967296"], "seed must be in [0, 4294967296), got 4294967296"),
+    (["pipeline.max_shift_mm=1e308"], "pipeline.max_shift_mm must be in (0, 25], got 1e+308"),
+    (["pipeline.theta_step_deg=1e-5"], "pipeline.theta_step_deg must be in [0.1, 10], got 1e-05"),
+    (["+task.pipeline.theta_step_deg=1e-5"], "task.pipeline.theta_step_deg must be in [0.1, 10], got 1e-05"),
+    (["task.keypoints_uv=[[80,60],[nan,60]]"], "task.keypoints_uv[1][0] must be a finite number, got nan"),
+    (["descriptor.blur_sigma=inf"], "descriptor.blur_sigma must be a finite number >= 0, got inf"),
+    (["task.keypoints_uv=[[80,60],[80,60]]"],
+     "the demonstration's keypoints 0 (80, 60) and 1 (80, 60) are 0.0 px apart, closer than 5 px: the rotation cannot "
+     "be measured from them; solver 'ransac' needs them apart; give distinct keypoints (task.keypoints_uv, "
+     "task.demo_keypoints_uv or tkc demo --keypoints)"),
+    (["task.keypoints_uv=[[80,60],[83,63]]", "solver=two_point"], "are 4.2 px apart, closer than 5 px"),
 ]
 
 
 @pytest.mark.parametrize("overrides,expected", tiered(
     OVERRIDES, [" ".join(o) for o, _ in OVERRIDES],
-    quick={"task=nonexistent", "loop.nosuch=1", "seed=[1", "-m task=gear,nonexistent"}))
+    quick={"task=nonexistent", "loop.nosuch=1", "seed=[1", "-m task=gear,nonexistent", "loop.tau_mm=inf",
+           "loop.max_iters=1e308", "seed=1180591620717411303424", "pipeline.theta_step_deg=1e-5",
+           "task.keypoints_uv=[[80,60],[80,60]]"}))
 def test_bad_override(tmp_path, capsys, overrides, expected):
     out = tmp_path / "out"
     rc, _, err = tkc(["run", *overrides, f"hydra.run.dir={out / 'run'}", f"hydra.sweep.dir={out / 'sweep'}"], capsys)
@@ -377,8 +399,9 @@ def test_report_names_every_job_it_leaves_out(tmp_path, capsys, base):
     (["{new}", "--task", "nosuch"], "the options are"),
     (["{new}", "loop.nosuch=1"], "not a config key"),
     (["{new}", "robot=nosuch"], "the options are"),
+    (["{new}", "--seed", str(2**70)], f"argument --seed: '{2**70}' is not a seed in [0, 4294967296)"),
 ], ["below-file", "proc", "existing", "non-empty", "trials-0", "trials-abc", "seed-neg", "range-neg",
-    "theta-nan", "progress", "unknown-option", "task", "key", "robot"],
+    "theta-nan", "progress", "unknown-option", "task", "key", "robot", "seed-2**70"],
     quick={"below-file", "existing", "trials-0", "theta-nan", "key"}))
 def test_dataset_arguments(tmp_path, capsys, dataset, args, expected):
     (tmp_path / "f").write_text("x")
@@ -862,9 +885,13 @@ def test_calibration_file(tmp_path, capsys, text, expected):
     (["demo", "--out", "/proc/tkc-no-such/demo"], "not writable"),
     (["calibrate", "--write", "{f}/x.yaml"], "is a file, not a folder"),
     (["calibrate", "--write", "{d}"], "is a folder"),
+    (["demo", "--out", "{new}", "--keypoints", "80,60;80,60"],
+     "keypoints 0 (80, 60) and 1 (80, 60) are 0.0 px apart, closer than 5 px: the rotation cannot be measured from "
+     "them; give keypoints that are apart (--keypoints 'u,v;u,v', or --min-separation-px for auto)"),
+    (["demo", "--out", "{new}", "--keypoints", "80,60;240,60;243,62"], "keypoints 1 (240, 60) and 2 (243, 62) are 3.6 px apart"),
 ], ["record-below-file", "record-proc", "record-trials", "record-bad-demo", "demo-below-file", "demo-proc",
-    "calibrate-below-file", "calibrate-folder"],
-    quick={"record-below-file", "record-bad-demo", "demo-proc", "calibrate-folder"}))
+    "calibrate-below-file", "calibrate-folder", "demo-coincident-keypoints", "demo-close-keypoints"],
+    quick={"record-below-file", "record-bad-demo", "demo-proc", "calibrate-folder", "demo-coincident-keypoints"}))
 def test_hardware_tools_outputs_and_inputs(tmp_path, capsys, demo, args, expected):
     (tmp_path / "f").write_text("x")
     (tmp_path / "d").mkdir()
@@ -874,6 +901,7 @@ def test_hardware_tools_outputs_and_inputs(tmp_path, capsys, demo, args, expecte
     assert rc == 2, err
     assert expected in one_error_line(err)
     assert (tmp_path / "f").read_text() == "x"
+    assert not (tmp_path / "out" / "new" / "demo.json").exists()  # nothing recorded
     assert_files_parse(tmp_path / "out") if (tmp_path / "out").exists() else None
 
 

@@ -27,7 +27,9 @@ BAD_VALUES = [
     ("loop.tau_mm=-1", "tkc: error: loop.tau_mm must be > 0, got -1"),
     ("loop.tau_mm=abc", "tkc: error: loop.tau_mm must be a number > 0, got 'abc'"),
     ("descriptor.stride=1000", "tkc: error: descriptor.stride must be in [1, 64], got 1000"),
-    ("seed=-1", "tkc: error: seed must be >= 0, got -1"),
+    ("seed=-1", "tkc: error: seed must be in [0, 4294967296), got -1"),
+    ("seed=1180591620717411303424", "tkc: error: seed must be in [0, 4294967296), got 1180591620717411303424"),
+    ("loop.tau_mm=inf", "tkc: error: loop.tau_mm must be a finite number > 0, got inf"),
     ("safety.max_step_deg=0", "tkc: error: safety.max_step_deg must be > 0, got 0"),
     ("correspondence.mutual=maybe", "tkc: error: correspondence.mutual must be true or false, got 'maybe'"),
     ("descriptor.channels=bgr", "tkc: error: descriptor.channels must be one of gray, rgb, got 'bgr'"),
@@ -39,7 +41,8 @@ BAD_VALUES = [
 
 @pytest.mark.parametrize("override, message", tiered(
     BAD_VALUES, [o for o, _ in BAD_VALUES],
-    quick={"loop.tau_mm=abc", "descriptor.stride=1000", "descriptor.channels=bgr", "task.keypoints_uv=[[1,2,3]]"}))
+    quick={"loop.tau_mm=abc", "descriptor.stride=1000", "descriptor.channels=bgr", "task.keypoints_uv=[[1,2,3]]",
+           "loop.tau_mm=inf"}))
 def test_a_bad_value_is_refused_at_composition_in_one_sentence(capsys, tmp_path, override, message):
     code, err = run_cli(capsys, tmp_path, override)
     assert code == 2
@@ -268,3 +271,55 @@ def test_an_eval_config_gives_its_node_and_dataset(tmp_path):
 
     s = settings.validate(compose([f"dataset={tmp_path}", "eval.figures=0", "eval.cache_dir=null"], config_name="eval"))
     assert s.dataset == str(tmp_path) and s.eval.figures == 0 and s.eval.cache_dir is None
+
+
+# ---- bounded values: floats are finite unless a range allows infinity -------------------------------
+
+@pytest.mark.parametrize("value", [float("inf"), float("-inf"), float("nan")])
+def test_a_float_must_be_finite_with_or_without_a_range(value):
+    with pytest.raises(ConfigError, match=r"^x must be a finite number, got (-?inf|nan)$"):
+        settings.check_value("x", value, float)
+    with pytest.raises(ConfigError, match=r"^x must be a finite number > 0, got (-?inf|nan)$"):
+        settings.check_value("x", value, float, Range(gt=0))
+    with pytest.raises(ConfigError, match=r"^x\[1\] must be a finite number"):
+        settings.check_value("x", [1.0, value], list[float])
+    with pytest.raises(ConfigError, match=r"^x must be a finite number"):
+        settings.check_value("x", value, Annotated[float, Range(ge=0)])
+
+
+def test_a_range_may_allow_infinity_but_never_nan():
+    inf = float("inf")
+    assert settings.check_value("x", inf, float, Range(gt=0, allow_inf=True)) == inf
+    assert settings.check_value("x", inf, Annotated[float, Range(allow_inf=True)]) == inf
+    with pytest.raises(ConfigError, match=r"^x must be a finite number > 0, got nan$"):
+        settings.check_value("x", float("nan"), float, Range(gt=0, allow_inf=True))
+
+    @dataclasses.dataclass
+    class Node:
+        limit: float = settings.opt(1.0, "a limit; inf = none", gt=0, allow_inf=True)
+        step: float = settings.opt(1.0, "a step", gt=0)
+
+    assert validate_node(Node, {"limit": inf}, "n").limit == inf
+    with pytest.raises(ConfigError, match=r"^n.step must be a finite number > 0, got inf$"):
+        validate_node(Node, {"step": inf}, "n")
+
+
+def test_an_integer_given_as_a_huge_float_is_no_integer():
+    assert settings.check_value("n", 6.0, int) == 6
+    assert settings.check_value("n", 2.0**53, int) == 2**53
+    with pytest.raises(ConfigError, match=r"^n must be an integer, got 1e\+308$"):
+        settings.check_value("n", 1e308, int)
+
+
+def test_the_core_float_options_are_finite():
+    """Every float of the core nodes refuses inf (none of them means 'no limit')."""
+    from tkc.pipeline import ConfidenceSettings, PipelineSettings
+
+    checked = 0
+    for schema in (settings.LoopConfig, settings.SafetyConfig, settings.EvalConfig, PipelineSettings, ConfidenceSettings):
+        for f in dataclasses.fields(schema):
+            if f.type in (float, "float"):
+                with pytest.raises(ConfigError, match="must be a finite number"):
+                    validate_node(schema, {f.name: float("inf")}, "node")
+                checked += 1
+    assert checked >= 20
