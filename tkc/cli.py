@@ -32,6 +32,44 @@ def error(msg: str) -> None:
     print(f"tkc: error: {msg}", file=sys.stderr)
 
 
+class ReaderGone:
+    """``sys.stdout`` that, once its reader has gone (``tkc run ... | head -1``), drops further
+    output instead of raising BrokenPipeError: the run goes on and keeps its records; stdout's file
+    descriptor then points to /dev/null so that the final flush is quiet too."""
+
+    def __init__(self, stream: Any) -> None:
+        self._stream, self.gone = stream, False
+
+    def write(self, text: str) -> int:
+        if not self.gone:
+            try:
+                return self._stream.write(text)
+            except BrokenPipeError:
+                self._drop()
+        return len(text)
+
+    def flush(self) -> None:
+        if not self.gone:
+            try:
+                self._stream.flush()
+            except BrokenPipeError:
+                self._drop()
+
+    def _drop(self) -> None:
+        import os
+
+        self.gone = True
+        try:
+            null = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(null, self._stream.fileno())
+            os.close(null)
+        except (OSError, ValueError):
+            pass
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._stream, name)
+
+
 def hydra_app(config_name: str, task: Callable[[Any], Any], argv: Sequence[str], prog: str) -> int:
     """Run ``task(cfg)`` as a Hydra app with tkc's configs and the plugin-contributed options.
 
@@ -200,6 +238,8 @@ def warn_problems() -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    if argv is None and not isinstance(sys.stdout, ReaderGone):  # the console script: stdout may be a pipe
+        sys.stdout = ReaderGone(sys.stdout)
     argv = list(sys.argv[1:] if argv is None else argv)
     cmds = registry.commands()
     if not argv or argv[0] in ("-h", "--help", "help"):

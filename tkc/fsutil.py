@@ -2,7 +2,8 @@
 
 * :func:`atomic_write_text` / :func:`atomic_write_bytes` / :func:`atomic_path`: write to a
   temporary file in the same folder, then ``os.replace`` it over the target, so a crash, a full
-  disk or Ctrl-C never leaves half a ``summary.json``, table or index file.
+  disk or Ctrl-C never leaves half a ``summary.json``, table or index file; the file's mode follows
+  the umask (0644 under umask 022), as a plain ``open`` would give it.
 * :func:`check_output_dir` / :func:`check_output_file`: one sentence (an :class:`InputError`,
   exit code 2) when a folder cannot be created or written - below a regular file, on a read-only
   filesystem, in ``/proc`` - before any work is done.
@@ -31,7 +32,10 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp" + path.suffix, dir=path.parent)
-    os.close(fd)
+    try:
+        os.fchmod(fd, 0o666 & ~current_umask())  # mkstemp's 0600 would survive the replace
+    finally:
+        os.close(fd)
     try:
         yield Path(tmp)
         os.replace(tmp, path)
@@ -39,6 +43,13 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
         raise
+
+
+def current_umask() -> int:
+    """The process's umask (read by setting it and putting it back)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
