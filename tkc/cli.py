@@ -167,7 +167,13 @@ def run_main(argv: Sequence[str]) -> int:
 def run_task(cfg: Any) -> dict[str, Any]:
     """``tkc run``: one closed-loop run in Hydra's output dir."""
     from tkc import loop
+    from tkc.fsutil import folder_lock
 
+    with folder_lock(job_info()["output_dir"]):  # one writer per run folder, before anything is written
+        return _run_locked(cfg, loop)
+
+
+def _run_locked(cfg: Any, loop: Any) -> dict[str, Any]:
     loop.check_fresh_run_dir(job_info()["output_dir"])  # before config.yaml of an earlier run is replaced
     info, out, settings = start_job(cfg)
     ch = info["choices"]

@@ -21,6 +21,11 @@ class InputError(TkcError):
     """An input file (demonstration, image, keypoints, checkpoint) is missing or invalid."""
 
 
+class FolderTaken(InputError):
+    """The output folder belongs to another run (it holds its records, or another process holds its
+    lock): nothing is written into it, not even a summary."""
+
+
 class SafetyError(TkcError):
     """A computed motion exceeds a configured bound, or a step is not confident enough."""
 

@@ -7,6 +7,7 @@
 * :func:`check_output_dir` / :func:`check_output_file`: one sentence (an :class:`InputError`,
   exit code 2) when a folder cannot be created or written - below a regular file, on a read-only
   filesystem, in ``/proc`` - before any work is done.
+* :func:`folder_lock`: one writer per run folder (an OS file lock, released on exit and on a crash).
 * :func:`json_text`: standard JSON for records and summaries (NaN and inf written as ``null``).
 * :func:`record_failure`: the traceback of an unexpected exception into ``error.txt`` of a run
   folder, and a one-sentence reason.
@@ -64,6 +65,52 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
 
 def atomic_write_text(path: str | Path, text: str) -> Path:
     return atomic_write_bytes(path, text.encode())
+
+
+#: the lock file of an output folder (:func:`folder_lock`)
+LOCK_NAME = ".tkc-lock"
+_HELD: dict[str, int] = {}  # folders this process has locked: real path -> the lock file's descriptor
+
+
+@contextlib.contextmanager
+def folder_lock(folder: str | Path, what: str = "run folder", hint: str = "give a new hydra.run.dir") -> Iterator[None]:
+    """Hold an exclusive OS lock (``fcntl.flock``) on ``folder/.tkc-lock`` while the block runs, so
+    that one process at a time writes into ``folder``; a second is refused in one sentence
+    (:class:`~tkc.errors.FolderTaken`) before it writes anything. The OS releases the lock when the
+    process ends, also on a crash or SIGKILL. Re-entrant within one process; the lock file holds the
+    holder's pid."""
+    try:
+        import fcntl
+    except ImportError:  # not POSIX: no lock
+        yield
+        return
+    key = os.path.realpath(folder)
+    if key in _HELD:
+        yield
+        return
+    Path(folder).mkdir(parents=True, exist_ok=True)
+    try:
+        fd = os.open(os.path.join(folder, LOCK_NAME), os.O_RDWR | os.O_CREAT | os.O_CLOEXEC | getattr(os, "O_NOFOLLOW", 0),
+                     0o666 & ~current_umask())
+    except OSError as e:
+        raise InputError(f"cannot lock the {what} {str(folder)!r} ({_why(e)}); {hint}") from None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        holder = os.pread(fd, 32, 0).decode(errors="replace").strip()
+        os.close(fd)
+        from tkc.errors import FolderTaken
+
+        by = f"another tkc process (pid {holder})" if holder.isdigit() else "another tkc process"
+        raise FolderTaken(f"the {what} {str(folder)!r} is in use by {by}; {hint} or wait for it to end") from None
+    os.ftruncate(fd, 0)
+    os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+    _HELD[key] = fd
+    try:
+        yield
+    finally:
+        del _HELD[key]
+        os.close(fd)
 
 
 def finite_json(obj: Any) -> Any:

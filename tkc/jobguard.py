@@ -17,7 +17,7 @@ import re
 from pathlib import Path
 from typing import Any, Callable, Iterator
 
-from tkc.errors import ConfigError, InputError, InternalError, Interrupted, TkcError
+from tkc.errors import ConfigError, FolderTaken, InputError, InternalError, Interrupted, TkcError
 from tkc.fsutil import atomic_write_text, describe_exception, json_text, one_line, record_failure
 
 
@@ -33,8 +33,8 @@ def job_dir() -> Path | None:
 
 def ensure_summary(folder: Path | None, e: TkcError, kind: str | None = None) -> None:
     """Write ``folder/summary.json`` with the status and reason of ``e`` unless the task wrote one."""
-    if folder is None or (folder / "summary.json").exists():
-        return
+    if folder is None or (folder / "summary.json").exists() or isinstance(e, FolderTaken):
+        return  # a folder that belongs to another run gets nothing (its run writes its own summary)
     status = "interrupted" if isinstance(e, Interrupted) else "error"
     try:  # the choices and overrides, so that tables place the job in its configuration
         from tkc.cli import job_info

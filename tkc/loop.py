@@ -14,8 +14,9 @@ from typing import Any, Callable, Mapping
 
 from tkc import app, registry
 from tkc.demo import Demonstration
-from tkc.errors import ConfigError, HardwareError, InputError, InternalError, Interrupted, SafetyError, TkcError
-from tkc.fsutil import describe_exception, record_failure
+from tkc.errors import (ConfigError, FolderTaken, HardwareError, InternalError, Interrupted,
+                        SafetyError, TkcError)
+from tkc.fsutil import describe_exception, folder_lock, record_failure
 from tkc.interfaces import Demonstrable, GroundTruth, Robot, Sensor, hardware_devices
 from tkc.pipeline import Pipeline, build_pipeline, finite_pose, show_pose
 from tkc import events as ev
@@ -55,7 +56,17 @@ def run(cfg: Settings | Mapping[str, Any], run_dir: str | Path, extra: Mapping[s
             config is checked here, once (:func:`tkc.app.settings_of`).
         extra: merged into the summary (e.g. the Hydra choices and overrides of a sweep job).
         echo: where the console lines go.
+
+    One process at a time writes into ``run_dir`` (:func:`tkc.fsutil.folder_lock`): a second is
+    refused (:class:`~tkc.errors.FolderTaken`) before it writes anything.
     """
+    with folder_lock(run_dir):
+        return _run(cfg, run_dir, extra, echo)
+
+
+def _run(cfg: Settings | Mapping[str, Any], run_dir: str | Path, extra: Mapping[str, Any] | None,
+         echo: Callable[[str], Any]) -> dict[str, Any]:
+    """:func:`run` with the run folder locked."""
     check_fresh_run_dir(run_dir)
     # the run folder and the console first; the viz observers join once built
     stream = ev.Stream([RunLogObserver(RunLog(run_dir)), ConsoleObserver(echo)])
@@ -107,7 +118,7 @@ def check_fresh_run_dir(run_dir: str | Path) -> None:
     """Refuse a run folder that already holds a run's records (a second run would mix its
     iterations into the first's log); the earlier run is left untouched."""
     if (Path(run_dir) / "iterations.jsonl").exists():
-        raise InputError(f"the run folder {str(run_dir)!r} already holds a run (iterations.jsonl); give a new "
+        raise FolderTaken(f"the run folder {str(run_dir)!r} already holds a run (iterations.jsonl); give a new "
                          f"hydra.run.dir or remove that folder first")
 
 

@@ -309,7 +309,7 @@ def test_sweep_dir_below_a_regular_file(tmp_path, capsys):
 def test_rerun_into_a_run_folder_is_refused_and_keeps_the_first_run(tmp_path, capsys, base):
     run = tmp_path / "out" / "run"
     shutil.copytree(base / "good", run)
-    before = {p.name: p.read_bytes() for p in run.iterdir() if p.is_file()}
+    before = {p.name: p.read_bytes() for p in run.iterdir() if p.is_file() and p.name != ".tkc-lock"}  # the lock: its holder's pid
     rc, out, err = tkc(["run", "loop.max_iters=2", f"hydra.run.dir={run}"], capsys)
     assert rc == 2
     assert "already holds a run" in one_error_line(err)
@@ -882,6 +882,88 @@ def test_atomically_written_files_follow_the_umask(tmp_path, capsys, umask, mode
     assert rc == 0, err
     for f in (tmp_path / "ds" / "dataset.json", summary_file):
         assert stat.S_IMODE(f.stat().st_mode) == mode, f
+
+
+# ---- one writer per run folder (an OS file lock) ---------------------------------------------------
+
+HOLD = """
+import sys, time
+from tkc.fsutil import folder_lock
+with folder_lock(sys.argv[1]):
+    print("locked", flush=True)
+    time.sleep(120)
+"""
+
+
+def _holder(folder: Path):
+    """Another real process holding ``folder``'s lock (as a running ``tkc run`` does)."""
+    import subprocess
+    import sys
+
+    p = subprocess.Popen([sys.executable, "-c", HOLD, str(folder)], stdout=subprocess.PIPE, text=True)
+    assert p.stdout.readline().strip() == "locked"
+    return p
+
+
+def test_a_second_run_into_a_locked_run_folder_is_refused_before_writing(tmp_path, capsys):
+    run = tmp_path / "out" / "run"
+    holder = _holder(run)
+    try:
+        rc, out, err = tkc(["run", "task=gear", "loop.max_iters=1", f"hydra.run.dir={run}"], capsys)
+        assert rc == 2
+        assert one_error_line(err) == (f"the run folder {str(run)!r} is in use by another tkc process (pid {holder.pid}); "
+                                       f"give a new hydra.run.dir or wait for it to end")
+        assert {p.name for p in run.iterdir()} <= {".hydra", "run.log", ".tkc-lock"}  # nothing of tkc's (Hydra's own)
+    finally:
+        holder.kill()
+        holder.wait()
+
+
+def test_the_lock_of_a_killed_run_is_released(tmp_path, capsys):
+    """SIGKILL: the OS drops the lock; the folder (no records yet) can be run into."""
+    run = tmp_path / "out" / "run"
+    holder = _holder(run)
+    os.kill(holder.pid, signal.SIGKILL)
+    holder.wait()
+    rc, out, err = tkc(["run", "task=gear", "loop.max_iters=1", f"hydra.run.dir={run}"], capsys)
+    assert rc == 0, err
+    assert summary(run)["iterations"] == 1
+    assert_files_parse(run)
+
+
+def test_a_refused_rerun_writes_no_summary(tmp_path, capsys, base):
+    """A run folder holding records but no summary (its run was SIGKILLed): the rerun is refused
+    and writes nothing there (before: a summary.json of the refused rerun replaced history)."""
+    run = tmp_path / "out" / "run"
+    shutil.copytree(base / "good", run)
+    (run / "summary.json").unlink()
+    rc, out, err = tkc(["run", "loop.max_iters=2", f"hydra.run.dir={run}"], capsys)
+    assert rc == 2 and "already holds a run" in one_error_line(err)
+    assert not (run / "summary.json").exists()
+
+
+@pytest.mark.slow  # two real tkc processes
+def test_two_concurrent_runs_into_one_folder(tmp_path, tkc_cli):
+    """Started 0.5 s apart (before: both exit 0, iterations.jsonl interleaved 0,1,0,2,1,2)."""
+    import subprocess
+    import sys
+
+    exe = Path(sys.executable).with_name("tkc")
+    first = subprocess.Popen([str(exe), "run", "task=gear", "loop.max_iters=3", "hydra.run.dir=out"], cwd=tmp_path,
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    while not (tmp_path / "out" / ".tkc-lock").exists() and first.poll() is None:
+        pass
+    second = tkc_cli(["run", "task=gear", "loop.max_iters=3", "seed=1", "hydra.run.dir=out"], cwd=tmp_path)
+    out, err = first.communicate(timeout=300)
+    assert first.returncode == 0, err
+    if second.returncode == 2:  # refused while the first held the lock, or after its records existed
+        msg = one_error_line(second.stderr)
+        assert "is in use by another tkc process" in msg or "already holds a run" in msg, msg
+    else:
+        raise AssertionError(f"the second run was not refused: {second.returncode} {second.stderr}")
+    s = summary(tmp_path / "out")
+    its = [json.loads(l)["iteration"] for l in (tmp_path / "out" / "iterations.jsonl").read_text().splitlines()]
+    assert its == list(range(s["iterations"])) and "seed=1" not in s["overrides"]
 
 
 # ---- calibration files (a sensor YAML as 'tkc calibrate' writes it, used with --config-dir) -------
