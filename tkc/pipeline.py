@@ -259,7 +259,8 @@ class Pipeline:
         """The keypoint fit: ``(result or None, used mask [K], reason if None)``; raises
         :class:`NonFinite` when the solver returns NaN or inf."""
         calib = self.calibration
-        g_mm, c_mm = calib.px_to_mm(matches.goal_uv), calib.px_to_mm(matches.current_uv)
+        with np.errstate(invalid="ignore", over="ignore"):  # NaN on matches marked invalid: left out below
+            g_mm, c_mm = calib.px_to_mm(matches.goal_uv), calib.px_to_mm(matches.current_uv)
         used = matches.valid_mask & (np.asarray(matches.scores) >= self.confidence.min_score)
         need = getattr(self.solver, "min_points", 2)
         if used.sum() < need:

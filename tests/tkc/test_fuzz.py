@@ -199,3 +199,98 @@ def test_tkc_run_on_a_fuzzed_demo_prints_one_line_and_leaves_parseable_files(doc
             s = json.loads((out / "run" / "summary.json").read_text())
             assert s["status"] == "error" and s["error"] == lines[0][len("tkc: error: "):]
         assert_files_parse(out)
+
+
+# ---- plugin stages returning arbitrary numbers (NaN, inf, huge): finite or nothing ---------------
+
+_PIPE: dict = {}
+
+
+def _keypoint_pipeline():
+    """A no-contact pipeline on the gear with one current image and its real matches (built once)."""
+    if not _PIPE:
+        from tkc_testing import compose
+
+        from tkc import registry
+        from tkc.app import build_rig, obtain_demo, sensor_calibration
+        from tkc.pipeline import build_pipeline
+
+        cfg = compose(["task=gear", "pipeline.contact=false", "robot.fixed_offset={x_mm: 1.0, z_mm: -0.5, theta_deg: 1.0}"])
+        calib = sensor_calibration(cfg["sensor"])
+        ctx = registry.BuildContext(task=cfg["task"], seed=0, calibration=calib)
+        pipe = build_pipeline(cfg, ctx)
+        sensor, robot = build_rig(cfg, ctx)
+        pipe.set_goal(obtain_demo(cfg["task"], sensor, robot, calib))
+        robot.start_trial()
+        image = sensor.capture()
+        _PIPE.update(pipe=pipe, image=image, matches=pipe.match(image), solver=pipe.solver)
+    return _PIPE
+
+
+any_float = st.floats(allow_nan=True, allow_infinity=True) | st.sampled_from([math.nan, math.inf, -math.inf, 1e308])
+
+
+@given(pose=st.tuples(any_float, any_float, any_float), rms=any_float,
+       uv=st.lists(st.tuples(st.integers(0, 9), any_float), max_size=3), invalid=st.lists(st.integers(0, 9), max_size=3))
+@settings(max_examples=150)
+def test_a_stage_returning_any_numbers_never_gives_a_non_finite_command(pose, rms, uv, invalid):
+    """Whatever a solver and a correspondence return, the estimate's command is finite (or the
+    step is refused with the stage named), its record is standard JSON, and the loop's bound check
+    never lets a non-finite step through."""
+    from fault_helpers import strict_json
+
+    from tkc.errors import SafetyError
+    from tkc.fsutil import json_text
+    from tkc.loop import check_bounds
+    from tkc.settings import LoopSettings
+    from tkc.types import Matches, Pose2D, SolverResult
+
+    ctx = _keypoint_pipeline()
+    pipe, m0 = ctx["pipe"], ctx["matches"]
+
+    class Any:
+        name, min_points = "fuzz", 2
+
+        def solve(self, g, c, s):
+            return SolverResult(Pose2D(*pose), rms, None)
+
+    cur = np.array(m0.current_uv, float)
+    valid = m0.valid_mask.copy()
+    for i, v in uv:
+        cur[i % len(cur), i % 2] = v
+    for i in invalid:
+        valid[i % len(valid)] = False
+    pipe.solver = Any()
+    try:
+        est = pipe.estimate(ctx["image"], matches=Matches(m0.goal_uv, cur, m0.scores, None, valid))
+    except TkcError as e:
+        assert "\n" not in str(e)
+        return
+    finally:
+        pipe.solver = ctx["solver"]
+    c = est.command
+    assert all(math.isfinite(v) for v in (c.x_mm, c.z_mm, c.theta_deg)), est
+    if not all(math.isfinite(v) for v in pose) and est.kind != "refused":
+        raise AssertionError(f"a non-finite pose {pose} was not refused: {est.kind}")
+    strict_json(json_text(est.record()))
+    try:
+        check_bounds(c, Pose2D(), LoopSettings())
+    except SafetyError as e:
+        assert "\n" not in str(e)
+
+
+@given(value=any_float)
+@settings(max_examples=200)
+def test_a_float_option_is_finite_or_refused_in_one_line(value):
+    from tkc.errors import ConfigError
+    from tkc.pipeline import PipelineSettings
+    from tkc.settings import LoopConfig, SafetyConfig, validate_node
+
+    for schema, key in ((LoopConfig, "tau_mm"), (SafetyConfig, "max_step_mm"), (PipelineSettings, "max_shift_mm"),
+                        (PipelineSettings, "theta_step_deg")):
+        try:
+            out = getattr(validate_node(schema, {key: value}, "n"), key)
+        except ConfigError as e:
+            assert "\n" not in str(e) and str(e).startswith(f"n.{key} must be ")
+            continue
+        assert math.isfinite(out) and out > 0

@@ -131,11 +131,12 @@ def test_solver_claiming_a_tight_fit_for_a_wrong_motion_fails():
 # ---- non-finite values: a stage returning NaN or inf fails the kit ---------------------------------
 
 @pytest.mark.parametrize("pose,rms,expected", [
+    ((math.nan, math.nan, math.nan), 0.0, r"give the non-finite pose \(nan, nan, nan\) with rms 0.0 mm"),  # was "ok"
     ((math.nan, 0.0, 0.0), 0.0, r"give the non-finite pose \(nan, 0.0, 0.0\) with rms 0.0 mm"),
     ((0.0, math.inf, 0.0), 0.0, r"non-finite pose \(0.0, inf, 0.0\)"),
     ((0.0, 0.0, -math.inf), 0.0, r"non-finite pose \(0.0, 0.0, -inf\)"),
     ((1.2, -0.7, 4.0), math.nan, r"with rms nan mm"),
-], ids=["x-nan", "z-inf", "theta-neg-inf", "rms-nan"])
+], ids=["all-nan", "x-nan", "z-inf", "theta-neg-inf", "rms-nan"])
 def test_solver_returning_non_finite_values_fails(pose, rms, expected):
     class Bad:
         min_points = 2
