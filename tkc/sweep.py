@@ -70,16 +70,53 @@ def exit_if_failed(sweep_dir: str | Path) -> None:
         raise SystemExit(1)
 
 
+def held_sweep(sweep_dir: Path) -> str | None:
+    """What of an earlier sweep ``sweep_dir`` holds (its table, job folders with records), or None."""
+    jobs = sorted({p.parent.name for pat in ("*/summary.json", "*/iterations.jsonl") for p in sweep_dir.glob(pat)})
+    table = [n for n in ("results.csv", "table.csv") if (sweep_dir / n).exists()]
+    if not jobs and not table:
+        return None
+    return ", ".join([*table, *([f"{len(jobs)} job folder(s)"] if jobs else [])])
+
+
+def refuse(msg: str) -> None:
+    """End the sweep before its first job: one ``tkc: error:`` line, exit 2."""
+    import sys
+
+    print(f"tkc: error: {msg}", file=sys.stderr)
+    raise SystemExit(2)
+
+
 class SweepTable(Callback):
     """Writes ``results.csv``, ``table.csv``, ``table.md`` and ``errors.png`` into the sweep folder,
-    and shows a progress bar over the jobs (in-process launchers; quiet when not a TTY)."""
+    and shows a progress bar over the jobs (in-process launchers; quiet when not a TTY). One sweep
+    at a time writes a sweep folder: the sweep holds its OS lock (:func:`tkc.fsutil.folder_lock`)
+    from before its first job to after its tables; a folder holding another sweep is refused."""
 
     _bar: Any = None
+    _lock: Any = None
 
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        import contextlib
         import sys
 
         from tqdm import tqdm
+
+        from tkc.errors import TkcError
+        from tkc.fsutil import folder_lock
+
+        sweep_dir = Path(config.hydra.sweep.dir)
+        hint = "give a new hydra.sweep.dir"
+        lock = contextlib.ExitStack()
+        try:
+            lock.enter_context(folder_lock(sweep_dir, "sweep folder", hint))
+        except TkcError as e:
+            refuse(str(e))
+        if (held := held_sweep(sweep_dir)) is not None:
+            lock.close()
+            refuse(f"the sweep folder {str(sweep_dir)!r} already holds a sweep ({held}); {hint} or remove that "
+                   f"folder first")
+        self._lock = lock
 
         total = sweep_size(list(config.hydra.overrides.task))
         self._bar = tqdm(total=total, desc="sweep", unit="job", file=sys.__stderr__, disable=not sys.__stderr__.isatty())
@@ -102,4 +139,7 @@ class SweepTable(Callback):
                 for kind, (csv_p, md_p, table) in res["tables"].items():
                     print(f"sweep table: {md_p} and {csv_p.name} ({len(table)} configurations from {res['jobs']} jobs)")
         finally:
+            if self._lock is not None:
+                self._lock.close()
+                self._lock = None
             exit_if_failed(sweep_dir)

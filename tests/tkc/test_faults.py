@@ -966,6 +966,36 @@ def test_two_concurrent_runs_into_one_folder(tmp_path, tkc_cli):
     assert its == list(range(s["iterations"])) and "seed=1" not in s["overrides"]
 
 
+def test_a_sweep_into_a_locked_sweep_folder_is_refused(tmp_path, capsys):
+    sweep = tmp_path / "out" / "sweep"
+    holder = _holder(sweep)
+    try:
+        rc, out, err = tkc(["run", "-m", "task=gear", "loop.max_iters=1", "seed=0,1", f"hydra.sweep.dir={sweep}"], capsys)
+        assert rc == 2
+        assert one_error_line(err) == (f"the sweep folder {str(sweep)!r} is in use by another tkc process (pid "
+                                       f"{holder.pid}); give a new hydra.sweep.dir or wait for it to end")
+        assert {p.name for p in sweep.iterdir()} == {".tkc-lock"}  # no job ran
+    finally:
+        holder.kill()
+        holder.wait()
+
+
+@pytest.mark.slow  # two sweeps
+def test_a_sweep_into_a_folder_holding_a_sweep_is_refused(tmp_path, capsys):
+    """Before: every job said "already holds a run" and the sweep exited 0 with the old tables."""
+    sweep = tmp_path / "out" / "sweep"
+    args = ["run", "-m", "task=gear", "loop.max_iters=1", "seed=0,1", f"hydra.sweep.dir={sweep}"]
+    rc, out, err = tkc(args, capsys)
+    assert rc == 0, err
+    before = {p.name: p.read_bytes() for p in sweep.iterdir() if p.is_file() and p.name != ".tkc-lock"}
+    rc, out, err = tkc(args, capsys)
+    assert rc == 2
+    assert one_error_line(err) == (f"the sweep folder {str(sweep)!r} already holds a sweep (results.csv, table.csv, 2 job "
+                                   f"folder(s)); give a new hydra.sweep.dir or remove that folder first")
+    assert {p.name: p.read_bytes() for p in sweep.iterdir() if p.name in before} == before
+    assert_files_parse(sweep)
+
+
 # ---- calibration files (a sensor YAML as 'tkc calibrate' writes it, used with --config-dir) -------
 
 CALIBRATION_FILES = [
