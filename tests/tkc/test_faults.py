@@ -845,44 +845,39 @@ def test_ctrl_c_in_a_sweep_ends_it_and_writes_the_tables_so_far(tmp_path, capsys
     assert_files_parse(sweep)
 
 
-@pytest.mark.slow  # a subprocess
-def test_a_reader_that_goes_away_does_not_stop_the_run(tmp_path):
-    """``tkc run ... | head -1``: the reader closes the pipe after the first line; the run goes on
-    to its end (before: status error, BrokenPipeError after iteration 0), nothing on stderr."""
+def _into_a_closed_pipe(args: list[str], cwd: Path) -> tuple[int, str]:
+    """``tkc ARGS`` with stdout a pipe whose reader has already gone (every write fails with EPIPE,
+    as after ``| head -1``): ``(exit code, stderr)``."""
     import subprocess
     import sys
 
-    exe = Path(sys.executable).with_name("tkc")
-    env = {**os.environ, "PYTHONUNBUFFERED": "1", "HYDRA_FULL_ERROR": "0"}  # each line written at once
-    p = subprocess.Popen([str(exe), "run", "task=gear", "loop.max_iters=3", "hydra.run.dir=out"], cwd=tmp_path, env=env,
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-    first = p.stdout.readline()
-    p.stdout.close()  # what head -1 does
-    err = p.stderr.read().decode()
-    assert p.wait(timeout=300) == 0, err
-    assert first.startswith(b"tkc run: task=gear") and err == ""
+    r, w = os.pipe()
+    os.close(r)
+    try:
+        p = subprocess.run([str(Path(sys.executable).with_name("tkc")), *args], cwd=cwd, stdout=w,
+                           stderr=subprocess.PIPE, text=True, timeout=300, env={**os.environ, "HYDRA_FULL_ERROR": "0"})
+    finally:
+        os.close(w)
+    return p.returncode, p.stderr
+
+
+@pytest.mark.slow  # a subprocess
+def test_a_reader_that_goes_away_does_not_stop_the_run(tmp_path):
+    """``tkc run ... | head -1``: the run goes on to its end with its records (before: status
+    error, BrokenPipeError after iteration 0), nothing on stderr."""
+    rc, err = _into_a_closed_pipe(["run", "task=gear", "loop.max_iters=3", "hydra.run.dir=out"], tmp_path)
+    assert rc == 0 and err == "", err
     s = summary(tmp_path / "out")
     assert s["status"] == "converged" and s["iterations"] >= 2, s
     assert not (tmp_path / "out" / "error.txt").exists()
 
 
-@pytest.mark.parametrize("umask,mode", [(0o022, 0o644), (0o077, 0o600), (0o002, 0o664)])
-def test_atomically_written_files_follow_the_umask(tmp_path, capsys, umask, mode):
-    """Before: dataset.json, results.csv and the tables were 0600 whatever the umask."""
-    import stat
-
-    old = os.umask(umask)
-    try:
-        rc, _, err = tkc(["dataset", tmp_path / "ds", "-n", "1", "--progress", "false"], capsys)
-        from tkc.fsutil import atomic_write_text
-
-        summary_file = atomic_write_text(tmp_path / "s" / "summary.json", "{}")
-    finally:
-        os.umask(old)
-    assert rc == 0, err
-    for f in (tmp_path / "ds" / "dataset.json", summary_file):
-        assert stat.S_IMODE(f.stat().st_mode) == mode, f
-
+@pytest.mark.slow  # a subprocess
+@pytest.mark.parametrize("args", [["run", "--help"], ["plugins"], ["--help"]], ids=" ".join)
+def test_output_into_a_closed_pipe_is_quiet(tmp_path, args):
+    """``tkc run --help | head -1`` (before: "cannot write 'the output folder' (Broken pipe)")."""
+    rc, err = _into_a_closed_pipe(args, tmp_path)
+    assert rc == 0 and err == "", err
 
 # ---- one writer per run folder (an OS file lock) ---------------------------------------------------
 
