@@ -88,8 +88,8 @@ def folder_lock(folder: str | Path, what: str = "run folder", hint: str = "give 
     if key in _HELD:
         yield
         return
-    Path(folder).mkdir(parents=True, exist_ok=True)
     try:
+        Path(folder).mkdir(parents=True, exist_ok=True)
         fd = os.open(os.path.join(folder, LOCK_NAME), os.O_RDWR | os.O_CREAT | os.O_CLOEXEC | getattr(os, "O_NOFOLLOW", 0),
                      0o666 & ~current_umask())
     except OSError as e:

@@ -98,14 +98,15 @@ class SweepTable(Callback):
 
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
         import contextlib
-        import sys
-
-        from tqdm import tqdm
 
         from tkc.errors import TkcError
         from tkc.fsutil import folder_lock
 
         sweep_dir = Path(config.hydra.sweep.dir)
+        try:
+            sweep_dir.mkdir(parents=True, exist_ok=True)
+        except OSError:  # below a file, read-only, ...: Hydra's own sentence about the folder follows
+            return self._start_bar(config)
         hint = "give a new hydra.sweep.dir"
         lock = contextlib.ExitStack()
         try:
@@ -117,6 +118,12 @@ class SweepTable(Callback):
             refuse(f"the sweep folder {str(sweep_dir)!r} already holds a sweep ({held}); {hint} or remove that "
                    f"folder first")
         self._lock = lock
+        self._start_bar(config)
+
+    def _start_bar(self, config: DictConfig) -> None:
+        import sys
+
+        from tqdm import tqdm
 
         total = sweep_size(list(config.hydra.overrides.task))
         self._bar = tqdm(total=total, desc="sweep", unit="job", file=sys.__stderr__, disable=not sys.__stderr__.isatty())
