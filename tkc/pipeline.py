@@ -247,7 +247,8 @@ class Pipeline:
 
     # ---- describe + match + solve -----------------------------------------------------------
     def match(self, image: Image, goal_uv: np.ndarray | None = None, background: Image | None = None) -> Matches:
-        """Describe ``image`` and match the goal keypoints in it."""
+        """Describe ``image`` and match the goal keypoints in it; raises :class:`NonFinite` when the
+        descriptor returns NaN or inf."""
         assert self.goal is not None
         goal_uv = self.keypoints_uv if goal_uv is None else np.asarray(goal_uv, dtype=np.float64)
         cur = self.descriptor.describe_one(self.preprocess(image, background))
