@@ -2,21 +2,26 @@
 
 * :func:`atomic_write_text` / :func:`atomic_write_bytes` / :func:`atomic_path`: write to a
   temporary file in the same folder, then ``os.replace`` it over the target, so a crash, a full
-  disk or Ctrl-C never leaves half a ``summary.json``, table or index file.
+  disk or Ctrl-C never leaves half a ``summary.json``, table or index file; the file's mode follows
+  the umask (0644 under umask 022), as a plain ``open`` would give it.
 * :func:`check_output_dir` / :func:`check_output_file`: one sentence (an :class:`InputError`,
   exit code 2) when a folder cannot be created or written - below a regular file, on a read-only
   filesystem, in ``/proc`` - before any work is done.
+* :func:`folder_lock`: one writer per run folder (an OS file lock, released on exit and on a crash).
+* :func:`json_text`: standard JSON for records and summaries (NaN and inf written as ``null``).
 * :func:`record_failure`: the traceback of an unexpected exception into ``error.txt`` of a run
   folder, and a one-sentence reason.
 """
 from __future__ import annotations
 
 import contextlib
+import json
+import math
 import os
 import tempfile
 import traceback
 from pathlib import Path
-from typing import Iterator
+from typing import Any, Iterator, Mapping
 
 from tkc.errors import InputError
 
@@ -28,7 +33,10 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp" + path.suffix, dir=path.parent)
-    os.close(fd)
+    try:
+        os.fchmod(fd, 0o666 & ~current_umask())  # mkstemp's 0600 would survive the replace
+    finally:
+        os.close(fd)
     try:
         yield Path(tmp)
         os.replace(tmp, path)
@@ -36,6 +44,13 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
         raise
+
+
+def current_umask() -> int:
+    """The process's umask (read by setting it and putting it back)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
 
 
 def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
@@ -50,6 +65,71 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> Path:
 
 def atomic_write_text(path: str | Path, text: str) -> Path:
     return atomic_write_bytes(path, text.encode())
+
+
+#: the lock file of an output folder (:func:`folder_lock`)
+LOCK_NAME = ".tkc-lock"
+_HELD: dict[str, int] = {}  # folders this process has locked: real path -> the lock file's descriptor
+
+
+@contextlib.contextmanager
+def folder_lock(folder: str | Path, what: str = "run folder", hint: str = "give a new hydra.run.dir") -> Iterator[None]:
+    """Hold an exclusive OS lock (``fcntl.flock``) on ``folder/.tkc-lock`` while the block runs, so
+    that one process at a time writes into ``folder``; a second is refused in one sentence
+    (:class:`~tkc.errors.FolderTaken`) before it writes anything. The OS releases the lock when the
+    process ends, also on a crash or SIGKILL. Re-entrant within one process; the lock file holds the
+    holder's pid."""
+    try:
+        import fcntl
+    except ImportError:  # not POSIX: no lock
+        yield
+        return
+    key = os.path.realpath(folder)
+    if key in _HELD:
+        yield
+        return
+    try:
+        Path(folder).mkdir(parents=True, exist_ok=True)
+        fd = os.open(os.path.join(folder, LOCK_NAME), os.O_RDWR | os.O_CREAT | os.O_CLOEXEC | getattr(os, "O_NOFOLLOW", 0),
+                     0o666 & ~current_umask())
+    except OSError as e:
+        raise InputError(f"cannot lock the {what} {str(folder)!r} ({_why(e)}); {hint}") from None
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        holder = os.pread(fd, 32, 0).decode(errors="replace").strip()
+        os.close(fd)
+        from tkc.errors import FolderTaken
+
+        by = f"another tkc process (pid {holder})" if holder.isdigit() else "another tkc process"
+        raise FolderTaken(f"the {what} {str(folder)!r} is in use by {by}; {hint} or wait for it to end") from None
+    os.ftruncate(fd, 0)
+    os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+    _HELD[key] = fd
+    try:
+        yield
+    finally:
+        del _HELD[key]
+        os.close(fd)
+
+
+def finite_json(obj: Any) -> Any:
+    """``obj`` with every non-finite float (NaN, inf, also numpy's) replaced by None, tuples as
+    lists: what :func:`json_text` writes (standard JSON has no NaN or Infinity)."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, Mapping):
+        return {k: finite_json(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [finite_json(v) for v in obj]
+    if type(obj).__module__ == "numpy" and hasattr(obj, "item") and getattr(obj, "ndim", None) == 0:
+        return finite_json(obj.item())  # a numpy scalar (np.float32(nan), np.int64(3))
+    return obj
+
+
+def json_text(obj: Any, indent: int | None = None) -> str:
+    """Standard JSON of ``obj`` (non-finite numbers written as ``null``; never a NaN token)."""
+    return json.dumps(finite_json(obj), indent=indent, allow_nan=False)
 
 
 def _why(e: OSError) -> str:

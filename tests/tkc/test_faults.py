@@ -13,6 +13,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import re
 import shutil
 import signal
 from pathlib import Path
@@ -221,12 +222,34 @@ OVERRIDES = [
     (["-m", "loop.nosuch=1,2"], "loop.nosuch is not a config key"),
     (["-m", "task=gear,3"], "the options are"),
     (["--cfg", "job", "-m"], "Only one of"),
+    # bounded values (issue 21 item 8): each was accepted, "converged" off or crashed before
+    (["loop.tau_mm=inf"], "loop.tau_mm must be a finite number > 0, got inf"),
+    (["loop.tau_mm=nan"], "loop.tau_mm must be a finite number > 0, got nan"),
+    (["safety.max_step_mm=inf"], "safety.max_step_mm must be a finite number > 0, got inf"),
+    (["safety.max_total_deg=-inf"], "safety.max_total_deg must be a finite number > 0, got -inf"),
+    (["confidence.min_score=inf"], "confidence.min_score must be a finite number, got inf"),
+    (["loop.max_iters=1e308"], "loop.max_iters must be an integer in [1, 10000], got 1e+308"),
+    (["loop.max_iters=inf"], "loop.max_iters must be an integer in [1, 10000], got inf"),
+    (["seed=1180591620717411303424"], "seed must be in [0, 4294967296), got 1180591620717411303424"),
+    (["seed=4294967296"], "seed must be in [0, 4294967296), got 4294967296"),
+    (["pipeline.max_shift_mm=1e308"], "pipeline.max_shift_mm must be in (0, 25], got 1e+308"),
+    (["pipeline.theta_step_deg=1e-5"], "pipeline.theta_step_deg must be in [0.1, 10], got 1e-05"),
+    (["+task.pipeline.theta_step_deg=1e-5"], "task.pipeline.theta_step_deg must be in [0.1, 10], got 1e-05"),
+    (["task.keypoints_uv=[[80,60],[nan,60]]"], "task.keypoints_uv[1][0] must be a finite number, got nan"),
+    (["descriptor.blur_sigma=inf"], "descriptor.blur_sigma must be a finite number >= 0, got inf"),
+    (["task.keypoints_uv=[[80,60],[80,60]]"],
+     "the demonstration's keypoints 0 (80, 60) and 1 (80, 60) are 0.0 px apart, closer than 5 px: the rotation cannot "
+     "be measured from them; solver 'ransac' needs them apart; give distinct keypoints (task.keypoints_uv, "
+     "task.demo_keypoints_uv or tkc demo --keypoints)"),
+    (["task.keypoints_uv=[[80,60],[83,63]]", "solver=two_point"], "are 4.2 px apart, closer than 5 px"),
 ]
 
 
 @pytest.mark.parametrize("overrides,expected", tiered(
     OVERRIDES, [" ".join(o) for o, _ in OVERRIDES],
-    quick={"task=nonexistent", "loop.nosuch=1", "seed=[1", "-m task=gear,nonexistent"}))
+    quick={"task=nonexistent", "loop.nosuch=1", "seed=[1", "-m task=gear,nonexistent", "loop.tau_mm=inf",
+           "loop.max_iters=1e308", "seed=1180591620717411303424", "pipeline.theta_step_deg=1e-5",
+           "task.keypoints_uv=[[80,60],[80,60]]"}))
 def test_bad_override(tmp_path, capsys, overrides, expected):
     out = tmp_path / "out"
     rc, _, err = tkc(["run", *overrides, f"hydra.run.dir={out / 'run'}", f"hydra.sweep.dir={out / 'sweep'}"], capsys)
@@ -286,7 +309,7 @@ def test_sweep_dir_below_a_regular_file(tmp_path, capsys):
 def test_rerun_into_a_run_folder_is_refused_and_keeps_the_first_run(tmp_path, capsys, base):
     run = tmp_path / "out" / "run"
     shutil.copytree(base / "good", run)
-    before = {p.name: p.read_bytes() for p in run.iterdir() if p.is_file()}
+    before = {p.name: p.read_bytes() for p in run.iterdir() if p.is_file() and p.name != ".tkc-lock"}  # the lock: its holder's pid
     rc, out, err = tkc(["run", "loop.max_iters=2", f"hydra.run.dir={run}"], capsys)
     assert rc == 2
     assert "already holds a run" in one_error_line(err)
@@ -376,8 +399,9 @@ def test_report_names_every_job_it_leaves_out(tmp_path, capsys, base):
     (["{new}", "--task", "nosuch"], "the options are"),
     (["{new}", "loop.nosuch=1"], "not a config key"),
     (["{new}", "robot=nosuch"], "the options are"),
+    (["{new}", "--seed", str(2**70)], f"argument --seed: '{2**70}' is not a seed in [0, 4294967296)"),
 ], ["below-file", "proc", "existing", "non-empty", "trials-0", "trials-abc", "seed-neg", "range-neg",
-    "theta-nan", "progress", "unknown-option", "task", "key", "robot"],
+    "theta-nan", "progress", "unknown-option", "task", "key", "robot", "seed-2**70"],
     quick={"below-file", "existing", "trials-0", "theta-nan", "key"}))
 def test_dataset_arguments(tmp_path, capsys, dataset, args, expected):
     (tmp_path / "f").write_text("x")
@@ -596,6 +620,52 @@ def test_commands(capsys, args, expected):
     assert rc == 2 and expected in one_error_line(err)
 
 
+# ---- finite or nothing: plugins returning NaN / inf (tkc run with a third-party distribution) ----
+
+NONFINITE_RUNS = [
+    (["solver=bad_solver", "+experiment=paper"], r"solver 'bad_solver' returned a non-finite pose \(nan mm, "),
+    (["solver=bad_solver", "pipeline.contact=false"], r"solver 'bad_solver' returned a non-finite pose \(nan mm, "),
+    (["solver=bad_solver"], r"solver 'bad_solver' returned a non-finite pose \(nan mm, "),
+    (["solver=bad_solver", "solver.value='inf'", "pipeline.contact=false"], r"non-finite pose \(inf mm, "),
+    (["correspondence=bad_corr", "+experiment=paper"], r"correspondence 'bad_corr' returned a non-finite match for 2 of 2"),
+    (["correspondence=bad_corr"], r"correspondence 'bad_corr' returned a non-finite match"),
+]
+
+
+@pytest.mark.parametrize("overrides,reason", NONFINITE_RUNS,
+                         ids=["solver-paper", "solver-no-contact", "solver-contact", "solver-inf", "corr-paper", "corr"])
+def test_a_plugin_returning_nan_never_moves_the_robot(tmp_path, tkc_cli, overrides, reason):
+    """Before: 'iter 0: dP = (+nan mm, ...) -> release, shift, re-grasp' twice, exit 0, NaN tokens
+    in summary.json. Now: refused at iteration 0 with the stage named, nothing moved."""
+    from fault_helpers import nonfinite_site
+
+    site = nonfinite_site(tmp_path / "site")
+    r = tkc_cli(["run", "task=gear", "loop.max_iters=2", *overrides, "hydra.run.dir=out"], cwd=tmp_path,
+                env={"PYTHONPATH": str(site)})
+    assert r.returncode == 0 and "Traceback" not in r.stderr, r.stderr
+    assert "nan mm" not in r.stdout.split("->")[0] and "release, shift" not in r.stdout, r.stdout
+    s = summary(tmp_path / "out")
+    assert s["status"] == "refused" and s["iterations"] == 1 and re.search(reason, s["reason"]), s
+    assert s["total_motion"] == {"x_mm": 0.0, "z_mm": 0.0, "theta_deg": 0.0}
+    assert s["final_true_offset"] == s["initial_true_offset"]  # the simulated gripper never moved
+    rec = [json.loads(l) for l in (tmp_path / "out" / "iterations.jsonl").read_text().splitlines()]
+    assert len(rec) == 1 and rec[0]["action"] == "refused" and rec[0]["kind"] == "refused" and "command_sent" not in rec[0]
+    assert_files_parse(tmp_path / "out")  # standard JSON everywhere: no NaN or Infinity token
+
+
+def test_a_descriptor_returning_nan_for_the_goal_is_one_sentence(tmp_path, tkc_cli):
+    from fault_helpers import nonfinite_site
+
+    site = nonfinite_site(tmp_path / "site")
+    r = tkc_cli(["run", "task=gear", "descriptor=bad_desc", "hydra.run.dir=out"], cwd=tmp_path,
+                env={"PYTHONPATH": str(site)})
+    assert r.returncode == 2
+    assert one_error_line(r.stderr) == ("descriptor 'bad_desc' returned non-finite descriptors (NaN or inf) for the goal "
+                                        "image (a bug in the descriptor plugin); pick another descriptor")
+    assert summary(tmp_path / "out")["error_type"] == "ConfigError"
+    assert_files_parse(tmp_path / "out")
+
+
 # ---- signals and crashes -------------------------------------------------------------------------
 
 class _SigintAt:
@@ -775,6 +845,152 @@ def test_ctrl_c_in_a_sweep_ends_it_and_writes_the_tables_so_far(tmp_path, capsys
     assert_files_parse(sweep)
 
 
+def _into_a_closed_pipe(args: list[str], cwd: Path) -> tuple[int, str]:
+    """``tkc ARGS`` with stdout a pipe whose reader has already gone (every write fails with EPIPE,
+    as after ``| head -1``): ``(exit code, stderr)``."""
+    import subprocess
+    import sys
+
+    r, w = os.pipe()
+    os.close(r)
+    try:
+        p = subprocess.run([str(Path(sys.executable).with_name("tkc")), *args], cwd=cwd, stdout=w,
+                           stderr=subprocess.PIPE, text=True, timeout=300, env={**os.environ, "HYDRA_FULL_ERROR": "0"})
+    finally:
+        os.close(w)
+    return p.returncode, p.stderr
+
+
+@pytest.mark.slow  # a subprocess
+def test_a_reader_that_goes_away_does_not_stop_the_run(tmp_path):
+    """``tkc run ... | head -1``: the run goes on to its end with its records (before: status
+    error, BrokenPipeError after iteration 0), nothing on stderr."""
+    rc, err = _into_a_closed_pipe(["run", "task=gear", "loop.max_iters=3", "hydra.run.dir=out"], tmp_path)
+    assert rc == 0 and err == "", err
+    s = summary(tmp_path / "out")
+    assert s["status"] == "converged" and s["iterations"] >= 2, s
+    assert not (tmp_path / "out" / "error.txt").exists()
+
+
+@pytest.mark.slow  # a subprocess
+@pytest.mark.parametrize("args", [["run", "--help"], ["plugins"], ["--help"]], ids=" ".join)
+def test_output_into_a_closed_pipe_is_quiet(tmp_path, args):
+    """``tkc run --help | head -1`` (before: "cannot write 'the output folder' (Broken pipe)")."""
+    rc, err = _into_a_closed_pipe(args, tmp_path)
+    assert rc == 0 and err == "", err
+
+# ---- one writer per run folder (an OS file lock) ---------------------------------------------------
+
+HOLD = """
+import sys, time
+from tkc.fsutil import folder_lock
+with folder_lock(sys.argv[1]):
+    print("locked", flush=True)
+    time.sleep(120)
+"""
+
+
+def _holder(folder: Path):
+    """Another real process holding ``folder``'s lock (as a running ``tkc run`` does)."""
+    import subprocess
+    import sys
+
+    p = subprocess.Popen([sys.executable, "-c", HOLD, str(folder)], stdout=subprocess.PIPE, text=True)
+    assert p.stdout.readline().strip() == "locked"
+    return p
+
+
+def test_a_second_run_into_a_locked_run_folder_is_refused_before_writing(tmp_path, capsys):
+    run = tmp_path / "out" / "run"
+    holder = _holder(run)
+    try:
+        rc, out, err = tkc(["run", "task=gear", "loop.max_iters=1", f"hydra.run.dir={run}"], capsys)
+        assert rc == 2
+        assert one_error_line(err) == (f"the run folder {str(run)!r} is in use by another tkc process (pid {holder.pid}); "
+                                       f"give a new hydra.run.dir or wait for it to end")
+        assert {p.name for p in run.iterdir()} <= {".hydra", "run.log", ".tkc-lock"}  # nothing of tkc's (Hydra's own)
+    finally:
+        holder.kill()
+        holder.wait()
+
+
+def test_the_lock_of_a_killed_run_is_released(tmp_path, capsys):
+    """SIGKILL: the OS drops the lock; the folder (no records yet) can be run into."""
+    run = tmp_path / "out" / "run"
+    holder = _holder(run)
+    os.kill(holder.pid, signal.SIGKILL)
+    holder.wait()
+    rc, out, err = tkc(["run", "task=gear", "loop.max_iters=1", f"hydra.run.dir={run}"], capsys)
+    assert rc == 0, err
+    assert summary(run)["iterations"] == 1
+    assert_files_parse(run)
+
+
+def test_a_refused_rerun_writes_no_summary(tmp_path, capsys, base):
+    """A run folder holding records but no summary (its run was SIGKILLed): the rerun is refused
+    and writes nothing there (before: a summary.json of the refused rerun replaced history)."""
+    run = tmp_path / "out" / "run"
+    shutil.copytree(base / "good", run)
+    (run / "summary.json").unlink()
+    rc, out, err = tkc(["run", "loop.max_iters=2", f"hydra.run.dir={run}"], capsys)
+    assert rc == 2 and "already holds a run" in one_error_line(err)
+    assert not (run / "summary.json").exists()
+
+
+@pytest.mark.slow  # two real tkc processes
+def test_two_concurrent_runs_into_one_folder(tmp_path, tkc_cli):
+    """Started 0.5 s apart (before: both exit 0, iterations.jsonl interleaved 0,1,0,2,1,2)."""
+    import subprocess
+    import sys
+
+    exe = Path(sys.executable).with_name("tkc")
+    first = subprocess.Popen([str(exe), "run", "task=gear", "loop.max_iters=3", "hydra.run.dir=out"], cwd=tmp_path,
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    while not (tmp_path / "out" / ".tkc-lock").exists() and first.poll() is None:
+        pass
+    second = tkc_cli(["run", "task=gear", "loop.max_iters=3", "seed=1", "hydra.run.dir=out"], cwd=tmp_path)
+    out, err = first.communicate(timeout=300)
+    assert first.returncode == 0, err
+    if second.returncode == 2:  # refused while the first held the lock, or after its records existed
+        msg = one_error_line(second.stderr)
+        assert "is in use by another tkc process" in msg or "already holds a run" in msg, msg
+    else:
+        raise AssertionError(f"the second run was not refused: {second.returncode} {second.stderr}")
+    s = summary(tmp_path / "out")
+    its = [json.loads(l)["iteration"] for l in (tmp_path / "out" / "iterations.jsonl").read_text().splitlines()]
+    assert its == list(range(s["iterations"])) and "seed=1" not in s["overrides"]
+
+
+def test_a_sweep_into_a_locked_sweep_folder_is_refused(tmp_path, capsys):
+    sweep = tmp_path / "out" / "sweep"
+    holder = _holder(sweep)
+    try:
+        rc, out, err = tkc(["run", "-m", "task=gear", "loop.max_iters=1", "seed=0,1", f"hydra.sweep.dir={sweep}"], capsys)
+        assert rc == 2
+        assert one_error_line(err) == (f"the sweep folder {str(sweep)!r} is in use by another tkc process (pid "
+                                       f"{holder.pid}); give a new hydra.sweep.dir or wait for it to end")
+        assert {p.name for p in sweep.iterdir()} == {".tkc-lock"}  # no job ran
+    finally:
+        holder.kill()
+        holder.wait()
+
+
+@pytest.mark.slow  # two sweeps
+def test_a_sweep_into_a_folder_holding_a_sweep_is_refused(tmp_path, capsys):
+    """Before: every job said "already holds a run" and the sweep exited 0 with the old tables."""
+    sweep = tmp_path / "out" / "sweep"
+    args = ["run", "-m", "task=gear", "loop.max_iters=1", "seed=0,1", f"hydra.sweep.dir={sweep}"]
+    rc, out, err = tkc(args, capsys)
+    assert rc == 0, err
+    before = {p.name: p.read_bytes() for p in sweep.iterdir() if p.is_file() and p.name != ".tkc-lock"}
+    rc, out, err = tkc(args, capsys)
+    assert rc == 2
+    assert one_error_line(err) == (f"the sweep folder {str(sweep)!r} already holds a sweep (results.csv, table.csv, 2 job "
+                                   f"folder(s)); give a new hydra.sweep.dir or remove that folder first")
+    assert {p.name: p.read_bytes() for p in sweep.iterdir() if p.name in before} == before
+    assert_files_parse(sweep)
+
+
 # ---- calibration files (a sensor YAML as 'tkc calibrate' writes it, used with --config-dir) -------
 
 CALIBRATION_FILES = [
@@ -815,9 +1031,13 @@ def test_calibration_file(tmp_path, capsys, text, expected):
     (["demo", "--out", "/proc/tkc-no-such/demo"], "not writable"),
     (["calibrate", "--write", "{f}/x.yaml"], "is a file, not a folder"),
     (["calibrate", "--write", "{d}"], "is a folder"),
+    (["demo", "--out", "{new}", "--keypoints", "80,60;80,60"],
+     "keypoints 0 (80, 60) and 1 (80, 60) are 0.0 px apart, closer than 5 px: the rotation cannot be measured from "
+     "them; give keypoints that are apart (--keypoints 'u,v;u,v', or --min-separation-px for auto)"),
+    (["demo", "--out", "{new}", "--keypoints", "80,60;240,60;243,62"], "keypoints 1 (240, 60) and 2 (243, 62) are 3.6 px apart"),
 ], ["record-below-file", "record-proc", "record-trials", "record-bad-demo", "demo-below-file", "demo-proc",
-    "calibrate-below-file", "calibrate-folder"],
-    quick={"record-below-file", "record-bad-demo", "demo-proc", "calibrate-folder"}))
+    "calibrate-below-file", "calibrate-folder", "demo-coincident-keypoints", "demo-close-keypoints"],
+    quick={"record-below-file", "record-bad-demo", "demo-proc", "calibrate-folder", "demo-coincident-keypoints"}))
 def test_hardware_tools_outputs_and_inputs(tmp_path, capsys, demo, args, expected):
     (tmp_path / "f").write_text("x")
     (tmp_path / "d").mkdir()
@@ -827,6 +1047,7 @@ def test_hardware_tools_outputs_and_inputs(tmp_path, capsys, demo, args, expecte
     assert rc == 2, err
     assert expected in one_error_line(err)
     assert (tmp_path / "f").read_text() == "x"
+    assert not (tmp_path / "out" / "new" / "demo.json").exists()  # nothing recorded
     assert_files_parse(tmp_path / "out") if (tmp_path / "out").exists() else None
 
 
