@@ -374,6 +374,8 @@ class ContactEstimator:
             return res
         res.verified = True
         close = self._global_ambiguity(res, cur, hyps, before)
+        if res.theta_free:  # every step and the estimate itself claim no rotation
+            self.without_rotation(res)
         if self.partial_views and best.coverage < PARTIAL_VIEW_COVERAGE:
             # most of the goal's contact is out of view: what would tell the explanations apart (or
             # show this one wrong) may be outside it, so the estimate is never trusted as full
@@ -388,7 +390,6 @@ class ContactEstimator:
             res.cautious_pose, n = self._least_motion(best, close)
             res.reason += f"; a damped step toward the least-motion of {n} explanations may tell them apart"
         if res.theta_free and not res.ambiguous:
-            self.without_rotation(res)
             res.reason = (f"the contact does not constrain the rotation: the demonstration's contact is symmetric under "
                           f"rotation about ({res.symmetry_center_px[0]:.0f}, {res.symmetry_center_px[1]:.0f}) px "
                           f"(a washer, a round part); x and z are verified, theta is free")
