@@ -207,3 +207,20 @@ class GelSightMini(Sensor):
         img, stamp, _ = got
         self.last_timestamp = stamp
         return img
+
+
+class Digit(GelSightMini):
+    """A DIGIT (GelSight Inc. / Meta) read through OpenCV: the same reader as the Mini, with the
+    DIGIT's defaults. It is a UVC camera named ``DIGIT`` (``/dev/v4l/by-id/usb-...DIGIT_<serial>-video-index0``),
+    streaming 320x240 at 60 fps (or 640x480 at 30: ``width=640 height=480``); nothing is cropped and
+    the delivered image is 240x320 (``sensor.profile=digit``: 0.04 mm per pixel). Options as
+    :class:`GelSightMini`; ``serial`` is the DIGIT's (e.g. ``D20001``)."""
+
+    def __init__(self, device: int | str | None = None, name: str = "DIGIT", serial: str | None = None,
+                 width: int = 320, height: int = 240, fourcc: str = "MJPG", crop: float = 0.0,
+                 output_size: Any = OUTPUT_SIZE, warmup_frames: int = 15, frame_timeout_s: float = 2.0,
+                 open_timeout_s: float = 8.0, fresh_frames: int = 1, reconnect: bool = True,
+                 sys_root: str = discovery.SYS_ROOT, by_id_root: str = discovery.BY_ID_ROOT,
+                 dev_root: str = discovery.DEV_ROOT) -> None:
+        super().__init__(device, name, serial, width, height, fourcc, crop, output_size, warmup_frames,
+                         frame_timeout_s, open_timeout_s, fresh_frames, reconnect, sys_root, by_id_root, dev_root)
