@@ -254,6 +254,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                         f"  {n:<24}  (from {cmds[n].value.split(':')[0]})\n" for n in order)
         print(USAGE.format(commands=lines))
         return 0
+    from tkc.jobguard import signals_interrupt
+
     cmd, rest = argv[0], argv[1:]
     if cmd not in cmds:
         error(f"unknown command {cmd!r}; commands: {', '.join(sorted(cmds))}")
@@ -267,13 +269,15 @@ def main(argv: Sequence[str] | None = None) -> int:
             error(f"command {cmd!r} ({cmds[cmd].value}, from {dist} {version}) failed to import{registry.where(e)}: "
                   f"{type(e).__name__}: {e}")
             return 2
-        return int(fn(rest) or 0)
+        with signals_interrupt():  # SIGTERM and SIGHUP end every command as Ctrl-C does
+            return int(fn(rest) or 0)
     except TkcError as e:
         error(str(e))
         return e.exit_code
-    except KeyboardInterrupt:  # a subcommand without its own handling: no traceback, exit 130
-        error(f"interrupted; 'tkc {cmd}' stopped (files it finished writing are kept)")
-        return 130
+    except KeyboardInterrupt as e:  # a subcommand without its own handling: no traceback, exit 128 + N
+        err = Interrupted.of(e, f"; 'tkc {cmd}' stopped (files it finished writing are kept)")
+        error(str(err))
+        return err.exit_code
     except Exception as e:  # a bug: one line here, the traceback in a file for the bug report
         from tkc.fsutil import describe_exception, record_failure
 

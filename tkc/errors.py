@@ -34,10 +34,45 @@ class HardwareError(TkcError):
     """The sensor or the robot failed; the loop has stopped."""
 
 
-class Interrupted(TkcError):
-    """The user pressed Ctrl-C (SIGINT); what was done so far is kept (exit code 130)."""
+class Signalled(KeyboardInterrupt):
+    """SIGTERM or SIGHUP (a process manager, a scheduler, a closed terminal), raised in the main
+    thread where Ctrl-C raises KeyboardInterrupt, so that both end a command the same way
+    (:func:`tkc.jobguard.signals_interrupt`)."""
 
-    exit_code = 130
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal_name(signum))
+        self.signum = signum
+
+
+def signal_name(signum: int) -> str:
+    import signal
+
+    try:
+        return signal.Signals(signum).name
+    except ValueError:
+        return f"signal {signum}"
+
+
+class Interrupted(TkcError):
+    """Ctrl-C (SIGINT), SIGTERM or SIGHUP; what was done so far is kept (exit code 128 + the
+    signal's number: 130, 143, 129)."""
+
+    def __init__(self, message: str, signum: int = 2) -> None:
+        super().__init__(message)
+        self.signum = signum
+        self.exit_code = 128 + signum
+
+    @property
+    def signal(self) -> str:
+        return signal_name(self.signum)
+
+    @classmethod
+    def of(cls, e: BaseException, rest: str) -> "Interrupted":
+        """``interrupted<rest>`` for the KeyboardInterrupt ``e``; a signal other than SIGINT is
+        named: ``interrupted by SIGTERM<rest>``."""
+        signum = getattr(e, "signum", 2)
+        by = "" if signum == 2 else f" by {signal_name(signum)}"
+        return cls(f"interrupted{by}{rest}", signum)
 
 
 class InternalError(TkcError):

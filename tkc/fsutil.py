@@ -113,6 +113,23 @@ def folder_lock(folder: str | Path, what: str = "run folder", hint: str = "give 
         os.close(fd)
 
 
+def folder_locked(folder: str | Path) -> bool:
+    """Whether a live process holds ``folder``'s lock (:func:`folder_lock`): its run is still going."""
+    try:
+        import fcntl
+
+        fd = os.open(os.path.join(folder, LOCK_NAME), os.O_RDONLY | os.O_CLOEXEC | getattr(os, "O_NOFOLLOW", 0))
+    except (ImportError, OSError):
+        return False
+    try:
+        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        return False
+    except OSError:
+        return True
+    finally:
+        os.close(fd)
+
+
 def finite_json(obj: Any) -> Any:
     """``obj`` with every non-finite float (NaN, inf, also numpy's) replaced by None, tuples as
     lists: what :func:`json_text` writes (standard JSON has no NaN or Infinity)."""

@@ -6,6 +6,9 @@ and Hydra's own errors as one sentence.
   :class:`~tkc.errors.InternalError` (exit 1) whose traceback is saved in the job folder's
   ``error.txt``; either way the job folder gets a ``summary.json`` with the status and the reason
   if the task did not write one.
+* :func:`signals_interrupt`: SIGTERM and SIGHUP raise :class:`~tkc.errors.Signalled` (a
+  KeyboardInterrupt) in the main thread, so that they end every command as Ctrl-C does: devices
+  released, records kept, status ``interrupted`` with the signal named, exit 128 + N.
 * :func:`hydra_errors` lets Hydra's exceptions (unknown option or key, an override it cannot
   parse, an output folder it cannot create) reach tkc instead of being printed by Hydra as a
   block of text, and turns them into one :class:`~tkc.errors.ConfigError` sentence (exit 2).
@@ -17,7 +20,7 @@ import re
 from pathlib import Path
 from typing import Any, Callable, Iterator
 
-from tkc.errors import ConfigError, FolderTaken, InputError, InternalError, Interrupted, TkcError
+from tkc.errors import ConfigError, FolderTaken, InputError, InternalError, Interrupted, Signalled, TkcError
 from tkc.fsutil import atomic_write_text, describe_exception, json_text, one_line, record_failure
 
 
@@ -36,6 +39,7 @@ def ensure_summary(folder: Path | None, e: TkcError, kind: str | None = None) ->
     if folder is None or (folder / "summary.json").exists() or isinstance(e, FolderTaken):
         return  # a folder that belongs to another run gets nothing (its run writes its own summary)
     status = "interrupted" if isinstance(e, Interrupted) else "error"
+    sig = {"signal": e.signal} if isinstance(e, Interrupted) else {}
     try:  # the choices and overrides, so that tables place the job in its configuration
         from tkc.cli import job_info
 
@@ -43,7 +47,7 @@ def ensure_summary(folder: Path | None, e: TkcError, kind: str | None = None) ->
     except Exception:
         info = {}
     s: dict[str, Any] = {**({"kind": kind} if kind else {}), "status": status, "success": False,
-                         "error": str(e), "error_type": type(e).__name__, **info}
+                         "error": str(e), "error_type": type(e).__name__, **sig, **info}
     with contextlib.suppress(OSError):
         atomic_write_text(folder / "summary.json", json_text(s, indent=2))
 
@@ -54,9 +58,9 @@ def guard_job(task: Callable[[Any], Any], cfg: Any, kind: str | None = None) -> 
     try:
         try:
             return task(cfg)
-        except KeyboardInterrupt:
+        except KeyboardInterrupt as e:
             where = f"; what was written is kept in {str(out)!r}" if out else ""
-            raise Interrupted(f"interrupted{where}") from None
+            raise Interrupted.of(e, where) from None
         except TkcError:
             raise
         except Exception as e:
@@ -66,6 +70,44 @@ def guard_job(task: Callable[[Any], Any], cfg: Any, kind: str | None = None) -> 
     except TkcError as e:
         ensure_summary(out, e, kind)
         raise
+
+
+#: the signals that end a command as Ctrl-C does (SIGINT itself raises KeyboardInterrupt already)
+SIGNALS = ("SIGTERM", "SIGHUP")
+
+
+@contextlib.contextmanager
+def signals_interrupt() -> Iterator[None]:
+    """While the block runs, SIGTERM and SIGHUP raise :class:`~tkc.errors.Signalled` (a
+    KeyboardInterrupt carrying the signal's number), so every ``except KeyboardInterrupt`` of
+    tkc (the run's ``with sensor, robot:``, the records, the summary, a sweep's tables) handles
+    them as it handles Ctrl-C. Only in the main thread, and only for a signal whose handler is the
+    default one (a SIGHUP ignored by ``nohup`` stays ignored). The first such signal raises; a
+    second one while the command winds down (releases the devices, writes its summary) is ignored
+    rather than cutting that short. The previous handlers are restored on exit."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    fired: list[int] = []
+
+    def handler(signum: int, frame: Any) -> None:
+        if not fired:
+            fired.append(signum)
+            raise Signalled(signum)
+
+    saved = {}
+    for name in SIGNALS:
+        sig = getattr(signal, name, None)
+        if sig is not None and signal.getsignal(sig) is signal.SIG_DFL:
+            saved[sig] = signal.signal(sig, handler)
+    try:
+        yield
+    finally:
+        for sig, previous in saved.items():
+            signal.signal(sig, previous)
 
 
 # ---- Hydra's errors --------------------------------------------------------------------------------
@@ -200,8 +242,8 @@ def hydra_errors(argv: list[str] | None = None, config_name: str = "config") -> 
         yield
     except TkcError:
         raise
-    except KeyboardInterrupt:
-        raise Interrupted("interrupted outside a job (while Hydra composed or launched it)") from None
+    except KeyboardInterrupt as e:
+        raise Interrupted.of(e, " outside a job (while Hydra composed or launched it)") from None
     except OSError as e:  # Hydra creating the output folder or writing .hydra/
         if isinstance(e, HydraException):  # MissingConfigException is an IOError too (--config-name, --config-dir)
             raise ConfigError(hydra_sentence(e)) from None

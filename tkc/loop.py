@@ -99,11 +99,11 @@ def _run(cfg: Settings | Mapping[str, Any], run_dir: str | Path, extra: Mapping[
     except TkcError as e:
         summary.update(status="error", error=str(e), error_type=type(e).__name__)
         raise
-    except KeyboardInterrupt:  # Ctrl-C: the sensor and robot are already released (with-block)
+    except KeyboardInterrupt as e:  # Ctrl-C, SIGTERM, SIGHUP: the sensor and robot are already released (with-block)
         kept = _records(run_dir)
-        msg = f"interrupted during iteration {kept}; {kept} record(s) kept in {str(run_dir)!r}"
-        summary.update(status="interrupted", success=False, error=msg, error_type="Interrupted")
-        raise Interrupted(msg) from None
+        err = Interrupted.of(e, f" during iteration {kept}; {kept} record(s) kept in {str(run_dir)!r}")
+        summary.update(status="interrupted", success=False, error=str(err), error_type="Interrupted", signal=err.signal)
+        raise err from None
     except Exception as e:  # a bug or the environment: the reason in summary.json, the traceback in error.txt
         tb = record_failure(run_dir, e)
         msg = (f"the run failed with {describe_exception(e)}"

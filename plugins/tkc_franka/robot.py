@@ -53,7 +53,7 @@ def _first_line(e: BaseException) -> str:
 
 @contextlib.contextmanager
 def _sigint_noted() -> Iterator[list[BaseException]]:
-    """Note what the SIGINT handler raises while franky waits for the arm.
+    """Note what the SIGINT (or SIGTERM, SIGHUP) handler raises while franky waits for the arm.
 
     franky's ``join_motion`` runs Python's signal handlers while it waits; when one raises
     (Ctrl-C: KeyboardInterrupt), franky preempts the motion and raises its own exception
@@ -63,23 +63,28 @@ def _sigint_noted() -> Iterator[list[BaseException]]:
     thread, or when SIGINT is ignored or not handled by Python, nothing is installed.
     """
     raised: list[BaseException] = []
-    previous = signal.getsignal(signal.SIGINT)
-    if threading.current_thread() is not threading.main_thread() or not callable(previous):
+    if threading.current_thread() is not threading.main_thread():
         yield raised
         return
+    # SIGTERM and SIGHUP too: tkc's handler raises them as a KeyboardInterrupt (tkc.jobguard.signals_interrupt)
+    sigs = [s for s in (signal.SIGINT, getattr(signal, "SIGTERM", None), getattr(signal, "SIGHUP", None))
+            if s is not None and callable(signal.getsignal(s))]
+    saved = {s: signal.getsignal(s) for s in sigs}
 
     def note(signum: int, frame: Any) -> Any:
         try:
-            return previous(signum, frame)
+            return saved[signum](signum, frame)
         except BaseException as e:
             raised.append(e)
             raise
 
-    signal.signal(signal.SIGINT, note)
+    for s in sigs:
+        signal.signal(s, note)
     try:
         yield raised
     finally:
-        signal.signal(signal.SIGINT, previous)
+        for s, previous in saved.items():
+            signal.signal(s, previous)
 
 
 class FrankaRobot(Robot):

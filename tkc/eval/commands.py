@@ -57,7 +57,7 @@ def eval_main(argv: Sequence[str]) -> int:
 
 def report_main(argv: Sequence[str]) -> int:
     """``tkc report DIR... [--out DIR] [--gross-mm X]``: rebuild or merge sweep tables."""
-    from tkc.eval.table import skipped_jobs, write_tables
+    from tkc.eval.table import killed_runs, skipped_jobs, write_tables
 
     p = ArgumentParser(prog="tkc report", description="Rebuild the table of one sweep folder, or merge "
                                 "several: a row per configuration, the chosen options and the metrics.")
@@ -82,6 +82,9 @@ def report_main(argv: Sequence[str]) -> int:
     check_output_dir(out, "report folder")  # before any job is read
     for job, why in skipped_jobs(a.dirs):  # every job left out, and why
         print(f"tkc report: warning: left out {job!r}: {why}", file=sys.stderr)
+    for run, n in killed_runs(a.dirs):  # records but no summary.json: reported, never rewritten
+        print(f"tkc report: warning: {run!r} has {n} record(s) but no summary.json (its run was killed); "
+              f"it is reported as killed", file=sys.stderr)
     res = write_tables(a.dirs, out, gross_mm=a.gross_mm, plots=not a.no_plots)
     if not res["jobs"]:
         raise InputError(f"no job folders with summary.json below {', '.join(a.dirs)}; run a sweep first (tkc run -m / tkc eval -m)")
@@ -206,15 +209,15 @@ def dataset_main(argv: Sequence[str]) -> int:
     check_output_dir(a.out, "dataset folder")  # before the simulator starts
     try:
         generate(cfg, a.out, a.trials, a.range_mm, a.theta_deg, overwrite=a.overwrite, progress=a.progress)
-    except KeyboardInterrupt:  # the writer flushes each trial: what was recorded is a valid dataset
+    except KeyboardInterrupt as e:  # the writer flushes each trial: what was recorded is a valid dataset
         from tkc.eval.dataset import read_dataset
 
         try:
             n = len(read_dataset(a.out))
         except TkcError:
             n = 0
-        raise Interrupted(f"interrupted after {n} trial(s); {str(a.out)!r} is a valid dataset of those "
-                          f"(rerun with --overwrite for all {a.trials})") from None
+        raise Interrupted.of(e, f" after {n} trial(s); {str(a.out)!r} is a valid dataset of those "
+                                f"(rerun with --overwrite for all {a.trials})") from None
     return 0
 
 

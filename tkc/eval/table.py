@@ -46,21 +46,71 @@ def _seed_of(job: Path, overrides: Sequence[str]) -> Any:
     return ""
 
 
+def _job_files(d: Path) -> list[Path]:
+    """The summary.json of every job folder below ``d``, and the iterations.jsonl of every run
+    folder below it that has no summary.json (a killed run)."""
+    found = [*d.rglob("summary.json"), *(p for p in d.rglob("iterations.jsonl")
+                                          if not (p.parent / "summary.json").exists())]
+    return sorted(found, key=lambda q: (len(q.parts), _natural(str(q))))
+
+
+def killed_runs(dirs: Iterable[str | Path]) -> list[tuple[str, int]]:
+    """``(run folder, records)`` of every run folder below ``dirs`` that holds records but no
+    summary.json: its process was killed (SIGKILL, the machine stopped) before it could write one."""
+    from tkc.fsutil import folder_locked
+
+    return [(str(p.parent), _count_records(p)) for d in dirs for p in _job_files(Path(d))
+            if p.name == "iterations.jsonl" and p.parent.name != "demo" and not folder_locked(p.parent)]
+
+
+def _count_records(log: Path) -> int:
+    try:
+        with open(log, "rb") as f:
+            return sum(1 for line in f if line.strip())
+    except OSError:
+        return 0
+
+
+def killed_summary(run: Path) -> dict[str, Any]:
+    """What a killed run folder says of itself (read only, never written back): status ``killed``,
+    its records, and the choices and overrides Hydra saved in ``.hydra/``."""
+    from tkc.fsutil import folder_locked
+
+    n = _count_records(run / "iterations.jsonl")
+    s: dict[str, Any] = {"status": "killed", "success": False, "iterations": n,
+                         "error": f"the run ended without a summary.json (killed, e.g. by SIGKILL); {n} record(s) kept"}
+    if folder_locked(run):  # its process still holds the run folder's lock: not killed, still going
+        s.update(status="running", error=f"the run is still going; {n} record(s) so far")
+    try:
+        import yaml
+
+        hydra = yaml.safe_load((run / ".hydra" / "hydra.yaml").read_text())["hydra"]
+        s["choices"] = {k: v for k, v in dict(hydra["runtime"]["choices"]).items() if not str(k).startswith("hydra/")}
+        s["overrides"] = [str(o) for o in hydra["overrides"]["task"]]
+    except Exception:  # no or a damaged .hydra/: the row has no configuration
+        pass
+    return s
+
+
 def job_rows(dirs: Iterable[str | Path]) -> list[dict[str, Any]]:
-    """One row per job folder (a folder holding summary.json) at or below each of ``dirs``."""
+    """One row per job folder (a folder holding summary.json) at or below each of ``dirs``, and
+    one per killed run folder (records, no summary.json: status ``killed``)."""
     rows = []
     seen: set[Path] = set()
     for d in dirs:
         d = Path(d)
-        for p in sorted(d.rglob("summary.json"), key=lambda q: (len(q.parts), _natural(str(q)))):
+        for p in _job_files(d):
             job = p.parent.resolve()
             if job in seen or job.name == "demo":
                 continue
             seen.add(job)
-            try:
-                s = json.loads(p.read_text())
-            except (OSError, UnicodeDecodeError, json.JSONDecodeError):
-                continue  # named by skipped_jobs()
+            if p.name == "iterations.jsonl":
+                s: Any = killed_summary(p.parent)
+            else:
+                try:
+                    s = json.loads(p.read_text())
+                except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+                    continue  # named by skipped_jobs()
             if not isinstance(s, dict):
                 continue
             overrides = [str(o) for o in s.get("overrides", [])]
@@ -181,7 +231,7 @@ def configurations(rows: Sequence[Mapping[str, Any]], gross_mm: float | None = N
             for m in ("iterations", "final_error_mm", "final_error_deg"):
                 out[f"{m}_mean"] = agg.get(f"{m}_mean", math.nan)
                 out[f"{m}_std"] = agg.get(f"{m}_std", math.nan)
-            out["errors"] = sum(1 for s in summ if s.get("status") == "error")
+            out["errors"] = sum(1 for s in summ if s.get("status") in ("error", "killed"))
             dists[label] = np.asarray([s.get("final_error_mm", math.nan) for s in summ if isinstance(s.get("final_error_mm"), (int, float))], dtype=np.float64)
         table.append(out)
     return table, dists
