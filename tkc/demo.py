@@ -66,10 +66,16 @@ def _warn_greyscale(p: Path) -> None:
 
 
 def write_image(path: str | Path, image: Image) -> None:
-    """Write a uint8 RGB image (PNG by extension)."""
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    if not cv2.imwrite(str(path), cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_RGB2BGR)):
-        raise InputError(f"could not write image {str(path)!r}; check that the folder is writable")
+    """Write a uint8 RGB image (PNG by extension), atomically: whole or absent, and a symbolic link
+    at ``path`` is replaced, never written through."""
+    from tkc.fsutil import atomic_path, quiet_native_stderr
+
+    bgr = cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_RGB2BGR)
+    with atomic_path(path) as tmp:
+        with quiet_native_stderr():  # libpng's own "Write Error" line before tkc's sentence
+            ok = cv2.imwrite(str(tmp), bgr)
+        if not ok:
+            raise InputError(f"could not write image {str(path)!r}; check that the folder is writable")
 
 
 def check_keypoints(keypoints_uv: Any, image_size: tuple[int, int], what: str = "keypoints") -> np.ndarray:
@@ -171,7 +177,9 @@ class Demonstration:
             "source": self.source,
             "created": self.created or _dt.datetime.now().isoformat(timespec="seconds"),
         }
-        (folder / "demo.json").write_text(json.dumps(meta, indent=2))
+        from tkc.fsutil import atomic_write_text
+
+        atomic_write_text(folder / "demo.json", json.dumps(meta, indent=2))
         return folder
 
     @staticmethod

@@ -7,6 +7,10 @@
 * :func:`check_output_dir` / :func:`check_output_file`: one sentence (an :class:`InputError`,
   exit code 2) when a folder cannot be created or written - below a regular file, on a read-only
   filesystem, in ``/proc`` - before any work is done.
+* :func:`inside` / :func:`make_dirs` / :func:`open_nofollow`: outputs stay inside their output
+  folder: a path tkc writes below it (``images/``, ``demo/``, ``figures/``, a record file) is
+  never a symbolic link (refused in one sentence), and a relative path read from a record,
+  dataset or demonstration (:func:`relative_inside`) is neither absolute nor climbs out with ``..``.
 * :func:`folder_lock`: one writer per run folder (an OS file lock, released on exit and on a crash).
 * :func:`json_text`: standard JSON for records and summaries (NaN and inf written as ``null``).
 * :func:`record_failure`: the traceback of an unexpected exception into ``error.txt`` of a run
@@ -44,6 +48,69 @@ def atomic_path(path: str | Path) -> Iterator[Path]:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
         raise
+
+
+def link_sentence(p: str | Path) -> str:
+    """One sentence refusing to write through the symbolic link ``p``."""
+    try:
+        target = f" (to {os.readlink(p)!r})"
+    except OSError:
+        target = ""
+    return (f"{str(p)!r} is a symbolic link{target}; tkc writes only inside its output folder and never through a "
+            f"link: remove the link or choose another folder")
+
+
+def relative_inside(rel: str | Path, where: str, expected: str) -> Path:
+    """``rel`` as a path inside its folder, or one InputError sentence (``where holds 'rel'; expected
+    ...``) when it is absolute or climbs out with ``..``."""
+    p = Path(str(rel))
+    if not str(rel) or p.is_absolute() or ".." in p.parts:
+        raise InputError(f"{where} holds {str(rel)!r}; expected {expected} (an absolute path or '..' is refused: "
+                         f"a file named there must lie inside that folder)")
+    return p
+
+
+def inside(root: str | Path, rel: str | Path) -> Path:
+    """``root / rel`` for a file or folder tkc writes below its output folder ``root``: ``rel`` is
+    relative without ``..`` and no existing part of it is a symbolic link (else one InputError)."""
+    rel_p = relative_inside(rel, "an output path", "a path inside the output folder")
+    p = Path(root)
+    for part in rel_p.parts:
+        p = p / part
+        if p.is_symlink():
+            raise InputError(link_sentence(p))
+    return p
+
+
+def make_dirs(root: str | Path, rel: str | Path) -> Path:
+    """Create the folder ``root / rel`` (and those between) without following a symbolic link."""
+    p = inside(root, rel)
+    Path(root).mkdir(parents=True, exist_ok=True)
+    q = Path(root)
+    for part in Path(rel).parts:
+        q = q / part
+        try:
+            q.mkdir()
+        except FileExistsError:
+            if q.is_symlink():  # planted since inside() looked
+                raise InputError(link_sentence(q)) from None
+            if not q.is_dir():
+                raise
+    return p
+
+
+def open_nofollow(path: str | Path, append: bool = False, newline: str | None = None) -> Any:
+    """``open(path, "a" or "w")`` that refuses (one InputError) when ``path`` is a symbolic link
+    instead of writing into its target (``O_NOFOLLOW``)."""
+    flags = os.O_WRONLY | os.O_CREAT | os.O_CLOEXEC | getattr(os, "O_NOFOLLOW", 0)
+    flags |= os.O_APPEND if append else os.O_TRUNC
+    try:
+        fd = os.open(path, flags, 0o666)
+    except OSError as e:
+        if os.path.islink(path):
+            raise InputError(link_sentence(path)) from None
+        raise
+    return os.fdopen(fd, "a" if append else "w", newline=newline)
 
 
 def current_umask() -> int:

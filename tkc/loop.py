@@ -116,12 +116,20 @@ def _run(cfg: Settings | Mapping[str, Any], run_dir: str | Path, extra: Mapping[
     return summary
 
 
+#: what a run writes in its folder (none of them may be a symbolic link)
+RUN_OUTPUTS = ("demo", "images", "matches", "heatmaps", "iterations.jsonl")  # appended or written into
+
+
 def check_fresh_run_dir(run_dir: str | Path) -> None:
     """Refuse a run folder that already holds a run's records (a second run would mix its
     iterations into the first's log); the earlier run is left untouched."""
     if (Path(run_dir) / "iterations.jsonl").exists():
         raise FolderTaken(f"the run folder {str(run_dir)!r} already holds a run (iterations.jsonl); give a new "
                          f"hydra.run.dir or remove that folder first")
+    from tkc.fsutil import inside
+
+    for name in RUN_OUTPUTS:  # a symbolic link where the run writes: refused before anything runs
+        inside(run_dir, name)
 
 
 def _records(run_dir: str | Path) -> int:

@@ -24,7 +24,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from tkc import events as ev
 from tkc.demo import Demonstration, write_image
-from tkc.fsutil import json_text
+from tkc.fsutil import atomic_write_text, inside, json_text, make_dirs, open_nofollow
 from tkc.types import Image, Matches
 
 
@@ -43,36 +43,41 @@ class RunLog:
         self._iters = self.root / "iterations.jsonl"
 
     def write_config(self, cfg: DictConfig) -> None:
-        (self.root / "config.yaml").write_text(OmegaConf.to_yaml(cfg, resolve=True))
+        atomic_write_text(self.root / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
 
     def write_demo(self, demo: Demonstration) -> Path:
-        return demo.save(self.root / "demo")
+        return demo.save(make_dirs(self.root, "demo"))  # never through a symlinked demo/
+
+    def path(self, rel: str) -> Path:
+        """The run-folder path ``rel`` to write, its folder created; a symbolic link on the way is
+        refused (one sentence), never written through."""
+        make_dirs(self.root, Path(rel).parent)
+        return inside(self.root, rel)
 
     def write_image(self, kind: str, index: int, image: Image) -> str:
         rel = figure_path(kind, index)
-        write_image(self.root / rel, image)
+        write_image(self.path(rel), image)
         return rel
 
     def write_matches(self, index: int, goal: Image, current: Image, matches: Matches) -> str:
         from tkc.viz import heatmap_figure, match_figure
 
         rel = figure_path("matches", index)
-        write_image(self.root / rel, match_figure(goal, current, matches))
+        write_image(self.path(rel), match_figure(goal, current, matches))
         hm = heatmap_figure(current, matches)  # None when the correspondence gives no heatmaps
         if hm is not None:
-            write_image(self.root / figure_path("heatmaps", index), hm)
+            write_image(self.path(figure_path("heatmaps", index)), hm)
         return rel
 
     def append(self, record: dict[str, Any]) -> None:
-        with self._iters.open("a") as f:
+        with open_nofollow(self._iters, append=True) as f:
             f.write(json_text(record) + "\n")
             f.flush()
             os.fsync(f.fileno())
 
     def write_summary(self, summary: dict[str, Any]) -> None:
-        tmp = self.root / "summary.json.tmp"
-        tmp.write_text(json_text(summary, indent=2))
-        tmp.replace(self.root / "summary.json")
+        # a unique temporary name (O_EXCL: a planted link is never followed), then os.replace
+        atomic_write_text(self.root / "summary.json", json_text(summary, indent=2))
 
 
 class RunLogObserver(ev.Observer):

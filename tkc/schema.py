@@ -111,6 +111,10 @@ def check_demo_meta(meta: Any, path: Any) -> dict[str, Any]:
         v = meta.get(key)
         if key in meta and not (isinstance(v, str) and v.strip() or key == "background" and v is None):
             raise field_error(path, f'"{key}"', v, "the file name of a PNG next to demo.json, e.g. \"goal.png\"", fix)
+        if isinstance(v, str) and v.strip():  # next to demo.json: never an absolute path or '..'
+            from tkc.fsutil import relative_inside
+
+            relative_inside(v, f'{str(path)!r}: "{key}"', 'the file name of a PNG next to demo.json, e.g. "goal.png"')
     for key in ("task", "source", "created"):
         _optional_str(meta, path, key, fix)
     check_calibration(meta.get("calibration"), path, fix=fix)

@@ -28,6 +28,7 @@ from typing import Any, Iterable, Mapping
 import numpy as np
 
 from tkc.demo import Demonstration, read_image, write_image
+from tkc.fsutil import inside
 from tkc.errors import InputError
 from tkc.types import Image, Pose2D
 
@@ -114,20 +115,26 @@ class DatasetWriter:
             raise InputError(f"{str(self.root)!r} already holds a dataset; choose another folder or remove it first")
         if self.root.exists() and any(self.root.iterdir()) and not (self.root / "dataset.json").exists():
             raise InputError(f"{str(self.root)!r} exists and is not empty; give a new folder for the dataset")
+        from tkc.fsutil import make_dirs, open_nofollow
+
+        for name in ("images", "demo", "trials.csv", "dataset.json"):  # before anything is deleted or written
+            inside(self.root, name)  # a symbolic link (also a loop) is refused: the old dataset is kept
         if overwrite and (self.root / "dataset.json").exists():
             import shutil
 
-            shutil.rmtree(self.root / "images", ignore_errors=True)
-            shutil.rmtree(self.root / "demo", ignore_errors=True)
+            for name in ("images", "demo"):
+                if (self.root / name).is_dir():
+                    shutil.rmtree(self.root / name)  # not links (checked): rmtree never leaves the folder
         self.root.mkdir(parents=True, exist_ok=True)
         self.meta = {"format": FORMAT, "version": VERSION, "task": demo.task, "source": source,
                      "created": _dt.datetime.now().isoformat(timespec="seconds"), **dict(extra or {})}
         from tkc.fsutil import atomic_write_text, json_text
 
         atomic_write_text(self.root / "dataset.json", json_text(self.meta, indent=2))
-        demo.save(self.root / "demo")
+        demo.save(make_dirs(self.root, "demo"))
+        make_dirs(self.root, "images")
         self.demo = demo
-        self._csv = (self.root / "trials.csv").open("w", newline="")
+        self._csv = open_nofollow(self.root / "trials.csv", newline="")
         self._w = csv.writer(self._csv)
         self._w.writerow(COLUMNS)
         self._csv.flush()
@@ -145,7 +152,7 @@ class DatasetWriter:
         t = Trial(self.n, rel, float(offset.x_mm), float(offset.z_mm), float(offset.theta_deg))
         row_written = False
         try:
-            write_image(self.root / rel, image)
+            write_image(inside(self.root, rel), image)
             self._w.writerow([t.trial, t.image, f"{t.x_mm:.6f}", f"{t.z_mm:.6f}", f"{t.theta_deg:.6f}"])
             row_written = True
             self._csv.flush()
@@ -185,7 +192,10 @@ def _trial(row: Mapping[str, Any], line: int, csv_path: Path, root: Path) -> Tri
         if v is None or str(v).strip() == "":
             raise InputError(f"{where}: column {col!r} is empty; every row needs {','.join(COLUMNS)}")
         v = str(v).strip()
-        if col == "image":
+        if col == "image":  # a path inside the dataset folder: never an absolute path or '..'
+            from tkc.fsutil import relative_inside
+
+            relative_inside(v, f"{where}: column 'image'", "a path inside the dataset folder such as 'images/000000.png'")
             vals[col] = v
             continue
         try:

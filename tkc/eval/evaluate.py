@@ -24,6 +24,7 @@ from tkc import events as tkc_events
 from tkc import registry
 from tkc.app import build_context, settings_of
 from tkc.demo import check_keypoints, write_image
+from tkc.fsutil import inside, make_dirs
 from tkc.errors import ConfigError
 from tkc.eval.cache import MatchesCache, matches_key, write_predictions
 from tkc.fsutil import atomic_write_text, check_output_dir, json_text
@@ -183,12 +184,13 @@ def evaluate(cfg: Settings | Mapping[str, Any], dataset: Dataset, out_dir: str |
         from tkc.viz import heatmap_figure, match_figure
 
         rel = f"figures/trial_{dataset.trials[i].trial:06d}_matches.png"
-        write_image(out / rel, match_figure(demo.image, img, est.matches, truth_uv=tuv))
+        make_dirs(out, "figures")  # never through a symlinked figures/
+        write_image(inside(out, rel), match_figure(demo.image, img, est.matches, truth_uv=tuv))
         figures.append(rel)
         hm = heatmap_figure(img, est.matches)
         if hm is not None:
             rel = f"figures/trial_{dataset.trials[i].trial:06d}_heatmaps.png"
-            write_image(out / rel, hm)
+            write_image(inside(out, rel), hm)
             figures.append(rel)
     from tkc.viz import error_distribution_plot
 
