@@ -20,6 +20,7 @@ import html
 import json
 import math
 import os
+import sys
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
 
@@ -117,7 +118,47 @@ def data_uri(path: Path, max_width: int | None = None, jpeg: bool = False) -> st
     return f"data:{mime};base64,{base64.b64encode(raw).decode('ascii')}"
 
 
-def img_tag(path: Path, caption: str = "", cls: str = "", **kw: Any) -> str:
+_WARNED: set[str] = set()
+
+
+def warn(msg: str) -> None:
+    """One ``tkc report: warning:`` line (once per message)."""
+    if msg not in _WARNED:
+        _WARNED.add(msg)
+        print(f"tkc report: warning: {msg}", file=sys.stderr)
+
+
+def inside_folder(root: Path, rel: Any, named_in: str = "") -> Path | None:
+    """``root / rel`` when ``rel`` (a path read from a record or summary: untrusted) is a relative
+    path that, with every link resolved, lies inside ``root``; else None with a warning (the
+    report embeds only files of the folder it reports on, never an absolute path or ``..``)."""
+    p = Path(str(rel))
+    full = Path(root) / p
+    try:
+        ok = bool(str(rel)) and not p.is_absolute() and ".." not in p.parts and \
+            full.resolve().is_relative_to(Path(root).resolve())
+    except (OSError, RuntimeError, ValueError):
+        ok = False
+    if ok:
+        return full
+    where = f" named in {str(Path(root) / named_in)!r}" if named_in else ""
+    warn(f"left out the image {str(rel)!r}{where}: not a file inside {str(root)!r} (only images inside the folder "
+         f"are embedded)")
+    return None
+
+
+def href(rel: str) -> str:
+    """A link to the relative path ``rel`` that tkc wrote itself: each part URL-quoted behind
+    ``./``, so no folder name (``javascript:alert(1)``) can become a scheme."""
+    from urllib.parse import quote
+
+    return "./" + "/".join(quote(part, safe="") for part in Path(rel).parts)
+
+
+def img_tag(root: Path, rel: Any, caption: str = "", cls: str = "", named_in: str = "", **kw: Any) -> str:
+    path = inside_folder(root, rel, named_in)
+    if path is None:
+        return ""
     uri = data_uri(path, **kw)
     if uri is None:
         return ""
@@ -381,7 +422,7 @@ def run_body(run_dir: Path, heading: bool = True) -> tuple[str, str, str]:
     body = _facts(facts) + (f'<p class="reason">{esc(reason)}</p>' if reason else "")
     if (run_dir / "recording.rrd").is_file():
         body += f'<p class="muted">rerun recording: <code>rerun {esc(run_dir / "recording.rrd")}</code></p>'
-    goal = img_tag(run_dir / "demo" / "goal.png", "goal (demonstration)", cls="cur")
+    goal = img_tag(run_dir, "demo/goal.png", "goal (demonstration)", cls="cur")
     plot = line_plot({
         "|dP| estimated": [(r.get("iteration", i), _norm(r.get("displacement"))) for i, r in enumerate(recs)],
         "|dP| true": [(r.get("iteration", i), _norm(r.get("true_offset"))) for i, r in enumerate(recs)],
@@ -408,11 +449,13 @@ def run_body(run_dir: Path, heading: bool = True) -> tuple[str, str, str]:
                 ("timings", ", ".join(f"{k} {float(v) * 1000:.0f} ms" for k, v in (r.get("timings_s") or {}).items()))]
         kv = "".join(f"<tr><td><b>{esc(k)}</b></td><td>{esc(v)}</td></tr>" for k, v in rows if v)
         why = r.get("reason") or (s.get("reason") if action == "refused" and i == len(recs) - 1 else "")
-        imgs = (img_tag(run_dir / str(r.get("image", f"images/iter_{it:03d}.png")), "current", cls="cur")
-                + img_tag(run_dir / str(r.get("matches_figure", f"matches/iter_{it:03d}.png")),
-                          "matches: goal | current, coloured by score (grey: rejected)", cls="match", jpeg=True)
+        imgs = (img_tag(run_dir, r.get("image", f"images/iter_{it:03d}.png"), "current", cls="cur",
+                        named_in="iterations.jsonl")
+                + img_tag(run_dir, r.get("matches_figure", f"matches/iter_{it:03d}.png"),
+                          "matches: goal | current, coloured by score (grey: rejected)", cls="match",
+                          named_in="iterations.jsonl", jpeg=True)
                 + f'<table class="kv">{kv}</table>')
-        heat = img_tag(run_dir / f"heatmaps/iter_{it:03d}.png", "each keypoint's similarity over the current image",
+        heat = img_tag(run_dir, f"heatmaps/iter_{it:03d}.png", "each keypoint's similarity over the current image",
                        cls="wide", max_width=1920, jpeg=True)
         cards.append(f'<div class="card" id="iter-{it}"><h3>iteration {it} {badge(action or "?")} '
                      f'{badge(step) if step and step != "full" else ""}</h3>'
@@ -478,8 +521,9 @@ def eval_body(job: Path, worst: int = 6) -> tuple[str, str, str]:
     for e, trial, rel in figs[:worst]:
         hm = str(rel).replace("_matches.png", "_heatmaps.png")
         cards.append(f'<div class="card"><h3>trial {trial} — error {e:.3f} mm</h3><div class="imgs">'
-                     + img_tag(job / rel, "matches (white crosses: the true locations)", cls="wide", jpeg=True)
-                     + img_tag(job / hm, "heatmaps", cls="wide", max_width=1920, jpeg=True) + "</div></div>")
+                     + img_tag(job, rel, "matches (white crosses: the true locations)", cls="wide",
+                               named_in="summary.json", jpeg=True)
+                     + img_tag(job, hm, "heatmaps", cls="wide", max_width=1920, named_in="summary.json", jpeg=True) + "</div></div>")
     if cards:
         parts.append(f'<section id="worst"><h2>Worst trials first (of those drawn into figures/)</h2>'
                      f'<div class="cards">{"".join(cards)}</div></section>')
@@ -521,7 +565,7 @@ def sweep_body(sweep: Path, job_reports: bool = True) -> tuple[str, str, str]:
                 "seed", "status", "success", "iterations", "final_error_mm", "d_error_mm", "max_mm", "wall_s"]
     job_cols = [c for c in job_cols if any(r.get(c) not in ("", None) for r in rows)]
     for r in rows:
-        r["_anchor"] = f"#job-{r['job']}"
+        r["_anchor"] = "#job-" + href(r["job"])[2:]  # URL-quoted (the id below is matched decoded)
     parts.append(f'<section id="jobs"><h2>Jobs ({len(rows)})</h2>{table_html(rows, job_cols, links={"job": "_anchor"})}</section>')
     secs = []
     for r in rows:
@@ -532,7 +576,7 @@ def sweep_body(sweep: Path, job_reports: bool = True) -> tuple[str, str, str]:
             try:
                 write_report(jd)
                 rel = Path(os.path.relpath(jd, sweep)).as_posix()
-                link = f' <a href="{esc(rel)}/{REPORT}">full report</a>'
+                link = f' <a href="{esc(href(f"{rel}/{REPORT}"))}">full report</a>'
             except (InputError, ValueError, OSError):
                 link = ""
         if r["kind"] == "eval":
@@ -549,14 +593,14 @@ def sweep_body(sweep: Path, job_reports: bool = True) -> tuple[str, str, str]:
                     cand.append((-err_of.get(t, -math.inf), t, rel))
             if cand:
                 _, t, rel = sorted(cand)[0]
-                fig = img_tag(jd / rel, f"worst drawn trial {t} ({err_of.get(t, math.nan):.3f} mm)", max_width=640, jpeg=True)
+                fig = img_tag(jd, rel, named_in="summary.json", caption=f"worst drawn trial {t} ({err_of.get(t, math.nan):.3f} mm)", max_width=640, jpeg=True)
             facts = [("status", badge(s.get("status", "?"))), ("d_error", f"{num(s.get('d_error_mm'))} mm"),
                      ("max", f"{num(s.get('max_mm'))} mm"), ("n", esc(s.get("n", "")))]
         else:
             recs = read_records(jd)
             last = recs[-1] if recs else {}
             it = last.get("iteration", len(recs) - 1)
-            fig = img_tag(jd / str(last.get("matches_figure", f"matches/iter_{it:03d}.png")),
+            fig = img_tag(jd, last.get("matches_figure", f"matches/iter_{it:03d}.png"), named_in="iterations.jsonl", caption=
                           f"last iteration ({it}): matches", max_width=640, jpeg=True) if recs else ""
             facts = [("status", badge(s.get("status", "?"))), ("success", esc(s.get("success", ""))),
                      ("iterations", esc(s.get("iterations", ""))),
@@ -586,8 +630,7 @@ def write_report(d: str | Path, out: str | Path | None = None) -> Path:
         raise InputError(f"{str(d)!r} is not a folder; give a run folder (runs/DATE/TIME_TASK) or a sweep folder")
     text = render(d)
     path = Path(out) if out else d / REPORT
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text, encoding="utf-8")
-    tmp.replace(path)
+    from tkc.fsutil import atomic_write_text
+
+    atomic_write_text(path, text)  # a unique temporary name, removed on failure; a link at path replaced
     return path

@@ -202,4 +202,68 @@ def test_eval_sweep_report_pools_trials_per_configuration(tmp_path):
     svg = text.split("Error distribution per configuration")[1].split("</svg>")[0]
     assert svg.count("<circle") == 5 and svg.count("<rect") == 2  # every trial, a box per configuration
     assert (tmp_path / "0" / "report.html").is_file()  # each job's own report, linked
-    assert 'href="0/report.html"' in text
+    assert 'href="./0/report.html"' in text  # a relative link tkc wrote, URL-quoted behind ./
+
+
+# ---- report.html embeds only what it wrote (untrusted records) ------------------------------------
+
+@pytest.fixture
+def small_run(tmp_path):
+    from fault_helpers import run_tkc_inprocess
+
+    rc, _, err = run_tkc_inprocess(["run", "task=gear", "loop.max_iters=2", "loop.tau_mm=0.0001",
+                                    f"hydra.run.dir={tmp_path / 'run'}"])
+    assert rc == 0, err
+    return tmp_path / "run"
+
+
+def _secret_png(path: Path) -> str:
+    """A PNG outside the run folder; returns the base64 text its embedding would contain."""
+    import base64
+
+    import numpy as np
+
+    from tkc.demo import write_image
+
+    write_image(path, np.full((7, 9, 3), 123, np.uint8))
+    return base64.b64encode(path.read_bytes()).decode("ascii")[:60]
+
+
+@pytest.mark.parametrize("how", ["absolute", "dotdot", "symlink"])
+def test_a_record_naming_a_file_outside_the_run_folder_is_not_embedded(small_run, tmp_path, capsys, how):
+    """Before: an ``"image": "/abs/path"`` (or ``../x``) in iterations.jsonl was base64-embedded."""
+    secret = _secret_png(tmp_path / "secret.png")
+    log = small_run / "iterations.jsonl"
+    recs = [json.loads(line) for line in log.read_text().splitlines()]
+    if how == "absolute":
+        recs[0]["image"] = str(tmp_path / "secret.png")
+    elif how == "dotdot":
+        recs[0]["image"] = "../secret.png"
+    else:  # a link inside the run folder that points out of it
+        (small_run / "images" / "iter_000.png").unlink()
+        (small_run / "images" / "iter_000.png").symlink_to(tmp_path / "secret.png")
+    log.write_text("".join(json.dumps(r) + "\n" for r in recs))
+    capsys.readouterr()
+    text = render(small_run)
+    assert secret not in text
+    named = recs[0].get("image", "images/iter_000.png")
+    assert capsys.readouterr().err == (f"tkc report: warning: left out the image {named!r} named in "
+                                       f"{str(small_run / 'iterations.jsonl')!r}: not a file inside {str(small_run)!r} "
+                                       f"(only images inside the folder are embedded)\n")
+    assert text.count("<img ") >= 3  # the run's own images are still there (goal, iteration 1, matches)
+
+
+def test_a_job_folder_named_like_a_script_link_never_becomes_one(small_run, tmp_path):
+    """Before: a job folder ``javascript:alert(1)`` became ``<a href="javascript:alert(1)/report.html">``."""
+    from tkc.report_html import write_report
+
+    sweep = tmp_path / "sweep"
+    sweep.mkdir()
+    shutil.copytree(small_run, sweep / "javascript:alert(1)")
+    shutil.copytree(small_run, sweep / "0")
+    text = write_report(sweep).read_text()
+    hrefs = re.findall(r'href="([^"]*)"', text)
+    assert "./javascript%3Aalert%281%29/report.html" in hrefs and "./0/report.html" in hrefs
+    assert all(h.startswith(("./", "#")) for h in hrefs), hrefs
+    assert "javascript:" not in "".join(hrefs) and "#job-javascript%3Aalert%281%29" in hrefs
+    assert not _external(text.replace('href="./', 'href="#'))  # nothing else links out
