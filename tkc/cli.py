@@ -279,7 +279,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         error(str(err))
         return err.exit_code
     except Exception as e:  # a bug: one line here, the traceback in a file for the bug report
-        from tkc.fsutil import describe_exception, record_failure
+        from tkc.fsutil import describe_exception, disk_full, record_failure
+
+        if disk_full(e):  # the environment, not a bug
+            where = getattr(e, "filename", None)
+            error(f"no space left on the disk{f' of {str(Path(where).parent)!r}' if where else ''} (No space left on "
+                  f"device); 'tkc {cmd}' stopped (files it finished writing are kept); free some space")
+            return 2
 
         import tempfile
 

@@ -68,14 +68,13 @@ def _warn_greyscale(p: Path) -> None:
 def write_image(path: str | Path, image: Image) -> None:
     """Write a uint8 RGB image (PNG by extension), atomically: whole or absent, and a symbolic link
     at ``path`` is replaced, never written through."""
-    from tkc.fsutil import atomic_path, quiet_native_stderr
+    from tkc.fsutil import atomic_write_bytes
 
     bgr = cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_RGB2BGR)
-    with atomic_path(path) as tmp:
-        with quiet_native_stderr():  # libpng's own "Write Error" line before tkc's sentence
-            ok = cv2.imwrite(str(tmp), bgr)
-        if not ok:
-            raise InputError(f"could not write image {str(path)!r}; check that the folder is writable")
+    ok, buf = cv2.imencode(Path(path).suffix or ".png", bgr)  # encoded in memory: a full disk is an OSError
+    if not ok:  # (ENOSPC) from the write below, never libpng's own "Write Error" line
+        raise InputError(f"could not write image {str(path)!r}; give a .png or .jpg file name")
+    atomic_write_bytes(path, buf.tobytes())
 
 
 def check_keypoints(keypoints_uv: Any, image_size: tuple[int, int], what: str = "keypoints") -> np.ndarray:

@@ -11,6 +11,9 @@
   folder: a path tkc writes below it (``images/``, ``demo/``, ``figures/``, a record file) is
   never a symbolic link (refused in one sentence), and a relative path read from a record,
   dataset or demonstration (:func:`relative_inside`) is neither absolute nor climbs out with ``..``.
+* :func:`append_whole`: a record appended whole or not at all (a failed write, ENOSPC, is cut
+  back), so a full disk never leaves a torn last line; :func:`disk_full` / :func:`disk_full_error`:
+  a full disk (ENOSPC, EDQUOT) as one sentence naming the folder and what was kept.
 * :func:`folder_lock`: one writer per run folder (an OS file lock, released on exit and on a crash).
 * :func:`json_text`: standard JSON for records and summaries (NaN and inf written as ``null``).
 * :func:`record_failure`: the traceback of an unexpected exception into ``error.txt`` of a run
@@ -19,6 +22,7 @@
 from __future__ import annotations
 
 import contextlib
+import errno
 import json
 import math
 import os
@@ -99,7 +103,7 @@ def make_dirs(root: str | Path, rel: str | Path) -> Path:
     return p
 
 
-def open_nofollow(path: str | Path, append: bool = False, newline: str | None = None) -> Any:
+def open_nofollow(path: str | Path, append: bool = False, newline: str | None = None, binary: bool = False) -> Any:
     """``open(path, "a" or "w")`` that refuses (one InputError) when ``path`` is a symbolic link
     instead of writing into its target (``O_NOFOLLOW``)."""
     flags = os.O_WRONLY | os.O_CREAT | os.O_CLOEXEC | getattr(os, "O_NOFOLLOW", 0)
@@ -110,7 +114,42 @@ def open_nofollow(path: str | Path, append: bool = False, newline: str | None = 
         if os.path.islink(path):
             raise InputError(link_sentence(path)) from None
         raise
+    if binary:
+        return os.fdopen(fd, "ab" if append else "wb", buffering=0)
     return os.fdopen(fd, "a" if append else "w", newline=newline)
+
+
+def disk_full(e: BaseException) -> bool:
+    """Whether ``e`` (or what it wraps) is "no space left on device" or "disk quota exceeded"."""
+    while e is not None:
+        if isinstance(e, OSError) and e.errno in (errno.ENOSPC, errno.EDQUOT):
+            return True
+        e = e.__cause__ or e.__context__  # type: ignore[assignment]
+    return False
+
+
+def disk_full_error(folder: str | Path, kept: str = "", hint: str = "choose another folder") -> InputError:
+    """The one sentence of a full disk while writing into ``folder``; ``kept`` says what was kept."""
+    return InputError(f"no space left on the disk of {str(folder)!r} (No space left on device)"
+                      + (f"; {kept}" if kept else "") + f"; free some space or {hint}")
+
+
+def append_whole(f: Any, data: bytes) -> None:
+    """Append ``data`` to the open file ``f`` as one record: flushed and synced, or, when the write
+    fails (a full disk), the file is cut back to its length before, never left with a torn record."""
+    f.flush()
+    fd = f.fileno()
+    size = os.fstat(fd).st_size
+    try:
+        view = memoryview(data)
+        while view:
+            n = os.write(fd, view)
+            view = view[n:]
+        os.fsync(fd)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.ftruncate(fd, size)
+        raise
 
 
 def current_umask() -> int:

@@ -21,7 +21,8 @@ from pathlib import Path
 from typing import Any, Callable, Iterator
 
 from tkc.errors import ConfigError, FolderTaken, InputError, InternalError, Interrupted, Signalled, TkcError
-from tkc.fsutil import atomic_write_text, describe_exception, json_text, one_line, record_failure
+from tkc.fsutil import (atomic_write_text, describe_exception, disk_full, disk_full_error, json_text, one_line,
+                        record_failure)
 
 
 def job_dir() -> Path | None:
@@ -64,6 +65,9 @@ def guard_job(task: Callable[[Any], Any], cfg: Any, kind: str | None = None) -> 
         except TkcError:
             raise
         except Exception as e:
+            if disk_full(e):
+                raise disk_full_error(out or "the output folder", "what was written is kept",
+                                      "choose another hydra.run.dir") from None
             tb = record_failure(out, e) if out is not None and out.is_dir() else None
             raise InternalError(f"{type(e).__name__} in this job: {one_line(str(e)) or 'no message'}"
                                 + (f"; the traceback is in {str(tb)!r}" if tb else "")) from e

@@ -16,7 +16,7 @@ from tkc import app, registry
 from tkc.demo import Demonstration
 from tkc.errors import (ConfigError, FolderTaken, HardwareError, InternalError, Interrupted,
                         SafetyError, TkcError)
-from tkc.fsutil import describe_exception, folder_lock, record_failure
+from tkc.fsutil import describe_exception, disk_full, disk_full_error, folder_lock, record_failure
 from tkc.interfaces import Demonstrable, GroundTruth, Robot, Sensor, hardware_devices
 from tkc.pipeline import Pipeline, build_pipeline, finite_pose, show_pose
 from tkc import events as ev
@@ -105,6 +105,11 @@ def _run(cfg: Settings | Mapping[str, Any], run_dir: str | Path, extra: Mapping[
         summary.update(status="interrupted", success=False, error=str(err), error_type="Interrupted", signal=err.signal)
         raise err from None
     except Exception as e:  # a bug or the environment: the reason in summary.json, the traceback in error.txt
+        if disk_full(e):  # one sentence naming the folder and what was kept (summary.json only if it fits)
+            kept = _records(run_dir)
+            err = disk_full_error(run_dir, f"{kept} record(s) kept", "choose another hydra.run.dir")
+            summary.update(status="error", success=False, error=str(err), error_type="DiskFull")
+            raise err from None
         tb = record_failure(run_dir, e)
         msg = (f"the run failed with {describe_exception(e)}"
                + (f"; the traceback is in {str(tb)!r}" if tb else ""))
@@ -112,7 +117,14 @@ def _run(cfg: Settings | Mapping[str, Any], run_dir: str | Path, extra: Mapping[
         raise InternalError(msg) from e
     finally:
         summary["wall_s"] = round(time.perf_counter() - t_start, 3)
-        stream.finish(summary)  # summary.json, also when the run failed before any other event
+        try:
+            stream.finish(summary)  # summary.json, also when the run failed before any other event
+        except OSError as e:
+            if not disk_full(e):
+                raise
+            if summary.get("error_type") != "DiskFull":  # the run ended, but its summary.json does not fit
+                raise disk_full_error(run_dir, f"{_records(run_dir)} record(s) kept, no summary.json",
+                                      "choose another hydra.run.dir") from None
     return summary
 
 

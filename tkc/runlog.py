@@ -16,7 +16,6 @@ sends at its end (also when the run failed before any other event).
 """
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Any
 
@@ -24,7 +23,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from tkc import events as ev
 from tkc.demo import Demonstration, write_image
-from tkc.fsutil import atomic_write_text, inside, json_text, make_dirs, open_nofollow
+from tkc.fsutil import append_whole, atomic_write_text, inside, json_text, make_dirs, open_nofollow
 from tkc.types import Image, Matches
 
 
@@ -70,10 +69,8 @@ class RunLog:
         return rel
 
     def append(self, record: dict[str, Any]) -> None:
-        with open_nofollow(self._iters, append=True) as f:
-            f.write(json_text(record) + "\n")
-            f.flush()
-            os.fsync(f.fileno())
+        with open_nofollow(self._iters, append=True, binary=True) as f:
+            append_whole(f, (json_text(record) + "\n").encode())  # whole or not at all (a full disk)
 
     def write_summary(self, summary: dict[str, Any]) -> None:
         # a unique temporary name (O_EXCL: a planted link is never followed), then os.replace

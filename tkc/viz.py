@@ -153,8 +153,10 @@ def error_distribution_plot(errors: Mapping[str, Sequence[float]], path: str | P
         ax.grid(axis="x", alpha=0.3)
         fig.tight_layout()
         path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(path, dpi=100)
+        from tkc.fsutil import atomic_path
+
+        with atomic_path(path) as tmp:  # whole or absent (a full disk)
+            fig.savefig(tmp, dpi=100, format=path.suffix.lstrip(".") or "png")
     finally:
         plt.close(fig)
     return path

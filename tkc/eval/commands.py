@@ -12,7 +12,7 @@ import numpy as np
 from tkc.app import compose
 from tkc.cliargs import ArgumentParser, nonneg_float, nonneg_int, positive_float, positive_int, seed_int
 from tkc.errors import ConfigError, InputError, Interrupted, TkcError
-from tkc.fsutil import atomic_write_text, check_output_dir, check_output_file, json_text
+from tkc.fsutil import atomic_write_text, check_output_dir, check_output_file, disk_full, disk_full_error, json_text
 
 
 # ---- tkc eval ------------------------------------------------------------------------------------
@@ -76,7 +76,13 @@ def report_main(argv: Sequence[str]) -> int:
         from tkc.report_html import REPORT, write_report
 
         for d in a.dirs:
-            print(f"report: {write_report(d, Path(a.out) / REPORT if a.out and len(a.dirs) == 1 else None)}")
+            target = Path(a.out) / REPORT if a.out and len(a.dirs) == 1 else Path(d) / REPORT
+            try:
+                print(f"report: {write_report(d, target)}")
+            except OSError as e:
+                if not disk_full(e):
+                    raise
+                raise disk_full_error(target.parent, f"no {REPORT} written", "give another --out") from None
         return 0
     out = Path(a.out) if a.out else (Path(a.dirs[0]) if len(a.dirs) == 1 else Path("report"))
     check_output_dir(out, "report folder")  # before any job is read
@@ -85,7 +91,12 @@ def report_main(argv: Sequence[str]) -> int:
     for run, n in killed_runs(a.dirs):  # records but no summary.json: reported, never rewritten
         print(f"tkc report: warning: {run!r} has {n} record(s) but no summary.json (its run was killed); "
               f"it is reported as killed", file=sys.stderr)
-    res = write_tables(a.dirs, out, gross_mm=a.gross_mm, plots=not a.no_plots)
+    try:
+        res = write_tables(a.dirs, out, gross_mm=a.gross_mm, plots=not a.no_plots)
+    except OSError as e:
+        if not disk_full(e):
+            raise
+        raise disk_full_error(out, "the tables are whole or absent", "give another --out") from None
     if not res["jobs"]:
         raise InputError(f"no job folders with summary.json below {', '.join(a.dirs)}; run a sweep first (tkc run -m / tkc eval -m)")
     print(res["markdown"], end="")
@@ -218,7 +229,21 @@ def dataset_main(argv: Sequence[str]) -> int:
             n = 0
         raise Interrupted.of(e, f" after {n} trial(s); {str(a.out)!r} is a valid dataset of those "
                                 f"(rerun with --overwrite for all {a.trials})") from None
+    except OSError as e:
+        if not disk_full(e):
+            raise
+        raise disk_full_error(a.out, f"{_trials_kept(a.out)} trial(s) kept, a valid dataset of those",
+                              "give another dataset folder") from None
     return 0
+
+
+def _trials_kept(out: Any) -> int:
+    from tkc.eval.dataset import read_dataset
+
+    try:
+        return len(read_dataset(out))
+    except TkcError:
+        return 0
 
 
 def _bag_dataset(a: argparse.Namespace, overrides: list[str]) -> int:

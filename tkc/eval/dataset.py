@@ -134,11 +134,19 @@ class DatasetWriter:
         demo.save(make_dirs(self.root, "demo"))
         make_dirs(self.root, "images")
         self.demo = demo
-        self._csv = open_nofollow(self.root / "trials.csv", newline="")
-        self._w = csv.writer(self._csv)
-        self._w.writerow(COLUMNS)
-        self._csv.flush()
+        self._csv = open_nofollow(self.root / "trials.csv", binary=True)
+        self._row(COLUMNS)
         self.n = 0
+
+    def _row(self, values: Any) -> None:
+        """One trials.csv row, appended whole or not at all (a full disk never tears it)."""
+        import io
+
+        from tkc.fsutil import append_whole
+
+        buf = io.StringIO()
+        csv.writer(buf).writerow(values)
+        append_whole(self._csv, buf.getvalue().encode())
 
     def add(self, image: Image, offset: Pose2D) -> Trial:
         """Append one current image with its true dP; flushed to disk before returning."""
@@ -153,9 +161,8 @@ class DatasetWriter:
         row_written = False
         try:
             write_image(inside(self.root, rel), image)
-            self._w.writerow([t.trial, t.image, f"{t.x_mm:.6f}", f"{t.z_mm:.6f}", f"{t.theta_deg:.6f}"])
+            self._row([t.trial, t.image, f"{t.x_mm:.6f}", f"{t.z_mm:.6f}", f"{t.theta_deg:.6f}"])
             row_written = True
-            self._csv.flush()
         except BaseException:  # Ctrl-C or a write error between the image and its row: no image without a row
             if not row_written:
                 (self.root / rel).unlink(missing_ok=True)
