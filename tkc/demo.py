@@ -74,7 +74,15 @@ def write_image(path: str | Path, image: Image) -> None:
     ok, buf = cv2.imencode(Path(path).suffix or ".png", bgr)  # encoded in memory: a full disk is an OSError
     if not ok:  # (ENOSPC) from the write below, never libpng's own "Write Error" line
         raise InputError(f"could not write image {str(path)!r}; give a .png or .jpg file name")
-    atomic_write_bytes(path, buf.tobytes())
+    try:
+        atomic_write_bytes(path, buf.tobytes())
+    except OSError as e:
+        from tkc.fsutil import disk_full
+
+        if disk_full(e):  # the command names its folder and what was kept
+            raise
+        raise InputError(f"could not write image {str(path)!r} ({e.strerror or type(e).__name__}); check that the "
+                         f"folder is writable") from None
 
 
 def check_keypoints(keypoints_uv: Any, image_size: tuple[int, int], what: str = "keypoints") -> np.ndarray:
