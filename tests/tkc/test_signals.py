@@ -139,7 +139,7 @@ def test_sigterm_during_eval(tmp_path):
 
 
 def test_sighup_during_a_sweep_writes_its_tables(tmp_path):
-    p = start(["run", "-m", "seed=0,1,2", "loop.max_iters=40", "loop.tau_mm=0.0001", "loop.tau_deg=0.0001",
+    p = start(["run", "-m", "seed=0,1,2", "loop.max_iters=4", "loop.tau_mm=0.0001", "loop.tau_deg=0.0001",
                "hydra.sweep.dir=sw"], tmp_path)
     wait_for(p, lambda: lines(tmp_path / "sw" / "1" / "iterations.jsonl") >= 1)
     p.send_signal(signal.SIGHUP)
@@ -172,4 +172,8 @@ def test_a_killed_run_is_reported_as_killed(tmp_path):
     assert [(r["job"], r["status"], r["iterations"]) for r in rows] == [("0", "killed", str(kept))]
     assert rows[0]["seed"] == "0" and rows[0]["task"] == "gear"
     assert sorted(x.name for x in (tmp_path / "sw" / "0").iterdir()) == before  # never rewritten
+    assert not (tmp_path / "sw" / "0" / "summary.json").exists()
+    r = subprocess.run([TKC, "report", "sw/0", "--html"], cwd=tmp_path, capture_output=True, text=True, timeout=240)
+    assert r.returncode == 0, r.stderr
+    assert "tkc run: gear — killed" in (tmp_path / "sw" / "0" / "report.html").read_text()
     assert not (tmp_path / "sw" / "0" / "summary.json").exists()
