@@ -66,10 +66,23 @@ def _warn_greyscale(p: Path) -> None:
 
 
 def write_image(path: str | Path, image: Image) -> None:
-    """Write a uint8 RGB image (PNG by extension)."""
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    if not cv2.imwrite(str(path), cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_RGB2BGR)):
-        raise InputError(f"could not write image {str(path)!r}; check that the folder is writable")
+    """Write a uint8 RGB image (PNG by extension), atomically: whole or absent, and a symbolic link
+    at ``path`` is replaced, never written through."""
+    from tkc.fsutil import atomic_write_bytes
+
+    bgr = cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_RGB2BGR)
+    ok, buf = cv2.imencode(Path(path).suffix or ".png", bgr)  # encoded in memory: a full disk is an OSError
+    if not ok:  # (ENOSPC) from the write below, never libpng's own "Write Error" line
+        raise InputError(f"could not write image {str(path)!r}; give a .png or .jpg file name")
+    try:
+        atomic_write_bytes(path, buf.tobytes())
+    except OSError as e:
+        from tkc.fsutil import disk_full
+
+        if disk_full(e):  # the command names its folder and what was kept
+            raise
+        raise InputError(f"could not write image {str(path)!r} ({e.strerror or type(e).__name__}); check that the "
+                         f"folder is writable") from None
 
 
 def check_keypoints(keypoints_uv: Any, image_size: tuple[int, int], what: str = "keypoints") -> np.ndarray:
@@ -171,7 +184,9 @@ class Demonstration:
             "source": self.source,
             "created": self.created or _dt.datetime.now().isoformat(timespec="seconds"),
         }
-        (folder / "demo.json").write_text(json.dumps(meta, indent=2))
+        from tkc.fsutil import atomic_write_text
+
+        atomic_write_text(folder / "demo.json", json.dumps(meta, indent=2))
         return folder
 
     @staticmethod
