@@ -60,3 +60,36 @@ def ball_press(renderer: Renderer, diameter_mm: float, depth_mm: float, centre_p
     a_mm = math.sqrt(max(rad * rad - (rad - depth_mm) ** 2, 0.0))
     return Press(image, bg, height, ind[m:m + renderer.h, m:m + renderer.w].numpy(), (float(centre_px[0]), float(centre_px[1])),
                  a_mm / math.sqrt(renderer.su * renderer.sv))
+
+
+#: (ball diameter mm, press depth mm, centre px) of the presses :func:`sim_calibration` calibrates on
+#: (the same set as tools/shape_error.py: three ball sizes, shallow to deep, spread over the view).
+CALIBRATION_PRESSES = [(6.0, 0.6, (120, 100)), (6.0, 0.9, (200, 140)), (4.0, 0.5, (90, 160)), (8.0, 1.0, (170, 120)),
+                       (6.0, 1.2, (230, 110)), (4.0, 0.8, (160, 80)), (5.0, 0.4, (150, 130)), (8.0, 0.6, (110, 120))]
+
+_CALIBRATIONS: dict = {}
+
+
+def sim_calibration(options: dict, seed: int = 0):
+    """A :class:`tkc.shape.Calibration` of the simulated gel with the optics ``options`` (the
+    :class:`~tkc_sim.optics.Renderer` keyword arguments of the run's sensor), from
+    :data:`CALIBRATION_PRESSES` rendered with their own generator; built once per process and options.
+    The presses are scaled to the image size (their centres are given for 240 x 320)."""
+    key = (repr(sorted(options.items())), seed)
+    if key not in _CALIBRATIONS:
+        from tkc.shape import calibrate
+
+        saved = torch.get_num_threads()
+        torch.set_num_threads(1)
+        try:
+            r = Renderer(**options)
+            rng = np.random.default_rng([seed, 7])
+            ku, kv = r.w / 320.0, r.h / 240.0
+            ps = [ball_press(r, d, depth, (c[0] * ku, c[1] * kv), rng, new_capture=(i == 0))
+                  for i, (d, depth, c) in enumerate(CALIBRATION_PRESSES)]
+        finally:
+            torch.set_num_threads(saved)
+        bg = ps[0].background
+        _CALIBRATIONS[key] = calibrate([(f"sim press {i}", p.image, d) for i, (p, (d, _, _)) in
+                                        enumerate(zip(ps, CALIBRATION_PRESSES))], bg, (r.su, r.sv), seed=seed)
+    return _CALIBRATIONS[key]

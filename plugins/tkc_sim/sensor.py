@@ -1,16 +1,19 @@
 """The simulated tactile sensor: renders the world's contact in the GelSight Mini geometry."""
 from __future__ import annotations
 
+import functools
 from typing import Annotated
 
 import torch
 
 from tkc.errors import ConfigError
 from tkc.settings import Range, checked
+from tkc.shape import SHARED_CALIBRATION
 from tkc.interfaces import Sensor
 from tkc.registry import BuildContext
 from tkc.types import Image
 from tkc_sim.optics import Renderer
+from tkc_sim.presses import sim_calibration
 from tkc_sim.world import get_world
 
 
@@ -45,10 +48,14 @@ class SimSensor(Sensor):
         c = self.world.calibration
         self.supersample = supersample
         self.threads = threads
-        self.renderer = Renderer(c.image_size, c.mm_per_px, background=background, flat_reference=flat_reference,
-                                 deform=deform, contact_gain=contact_gain, noise_std=noise_std,
-                                 pattern_std=pattern_std, offset_std=offset_std, gain_std=gain_std,
-                                 mjpg_quality=mjpg_quality, calibration_file=calibration_file)
+        optics = dict(image_size=tuple(c.image_size), mm_per_px=tuple(c.mm_per_px), background=background,
+                      flat_reference=flat_reference, deform=deform, contact_gain=contact_gain, noise_std=noise_std,
+                      pattern_std=pattern_std, offset_std=offset_std, gain_std=gain_std,
+                      mjpg_quality=mjpg_quality, calibration_file=calibration_file)
+        self.renderer = Renderer(**optics)
+        # the gel calibration of these optics, for plugins that reconstruct shape (descriptor=shape
+        # without a calibration file): built from simulated ball presses on first use, once per process
+        context.shared[SHARED_CALIBRATION] = functools.partial(sim_calibration, optics)
         self.rng = context.rng("sim.sensor")
         self._capture_of = -1
 

@@ -18,9 +18,12 @@ from tkc.shape.calibration import Calibration, calibrate
 from tkc.shape.reconstruction import PoissonReconstruction, Shape
 
 GROUP = "tkc.reconstruction"
+#: key of ``BuildContext.shared`` under which a sensor plugin may offer its gel calibration: a
+#: callable ``() -> Calibration`` (the simulator builds one from simulated ball presses).
+SHARED_CALIBRATION = "tkc.shape.calibration"
 DEFAULT = "poisson"
 
-__all__ = ["Calibration", "PoissonReconstruction", "Shape", "calibrate", "reconstruct", "model", "models", "GROUP", "DEFAULT"]
+__all__ = ["Calibration", "PoissonReconstruction", "Shape", "calibrate", "reconstruct", "model", "models", "GROUP", "DEFAULT", "SHARED_CALIBRATION"]
 
 
 def models() -> list[str]:
