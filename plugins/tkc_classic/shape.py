@@ -24,6 +24,7 @@ saying what to run.
 """
 from __future__ import annotations
 
+import math
 from typing import Annotated, Any, Literal
 
 import cv2
@@ -60,9 +61,9 @@ class ShapeDescriptor(ContactDescriptor):
 
     @checked("descriptor")
     def __init__(self, context: Any = None, calibration: str | None = None,
-                 field: Literal["slopes", "curvature", "height", "slopes_height"] = "slopes",
+                 field: Literal["slopes", "curvature", "slopes_curvature", "height", "slopes_height"] = "slopes",
                  sigma_px: Annotated[float, Range(ge=0)] = 2.0, highpass_px: Annotated[float, Range(gt=0)] = 24.0,
-                 window_px: Annotated[float, Range(gt=0)] = 16.0, slope_floor: Annotated[float, Range(gt=0)] = 0.03,
+                 window_px: Annotated[float, Range(ge=0)] = 16.0, slope_floor: Annotated[float, Range(gt=0)] = 0.3,
                  mask_floor: Annotated[float, Range(ge=0)] = 0.0, integrable: bool = True,
                  bin_size: Annotated[int, Range(ge=1, le=32)] = 6, stride: Annotated[int, Range(ge=1, le=64)] = 4,
                  blur_sigma: Annotated[float, Range(ge=0)] = 1.0, channels: Literal["gray", "rgb"] = "rgb",
@@ -135,21 +136,23 @@ class ShapeDescriptor(ContactDescriptor):
     def field(self, image: Image, background: Image | None) -> np.ndarray:
         """The registration field ``[H, W, C]`` float32 of a raw sensor image (module doc)."""
         gx, gy = self.slopes(image, background)
-        chans = []
-        if self.kind in ("slopes", "slopes_height", "height"):
-            chans += [gx, gy]
-        if self.kind == "curvature":
+        parts = []
+        if self.kind in ("slopes", "slopes_height", "slopes_curvature"):
+            parts.append(al.normalise(self._band(np.stack([gx, gy], -1)), self.window_px, floor=self.slope_floor)
+                         if self.window_px > 0 else self._band(np.stack([gx, gy], -1)) / self.slope_floor)
+        if self.kind in ("curvature", "slopes_curvature"):
             # divergence of the slopes per px (the height's Laplacian, scaled): one rotation-invariant channel
             sm = [cv2.GaussianBlur(c, (0, 0), max(self.sigma_px, 1.0)) for c in (gx, gy)]
-            chans.append(cv2.Sobel(sm[0], cv2.CV_32F, 1, 0, ksize=3) / 8 + cv2.Sobel(sm[1], cv2.CV_32F, 0, 1, ksize=3) / 8)
-        f = self._band(np.stack(chans, -1).astype(np.float32))
-        floor = self.slope_floor if self.kind != "curvature" else self.slope_floor / max(self.highpass_px / 4, 1.0)
-        out = al.normalise(f, self.window_px, floor=floor)
+            div = cv2.Sobel(sm[0], cv2.CV_32F, 1, 0, ksize=3) / 8 + cv2.Sobel(sm[1], cv2.CV_32F, 0, 1, ksize=3) / 8
+            floor = self.slope_floor / max(self.highpass_px / 4, 1.0)
+            c = al.normalise(self._band(div[..., None]), self.window_px, floor=floor)
+            if self.kind == "slopes_curvature":  # the same energy as the slopes' so neither dominates
+                c = c * math.sqrt(float((parts[0] ** 2).sum()) / max(float((c ** 2).sum()), 1e-20) / 2)
+            parts.append(c)
         if self.kind in ("height", "slopes_height"):
             from tkc.shape.poisson import integrate
 
             su, sv = self.calibration().mm_per_px
             hgt = integrate(gx.astype(np.float64) * su, gy.astype(np.float64) * sv).astype(np.float32)
-            hb = al.normalise(self._band(hgt[..., None]), self.window_px, floor=0.003)
-            out = hb if self.kind == "height" else np.concatenate([out, hb], -1)
-        return np.ascontiguousarray(out, dtype=np.float32)
+            parts.append(al.normalise(self._band(hgt[..., None]), self.window_px, floor=0.003))
+        return np.ascontiguousarray(np.concatenate(parts, -1), dtype=np.float32)
