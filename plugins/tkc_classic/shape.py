@@ -13,7 +13,10 @@ slope model) instead:
   (:func:`tkc.alignment.normalise`, with a floor of ``slope_floor`` so flat gel stays zero);
 * ``field="curvature"``: the divergence of the slopes (the height's Laplacian; one channel,
   unchanged by an in-plane rotation), band-passed and normalised the same way;
-* ``field="slopes_height"``: the slopes and the band-passed height (three channels).
+* ``field="slopes_curvature"``: both; ``field="height"``: the band-passed height (for comparison);
+* ``contact_weight`` (0.3): the contact field (:func:`tkc.field.contact_field`) as one more
+  channel with this share of the slopes' energy: it lowers the smooth slope field's chance level
+  and keeps textured parts (a key's cuts) as determined as under ``contact``.
 
 Keypoints are described by dense RootSIFT as for ``contact`` (the same options).
 
@@ -36,8 +39,6 @@ from tkc.settings import Range, checked
 from tkc.types import Image
 from tkc_classic.contact import ContactDescriptor
 
-#: colour distance (levels, blurred) below which a pixel's slope is zero (as tkc.shape.reconstruction).
-MASK_FLOOR = 6.0
 #: without a no-contact frame, the background is the image blurred by this (px).
 SELF_BACKGROUND_PX = 24.0
 
@@ -48,13 +49,18 @@ class ShapeDescriptor(ContactDescriptor):
     Args:
         calibration: a gel calibration file (``tkc shape calibrate``); None: the sensor's own (the
             simulator calibrates its gel from simulated ball presses), else an error saying what to run.
-        field: ``slopes`` (2 channels), ``curvature`` (1), ``slopes_height`` (3).
+        field: ``slopes`` (2 channels), ``curvature`` (1), ``slopes_curvature`` (3), ``height`` (1),
+            ``slopes_height`` (3); plus one channel of contact field if ``contact_weight > 0``.
         sigma_px: low-pass of the band-pass (px).
         highpass_px: the band-pass removes the blur of this (px): the press's overall tilt and
             the contact's slow outline; wider than the contact descriptor's 12 px, as smooth parts
             have bumps 1-3 mm (16-47 px) wide.
         window_px: contrast normalisation window (px).
-        slope_floor: slope (mm/mm) below which the normalisation's gain falls to zero.
+        slope_floor: the normalisation's floor (mm/mm): below it the gain grows with the slope
+            (strong flanks outweigh the per-grasp pattern's weak false slopes), above it saturates.
+        mask_floor: colour change (levels) below which a slope is zero (0: every pixel).
+        integrable: replace the slopes by the gradient of their Poisson integral (curl-free).
+        contact_weight: share of the contact field's channel in the field's energy (0: none).
         bin_size, stride, blur_sigma, channels, pooling: the keypoints' dense RootSIFT
             (:class:`~tkc_classic.sift.DenseSift`).
     """
@@ -65,6 +71,7 @@ class ShapeDescriptor(ContactDescriptor):
                  sigma_px: Annotated[float, Range(ge=0)] = 2.0, highpass_px: Annotated[float, Range(gt=0)] = 24.0,
                  window_px: Annotated[float, Range(ge=0)] = 16.0, slope_floor: Annotated[float, Range(gt=0)] = 0.3,
                  mask_floor: Annotated[float, Range(ge=0)] = 0.0, integrable: bool = True,
+                 contact_weight: Annotated[float, Range(ge=0)] = 0.3,
                  bin_size: Annotated[int, Range(ge=1, le=32)] = 6, stride: Annotated[int, Range(ge=1, le=64)] = 4,
                  blur_sigma: Annotated[float, Range(ge=0)] = 1.0, channels: Literal["gray", "rgb"] = "rgb",
                  pooling: Literal["opencv", "kornia"] = "opencv") -> None:
@@ -72,6 +79,7 @@ class ShapeDescriptor(ContactDescriptor):
         self.context, self.calibration_file, self.kind = context, calibration, field
         self.sigma_px, self.highpass_px, self.window_px = float(sigma_px), float(highpass_px), float(window_px)
         self.slope_floor, self.mask_floor, self.integrable = float(slope_floor), float(mask_floor), bool(integrable)
+        self.contact_weight = float(contact_weight)
         self._calibration = None
 
     # ----- calibration -----
@@ -155,4 +163,8 @@ class ShapeDescriptor(ContactDescriptor):
             su, sv = self.calibration().mm_per_px
             hgt = integrate(gx.astype(np.float64) * su, gy.astype(np.float64) * sv).astype(np.float32)
             parts.append(al.normalise(self._band(hgt[..., None]), self.window_px, floor=0.003))
+        if self.contact_weight > 0:  # the contact field beside the shape, with this share of the energy
+            c = super().field(image, background)
+            e = float((parts[0] ** 2).sum()) / max(float((c ** 2).sum()), 1e-20)
+            parts.append(c * math.sqrt(e * self.contact_weight))
         return np.ascontiguousarray(np.concatenate(parts, -1), dtype=np.float32)

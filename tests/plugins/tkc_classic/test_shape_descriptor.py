@@ -56,7 +56,7 @@ def test_the_shape_field_is_finite_near_zero_on_untouched_gel_and_strong_on_the_
     d = registry.build("descriptor", {"name": "shape"}, ctx)
     touched = d.field(demo.image, demo.background)
     untouched = d.field(demo.background, demo.background)
-    assert touched.shape == (*demo.image.shape[:2], 2) and touched.dtype == np.float32
+    assert touched.shape == (*demo.image.shape[:2], 3) and touched.dtype == np.float32
     assert np.isfinite(touched).all()
     # the background against itself: (almost) no slope (the model's constant term, band-passed away)
     assert np.sqrt((untouched ** 2).mean()) < 1e-2 * np.sqrt((touched ** 2).mean())
@@ -116,4 +116,4 @@ def test_swapping_the_contact_descriptor_for_shape_changes_the_estimate(tmp_path
         s = loop.run(cfg, tmp_path / desc, echo=lambda *_: None)
         dps[desc] = (s["last_estimate"], s.get("field"))
     assert dps["contact"][0] != dps["shape"][0]
-    assert dps["shape"][1]["field"] == "shape" and dps["shape"][1]["channels"] == 2
+    assert dps["shape"][1]["field"] == "shape" and dps["shape"][1]["channels"] == 3
