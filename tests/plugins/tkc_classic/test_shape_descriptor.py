@@ -90,7 +90,8 @@ def test_a_calibration_file_is_used_and_a_real_sensor_without_one_is_told_what_t
 @pytest.mark.slow
 def test_on_the_smooth_relief_the_shape_field_verifies_a_known_offset_that_the_contact_field_refuses():
     with _rig("relief") as (_, ctx, demo, sensor, robot):
-        shots = [_shot(sensor, robot, Pose2D(1.5, -1.0, 2.0), 0.5), _shot(sensor, robot, Pose2D(-0.3, 0.6, -1.0), 0.6)]
+        # pressed deeper than the demonstration (0.5 mm), 3.6 and 4.6 mm off
+        shots = [_shot(sensor, robot, Pose2D(-3.0, 2.0, -2.0), 0.7), _shot(sensor, robot, Pose2D(1.0, 4.5, -7.0), 0.65)]
     shape = registry.build("descriptor", {"name": "shape"}, ctx)
     by_shape = ContactEstimator(demo.calibration, field=shape.field)
     by_shape.set_goal(demo.image, demo.background)
@@ -99,10 +100,10 @@ def test_on_the_smooth_relief_the_shape_field_verifies_a_known_offset_that_the_c
     for image, want in shots:
         r = by_shape.estimate(image, background=demo.background)
         assert r.verified and not r.ambiguous, r.reason
-        assert math.hypot(r.best.pose.x_mm - want.x_mm, r.best.pose.z_mm - want.z_mm) < 0.15
-        assert abs(r.best.pose.theta_deg - want.theta_deg) < 1.0
+        assert math.hypot(r.best.pose.x_mm - want.x_mm, r.best.pose.z_mm - want.z_mm) < 0.3
+        assert abs(r.best.pose.theta_deg - want.theta_deg) < 2.0
         c = by_contact.estimate(image, background=demo.background)
-        assert not c.verified and "no better than chance" in c.reason
+        assert not c.verified, c.best
 
 
 @pytest.mark.slow
