@@ -472,8 +472,12 @@ def check(plugin: Any, name: str | None = None, hardware: bool = False) -> Check
         fn(obj)
     except ConformanceError as e:
         return CheckResult(label, what, "failed", str(e))
-    except TkcError as e:
-        return CheckResult(label, what, "skipped" if kind in ("sensor", "robot") else "failed", str(e))
+    except TkcError as e:  # a device not here, or a descriptor missing what it needs here (a gel calibration)
+        from tkc.errors import ConfigError
+
+        skip = kind in ("sensor", "robot") or isinstance(e, ConfigError)
+        return CheckResult(label, what, "skipped" if skip else "failed",
+                           f"cannot check it here: {e}" if skip and kind == "descriptor" else str(e))
     except Exception as e:  # the plugin raised: that is a failure of its contract
         return CheckResult(label, what, "failed", f"{type(e).__name__}{registry.where(e)}: {e}")
     return CheckResult(label, what, "ok")

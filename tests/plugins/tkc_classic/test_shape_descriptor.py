@@ -118,3 +118,8 @@ def test_swapping_the_contact_descriptor_for_shape_changes_the_estimate(tmp_path
         dps[desc] = (s["last_estimate"], s.get("field"))
     assert dps["contact"][0] != dps["shape"][0]
     assert dps["shape"][1]["field"] == "shape" and dps["shape"][1]["channels"] == 3
+
+
+def test_the_conformance_check_without_a_sensor_skips_it_naming_the_calibration_to_make():
+    r = testing.check("descriptor", "shape")  # `tkc plugins --check`: no sensor built, no calibration file
+    assert r.status == "skipped" and "tkc shape calibrate" in r.message, str(r)
