@@ -7,39 +7,20 @@ image encoding tkc does not read.
 """
 from __future__ import annotations
 
-from functools import lru_cache
 from pathlib import Path
 from typing import Any, Iterator
 
 import cv2
 import numpy as np
 
-from tkc.errors import ConfigError, InputError
+from tkc.errors import InputError
+from tkc.rosbag import IMAGE, require_rosbags, typestore
 
 STORAGE_SUFFIXES = (".mcap", ".db3")
-INSTALL = "ROS 2 bags need the rosbags library, which is not installed: pip install rosbags (tkc's \"ros\" extra: pip install '.[ros]')"
-IMAGE = "sensor_msgs/msg/Image"
 COMPRESSED = "sensor_msgs/msg/CompressedImage"
 IMAGE_TYPES = (IMAGE, COMPRESSED)
 #: raw encodings read (8-bit); rgba8/bgra8 drop alpha
 ENCODINGS = ("rgb8", "bgr8", "mono8", "rgba8", "bgra8")
-
-
-def require_rosbags() -> None:
-    """A ConfigError naming the extra to install when ``rosbags`` is missing."""
-    try:
-        import rosbags  # noqa: F401
-    except ImportError:
-        raise ConfigError(INSTALL) from None
-
-
-@lru_cache(maxsize=1)
-def typestore() -> Any:
-    """ROS 2 Humble's message definitions, for bags that embed none (rosbags reads a bag's own first)."""
-    require_rosbags()
-    from rosbags.typesys import Stores, get_typestore
-
-    return get_typestore(Stores.ROS2_HUMBLE)
 
 
 def to_bgr(msg: Any, msgtype: str, where: str) -> np.ndarray:

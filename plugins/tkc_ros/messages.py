@@ -8,37 +8,15 @@ frame whose x and z are tkc's gripper axes): a positive theta turns +x towards +
 from __future__ import annotations
 
 import math
-from functools import lru_cache
 from typing import Any
 
 import numpy as np
 
-from tkc.errors import ConfigError
+from tkc.rosbag import IMAGE, require_rosbags, typestore  # noqa: F401 (require_rosbags: the recorder calls m.require_rosbags)
 from tkc.types import Pose2D
 
-#: the same sentence as tkc_gelsight.bag's (the two plugins share no code)
-INSTALL = "ROS 2 bags need the rosbags library, which is not installed: pip install rosbags (tkc's \"ros\" extra: pip install '.[ros]')"
 #: the frame of every pose tkc writes: the gripper frame of docs/conventions.md (x, z in the sensor plane)
 FRAME_ID = "tkc_gripper"
-IMAGE = "sensor_msgs/msg/Image"
-
-
-def require_rosbags() -> None:
-    """A ConfigError naming the extra to install when ``rosbags`` is missing."""
-    try:
-        import rosbags  # noqa: F401
-    except ImportError:
-        raise ConfigError(INSTALL) from None
-
-
-@lru_cache(maxsize=1)
-def typestore() -> Any:
-    """The ROS 2 Humble message definitions (the CDR layout of the types tkc uses is the same in
-    Humble, Iron and Jazzy)."""
-    require_rosbags()
-    from rosbags.typesys import Stores, get_typestore
-
-    return get_typestore(Stores.ROS2_HUMBLE)
 
 
 def stamp(ns: int) -> Any:
