@@ -96,6 +96,13 @@ class SweepTable(Callback):
     _bar: Any = None
     _lock: Any = None
 
+    def __getstate__(self) -> dict[str, Any]:
+        """A launcher's workers get a copy of the callbacks (joblib, ray pickle them): the sweep's lock
+        stays with the process that holds it."""
+        state = dict(self.__dict__)
+        state["_lock"] = None
+        return state
+
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
         import contextlib
 
