@@ -76,8 +76,10 @@ def test_image_size_different_from_demo(tmp_path, tkc_cli):
     demo = _demo(tmp_path, size=(120, 160))
     p = tkc_cli(["run", "task=gear", f"task.demo={demo}", "hydra.run.dir=out"], cwd=tmp_path)
     assert p.returncode == 2
-    assert "current image is 240x320x3 but the demonstration's goal image is 120x160x3" in p.stderr
-    assert "Traceback" not in p.stderr
+    # refused before anything moves: the demonstration's geometry is not the sensor's (docs/sensors.md)
+    err = p.stderr.strip().splitlines()[-1]
+    assert err.startswith("tkc: error: the demonstration ") and "was recorded at 160x120 px" in err, err
+    assert "another sensor's geometry" in err and "Traceback" not in p.stderr
 
 
 def test_unknown_command(tmp_path, tkc_cli):
