@@ -121,7 +121,7 @@ def test_sweep_report_in_chromium_table_sorts(sweep_dir, browser, tmp_path, tkc_
     assert p.returncode == 0, p.stderr
     out = sweep_dir / "report.html"
     text = out.read_text()
-    assert _external(text) == ["0/report.html", "1/report.html"]  # links to each job's own report
+    assert _external(text) == ["./0/report.html", "./1/report.html"]  # links to each job's own report (relative, ./)
     assert (sweep_dir / "0" / "report.html").is_file() and (sweep_dir / "1" / "report.html").is_file()
     page, errors, requests = _open(browser, out)
     try:
