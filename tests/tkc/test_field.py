@@ -6,7 +6,6 @@ import math
 
 import cv2
 import numpy as np
-import pytest
 from tkc_testing import compose
 
 from tkc import alignment as al
