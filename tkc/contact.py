@@ -277,6 +277,11 @@ class ContactEstimator:
         self._plan: al.SearchPlan | None = None
 
     @property
+    def channels(self) -> int:
+        """Channels C of the registered field (0 before :meth:`set_goal`)."""
+        return int(self._goal[1].shape[-1]) if self._goal else 0
+
+    @property
     def _mm_per_px(self) -> float:
         return float(np.mean(self.calibration.mm_per_px))
 

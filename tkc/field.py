@@ -102,13 +102,12 @@ def _grid(d) -> tuple[int, int]:
 def field_of(descriptor, describe: Callable[[Image, "Image | None"], object], goal: Image,
              background: Image | None) -> tuple[FieldFn, dict]:
     """The registration field of a descriptor plugin for one demonstration, and what it is
-    (``{"field": name, "channels": C, "kept": fraction}`` for records): the plugin's own ``field``
+    (``{"field": name, "kept": fraction}``, plus ``"channels": C`` for a projection, for records): the plugin's own ``field``
     if it has one, else its dense descriptors (``describe(image, background)``) projected
     (:class:`DescriptorField`)."""
     own = getattr(descriptor, "field", None)
-    if callable(own):
-        c = int(own(goal, background).shape[-1])
-        return own, {"field": getattr(descriptor, "name", "") or type(descriptor).__name__, "channels": c, "kept": 1.0}
+    if callable(own):  # its channels are counted where the goal's field is computed (ContactEstimator.channels)
+        return own, {"field": getattr(descriptor, "name", "") or type(descriptor).__name__, "kept": 1.0}
     f = DescriptorField.fit(describe, goal, background)
     return f, {"field": f"{getattr(descriptor, 'name', '') or type(descriptor).__name__} (projected)",
                "channels": int(f.basis.shape[0]), "kept": round(f.kept, 3)}

@@ -218,6 +218,7 @@ class Pipeline:
                 min_partial_coverage=s.min_partial_coverage, chance_margin=s.chance_margin,
                 partial_views=s.partial_views, cautious_steps=s.cautious_steps, repeats=s.repeats, field=field)
             self.contact.set_goal(demo.image, demo.background)
+            self.field_info["channels"] = self.contact.channels
 
     def _propose(self, fixed: np.ndarray, n: int) -> np.ndarray:
         """Up to ``n`` distinctive goal points on the contact (where the goal differs from the

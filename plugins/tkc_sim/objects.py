@@ -30,6 +30,12 @@ def _chamfer(inside_mm: torch.Tensor, chamfer_mm: float) -> torch.Tensor:
     return torch.where(inside_mm >= 0, h, torch.full_like(h, OFF))
 
 
+def _on_plate(h: torch.Tensor, x: torch.Tensor, z: torch.Tensor, plate_mm: tuple[float, float]) -> torch.Tensor:
+    """``h`` on a plate of ``plate_mm`` (width, height) centred on the origin; no object (``OFF``) outside."""
+    inside = torch.minimum(plate_mm[0] / 2 - x.abs(), plate_mm[1] / 2 - z.abs())
+    return torch.where(inside >= 0, h, torch.full_like(h, OFF))
+
+
 @dataclass
 class Gear:
     """Spur gear lying in the gripper plane, grasped by its upper part.
@@ -283,8 +289,7 @@ class Thread:
         across = -x * math.sin(t) + z * math.cos(t)
         frac = torch.remainder(across / self.pitch_mm, 1.0)
         h = -self.depth_mm * (2 * (frac - 0.5).abs())  # V profile: 0 at the crest, -depth in the root
-        inside = torch.minimum(self.plate_mm[0] / 2 - x.abs(), self.plate_mm[1] / 2 - z.abs())
-        return torch.where(inside >= 0, h, torch.full_like(h, OFF))
+        return _on_plate(h, x, z, self.plate_mm)
 
 
 @dataclass
@@ -316,8 +321,7 @@ class Relief:
             gx, gz = torch.meshgrid(torch.linspace(-hx, hx, 401), torch.linspace(-hz, hz, 301), indexing="ij")
             self._top = float(self.height_mm_raw(gx, gz).max())
         h = h - self._top
-        inside = torch.minimum(hx - x.abs(), hz - z.abs())
-        return torch.where(inside >= 0, h, torch.full_like(h, OFF))
+        return _on_plate(h, x, z, self.plate_mm)
 
 
 @dataclass
@@ -351,8 +355,7 @@ class Pads:
                     a, b = b, a
                 on = ((x - cx).abs() < a) & ((z - cz).abs() < b)
                 h = torch.where(on, torch.zeros_like(h), h)
-        inside = torch.minimum(hx - x.abs(), hz - z.abs())
-        return torch.where(inside >= 0, h, torch.full_like(h, OFF))
+        return _on_plate(h, x, z, self.plate_mm)
 
 
 @dataclass
@@ -375,9 +378,7 @@ class Studs:
         r = torch.hypot(fx, fz) * self.pitch_mm
         top = torch.clamp(self.diameter_mm / 2 - r - 0.1, max=0.0)  # a 0.1 mm chamfer round the top
         h = torch.where(r <= self.diameter_mm / 2, top, torch.full_like(x, -self.height_mm_))
-        hx, hz = self.plate_mm[0] / 2, self.plate_mm[1] / 2
-        inside = torch.minimum(hx - x.abs(), hz - z.abs())
-        return torch.where(inside >= 0, h, torch.full_like(h, OFF))
+        return _on_plate(h, x, z, self.plate_mm)
 
 
 @dataclass
@@ -454,8 +455,7 @@ class Bars:
         edges = torch.from_numpy(np.cumsum(np.random.default_rng(self.seed).uniform(0.6, 2.5, 60)) - 40.0).float()
         on = (torch.searchsorted(edges, across.contiguous()) % 2) == 1
         h = torch.where(on, torch.zeros_like(x), torch.full_like(x, -self.depth_mm))
-        inside = torch.minimum(self.plate_mm[0] / 2 - x.abs(), self.plate_mm[1] / 2 - z.abs())
-        return torch.where(inside >= 0, h, torch.full_like(h, OFF))
+        return _on_plate(h, x, z, self.plate_mm)
 
 
 @dataclass

@@ -60,7 +60,8 @@ def test_the_contact_descriptor_registers_the_contact_field():
     rng = np.random.default_rng(0)
     img, bg = (rng.uniform(0, 255, (240, 320, 3)).astype(np.uint8) for _ in range(2))
     fn, info = field_of(d, lambda im, b: d.describe_one(im), img, bg)
-    assert np.array_equal(fn(img, bg), contact_field(img, bg)) and info["channels"] == 1
+    f = fn(img, bg)
+    assert np.array_equal(f, contact_field(img, bg)) and f.shape[-1] == 1 and info["field"] == "contact"
     assert cfg["descriptor"]["name"] == "contact"  # the default
 
 
