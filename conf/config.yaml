@@ -3,6 +3,9 @@ defaults:
   - descriptor: contact   # the registration field (tkc.field); keypoints by dense RootSIFT
   - correspondence: argmax
   - solver: ransac
+  - search: grid       # the registration stages over the descriptor's field (docs/estimation.md)
+  - refiner: direct
+  - verifier: rivals
   - sensor: sim
   - robot: sim
   - task: gear

@@ -173,12 +173,17 @@ def run_task(cfg: Any) -> dict[str, Any]:
         return _run_locked(cfg, loop)
 
 
+#: the registration stages' defaults (conf/config.yaml); the run header names a stage only when it differs
+STAGE_DEFAULTS = {"search": "grid", "refiner": "direct", "verifier": "rivals"}
+
+
 def _run_locked(cfg: Any, loop: Any) -> dict[str, Any]:
     loop.check_fresh_run_dir(job_info()["output_dir"])  # before config.yaml of an earlier run is replaced
     info, out, settings = start_job(cfg)
     ch = info["choices"]
+    stages = "".join(f" {k}={ch[k]}" for k, default in STAGE_DEFAULTS.items() if ch.get(k, default) != default)
     print(f"tkc run: task={ch.get('task')} descriptor={ch.get('descriptor')} correspondence={ch.get('correspondence')} "
-          f"solver={ch.get('solver')} sensor={ch.get('sensor')} robot={ch.get('robot')} seed={settings.seed} -> {out}")
+          f"solver={ch.get('solver')}{stages} sensor={ch.get('sensor')} robot={ch.get('robot')} seed={settings.seed} -> {out}")
     s = loop.run(settings, out, extra=info)
     res = f"result: {s['status']}{' (theta free)' if s.get('theta_free') else ''}, success={s['success']}, iterations={s['iterations']}"
     if "final_error_mm" in s:

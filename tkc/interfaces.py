@@ -1,6 +1,6 @@
-"""The five plugin contracts. A plugin is a class (or factory) registered under an entry-point
-group (``tkc.descriptor``, ``tkc.correspondence``, ``tkc.solver``, ``tkc.sensor``,
-``tkc.robot``); the registry calls it with the options of its config node as keyword
+"""The plugin contracts. A plugin is a class (or factory) registered under an entry-point
+group (``tkc.descriptor``, ``tkc.correspondence``, ``tkc.solver``, ``tkc.search``,
+``tkc.refiner``, ``tkc.verifier``, ``tkc.sensor``, ``tkc.robot``); the registry calls it with the options of its config node as keyword
 arguments, plus ``context=`` (:class:`tkc.registry.BuildContext`) if it accepts one.
 
 Sensors and robots are :class:`Device` s (as lerobot's cameras and robots): ``connect`` /
@@ -14,10 +14,11 @@ capability when it has the methods; subclassing the Protocol only documents it.
 from __future__ import annotations
 
 import abc
-from typing import Protocol, Sequence, runtime_checkable
+from typing import Any, Callable, Protocol, Sequence, runtime_checkable
 
 import numpy as np
 
+from tkc.registration import ContactResult, Hypothesis, Pyramid, Registered, RegistrationContext
 from tkc.types import DenseDescriptors, Image, Matches, Pose2D
 
 
@@ -57,6 +58,58 @@ class DisplacementSolver(abc.ABC):
     @abc.abstractmethod
     def solve(self, goal_mm: np.ndarray, current_mm: np.ndarray, scores: np.ndarray) -> tuple[Pose2D, float]:
         """Return ``(T, rms_mm)`` with ``current_mm ~ T.apply(goal_mm)``; inputs ``[K, 2]``, ``[K]``."""
+
+
+# ---- the registration stages: dense fields -> verified pose (frames: tkc.registration) ----------------
+
+class GlobalSearch(abc.ABC):
+    """Proposals over (x, z, theta) from the whole field, within the context's prior."""
+
+    name: str = ""
+
+    @abc.abstractmethod
+    def prepare(self, goal: Pyramid, context: RegistrationContext) -> Any:
+        """What depends on the goal only, once per demonstration; returned, and passed back to
+        :meth:`propose` (the stage keeps no state)."""
+
+    @abc.abstractmethod
+    def propose(self, prepared: Any, current: Pyramid, context: RegistrationContext) -> list[np.ndarray]:
+        """Separated candidate warps ``[2, 3]`` (full-resolution goal -> current pixels:
+        ``current(W x) ~ goal(x)``), best first, at most ``context.candidates``."""
+
+
+class Refiner(abc.ABC):
+    """Direct alignment of a field at one scale, started at a warp."""
+
+    name: str = ""
+
+    @abc.abstractmethod
+    def refine(self, goal: np.ndarray, current: np.ndarray, warp: np.ndarray, scale: int,
+               iterations: int = 60, eps: float = 1e-6, blur: int = 1) -> np.ndarray | None:
+        """``goal``/``current``: fields ``[h, w, C]`` at ``scale`` pixels per cell; ``warp`` and the
+        result ``[2, 3]`` in full-resolution goal -> current pixels; None when it fails."""
+
+
+#: ``register(current) -> the refined best hypothesis`` (or None): the search and refinement as the
+#: pipeline runs them, for a verifier that measures the goal's chance level on surrogates
+RegisterFn = Callable[[Pyramid], "Hypothesis | None"]
+
+
+class Verifier(abc.ABC):
+    """The verdict: does the best pose explain the image, and does anything else explain it as well?"""
+
+    name: str = ""
+
+    @abc.abstractmethod
+    def prepare(self, goal: Pyramid, context: RegistrationContext, register: RegisterFn) -> Any:
+        """The goal's own evidence (chance level, repeats, information matrix), once per
+        demonstration; returned and passed back to :meth:`judge`."""
+
+    @abc.abstractmethod
+    def judge(self, prepared: Any, case: Registered, context: RegistrationContext,
+              refiner: Refiner | None) -> ContactResult:
+        """The verdict on ``case``; ``best`` of the result is the pose it vouches for (goal ->
+        current, gripper mm and deg), ``refiner`` (None: refinement off) for rivals it re-aligns."""
 
 
 class Device(abc.ABC):

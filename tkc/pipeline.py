@@ -7,9 +7,12 @@ Stages (each a small object or function with typed input and output)::
     describe     image -> DenseDescriptors                         (tkc.descriptor plugin)
     match        goal + current descriptors, goal keypoints -> Matches (tkc.correspondence plugin)
     solve        keypoint pairs (mm) -> SolverResult(pose, rms, inliers) (tkc.solver plugin)
-    register     contact images -> separated global optima over (x, z, theta)    tkc.contact
-    refine       each candidate -> sub-pixel direct alignment (ECC)              tkc.contact
-    verify       best pose: does it explain the image; is another pose as good?  tkc.contact
+    field        image -> dense field [H, W, C] of the descriptor                 tkc.field
+    search       fields -> separated global optima over (x, z, theta)       (tkc.search plugin)
+    refine       each candidate -> sub-pixel direct alignment               (tkc.refiner plugin)
+    verify       best pose: does it explain the image; is another pose as good? (tkc.verifier plugin)
+
+(tkc.contact runs the last three in order; tkc.registration holds what they exchange.)
 
 Estimate kinds: ``full`` (verified, unambiguous: may converge), ``partial`` (a step that only
 brings features back into view, or only along the constrained directions; never convergence),
@@ -32,7 +35,8 @@ from tkc.demo import Demonstration, check_separation
 from tkc.errors import ConfigError, InputError
 from tkc.field import field_of
 from tkc.geometry import SensorCalibration
-from tkc.interfaces import Correspondence, DescriptorModel, DisplacementSolver
+from tkc.interfaces import Correspondence, DescriptorModel, DisplacementSolver, GlobalSearch, Refiner, Verifier
+from tkc.registration import RegistrationContext
 from tkc.settings import Settings, opt, register_node
 from tkc.types import DenseDescriptors, Estimate, Image, Matches, Pose2D, SolverResult
 
@@ -141,11 +145,15 @@ class Pipeline:
     Args:
         descriptor, correspondence, solver: plugins.
         settings: the ``pipeline`` node; confidence: the ``confidence`` node (defaults if None).
+        stages: the ``search``, ``refiner`` and ``verifier`` plugins (default
+            :func:`tkc.contact.default_stages`).
     """
 
     def __init__(self, descriptor: DescriptorModel, correspondence: Correspondence, solver: DisplacementSolver,
-                 settings: PipelineSettings | None = None, confidence: ConfidenceSettings | None = None) -> None:
+                 settings: PipelineSettings | None = None, confidence: ConfidenceSettings | None = None,
+                 stages: tuple[GlobalSearch, Refiner, Verifier] | None = None) -> None:
         self.descriptor, self.correspondence, self.solver = descriptor, correspondence, solver
+        self.stages = stages
         self.settings = settings or PipelineSettings()
         self.confidence = confidence or ConfidenceSettings()
         self.demo: Demonstration | None = None
@@ -211,12 +219,9 @@ class Pipeline:
         self.field_info = {}
         if s.contact:
             field, self.field_info = field_of(self.descriptor, self.describe_image, demo.image, demo.background)
-            self.contact = ContactEstimator(
-                demo.calibration, max_rotation_deg=s.max_rotation_deg, theta_step_deg=s.theta_step_deg,
-                max_shift_mm=s.max_shift_mm, candidates=s.candidates, ambiguity_margin=s.ambiguity_margin,
-                min_ncc=s.min_ncc, min_coverage=s.min_coverage, precision_mm=s.precision_mm, refine=s.refine,
-                min_partial_coverage=s.min_partial_coverage, chance_margin=s.chance_margin,
-                partial_views=s.partial_views, cautious_steps=s.cautious_steps, repeats=s.repeats, field=field)
+            search, refiner, verifier = self.stages or (None, None, None)
+            self.contact = ContactEstimator(demo.calibration, RegistrationContext.of(demo.calibration, s),
+                                            search=search, refiner=refiner, verifier=verifier, field=field)
             self.contact.set_goal(demo.image, demo.background)
             self.field_info["channels"] = self.contact.channels
 
@@ -434,4 +439,5 @@ def build_pipeline(cfg: Settings | Mapping[str, Any], context: registry.BuildCon
         registry.build("correspondence", s.plugin("correspondence").as_config(), context),
         registry.build("solver", s.plugin("solver").as_config(), context),
         s.pipeline, s.confidence,
+        tuple(registry.build(k, s.plugin(k).as_config(), context) for k in ("search", "refiner", "verifier")),
     )

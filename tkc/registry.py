@@ -1,7 +1,7 @@
 """Entry-point plugin registry.
 
-Groups: ``tkc.descriptor``, ``tkc.correspondence``, ``tkc.solver``, ``tkc.sensor``,
-``tkc.robot`` (plugins), ``tkc.conf`` (packages holding Hydra config groups) and
+Groups: ``tkc.descriptor``, ``tkc.correspondence``, ``tkc.solver``, ``tkc.search``,
+``tkc.refiner``, ``tkc.verifier``, ``tkc.sensor``, ``tkc.robot`` (plugins), ``tkc.conf`` (packages holding Hydra config groups) and
 ``tkc.command`` (extra ``tkc`` subcommands). Built-in plugins use the same entry points as
 third-party ones. A plugin that fails to import is reported, not fatal to the others.
 
@@ -29,7 +29,7 @@ import numpy as np
 
 from tkc.errors import ConfigError, TkcError
 
-KINDS = ("descriptor", "correspondence", "solver", "sensor", "robot")
+KINDS = ("descriptor", "correspondence", "solver", "search", "refiner", "verifier", "sensor", "robot")
 GROUP_PREFIX = "tkc."
 #: the distribution that ships tkc and its built-in plugins (not ``tkc``: PyPI's ``tkc`` is unrelated).
 BUILTIN_DIST = "tkc-tactile"

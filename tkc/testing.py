@@ -50,6 +50,7 @@ import torch
 __all__ = [
     "ConformanceError", "CheckResult", "registered", "check", "assert_conforms", "build",
     "check_descriptor", "check_correspondence", "check_solver", "check_device",
+    "check_search", "check_refiner", "check_verifier", "moved_fields",
     "textured_image", "shifted_pair", "PatchDescriptor",
 ]
 
@@ -410,8 +411,125 @@ class _Probe(Exception):
     pass
 
 
+# ---- registration stages: a field moved by a known rigid warp ---------------------------------------
+
+#: the known motion of the stage checks: 4 deg about the sensor's centre, then (+12, -7) px
+STAGE_WARP = (4.0, (12.0, -7.0))
+
+
+def moved_fields(channels: int = 1, seed: int = 0, size: tuple[int, int] = IMAGE_SIZE) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(goal, current, warp)``: a textured float32 field ``[H, W, C]`` and the same field moved by
+    ``warp`` (:data:`STAGE_WARP`; ``2x3``, full-resolution goal -> current pixels, as every stage
+    returns: ``current(W x) = goal(x)``)."""
+    import cv2
+
+    from tkc import alignment as al
+    from tkc.geometry import SensorCalibration
+
+    img = textured_image(size, seed).astype(np.float32)
+    g = (img - img.mean((0, 1))) / (img.std((0, 1)) + 1e-6)
+    g = np.ascontiguousarray(np.concatenate([g] * (channels // 3 + 1), axis=2)[..., :channels])
+    theta, shift = STAGE_WARP
+    w = al.rotation_warp(theta, tuple(SensorCalibration().center_px), shift)
+    c = cv2.warpAffine(g, w, (size[1], size[0]), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
+    c = c if c.ndim == 3 else c[..., None]
+    return g, np.ascontiguousarray(c, dtype=np.float32), w
+
+
+def warp_error_px(a: np.ndarray, b: np.ndarray, size: tuple[int, int] = IMAGE_SIZE) -> float:
+    """Largest distance between where two ``2x3`` warps put the corners of the central half of the image, px."""
+    h, w = size
+    pts = np.array([[w / 4, h / 4, 1], [3 * w / 4, h / 4, 1], [w / 4, 3 * h / 4, 1], [3 * w / 4, 3 * h / 4, 1]]).T
+    return float(np.max(np.hypot(*((np.asarray(a, float) - np.asarray(b, float)) @ pts))))
+
+
+def _check_warp(x: Any, who: str) -> np.ndarray:
+    a = np.asarray(x, dtype=np.float64) if x is not None else None
+    if a is None or a.shape != (2, 3) or not np.isfinite(a).all():
+        _fail(f"{who} must return finite 2x3 warps (full-resolution goal -> current pixels), got "
+              f"{type(x).__name__} {getattr(a, 'shape', '')}")
+    return a
+
+
+def check_search(search: Any) -> None:
+    """A search proposes the known warp of :func:`moved_fields` among its first three candidates
+    (within 8 px: its grid's precision), in the contract's frame: full-resolution goal -> current
+    pixels (a warp inverted, or at the search's own scale, fails)."""
+    from tkc.registration import Pyramid, RegistrationContext
+
+    ctx = RegistrationContext()
+    goal, cur, truth = moved_fields()
+    warps = search.propose(search.prepare(Pyramid(goal), ctx), Pyramid(cur), ctx)
+    if not isinstance(warps, (list, tuple)) or not warps:
+        _fail(f"propose() must return a non-empty list of 2x3 warps for a textured field, got {warps!r:.80}")
+    if len(warps) > ctx.candidates:
+        _fail(f"propose() returned {len(warps)} warps; at most context.candidates = {ctx.candidates}")
+    errs = [warp_error_px(_check_warp(w, "propose()"), truth) for w in warps[:3]]
+    if min(errs) > 8.0:
+        inv = np.linalg.inv(np.vstack([truth, [0, 0, 1]]))[:2]
+        hint = (" (it is the inverse: return goal -> current, current(W x) ~ goal(x))"
+                if warp_error_px(_check_warp(warps[int(np.argmin(errs))], "propose()"), inv) < 8.0 else
+                " (return warps in full-resolution pixels, goal -> current)")
+        _fail(f"the search did not find a known motion of 4 deg and (+12, -7) px: its best of the first three "
+              f"candidates is {min(errs):.1f} px off{hint}")
+
+
+def check_refiner(refiner: Any) -> None:
+    """A refiner started 2.5 px and 0.8 deg off the known warp of :func:`moved_fields` ends within
+    0.5 px of it at 2 and at 1 px per cell, for a 1- and a 3-channel field (an inverse or a warp at
+    the refiner's own scale fails)."""
+    from tkc import alignment as al
+    from tkc.geometry import SensorCalibration
+
+    for channels in (1, 3):
+        goal, cur, truth = moved_fields(channels)
+        start = al.rotation_warp(STAGE_WARP[0] + 0.8, tuple(SensorCalibration().center_px),
+                                 (STAGE_WARP[1][0] + 2.0, STAGE_WARP[1][1] - 1.5))
+        for scale in (2, 1):
+            out = refiner.refine(al.shrink(goal, scale), al.shrink(cur, scale), start.copy(), scale)
+            if out is None:
+                _fail(f"refine() failed (None) on a clean textured {channels}-channel pair at {scale} px per cell")
+            err = warp_error_px(_check_warp(out, "refine()"), truth)
+            if err > 0.5:
+                _fail(f"refine() at {scale} px per cell ({channels} channel(s)) ended {err:.2f} px from a known motion "
+                      f"it started {warp_error_px(start, truth):.1f} px from: return the refined warp in "
+                      f"full-resolution goal -> current pixels (current(W x) ~ goal(x))")
+
+
+def check_verifier(verifier: Any) -> None:
+    """With the default search and refiner, a verifier verifies the known motion of
+    :func:`moved_fields` (unambiguous, its pose within 0.05 mm and 0.2 deg of the truth in the
+    gripper frame) and does not verify an unrelated field."""
+    from tkc import alignment as al
+    from tkc.contact import ContactEstimator
+    from tkc.geometry import SensorCalibration
+    from tkc.registration import ContactResult
+
+    goal, cur, truth = moved_fields()
+    calib = SensorCalibration()
+    ce = ContactEstimator(calib, verifier=verifier, field=lambda im, bg: im)
+    ce.set_goal(goal, None)
+    res = ce.estimate(cur)
+    if not isinstance(res, ContactResult):
+        _fail(f"judge() must return a tkc.registration.ContactResult, got {type(res).__name__}")
+    want = al.warp_to_pose(truth, calib)
+    if not res.verified or res.ambiguous or res.best is None:
+        _fail(f"a textured field moved by a known motion was not verified as unambiguous "
+              f"(verified={res.verified}, ambiguous={res.ambiguous}: {res.reason or 'no reason'})")
+    p = res.best.pose
+    if not (math.hypot(p.x_mm - want.x_mm, p.z_mm - want.z_mm) < 0.05 and abs(p.theta_deg - want.theta_deg) < 0.2):
+        _fail(f"the verdict's best pose ({p.x_mm:+.3f} mm, {p.z_mm:+.3f} mm, {p.theta_deg:+.2f} deg) is not the known "
+              f"motion ({want.x_mm:+.3f}, {want.z_mm:+.3f}, {want.theta_deg:+.2f}): best.pose is the goal -> current "
+              f"motion in the gripper plane (tkc.alignment.warp_to_pose of the warp)")
+    other, _, _ = moved_fields(seed=7)
+    res2 = ce.estimate(other)
+    if res2.verified and not res2.ambiguous:
+        _fail("an unrelated textured field was verified as the goal moved: the verdict must refuse what does not match")
+
+
 CHECKS: dict[str, Callable[..., None]] = {
     "descriptor": check_descriptor, "correspondence": check_correspondence, "solver": check_solver,
+    "search": check_search, "refiner": check_refiner, "verifier": check_verifier,
     "sensor": check_device, "robot": check_device,
 }
 

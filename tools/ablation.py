@@ -9,7 +9,9 @@ on the object suite under ``+experiment=stress``, one table.
 Descriptors: any registered one (``tkc plugins``); the template's ``template_grad`` once the plugin
 template is installed. Stages: ``default`` (global search + refinement + verification on the
 descriptor's field), ``no_refine`` (the search grid's precision only), ``keypoints`` (the keypoint
-fit alone, ``pipeline.contact=false``: the descriptor's correspondences and the solver decide).
+fit alone, ``pipeline.contact=false``: the descriptor's correspondences and the solver decide), or
+any stage plugin as ``KIND=NAME`` (``--stages default refiner=mine search=mine``: the registration
+stages are plugin kinds, docs/estimation.md).
 Per row: success %, false convergences in position and in rotation (converged, true error beyond
 ``loop.success_mm`` / ``success_deg``), ambiguous / refused / theta-free ends, the median final
 error of the successes, and the median ms per estimate (describe + match + solve + register +
@@ -61,6 +63,15 @@ def false_kind(s: dict, success_deg: float) -> str:
     return "position" if (s.get("final_error_mm") or 0.0) >= 0.5 else "rotation"
 
 
+def _stage(text: str) -> str:
+    """A stage preset or ``KIND=NAME`` of a registration-stage plugin."""
+    kind = text.split("=", 1)[0]
+    if text in STAGES or "=" in text and kind in ("search", "refiner", "verifier"):
+        return text
+    raise argparse.ArgumentTypeError(f"unknown stage {text!r}: one of {', '.join(sorted(STAGES))} or search=NAME, "
+                                     f"refiner=NAME, verifier=NAME")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", default="ablation")
@@ -68,7 +79,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--protocol", default="stress")
     ap.add_argument("--tasks", nargs="+", default=TASKS)
     ap.add_argument("--descriptors", nargs="+", default=["contact", "sift", "ncc"])
-    ap.add_argument("--stages", nargs="+", default=["default"], choices=sorted(STAGES))
+    ap.add_argument("--stages", nargs="+", default=["default"], type=_stage,
+                    help=f"{', '.join(sorted(STAGES))} or KIND=NAME of a search, refiner or verifier plugin")
     ap.add_argument("extra", nargs="*", help="config overrides for every run (after --)")
     a = ap.parse_args(argv)
     out = Path(a.out)
@@ -79,8 +91,8 @@ def main(argv: list[str] | None = None) -> int:
             n = 0
             for task in a.tasks:
                 for seed in range(a.seeds):
-                    extra = [f"descriptor={desc}", *STAGES[stage], *a.extra]
-                    sub = out / f"{desc}-{stage}"
+                    extra = [f"descriptor={desc}", *STAGES.get(stage, [stage]), *a.extra]
+                    sub = out / f"{desc}-{stage.replace('=', '-')}"
                     s = run_one(task, seed, a.protocol or None, extra, sub)
                     o = outcome(s)
                     c[o] += 1

@@ -10,12 +10,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from tkc_classic.verify import direction_name
 from tkc_testing import REPO, compose
 
 from tkc import alignment as al
 from tkc import loop
 from tkc.app import build_context, build_rig, obtain_demo
-from tkc.contact import ContactEstimator, direction_name
+from tkc.contact import ContactEstimator
 from tkc.types import Pose2D
 
 
@@ -135,7 +136,7 @@ def test_a_faint_relief_is_verified_only_where_correct_and_otherwise_refused_as_
         want = truth.inverse()
         if r.verified:
             assert math.hypot(r.best.pose.x_mm - want.x_mm, r.best.pose.z_mm - want.z_mm) < 0.1
-        elif r.best is not None and r.best.ncc < ce.chance + ce.chance_margin:
+        elif r.best is not None and r.best.ncc < ce.chance + ce.context.chance_margin:
             assert "no better than chance" in r.reason and f"{ce.chance:.2f} by chance" in r.reason
             outcomes.add("chance")
     assert "chance" in outcomes
@@ -197,7 +198,7 @@ def test_the_verification_floor_rises_to_the_goal_s_chance_level():
         demo, _ = _scene(task, [])
         ce = _estimator(demo)
         floors[task] = ce.ncc_floor
-        assert ce.ncc_floor == max(ce.min_ncc, ce.chance + ce.chance_margin)
+        assert ce.ncc_floor == max(ce.context.min_ncc, ce.chance + ce.context.chance_margin)
     # edge-dominated contacts correlate with unrelated images far more than a textured gear
     assert floors["gear"] == pytest.approx(0.4) and floors["block"] > 0.45 and floors["key"] > 0.45
 
@@ -210,7 +211,7 @@ def test_an_image_with_the_goal_s_spectrum_but_no_structure_is_never_verified_as
     for seed in range(100, 108):
         r = ce.estimate(_surrogate(demo, seed))
         assert not (r.verified and not r.ambiguous and not r.partial_view), (seed, r.record())
-        if not r.verified and r.best is not None and ce.min_ncc <= r.best.ncc < ce.ncc_floor:
+        if not r.verified and r.best is not None and ce.context.min_ncc <= r.best.ncc < ce.ncc_floor:
             assert "by chance" in r.reason
 
 
@@ -383,3 +384,25 @@ def test_a_washer_converges_in_x_z_with_theta_free_and_never_claims_a_rotation(t
         assert s["success"] and s["final_error_mm"] < 0.5, s
         recs = [json.loads(l) for l in (tmp_path / f"run{seed}" / "iterations.jsonl").read_text().splitlines()]
         assert recs[-1]["theta_free"] and recs[-1]["displacement"]["theta_deg"] == pytest.approx(0.0, abs=1e-6)
+
+
+@pytest.mark.parametrize("depth_mm", [0.3, 0.7])
+def test_a_flat_face_whose_contact_grows_with_the_press_verifies_at_every_depth(depth_mm):
+    # the hexagonal head: at 0.3 mm only its raised letters touch, at 0.7 mm the whole face does
+    # (the demonstration is pressed 0.5 mm); the right pose must verify at either depth
+    with _rig("hexhead") as (demo, sensor, robot):
+        robot.world.press_depth_range_mm = (depth_mm, depth_mm)
+        shots = []
+        for p in (Pose2D(1.8, -2.4, 4.0), Pose2D(-3.0, 1.2, -6.0)):
+            robot.release()
+            robot.world.offset = p
+            robot.grasp(0.0)
+            assert robot.world.press_depth_mm == pytest.approx(depth_mm)
+            shots.append((sensor.capture(), robot.true_offset()))
+    ce = _estimator(demo)
+    for image, truth in shots:
+        r = ce.estimate(image)
+        want = truth.inverse()
+        assert r.verified and not r.ambiguous, r.reason
+        assert math.hypot(r.best.pose.x_mm - want.x_mm, r.best.pose.z_mm - want.z_mm) < 0.1
+        assert abs(r.best.pose.theta_deg - want.theta_deg) < 0.5

@@ -25,3 +25,11 @@ def test_an_ablation_ends_in_one_table_per_configuration(tmp_path, capsys):
     assert "| contact | default | 1 | 1 | 100.0 |" in md  # the default converges on the gear
     assert "| contact / default | 1/1 |" in md  # the per-task table
     assert (tmp_path / "contact-default" / "gear" / "000" / "summary.json").is_file()
+
+
+def test_a_stage_is_a_preset_or_a_registration_stage_plugin(capsys):
+    tool = _tool()
+    assert tool._stage("no_refine") == "no_refine" and tool._stage("refiner=mine") == "refiner=mine"
+    with pytest.raises(SystemExit):
+        tool.main(["--stages", "solver=rigid"])  # not a registration stage: argparse's one-line usage error
+    assert "unknown stage 'solver=rigid'" in capsys.readouterr().err

@@ -19,7 +19,7 @@ import numpy as np
 from tkc.eval.metrics import GROSS_MM, LOOP_METRICS, aggregate, summarize
 from tkc.fsutil import atomic_write_text
 
-CHOICE_GROUPS = ("task", "descriptor", "correspondence", "solver", "sensor", "robot")
+CHOICE_GROUPS = ("task", "descriptor", "correspondence", "solver", "search", "refiner", "verifier", "sensor", "robot")
 ALWAYS = ("task", "descriptor", "correspondence", "solver")
 EVAL_COLUMNS = ("n", "d_error_mm", "d_error_std_mm", "median_mm", "p95_mm", "max_mm", "angle_error_deg",
                 "gross_failure_rate", "visible_rate", "d_error_visible_mm", "confident_rate", "describe_ms")
