@@ -181,7 +181,8 @@ class ContactResult:
         cautious_pose: when ambiguous between separate poses only, a damped step toward the
             least-motion explanation (never a convergence).
         theta_free: the goal's contact is symmetric under rotation about ``symmetry_center_px``
-            (goal pixels; a washer, a round peg): x and z are verified, the rotation is not. ``best``
+            (goal pixels; a washer, a round peg), or under a turn by ``symmetry_turn_deg`` about it
+            (a gear seen whole; 0: every turn): x and z are verified, the rotation is not. ``best``
             is then the equivalent pose without rotation (the symmetry centre's motion).
         free_kind: what leaves the pose free: ``period``, ``repeat``, ``continuum``, ``rotation``,
             ``partial`` or ``""``.
@@ -206,6 +207,7 @@ class ContactResult:
     repeat_rivals: int = 0
     theta_free: bool = False
     symmetry_center_px: tuple[float, float] | None = None
+    symmetry_turn_deg: float = 0.0
     free_kind: str = ""
     eigenvalues: tuple[float, ...] = ()
 
@@ -222,6 +224,7 @@ class ContactResult:
             "theta_free": self.theta_free, "free": self.free_kind or None,
             "eigenvalues": [float(f"{v:.4g}") for v in self.eigenvalues],
             "symmetry_center_px": None if self.symmetry_center_px is None else [round(v, 2) for v in self.symmetry_center_px],
+            "symmetry_turn_deg": round(self.symmetry_turn_deg, 2) or None,
             "reason": self.reason,
         }
 

@@ -18,6 +18,10 @@ Objects (written as .npy height maps, mm, 0.05 mm/px, 44 x 34 mm, under OUT/maps
   washer     a flat washer (annulus 5.5 / 13 mm): x and z are fixed, the rotation is not (theta free)
   slanted    straight bars of random widths 6 degrees off the image axes (free along the bars)
   hexhead    a flat hexagonal head with raised lettering (the contact grows with the press)
+  finegear   a spur gear face, 36 teeth (10 degrees apart: one tooth turns it into itself inside the
+             rotation prior): x and z are fixed, the rotation only up to a tooth
+  peg        the flat end of a round peg, 12 mm, chamfered: x and z are fixed, the rotation is not
+  notched    a washer with one notch in its rim: the notch fixes the rotation
 """
 from __future__ import annotations
 
@@ -36,7 +40,7 @@ from object_suite import markdown_table, outcome, run_one  # noqa: E402
 
 MM_PER_PX = 0.05
 AMBIGUOUS = {"studs", "knurl", "wave", "bar", "slanted"}
-SYMMETRIC = {"washer"}  #: theta is free: converged in x, z with theta reported free, or ambiguous
+SYMMETRIC = {"washer", "peg", "finegear"}  #: theta is free: converged in x, z with theta reported free, or ambiguous
 
 
 def height_maps(seed: int = 11) -> dict[str, np.ndarray]:
@@ -84,6 +88,11 @@ def height_maps(seed: int = 11) -> dict[str, np.ndarray]:
     letters = text_height_map("M8 10.9", 2.2, MM_PER_PX, 0.45, (w_px * MM_PER_PX, h_px * MM_PER_PX), 0.35)
     maps["hexhead"] = cv2.GaussianBlur(np.where(hexface > -1.0, np.maximum(hexface, letters[:h_px, :w_px]), hexface),
                                        (0, 0), 1.0)
+    teeth = 6.6 + 0.6 * np.clip(2.5 * np.cos(36 * ang), -1.0, 1.0)  # 36 teeth, flattened tips and roots
+    maps["finegear"] = cv2.GaussianBlur(np.where((r < teeth) & (r > 2.0), 0.0, -1.5), (0, 0), 1.0)
+    maps["peg"] = np.clip(-0.8 * (r - 5.4), -1.5, 0.0).astype(np.float64)  # a 0.6 mm chamfer round a 10.8 mm face
+    notch = (np.abs(ang - np.pi / 5) < 0.12) & (r > 5.0)
+    maps["notched"] = cv2.GaussianBlur(np.where((r < 6.5) & (r > 2.75) & ~notch, 0.0, -1.5), (0, 0), 1.5)
     return {k: m.astype(np.float32) for k, m in maps.items()}
 
 

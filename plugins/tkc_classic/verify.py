@@ -28,6 +28,7 @@ PARTIAL_VIEW_COVERAGE = 0.5  #: with less of the goal's contact in view an estim
 PROBES = ((1.0, 0.0), (0.0, 1.0), (0.7071, 0.7071), (0.7071, -0.7071))  #: probe directions (image u, v)
 AXIS_DEG = 3.0  #: a free direction within this of an axis is named by the axis
 ROTATION_SHARE = 0.7  #: a weak eigen-motion whose rotation part (at the contact's radius) exceeds this is a rotation
+TURN_DROP = 0.15  #: a turn of the goal that matches it again must follow a correlation this much lower in between
 
 
 # ---- the geometry of the evidence ------------------------------------------------------------------
@@ -108,6 +109,8 @@ class GoalEvidence:
         chance: the best correlation reached on surrogates of the goal's contact (-1: not measured).
         floor: the verification floor, ``max(min_ncc, chance + chance_margin)``.
         repeats: translations under which the goal's contact repeats itself.
+        turns: ``3x3`` self-motions under which it repeats turned (:func:`turn_repeats`: a gear's
+            teeth, a regular polygon), each with its angle in degrees.
     """
 
     info: np.ndarray
@@ -117,6 +120,7 @@ class GoalEvidence:
     chance: float
     floor: float
     repeats: tuple[al.Repeat, ...] = field(default=())
+    turns: tuple[tuple[np.ndarray, float], ...] = field(default=())
 
 
 def chance_ncc(goal: Pyramid, register: RegisterFn, surrogates: int = CHANCE_SURROGATES, seed: int = 0) -> float:
@@ -138,6 +142,38 @@ def chance_ncc(goal: Pyramid, register: RegisterFn, surrogates: int = CHANCE_SUR
     return best
 
 
+def turn_repeats(goal: Pyramid, context: RegistrationContext, floor: float) -> list[tuple[np.ndarray, float]]:
+    """Where the goal's contact repeats itself turned: ``[(M, phi_deg), ...]`` with ``M`` a ``3x3``
+    goal -> goal motion (``goal(M x) ~ goal(x)``) by ``phi`` within twice the rotation prior (only
+    then can both poses lie inside it). The goal is searched against itself over every angle of the
+    prior's grid and every shift; an angle is a repeat when the best correlation there is a local
+    maximum that reaches ``floor`` after refinement and follows a correlation at least ``TURN_DROP``
+    lower between it and no turn -- the contact decorrelates and matches itself again (a gear one
+    tooth on). A contact symmetric under every turn (a washer) never decorrelates: that is the
+    eigen-probes' case (theta free)."""
+    sc, step, m = context.refine_scale, context.theta_step_deg, context.mid_scale
+    n = max(2, int(round(2 * context.max_rotation_deg / step)))
+    phis = np.arange(-n, n + 1) * step
+    vol = al.search(goal[m], goal[m], context.center_px, m, phis, context.max_shift_px)
+    flat = np.where(np.isfinite(vol.scores), vol.scores, -np.inf).reshape(len(phis), -1)
+    curve, at = flat.max(1), flat.argmax(1)
+    out: list[tuple[np.ndarray, float]] = []
+    for i in range(1, len(phis) - 1):
+        if abs(phis[i]) < 3 * step or not (curve[i] >= curve[i - 1] and curve[i] >= curve[i + 1]):
+            continue
+        lo, hi = sorted((i, n))
+        if float(curve[lo:hi + 1].min()) > curve[i] - TURN_DROP:
+            continue
+        iv, iu = np.unravel_index(int(at[i]), vol.scores.shape[1:])
+        w = vol.warp((i, int(iv), int(iu)))
+        w1 = al.refine_scaled(goal[sc], goal[sc], w, sc)
+        w = w1 if w1 is not None else w
+        s_ = al.score(goal[sc], goal[sc], w, sc)
+        if s_.ncc >= floor and s_.coverage >= context.min_coverage and abs(al.warp_angle_deg(w)) >= 2 * step:
+            out.append((np.vstack([w, [0.0, 0.0, 1.0]]), float(al.warp_angle_deg(w))))
+    return out
+
+
 class RivalsVerifier(Verifier):
     """The default verdict (no options: every threshold is the pipeline's, in the context)."""
 
@@ -152,7 +188,8 @@ class RivalsVerifier(Verifier):
             m = context.mid_scale
             reps = al.repeats(goal[m], context.center_px, m, context.max_shift_px, context.min_separation_px,
                               floor=floor, valley_max=max(chance, 0.0))
-        return GoalEvidence(info, radius, tuple(vals), tuple(eig), chance, floor, tuple(reps))
+        turns = turn_repeats(goal, context, floor) if context.repeats else []
+        return GoalEvidence(info, radius, tuple(vals), tuple(eig), chance, floor, tuple(reps), tuple(turns))
 
     def judge(self, prepared: GoalEvidence, case: Registered, context: RegistrationContext,
               refiner: Refiner | None) -> ContactResult:
@@ -166,6 +203,7 @@ class _Judgement:
     def __init__(self, ev: GoalEvidence, case: Registered, ctx: RegistrationContext, refiner: Refiner | None) -> None:
         self.ev, self.case, self.ctx, self.refiner = ev, case, ctx, refiner
         self.goal, self.cur = case.goal, case.current
+        self.turned: dict[int, tuple[float, tuple[float, float] | None]] = {}  # id(rival) -> (turn deg, centre px)
 
     def _hyp(self, warp: np.ndarray, scale: int, source: str) -> Hypothesis:
         return scored(self.goal, self.cur, warp, scale, source, self.ctx.calibration)
@@ -216,9 +254,12 @@ class _Judgement:
             res.reason += f"; a damped step toward the least-motion of {n} explanations may tell them apart"
         if res.theta_free and not res.ambiguous:
             assert res.symmetry_center_px is not None
-            res.reason = (f"the contact does not constrain the rotation: the demonstration's contact is symmetric under "
-                          f"rotation about ({res.symmetry_center_px[0]:.0f}, {res.symmetry_center_px[1]:.0f}) px "
-                          f"(a washer, a round part); x and z are verified, theta is free")
+            c = f"({res.symmetry_center_px[0]:.0f}, {res.symmetry_center_px[1]:.0f}) px"
+            res.reason = (f"the contact does not constrain the rotation: the demonstration's contact repeats itself "
+                          f"turned by {res.symmetry_turn_deg:.1f} deg about {c} (a gear's teeth, a regular polygon); "
+                          f"x and z are verified, theta only up to that turn" if res.symmetry_turn_deg else
+                          f"the contact does not constrain the rotation: the demonstration's contact is symmetric under "
+                          f"rotation about {c} (a washer, a round part); x and z are verified, theta is free")
         self._local_degeneracy(res)
         return res
 
@@ -262,13 +303,19 @@ class _Judgement:
         return share >= self.ctx.min_coverage and pb - pr >= self.ctx.ambiguity_margin * max(sharp, 1e-6)
 
     def _repeat_rivals(self, best: Hypothesis, hyps: list[Hypothesis], min_coverage: float) -> list[Hypothesis]:
-        """The best pose moved by each of the goal's repeats (``current(W(x + T)) ~ goal(x)``):
-        an existing hypothesis there, or one refined from there; kept when it verifies on its own
-        (correlation >= the floor, coverage >= ``min_coverage``) within the priors."""
+        """The best pose moved by each of the goal's repeats (``current(W(x + T)) ~ goal(x)``) and
+        turned by each of its turned repeats (``current(W M x) ~ goal(x)``, recorded in
+        ``self.turned``): an existing hypothesis there, or one refined from there; kept when it
+        verifies on its own (correlation >= the floor, coverage >= ``min_coverage``) within the priors."""
         ctx, rs, out = self.ctx, self.ctx.refine_scale, []
+        starts: list[tuple[np.ndarray, tuple[float, tuple[float, float] | None] | None]] = []
         for r in self.ev.repeats:
             w = best.warp.copy()
             w[:, 2] = best.warp[:, :2] @ np.asarray(r.shift_px) + best.warp[:, 2]
+            starts.append((w, None))
+        for m, phi in self.ev.turns:
+            starts.append(((np.vstack([best.warp, [0.0, 0.0, 1.0]]) @ m)[:2], (phi, fixed_point(m))))
+        for w, turn in starts:
             at = Hypothesis(w, al.warp_to_pose(w, ctx.calibration), source="repeat")  # the pose only, unscored
             near = [k for k in hyps[1:] if not self._distinct(k, at) and self._distinct(k, best)]
             if near:
@@ -283,7 +330,27 @@ class _Judgement:
                   and math.hypot(h.pose.x_mm, h.pose.z_mm) <= ctx.max_shift_mm)
             if ok and all(h is not k for k in out):
                 out.append(h)
+                if turn is not None:
+                    self.turned[id(h)] = turn
         return out
+
+    def _turn_free(self, res: ContactResult, close: list[tuple[Hypothesis, float, float]]) -> list[tuple[Hypothesis, float, float]]:
+        """A close turned repeat that moves the sensor's centre less than ``min_separation_mm``
+        (the symmetry centre lies near it: a gear seen whole) differs from the best in theta only:
+        ``res`` is theta free about the turn's centre and those rivals leave ``close``. A turn about
+        a far centre moves the contact too: it stays, and the estimate is ambiguous."""
+        assert res.best is not None
+        best = res.best
+        mine = [t for t in close if id(t[0]) in self.turned and self.turned[id(t[0])][1] is not None
+                and float(np.linalg.norm(_translation(t[0].pose, best.pose))) < self.ctx.min_separation_mm]
+        if not mine:
+            return close
+        phi, c = self.turned[id(mine[0][0])]
+        assert c is not None
+        res.theta_free, res.symmetry_center_px, res.free_kind = True, c, "rotation"
+        res.symmetry_turn_deg = abs(phi)
+        drop = {id(t[0]) for t in mine}
+        return [t for t in close if id(t[0]) not in drop]
 
     def _global_ambiguity(self, res: ContactResult, hyps: list[Hypothesis], before: PreviousView | None = None,
                           probe_rivals: bool = True) -> list[Hypothesis]:
@@ -306,7 +373,8 @@ class _Judgement:
             for sign in (1.0, -1.0):  # goal(M x) ~ goal(x)  =>  current(W M x) ~ goal(x)
                 w = (np.vstack([best.warp, [0.0, 0.0, 1.0]]) @ motion_warp(sign * e, step, ctx.center_px))[:2]
                 probes.append(Hypothesis(w, al.warp_to_pose(w, ctx.calibration), source="probe", motion=sign * e))
-        reps = self._repeat_rivals(best, hyps, min(ctx.min_coverage, best.coverage)) if self.ev.repeats else []
+        reps = (self._repeat_rivals(best, hyps, min(ctx.min_coverage, best.coverage))
+                if self.ev.repeats or self.ev.turns else [])
         res.repeat_rivals = len(reps)
         rivals = [h for h in hyps[1:] if self._distinct(h, best) and all(h is not k for k in reps)] + reps + probes
         pairs = [(r, *al.compare(self.goal[rs], self.cur[rs], [best.warp, r.warp], rs)) for r in rivals]
@@ -319,6 +387,7 @@ class _Judgement:
             kept = [t for t in close if id(t[0]) in repeat or not self._told_apart_before(best, t[0], sharp, before)]
             res.dismissed += len(close) - len(kept)
             close = kept
+        close = self._turn_free(res, close)
         close = self._rotation_free(res, close, step)
         if not close:
             res.runner_up = next((h for h in hyps[1:] if self._distinct(h, best)), None)
@@ -338,6 +407,15 @@ class _Judgement:
         where = ("x or z" if res.translation_free else direction_name(res.unconstrained_dir)
                  if res.unconstrained_dir else "rotation")
         res.free_kind = "repeat" if id(runner) in repeat else "continuum" if runner.source == "probe" else "period"
+        if id(runner) in self.turned:
+            phi, c = self.turned[id(runner)]
+            at = f"about ({c[0]:.0f}, {c[1]:.0f}) px " if c is not None else ""
+            res.reason = (f"the contact fixes the pose only up to its rotational period: the demonstration's contact "
+                          f"repeats itself turned by {abs(phi):.1f} deg {at}(a gear's teeth, a regular polygon) and the "
+                          f"pose there, {n:.2f} mm and {runner.pose.theta_deg - best.pose.theta_deg:+.1f} deg away, also "
+                          f"explains the image (correlation {s_r:.3f} vs {s_best:.3f}); if the rotation is known to be "
+                          f"within {abs(phi) / 2:.1f} deg, set pipeline.max_rotation_deg below that")
+            return [r for r, _, _ in close]
         if id(runner) in repeat:
             along = direction_name(res.unconstrained_dir) if res.unconstrained_dir else "the image plane"
             res.reason = (f"the contact fixes the pose only up to its period: the demonstration's contact repeats "

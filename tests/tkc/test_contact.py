@@ -17,22 +17,23 @@ from tkc import alignment as al
 from tkc import loop
 from tkc.app import build_context, build_rig, obtain_demo
 from tkc.contact import ContactEstimator
+from tkc.registration import distinct
 from tkc.types import Pose2D
 
 
 @contextmanager
-def _rig(task: str, seed: int = 0):
+def _rig(task: str, seed: int = 0, extra: tuple[str, ...] = ()):
     """The simulated sensor and robot of ``task``, connected, and its demonstration."""
-    cfg = compose([f"task={task}", f"seed={seed}"])
+    cfg = compose([f"task={task}", f"seed={seed}", *extra])
     ctx = build_context(cfg)
     sensor, robot = build_rig(cfg, ctx)
     with sensor, robot:
         yield obtain_demo(cfg["task"], sensor, robot, ctx.calibration), sensor, robot
 
 
-def _scene(task: str, offsets: list[Pose2D], seed: int = 0):
+def _scene(task: str, offsets: list[Pose2D], seed: int = 0, extra: tuple[str, ...] = ()):
     """(demo, [(image, true dP), ...]) rendered at exact gripper offsets."""
-    with _rig(task, seed) as (demo, sensor, robot):
+    with _rig(task, seed, extra) as (demo, sensor, robot):
         shots = []
         for p in offsets:
             robot.release()
@@ -76,7 +77,7 @@ def test_a_regular_pad_array_one_period_off_is_ambiguous():
     for image, _ in shots:
         r = margin.estimate(image)
         assert r.verified and r.ambiguous and "does not constrain" in r.reason
-        explanations = [r.best.pose] + [h.pose for h in r.candidates[1:] if margin._distinct(h, r.best)]
+        explanations = [r.best.pose] + [h.pose for h in r.candidates[1:] if distinct(h, r.best, margin.context)]
         least = min(p.norm_mm for p in explanations)
         assert r.cautious_pose is not None and r.cautious_pose.norm_mm <= 0.5 * least + 1e-9
         assert r.cautious_pose.norm_mm <= 0.5 * r.best.pose.norm_mm + 1e-9
@@ -406,3 +407,51 @@ def test_a_flat_face_whose_contact_grows_with_the_press_verifies_at_every_depth(
         assert r.verified and not r.ambiguous, r.reason
         assert math.hypot(r.best.pose.x_mm - want.x_mm, r.best.pose.z_mm - want.z_mm) < 0.1
         assert abs(r.best.pose.theta_deg - want.theta_deg) < 0.5
+
+
+def _fine_gear(path: Path) -> Path:
+    """A spur gear's face seen whole, 36 teeth (10 deg apart), as a height map (mm, 0.05 mm/px)."""
+    v, u = np.mgrid[0:680, 0:880]
+    x, z = (u - 440) * 0.05, -(v - 340) * 0.05
+    r, ang = np.hypot(x, z), np.arctan2(z, x)
+    teeth = 6.6 + 0.6 * np.clip(2.5 * np.cos(36 * ang), -1.0, 1.0)
+    import cv2
+
+    np.save(path, cv2.GaussianBlur(np.where((r < teeth) & (r > 2.0), 0.0, -1.5), (0, 0), 1.0).astype(np.float32))
+    return path
+
+
+def test_a_gear_seen_whole_is_theta_free_up_to_one_tooth(tmp_path):
+    # one tooth on (10 deg) the gear matches itself inside the rotation prior: x and z are verified,
+    # theta only up to that turn -- never a claimed rotation (it converged 10 deg off before)
+    extra = ("task=heightmap", f"task.object.path={_fine_gear(tmp_path / 'gear.npy')}", "task.object.mm_per_px=0.05")
+    demo, shots = _scene("heightmap", [Pose2D(1.5, -2.0, 6.0), Pose2D(-2.0, -1.5, -8.5)], extra=extra)
+    ce = _estimator(demo)
+    assert sorted(round(abs(phi)) for _, phi in ce.evidence.turns) == [10, 10]
+    for image, truth in shots:
+        r = ce.estimate(image)
+        want = truth.inverse()
+        assert r.verified and not r.ambiguous and r.theta_free, r.reason
+        assert r.symmetry_turn_deg == pytest.approx(10.0, abs=0.5) and "turned by 10.0 deg" in r.reason
+        assert r.best.pose.theta_deg == pytest.approx(0.0, abs=1e-6)
+        assert math.hypot(r.best.pose.x_mm - want.x_mm, r.best.pose.z_mm - want.z_mm) < 0.05  # centred: x, z exact
+
+
+def test_a_gear_one_tooth_on_inside_the_prior_is_ambiguous_not_converged():
+    # the simulator's gear (20 teeth, 18 deg; its centre 12 mm below the view): turned 8.9 deg, the
+    # pose one tooth on (+9.1 deg, 3.8 mm away) lies inside the +-10 deg prior and explains the image
+    # too; turned 2 deg, the tooth on either side is outside the prior and the pose is verified
+    demo, shots = _scene("gear", [Pose2D(2.0, 2.0, 9.0), Pose2D(0.5, 0.5, 2.0)])
+    ce = _estimator(demo)
+    assert sorted(round(abs(phi)) for _, phi in ce.evidence.turns) == [18, 18]
+    far, near = (ce.estimate(image) for image, _ in shots)
+    assert far.ambiguous and not far.theta_free and "rotational period" in far.reason, far.reason
+    assert "pipeline.max_rotation_deg below that" in far.reason
+    assert near.verified and not near.ambiguous and not near.theta_free, near.reason
+
+
+def test_a_textured_contact_has_no_turned_repeats():
+    for task in ("key", "washer"):  # a washer matches itself at every turn: the eigen-probes' case, not a repeat
+        with _rig(task) as (demo, _, _):
+            pass
+        assert _estimator(demo).evidence.turns == ()
