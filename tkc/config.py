@@ -215,7 +215,9 @@ def node_defaults(schema: type) -> dict[str, Any]:
 
 def plugin_defaults(kind: str, name: str, factory: Callable[..., Any]) -> dict[str, Any]:
     """``{"name": NAME, option: default, ...}`` of a plugin from its constructor (a required
-    option as ``???``; a sensor's ``calibration`` from :class:`~tkc.geometry.SensorCalibration`)."""
+    option as ``???``; a sensor's ``calibration`` from :class:`~tkc.geometry.SensorCalibration` and
+    its ``profile`` from the class attribute it declares, ``Sensor.profile``: a sensor that declares
+    none gets ``profile: null`` and a calibration without mm_per_px, center_px, image_size)."""
     from tkc.settings import plugin_options
 
     out: dict[str, Any] = {"name": name} if kind in registry.KINDS else {}
@@ -224,14 +226,17 @@ def plugin_defaults(kind: str, name: str, factory: Callable[..., Any]) -> dict[s
         v = "???" if d is inspect.Parameter.empty else _config_value(d)
         if v is not _SKIP:
             out[opt] = v
+    declared = getattr(factory, "profile", None)  # Sensor.profile: the geometry the sensor declares
+    declared = declared if isinstance(declared, str) else None
     if kind == "sensor" and "calibration" not in out:
         from tkc.geometry import SensorCalibration
 
-        out["calibration"] = _config_value(SensorCalibration())
+        cal = _config_value(SensorCalibration())
+        if declared is None:  # nothing declared: the geometry is null until the config sets it (tkc.profiles)
+            cal.update(mm_per_px=None, center_px=None, image_size=None)
+        out["calibration"] = cal
     if kind == "sensor" and "profile" not in out:
-        from tkc.profiles import DEFAULT
-
-        out["profile"] = DEFAULT  # tkc.profiles: the calibration's defaults (sensor.profile=digit)
+        out["profile"] = declared  # tkc.profiles: the calibration's defaults (sensor.profile=digit)
     return out
 
 

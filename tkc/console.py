@@ -50,3 +50,6 @@ class ConsoleObserver(ev.Observer):
 
     def on_iteration(self, e: ev.Iteration) -> None:
         self.echo(iteration_line(e))
+
+    def on_notice(self, e: ev.Notice) -> None:
+        self.echo(e.message)

@@ -38,14 +38,19 @@ def read_image(path: str | Path) -> Image:
         raise InputError(f"image {str(p)!r} does not exist; check the path")
     from tkc.fsutil import quiet_native_stderr
 
+    grey = False
     with quiet_native_stderr():  # a corrupt PNG: tkc's sentence below, not libpng's line
         img = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
         if img is not None and not (img.ndim == 3 and img.shape[2] == 3 and img.dtype == np.uint8):
-            if img.ndim == 2 or img.shape[2] == 1:
-                _warn_greyscale(p)
+            grey = img.ndim == 2 or img.shape[2] == 1
             img = cv2.imread(str(p), cv2.IMREAD_COLOR)  # OpenCV's conversion to 8-bit BGR
     if img is None:
         raise InputError(f"image {str(p)!r} could not be read as an image; give a PNG or JPEG file")
+    from tkc.images import check_image_size
+
+    check_image_size(img.shape, f"image {str(p)!r}")  # before anything allocates per pixel
+    if grey:  # after fd 2 is restored: inside quiet_native_stderr the warning went to /dev/null
+        _warn_greyscale(p)
     return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
 
 

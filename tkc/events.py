@@ -155,6 +155,14 @@ class Trial(Event):
 
 
 @dataclass
+class Notice(Event):
+    """Something the run says once (the console prints it), e.g. why it has no ground truth."""
+
+    message: str
+    kind = "notice"
+
+
+@dataclass
 class Result(Event):
     """The end: the summary (``status``, ``success``, ``iterations``, errors ...)."""
 

@@ -10,6 +10,24 @@ from tkc.errors import InputError
 from tkc.types import Image
 
 
+#: the largest image tkc takes, pixels a side: a tactile image is a few hundred pixels and a raw camera
+#: frame a few thousand; beyond this an image is not a sensor's, and describing it exhausts memory
+MAX_SIDE_PX = 4096
+
+
+def check_image_size(shape: Sequence[int], where: str) -> None:
+    """Refuse an image ``[H, W, ...]`` larger than :data:`MAX_SIDE_PX` on a side (``where`` names it).
+
+    Raises:
+        InputError: one sentence with the image's size and the limit.
+    """
+    h, w = int(shape[0]), int(shape[1])
+    if h > MAX_SIDE_PX or w > MAX_SIDE_PX:
+        raise InputError(f"{where} is {w}x{h} px, larger than the {MAX_SIDE_PX} px a side tkc takes (a tactile image is "
+                         f"a few hundred pixels, e.g. a GelSight Mini's 320x240); give the sensor's image, or crop and "
+                         f"resize it to the sensor's size first")
+
+
 def images_to_tensor(images: Sequence[Image]) -> torch.Tensor:
     """uint8 RGB ``[H, W, 3]`` images -> float ``[B, 3, H, W]`` in [0, 1]; checks one size, RGB."""
     if len(images) == 0:

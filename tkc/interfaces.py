@@ -6,7 +6,8 @@ arguments, plus ``context=`` (:class:`tkc.registry.BuildContext`) if it accepts 
 Sensors and robots are :class:`Device` s (as lerobot's cameras and robots): ``connect`` /
 ``disconnect`` (idempotent), ``is_connected``, ``is_hardware`` and ``with device: ...``.
 Optional capabilities are explicit runtime-checkable Protocols, tested with ``isinstance``:
-:class:`Demonstrable` (go to the demonstrated grasp), :class:`GroundTruth` (the true offset) and
+:class:`Demonstrable` (go to the demonstrated grasp), :class:`GroundTruth` (the true offset; used only
+where :func:`truth_observed`: the sensor images the world the truth is of) and
 :class:`KinematicOffset` (the gripper's measured offset from a reference grasp). A class has a
 capability when it has the methods; subclassing the Protocol only documents it.
 :mod:`tkc.testing` checks a plugin against its contract.
@@ -94,7 +95,16 @@ class Device(abc.ABC):
 
 
 class Sensor(Device):
-    """A tactile camera: a :class:`Device` whose ``capture()`` gives the newest frame."""
+    """A tactile camera: a :class:`Device` whose ``capture()`` gives the newest frame.
+
+    A sensor declares the geometry it delivers (image size, mm per pixel): :attr:`profile` names a
+    :mod:`tkc.profiles` geometry, or its config sets ``sensor.profile`` / ``sensor.calibration``;
+    a sensor that does neither is refused in one sentence (:func:`tkc.profiles.sensor_geometry`).
+    """
+
+    #: the :mod:`tkc.profiles` name of the geometry it delivers (``gelsight_mini``, ``digit``);
+    #: None = it declares none, and its config must set ``sensor.profile`` or ``sensor.calibration``.
+    profile: str | None = None
 
     @abc.abstractmethod
     def capture(self) -> Image:
@@ -152,6 +162,26 @@ class GroundTruth(Protocol):
     def true_offset(self) -> Pose2D:
         """The gripper's true offset from the demonstrated grasp (mm, deg)."""
         ...
+
+
+def truth_observed(sensor: object, robot: object) -> bool:
+    """Whether ``robot``'s ground truth is the truth of what ``sensor`` images: ``robot`` is a
+    :class:`GroundTruth` and, if it has ``observed_by(sensor) -> bool`` (the simulator: the sensor
+    renders the robot's world), that says yes. A real or replay sensor never sees a simulated
+    world, so its images get no simulated truth (no ``true (...)``, no ``true_offset``)."""
+    if not isinstance(robot, GroundTruth):
+        return False
+    check = getattr(robot, "observed_by", None)
+    return True if check is None else bool(check(sensor))
+
+
+def no_truth_reason(sensor: object, robot: object) -> str | None:
+    """One sentence when ``robot`` has ground truth that ``sensor`` does not observe, else None."""
+    if not isinstance(robot, GroundTruth) or truth_observed(sensor, robot):
+        return None
+    return (f"no ground truth: sensor={getattr(sensor, 'name', '') or type(sensor).__name__} does not observe the "
+            f"simulated world of robot={getattr(robot, 'name', '') or type(robot).__name__} (its true offset is not "
+            f"of these images)")
 
 
 @runtime_checkable

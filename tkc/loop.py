@@ -17,7 +17,7 @@ from tkc.demo import Demonstration
 from tkc.errors import (ConfigError, FolderTaken, HardwareError, InternalError, Interrupted,
                         SafetyError, TkcError)
 from tkc.fsutil import describe_exception, disk_full, disk_full_error, folder_lock, record_failure
-from tkc.interfaces import Demonstrable, GroundTruth, Robot, Sensor, hardware_devices
+from tkc.interfaces import Demonstrable, Robot, Sensor, hardware_devices, no_truth_reason, truth_observed
 from tkc.pipeline import Pipeline, build_pipeline, finite_pose, show_pose
 from tkc import events as ev
 from tkc.console import ConsoleObserver
@@ -152,8 +152,9 @@ def _records(run_dir: str | Path) -> int:
         return 0
 
 
-def _truth(robot: Robot) -> Pose2D | None:
-    return robot.true_offset() if isinstance(robot, GroundTruth) else None
+def _truth(robot: Robot, observed: bool) -> Pose2D | None:
+    """The true dP, only where the sensor observes the world it is of (:func:`tkc.interfaces.truth_observed`)."""
+    return robot.true_offset() if observed else None  # type: ignore[attr-defined]
 
 
 def _record(i: int, est: Any, truth: Pose2D | None) -> dict[str, Any]:
@@ -190,7 +191,12 @@ def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstrati
         robot.start_trial()
     else:
         robot.grasp(demo.gripper_width_mm)
-    truth = _truth(robot)
+    observed = truth_observed(sensor, robot)
+    why = no_truth_reason(sensor, robot)
+    if why:  # a real or replay sensor with the simulated robot: said once, no truth recorded
+        summary["ground_truth"] = why
+        events.emit(ev.Notice(why))
+    truth = _truth(robot, observed)
     if truth is not None:
         summary["initial_true_offset"] = _rounded(truth)
         summary["initial_error_mm"] = round(truth.norm_mm, 4)
@@ -201,7 +207,7 @@ def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstrati
         events.emit(ev.Capture(i, image))
         background = frame if frame is not None and pipeline.untouched(frame) else None
         est = pipeline.estimate(image, background=background)
-        truth = _truth(robot)
+        truth = _truth(robot, observed)
         events.emit(ev.Estimated(i, image, est, demo.image, truth, s.tau_mm, s.tau_deg))
         d = est.displacement
         kind = getattr(est, "kind", "full" if est.confident and not est.partial else "partial")
@@ -246,7 +252,7 @@ def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstrati
         _robot_steps(robot, lambda: robot.grasp(demo.gripper_width_mm))
         total = total.compose(est.command)
         pipeline.moved(est.command)  # the last view, moved by the command, is evidence for the next
-    truth = _truth(robot)
+    truth = _truth(robot, observed)
     if truth is not None:
         summary["final_true_offset"] = _rounded(truth)
         summary["final_error_mm"] = round(truth.norm_mm, 4)

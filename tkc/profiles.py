@@ -73,12 +73,59 @@ def get(name: str | None) -> SensorProfile:
     return PROFILES[key]
 
 
-def calibration_of(profile: str | None, calibration: Mapping[str, Any] | None) -> SensorCalibration:
+#: ``sensor.profile`` when the config names none: the sensor's declared one (``Sensor.profile``)
+DECLARED = object()
+#: what a sensor must declare (unless ``sensor.profile`` names a profile)
+GEOMETRY_KEYS = ("mm_per_px", "image_size")
+
+
+def declared_profile(sensor: str) -> str | None:
+    """The profile sensor plugin ``sensor`` declares (its class attribute ``profile``), else None."""
+    from tkc import registry
+
+    try:
+        p = getattr(registry.load("sensor", sensor), "profile", None)
+    except Exception:  # noqa: BLE001 - a broken plugin is reported where it is built
+        return DEFAULT
+    return p if isinstance(p, str) else None
+
+
+def sensor_geometry(node: Mapping[str, Any]) -> SensorCalibration:
+    """The calibration of a ``sensor`` config node (``name``, ``profile``, ``calibration``): the node's
+    profile (else the plugin's declared one) with ``calibration`` over it.
+
+    Raises:
+        ConfigError: a sensor that declares no geometry (no profile, no ``sensor.calibration``
+            mm_per_px and image_size): one sentence naming the options to set.
+    """
+    name = str(node.get("name", ""))
+    profile = node["profile"] if "profile" in node else (declared_profile(name) if name else DEFAULT)
+    return calibration_of(profile, node.get("calibration"), sensor=name)
+
+
+def calibration_of(profile: str | None, calibration: Mapping[str, Any] | None, sensor: str | None = None
+                   ) -> SensorCalibration:
     """The sensor's calibration: ``profile``'s, with the keys of ``calibration`` that differ from
-    the default (GelSight Mini) values applied over it."""
-    base = get(profile).calibration
+    the default (GelSight Mini) values applied over it; with no profile (None), ``calibration``
+    alone, which must then give ``mm_per_px`` and ``image_size`` (``center_px`` defaults to the
+    image's centre). A key set to null in ``calibration`` is not given."""
     if calibration is not None and not isinstance(calibration, Mapping):
         return SensorCalibration.from_config(calibration)  # its own one-sentence error
+    calibration = {k: v for k, v in dict(calibration or {}).items() if v is not None}
+    if profile is None:
+        missing = [k for k in GEOMETRY_KEYS if k not in calibration]
+        if missing:
+            who = f"sensor {sensor!r}" if sensor else "the sensor"
+            raise ConfigError(
+                f"{who} declares no geometry (image size and mm per pixel; no sensor.profile, no sensor.calibration."
+                f"{' and sensor.calibration.'.join(missing)}); set sensor.profile (one of: {', '.join(sorted(PROFILES))}) "
+                f"or sensor.calibration.mm_per_px and sensor.calibration.image_size (measure them with 'tkc calibrate'; "
+                f"a plugin declares its own with the class attribute 'profile', docs/sensors.md)")
+        if "center_px" not in calibration:
+            h, w = SensorCalibration.from_config({"image_size": calibration["image_size"]}).image_size
+            calibration["center_px"] = [(w - 1) / 2.0, (h - 1) / 2.0]
+        return SensorCalibration.from_config(calibration)
+    base = get(profile).calibration
     given = SensorCalibration.from_config(calibration).as_dict()  # checked, normalised (scalar mm_per_px ...)
     default = SensorCalibration().as_dict()
     merged = {**base.as_dict(), **{k: v for k, v in given.items() if v != default[k]}}

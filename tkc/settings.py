@@ -716,9 +716,10 @@ def validate(cfg: Settings | Mapping[str, Any]) -> Settings:
                               f"{', '.join(registry.names(kind))})")
         opts = {k: v for k, v in node.items() if k != "name"}
         if kind == "sensor":
-            from tkc.profiles import calibration_of  # sensor.profile: the calibration's defaults
+            from tkc.profiles import sensor_geometry  # sensor.profile: the calibration's defaults
 
-            s.calibration = calibration_of(opts.pop("profile", None), opts.pop("calibration", None))
+            s.calibration = sensor_geometry(node)  # a sensor that declares no geometry: one sentence
+            opts.pop("profile", None), opts.pop("calibration", None)
         factory = registry.load(kind, str(node["name"]))
         s.plugins[kind] = check_options(factory, opts, kind, label=f"{kind} {node['name']!r}")
         s.choices[kind] = PluginChoice(kind, str(node["name"]), s.plugins[kind])

@@ -452,10 +452,9 @@ def build(kind: str, name: str, overrides: Sequence[str] = (), run_dir: str | Pa
     from tkc.geometry import SensorCalibration
 
     cfg = compose("config", [f"{kind}={name}", *overrides])
-    from tkc.profiles import calibration_of
+    from tkc.profiles import sensor_geometry
 
-    sensor_cfg = cfg.get("sensor") or {}
-    calib = calibration_of(sensor_cfg.get("profile"), sensor_cfg.get("calibration"))
+    calib = sensor_geometry(cfg.get("sensor") or {})
     ctx = registry.BuildContext(task=cfg.get("task") or {}, seed=0,
                                 run_dir=Path(run_dir or tempfile.mkdtemp(prefix="tkc-check-")), calibration=calib)
     node = {k: v for k, v in dict(cfg[kind]).items() if not (kind == "sensor" and k in ("calibration", "profile"))}

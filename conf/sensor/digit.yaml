@@ -6,4 +6,3 @@ defaults:
   - _self_
 
 name: digit
-profile: digit

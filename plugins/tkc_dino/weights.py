@@ -51,6 +51,12 @@ def _missing_message(spec: ViTSpec, url: str, reason: str) -> str:
     )
 
 
+def _cache_message(spec: ViTSpec, folder: Path, e: OSError) -> str:
+    return (f"the torch hub cache folder {str(folder)!r} cannot be used ({e.strerror or type(e).__name__}; it is "
+            f"$TORCH_HOME/hub/checkpoints); set TORCH_HOME to a writable folder, or pass "
+            f"descriptor.weights=/path/to/{spec.file_name}")
+
+
 def resolve(
     spec: ViTSpec,
     weights: str | os.PathLike | None = None,
@@ -81,12 +87,18 @@ def resolve(
             )
         return path
     cached = cache_path(spec)
-    if cached.is_file():
-        return cached
+    try:
+        if cached.is_file():
+            return cached
+    except OSError as e:  # TORCH_HOME below a file, unreadable: one sentence, as for an unwritable cache
+        raise InputError(_cache_message(spec, cached.parent, e)) from None
     url = url or spec.url
     if os.environ.get(OFFLINE_ENV, "") not in ("", "0"):
         raise InputError(_missing_message(spec, url, f"not in the cache and {OFFLINE_ENV} is set"))
-    cached.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        cached.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as e:  # TORCH_HOME on a read-only disk, in /proc, below a file ...
+        raise InputError(_cache_message(spec, cached.parent, e)) from None
     tmp = cached.with_name(cached.name + ".download")
     try:
         (fetch or download)(url, tmp)

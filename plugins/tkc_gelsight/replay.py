@@ -8,7 +8,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from tkc.errors import InputError
+from tkc.errors import ConfigError, InputError
 from tkc.interfaces import Sensor
 from tkc.types import Image
 
@@ -29,11 +29,16 @@ class ReplaySensor(Sensor):
         loop: start again at the end; otherwise the end raises InputError.
         crop: border fraction cropped from each side; ``None`` = the vendor 0.15 for frames
             larger than ``output_size`` (raw camera frames), 0 for frames already at that size.
-        output_size: ``[height, width]`` of the delivered image.
+        output_size: ``[height, width]`` of the delivered image; it must be the calibration's
+            ``image_size``. A frame of another geometry (smaller, or another aspect ratio after the
+            crop) is refused in one sentence, never resized to it.
     """
 
+    profile = "gelsight_mini"  # the geometry it delivers by default (tkc.profiles; sensor.profile=... overrides)
+
     def __init__(self, source: str | None = None, loop: bool = True, crop: float | None = None,
-                 output_size: Any = OUTPUT_SIZE, path: str | None = None, topic: str | None = None) -> None:
+                 output_size: Any = OUTPUT_SIZE, path: str | None = None, topic: str | None = None,
+                 context: Any = None) -> None:
         if source and path and str(source) != str(path):
             raise InputError(f"give the replay sensor one of sensor.source and sensor.path, not both ({source!r}, {path!r})")
         source = source or path
@@ -46,6 +51,14 @@ class ReplaySensor(Sensor):
         self.loop = bool(loop)
         self.crop = None if crop is None else check_crop(crop)
         self.output_size = check_size(output_size)
+        calib = getattr(context, "calibration", None)
+        if calib is not None and tuple(calib.image_size) != self.output_size:  # frames of one geometry, read at another
+            ch, cw = calib.image_size
+            raise ConfigError(
+                f"the replay sensor delivers {self.output_size[1]}x{self.output_size[0]} px images (sensor.output_size="
+                f"[{self.output_size[0]}, {self.output_size[1]}]) but the calibration is of {cw}x{ch} px images "
+                f"(sensor.profile, sensor.calibration.image_size); set sensor.output_size=[{ch}, {cw}] or the calibration "
+                f"of the recorded sensor")
         self._files: list[Path] | None = None
         self._cap: cv2.VideoCapture | None = None
         self._index = 0
@@ -123,7 +136,15 @@ class ReplaySensor(Sensor):
     def is_connected(self) -> bool:
         return self._files is not None or self._cap is not None or self._bag is not None
 
-    def _process(self, bgr: np.ndarray) -> Image:
+    def _process(self, bgr: np.ndarray, where: str | None = None) -> Image:
+        """Crop and resize a frame of the delivered geometry (or a larger one of its aspect ratio);
+        another geometry is refused, never resized to it (``where`` names the frame)."""
+        if where is not None:
+            from tkc.images import check_image_size
+            from tkc_gelsight.bag import check_geometry
+
+            check_image_size(bgr.shape, where)
+            check_geometry(bgr.shape, self.output_size, self.crop, where)
         crop = self.crop
         if crop is None:
             crop = VENDOR_CROP if bgr.shape[0] > self.output_size[0] else 0.0
@@ -146,6 +167,7 @@ class ReplaySensor(Sensor):
             bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
             if bgr is None:
                 raise InputError(f"replay image {str(path)!r} could not be read; remove it or convert it to PNG")
+            where = f"replay image {str(path)!r}"
         else:
             assert self._cap is not None
             ok, bgr = self._cap.read()
@@ -157,5 +179,6 @@ class ReplaySensor(Sensor):
                 ok, bgr = self._cap.read()
                 if not ok:
                     self._end()
+            where = f"frame {self.frames_delivered} of replay video {str(self.source)!r}"
         self.frames_delivered += 1
-        return self._process(bgr)
+        return self._process(bgr, None if self._bag is not None else where)

@@ -49,6 +49,8 @@ class GelSightMini(Sensor):
         sys_root, by_id_root, dev_root: where discovery looks (tests point them at a fake tree).
     """
 
+    profile = "gelsight_mini"  # the geometry it delivers by default (tkc.profiles; sensor.profile=... overrides)
+
     is_hardware = True
 
     def __init__(
@@ -215,6 +217,8 @@ class Digit(GelSightMini):
     streaming 320x240 at 60 fps (or 640x480 at 30: ``width=640 height=480``); nothing is cropped and
     the delivered image is 240x320 (``sensor.profile=digit``: 0.04 mm per pixel). Options as
     :class:`GelSightMini`; ``serial`` is the DIGIT's (e.g. ``D20001``)."""
+
+    profile = "digit"  # the geometry it delivers by default (tkc.profiles; sensor.profile=... overrides)
 
     def __init__(self, device: int | str | None = None, name: str = "DIGIT", serial: str | None = None,
                  width: int = 320, height: int = 240, fourcc: str = "MJPG", crop: float = 0.0,

@@ -21,7 +21,7 @@ import numpy as np
 from tkc.app import build_context, build_rig, obtain_demo, settings_of
 from tkc.demo import Demonstration
 from tkc.errors import ConfigError, InputError
-from tkc.interfaces import Demonstrable, GroundTruth, KinematicOffset, Robot, Sensor
+from tkc.interfaces import Demonstrable, GroundTruth, KinematicOffset, Robot, Sensor, truth_observed
 from tkc.types import Pose2D
 
 from tkc_hwtools.config import add_common, compose_config, parse
@@ -49,9 +49,10 @@ def move_split(robot: Robot, step: Pose2D, max_step_mm: float, max_step_deg: flo
         robot.move_relative(part)
 
 
-def true_offset(robot: Robot, commanded: Pose2D) -> tuple[Pose2D, str]:
-    """dP of the current grasp and where it came from."""
-    if isinstance(robot, GroundTruth):
+def true_offset(robot: Robot, commanded: Pose2D, sensor: Sensor | None = None) -> tuple[Pose2D, str]:
+    """dP of the current grasp and where it came from (the simulator's truth only where ``sensor``
+    images the simulated world, :func:`tkc.interfaces.truth_observed`)."""
+    if isinstance(robot, GroundTruth) and (sensor is None or truth_observed(sensor, robot)):
         return robot.true_offset(), "simulator"
     if isinstance(robot, KinematicOffset):
         return robot.plane_offset(), "kinematics"
@@ -82,7 +83,8 @@ def record(cfg: dict[str, Any], out: Path, trials: int, range_mm: float, theta_d
             robot.grasp(width)  # the gripper is at the demonstrated grasp: hold the object there
         if isinstance(robot, KinematicOffset):
             robot.set_reference()
-        source = "robot" if robot.is_hardware else "sim"
+        # what produced the images: the simulator's renderer, or a real (or replayed) sensor
+        source = "sim" if not robot.is_hardware and truth_observed(sensor, robot) else "robot"
         extra = {"protocol": {"trials": trials, "range_mm": range_mm, "theta_deg": theta_deg, "seed": context.seed,
                               "sensor": cfg["sensor"].get("name"), "robot": cfg["robot"].get("name")},
                  "recorded_by": "tkc record"}
@@ -95,7 +97,7 @@ def record(cfg: dict[str, Any], out: Path, trials: int, range_mm: float, theta_d
                 move_split(robot, current.inverse().compose(target), max_step_mm, max_step_deg)
                 robot.grasp(width)
                 image = sensor.capture()
-                truth, where = true_offset(robot, target)
+                truth, where = true_offset(robot, target, sensor)
                 current = truth  # the next move starts from where the gripper really is
                 writer.add(image, truth)
                 echo(f"trial {i}: commanded ({target.x_mm:+.3f}, {target.z_mm:+.3f}, {target.theta_deg:+.2f}), "

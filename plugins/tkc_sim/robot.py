@@ -111,3 +111,8 @@ class SimRobot(Robot, Demonstrable, GroundTruth):
 
     def true_offset(self) -> Pose2D:
         return self.world.offset
+
+    def observed_by(self, sensor: object) -> bool:
+        """True when ``sensor`` renders this robot's world (the simulated sensor of the same run);
+        a real or replay sensor's images are not of it (:func:`tkc.interfaces.truth_observed`)."""
+        return getattr(sensor, "world", None) is self.world

@@ -36,6 +36,8 @@ class SimSensor(Sensor):
     illumination and gel settle differently after each closing.
     """
 
+    profile = "gelsight_mini"  # the geometry it delivers by default (tkc.profiles; sensor.profile=... overrides)
+
     @checked("sensor")
     def __init__(self, context: BuildContext, background: str = "taxim_mini", flat_reference: bool = True,
                  deform: bool = True, contact_gain: Annotated[float, Range(ge=0)] = 1.0,

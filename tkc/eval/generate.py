@@ -13,7 +13,7 @@ from tkc.app import build_context, build_rig, obtain_demo, settings_of
 from tkc.errors import ConfigError
 from tkc.eval.dataset import DatasetWriter
 from tkc.eval.evaluate import progress_bar
-from tkc.interfaces import Demonstrable, GroundTruth
+from tkc.interfaces import Demonstrable, GroundTruth, no_truth_reason
 
 
 def _git_commit(path: Path) -> str:
@@ -81,6 +81,12 @@ def generate(cfg: Mapping[str, Any], out: str | Path, trials: int, range_mm: flo
         raise ConfigError(
             f"robot {robot.name!r} is not a simulator with ground truth; 'tkc dataset' generates in simulation "
             f"(robot=sim). Record a dataset on the robot with the hardware tools instead"
+        )
+    why = no_truth_reason(sensor, robot)
+    if why:  # the simulator's offsets are not of this sensor's frames: no dataset of them
+        raise ConfigError(
+            f"{why}, so 'tkc dataset' has no true offsets for its frames; generate with sensor=sim, or make a "
+            f"dataset of real frames with 'tkc record' or 'tkc dataset OUT --bag BAG --offsets CSV --demo DEMO'"
         )
     extra = {"protocol": {"x_mm": [-range_mm, range_mm], "z_mm": [-range_mm, range_mm],
                           "theta_deg": [-theta_deg, theta_deg], "distribution": "uniform", "trials": int(trials),
