@@ -1,6 +1,7 @@
 """Image batches for descriptor models."""
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Sequence
 
 import numpy as np
@@ -26,6 +27,32 @@ def check_image_size(shape: Sequence[int], where: str) -> None:
         raise InputError(f"{where} is {w}x{h} px, larger than the {MAX_SIDE_PX} px a side tkc takes (a tactile image is "
                          f"a few hundred pixels, e.g. a GelSight Mini's 320x240); give the sensor's image, or crop and "
                          f"resize it to the sensor's size first")
+
+
+def load_npy(path: str | Path, what: str) -> np.ndarray:
+    """A numeric array from a ``.npy`` file (never pickled objects); ``what`` names it in the sentence.
+
+    Raises:
+        InputError: not a ``.npy`` file (text, another format), unreadable, or not numbers.
+    """
+    p = Path(path)
+    try:
+        with open(p, "rb") as f:
+            magic = f.read(6)
+    except OSError as e:
+        raise InputError(f"{what} {str(p)!r} cannot be read ({e.strerror or type(e).__name__}); check the path") from None
+    if magic != b"\x93NUMPY":
+        raise InputError(f"{what} {str(p)!r} is not a NumPy .npy file (it lacks the .npy header: a text file or another "
+                         f"format); write the array with numpy.save, or give a PNG")
+    try:
+        arr = np.load(p, allow_pickle=False)
+    except (ValueError, OSError, EOFError) as e:
+        why = "it holds Python objects, which tkc never loads" if "pickle" in str(e) else "it is truncated or damaged"
+        raise InputError(f"{what} {str(p)!r} is not a readable numeric .npy array ({why}); write a numeric array with "
+                         f"numpy.save") from None
+    if arr.dtype.kind not in "biuf":
+        raise InputError(f"{what} {str(p)!r} holds {arr.dtype} values, not numbers; write a numeric array with numpy.save")
+    return arr
 
 
 def images_to_tensor(images: Sequence[Image]) -> torch.Tensor:

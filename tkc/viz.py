@@ -100,8 +100,10 @@ def heatmap_figure(current: Image, matches: Matches, scale: int = 1, alpha: floa
     h, w = cur.shape[:2]
     panels = []
     for i, hm in enumerate(np.asarray(matches.heatmaps, dtype=np.float32)):
-        lo, hi = float(np.nanmin(hm)), float(np.nanmax(hm))
-        norm = np.zeros_like(hm) if hi <= lo else (hm - lo) / (hi - lo)
+        finite = np.isfinite(hm)  # a descriptor's NaN (refused as an estimate) is drawn as the lowest score
+        lo, hi = (float(hm[finite].min()), float(hm[finite].max())) if finite.any() else (0.0, 0.0)
+        norm = np.zeros_like(hm) if hi <= lo else np.where(finite, (np.where(finite, hm, lo) - lo) / (hi - lo), 0.0)
+        norm = norm.astype(np.float32)
         big = cv2.resize(norm, (w, h), interpolation=cv2.INTER_LINEAR)
         col = cv2.cvtColor(cv2.applyColorMap((big * 255).astype(np.uint8), cv2.COLORMAP_JET), cv2.COLOR_BGR2RGB)
         panel = (alpha * col + (1 - alpha) * cur).clip(0, 255).astype(np.uint8)
@@ -151,7 +153,11 @@ def error_distribution_plot(errors: Mapping[str, Sequence[float]], path: str | P
         if title:
             ax.set_title(title)
         ax.grid(axis="x", alpha=0.3)
-        fig.tight_layout()
+        import warnings
+
+        with warnings.catch_warnings():  # labels too long to fit: the figure keeps its layout, no warning line
+            warnings.filterwarnings("ignore", message="Tight layout not applied", category=UserWarning)
+            fig.tight_layout()
         path = Path(path)
         from tkc.fsutil import atomic_path
 

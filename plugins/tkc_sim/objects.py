@@ -189,7 +189,9 @@ class HeightMap:
             if not p.is_file():
                 raise ConfigError(f"height map {str(p)!r} does not exist; give the path of a .npy (mm) or a grey PNG")
             if p.suffix.lower() == ".npy":
-                arr = np.load(p).astype(np.float64)
+                from tkc.images import load_npy
+
+                arr = load_npy(p, "height map").astype(np.float64)
             else:
                 img = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
                 if img is None:

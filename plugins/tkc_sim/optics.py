@@ -152,7 +152,9 @@ def load_background(spec: str, image_size: tuple[int, int], calib: TaximCalibrat
         if not p.is_file():
             raise ConfigError(f"sim background {spec!r} is neither 'taxim_mini', 'synthetic' nor an existing image file")
         if p.suffix.lower() == ".npy":
-            img = np.load(p)
+            from tkc.images import load_npy
+
+            img = load_npy(p, "sim background")
         else:
             img = cv2.imread(str(p), cv2.IMREAD_COLOR)
             img = None if img is None else img[..., ::-1]

@@ -159,8 +159,10 @@ def get_world(context: BuildContext) -> SimWorld:
         obj_cfg = task.get("object") if hasattr(task, "get") else None
         if not obj_cfg:
             raise ConfigError(
-                f"task {task.get('name', '?')!r} has no 'object' for the simulator; use task=gear, task=block "
-                f"or task=key, or add an object: node to the task config"
+                f"task {task.get('name', '?')!r} has no simulator object (task.object is null); the simulated sensor "
+                f"and robot need one: drop a task.object=null override, give task.object (e.g. task=heightmap "
+                f"task.object.path=PART.png task.object.mm_per_px=0.05), or run a real sensor and robot with "
+                f"task.demo=DEMO"
             )
         calib = context.calibration or SensorCalibration()
         context.shared[WORLD_KEY] = SimWorld(build_object(obj_cfg), calib, context.rng("sim.world"))
