@@ -94,3 +94,73 @@ def test_a_digit_shaped_320x240_video_goes_through_the_adapters_unscaled(tmp_pat
         assert img.shape == (240, 320, 3)
         assert abs(float(np.median(img[:, :150, 2])) - 200) < 8  # RGB: blue channel of the left half
         assert float(np.median(img[:, 170:, 2])) < 10  # the right half: nothing cropped or shifted
+
+
+# ---- a sensor declares its geometry (issue 21, item 9) -------------------------------------------
+
+CAM = '''
+import numpy as np
+from tkc.interfaces import Sensor
+
+class Cam(Sensor):
+    """A third-party sensor that declares no geometry (no profile, no YAML)."""
+    def capture(self):
+        return np.zeros((480, 640, 3), np.uint8)
+
+class MiniCam(Cam):
+    profile = "gelsight_mini"
+'''
+
+
+@pytest.fixture
+def cam_site(tmp_path, monkeypatch):
+    """``sensor=cam`` (declares nothing) and ``sensor=minicam`` (``profile = "gelsight_mini"``),
+    installed as real entry points (a test-local dist-info on sys.path)."""
+    site = tmp_path / "site"
+    (site / "tkc_cam").mkdir(parents=True)
+    (site / "tkc_cam" / "__init__.py").write_text(CAM)
+    info = site / "tkc_cam-0.1.0.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: tkc-cam\nVersion: 0.1.0\n")
+    (info / "entry_points.txt").write_text("[tkc.sensor]\ncam = tkc_cam:Cam\nminicam = tkc_cam:MiniCam\n")
+    monkeypatch.syspath_prepend(str(site))
+    return site
+
+
+def test_the_builtin_sensors_declare_their_geometry():
+    from tkc import registry
+
+    for name, profile in (("sim", "gelsight_mini"), ("gelsight_mini", "gelsight_mini"), ("digit", "digit"),
+                          ("replay", "gelsight_mini")):
+        assert registry.load("sensor", name).profile == profile, name
+        assert profiles.declared_profile(name) == profile
+    assert validate(compose(["sensor=digit"])).calibration == profiles.get("digit").calibration
+
+
+def test_a_sensor_without_a_declared_geometry_is_refused_in_one_sentence(cam_site):
+    from tkc.config import plugin_defaults
+    from tkc_cam import Cam, MiniCam
+
+    node = plugin_defaults("sensor", "cam", Cam)  # what `sensor=cam` composes without a YAML
+    assert node["profile"] is None
+    assert node["calibration"]["mm_per_px"] is None and node["calibration"]["image_size"] is None
+    with pytest.raises(ConfigError) as e:  # before: silently the GelSight Mini's 0.0634 mm/px, 240x320
+        validate({"sensor": node})
+    msg = str(e.value)
+    assert msg.startswith("sensor 'cam' declares no geometry (image size and mm per pixel") and "\n" not in msg
+    assert "set sensor.profile (one of: digit, gelsight_mini)" in msg
+    assert "sensor.calibration.mm_per_px and sensor.calibration.image_size" in msg
+    # declaring it in the config: a profile, or the measured calibration (centre: the image's)
+    assert validate({"sensor": {**node, "profile": "digit"}}).calibration == profiles.get("digit").calibration
+    cal = validate({"sensor": {**node, "calibration": {**node["calibration"], "mm_per_px": [0.02, 0.02],
+                                                        "image_size": [480, 640]}}}).calibration
+    assert cal.image_size == (480, 640) and cal.mm_per_px == (0.02, 0.02) and cal.center_px == (319.5, 239.5)
+    with pytest.raises(ConfigError, match=r"no sensor.calibration.image_size\)"):  # half a geometry is none
+        validate({"sensor": {**node, "calibration": {"mm_per_px": 0.02}}})
+    # a plugin that declares its profile needs nothing more
+    mini = plugin_defaults("sensor", "minicam", MiniCam)
+    assert mini["profile"] == "gelsight_mini"
+    assert validate({"sensor": mini}).calibration == SensorCalibration()
+    assert validate({"sensor": {"name": "minicam"}}).calibration == SensorCalibration()
+    with pytest.raises(ConfigError, match="declares no geometry"):
+        validate({"sensor": {"name": "cam"}})  # a hand-written config node: the same rule

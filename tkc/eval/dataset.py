@@ -69,6 +69,23 @@ class Dataset:
     def task(self) -> str:
         return str(self.meta.get("task", ""))
 
+    @property
+    def planned(self) -> int | None:
+        """The trials its protocol planned (``protocol.trials``), if it says."""
+        n = (self.meta.get("protocol") or {}).get("trials") if isinstance(self.meta.get("protocol"), Mapping) else None
+        return n if isinstance(n, int) and not isinstance(n, bool) else None
+
+    @property
+    def partial(self) -> str | None:
+        """Why the dataset holds fewer trials than it planned (its writing was interrupted, or the
+        process was killed: ``trials.csv`` shorter than ``protocol.trials``), else None."""
+        planned = self.planned
+        if self.meta.get("interrupted"):
+            return f"its writing was interrupted after {len(self)}" + (f" of {planned} trials" if planned else " trials")
+        if planned is not None and planned != len(self):
+            return f"it holds {len(self)} of the {planned} trials of its protocol (its writing stopped early)"
+        return None
+
     def image(self, i: int) -> Image:
         """The current image of trial index ``i`` (uint8 ``[H, W, 3]`` RGB), size-checked."""
         t = self.trials[i]
@@ -174,11 +191,25 @@ class DatasetWriter:
         if not self._csv.closed:
             self._csv.close()
 
+    def mark_interrupted(self) -> None:
+        """Say in dataset.json that the writing stopped early (``"interrupted": true``,
+        ``"trials_written"``): a reader (``tkc eval``) then calls the dataset partial. A write that
+        fails (a full disk) leaves dataset.json as it was; ``protocol.trials`` still tells."""
+        from tkc.fsutil import atomic_write_text, json_text
+
+        self.meta.update(interrupted=True, trials_written=self.n)
+        try:
+            atomic_write_text(self.root / "dataset.json", json_text(self.meta, indent=2))
+        except OSError:
+            pass
+
     def __enter__(self) -> "DatasetWriter":
         return self
 
-    def __exit__(self, *exc: object) -> None:
+    def __exit__(self, exc_type: Any, exc: Any, tb: Any) -> None:
         self.close()
+        if exc_type is not None:  # Ctrl-C, a signal, a full disk, a sensor error: a valid dataset of fewer trials
+            self.mark_interrupted()
 
 
 def write_dataset(root: str | Path, demo: Demonstration, images: Iterable[Image], offsets: Iterable[Pose2D],

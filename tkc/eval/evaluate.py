@@ -205,6 +205,7 @@ def evaluate(cfg: Settings | Mapping[str, Any], dataset: Dataset, out_dir: str |
         "kind": "eval", "status": "ok", "choices": choices, **extra,
         "dataset": str(dataset.root), "dataset_task": dataset.task, "dataset_source": dataset.meta.get("source", ""),
         "renderer": dataset.meta.get("renderer", ""),
+        **({"dataset_partial": dataset.partial, "dataset_trials_planned": dataset.planned} if dataset.partial else {}),
         **{k: (round(v, 5) if isinstance(v, float) and math.isfinite(v) else v) for k, v in metrics.items()},
         "mean_abs_x_mm": round(float(np.abs(preds[:, 0] - truth[:, 0]).mean()), 5),
         "mean_abs_z_mm": round(float(np.abs(preds[:, 1] - truth[:, 1]).mean()), 5),
