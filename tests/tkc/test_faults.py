@@ -745,6 +745,9 @@ def test_ctrl_c_during_dataset_generation_leaves_a_valid_dataset(tmp_path, capsy
     ds = read_dataset(out)
     assert f"after {len(ds)} trial(s)" in msg and len(ds) >= 1
     assert sorted(p.name for p in (out / "images").iterdir()) == [Path(t.image).name for t in ds.trials]
+    # marked as such (before: "protocol.trials": 50 over fewer rows, and tkc eval called it ok)
+    assert ds.meta["interrupted"] is True and ds.meta["trials_written"] == len(ds) < ds.meta["protocol"]["trials"]
+    assert ds.partial == f"its writing was interrupted after {len(ds)} of 50 trials"
     assert_files_parse(out)
 
 
@@ -1060,3 +1063,231 @@ def test_greyscale_images_are_used_with_one_warning(tmp_path, capsys, base):
     (line,) = [s for s in err.splitlines() if s.strip()]  # once for the folder, not once per image
     assert line.startswith("tkc: warning: ") and "is greyscale" in line
     assert "dP = (" in out
+
+
+# ---- honest ground truth (issue 21, item 9) ------------------------------------------------------
+
+def _records(run: Path) -> list[dict]:
+    return [json.loads(x) for x in (run / "iterations.jsonl").read_text().splitlines() if x.strip()]
+
+
+def test_a_replay_sensor_with_the_simulated_robot_has_no_ground_truth(tmp_path, capsys, base):
+    """Before: ``true (...) err ...`` from a simulated world the replayed frames never showed."""
+    run = tmp_path / "out" / "run"
+    rc, out, err = tkc(["run", "sensor=replay", f"sensor.source={base / 'good' / 'images'}", "robot=sim",
+                        f"task.demo={base / 'good' / 'demo'}", "loop.max_iters=2", f"hydra.run.dir={run}"], capsys)
+    assert rc == 0, err
+    why = "no ground truth: sensor=replay does not observe the simulated world of robot=sim"
+    assert [line for line in out.splitlines() if line.startswith("no ground truth")] == [
+        why + " (its true offset is not of these images)"]  # said once
+    assert "true (" not in out and "final true offset" not in out
+    s = summary(run)
+    assert s["ground_truth"].startswith(why)
+    assert not any(k in s for k in ("initial_true_offset", "final_true_offset", "final_error_mm"))
+    recs = _records(run)
+    assert recs and not any("true_offset" in r or "estimate_error_mm" in r for r in recs)
+    assert_files_parse(tmp_path / "out")
+
+
+def test_the_simulated_sensor_observes_the_simulated_robot(base):
+    """The simulator's own run keeps its truth: sensor and robot share one world."""
+    from tkc.interfaces import no_truth_reason, truth_observed
+    from tkc_gelsight.replay import ReplaySensor
+
+    s = summary(base / "good")
+    assert "ground_truth" not in s and "initial_true_offset" in s
+    assert "true_offset" in _records(base / "good")[0]
+
+    from tkc import app
+    from tkc_testing import compose
+
+    settings = app.settings_of(compose(["task=gear"]))
+    sensor, robot = app.build_rig(settings, app.build_context(settings))
+    assert truth_observed(sensor, robot) and no_truth_reason(sensor, robot) is None
+    _, other_robot = app.build_rig(settings, app.build_context(settings))  # another run's world
+    assert not truth_observed(sensor, other_robot)
+    replay = ReplaySensor(source=str(base / "good" / "images"))
+    assert not truth_observed(replay, robot)  # built by hand (no registry name): named by its class
+    assert no_truth_reason(replay, robot).startswith("no ground truth: sensor=ReplaySensor does not observe")
+
+
+def test_dataset_with_a_sensor_that_does_not_render_the_simulator_is_refused(tmp_path, capsys, base):
+    """Before: ``"source": "sim"`` and the simulator's offsets for frames it never rendered."""
+    out = tmp_path / "out" / "ds"
+    rc, _, err = tkc(["dataset", out, "-n", "3", "--progress", "false", "sensor=replay",
+                      f"sensor.source={base / 'good' / 'images'}"], capsys)
+    assert rc == 2
+    msg = one_error_line(err)
+    assert msg.startswith("no ground truth: sensor=replay does not observe the simulated world of robot=sim")
+    assert "generate with sensor=sim" in msg and "tkc record" in msg
+    assert not (out / "dataset.json").exists() and not (out / "trials.csv").exists()
+
+
+@pytest.mark.parametrize("shape,expected", tiered(
+    [((320, 240, 3), "holds 240x320 px images, not the 320x240 px geometry"),
+     ((120, 160, 3), "holds 160x120 px images, not the 320x240 px geometry")],
+    ["portrait", "smaller"], quick={"portrait"}))
+def test_replay_keeps_the_frame_geometry(tmp_path, capsys, base, shape, expected):
+    """Before: a 240x320 (portrait) or smaller frame was resized to 320x240, changing its mm per pixel."""
+    frames = tmp_path / "in" / "frames"
+    frames.mkdir(parents=True)
+    cv2.imwrite(str(frames / "0.png"), np.full(shape, 90, np.uint8))
+    run = tmp_path / "out" / "run"
+    rc, _, err = tkc(["run", "sensor=replay", f"sensor.source={frames}", "robot=sim",
+                      f"task.demo={base / 'good' / 'demo'}", f"hydra.run.dir={run}"], capsys)
+    assert rc == 2
+    msg = one_error_line(err)
+    assert msg.startswith(f"replay image '{frames / '0.png'}' {expected}") and summary(run)["error"] == msg
+    assert_files_parse(tmp_path / "out")
+
+
+def test_replay_output_size_must_be_the_calibrations(tmp_path, capsys, base):
+    run = tmp_path / "out" / "run"
+    rc, _, err = tkc(["run", "sensor=replay", f"sensor.source={base / 'good' / 'images'}", "robot=sim",
+                      "sensor.output_size=[480,640]", f"hydra.run.dir={run}"], capsys)
+    assert rc == 2
+    assert one_error_line(err) == (
+        "the replay sensor delivers 640x480 px images (sensor.output_size=[480, 640]) but the calibration is of "
+        "320x240 px images (sensor.profile, sensor.calibration.image_size); set sensor.output_size=[240, 320] or the "
+        "calibration of the recorded sensor")
+
+
+# ---- the rest of issue 21, item 10 -----------------------------------------------------------------
+
+def test_the_greyscale_warning_reaches_the_terminal(tmp_path, base):
+    """It was printed while file descriptor 2 pointed to /dev/null (libpng's silencing): only a
+    subprocess with a real fd 2 sees the difference."""
+    import subprocess
+    import sys
+
+    cv2.imwrite(str(tmp_path / "g.png"), cv2.cvtColor(cv2.imread(str(base / "good" / "demo" / "goal.png")),
+                                                     cv2.COLOR_BGR2GRAY))
+    p = subprocess.run([sys.executable, "-c", "import sys; from tkc.demo import read_image; "
+                        "print(read_image(sys.argv[1]).shape)", str(tmp_path / "g.png")],
+                       capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.strip() == "(240, 320, 3)"
+    (line,) = [s for s in p.stderr.splitlines() if s.strip()]
+    assert line.startswith(f"tkc: warning: image '{tmp_path / 'g.png'}' is greyscale")
+
+
+def test_eval_says_a_dataset_is_partial(tmp_path, capsys, dataset):
+    """Before: an interrupted ``tkc dataset`` kept ``protocol.trials: 300`` with fewer rows and
+    ``tkc eval`` called it ok without a word."""
+    _edit_json(dataset / "dataset.json", lambda m: m["protocol"].update(trials=300))
+    run = tmp_path / "out" / "run"
+    rc, out, err = tkc(["eval", f"dataset={dataset}", f"hydra.run.dir={run}"], capsys)
+    assert rc == 0, err
+    (line,) = [s for s in err.splitlines() if s.strip()]
+    assert line == (f"tkc eval: warning: the dataset '{dataset}' is partial: it holds 3 of the 300 trials of its "
+                    f"protocol (its writing stopped early); the metrics are of its 3 trial(s)")
+    s = summary(run)
+    assert s["status"] == "ok" and s["n"] == 3 and s["dataset_trials_planned"] == 300
+    assert s["dataset_partial"].startswith("it holds 3 of the 300 trials")
+    _edit_json(dataset / "dataset.json", lambda m: m["protocol"].update(trials=3))  # whole: nothing said
+    rc, _, err = tkc(["eval", f"dataset={dataset}", f"hydra.run.dir={tmp_path / 'out' / 'whole'}"], capsys)
+    assert rc == 0 and err.strip() == "" and "dataset_partial" not in summary(tmp_path / "out" / "whole")
+
+
+def test_torch_home_that_cannot_be_used_is_one_sentence(tmp_path, capsys, monkeypatch):
+    """Before: an unexpected exception (exit 1) creating ``$TORCH_HOME/hub/checkpoints``."""
+    (tmp_path / "file").write_text("x")
+    monkeypatch.setenv("TORCH_HOME", str(tmp_path / "file" / "torch"))
+    monkeypatch.delenv("TKC_OFFLINE", raising=False)
+    run = tmp_path / "out" / "run"
+    rc, _, err = tkc(["run", "descriptor=dino_vits8", f"hydra.run.dir={run}"], capsys)
+    assert rc == 2
+    msg = one_error_line(err)
+    assert msg.startswith(f"the torch hub cache folder '{tmp_path / 'file' / 'torch' / 'hub' / 'checkpoints'}' "
+                          f"cannot be used (") and "set TORCH_HOME to a writable folder" in msg
+    assert summary(run)["error"] == msg and not (tmp_path / "file").is_dir()
+
+
+def _huge_png(path: Path) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    cv2.imwrite(str(path), np.zeros((8000, 8000, 3), np.uint8))
+    return path
+
+
+@pytest.mark.parametrize("where", tiered([("match",), ("replay",), ("demo",)], ["match", "replay", "demo"],
+                                         quick={"match"}))
+def test_an_8000x8000_image_is_refused_with_the_size_limit(tmp_path, capsys, base, where):
+    """Before: an allocation failure. Images enter through files (tkc match, tkc shape, a
+    demonstration, a dataset) and sensors (replay, cameras): each is checked once read."""
+    from tkc.images import MAX_SIDE_PX
+
+    big = _huge_png(tmp_path / "in" / "frames" / "big.png")
+    run = tmp_path / "out" / "run"
+    if where == "match":
+        args = ["match", big, base / "good" / "images" / "iter_000.png", "-k", "79,61", "240,61",
+                "--out", tmp_path / "out" / "m.png"]
+        name = f"image '{big}'"
+    elif where == "replay":
+        args = ["run", "sensor=replay", f"sensor.source={big.parent}", "robot=sim",
+                f"task.demo={base / 'good' / 'demo'}", f"hydra.run.dir={run}"]
+        name = f"replay image '{big}'"
+    else:
+        demo = tmp_path / "in" / "demo"
+        shutil.copytree(base / "good" / "demo", demo)
+        shutil.copy(big, demo / "goal.png")
+        args = ["run", f"task.demo={demo}", f"hydra.run.dir={run}"]
+        name = f"image '{demo / 'goal.png'}'"
+    rc, _, err = tkc(args, capsys)
+    assert rc == 2
+    assert one_error_line(err) == (
+        f"{name} is 8000x8000 px, larger than the {MAX_SIDE_PX} px a side tkc takes (a tactile image is a few hundred "
+        f"pixels, e.g. a GelSight Mini's 320x240); give the sensor's image, or crop and resize it to the sensor's size "
+        f"first")
+
+
+@pytest.mark.parametrize("content,expected", tiered(
+    [(b"1 2 3\n", "is not a NumPy .npy file (it lacks the .npy header: a text file or another format)"),
+     ("complex", "holds complex128 values, not numbers"),
+     ("object", "is not a readable numeric .npy array (it holds Python objects, which tkc never loads)")],
+    ["text", "complex", "object"], quick={"text", "complex"}))
+def test_a_npy_that_is_not_a_numeric_array_is_one_sentence(tmp_path, capsys, content, expected):
+    """Before: a text .npy suggested ``allow_pickle``; a complex one gave a ComplexWarning line."""
+    p = tmp_path / "in" / "part.npy"
+    p.parent.mkdir()
+    if content == "complex":
+        np.save(p, np.ones((20, 20), np.complex128))
+    elif content == "object":
+        np.save(p, np.array([{"a": 1}], dtype=object), allow_pickle=True)
+    else:
+        p.write_bytes(content)
+    for args, what in ((["task=heightmap", f"task.object.path={p}", "task.object.mm_per_px=0.05"], "height map"),
+                       ([f"sensor.background={p}"], "sim background")):
+        run = tmp_path / "out" / what.replace(" ", "_")
+        rc, _, err = tkc(["run", *args, f"hydra.run.dir={run}"], capsys)
+        assert rc == 2
+        msg = one_error_line(err)  # one line: no ComplexWarning before it
+        assert msg.startswith(f"{what} '{p}' {expected}") and "allow_pickle" not in msg
+
+
+def test_task_object_null_does_not_say_use_task_gear(tmp_path, capsys):
+    rc, _, err = tkc(["run", "task=gear", "task.object=null", f"hydra.run.dir={tmp_path / 'run'}"], capsys)
+    assert rc == 2
+    msg = one_error_line(err)
+    assert msg.startswith("task 'gear' has no simulator object (task.object is null)") and "use task=gear" not in msg
+    assert "drop a task.object=null override" in msg
+
+
+def test_nan_heatmaps_and_long_labels_give_no_warning_line(tmp_path):
+    """Before: ``RuntimeWarning: invalid value encountered in cast`` drawing the heatmaps of a
+    descriptor's NaN (tkc eval, tkc match), and matplotlib's ``Tight layout not applied`` for long
+    configuration labels (tkc report's errors.png)."""
+    import warnings
+
+    from tkc.types import Matches
+    from tkc.viz import error_distribution_plot, heatmap_figure
+
+    cur = np.full((24, 32, 3), 100, np.uint8)
+    hm = np.random.default_rng(0).random((2, 6, 8)).astype(np.float32)
+    hm[0, 1:3, 1:3] = np.nan
+    hm[1] = np.nan
+    m = Matches(np.zeros((2, 2)), np.full((2, 2), 5.0), np.zeros(2), heatmaps=hm)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        fig = heatmap_figure(cur, m)
+        error_distribution_plot({f"config {i} " + "x" * 150: [0.1, 0.2] for i in range(3)}, tmp_path / "e.png")
+    assert fig.shape == (24, 64, 3) and fig.dtype == np.uint8 and (tmp_path / "e.png").stat().st_size > 0
