@@ -121,6 +121,22 @@ def test_record_on_the_hardware_path_takes_truth_from_kinematics(tmp_path):
     assert np.abs(t[:, :2]).max() > 1.0  # really random offsets
 
 
+def test_record_with_a_replay_sensor_and_the_simulated_robot_has_no_simulator_truth(tmp_path, capsys):
+    """Before: the simulator's true offsets and ``"source": "sim"`` for replayed frames it never rendered."""
+    frames = tmp_path / "frames"
+    for i in range(3):
+        write_image(frames / f"{i:03d}.png", texture(i))
+    Demonstration(texture(9), [[100, 100], [220, 150]], 30.0).save(tmp_path / "demo")
+    out = tmp_path / "ds"
+    rc = record_cmd.main(["--out", str(out), "--demo", str(tmp_path / "demo"), "--trials", "3",
+                          "sensor=replay", f"sensor.source={frames}", "robot=sim"])
+    assert rc == 0
+    ds = read_dataset(out)
+    assert ds.meta["source"] == "robot" and len(ds) == 3  # what produced the images: not the simulator
+    lines = [s for s in capsys.readouterr().out.splitlines() if s.startswith("trial ")]
+    assert len(lines) == 3 and all(s.endswith("from the commanded") for s in lines)
+
+
 def test_record_refuses_a_real_robot_without_a_demonstration(tmp_path):
     frames = tmp_path / "frames"
     write_image(frames / "000.png", texture(0))
