@@ -227,9 +227,9 @@ class Estimate:
         """A JSON-serialisable summary."""
         return {
             "kind": self.kind,
-            "goal_uv": np.round(self.matches.goal_uv, 3).tolist(),
-            "current_uv": np.round(self.matches.current_uv, 3).tolist(),
-            "scores": np.round(self.matches.scores, 4).tolist(),
+            "goal_uv": _rounded(self.matches.goal_uv, 3),
+            "current_uv": _rounded(self.matches.current_uv, 3),
+            "scores": _rounded(self.matches.scores, 4),
             "valid": self.matches.valid_mask.tolist(),
             "used": self.used.tolist() if self.used is not None else None,
             "inliers": self.inliers.tolist() if self.inliers is not None else None,
@@ -243,3 +243,12 @@ class Estimate:
             "contact": self.contact.record() if self.contact is not None else None,
             "timings_s": {k: round(v, 4) for k, v in self.timings_s.items()},
         }
+
+
+def _rounded(a: Any, decimals: int) -> list[Any]:
+    """``a`` rounded to ``decimals`` as a list; a value too large to round (a plugin's 1e305 px) is
+    kept as it is, without numpy's overflow RuntimeWarning line."""
+    a = np.asarray(a)  # its own dtype: float32 scores stay as before
+    with np.errstate(over="ignore", invalid="ignore"):
+        r = np.round(a, decimals)
+    return np.where(np.isfinite(r) | ~np.isfinite(a), r, a).tolist()
