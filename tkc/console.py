@@ -41,7 +41,8 @@ def iteration_line(e: ev.Iteration) -> str:
 
 
 class ConsoleObserver(ev.Observer):
-    """Prints :func:`iteration_line` for every :class:`~tkc.events.Iteration` through ``echo``."""
+    """Prints :func:`iteration_line` for every :class:`~tkc.events.Iteration`, and each
+    :class:`~tkc.events.Notice` (e.g. why a run has no ground truth), through ``echo``."""
 
     name = "console"
 
