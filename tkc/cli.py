@@ -155,8 +155,24 @@ def start_job(cfg: Any) -> tuple[dict[str, Any], Path, Settings]:
         RunLog(out).write_summary({**kind, "status": "error", "success": False, "error": str(e),
                                    "error_type": type(e).__name__, **info})
         raise
+    info["plugins"] = selected_plugins(settings)
     RunLog(out).write_config(cfg)
     return info, out, settings
+
+
+def selected_plugins(settings: Settings) -> dict[str, dict[str, str]]:
+    """``{kind: {name, value, dist, version}}`` of every selected plugin: the class actually used
+    (after ``$TKC_PLUGIN_PREFER`` and the clash policy) and where it comes from."""
+    return {k: registry.provenance(k, settings.plugin(k).name) for k in registry.KINDS if k in settings.choices}
+
+
+def plugins_label(choices: dict[str, Any], plugins: dict[str, dict[str, str]]) -> str:
+    """``descriptor=contact ... robot=sim [tkc-tactile 0.1.0]``: each selected plugin as chosen, a
+    third-party one with its class, distribution and version, tkc's own with tkc's version once."""
+    parts = [registry.provenance_label(k, plugins[k], choices.get(k)) if k in plugins else f"{k}={choices.get(k)}"
+             for k in registry.KINDS if k in choices or k in plugins]
+    own = sorted({p["version"] for p in plugins.values() if registry.normalize_dist(p["dist"]) == registry.BUILTIN_DIST})
+    return " ".join(parts) + (f" [{registry.BUILTIN_DIST} {', '.join(own)}]" if own else "")
 
 
 def run_main(argv: Sequence[str]) -> int:
@@ -176,9 +192,8 @@ def run_task(cfg: Any) -> dict[str, Any]:
 def _run_locked(cfg: Any, loop: Any) -> dict[str, Any]:
     loop.check_fresh_run_dir(job_info()["output_dir"])  # before config.yaml of an earlier run is replaced
     info, out, settings = start_job(cfg)
-    ch = info["choices"]
-    print(f"tkc run: task={ch.get('task')} descriptor={ch.get('descriptor')} correspondence={ch.get('correspondence')} "
-          f"solver={ch.get('solver')} sensor={ch.get('sensor')} robot={ch.get('robot')} seed={settings.seed} -> {out}")
+    print(f"tkc run: task={info['choices'].get('task')} {plugins_label(info['choices'], info['plugins'])} "
+          f"seed={settings.seed} -> {out}")
     s = loop.run(settings, out, extra=info)
     res = f"result: {s['status']}{' (theta free)' if s.get('theta_free') else ''}, success={s['success']}, iterations={s['iterations']}"
     if "final_error_mm" in s:
@@ -197,6 +212,8 @@ def plugins_cmd(argv: Sequence[str]) -> int:
 
     check = "--check" in argv
     provided = register_plugin_configs()
+    for line in registry.problems():  # the listing shows every clash, used or not
+        registry.warn_once(line)
     bad = 0
     for kind in registry.KINDS:
         print(f"{kind}:")
@@ -236,11 +253,13 @@ def options_line(kind: str, name: str) -> str | None:
 
 
 def warn_problems() -> None:
-    """One ``tkc: warning:`` line per broken or clashing plugin contribution (never fatal)."""
+    """One ``tkc: warning:`` line per broken plugin contribution and per unknown ``tkc.*``
+    entry-point group (never fatal); name clashes are warned where the name is used."""
     from tkc.config import problems
 
+    registry.warn_unknown_groups()
     for line in problems():
-        print(f"tkc: warning: {line}", file=sys.stderr)
+        registry.warn_once(line)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -262,6 +281,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     try:
         warn_problems()
+        registry.warn_clash("tkc.command", cmd)
         try:
             fn = cmds[cmd].load()
         except Exception as e:  # a broken command plugin: one sentence, the other commands unaffected

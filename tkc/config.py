@@ -8,7 +8,7 @@ A third-party package contributes options in one of two ways, both without touch
 
 A broken contribution never takes the others down: a conf package that fails to import (a
 missing dependency, OpenCV's missing libGL ...), a YAML that does not parse, a YAML whose
-``name:`` is not its file name, or an option another distribution already provides is reported
+``name:`` is not its file name (unless it is a preset of that plugin, :func:`is_preset`), or an option another distribution already provides is reported
 as one line naming the distribution and the file (:func:`problems`; ``tkc`` prints them as
 warnings) and skipped. tkc's own options win a clash; among plugins the distribution that wins
 the entry-point clash (:func:`tkc.registry.dist_rank`) provides the option.
@@ -67,9 +67,11 @@ _problems: list[str] = []
 
 
 def problems() -> list[str]:
-    """One line per broken or clashing plugin contribution (registry clashes included)."""
+    """One line per broken config contribution (a conf package that fails to import, a YAML that
+    does not parse or names another plugin, an option already provided). Name clashes are
+    warned where the name is used (:func:`tkc.registry.warn_clash`)."""
     register_plugin_configs()
-    return [*registry.problems(), *_problems]
+    return list(_problems)
 
 
 def _yaml_options(module: str, dist: str = "tkc", report: list[str] | None = None) -> Iterator[tuple[str, str, object]]:
@@ -101,11 +103,20 @@ def _first_line(e: BaseException) -> str:
     return (str(e).strip().splitlines() or [type(e).__name__])[0].strip()
 
 
+def is_preset(group: str, node: Any) -> bool:
+    """A YAML option that is a preset of another plugin: its ``name:`` selects that plugin and its
+    defaults list that plugin's generated node (``descriptor/dino_vits16.yaml``: ``name: dino``,
+    ``/tkc_defaults/descriptor/dino@_here_``, ``model: vits16``)."""
+    sel = node.get("name") if hasattr(node, "get") else None
+    defaults = node.get("defaults") if hasattr(node, "get") else None
+    return sel is not None and f"/{DEFAULTS_GROUP}/{group}/{sel}@_here_" in [str(d) for d in (defaults or [])]
+
+
 def _name_mismatch(g: str, name: str, node: object, dist: str, res: object, report: list[str]) -> None:
     if g not in registry.KINDS or not hasattr(node, "get"):
         return
     sel = node.get("name")  # type: ignore[union-attr]
-    if sel is not None and str(sel) != name:
+    if sel is not None and str(sel) != name and not is_preset(g, node):
         report.append(f"{dist}: {res}: 'name: {sel}' differs from the file name, so the option {g}={name} runs the "
                       f"plugin {sel!r}; rename the file or the name")
 

@@ -31,10 +31,10 @@ def iteration_line(e: ev.Iteration) -> str:
         return line + " -> refused (bound)"
     if e.outcome in ("ambiguous", "refused"):
         return line + f" -> {e.outcome} ({e.reason})"
-    why = getattr(e.estimate, "reason", "")
+    why = e.estimate.reason
     if e.step == "partial" and why:  # says why: part of the contact out of view, or too few pairs
         return line + f" -> partial step ({why})"
-    contact = getattr(e.estimate, "contact", None)
+    contact = e.estimate.contact
     if e.step == "ambiguous" and contact is not None and contact.cautious_pose is not None:
         return line + " -> " + SHIFTS["cautious"]
     return line + " -> " + SHIFTS.get(e.step, "release, shift, re-grasp")

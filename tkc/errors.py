@@ -34,6 +34,11 @@ class HardwareError(TkcError):
     """The sensor or the robot failed; the loop has stopped."""
 
 
+class PluginError(TkcError):
+    """A plugin broke its contract at run time (:mod:`tkc.contracts`); the message names the
+    plugin and suggests ``tkc plugins --check``."""
+
+
 class Signalled(KeyboardInterrupt):
     """SIGTERM or SIGHUP (a process manager, a scheduler, a closed terminal), raised in the main
     thread where Ctrl-C raises KeyboardInterrupt, so that both end a command the same way

@@ -35,12 +35,17 @@ import inspect
 import sys
 from dataclasses import dataclass, field
 from importlib import metadata
-from typing import Any, Callable, Mapping, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Any, Callable, Mapping, Protocol, runtime_checkable
 
 import numpy as np
 
 from tkc import registry
+from tkc.demo import Demonstration as Demo
 from tkc.errors import ConfigError
+from tkc.types import Estimate, Pose2D
+
+if TYPE_CHECKING:
+    from tkc.settings import Settings
 
 GROUP = "tkc.observer"
 
@@ -58,7 +63,7 @@ class Event:
 class Demonstration(Event):
     """The demonstration the run (or eval job) corrects towards."""
 
-    demo: Any  # tkc.demo.Demonstration
+    demo: Demo
     kind = "demonstration"
 
 
@@ -76,8 +81,7 @@ class Estimated(Event):
     """The pipeline's estimate of ``image`` at ``iteration``.
 
     Attributes:
-        estimate: a :class:`tkc.types.Estimate` (read optional fields such as ``kind``, ``inliers``
-            or ``verification`` with :func:`estimate_field`).
+        estimate: the :class:`tkc.types.Estimate`.
         goal: the goal image (the demonstration's).
         truth: the true dP (simulator only), else None.
         tau_mm, tau_deg: the loop's convergence thresholds (None offline).
@@ -85,9 +89,9 @@ class Estimated(Event):
 
     iteration: int
     image: np.ndarray
-    estimate: Any
+    estimate: Estimate
     goal: np.ndarray | None = None
-    truth: Any = None
+    truth: Pose2D | None = None
     tau_mm: float | None = None
     tau_deg: float | None = None
     kind = "estimated"
@@ -109,10 +113,10 @@ class Iteration(Event):
     """
 
     iteration: int
-    estimate: Any
+    estimate: Estimate
     record: Mapping[str, Any]
     outcome: str
-    truth: Any = None
+    truth: Pose2D | None = None
     step: str = "full"
     reason: str | None = None
     kind = "iteration"
@@ -120,10 +124,11 @@ class Iteration(Event):
 
 @dataclass
 class Command(Event):
-    """The relative motion sent to the robot at ``iteration`` (``step``: full, partial or coarse)."""
+    """The relative motion sent to the robot at ``iteration`` (``step``: the estimate's kind, full,
+    partial or ambiguous)."""
 
     iteration: int
-    command: Any  # tkc.types.Pose2D
+    command: Pose2D
     step: str = "full"
     record: Mapping[str, Any] = field(default_factory=dict)
     kind = "command"
@@ -146,9 +151,9 @@ class Trial(Event):
     index: int
     trial: int
     image: np.ndarray | None
-    estimate: Any
+    estimate: Estimate
     goal: np.ndarray | None = None
-    truth: Any = None
+    truth: Pose2D | None = None
     error_mm: float | None = None
     error_deg: float | None = None
     kind = "trial"
@@ -162,40 +167,11 @@ class Result(Event):
     kind = "result"
 
 
-def estimate_field(est: Any, name: str, default: Any = None) -> Any:
-    """An optional field of an estimate (``kind``, ``inliers``, ``verification`` ...), else ``default``."""
-    return getattr(est, name, default) if est is not None else default
-
-
-def step_kind(est: Any) -> str:
-    """``full``, ``partial``, ``coarse``, ``refused`` or ``ambiguous`` for an estimate of any version."""
-    k = estimate_field(est, "kind")
-    if isinstance(k, str) and k:
-        return k
-    if not estimate_field(est, "confident", True):
-        return "refused"
-    if estimate_field(est, "coarse", False):
-        return "coarse"
-    if estimate_field(est, "partial", False):
-        return "partial"
-    return "full"
-
-
-def inlier_mask(est: Any) -> np.ndarray | None:
-    """``[K]`` bool: the pairs the fit kept (``inliers`` when the estimate has them, else ``used``),
-    or None when the estimate says nothing about it."""
-    for name in ("inliers", "used"):
-        m = estimate_field(est, name)
-        if m is not None:
-            m = np.asarray(m)
-            k = len(est.matches.scores)
-            if m.dtype == bool and m.shape == (k,):
-                return m
-            if m.ndim == 1 and np.issubdtype(m.dtype, np.integer):  # indices
-                out = np.zeros(k, bool)
-                out[m[(m >= 0) & (m < k)]] = True
-                return out
-    return None
+def inlier_mask(est: Estimate) -> np.ndarray | None:
+    """``[K]`` bool: the pairs the fit kept (``inliers``, else the pairs it was given, ``used``),
+    or None when the estimate had no keypoint fit."""
+    m = est.inliers if est.inliers is not None else est.used
+    return None if m is None else np.asarray(m, bool)
 
 
 # ---- observers -----------------------------------------------------------------------------------
@@ -230,7 +206,7 @@ class Observers:
     ``summary`` was given) and closes every observer.
     """
 
-    def __init__(self, observers: list[Any] | None = None, summary: dict[str, Any] | None = None,
+    def __init__(self, observers: list[EventSink] | None = None, summary: dict[str, Any] | None = None,
                  warn: Callable[[str], Any] | None = None) -> None:
         self.observers = list(observers or [])
         self.summary = summary
@@ -245,10 +221,10 @@ class Observers:
     def active(self) -> bool:
         return bool(self.observers) and not self._closed
 
-    def _name(self, obs: Any) -> str:
+    def _name(self, obs: EventSink) -> str:
         return str(getattr(obs, "name", type(obs).__name__))
 
-    def _failed(self, obs: Any, what: str, e: BaseException) -> None:
+    def _failed(self, obs: EventSink, what: str, e: BaseException) -> None:
         n = self._name(obs)
         self.failures[n] = self.failures.get(n, 0) + 1
         if self.failures[n] == 1:
@@ -319,14 +295,12 @@ class Stream:
 # ---- the tkc.observer plugins --------------------------------------------------------------------
 
 def available() -> dict[str, metadata.EntryPoint]:
-    """Registered observers: entry-point name -> entry point."""
-    out: dict[str, metadata.EntryPoint] = {}
-    for ep in metadata.entry_points(group=GROUP):
-        out.setdefault(ep.name, ep)
-    return out
+    """Registered observers: entry-point name -> entry point (:func:`tkc.registry.observers`: the
+    registry's clash policy, as for every plugin kind)."""
+    return dict(registry.observers())
 
 
-def build_observer(name: str, options: Mapping[str, Any], context: Any = None) -> Any:
+def build_observer(name: str, options: Mapping[str, Any], context: registry.BuildContext | None = None) -> EventSink:
     """Instantiate observer ``name`` with the keys of ``options`` its constructor accepts.
 
     Raises:
@@ -339,6 +313,7 @@ def build_observer(name: str, options: Mapping[str, Any], context: Any = None) -
     if name not in eps:
         raise ConfigError(f"unknown observer {name!r} in viz.observers; available: {', '.join(sorted(eps)) or 'none'} "
                           f"(install the package that provides it, or give one as module:Class)")
+    registry.warn_clash(GROUP, name)
     try:
         factory = eps[name].load()
     except Exception as e:
@@ -370,7 +345,8 @@ def observer_names(viz: Any) -> list[str]:
     return [str(n) for n in names]
 
 
-def build_observers(cfg: Any, context: Any = None, summary: dict[str, Any] | None = None,
+def build_observers(cfg: Settings | Mapping[str, Any], context: registry.BuildContext | None = None,
+                    summary: dict[str, Any] | None = None,
                     warn: Callable[[str], Any] | None = None) -> Observers:
     """The :class:`Observers` chosen by the ``viz`` node of ``cfg`` (a :class:`tkc.settings.Settings`
     or a plain config; none when absent)."""
@@ -383,7 +359,7 @@ def build_observers(cfg: Any, context: Any = None, summary: dict[str, Any] | Non
     return Observers(obs, summary=summary, warn=warn)
 
 
-def record_bag(cfg: Any) -> str | None:
+def record_bag(cfg: Settings | Mapping[str, Any]) -> str | None:
     """``record.bag`` of a config or :class:`tkc.settings.Settings` (None when unset)."""
     nodes = getattr(cfg, "nodes", None)
     rec = nodes.get("record") if isinstance(nodes, Mapping) else (cfg.get("record") if isinstance(cfg, Mapping) else None)

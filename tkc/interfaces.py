@@ -18,7 +18,7 @@ from typing import Protocol, Sequence, runtime_checkable
 
 import numpy as np
 
-from tkc.types import DenseDescriptors, Image, Matches, Pose2D
+from tkc.types import DenseDescriptors, Image, Matches, Pose2D, SolverResult
 
 
 class DescriptorModel(abc.ABC):
@@ -55,8 +55,11 @@ class DisplacementSolver(abc.ABC):
     max_points: int | None = None
 
     @abc.abstractmethod
-    def solve(self, goal_mm: np.ndarray, current_mm: np.ndarray, scores: np.ndarray) -> tuple[Pose2D, float]:
-        """Return ``(T, rms_mm)`` with ``current_mm ~ T.apply(goal_mm)``; inputs ``[K, 2]``, ``[K]``."""
+    def solve(self, goal_mm: np.ndarray, current_mm: np.ndarray, scores: np.ndarray) -> SolverResult:
+        """Fit ``T`` with ``current_mm ~ T.apply(goal_mm)`` from inputs ``[K, 2]`` (mm), ``[K]`` (scores).
+
+        Returns ``SolverResult(pose=T, rms=RMS residual of the kept pairs in mm (inf = no fit),
+        inliers=[K] bool of the pairs kept, or None = all)``."""
 
 
 class Device(abc.ABC):

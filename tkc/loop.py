@@ -204,7 +204,7 @@ def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstrati
         truth = _truth(robot)
         events.emit(ev.Estimated(i, image, est, demo.image, truth, s.tau_mm, s.tau_deg))
         d = est.displacement
-        kind = getattr(est, "kind", "full" if est.confident and not est.partial else "partial")
+        kind = est.kind
         small = d.norm_mm < s.tau_mm and abs(d.theta_deg) < s.tau_deg
         converged = kind == "full" and small  # verified, unambiguous and within tau
         stuck = kind == "ambiguous" and small  # only the unconstrained part is left: nothing to step
@@ -221,7 +221,7 @@ def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstrati
             if est.theta_free:  # x and z verified; the rotation is not claimed
                 summary.update(theta_free=True, theta="free", reason=est.reason)
             break
-        if stuck or not est.confident:  # ends the run with the reason; nothing moves
+        if stuck or kind == "refused":  # ends the run with the reason; nothing moves
             status = "ambiguous" if stuck else "refused"
             rec["action"] = status
             events.emit(ev.Iteration(i, est, rec, status, truth, kind, est.reason))

@@ -28,6 +28,7 @@ import torch
 
 from tkc import registry
 from tkc.contact import ContactEstimator, ContactResult
+from tkc.contracts import check_descriptors, solver_result
 from tkc.demo import Demonstration, check_separation
 from tkc.errors import ConfigError, InputError
 from tkc.field import field_of
@@ -272,6 +273,7 @@ class Pipeline:
         if last is not None and last[0] is image and last[1] is background:
             return last[2]
         d = self.descriptor.describe_one(self.preprocess(image, background))
+        check_descriptors(self.descriptor, d, image.shape)  # a contract violation names the plugin
         self._described = (image, background, d)  # holds the arrays: their ids stay theirs
         return d
 
@@ -286,8 +288,7 @@ class Pipeline:
         if used.sum() < need:
             return None, used, (f"only {int(used.sum())} of {len(used)} keypoints matched with score >= "
                                 f"{self.confidence.min_score} and passed the correspondence's checks; {need} needed")
-        out = self.solver.solve(g_mm[used], c_mm[used], matches.scores[used])
-        res = out if isinstance(out, SolverResult) else SolverResult(out[0], float(out[1]), getattr(self.solver, "last_inliers", None))
+        res = solver_result(self.solver, self.solver.solve(g_mm[used], c_mm[used], matches.scores[used]))
         inl = np.zeros(len(used), bool)
         if res.inliers is not None and len(res.inliers) == int(used.sum()):
             inl[np.flatnonzero(used)] = np.asarray(res.inliers, bool)

@@ -7,8 +7,12 @@ third-party ones. A plugin that fails to import is reported, not fatal to the ot
 
 Two distributions registering one name in a group: the winner is explicit, never entry-point
 order -- a distribution listed in ``$TKC_PLUGIN_PREFER`` (comma-separated, first listed wins),
-else tkc's own (:data:`BUILTIN_DIST`), else the alphabetically first distribution; the clash is
-reported by :func:`problems`.
+else tkc's own (:data:`BUILTIN_DIST`), else the alphabetically first distribution. The clash is
+one warning when the name is used (:func:`warn_clash`: built, run, loaded as a command or
+observer) and listed by ``tkc plugins`` (:func:`problems`). This module is the one owner of
+discovery: observers (``tkc.observer``) and commands are found here too. An entry point in a
+``tkc.*`` group tkc does not know (a misspelt ``tkc.descriptors``) is one warning naming the known
+groups (:func:`unknown_groups`).
 
 The key ``name`` of a plugin's config node selects the plugin (the entry-point name). A plugin
 whose constructor has its own parameter called ``name`` receives it from the key ``name_``
@@ -16,10 +20,12 @@ whose constructor has its own parameter called ``name`` receives it from the key
 """
 from __future__ import annotations
 
+import difflib
 import inspect
 import os
 import random
 import re
+import sys
 from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
@@ -37,6 +43,10 @@ BUILTIN_DIST = "tkc-tactile"
 PREFER_ENV = "TKC_PLUGIN_PREFER"
 #: config key carrying a plugin's own ``name`` constructor option (``name`` itself selects the plugin).
 NAME_OPTION = "name_"
+#: every entry-point group tkc reads.
+GROUPS = (*(GROUP_PREFIX + k for k in KINDS), "tkc.conf", "tkc.command", "tkc.observer")
+
+_warned: set[str] = set()
 
 
 @dataclass
@@ -126,18 +136,66 @@ def clashes(group: str) -> dict[str, tuple[str, list[str]]]:
     return {n: (dist_of(win[n])[0], [dist_of(e)[0] for e in eps]) for n, eps in lost.items()}
 
 
+def clash_line(group: str, name: str) -> str | None:
+    """The sentence saying which distribution's ``name`` in ``group`` is used and why, or None
+    when only one distribution registers it."""
+    c = clashes(group).get(name)
+    if c is None:
+        return None
+    winner, others = c
+    prefer = {normalize_dist(d) for d in os.environ.get(PREFER_ENV, "").split(",") if d.strip()}
+    why = (f"listed in ${PREFER_ENV}" if normalize_dist(winner) in prefer
+           else "the built-in wins" if normalize_dist(winner) == BUILTIN_DIST else "first by name")
+    return (f"{group} {name!r} is registered by {winner} and {', '.join(others)}; using {winner}'s "
+            f"({why}; set {PREFER_ENV}={others[0]} to use the other); the other's option YAML "
+            f"for {name!r}, if any, is ignored")
+
+
 def problems() -> list[str]:
     """One line per name registered by several distributions (which one is used, and why)."""
+    return [line for group in GROUPS if group != "tkc.conf"
+            for name in sorted(clashes(group)) if (line := clash_line(group, name))]
+
+
+def warn_once(line: str) -> None:
+    """``tkc: warning: LINE`` on stderr, once per process."""
+    if line not in _warned:
+        _warned.add(line)
+        print(f"tkc: warning: {line}", file=sys.stderr)
+
+
+def warn_clash(group: str, name: str) -> None:
+    """Warn (once) that ``name`` in ``group`` is registered by several distributions: called
+    where the name is used, so a clash on a name a command does not use says nothing."""
+    line = clash_line(group, name)
+    if line:
+        warn_once(line)
+
+
+def unknown_groups() -> list[str]:
+    """One line per distribution registering entry points in a ``tkc.*`` group tkc does not read."""
     out = []
-    for group in (*(GROUP_PREFIX + k for k in KINDS), "tkc.command"):
-        for name, (winner, others) in sorted(clashes(group).items()):
-            prefer = {normalize_dist(d) for d in os.environ.get(PREFER_ENV, "").split(",") if d.strip()}
-            why = (f"listed in ${PREFER_ENV}" if normalize_dist(winner) in prefer
-                   else "the built-in wins" if normalize_dist(winner) == BUILTIN_DIST else "first by name")
-            out.append(f"{group} {name!r} is registered by {winner} and {', '.join(others)}; using {winner}'s "
-                       f"({why}; set {PREFER_ENV}={others[0]} to use the other); the other's option YAML "
-                       f"for {name!r}, if any, is ignored")
+    eps = metadata.entry_points()
+    for group in sorted(g for g in eps.groups if g.startswith(GROUP_PREFIX) and g not in GROUPS):
+        by_dist: dict[str, list[str]] = {}
+        for ep in eps.select(group=group):
+            by_dist.setdefault(dist_of(ep)[0], []).append(ep.name)
+        close = difflib.get_close_matches(group, GROUPS, n=1)
+        hint = f"did you mean {close[0]!r}? " if close else ""
+        for dist, names_ in sorted(by_dist.items()):
+            out.append(f"{dist} registers {', '.join(map(repr, sorted(names_)))} in the unknown entry-point group "
+                       f"{group!r}, which tkc ignores; {hint}tkc reads {', '.join(GROUPS)}")
     return out
+
+
+def warn_unknown_groups() -> None:
+    for line in unknown_groups():
+        warn_once(line)
+
+
+def winners(group: str) -> dict[str, metadata.EntryPoint]:
+    """``{name: the entry point used}`` of any tkc group (the clash policy applied)."""
+    return _resolve(group)[0]
 
 
 def available(kind: str) -> list[PluginInfo]:
@@ -147,6 +205,13 @@ def available(kind: str) -> list[PluginInfo]:
     for ep in _entry_points(GROUP_PREFIX + kind):
         out.append(PluginInfo(kind, ep.name, ep.value, *dist_of(ep)))
     return sorted(out, key=lambda p: p.name)
+
+
+def info(kind: str, name: str) -> PluginInfo | None:
+    """The plugin ``kind=name`` that is used (a clash's winner), or None when none is registered."""
+    _check_kind(kind)
+    ep = _resolve(GROUP_PREFIX + kind)[0].get(name)
+    return None if ep is None else PluginInfo(kind, ep.name, ep.value, *dist_of(ep))
 
 
 def names(kind: str) -> list[str]:
@@ -197,6 +262,7 @@ def build(kind: str, cfg: Mapping[str, Any], context: BuildContext | None = None
         raise ConfigError(f"the {kind} config has no 'name'; set {kind}=NAME (one of: {', '.join(names(kind))})")
     name = str(cfg.pop("name"))
     factory = load(kind, name)
+    warn_clash(GROUP_PREFIX + kind, name)
     sig = inspect.signature(factory)
     params = sig.parameters
     if NAME_OPTION in cfg and "name" in params and NAME_OPTION not in params:
@@ -273,7 +339,30 @@ def config_packages() -> list[tuple[str, str]]:
 
 def commands() -> dict[str, metadata.EntryPoint]:
     """Extra subcommands registered under ``tkc.command``: name -> entry point of ``main(argv) -> int``."""
-    return {ep.name: ep for ep in _entry_points("tkc.command")}
+    return winners("tkc.command")
+
+
+def observers() -> dict[str, metadata.EntryPoint]:
+    """Observers of the loop's events registered under ``tkc.observer``: name -> entry point."""
+    return winners("tkc.observer")
+
+
+def provenance(kind: str, name: str) -> dict[str, str]:
+    """``{name, value, dist, version}`` of the plugin ``kind=name`` that is used (the class
+    actually built, after the clash policy): what run headers, summaries and tables show."""
+    p = info(kind, name)
+    if p is None:
+        return {"name": name, "value": "?", "dist": "?", "version": "?"}
+    return {"name": p.name, "value": p.value, "dist": p.dist, "version": p.version}
+
+
+def provenance_label(kind: str, prov: Mapping[str, str], choice: str | None = None) -> str:
+    """``solver=ransac`` for a built-in plugin; ``solver=ransac (fancy.s:Fancy from fancy-solvers
+    1.0)`` for another distribution's; a preset's choice (``dino_vits8``) is kept as chosen."""
+    label = f"{kind}={choice or prov.get('name', '?')}"
+    if normalize_dist(prov.get("dist", "?")) == BUILTIN_DIST:
+        return label
+    return f"{label} ({prov.get('value', '?')} from {prov.get('dist', '?')} {prov.get('version', '?')})"
 
 
 def seed_everything(seed: int) -> None:

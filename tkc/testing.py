@@ -42,7 +42,7 @@ import math
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 import torch
@@ -304,14 +304,18 @@ def check_correspondence(corr: Any, shift_px: tuple[float, float] = SHIFT_PX, si
 
 
 def _solve(solver: Any, g: np.ndarray, c: np.ndarray, s: np.ndarray) -> tuple[Any, float]:
+    from tkc.types import SolverResult
+
     res = solver.solve(g, c, s)
-    if isinstance(res, (tuple, list)) and len(res) >= 2:
-        return res[0], float(res[1])
-    pose = getattr(res, "pose", None)
-    rms = getattr(res, "rms", getattr(res, "rms_mm", None))
-    if pose is None or rms is None:
-        _fail(f"solve() must return (Pose2D, rms_mm) (or a result with .pose and .rms), got {type(res).__name__}")
-    return pose, float(rms)
+    if isinstance(res, (tuple, list)):
+        _fail(f"solve() returned a {type(res).__name__} (the contract before tkc 0.2); return "
+              f"tkc.types.SolverResult(pose, rms, inliers) with inliers [K] bool (None = all pairs)")
+    if not isinstance(res, SolverResult):
+        _fail(f"solve() must return tkc.types.SolverResult(pose, rms, inliers), got {type(res).__name__}")
+    if res.inliers is not None and np.asarray(res.inliers).shape != (len(g),):
+        _fail(f"SolverResult.inliers must be None or [{len(g)}] bool for {len(g)} pairs, got shape "
+              f"{np.asarray(res.inliers).shape}")
+    return res.pose, float(res.rms)
 
 
 def _check_finite_fit(pose: Any, rms: float, given: str) -> None:
@@ -444,44 +448,71 @@ class _Named:
     __repr__ = __str__
 
 
-def build(kind: str, name: str, overrides: Sequence[str] = (), run_dir: str | Path | None = None) -> Any:
+def build(kind: str, name: str, overrides: Sequence[str] = (), run_dir: str | Path | None = None,
+          options: Mapping[str, Any] | None = None) -> Any:
     """Build a registered plugin from its config option as ``tkc run {kind}={name}`` would (task
-    ``gear``, so that the simulator has an object)."""
+    ``gear``, so that the simulator has an object); ``options`` replace values of its node (a
+    required option, a serial number, a file)."""
+    from tkc import registry
+
+    node, ctx = _node(kind, name, overrides, run_dir)
+    node.update(options or {})
+    return registry.build(kind, node, ctx)
+
+
+def _node(kind: str, name: str, overrides: Sequence[str] = (), run_dir: str | Path | None = None) -> tuple[dict, Any]:
+    """The composed config node of ``kind=name`` (sensor calibration left out) and a BuildContext."""
     from tkc import registry
     from tkc.app import compose
-    from tkc.geometry import SensorCalibration
-
-    cfg = compose("config", [f"{kind}={name}", *overrides])
     from tkc.profiles import calibration_of
 
+    cfg = compose("config", [f"{kind}={name}", *overrides])
     sensor_cfg = cfg.get("sensor") or {}
     calib = calibration_of(sensor_cfg.get("profile"), sensor_cfg.get("calibration"))
     ctx = registry.BuildContext(task=cfg.get("task") or {}, seed=0,
                                 run_dir=Path(run_dir or tempfile.mkdtemp(prefix="tkc-check-")), calibration=calib)
     node = {k: v for k, v in dict(cfg[kind]).items() if not (kind == "sensor" and k in ("calibration", "profile"))}
-    return registry.build(kind, node, ctx)
+    return node, ctx
 
 
-def check(plugin: Any, name: str | None = None, hardware: bool = False) -> CheckResult:
+def check(plugin: Any, name: str | None = None, hardware: bool = False,
+          options: Mapping[str, Any] | None = None) -> CheckResult:
     """Import, build and check one registered plugin (``check(info)`` or ``check(kind, name)``).
 
+    ``options``: values for its config node (``{"serial": "D20001"}``), e.g. an option it requires.
     Statuses: ``broken`` (it cannot be imported: a bug or a missing dependency), ``skipped`` (it
-    cannot be built here -- missing weights, a hardware device without ``hardware=True`` -- with
-    the reason), ``failed`` (it breaks its contract) or ``ok``.
+    cannot be built or checked here, with the reason: a required option not given, a missing file
+    or weights, real hardware without ``hardware=True``), ``failed`` (it breaks its contract, its
+    option YAML does not fit its constructor, or it raises an error of its own -- a HardwareError
+    from a device that is not real hardware or was asked to be checked) or ``ok``.
     """
     from tkc import registry
-    from tkc.errors import TkcError
+    from tkc.errors import ConfigError, HardwareError, InputError, TkcError
 
     kind, name = (plugin, name) if name is not None else (plugin.kind, plugin.name)
     label = f"{kind}={name}"
     try:
-        registry.load(kind, name)
+        factory = registry.load(kind, name)
     except TkcError as e:
         return CheckResult(label, "import", "broken", str(e))
+    real = bool(getattr(factory, "is_hardware", False))
     try:
-        obj = build(kind, name)
-    except TkcError as e:
+        node, ctx = _node(kind, name)
+        node.update(options or {})
+        missing = [k for k, v in node.items() if isinstance(v, str) and v == "???"]
+        if missing:
+            opts = ", ".join(f"{k!r}: ..." for k in missing)
+            return CheckResult(label, "build", "skipped", f"it needs the option(s) {', '.join(missing)}; check it with "
+                                                          f"testing.assert_conforms(plugin, options={{{opts}}})")
+        obj = registry.build(kind, node, ctx)
+    except InputError as e:  # a file it needs is not here (weights, a bag)
         return CheckResult(label, "build", "skipped", f"cannot build it here: {e}")
+    except HardwareError as e:
+        if real and not hardware:
+            return CheckResult(label, "build", "skipped", f"real hardware, not here: {e}")
+        return CheckResult(label, "build", "failed", f"HardwareError: {e}")
+    except TkcError as e:  # its option YAML does not fit its constructor (a typo), or it refuses its own options
+        return CheckResult(label, "build", "failed", f"{type(e).__name__}: {e}")
     except Exception as e:
         return CheckResult(label, "build", "failed", f"{type(e).__name__}{registry.where(e)}: {e}")
     if kind in ("sensor", "robot") and bool(getattr(obj, "is_hardware", False)) and not hardware:
@@ -492,21 +523,21 @@ def check(plugin: Any, name: str | None = None, hardware: bool = False) -> Check
         fn(obj)
     except ConformanceError as e:
         return CheckResult(label, what, "failed", str(e))
-    except TkcError as e:  # a device not here, or a descriptor missing what it needs here (a gel calibration)
-        from tkc.errors import ConfigError
-
-        skip = kind in ("sensor", "robot") or isinstance(e, ConfigError)
-        return CheckResult(label, what, "skipped" if skip else "failed",
-                           f"cannot check it here: {e}" if skip and kind == "descriptor" else str(e))
-    except Exception as e:  # the plugin raised: that is a failure of its contract
+    except (ConfigError, InputError) as e:  # a descriptor missing what it needs here (a gel calibration)
+        if kind == "descriptor":
+            return CheckResult(label, what, "skipped", f"cannot check it here: {e}")
+        return CheckResult(label, what, "failed", f"{type(e).__name__}: {e}")
+    except Exception as e:  # the plugin raised (a HardwareError of a device checked here too): its contract fails
         return CheckResult(label, what, "failed", f"{type(e).__name__}{registry.where(e)}: {e}")
     return CheckResult(label, what, "ok")
 
 
-def assert_conforms(plugin: Any, name: str | None = None, hardware: bool = False) -> None:
+def assert_conforms(plugin: Any, name: str | None = None, hardware: bool = False,
+                    options: Mapping[str, Any] | None = None) -> None:
     """:func:`check` for pytest: raises :class:`ConformanceError` unless ok; a plugin that
-    cannot be built here is skipped (``pytest.skip``) with the reason."""
-    r = check(plugin, name, hardware=hardware)
+    cannot be built here is skipped (``pytest.skip``) with the reason. ``options``: values for its
+    config node (``assert_conforms(plugin, options={"serial": "D20001"})``)."""
+    r = check(plugin, name, hardware=hardware, options=options)
     if r.status == "skipped":
         import pytest
 

@@ -188,7 +188,6 @@ class Estimate:
         kind: ``full`` (verified, unambiguous: may converge), ``partial`` (a step that never
             counts as convergence), ``ambiguous`` (the contact does not determine the pose; the
             command holds only the constrained part), ``refused``.
-        confident: kind is not ``refused`` (kept for older callers).
         used: ``[K]`` bool, the pairs the solver was given (valid and above min_score).
         inliers: ``[K]`` bool, the pairs the solver kept.
         contact: the contact stages' verdict (tkc.contact.ContactResult) or None.
@@ -202,7 +201,6 @@ class Estimate:
     displacement: Pose2D
     command: Pose2D
     residual_mm: float
-    confident: bool = True
     reason: str = ""
     timings_s: dict[str, float] = field(default_factory=dict)
     used: np.ndarray | None = None
@@ -219,7 +217,7 @@ class Estimate:
         """An estimate of ``kind`` for the object motion ``transform`` (goal -> current)."""
         assert kind in ESTIMATE_KINDS, kind
         return Estimate(matches=matches, transform=transform, displacement=transform.inverse(), command=transform,
-                        residual_mm=residual_mm, confident=kind != "refused", reason=reason,
+                        residual_mm=residual_mm, reason=reason,
                         timings_s=dict(timings_s or {}), used=used, partial=kind in ("partial", "ambiguous"),
                         kind=kind, inliers=inliers, contact=contact, theta_free=theta_free)
 
@@ -238,7 +236,7 @@ class Estimate:
             "displacement": self.displacement.as_dict(),
             "command": self.command.as_dict(),
             "residual_mm": round(self.residual_mm, 4) if math.isfinite(self.residual_mm) else None,
-            "confident": self.confident,
+            "confident": self.kind != "refused",
             "reason": self.reason,
             "contact": self.contact.record() if self.contact is not None else None,
             "timings_s": {k: round(v, 4) for k, v in self.timings_s.items()},

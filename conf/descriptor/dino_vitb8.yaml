@@ -1,8 +1,10 @@
-# DINO ViT-B/8 dense descriptors (Amir et al.), see docs/dino.md. Needs the official weights
-# (torch hub cache or descriptor.weights=PATH); for offline work use descriptor=sift.
-# Options and defaults: `tkc plugins` (from the constructor of tkc_dino.descriptor.DinoViTB8; its docstring documents each).
+# DINO ViT-B/8 dense descriptors (Amir et al.), see docs/dino.md: a preset of the one `dino`
+# plugin (model: vitb8). Needs the official weights (torch hub cache or descriptor.weights=PATH);
+# for offline work use descriptor=sift.
+# Options and defaults: `tkc plugins` (from the constructor of tkc_dino.descriptor.DinoDescriptor; its docstring documents each).
 defaults:
-  - /tkc_defaults/descriptor/dino_vitb8@_here_   # every option with its Python default
+  - /tkc_defaults/descriptor/dino@_here_   # every option with its Python default
   - _self_
 
-name: dino_vitb8
+name: dino
+model: vitb8

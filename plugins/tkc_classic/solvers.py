@@ -9,7 +9,7 @@ from tkc.errors import ConfigError
 from tkc.geometry import fit_rigid, fit_two_point
 from tkc.interfaces import DisplacementSolver
 from tkc.settings import Range, checked
-from tkc.types import Pose2D
+from tkc.types import Pose2D, SolverResult
 
 
 class TwoPointSolver(DisplacementSolver):
@@ -19,13 +19,13 @@ class TwoPointSolver(DisplacementSolver):
     min_points = 2
     max_points = 2
 
-    def solve(self, goal_mm: np.ndarray, current_mm: np.ndarray, scores: np.ndarray) -> tuple[Pose2D, float]:
+    def solve(self, goal_mm: np.ndarray, current_mm: np.ndarray, scores: np.ndarray) -> SolverResult:
         if len(goal_mm) != 2:
             raise ConfigError(
                 f"solver two_point needs exactly 2 keypoints, the demonstration has {len(goal_mm)}; "
                 f"use solver=rigid for K >= 2"
             )
-        return fit_two_point(goal_mm, current_mm)
+        return SolverResult(*fit_two_point(goal_mm, current_mm))
 
 
 class RigidSolver(DisplacementSolver):
@@ -41,10 +41,10 @@ class RigidSolver(DisplacementSolver):
     def __init__(self, weighted: bool = False) -> None:
         self.weighted = bool(weighted)
 
-    def solve(self, goal_mm: np.ndarray, current_mm: np.ndarray, scores: np.ndarray) -> tuple[Pose2D, float]:
+    def solve(self, goal_mm: np.ndarray, current_mm: np.ndarray, scores: np.ndarray) -> SolverResult:
         if len(goal_mm) < 2:
             raise ConfigError(f"solver rigid needs at least 2 keypoints, got {len(goal_mm)}")
-        return fit_rigid(goal_mm, current_mm, np.asarray(scores) if self.weighted else None)
+        return SolverResult(*fit_rigid(goal_mm, current_mm, np.asarray(scores) if self.weighted else None))
 
 
 class RansacSolver(DisplacementSolver):
@@ -72,9 +72,8 @@ class RansacSolver(DisplacementSolver):
                  weighted: bool = True, max_rotation_deg: Annotated[float, Range(gt=0)] | None = 10.0) -> None:
         self.inlier_mm, self.min_inliers, self.weighted = float(inlier_mm), int(min_inliers), bool(weighted)
         self.max_rotation_deg = None if max_rotation_deg is None else float(max_rotation_deg)
-        self.last_inliers: np.ndarray | None = None
 
-    def solve(self, goal_mm: np.ndarray, current_mm: np.ndarray, scores: np.ndarray) -> tuple[Pose2D, float]:
+    def solve(self, goal_mm: np.ndarray, current_mm: np.ndarray, scores: np.ndarray) -> SolverResult:
         g, c = np.asarray(goal_mm, float), np.asarray(current_mm, float)
         k = len(g)
         if k < 2:
@@ -94,10 +93,8 @@ class RansacSolver(DisplacementSolver):
                 if key > best_key:
                     best, best_key = inl, key
         if best is None or best.sum() < self.min_inliers:
-            self.last_inliers = best
-            return Pose2D(), float("inf")
+            return SolverResult(Pose2D(), float("inf"), best)
         pose, rms = fit_rigid(g[best], c[best], w[best] if self.weighted else None)
-        self.last_inliers = best
         if self.max_rotation_deg is not None and abs(pose.theta_deg) > self.max_rotation_deg:
-            return pose, float("inf")  # the refit left the prior: not confident
-        return pose, rms
+            return SolverResult(pose, float("inf"), best)  # the refit left the prior: not confident
+        return SolverResult(pose, rms, best)

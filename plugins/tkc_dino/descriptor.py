@@ -1,4 +1,5 @@
-"""The ``dino_*`` descriptor plugins: dense DINO ViT features as in Amir et al. (the paper's f^D)."""
+"""The ``dino`` descriptor plugin: dense DINO ViT features as in Amir et al. (the paper's f^D);
+``model`` picks the backbone (the options ``dino_vits8`` ... ``dino_vitb16`` are its presets)."""
 from __future__ import annotations
 
 from typing import Annotated, Literal, Sequence
@@ -40,6 +41,7 @@ class DinoDescriptor(DescriptorModel):
     """Dense DINO ViT descriptors, numerically the reference method's (Amir et al.).
 
     Args:
+        model: backbone, ``vits8`` (ViT-S/8, the paper's), ``vits16``, ``vitb8`` or ``vitb16``.
         weights: checkpoint path; default: the torch hub cache, else the official download.
         stride: patch-embedding stride in px (the patch size divided by an integer; 4 in the paper).
         load_size: short side the image is resized to (LANCZOS) before the ViT; null = as is.
@@ -63,12 +65,10 @@ class DinoDescriptor(DescriptorModel):
     D-channel levels and build the 17*D map only when ``desc`` is read.
     """
 
-    #: backbone of this plugin; subclasses pick another.
-    model: str = "vits8"
-
     @checked("descriptor")
     def __init__(
         self,
+        model: Literal["vits8", "vits16", "vitb8", "vitb16"] = "vits8",
         weights: str | None = None,
         stride: Annotated[int, Range(ge=1, le=16)] = 4,
         load_size: Annotated[int, Range(ge=8, le=4096)] | None = 224,
@@ -81,7 +81,7 @@ class DinoDescriptor(DescriptorModel):
         attention_subsample: Annotated[int, Range(ge=1)] = 1,
         url: str | None = None,
     ) -> None:
-        spec = SPECS[self.model]
+        spec = SPECS[model]
         self._configure(spec, stride, load_size, layer, facet, bin, device, dtype, batch_size, attention_subsample)
         path = resolve(spec, weights, url=url)
         vit = VisionTransformer(spec)
@@ -206,28 +206,4 @@ class DinoDescriptor(DescriptorModel):
         )
 
 
-class DinoViTS8(DinoDescriptor):
-    """DINO ViT-S/8 (the paper's descriptor). Options: see :class:`DinoDescriptor`."""
-
-    model = "vits8"
-
-
-class DinoViTS16(DinoDescriptor):
-    """DINO ViT-S/16. Options: see :class:`DinoDescriptor`."""
-
-    model = "vits16"
-
-
-class DinoViTB8(DinoDescriptor):
-    """DINO ViT-B/8. Options: see :class:`DinoDescriptor`."""
-
-    model = "vitb8"
-
-
-class DinoViTB16(DinoDescriptor):
-    """DINO ViT-B/16. Options: see :class:`DinoDescriptor`."""
-
-    model = "vitb16"
-
-
-__all__ = ["DinoDescriptor", "DinoViTS8", "DinoViTS16", "DinoViTB8", "DinoViTB16", "pick_device"]
+__all__ = ["DinoDescriptor", "pick_device"]

@@ -153,7 +153,7 @@ def test_a_stage_returning_nan_or_inf_is_refused_naming_it(stage, value, expecte
     setattr(pipe, attr, bad)
     robot.start_trial()
     est = pipe.estimate(sensor.capture())
-    assert est.kind == "refused" and not est.confident, est
+    assert est.kind == "refused", est
     assert re.search(expected, est.reason), est.reason
     assert est.reason.endswith("the step is refused (a bug in the " + attr + " plugin)"), est.reason
     for p in (est.command, est.displacement, est.transform):

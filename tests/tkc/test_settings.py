@@ -135,6 +135,14 @@ def _python_defaults(group: str, name: str) -> dict:
     return out
 
 
+def _target(group: str, name: str, node: dict) -> str:
+    """The plugin (or observer) a built-in YAML option configures: its own name, or for a preset
+    (``descriptor/dino_vits16.yaml``) the plugin its ``name:`` selects."""
+    if group == "viz":
+        return node["observers"][0]
+    return str(node.get("name", name))
+
+
 def _builtin_option_yamls() -> list[tuple[str, str]]:
     return sorted((g, f.name[: -len(".yaml")]) for g in (*registry.KINDS, "viz")
                   for f in (resources.files("tkc.conf") / g).iterdir() if f.name.endswith(".yaml"))
@@ -152,7 +160,7 @@ def test_no_builtin_yaml_restates_a_python_default():
         node = _yaml(f"{group}/{name}.yaml") or {}
         if group == "viz" and not node.get("observers"):
             continue  # viz=none: a selection, no observer options
-        defaults = _python_defaults(group, node["observers"][0] if group == "viz" else name)
+        defaults = _python_defaults(group, _target(group, name, node))
         for key, value in node.items():
             if key in ("defaults", "name", "observers"):
                 continue
@@ -174,7 +182,7 @@ def test_every_builtin_option_yaml_lists_its_generated_defaults_node():
         node = _yaml(f"{group}/{name}.yaml") or {}
         if group == "viz" and not node.get("observers"):
             continue
-        target = node["observers"][0] if group == "viz" else name
+        target = _target(group, name, node)
         assert f"/tkc_defaults/{group}/{target}@_here_" in node.get("defaults", []), f"conf/{group}/{name}.yaml"
 
 
@@ -187,13 +195,13 @@ def test_the_composed_config_holds_every_constructor_option_with_its_default(gro
 
     node = compose([f"{group}={name}"])[group]
     stated = _yaml(f"{group}/{name}.yaml") or {}
-    defaults = _python_defaults(group, stated["observers"][0] if group == "viz" else name)
+    defaults = _python_defaults(group, _target(group, name, stated))
     assert set(defaults) <= set(node), f"{group}={name}: missing {sorted(set(defaults) - set(node))}"
     for key, default in defaults.items():
         want = stated[key] if key in stated else ("???" if default is inspect.Parameter.empty else default)
         assert _plain(node[key]) == _plain(want), f"{group}={name}: {key} = {node[key]!r}, Python default {default!r}"
     if group in registry.KINDS:
-        assert node["name"] == name
+        assert node["name"] == _target(group, name, stated)
 
 
 def test_the_composed_config_holds_every_core_field_with_its_dataclass_default():

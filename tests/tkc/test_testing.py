@@ -11,7 +11,7 @@ import torch
 from tkc import testing
 from tkc.interfaces import DescriptorModel, Robot, Sensor
 from tkc.testing import ConformanceError
-from tkc.types import DenseDescriptors, Matches, Pose2D
+from tkc.types import DenseDescriptors, Matches, Pose2D, SolverResult
 
 QUICK = [p for p in testing.registered() if p.kind != "descriptor" or p.name in ("sift", "ncc")]
 
@@ -108,8 +108,8 @@ def test_solver_returning_the_inverse_fails():
 
     class Inverse(RigidSolver):
         def solve(self, g, c, s):
-            pose, rms = super().solve(g, c, s)
-            return pose.inverse(), rms
+            r = super().solve(g, c, s)
+            return SolverResult(r.pose.inverse(), r.rms, r.inliers)
 
     with pytest.raises(ConformanceError, match="inverse"):
         testing.check_solver(Inverse())
@@ -120,8 +120,7 @@ def test_solver_claiming_a_tight_fit_for_a_wrong_motion_fails():
 
     class Overconfident(RigidSolver):
         def solve(self, g, c, s):
-            pose, rms = super().solve(g, c, s)
-            return pose, 0.0  # hides the residual of the outliers
+            return SolverResult(super().solve(g, c, s).pose, 0.0)  # hides the residual of the outliers
 
     testing.check_solver(RigidSolver())  # a large rms with outliers is honest
     with pytest.raises(ConformanceError, match="a wrong motion must come with a large rms"):
@@ -142,7 +141,7 @@ def test_solver_returning_non_finite_values_fails(pose, rms, expected):
         min_points = 2
 
         def solve(self, g, c, s):
-            return Pose2D(*pose), rms
+            return SolverResult(Pose2D(*pose), rms)
 
     with pytest.raises(ConformanceError, match=expected + r".*: a pose must be finite"):
         testing.check_solver(Bad())
@@ -154,8 +153,8 @@ def test_solver_with_nan_only_for_outliers_fails():
 
     class NanOnOutliers(RigidSolver):
         def solve(self, g, c, s):
-            pose, rms = super().solve(g, c, s)
-            return (Pose2D(math.nan, math.nan, math.nan), 0.0) if len(g) > 8 else (pose, rms)
+            r = super().solve(g, c, s)
+            return SolverResult(Pose2D(math.nan, math.nan, math.nan), 0.0) if len(g) > 8 else r
 
     with pytest.raises(ConformanceError, match="12 pairs with 3 outliers give the non-finite pose"):
         testing.check_solver(NanOnOutliers())

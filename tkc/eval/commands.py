@@ -182,7 +182,7 @@ def match_main(argv: Sequence[str]) -> int:
         for i, (g, c, s) in enumerate(zip(est.matches.goal_uv, est.matches.current_uv, est.matches.scores)):
             print(f"keypoint {i}: goal ({g[0]:.1f}, {g[1]:.1f}) -> current ({c[0]:.1f}, {c[1]:.1f}) px, score {s:.3f}")
         print(f"dP = ({d.x_mm:+.3f} mm, {d.z_mm:+.3f} mm, {d.theta_deg:+.2f} deg), |dP| = {d.norm_mm:.3f} mm, "
-              f"residual {est.residual_mm:.3f} mm{'' if est.confident else ' (not confident: ' + est.reason + ')'}")
+              f"residual {est.residual_mm:.3f} mm{'' if est.kind != 'refused' else ' (not confident: ' + est.reason + ')'}")
     print(f"figure: {out}" + (f", heatmaps: {hm_path}" if hm is not None else ""))
     return 0
 

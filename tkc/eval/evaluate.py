@@ -20,6 +20,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 import torch
 
+from tkc.contracts import check_descriptors
 from tkc import events as tkc_events
 from tkc import registry
 from tkc.app import build_context, settings_of
@@ -78,19 +79,19 @@ def compute_matches(pipeline: Pipeline, dataset: Dataset, goal_uv: np.ndarray, k
     with progress_bar(n, f"describe+match ({pipeline.descriptor.name}/{pipeline.correspondence.name})", progress) as bar:
         for start in range(0, n, bs):
             idx = list(range(start, min(n, start + bs)))
-            prep = getattr(pipeline, "preprocess", lambda im: im)  # e.g. background subtraction, as estimate() does
-            images = [prep(dataset.image(i)) for i in idx]
+            images = [pipeline.preprocess(dataset.image(i)) for i in idx]  # background subtraction, as estimate() does
             t0 = time.perf_counter()
             descs = pipeline.descriptor.describe(images)
             t_desc = (time.perf_counter() - t0) / len(idx)
             for i, d in zip(idx, descs):
+                check_descriptors(pipeline.descriptor, d, images[0].shape)  # a contract violation names the plugin
                 t1 = time.perf_counter()
                 m = pipeline.correspondence.match(pipeline.goal, d, goal_uv)
                 out["match_s"][i] = time.perf_counter() - t1
                 out["describe_s"][i] = t_desc
                 out["current_uv"][i] = m.current_uv
                 out["scores"][i] = m.scores
-                out["valid"][i] = m.valid_mask if hasattr(m, "valid_mask") else True
+                out["valid"][i] = m.valid_mask
                 if i in keep and m.heatmaps is not None:
                     out[f"heatmaps_{i}"] = np.asarray(m.heatmaps, dtype=np.float16)
             bar.update(len(idx))
@@ -119,8 +120,7 @@ def evaluate(cfg: Settings | Mapping[str, Any], dataset: Dataset, out_dir: str |
     pipeline.set_goal(demo)  # describes the goal once; checks K against the solver; may add keypoints
     events = tkc_events.build_observers(s, context)  # viz: a timeline of trials (tkc.events)
     events.emit(tkc_events.Demonstration(demo))
-    kp = getattr(pipeline, "keypoints_uv", None)
-    goal_uv = np.asarray(demo.keypoints_uv if kp is None else kp, dtype=np.float64)
+    goal_uv = np.asarray(pipeline.keypoints_uv, dtype=np.float64)
     fig_idx = sample_indices(len(dataset), n_fig)
 
     if ev.cache_dir:
@@ -157,8 +157,8 @@ def evaluate(cfg: Settings | Mapping[str, Any], dataset: Dataset, out_dir: str |
         rows.append({"trial": t.trial, "image": t.image, "true_x_mm": t.x_mm, "true_z_mm": t.z_mm,
                      "true_theta_deg": t.theta_deg, "x_mm": round(d.x_mm, 5), "z_mm": round(d.z_mm, 5),
                      "theta_deg": round(d.theta_deg, 5), "residual_mm": round(est.residual_mm, 5) if math.isfinite(est.residual_mm) else "",
-                     "used": int(np.sum(est.used)) if getattr(est, "used", None) is not None else len(goal_uv),
-                     "confident": est.confident, "kind": est.kind,
+                     "used": int(np.sum(est.used)) if est.used is not None else len(goal_uv),
+                     "confident": est.kind != "refused", "kind": est.kind,
                      "inliers": int(np.sum(est.inliers)) if est.inliers is not None else "",
                      "min_score": round(float(np.min(est.matches.scores)), 5),
                      "scores": json.dumps(np.round(est.matches.scores, 4).tolist()),
@@ -208,7 +208,7 @@ def evaluate(cfg: Settings | Mapping[str, Any], dataset: Dataset, out_dir: str |
         **{k: (round(v, 5) if isinstance(v, float) and math.isfinite(v) else v) for k, v in metrics.items()},
         "mean_abs_x_mm": round(float(np.abs(preds[:, 0] - truth[:, 0]).mean()), 5),
         "mean_abs_z_mm": round(float(np.abs(preds[:, 1] - truth[:, 1]).mean()), 5),
-        "confident_rate": round(float(np.mean([e.confident for e in estimates])), 5),
+        "confident_rate": round(float(np.mean([e.kind != "refused" for e in estimates])), 5),
         **visible_metrics(err_mm, visible),
         "describe_ms": round(1000 * float(np.mean(arrays["describe_s"])), 3),
         "match_ms": round(1000 * float(np.mean(arrays["match_s"])), 3),

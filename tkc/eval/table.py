@@ -18,6 +18,7 @@ import numpy as np
 
 from tkc.eval.metrics import GROSS_MM, LOOP_METRICS, aggregate, summarize
 from tkc.fsutil import atomic_write_text
+from tkc.registry import provenance_label
 
 CHOICE_GROUPS = ("task", "descriptor", "correspondence", "solver", "sensor", "robot")
 ALWAYS = ("task", "descriptor", "correspondence", "solver")
@@ -119,8 +120,10 @@ def job_rows(dirs: Iterable[str | Path]) -> list[dict[str, Any]]:
                      and k not in choices and k not in CHOICE_GROUPS and not k.startswith(NO_EFFECT)]
             row: dict[str, Any] = {"job": str(p.parent.relative_to(d)) if p.parent != d else p.parent.name,
                                    "kind": s.get("kind", "run"), "_dir": str(p.parent)}
-            for g in CHOICE_GROUPS:
-                row[g] = choices.get(g, "")
+            plugins = s.get("plugins") if isinstance(s.get("plugins"), dict) else {}
+            for g in CHOICE_GROUPS:  # a third-party plugin is named with its class, distribution and version
+                row[g] = (provenance_label(g, plugins[g], choices.get(g)).split("=", 1)[1]
+                          if isinstance(plugins.get(g), dict) and choices.get(g) else choices.get(g, ""))
             for g in sorted(set(choices) - set(CHOICE_GROUPS)):
                 row[g] = choices[g]
             row["config"] = " ".join(o for o in other if not o.startswith("dataset="))
@@ -128,6 +131,8 @@ def job_rows(dirs: Iterable[str | Path]) -> list[dict[str, Any]]:
                 row["dataset"] = s.get("dataset", "")
             row["seed"] = _seed_of(p.parent, overrides)
             row["overrides"] = " ".join(overrides)
+            row["plugins"] = " ".join(f"{k}={p.get('value', '?')}@{p.get('dist', '?')}=={p.get('version', '?')}"
+                                      for k, p in plugins.items() if isinstance(p, dict))
             for m in JOB_METRICS:
                 row[m] = s.get(m, "")
             row["_summary"] = s
@@ -163,7 +168,7 @@ def _natural(s: str) -> list[Any]:
 def _key_columns(rows: Sequence[Mapping[str, Any]]) -> list[str]:
     cols = [g for g in ALWAYS]
     extra_groups = [k for r in rows for k in r if k not in ("job", "kind", "_dir", "_summary", "config", "dataset", "seed",
-                                                             "overrides", *JOB_METRICS, *ALWAYS)]
+                                                             "overrides", "plugins", *JOB_METRICS, *ALWAYS)]
     for g in dict.fromkeys(extra_groups):
         if len({str(r.get(g, "")) for r in rows}) > 1:
             cols.append(g)
@@ -294,7 +299,7 @@ def write_tables(dirs: Sequence[str | Path], out_dir: str | Path, gross_mm: floa
                 for m in JOB_METRICS:
                     r[m] = r["_summary"].get(m, "")
     write_csv(rows, out_dir / "results.csv",
-              ["job", "kind", *CHOICE_GROUPS, "seed", "overrides", *JOB_METRICS])
+              ["job", "kind", *CHOICE_GROUPS, "seed", "overrides", "plugins", *JOB_METRICS])
     kinds = list(dict.fromkeys(r["kind"] for r in rows))
     md_all = []
     for kind in kinds:

@@ -12,16 +12,18 @@ def test_ransac_ignores_an_outlier_that_bends_least_squares():
     t = Pose2D(1.0, -0.5, 4.0)
     c = t.apply(g)
     c[2] += [5.0, 0.0]  # the paper's failure: one keypoint matched to the wrong corner
-    pose, rms = RansacSolver(inlier_mm=0.3).solve(g, c, np.ones(6))
+    res = RansacSolver(inlier_mm=0.3).solve(g, c, np.ones(6))
+    pose, rms = res.pose, res.rms
     assert abs(pose.x_mm - 1.0) < 1e-6 and abs(pose.theta_deg - 4.0) < 1e-6 and rms < 1e-6
-    bad, _ = RigidSolver().solve(g, c, np.ones(6))
+    assert res.inliers.tolist() == [True, True, False, True, True, True]  # the outlier is named
+    bad = RigidSolver().solve(g, c, np.ones(6)).pose
     assert abs(bad.x_mm - 1.0) > 0.3
 
 
 def test_ransac_without_consensus_is_infinite_residual():
     g = np.array([[0.0, 0.0], [5.0, 0.0], [0.0, 5.0]])
     c = np.array([[0.0, 0.0], [-5.0, 3.0], [9.0, 9.0]])
-    _, rms = RansacSolver(inlier_mm=0.2, min_inliers=3).solve(g, c, np.ones(3))
+    rms = RansacSolver(inlier_mm=0.2, min_inliers=3).solve(g, c, np.ones(3)).rms
     assert rms == float("inf")
 
 
@@ -41,16 +43,28 @@ def test_rotation_prior_beats_a_periodic_wrong_consensus():
     c = truth.apply(g)
     pitch = Pose2D(*(centre - Pose2D(0, 0, 18.0).apply(centre[None])[0]), 18.0)  # rotate 18 deg about centre
     c[:4] = pitch.apply(c[:4])
-    wrong, _ = RansacSolver(inlier_mm=0.3, max_rotation_deg=None).solve(g, c, np.ones(7))
+    wrong = RansacSolver(inlier_mm=0.3, max_rotation_deg=None).solve(g, c, np.ones(7)).pose
     assert abs(wrong.theta_deg - 19.0) < 1e-6
-    pose, rms = RansacSolver(inlier_mm=0.3, max_rotation_deg=10).solve(g, c, np.ones(7))
+    res = RansacSolver(inlier_mm=0.3, max_rotation_deg=10).solve(g, c, np.ones(7))
+    pose, rms = res.pose, res.rms
+    assert res.inliers.tolist() == [False] * 4 + [True] * 3
     assert abs(pose.theta_deg - 1.0) < 1e-6 and abs(pose.x_mm - 0.5) < 1e-6 and rms < 1e-6
 
 
 def test_rotation_prior_with_only_wide_hypotheses_is_infinite_residual():
     g = np.array([[0.0, 0.0], [5.0, 0.0], [0.0, 5.0]])
     c = Pose2D(0.0, 0.0, 30.0).apply(g)
-    _, rms = RansacSolver(max_rotation_deg=10).solve(g, c, np.ones(3))
+    rms = RansacSolver(max_rotation_deg=10).solve(g, c, np.ones(3)).rms
     assert rms == float("inf")
     with pytest.raises(ConfigError, match="max_rotation_deg must be > 0"):
         RansacSolver(max_rotation_deg=0)
+
+
+@pytest.mark.parametrize("solver", [TwoPointSolver(), RigidSolver(), RansacSolver()], ids=lambda s: type(s).__name__)
+def test_every_solver_returns_a_solver_result(solver):
+    from tkc.types import SolverResult
+
+    g = np.array([[0.0, 0.0], [5.0, 0.0]])
+    res = solver.solve(g, Pose2D(0.3, 0.1, 2.0).apply(g), np.ones(2))
+    assert isinstance(res, SolverResult) and abs(res.pose.theta_deg - 2.0) < 1e-9 and res.rms < 1e-9
+    assert not hasattr(solver, "last_inliers")  # no side channel
