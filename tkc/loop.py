@@ -239,7 +239,7 @@ def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstrati
         rec["action"] = "shift"
         rec["command_sent"] = _rounded(est.command)
         events.emit(ev.Iteration(i, est, rec, "shift", truth, kind))
-        events.emit(ev.Command(i, est.command, ev.step_kind(est), rec))
+        events.emit(ev.Command(i, est.command, est.kind, rec))
         _robot_steps(robot, robot.release, lambda: robot.move_relative(est.command))
         # the fingers are open: the next grasp's no-contact frame (none after the last iteration)
         frame = sensor.capture() if s.fresh_background and i + 1 < s.max_iters else None

@@ -39,7 +39,7 @@ section{background:#fff;border-radius:8px;box-shadow:0 1px 3px rgba(0,0,0,.12);p
 h2{font-size:16px;margin:4px 0 10px}h3{font-size:14px;margin:2px 0 8px}
 .facts{display:flex;flex-wrap:wrap;gap:8px 20px;font-size:13px}.facts b{color:#55606e;font-weight:600}
 .badge{display:inline-block;padding:1px 8px;border-radius:10px;font-size:12px;font-weight:600;color:#fff;background:#6b7684}
-.ok,.stop,.converged,.full{background:#1f8f4e}.shift{background:#2f6fdb}.partial,.coarse,.max_iters{background:#c98a07}
+.ok,.stop,.converged,.full{background:#1f8f4e}.shift{background:#2f6fdb}.partial,.max_iters{background:#c98a07}
 .refused,.error,.fail,.ambiguous{background:#c23b2f}
 .cards{display:grid;grid-template-columns:1fr;gap:14px}.cards.jobs{grid-template-columns:repeat(auto-fill,minmax(600px,1fr))}
 .card{border:1px solid #dde2e8;border-radius:8px;padding:10px 12px}
@@ -440,7 +440,7 @@ def run_body(run_dir: Path, heading: bool = True) -> tuple[str, str, str]:
     for i, r in enumerate(recs):
         it = int(r.get("iteration", i))
         action = str(r.get("action", ""))
-        step = "coarse" if r.get("coarse") else "partial" if r.get("partial") else str(r.get("kind", "") or "")
+        step = str(r.get("kind", "") or "")
         rows = [("dP (estimated)", _pose(r.get("displacement")) + (f" |dP| = {_norm(r.get('displacement')):.3f} mm"
                                                                    if _norm(r.get("displacement")) is not None else "")),
                 ("dP (true)", _pose(r.get("true_offset")) if r.get("true_offset") else ""),
@@ -489,7 +489,7 @@ def read_predictions(job: Path) -> list[dict[str, Any]]:
 
 
 TRIAL_COLUMNS = ("trial", "error_mm", "error_deg", "true_x_mm", "true_z_mm", "true_theta_deg", "x_mm", "z_mm",
-                 "theta_deg", "residual_mm", "used", "confident", "coarse", "visible", "min_score")
+                 "theta_deg", "residual_mm", "used", "confident", "kind", "visible", "min_score")
 
 
 def eval_body(job: Path, worst: int = 6) -> tuple[str, str, str]:

@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from tkc.errors import ConfigError
-from tkc.events import Observer, estimate_field, inlier_mask, step_kind
+from tkc.events import Observer, inlier_mask
 
 INSTALL = 'viz=rerun needs the rerun SDK, which is not installed: pip install rerun-sdk (tkc\'s "viz" extra)'
 GREY = (150, 150, 150)
@@ -203,9 +203,9 @@ class RerunObserver(Observer):
         self._estimate_scalars(est, e.truth)
         if e.tau_mm is not None:
             self._scalar("norm/tau", e.tau_mm)
-        self._scalar("fit/residual_mm", estimate_field(est, "residual_mm"))
+        self._scalar("fit/residual_mm", est.residual_mm)
         self._scalar("fit/mean_score", float(np.mean(est.matches.scores)) if len(est.matches.scores) else None)
-        kind = step_kind(est)
+        kind = est.kind
         self.rec.log("estimate/kind", self.rr.TextLog(kind, level="INFO" if kind == "full" else "WARN"))
 
     def _estimate_scalars(self, est: Any, truth: Any) -> None:
@@ -238,7 +238,7 @@ class RerunObserver(Observer):
             self._scalar("error/trial_mm", e.error_mm)
         if e.error_deg is not None:
             self._scalar("error/trial_deg", e.error_deg)
-        self._text(f"trial {e.trial}: {step_kind(e.estimate)}, error {e.error_mm if e.error_mm is not None else float('nan'):.3f} mm")
+        self._text(f"trial {e.trial}: {e.estimate.kind}, error {e.error_mm if e.error_mm is not None else float('nan'):.3f} mm")
 
     def on_result(self, e) -> None:
         s = e.summary

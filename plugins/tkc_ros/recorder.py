@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from tkc.errors import ConfigError
-from tkc.events import Observer, step_kind
+from tkc.events import Observer
 
 from tkc_ros import messages as m
 
@@ -138,7 +138,7 @@ class BagRecorder(Observer):
         self._write("/tkc/estimate", m.pose_msg(e.estimate.displacement, ns), ns)
         if e.truth is not None:
             self._write("/tkc/true_offset", m.pose_msg(e.truth, ns), ns)
-        self._status({"event": "trial", "index": e.index, "trial": e.trial, "kind": step_kind(e.estimate),
+        self._status({"event": "trial", "index": e.index, "trial": e.trial, "kind": e.estimate.kind,
                       "error_mm": e.error_mm, "error_deg": e.error_deg})
 
     def on_result(self, e: Any) -> None:

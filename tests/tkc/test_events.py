@@ -3,6 +3,7 @@ observer cannot stop a run."""
 from __future__ import annotations
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -103,18 +104,13 @@ def test_unknown_observer_names_the_registered_ones(tmp_path):
         loop.run(_cfg(["task=gear"], ["nope"]), tmp_path / "r", echo=lambda _: None)
 
 
-def test_inliers_and_step_kind_read_any_estimate_version():
-    class E:  # an estimate of the redesigned pipeline: kind and inlier indices
-        kind = "partial"
-        inliers = np.array([0, 2])
-        matches = type("M", (), {"scores": np.ones(3)})()
+def test_the_inlier_mask_is_the_fits_inliers_else_the_pairs_it_was_given():
+    from tkc.types import Estimate, Matches, Pose2D
 
-    assert ev.step_kind(E()) == "partial"
-    assert ev.inlier_mask(E()).tolist() == [True, False, True]
-
-    class Old:  # today's estimate: booleans and `used`
-        confident, partial, coarse = True, False, True
-        used = np.array([True, False, True])
-        matches = E.matches
-
-    assert ev.step_kind(Old()) == "coarse" and ev.inlier_mask(Old()).tolist() == [True, False, True]
+    m = Matches(np.zeros((3, 2)), np.zeros((3, 2)), np.ones(3))
+    est = Estimate.of(Pose2D(), "full", matches=m, residual_mm=0.0, used=np.array([True, True, False]))
+    assert ev.inlier_mask(est).tolist() == [True, True, False]
+    est.inliers = np.array([True, False, False])
+    assert ev.inlier_mask(est).tolist() == [True, False, False]
+    assert ev.inlier_mask(Estimate.of(Pose2D(), "refused", matches=m, residual_mm=math.inf)) is None
+    assert not hasattr(ev, "step_kind") and not hasattr(ev, "estimate_field")  # kind is Estimate.kind

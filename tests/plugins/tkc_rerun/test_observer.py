@@ -148,7 +148,7 @@ def test_outliers_are_grey_and_inliers_coloured_by_score(tmp_path):
                 np.array([1.0, 0.75, 0.9]), heatmaps=np.random.default_rng(0).random((3, 4, 6)),
                 valid=np.array([True, True, True]))
     est = Estimate(m, Pose2D(1, 0, 0), Pose2D(-1, 0, 0), Pose2D(1, 0, 0), 0.1, used=np.array([True, True, False]))
-    est.inliers = np.array([0])  # the redesigned Estimate's inlier indices win over `used`
+    est.inliers = np.array([True, False, False])  # the fit's inliers win over `used`
     obs = RerunObserver(save=str(tmp_path / "u.rrd"))
     events = ev.Observers([obs])
     events.emit(ev.Estimated(3, img, est, goal=img, truth=Pose2D(-1.1, 0, 0), tau_mm=0.25))
