@@ -10,24 +10,10 @@ from pathlib import Path
 
 import pytest
 
+from tkc_testing import fake_dist
+
 from tkc import registry
 from tkc.errors import ConfigError
-
-
-def fake_dist(site: Path, dist: str, entry_points: dict[str, dict[str, str]], files: dict[str, str],
-              version: str = "0.1.0") -> None:
-    """Write package files and ``<dist>-<version>.dist-info`` into ``site``."""
-    for rel, text in files.items():
-        p = site / rel
-        p.parent.mkdir(parents=True, exist_ok=True)
-        p.write_text(text)
-    info = site / f"{dist.replace('-', '_')}-{version}.dist-info"
-    info.mkdir(parents=True)
-    (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {dist}\nVersion: {version}\n")
-    lines = []
-    for group, eps in entry_points.items():
-        lines += [f"[{group}]", *(f"{k} = {v}" for k, v in eps.items()), ""]
-    (info / "entry_points.txt").write_text("\n".join(lines))
 
 
 EVIL = '''

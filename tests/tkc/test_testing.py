@@ -3,6 +3,7 @@ author gets the contract wrong fails it with a sentence that says what to fix.""
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -291,3 +292,94 @@ def test_the_field_check_passes_real_fields_and_catches_one_in_another_frame():
 
     with pytest.raises(testing.ConformanceError, match="NaN or inf"):
         testing.check_field(NotFinite())
+
+
+# ---- registered plugins: options, and a plugin's own errors are failures ---------------------------
+
+@pytest.fixture
+def site(tmp_path, monkeypatch):
+    """A test-local site with the template plugin and ``plugins``' dist; configs registered anew."""
+    from tkc import config, registry
+
+    site = tmp_path / "site"
+    monkeypatch.syspath_prepend(str(site))
+    monkeypatch.setattr(config, "_registered", False)
+    monkeypatch.delenv(registry.PREFER_ENV, raising=False)
+    return site
+
+
+FAULTY = '''
+from tkc.errors import HardwareError
+from tkc.interfaces import Sensor
+from tkc_classic_like import RigidLike
+
+class Flaky(Sensor):
+    """Not real hardware, yet its connect() raises HardwareError: a bug the kit must report."""
+    def connect(self):
+        raise HardwareError("the simulated camera is not responding")
+    def capture(self):
+        raise AssertionError
+
+class Solver(RigidLike):
+    def __init__(self, inlier_mm: float = 0.4):
+        self.inlier_mm = inlier_mm
+'''
+RIGID_LIKE = '''
+from tkc.geometry import fit_rigid
+from tkc.interfaces import DisplacementSolver
+from tkc.types import SolverResult
+
+class RigidLike(DisplacementSolver):
+    def solve(self, g, c, s):
+        return SolverResult(*fit_rigid(g, c))
+'''
+
+
+def _faulty(site):
+    from tkc_testing import fake_dist
+
+    fake_dist(site, "faulty-plugins", {"tkc.sensor": {"flaky": "faulty.m:Flaky"},
+                                       "tkc.solver": {"typo_solver": "faulty.m:Solver"},
+                                       "tkc.conf": {"faulty": "faulty.conf"}},
+              {"faulty/__init__.py": "", "faulty/m.py": FAULTY, "tkc_classic_like.py": RIGID_LIKE,
+               "faulty/conf/__init__.py": "",
+               "faulty/conf/solver/typo_solver.yaml": "name: typo_solver\ninlier_mmm: 0.3\n"})
+
+
+def test_a_plugins_own_hardware_error_and_a_yaml_typo_fail_not_skip(site):
+    _faulty(site)
+    r = testing.check("sensor", "flaky")
+    assert (r.status, r.check) == ("failed", "device") and re.search(r"HardwareError at .*faulty/m.py:\d+: the simulated camera", r.message), str(r)
+    r = testing.check("solver", "typo_solver")
+    assert (r.status, r.check) == ("failed", "build") and "has no option 'inlier_mmm'" in r.message, str(r)
+    with pytest.raises(ConformanceError, match="inlier_mmm"):
+        testing.assert_conforms("solver", "typo_solver")
+
+
+def test_a_plugin_with_a_required_option_is_checked_with_options(site, tmp_path):
+    from tkc_testing import install_template
+
+    from tkc.demo import write_image
+
+    install_template(site)
+    r = testing.check("sensor", "template_folder")
+    assert r.status == "skipped" and "needs the option(s) folder" in r.message and "options={'folder': ...}" in r.message
+    frames = tmp_path / "frames"
+    frames.mkdir()
+    write_image(frames / "000.png", testing.textured_image())
+    assert testing.check("sensor", "template_folder", options={"folder": str(frames)}).status == "ok"
+    r = testing.check("sensor", "template_folder", options={"folder": str(tmp_path / "none")})
+    assert r.status == "failed" and "holds no PNG images" in r.message  # its own error, at connect: a failure
+    testing.assert_conforms("solver", "template_trimmed")
+
+
+def test_a_solver_returning_the_old_tuple_fails_naming_the_contract():
+    from tkc_classic.solvers import RigidSolver
+
+    class Old(RigidSolver):
+        def solve(self, g, c, s):
+            r = super().solve(g, c, s)
+            return r.pose, r.rms
+
+    with pytest.raises(ConformanceError, match=r"returned a tuple .*return tkc.types.SolverResult\(pose, rms, inliers\)"):
+        testing.check_solver(Old())

@@ -1,1 +1,1 @@
-"""Template third-party tkc plugin."""
+"""Template third-party tkc plugin: a descriptor, a solver and a sensor."""
