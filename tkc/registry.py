@@ -44,7 +44,8 @@ PREFER_ENV = "TKC_PLUGIN_PREFER"
 #: config key carrying a plugin's own ``name`` constructor option (``name`` itself selects the plugin).
 NAME_OPTION = "name_"
 #: every entry-point group tkc reads.
-GROUPS = (*(GROUP_PREFIX + k for k in KINDS), "tkc.conf", "tkc.command", "tkc.observer")
+GROUPS = (*(GROUP_PREFIX + k for k in KINDS), "tkc.conf", "tkc.command", "tkc.observer",
+          "tkc.reconstruction")  # the last: tkc.shape's gel models (tkc.shape.model)
 
 _warned: set[str] = set()
 
