@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
 
 from tkc import registry
 from tkc.errors import Interrupted, SafetyError, TkcError
@@ -208,7 +208,7 @@ def plugins_cmd(argv: Sequence[str]) -> int:
     ``--check`` also runs the quick conformance checks of :mod:`tkc.testing` on each plugin and
     reports one line per plugin (exit 1 if one is broken or fails its contract)."""
     from tkc import testing
-    from tkc.config import register_plugin_configs
+    from tkc.config import option_yamls, register_plugin_configs
 
     check = "--check" in argv
     provided = register_plugin_configs()
@@ -218,6 +218,7 @@ def plugins_cmd(argv: Sequence[str]) -> int:
     for kind in registry.KINDS:
         print(f"{kind}:")
         plugins = registry.available(kind)
+        yamls = option_yamls(kind)
         if not plugins:
             print("  (none)")
         for p in plugins:
@@ -229,9 +230,11 @@ def plugins_cmd(argv: Sequence[str]) -> int:
                     r.status, f"  {r.status.upper()} ({r.check}): {r.message}")
                 bad += r.status in ("broken", "failed")
             print(f"  {p.name:<16} {kind}={p.name:<22} from {p.dist} {p.version}  ({p.value}; config from {src}){status}")
-            opts = options_line(kind, p.name)
+            opts = options_line(kind, p.name, yamls)
             if opts:
                 print(f"      options: {opts}")
+            for preset in presets_of(kind, p.name, yamls):
+                print(f"      preset:  {preset}")
     cmds = registry.commands()
     if cmds:
         print("commands:")
@@ -240,16 +243,36 @@ def plugins_cmd(argv: Sequence[str]) -> int:
     return 1 if bad else 0
 
 
-def options_line(kind: str, name: str) -> str | None:
-    """``stride=4 (in [1, 64]) ...``: a plugin's options with defaults and ranges, from its
-    constructor (:func:`tkc.settings.format_options`); None if it cannot be loaded (reported
-    elsewhere: a broken plugin never breaks the listing)."""
-    from tkc.settings import format_options
+def options_line(kind: str, name: str, yamls: Mapping[str, Mapping[str, Any]] | None = None) -> str | None:
+    """``stride=4 (in [1, 64]) ...``: a plugin's options with the values ``tkc run kind=name`` gives
+    them (its option YAML over the constructor defaults; ``(default X)`` where they differ) and
+    ranges; None if it cannot be loaded (reported elsewhere: a broken plugin never breaks the listing)."""
+    import inspect
+
+    from tkc.config import option_values
+    from tkc.settings import plugin_options, show_value
 
     try:
-        return format_options(registry.load(kind, name))
+        opts = plugin_options(registry.load(kind, name))
     except Exception:  # noqa: BLE001 - isolation: the plugin's own line says what is wrong
         return None
+    values = option_values(kind, name, yamls)
+    parts = []
+    for n, o in opts.items():
+        default = "(required)" if o["default"] is inspect.Parameter.empty else show_value(o["default"])
+        v = values.get(n, "???")
+        shown = "(required)" if isinstance(v, str) and v == "???" else show_value(v)
+        parts.append(f"{n}={shown}" + (f" (default {default})" if shown != default else "")
+                     + (f" ({o['range']})" if o["range"] else ""))
+    return " ".join(parts) or "(no options)"
+
+
+def presets_of(kind: str, name: str, yamls: Mapping[str, Mapping[str, Any]]) -> list[str]:
+    """Options of ``kind`` that are presets of plugin ``name`` (``dino_vits16: model=vitb16``)."""
+    from tkc.settings import show_value
+
+    return [f"{kind}={opt}" + "".join(f" {k}={show_value(v)}" for k, v in node.items() if k not in ("defaults", "name"))
+            for opt, node in sorted(yamls.items()) if opt != name and str(node.get("name")) == name]
 
 
 def warn_problems() -> None:

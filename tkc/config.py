@@ -92,6 +92,33 @@ def _yaml_options(module: str, dist: str = "tkc", report: list[str] | None = Non
                 yield group, f.name[: -len(".yaml")], f
 
 
+def option_yamls(kind: str) -> dict[str, dict[str, Any]]:
+    """``{option: its YAML as a mapping}`` of every YAML option of a plugin kind (tkc's own first,
+    then the conf packages in clash-winning order: the file Hydra uses for that option)."""
+    out: dict[str, dict[str, Any]] = {}
+    for module in [CONFIG_MODULE] + [m for _, m in registry.config_packages()]:
+        for g, name, res in _yaml_options(module):
+            if g == kind and name not in out:
+                try:
+                    node = OmegaConf.to_container(OmegaConf.create(res.read_text()))
+                except Exception:  # noqa: BLE001 - reported by problems()
+                    continue
+                if isinstance(node, dict):
+                    out[name] = node
+    return out
+
+
+def option_values(kind: str, option: str, yamls: Mapping[str, Mapping[str, Any]] | None = None) -> dict[str, Any]:
+    """The values ``tkc run {kind}={option}`` gives the plugin's options: its YAML's over the
+    generated defaults of the plugin it selects (a preset's ``name:``), ``{}`` if unknown."""
+    register_plugin_configs()
+    node = dict((option_yamls(kind) if yamls is None else yamls).get(option) or {})
+    plugin = str(node.get("name", option))
+    values = dict(_generated.get((kind, plugin)) or {})
+    values.update({k: v for k, v in node.items() if k != "defaults"})
+    return values
+
+
 def builtin_options() -> dict[str, set[str]]:
     out: dict[str, set[str]] = {g: set() for g in GROUPS}
     for g, name, _ in _yaml_options(CONFIG_MODULE):

@@ -104,3 +104,17 @@ def test_in_process_sweep_with_a_failed_job_exits_1_after_its_table(tmp_path, tk
     assert (tmp_path / "sweep" / "results.csv").is_file()
     rows = list(csv.DictReader((tmp_path / "sweep" / "results.csv").open()))
     assert len(rows) == 2
+
+
+def test_tkc_plugins_shows_the_values_an_option_yaml_gives_not_only_constructor_defaults():
+    from tkc.cli import options_line, presets_of
+
+    line = options_line("descriptor", "sift", {"sift": {"name": "sift", "stride": 8}})
+    assert "stride=8 (default 4) (in [1, 64])" in line and "bin_size=6 (in [1, 32])" in line
+    yamls = {"dino_vits16": {"name": "dino", "model": "vits16", "defaults": ["/tkc_defaults/descriptor/dino@_here_"]}}
+    from tkc.config import option_values
+
+    values = option_values("descriptor", "dino_vits16", yamls)  # a preset: its values over the dino plugin's defaults
+    assert values["name"] == "dino" and values["model"] == "vits16" and values["layer"] == 9
+    assert presets_of("descriptor", "dino", yamls) == ["descriptor=dino_vits16 model=vits16"]
+    assert "model=vits8 " in options_line("descriptor", "dino")  # the plugin's own option: no YAML, the defaults
