@@ -58,17 +58,19 @@ def solver_result(solver: Any, out: Any, warn: Callable[[str], Any] | None = Non
 
 def check_descriptors(model: Any, d: Any, image_shape: tuple[int, ...]) -> None:
     """Raise PluginError unless ``d`` is DenseDescriptors with torch ``desc [C, h, w]``, ``u [w]``,
-    ``v [h]`` for an image of ``image_shape`` (``[H, W, 3]``)."""
+    ``v [h]`` for an image of ``image_shape`` (``[H, W, 3]``). Cheap: shapes and types only; a
+    factorised subclass (tkc_dino's log-binning) is checked through ``channels``/``grid_shape``."""
     def bad(what: str) -> PluginError:
         return PluginError(f"{who(model, 'descriptor')} {what}; {CHECK_HINT}")
 
     if not isinstance(d, DenseDescriptors):
         raise bad(f"returned {type(d).__name__} from describe_one(), not tkc.types.DenseDescriptors")
-    for field in ("desc", "u", "v"):
-        if not isinstance(getattr(d, field), torch.Tensor):
-            raise bad(f"returned DenseDescriptors.{field} as {type(getattr(d, field)).__name__}, not a torch.Tensor "
+    raw = vars(d).get("desc")  # None for a factorised subclass (its desc property builds the map: not read here)
+    for field, value in (("desc", raw), ("u", d.u), ("v", d.v)):
+        if value is not None and not isinstance(value, torch.Tensor):
+            raise bad(f"returned DenseDescriptors.{field} as {type(value).__name__}, not a torch.Tensor "
                       f"(wrap arrays with torch.from_numpy)")
-    shape = tuple(d.desc.shape)
+    shape = tuple(raw.shape) if raw is not None else (d.channels, *d.grid_shape)
     if len(shape) != 3 or shape[1:] != (len(d.v), len(d.u)):
         hint = " (channels last: desc must be [C, h, w])" if len(shape) == 3 and shape[:2] == (len(d.v), len(d.u)) else ""
         raise bad(f"returned desc of shape {list(shape)} for a grid of {len(d.v)} v x {len(d.u)} u values{hint}")

@@ -120,3 +120,11 @@ def test_the_pipeline_adapts_an_old_solver_and_uses_its_inliers(capsys):
     got = pipe.estimate(image)
     assert got.displacement == want.displacement and got.inliers.tolist() == want.inliers.tolist()
     assert "returns a (pose, rms) tuple" in capsys.readouterr().err
+
+
+def test_a_factorised_descriptor_is_checked_without_building_its_map():
+    from tkc_dino.binning import LogBinnedDescriptors
+
+    d = LogBinnedDescriptors(torch.zeros(4, 6, 8), torch.arange(8) * 4.0, torch.arange(6) * 4.0, (24, 32))
+    contracts.check_descriptors(Desc(), d, (24, 32, 3))
+    assert d._desc is None  # the 17*C-channel map was not built for the check
