@@ -23,7 +23,8 @@ registered plugin and reports one line per plugin. What is checked:
 * correspondence: a known translation of an image is recovered from a reference descriptor
   (normalised patches); the result is a :class:`~tkc.types.Matches` of the right shapes, with
   scores in [0, 1] and finite locations (a match without one is marked invalid);
-* solver: a finite pose and a numeric rms (NaN never, ``inf`` = no fit) for every input; a known
+* solver: ``solve`` returns a :class:`~tkc.types.SolverResult` (inliers ``[K]`` bool or None; tkc
+  0.1's ``(pose, rms)`` tuple fails); a finite pose and a numeric rms (NaN never, ``inf`` = no fit) for every input; a known
   rigid motion is recovered exactly from clean pairs, in the contract's direction
   (``current ~ T.apply(goal)``), with ~0 RMS; with outliers the solver either still recovers the
   motion or says the fit is bad (an RMS that the pipeline refuses) -- never a tight fit for a
@@ -34,7 +35,8 @@ registered plugin and reports one line per plugin. What is checked:
 
 The ``check_*`` functions take a plugin instance and raise :class:`ConformanceError` (an
 ``AssertionError``); :func:`check` builds a registered plugin from its config option as
-``tkc run`` would and returns one :class:`CheckResult` per check.
+``tkc run`` would (``options={...}``: values for its node, e.g. an option it requires) and returns
+one :class:`CheckResult` per check.
 """
 from __future__ import annotations
 
