@@ -166,11 +166,19 @@ def selected_plugins(settings: Settings) -> dict[str, dict[str, str]]:
     return {k: registry.provenance(k, settings.plugin(k).name) for k in registry.KINDS if k in settings.choices}
 
 
-def plugins_label(choices: dict[str, Any], plugins: dict[str, dict[str, str]]) -> str:
+def plugins_label(choices: dict[str, Any], plugins: dict[str, dict[str, str]],
+                  quiet: Mapping[str, str] | None = None) -> str:
     """``descriptor=contact ... robot=sim [tkc-tactile 0.1.0]``: each selected plugin as chosen, a
-    third-party one with its class, distribution and version, tkc's own with tkc's version once."""
+    third-party one with its class, distribution and version, tkc's own with tkc's version once;
+    a kind in ``quiet`` at that default choice, tkc's own, is left out (the registration stages)."""
+    def shown(k: str) -> bool:
+        if k not in choices and k not in plugins:
+            return False
+        own = registry.normalize_dist(plugins.get(k, {}).get("dist", registry.BUILTIN_DIST)) == registry.BUILTIN_DIST
+        return not (quiet and k in quiet and choices.get(k, quiet[k]) == quiet[k] and own)
+
     parts = [registry.provenance_label(k, plugins[k], choices.get(k)) if k in plugins else f"{k}={choices.get(k)}"
-             for k in registry.KINDS if k in choices or k in plugins]
+             for k in registry.KINDS if shown(k)]
     own = sorted({p["version"] for p in plugins.values() if registry.normalize_dist(p["dist"]) == registry.BUILTIN_DIST})
     return " ".join(parts) + (f" [{registry.BUILTIN_DIST} {', '.join(own)}]" if own else "")
 
@@ -189,10 +197,14 @@ def run_task(cfg: Any) -> dict[str, Any]:
         return _run_locked(cfg, loop)
 
 
+#: the registration stages' defaults (conf/config.yaml); the run header names a stage only when it differs
+STAGE_DEFAULTS = {"search": "grid", "refiner": "direct", "verifier": "rivals"}
+
+
 def _run_locked(cfg: Any, loop: Any) -> dict[str, Any]:
     loop.check_fresh_run_dir(job_info()["output_dir"])  # before config.yaml of an earlier run is replaced
     info, out, settings = start_job(cfg)
-    print(f"tkc run: task={info['choices'].get('task')} {plugins_label(info['choices'], info['plugins'])} "
+    print(f"tkc run: task={info['choices'].get('task')} {plugins_label(info['choices'], info['plugins'], STAGE_DEFAULTS)} "
           f"seed={settings.seed} -> {out}")
     s = loop.run(settings, out, extra=info)
     res = f"result: {s['status']}{' (theta free)' if s.get('theta_free') else ''}, success={s['success']}, iterations={s['iterations']}"
