@@ -602,7 +602,7 @@ def check(plugin: Any, name: str | None = None, hardware: bool = False,
     ``options``: values for its config node (``{"serial": "D20001"}``), e.g. an option it requires.
     Statuses: ``broken`` (it cannot be imported: a bug or a missing dependency), ``skipped`` (it
     cannot be built or checked here, with the reason: a required option not given, a missing file
-    or weights, real hardware without ``hardware=True``), ``failed`` (it breaks its contract, its
+    or weights (InputError), real hardware without ``hardware=True``), ``failed`` (it breaks its contract, its
     option YAML does not fit its constructor, or it raises an error of its own -- a HardwareError
     from a device that is not real hardware or was asked to be checked) or ``ok``.
     """
@@ -643,7 +643,9 @@ def check(plugin: Any, name: str | None = None, hardware: bool = False,
         fn(obj)
     except ConformanceError as e:
         return CheckResult(label, what, "failed", str(e))
-    except (ConfigError, InputError) as e:  # a descriptor missing what it needs here (a gel calibration)
+    except InputError as e:  # a file it needs is not here (a bag, frames)
+        return CheckResult(label, what, "skipped", f"cannot check it here: {e}")
+    except ConfigError as e:  # a descriptor missing what it needs here (a gel calibration)
         if kind == "descriptor":
             return CheckResult(label, what, "skipped", f"cannot check it here: {e}")
         return CheckResult(label, what, "failed", f"{type(e).__name__}: {e}")

@@ -369,7 +369,7 @@ def test_a_plugin_with_a_required_option_is_checked_with_options(site, tmp_path)
     write_image(frames / "000.png", testing.textured_image())
     assert testing.check("sensor", "template_folder", options={"folder": str(frames)}).status == "ok"
     r = testing.check("sensor", "template_folder", options={"folder": str(tmp_path / "none")})
-    assert r.status == "failed" and "holds no PNG images" in r.message  # its own error, at connect: a failure
+    assert r.status == "skipped" and "holds no PNG images" in r.message  # an input that is not here (InputError)
     testing.assert_conforms("solver", "template_trimmed")
 
 
