@@ -30,7 +30,7 @@ def models() -> list[str]:
     """Names registered in the ``tkc.reconstruction`` entry-point group."""
     from tkc import registry
 
-    return sorted(registry._resolve(GROUP)[0])
+    return sorted(registry.winners(GROUP))
 
 
 _MODELS: dict[str, Any] = {}
@@ -44,7 +44,7 @@ def model(name: str = DEFAULT) -> Any:
     from tkc import registry
     from tkc.errors import ConfigError
 
-    eps = registry._resolve(GROUP)[0]
+    eps = registry.winners(GROUP)
     if name not in eps:
         raise ConfigError(f"unknown reconstruction model {name!r}; available: {', '.join(sorted(eps)) or 'none'} "
                           f"(install the package that provides it)")
