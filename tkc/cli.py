@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable, Sequence
+from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
 
 from tkc import registry
 from tkc.errors import Interrupted, SafetyError, TkcError
@@ -155,8 +155,32 @@ def start_job(cfg: Any) -> tuple[dict[str, Any], Path, Settings]:
         RunLog(out).write_summary({**kind, "status": "error", "success": False, "error": str(e),
                                    "error_type": type(e).__name__, **info})
         raise
+    info["plugins"] = selected_plugins(settings)
     RunLog(out).write_config(cfg)
     return info, out, settings
+
+
+def selected_plugins(settings: Settings) -> dict[str, dict[str, str]]:
+    """``{kind: {name, value, dist, version}}`` of every selected plugin: the class actually used
+    (after ``$TKC_PLUGIN_PREFER`` and the clash policy) and where it comes from."""
+    return {k: registry.provenance(k, settings.plugin(k).name) for k in registry.KINDS if k in settings.choices}
+
+
+def plugins_label(choices: dict[str, Any], plugins: dict[str, dict[str, str]],
+                  quiet: Mapping[str, str] | None = None) -> str:
+    """``descriptor=contact ... robot=sim [tkc-tactile 0.1.0]``: each selected plugin as chosen, a
+    third-party one with its class, distribution and version, tkc's own with tkc's version once;
+    a kind in ``quiet`` at that default choice, tkc's own, is left out (the registration stages)."""
+    def shown(k: str) -> bool:
+        if k not in choices and k not in plugins:
+            return False
+        own = registry.normalize_dist(plugins.get(k, {}).get("dist", registry.BUILTIN_DIST)) == registry.BUILTIN_DIST
+        return not (quiet and k in quiet and choices.get(k, quiet[k]) == quiet[k] and own)
+
+    parts = [registry.provenance_label(k, plugins[k], choices.get(k)) if k in plugins else f"{k}={choices.get(k)}"
+             for k in registry.KINDS if shown(k)]
+    own = sorted({p["version"] for p in plugins.values() if registry.normalize_dist(p["dist"]) == registry.BUILTIN_DIST})
+    return " ".join(parts) + (f" [{registry.BUILTIN_DIST} {', '.join(own)}]" if own else "")
 
 
 def run_main(argv: Sequence[str]) -> int:
@@ -180,10 +204,8 @@ STAGE_DEFAULTS = {"search": "grid", "refiner": "direct", "verifier": "rivals"}
 def _run_locked(cfg: Any, loop: Any) -> dict[str, Any]:
     loop.check_fresh_run_dir(job_info()["output_dir"])  # before config.yaml of an earlier run is replaced
     info, out, settings = start_job(cfg)
-    ch = info["choices"]
-    stages = "".join(f" {k}={ch[k]}" for k, default in STAGE_DEFAULTS.items() if ch.get(k, default) != default)
-    print(f"tkc run: task={ch.get('task')} descriptor={ch.get('descriptor')} correspondence={ch.get('correspondence')} "
-          f"solver={ch.get('solver')}{stages} sensor={ch.get('sensor')} robot={ch.get('robot')} seed={settings.seed} -> {out}")
+    print(f"tkc run: task={info['choices'].get('task')} {plugins_label(info['choices'], info['plugins'], STAGE_DEFAULTS)} "
+          f"seed={settings.seed} -> {out}")
     s = loop.run(settings, out, extra=info)
     res = f"result: {s['status']}{' (theta free)' if s.get('theta_free') else ''}, success={s['success']}, iterations={s['iterations']}"
     if "final_error_mm" in s:
@@ -198,14 +220,17 @@ def plugins_cmd(argv: Sequence[str]) -> int:
     ``--check`` also runs the quick conformance checks of :mod:`tkc.testing` on each plugin and
     reports one line per plugin (exit 1 if one is broken or fails its contract)."""
     from tkc import testing
-    from tkc.config import register_plugin_configs
+    from tkc.config import option_yamls, register_plugin_configs
 
     check = "--check" in argv
     provided = register_plugin_configs()
+    for line in registry.problems():  # the listing shows every clash, used or not
+        registry.warn_once(line)
     bad = 0
     for kind in registry.KINDS:
         print(f"{kind}:")
         plugins = registry.available(kind)
+        yamls = option_yamls(kind)
         if not plugins:
             print("  (none)")
         for p in plugins:
@@ -217,9 +242,11 @@ def plugins_cmd(argv: Sequence[str]) -> int:
                     r.status, f"  {r.status.upper()} ({r.check}): {r.message}")
                 bad += r.status in ("broken", "failed")
             print(f"  {p.name:<16} {kind}={p.name:<22} from {p.dist} {p.version}  ({p.value}; config from {src}){status}")
-            opts = options_line(kind, p.name)
+            opts = options_line(kind, p.name, yamls)
             if opts:
                 print(f"      options: {opts}")
+            for preset in presets_of(kind, p.name, yamls):
+                print(f"      preset:  {preset}")
     cmds = registry.commands()
     if cmds:
         print("commands:")
@@ -228,24 +255,46 @@ def plugins_cmd(argv: Sequence[str]) -> int:
     return 1 if bad else 0
 
 
-def options_line(kind: str, name: str) -> str | None:
-    """``stride=4 (in [1, 64]) ...``: a plugin's options with defaults and ranges, from its
-    constructor (:func:`tkc.settings.format_options`); None if it cannot be loaded (reported
-    elsewhere: a broken plugin never breaks the listing)."""
-    from tkc.settings import format_options
+def options_line(kind: str, name: str, yamls: Mapping[str, Mapping[str, Any]] | None = None) -> str | None:
+    """``stride=4 (in [1, 64]) ...``: a plugin's options with the values ``tkc run kind=name`` gives
+    them (its option YAML over the constructor defaults; ``(default X)`` where they differ) and
+    ranges; None if it cannot be loaded (reported elsewhere: a broken plugin never breaks the listing)."""
+    import inspect
+
+    from tkc.config import option_values
+    from tkc.settings import plugin_options, show_value
 
     try:
-        return format_options(registry.load(kind, name))
+        opts = plugin_options(registry.load(kind, name))
     except Exception:  # noqa: BLE001 - isolation: the plugin's own line says what is wrong
         return None
+    values = option_values(kind, name, yamls)
+    parts = []
+    for n, o in opts.items():
+        default = "(required)" if o["default"] is inspect.Parameter.empty else show_value(o["default"])
+        v = values.get(n, "???")
+        shown = "(required)" if isinstance(v, str) and v == "???" else show_value(v)
+        parts.append(f"{n}={shown}" + (f" (default {default})" if shown != default else "")
+                     + (f" ({o['range']})" if o["range"] else ""))
+    return " ".join(parts) or "(no options)"
+
+
+def presets_of(kind: str, name: str, yamls: Mapping[str, Mapping[str, Any]]) -> list[str]:
+    """Options of ``kind`` that are presets of plugin ``name`` (``dino_vits16: model=vitb16``)."""
+    from tkc.settings import show_value
+
+    return [f"{kind}={opt}" + "".join(f" {k}={show_value(v)}" for k, v in node.items() if k not in ("defaults", "name"))
+            for opt, node in sorted(yamls.items()) if opt != name and str(node.get("name")) == name]
 
 
 def warn_problems() -> None:
-    """One ``tkc: warning:`` line per broken or clashing plugin contribution (never fatal)."""
+    """One ``tkc: warning:`` line per broken plugin contribution and per unknown ``tkc.*``
+    entry-point group (never fatal); name clashes are warned where the name is used."""
     from tkc.config import problems
 
+    registry.warn_unknown_groups()
     for line in problems():
-        print(f"tkc: warning: {line}", file=sys.stderr)
+        registry.warn_once(line)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -267,6 +316,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     try:
         warn_problems()
+        registry.warn_clash("tkc.command", cmd)
         try:
             fn = cmds[cmd].load()
         except Exception as e:  # a broken command plugin: one sentence, the other commands unaffected

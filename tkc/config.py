@@ -8,7 +8,7 @@ A third-party package contributes options in one of two ways, both without touch
 
 A broken contribution never takes the others down: a conf package that fails to import (a
 missing dependency, OpenCV's missing libGL ...), a YAML that does not parse, a YAML whose
-``name:`` is not its file name, or an option another distribution already provides is reported
+``name:`` is not its file name (unless it is a preset of that plugin, :func:`is_preset`), or an option another distribution already provides is reported
 as one line naming the distribution and the file (:func:`problems`; ``tkc`` prints them as
 warnings) and skipped. tkc's own options win a clash; among plugins the distribution that wins
 the entry-point clash (:func:`tkc.registry.dist_rank`) provides the option.
@@ -67,9 +67,11 @@ _problems: list[str] = []
 
 
 def problems() -> list[str]:
-    """One line per broken or clashing plugin contribution (registry clashes included)."""
+    """One line per broken config contribution (a conf package that fails to import, a YAML that
+    does not parse or names another plugin, an option already provided). Name clashes are
+    warned where the name is used (:func:`tkc.registry.warn_clash`)."""
     register_plugin_configs()
-    return [*registry.problems(), *_problems]
+    return list(_problems)
 
 
 def _yaml_options(module: str, dist: str = "tkc", report: list[str] | None = None) -> Iterator[tuple[str, str, object]]:
@@ -90,6 +92,33 @@ def _yaml_options(module: str, dist: str = "tkc", report: list[str] | None = Non
                 yield group, f.name[: -len(".yaml")], f
 
 
+def option_yamls(kind: str) -> dict[str, dict[str, Any]]:
+    """``{option: its YAML as a mapping}`` of every YAML option of a plugin kind (tkc's own first,
+    then the conf packages in clash-winning order: the file Hydra uses for that option)."""
+    out: dict[str, dict[str, Any]] = {}
+    for module in [CONFIG_MODULE] + [m for _, m in registry.config_packages()]:
+        for g, name, res in _yaml_options(module):
+            if g == kind and name not in out:
+                try:
+                    node = OmegaConf.to_container(OmegaConf.create(res.read_text()))
+                except Exception:  # noqa: BLE001 - reported by problems()
+                    continue
+                if isinstance(node, dict):
+                    out[name] = node
+    return out
+
+
+def option_values(kind: str, option: str, yamls: Mapping[str, Mapping[str, Any]] | None = None) -> dict[str, Any]:
+    """The values ``tkc run {kind}={option}`` gives the plugin's options: its YAML's over the
+    generated defaults of the plugin it selects (a preset's ``name:``), ``{}`` if unknown."""
+    register_plugin_configs()
+    node = dict((option_yamls(kind) if yamls is None else yamls).get(option) or {})
+    plugin = str(node.get("name", option))
+    values = dict(_generated.get((kind, plugin)) or {})
+    values.update({k: v for k, v in node.items() if k != "defaults"})
+    return values
+
+
 def builtin_options() -> dict[str, set[str]]:
     out: dict[str, set[str]] = {g: set() for g in GROUPS}
     for g, name, _ in _yaml_options(CONFIG_MODULE):
@@ -101,11 +130,20 @@ def _first_line(e: BaseException) -> str:
     return (str(e).strip().splitlines() or [type(e).__name__])[0].strip()
 
 
+def is_preset(group: str, node: Any) -> bool:
+    """A YAML option that is a preset of another plugin: its ``name:`` selects that plugin and its
+    defaults list that plugin's generated node (``descriptor/dino_vits16.yaml``: ``name: dino``,
+    ``/tkc_defaults/descriptor/dino@_here_``, ``model: vits16``)."""
+    sel = node.get("name") if hasattr(node, "get") else None
+    defaults = node.get("defaults") if hasattr(node, "get") else None
+    return sel is not None and f"/{DEFAULTS_GROUP}/{group}/{sel}@_here_" in [str(d) for d in (defaults or [])]
+
+
 def _name_mismatch(g: str, name: str, node: object, dist: str, res: object, report: list[str]) -> None:
     if g not in registry.KINDS or not hasattr(node, "get"):
         return
     sel = node.get("name")  # type: ignore[union-attr]
-    if sel is not None and str(sel) != name:
+    if sel is not None and str(sel) != name and not is_preset(g, node):
         report.append(f"{dist}: {res}: 'name: {sel}' differs from the file name, so the option {g}={name} runs the "
                       f"plugin {sel!r}; rename the file or the name")
 

@@ -210,7 +210,7 @@ def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstrati
         truth = _truth(robot, observed)
         events.emit(ev.Estimated(i, image, est, demo.image, truth, s.tau_mm, s.tau_deg))
         d = est.displacement
-        kind = getattr(est, "kind", "full" if est.confident and not est.partial else "partial")
+        kind = est.kind
         small = d.norm_mm < s.tau_mm and abs(d.theta_deg) < s.tau_deg
         converged = kind == "full" and small  # verified, unambiguous and within tau
         stuck = kind == "ambiguous" and small  # only the unconstrained part is left: nothing to step
@@ -227,7 +227,7 @@ def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstrati
             if est.theta_free:  # x and z verified; the rotation is not claimed
                 summary.update(theta_free=True, theta="free", reason=est.reason)
             break
-        if stuck or not est.confident:  # ends the run with the reason; nothing moves
+        if stuck or kind == "refused":  # ends the run with the reason; nothing moves
             status = "ambiguous" if stuck else "refused"
             rec["action"] = status
             events.emit(ev.Iteration(i, est, rec, status, truth, kind, est.reason))
@@ -245,7 +245,7 @@ def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstrati
         rec["action"] = "shift"
         rec["command_sent"] = _rounded(est.command)
         events.emit(ev.Iteration(i, est, rec, "shift", truth, kind))
-        events.emit(ev.Command(i, est.command, ev.step_kind(est), rec))
+        events.emit(ev.Command(i, est.command, est.kind, rec))
         _robot_steps(robot, robot.release, lambda: robot.move_relative(est.command))
         # the fingers are open: the next grasp's no-contact frame (none after the last iteration)
         frame = sensor.capture() if s.fresh_background and i + 1 < s.max_iters else None
