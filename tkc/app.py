@@ -12,7 +12,7 @@ own work::
     with sensor, robot:
         demo = obtain_demo(settings.task, sensor, robot, context.calibration)
 
-Each helper takes the :class:`~tkc.settings.Settings`; a plain config (a mapping or DictConfig)
+Each helper takes the :class:`~tkc.validation.Settings`; a plain config (a mapping or DictConfig)
 is also accepted and checked on entry (:func:`settings_of`).
 """
 from __future__ import annotations
@@ -26,7 +26,8 @@ from tkc.demo import Demonstration, check_keypoints
 from tkc.errors import ConfigError
 from tkc.geometry import SensorCalibration
 from tkc.interfaces import Demonstrable, Robot, Sensor
-from tkc.settings import Settings, TaskConfig, validate, validate_node
+from tkc.settings import TaskConfig, validate_node
+from tkc.validation import Settings, config_seed, settings_of, validate  # re-exported
 
 
 def compose(config_name: str = "config", overrides: Sequence[str] = (), config_dir: str | Path | None = None
@@ -38,7 +39,7 @@ def compose(config_name: str = "config", overrides: Sequence[str] = (), config_d
             e.g. one holding ``sensor/my_mini.yaml`` written by ``tkc calibrate``.
     Raises:
         ConfigError: one sentence for a malformed override, an unknown option or a bad config
-            file (the typed schema is not checked here: :func:`tkc.settings.validate`).
+            file (the typed schema is not checked here: :func:`tkc.validation.validate`).
     """
     from hydra import compose as _compose
     from hydra import initialize_config_module
@@ -80,29 +81,6 @@ def sensor_calibration(sensor_cfg: Mapping[str, Any]) -> SensorCalibration:
         raise ConfigError(f"sensor.calibration holds {cal!r}; expected a mapping with mm_per_px, center_px, axes and "
                           f"image_size (as 'tkc calibrate' writes it)")
     return sensor_geometry(sensor_cfg)
-
-
-def config_seed(cfg: Mapping[str, Any]) -> int:
-    """``cfg.seed`` (default 0) as an integer >= 0, else a ConfigError."""
-    try:
-        seed = int(cfg.get("seed", 0))
-    except (TypeError, ValueError):
-        raise ConfigError(f"seed must be an integer, got {cfg.get('seed')!r}") from None
-    if seed < 0:
-        raise ConfigError(f"seed must be an integer >= 0, got {seed}")
-    return seed
-
-
-def settings_of(cfg: Settings | Mapping[str, Any]) -> Settings:
-    """``cfg`` if it is a :class:`~tkc.settings.Settings`, else the plain config checked once
-    (:func:`tkc.settings.validate`; the seed first, worded as :func:`config_seed` words it)."""
-    if isinstance(cfg, Settings):
-        return cfg
-    from tkc.settings import _plain
-
-    c = _plain(cfg)
-    config_seed(c)
-    return validate(c)
 
 
 def build_context(cfg: Settings | Mapping[str, Any], run_dir: str | Path = ".",

@@ -11,9 +11,10 @@ from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
 
 from tkc import registry
 from tkc.errors import Interrupted, SafetyError, TkcError
+from tkc.jobguard import job_info  # re-exported: the Hydra job's choices and overrides
 
 if TYPE_CHECKING:
-    from tkc.settings import Settings
+    from tkc.validation import Settings
 
 USAGE = """usage: tkc COMMAND [ARGS...]
 
@@ -82,7 +83,8 @@ def hydra_app(config_name: str, task: Callable[[Any], Any], argv: Sequence[str],
     from hydra.types import RunMode
 
     from tkc.config import register_plugin_configs
-    from tkc.jobguard import guard_job, hydra_argv, hydra_errors, sweep_tables_after_interrupt
+    from tkc.jobguard import guard_job, hydra_argv, hydra_errors
+    from tkc.sweep import sweep_tables_after_interrupt
 
     register_plugin_configs()
 
@@ -117,34 +119,15 @@ def hydra_app(config_name: str, task: Callable[[Any], Any], argv: Sequence[str],
     return 0
 
 
-def job_info() -> dict[str, Any]:
-    """The current Hydra job's choices, overrides, output dir and launcher (for summaries)."""
-    from hydra.core.hydra_config import HydraConfig
-    from hydra.types import RunMode
-    from omegaconf import OmegaConf
-
-    hc = HydraConfig.get()
-    info: dict[str, Any] = {
-        "choices": {k: v for k, v in OmegaConf.to_container(hc.runtime.choices).items() if not k.startswith("hydra/")},
-        "overrides": list(hc.overrides.task),
-        "output_dir": hc.runtime.output_dir,
-    }
-    if hc.mode == RunMode.MULTIRUN:
-        target = str(OmegaConf.select(hc, "launcher._target_", default=""))
-        if target and not target.endswith("BasicLauncher"):
-            info["parallel_launcher"] = target
-    return info
-
-
 def start_job(cfg: Any) -> tuple[dict[str, Any], Path, Settings]:
     """Prologue of every Hydra job: ``(job_info(), output dir, the checked Settings)``; checks the
-    config once against the schema (:func:`tkc.settings.validate`: a bad key or value is a
+    config once against the schema (:func:`tkc.validation.validate`: a bad key or value is a
     one-sentence ConfigError) and writes the resolved config into the output dir."""
     from hydra.core.hydra_config import HydraConfig
 
     from tkc.errors import ConfigError
     from tkc.runlog import RunLog
-    from tkc.settings import validate
+    from tkc.validation import validate
 
     info = job_info()
     out = Path(info["output_dir"])

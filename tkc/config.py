@@ -34,7 +34,7 @@ A YAML option then only selects and overrides::
 
 and the composed config (``tkc run --cfg job``, the run folder's ``config.yaml``) still holds
 every option with its value. Each node is generated as a dataclass whose fields are all
-``typing.Any`` (:func:`defaults_schema`; tkc's own validator, :func:`tkc.settings.validate`,
+``typing.Any`` (:func:`defaults_schema`; tkc's own validator, :func:`tkc.validation.validate`,
 checks types and ranges in one sentence) and stored untyped: a typed (structured) node would make
 OmegaConf refuse, with its own message, any key its dataclass lacks (a misspelt option in a
 user's YAML, a ``**kwargs`` plugin's extra options) before tkc could name the known options.

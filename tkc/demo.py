@@ -24,7 +24,9 @@ import cv2
 import numpy as np
 
 from tkc.errors import InputError
+from tkc.fsutil import relative_inside
 from tkc.geometry import SensorCalibration
+from tkc.schema import _is_number, _optional_str, check_calibration, check_format, check_object, field_error
 from tkc.types import Image
 
 FORMAT = "tkc-demo"
@@ -210,8 +212,6 @@ class Demonstration:
             meta = json.loads(meta_path.read_text())
         except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
             raise InputError(f"demonstration file {str(meta_path)!r} is not valid JSON ({e}); re-record it") from None
-        from tkc.schema import check_demo_meta
-
         meta = check_demo_meta(meta, meta_path)  # every field's type: one sentence naming it
         image = read_image(p / meta.get("image", "goal.png"))
         background = read_image(p / meta["background"]) if meta.get("background") else None
@@ -228,3 +228,30 @@ class Demonstration:
             created=str(meta.get("created", "")),
             background=background,
         )
+
+
+def check_demo_meta(meta: Any, path: Any) -> dict[str, Any]:
+    """Validate a parsed ``demo.json``; returns it."""
+    fix = "fix it or re-record the demonstration with 'tkc demo'"
+    meta = check_object(meta, path, "tkc demonstration", fix)
+    check_format(meta, path, FORMAT, VERSION, fix, "tkc demonstration")
+    for key in ("keypoints_uv", "gripper_width_mm"):
+        if key not in meta:
+            raise InputError(f"{str(path)!r} lacks the field \"{key}\"; {fix}")
+    kp = meta["keypoints_uv"]
+    if not (isinstance(kp, list) and kp and all(isinstance(p, list) and len(p) == 2 and all(_is_number(x) for x in p)
+                                                for p in kp)):
+        raise field_error(path, '"keypoints_uv"', kp, "a non-empty list of [u, v] pixel pairs of numbers", fix)
+    w = meta["gripper_width_mm"]
+    if not _is_number(w) or w < 0:
+        raise field_error(path, '"gripper_width_mm"', w, "a finite number of millimetres >= 0", fix)
+    for key in ("image", "background"):
+        v = meta.get(key)
+        if key in meta and not (isinstance(v, str) and v.strip() or key == "background" and v is None):
+            raise field_error(path, f'"{key}"', v, "the file name of a PNG next to demo.json, e.g. \"goal.png\"", fix)
+        if isinstance(v, str) and v.strip():  # next to demo.json: never an absolute path or '..'
+            relative_inside(v, f'{str(path)!r}: "{key}"', 'the file name of a PNG next to demo.json, e.g. "goal.png"')
+    for key in ("task", "source", "created"):
+        _optional_str(meta, path, key, fix)
+    check_calibration(meta.get("calibration"), path, fix=fix)
+    return meta

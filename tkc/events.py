@@ -45,7 +45,7 @@ from tkc.errors import ConfigError
 from tkc.types import Estimate, Pose2D
 
 if TYPE_CHECKING:
-    from tkc.settings import Settings
+    from tkc.validation import Settings
 
 GROUP = "tkc.observer"
 
@@ -356,7 +356,7 @@ def observer_names(viz: Any) -> list[str]:
 def build_observers(cfg: Settings | Mapping[str, Any], context: registry.BuildContext | None = None,
                     summary: dict[str, Any] | None = None,
                     warn: Callable[[str], Any] | None = None) -> Observers:
-    """The :class:`Observers` chosen by the ``viz`` node of ``cfg`` (a :class:`tkc.settings.Settings`
+    """The :class:`Observers` chosen by the ``viz`` node of ``cfg`` (a :class:`tkc.validation.Settings`
     or a plain config; none when absent)."""
     viz = cfg.get("viz") if isinstance(cfg, Mapping) else getattr(cfg, "viz", None)
     viz = dict(viz) if isinstance(viz, Mapping) else {}
@@ -368,7 +368,7 @@ def build_observers(cfg: Settings | Mapping[str, Any], context: registry.BuildCo
 
 
 def record_bag(cfg: Settings | Mapping[str, Any]) -> str | None:
-    """``record.bag`` of a config or :class:`tkc.settings.Settings` (None when unset)."""
+    """``record.bag`` of a config or :class:`tkc.validation.Settings` (None when unset)."""
     nodes = getattr(cfg, "nodes", None)
     rec = nodes.get("record") if isinstance(nodes, Mapping) else (cfg.get("record") if isinstance(cfg, Mapping) else None)
     bag = rec.get("bag") if isinstance(rec, Mapping) else getattr(rec, "bag", None)

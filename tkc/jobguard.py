@@ -15,7 +15,9 @@ and Hydra's own errors as one sentence.
 """
 from __future__ import annotations
 
+import argparse
 import contextlib
+import os
 import re
 from pathlib import Path
 from typing import Any, Callable, Iterator
@@ -35,6 +37,25 @@ def job_dir() -> Path | None:
         return None
 
 
+def job_info() -> dict[str, Any]:
+    """The current Hydra job's choices, overrides, output dir and launcher (for summaries)."""
+    from hydra.core.hydra_config import HydraConfig
+    from hydra.types import RunMode
+    from omegaconf import OmegaConf
+
+    hc = HydraConfig.get()
+    info: dict[str, Any] = {
+        "choices": {k: v for k, v in OmegaConf.to_container(hc.runtime.choices).items() if not k.startswith("hydra/")},
+        "overrides": list(hc.overrides.task),
+        "output_dir": hc.runtime.output_dir,
+    }
+    if hc.mode == RunMode.MULTIRUN:
+        target = str(OmegaConf.select(hc, "launcher._target_", default=""))
+        if target and not target.endswith("BasicLauncher"):
+            info["parallel_launcher"] = target
+    return info
+
+
 def ensure_summary(folder: Path | None, e: TkcError, kind: str | None = None) -> None:
     """Write ``folder/summary.json`` with the status and reason of ``e`` unless the task wrote one."""
     if folder is None or (folder / "summary.json").exists() or isinstance(e, FolderTaken):
@@ -42,8 +63,6 @@ def ensure_summary(folder: Path | None, e: TkcError, kind: str | None = None) ->
     status = "interrupted" if isinstance(e, Interrupted) else "error"
     sig = {"signal": e.signal} if isinstance(e, Interrupted) else {}
     try:  # the choices and overrides, so that tables place the job in its configuration
-        from tkc.cli import job_info
-
         info = job_info()
     except Exception:
         info = {}
@@ -193,19 +212,19 @@ def _yaml_sentence(e: BaseException, argv: list[str]) -> str:
 
 
 def group_options(group: str, config_name: str = "config") -> list[str]:
-    """The option names of config group ``group`` (as Hydra lists them; [] if unknown)."""
-    from hydra import compose, initialize_config_module
+    """The option names of config group ``group`` (as Hydra lists them; [] if unknown), from
+    Hydra's public config-loader API."""
+    from hydra import initialize_config_module
     from hydra.core.global_hydra import GlobalHydra
 
     GlobalHydra.instance().clear()
     try:
         with initialize_config_module("tkc.conf", version_base="1.3"):
-            compose(config_name, overrides=[f"{group}=__no_such_option__"])
-    except Exception as e:  # the MissingConfigException lists the options
-        return re.findall(r"^\t(\S+)\s*$", str(e), flags=re.M)
+            return sorted(GlobalHydra.instance().config_loader().get_group_options(group, config_name=config_name))
+    except Exception:  # a group Hydra cannot list has no options to offer
+        return []
     finally:
         GlobalHydra.instance().clear()
-    return []
 
 
 _GROUP_VALUE = re.compile(r"^[A-Za-z_][\w.\-]*(,[A-Za-z_][\w.\-]*)*$")
@@ -230,18 +249,19 @@ def bad_group_override(argv: list[str], config_name: str = "config") -> str | No
     return None
 
 
+#: Hydra's documented switch (hydra.cc, "Debugging"): with it set, ``@hydra.main`` raises its
+#: errors instead of printing a block of text and exiting 1, so tkc words them in one sentence.
+FULL_ERROR = "HYDRA_FULL_ERROR"
+
+
 @contextlib.contextmanager
 def hydra_errors(argv: list[str] | None = None, config_name: str = "config") -> Iterator[None]:
     """Around a ``@hydra.main`` app: Hydra's errors and output-folder failures as one TkcError."""
-    from hydra._internal import utils as hydra_utils
     from hydra.errors import HydraException
     from omegaconf.errors import OmegaConfBaseException
 
-    def _raise_through(func: Callable[[], Any]) -> Any:  # Hydra's own reporter prints blocks of text
-        return func()
-
-    saved = hydra_utils.run_and_report
-    hydra_utils.run_and_report = _raise_through
+    saved = os.environ.get(FULL_ERROR)
+    os.environ[FULL_ERROR] = "1"
     try:
         yield
     except TkcError:
@@ -266,20 +286,53 @@ def hydra_errors(argv: list[str] | None = None, config_name: str = "config") -> 
         raise ConfigError(f"Hydra could not compose the config from {' '.join(argv or []) or '(no overrides)'} "
                           f"({describe_exception(e)}); check the overrides") from None
     finally:
-        hydra_utils.run_and_report = saved
+        if saved is None:
+            os.environ.pop(FULL_ERROR, None)
+        else:
+            os.environ[FULL_ERROR] = saved
+
+
+#: ``@hydra.main``'s command-line flags in hydra-core 1.3 (its parser is not public API): the
+#: flags that take a value, and the choices of those that have them.
+HYDRA_FLAGS: dict[tuple[str, ...], dict[str, Any]] = {
+    ("--help", "-h"): {"action": "store_true"},
+    ("--hydra-help",): {"action": "store_true"},
+    ("--version",): {"action": "store_true"},
+    ("--cfg", "-c"): {"choices": ["job", "hydra", "all"]},
+    ("--resolve",): {"action": "store_true"},
+    ("--package", "-p"): {},
+    ("--run", "-r"): {"action": "store_true"},
+    ("--multirun", "-m"): {"action": "store_true"},
+    ("--shell-completion", "-sc"): {"action": "store_true"},
+    ("--config-path", "-cp"): {},
+    ("--config-name", "-cn"): {},
+    ("--config-dir", "-cd"): {},
+    ("--experimental-rerun",): {},
+    ("--info", "-i"): {"const": "all", "nargs": "?",
+                       "choices": ["all", "config", "defaults", "defaults-tree", "plugins", "searchpath"]},
+}
+
+
+def hydra_args_parser(prog: str) -> argparse.ArgumentParser:
+    """A parser of the command line ``@hydra.main`` reads (its flags, then the overrides) whose
+    errors are one ConfigError sentence instead of argparse's usage block."""
+
+    class Parser(argparse.ArgumentParser):
+        def error(self, message: str) -> Any:  # type: ignore[override]
+            raise ConfigError(f"{prog}: {message}; see '{prog} --help'")
+
+    parser = Parser(prog=prog, add_help=False)
+    parser.add_argument("overrides", nargs="*")
+    for flags, kw in HYDRA_FLAGS.items():
+        parser.add_argument(*flags, **kw)
+    return parser
 
 
 def hydra_argv(argv: list[str], prog: str = "tkc run") -> list[str]:
     """``argv`` as Hydra's own parser reads it: flags anywhere among the overrides (``tkc eval
     dataset=D -m solver=a,b``) are moved in front of them; an argument Hydra's parser rejects is
     one ConfigError sentence instead of argparse's usage block."""
-    from hydra._internal.utils import get_args_parser
-
-    def fail(message: str) -> None:
-        raise ConfigError(f"{prog}: {message}; see '{prog} --help'")
-
-    parser = get_args_parser()
-    parser.error = fail  # type: ignore[method-assign]
+    parser = hydra_args_parser(prog)
     try:
         parser.parse_args(list(argv))
         return list(argv)
@@ -289,23 +342,3 @@ def hydra_argv(argv: list[str], prog: str = "tkc run") -> list[str]:
     for o in overrides:
         rest.remove(o)
     return [*rest, *overrides]
-
-
-def sweep_tables_after_interrupt() -> str:
-    """In a multirun interrupted by Ctrl-C: write the sweep's tables of the jobs so far (Hydra's
-    end-of-sweep callback does not run); returns a clause for the message ('' if none)."""
-    try:
-        from hydra.core.hydra_config import HydraConfig
-        from hydra.types import RunMode
-
-        hc = HydraConfig.get()
-        if hc.mode != RunMode.MULTIRUN:
-            return ""
-        from tkc.eval.table import write_tables
-
-        sweep = Path(hc.sweep.dir)
-        with contextlib.redirect_stdout(None):
-            res = write_tables([sweep], sweep, plots=False)
-        return f"; the sweep's tables of {res['jobs']} job(s) so far are in {str(sweep)!r}" if res["jobs"] else ""
-    except Exception:  # the tables are a courtesy here: never mask the interruption
-        return ""

@@ -2,7 +2,7 @@
 re-grasp until |dP| < tau, with every motion bounded and every step recorded.
 
 The run is assembled by :mod:`tkc.app` (context, rig, demonstration) from the checked
-:class:`~tkc.settings.Settings`. The loop reports what it does only as events (:mod:`tkc.events`):
+:class:`~tkc.validation.Settings`. The loop reports what it does only as events (:mod:`tkc.events`):
 the run log (:class:`tkc.runlog.RunLogObserver`: the run folder, ``summary.json`` included), the
 console (:class:`tkc.console.ConsoleObserver`) and the ``viz`` observers consume them."""
 from __future__ import annotations
@@ -22,7 +22,8 @@ from tkc.pipeline import Pipeline, build_pipeline, finite_pose, show_pose
 from tkc import events as ev
 from tkc.console import ConsoleObserver
 from tkc.runlog import RunLog, RunLogObserver, figure_path
-from tkc.settings import LoopSettings, Settings  # LoopSettings: the loop/safety schema (re-exported)
+from tkc.settings import LoopSettings  # the loop/safety schema (re-exported)
+from tkc.validation import Settings, settings_of
 from tkc.types import Pose2D
 
 
@@ -52,8 +53,8 @@ def run(cfg: Settings | Mapping[str, Any], run_dir: str | Path, extra: Mapping[s
     """Run Algorithm 1 once with checked settings. Writes the run folder and returns the summary.
 
     Args:
-        cfg: the :class:`~tkc.settings.Settings` (``tkc run`` passes the ones it checked); a plain
-            config is checked here, once (:func:`tkc.app.settings_of`).
+        cfg: the :class:`~tkc.validation.Settings` (``tkc run`` passes the ones it checked); a plain
+            config is checked here, once (:func:`tkc.validation.settings_of`).
         extra: merged into the summary (e.g. the Hydra choices and overrides of a sweep job).
         echo: where the console lines go.
 
@@ -73,7 +74,7 @@ def _run(cfg: Settings | Mapping[str, Any], run_dir: str | Path, extra: Mapping[
     summary: dict[str, Any] = {"status": "error", "success": False, "converged": False, "iterations": 0, **(extra or {})}
     t_start = time.perf_counter()
     try:
-        s = app.settings_of(cfg)  # a bad key or value is a ConfigError in summary.json
+        s = settings_of(cfg)  # a bad key or value is a ConfigError in summary.json
         context = app.build_context(s, run_dir)
         if s.task.demo:  # a broken demonstration file fails before any device is built or connected
             Demonstration.load(s.task.demo)

@@ -38,48 +38,11 @@ from tkc.field import field_of
 from tkc.geometry import SensorCalibration
 from tkc.interfaces import Correspondence, DescriptorModel, DisplacementSolver, GlobalSearch, Refiner, Verifier
 from tkc.registration import RegistrationContext
-from tkc.settings import Settings, opt, register_node
+from tkc.settings import ConfidenceSettings, PipelineSettings  # re-exported: the nodes' schemas live in tkc.settings
 from tkc.types import DenseDescriptors, Estimate, Image, Matches, Pose2D, SolverResult
+from tkc.validation import Settings, settings_of
 
 
-@dataclass
-class PipelineSettings:
-    """Config node ``pipeline`` (one default for every object; a task may still override keys in
-    its optional ``pipeline:`` node)."""
-
-    subtract_background: bool = opt(True, "describe 128 + gain * (image - background) when the demo has one")
-    background_gain: float = opt(2.0, "contrast of that difference image", gt=0)
-    extra_keypoints: int = opt(8, "also match up to this many distinctive goal points on the contact", ge=0)
-    extra_min_separation_px: float = opt(24.0, "spacing of the proposed points, px", gt=0)
-    extra_min_ratio: float = opt(0.0, "each at least this fraction as distinctive as the least distinctive demo keypoint", ge=0)
-    contact: bool = opt(True, "whole-contact registration, refinement and verification of every estimate")
-    refine: bool = opt(True, "sub-pixel ECC refinement of the contact hypotheses (kept only where the score improves)")
-    max_rotation_deg: float = opt(10.0, "rotation prior of the contact search, deg", gt=0, le=45)
-    theta_step_deg: float = opt(2.0, "angle grid of the contact search, deg (>= 0.1: a finer grid only costs time)", ge=0.1, le=10)
-    max_shift_mm: float = opt(9.0, "largest translation the contact search considers, mm (the GelSight Mini's field is 15 x 20 mm)", gt=0, le=25)
-    candidates: int = opt(8, "separated optima of the search that are refined", ge=1, le=64)
-    ambiguity_margin: float = opt(0.05, "a rival within margin * the score's drop 1 mm away (its sharpness), on shared pixels, makes the estimate ambiguous", ge=0, le=1)
-    min_ncc: float = opt(0.4, "verification: least correlation of the aligned contact images", ge=-1, le=1)
-    min_coverage: float = opt(0.15, "verification: least fraction of the goal's contact in view", ge=0, le=1)
-    chance_margin: float = opt(0.1, "verification: the correlation floor is at least the goal's chance level (phase-randomised surrogates of its contact) + this; >= 1 skips the measurement", ge=0)
-    partial_views: bool = opt(True, "most of the goal's contact out of view but the view matches: a damped step (never converged) instead of a refusal")
-    min_partial_coverage: float = opt(0.05, "below min_coverage but at least this in view, a matching contact gives a damped partial step (never converged)", ge=0, le=1)
-    cautious_steps: bool = opt(True, "ambiguous between separate poses only (a period, a near-repeat): a damped step toward the least-motion explanation (never converged); false: only along the constrained directions")
-    repeats: bool = opt(True, "where the goal's contact repeats itself (a lattice, parallel ridges), the best pose moved by a repeat is a rival: ambiguous when it verifies, whatever the score gap")
-    precision_mm: float = opt(0.08, "a direction whose 1-sigma precision is worse than this is unconstrained, mm", gt=0)
-
-
-@dataclass
-class ConfidenceSettings:
-    """Config node ``confidence``: how keypoint pairs are filtered."""
-
-    min_score: float = opt(0.0, "pairs scoring below this are dropped (the step is refused only when too few remain)")
-    max_residual_mm: float = opt(1.0, "a keypoint fit with a larger RMS residual is not used, mm", gt=0)
-    partial_steps: bool = opt(True, "without the contact stage: too few pairs but >= 1 -> a translation-only step")
-
-
-register_node("pipeline", PipelineSettings)
-register_node("confidence", ConfidenceSettings)
 
 
 #: a no-contact frame's 99.5th-percentile difference to the background is ~2.7x its median (noise,
@@ -430,10 +393,8 @@ def _constrained(res: ContactResult) -> Pose2D:
 def build_pipeline(cfg: Settings | Mapping[str, Any], context: registry.BuildContext | None = None) -> Pipeline:
     """The pipeline of checked settings: the selected ``descriptor``, ``correspondence`` and
     ``solver``, and the ``pipeline`` / ``confidence`` nodes with the task's hints applied
-    (:attr:`Settings.pipeline <tkc.settings.Settings.pipeline>`). A plain config is checked on
-    entry (:func:`tkc.app.settings_of`)."""
-    from tkc.app import settings_of
-
+    (:attr:`Settings.pipeline <tkc.validation.Settings.pipeline>`). A plain config is checked on
+    entry (:func:`tkc.validation.settings_of`)."""
     s = settings_of(cfg)
     return Pipeline(
         registry.build("descriptor", s.plugin("descriptor").as_config(), context),

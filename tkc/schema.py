@@ -1,8 +1,8 @@
 """Schemas of tkc's input files: each check raises an :class:`~tkc.errors.InputError` whose one
 sentence names the file, the field, what it holds and what is expected.
 
-* :func:`check_demo_meta` - ``demo.json`` of a demonstration (:mod:`tkc.demo`);
-* :func:`check_dataset_meta` - ``dataset.json`` of a dataset (:mod:`tkc.eval.dataset`);
+* ``check_demo_meta`` in :mod:`tkc.demo` - ``demo.json`` of a demonstration;
+* ``check_dataset_meta`` in :mod:`tkc.eval.dataset` - ``dataset.json`` of a dataset;
 * :func:`check_calibration` - a sensor calibration mapping (a demo's ``calibration``, a
   calibration file written by ``tkc calibrate``).
 
@@ -88,48 +88,3 @@ def check_calibration(cal: Any, path: Any, field: str = '"calibration"', fix: st
     if "image_size" in cal and not (isinstance(s, list) and len(s) == 2 and all(
             isinstance(x, int) and not isinstance(x, bool) and x > 0 for x in s)):
         raise field_error(path, f"{field}.image_size", s, "[height, width], two positive integers", fix)
-
-
-def check_demo_meta(meta: Any, path: Any) -> dict[str, Any]:
-    """Validate a parsed ``demo.json``; returns it."""
-    fix = "fix it or re-record the demonstration with 'tkc demo'"
-    from tkc.demo import FORMAT, VERSION
-
-    meta = check_object(meta, path, "tkc demonstration", fix)
-    check_format(meta, path, FORMAT, VERSION, fix, "tkc demonstration")
-    for key in ("keypoints_uv", "gripper_width_mm"):
-        if key not in meta:
-            raise InputError(f"{str(path)!r} lacks the field \"{key}\"; {fix}")
-    kp = meta["keypoints_uv"]
-    if not (isinstance(kp, list) and kp and all(isinstance(p, list) and len(p) == 2 and all(_is_number(x) for x in p)
-                                                for p in kp)):
-        raise field_error(path, '"keypoints_uv"', kp, "a non-empty list of [u, v] pixel pairs of numbers", fix)
-    w = meta["gripper_width_mm"]
-    if not _is_number(w) or w < 0:
-        raise field_error(path, '"gripper_width_mm"', w, "a finite number of millimetres >= 0", fix)
-    for key in ("image", "background"):
-        v = meta.get(key)
-        if key in meta and not (isinstance(v, str) and v.strip() or key == "background" and v is None):
-            raise field_error(path, f'"{key}"', v, "the file name of a PNG next to demo.json, e.g. \"goal.png\"", fix)
-        if isinstance(v, str) and v.strip():  # next to demo.json: never an absolute path or '..'
-            from tkc.fsutil import relative_inside
-
-            relative_inside(v, f'{str(path)!r}: "{key}"', 'the file name of a PNG next to demo.json, e.g. "goal.png"')
-    for key in ("task", "source", "created"):
-        _optional_str(meta, path, key, fix)
-    check_calibration(meta.get("calibration"), path, fix=fix)
-    return meta
-
-
-def check_dataset_meta(meta: Any, path: Any) -> dict[str, Any]:
-    """Validate a parsed ``dataset.json``; returns it."""
-    from tkc.eval.dataset import FORMAT, SOURCES, VERSION
-
-    fix = "fix it or regenerate the dataset with 'tkc dataset'"
-    meta = check_object(meta, path, "tkc dataset", fix)
-    check_format(meta, path, FORMAT, VERSION, fix, "tkc dataset")
-    _optional_str(meta, path, "task", fix)
-    _optional_str(meta, path, "created", fix)
-    if "source" in meta and meta["source"] not in SOURCES:
-        raise field_error(path, '"source"', meta["source"], f"one of {', '.join(map(repr, SOURCES))}", fix)
-    return meta

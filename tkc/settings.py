@@ -45,13 +45,10 @@ from typing import Annotated, Any, Callable, Literal, Mapping, Optional, Union
 
 from tkc.errors import ConfigError
 
-if typing.TYPE_CHECKING:  # registered by tkc.pipeline (which imports this module)
-    from tkc.pipeline import ConfidenceSettings, PipelineSettings
-
 __all__ = [
     "Range", "opt", "LoopConfig", "SafetyConfig", "LoopSettings", "TaskConfig", "EvalConfig", "RecordConfig",
-    "NODE_SCHEMAS", "register_node", "validate", "validate_node", "check_options", "plugin_options",
-    "checked", "Settings", "PluginChoice",
+    "NODE_SCHEMAS", "register_node", "validate_node", "check_options", "plugin_options",
+    "checked", "PipelineSettings", "ConfidenceSettings",
 ]
 
 
@@ -464,7 +461,7 @@ NODE_SCHEMAS: dict[str, type] = {
 }
 
 #: modules that register their nodes' schemas on import (imported by :func:`validate`)
-SCHEMA_MODULES: list[str] = ["tkc.pipeline"]
+SCHEMA_MODULES: list[str] = []
 
 #: task keys that override a node (``task.pipeline`` overrides ``pipeline``): checked partially
 #: against that node's schema once one is registered
@@ -476,6 +473,46 @@ def register_node(name: str, schema: type) -> None:
     if not dataclasses.is_dataclass(schema):
         raise TypeError(f"the schema of node {name!r} must be a dataclass, got {schema!r}")
     NODE_SCHEMAS[name] = schema
+
+
+@dataclass
+class PipelineSettings:
+    """Config node ``pipeline`` (one default for every object; a task may still override keys in
+    its optional ``pipeline:`` node)."""
+
+    subtract_background: bool = opt(True, "describe 128 + gain * (image - background) when the demo has one")
+    background_gain: float = opt(2.0, "contrast of that difference image", gt=0)
+    extra_keypoints: int = opt(8, "also match up to this many distinctive goal points on the contact", ge=0)
+    extra_min_separation_px: float = opt(24.0, "spacing of the proposed points, px", gt=0)
+    extra_min_ratio: float = opt(0.0, "each at least this fraction as distinctive as the least distinctive demo keypoint", ge=0)
+    contact: bool = opt(True, "whole-contact registration, refinement and verification of every estimate")
+    refine: bool = opt(True, "sub-pixel ECC refinement of the contact hypotheses (kept only where the score improves)")
+    max_rotation_deg: float = opt(10.0, "rotation prior of the contact search, deg", gt=0, le=45)
+    theta_step_deg: float = opt(2.0, "angle grid of the contact search, deg (>= 0.1: a finer grid only costs time)", ge=0.1, le=10)
+    max_shift_mm: float = opt(9.0, "largest translation the contact search considers, mm (the GelSight Mini's field is 15 x 20 mm)", gt=0, le=25)
+    candidates: int = opt(8, "separated optima of the search that are refined", ge=1, le=64)
+    ambiguity_margin: float = opt(0.05, "a rival within margin * the score's drop 1 mm away (its sharpness), on shared pixels, makes the estimate ambiguous", ge=0, le=1)
+    min_ncc: float = opt(0.4, "verification: least correlation of the aligned contact images", ge=-1, le=1)
+    min_coverage: float = opt(0.15, "verification: least fraction of the goal's contact in view", ge=0, le=1)
+    chance_margin: float = opt(0.1, "verification: the correlation floor is at least the goal's chance level (phase-randomised surrogates of its contact) + this; >= 1 skips the measurement", ge=0)
+    partial_views: bool = opt(True, "most of the goal's contact out of view but the view matches: a damped step (never converged) instead of a refusal")
+    min_partial_coverage: float = opt(0.05, "below min_coverage but at least this in view, a matching contact gives a damped partial step (never converged)", ge=0, le=1)
+    cautious_steps: bool = opt(True, "ambiguous between separate poses only (a period, a near-repeat): a damped step toward the least-motion explanation (never converged); false: only along the constrained directions")
+    repeats: bool = opt(True, "where the goal's contact repeats itself (a lattice, parallel ridges), the best pose moved by a repeat is a rival: ambiguous when it verifies, whatever the score gap")
+    precision_mm: float = opt(0.08, "a direction whose 1-sigma precision is worse than this is unconstrained, mm", gt=0)
+
+
+@dataclass
+class ConfidenceSettings:
+    """Config node ``confidence``: how keypoint pairs are filtered."""
+
+    min_score: float = opt(0.0, "pairs scoring below this are dropped (the step is refused only when too few remain)")
+    max_residual_mm: float = opt(1.0, "a keypoint fit with a larger RMS residual is not used, mm", gt=0)
+    partial_steps: bool = opt(True, "without the contact stage: too few pairs but >= 1 -> a translation-only step")
+
+
+register_node("pipeline", PipelineSettings)
+register_node("confidence", ConfidenceSettings)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -581,80 +618,6 @@ def checked(prefix: str) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
     return deco
 
 
-# ----------------------------------------------------------------------------------------------
-# the whole config
-
-
-@dataclass(frozen=True)
-class PluginChoice:
-    """The plugin selected for one kind (``descriptor=sift``): its name and its options, checked
-    against its constructor (:func:`check_options`; the plugin's own ``name`` option as ``name``)."""
-
-    kind: str
-    name: str
-    options: dict[str, Any] = field(default_factory=dict)
-
-    def as_config(self) -> dict[str, Any]:
-        """The config node again (``{"name": NAME, **options}``), as :func:`tkc.registry.build` takes it."""
-        return {"name": self.name, **{_disp(k): v for k, v in self.options.items()}}
-
-
-@dataclass
-class Settings:
-    """A composed config, checked once (:func:`validate`): what code below the CLI reads.
-
-    Attributes:
-        seed: the run's seed (>= 0).
-        loop: the ``loop`` and ``safety`` nodes (:class:`LoopSettings`).
-        choices: kind -> the selected :class:`PluginChoice` (read with :meth:`plugin`).
-        calibration: the sensor's :class:`~tkc.geometry.SensorCalibration` (None without a sensor node).
-        nodes: node name -> its dataclass as configured (``task``, ``eval``, ``pipeline`` ...).
-        effective: the nodes a task may override (``pipeline``, ``confidence``), hints applied.
-        plugins: kind -> the checked options (as in :attr:`choices`).
-        viz: the ``viz`` node (observers and their options; checked when they are built).
-        dataset: ``tkc eval``'s dataset folder (None elsewhere).
-    """
-
-    seed: int = 0
-    loop: LoopSettings = field(default_factory=LoopSettings)
-    nodes: dict[str, Any] = field(default_factory=dict)
-    plugins: dict[str, dict[str, Any]] = field(default_factory=dict)
-    calibration: Any = None
-    choices: dict[str, PluginChoice] = field(default_factory=dict)
-    effective: dict[str, Any] = field(default_factory=dict)
-    viz: dict[str, Any] = field(default_factory=dict)
-    dataset: Optional[str] = None
-
-    @property
-    def task(self) -> TaskConfig:
-        """The ``task`` node (defaults when the config has none)."""
-        return self.nodes.get("task") or TaskConfig()
-
-    @property
-    def eval(self) -> EvalConfig:
-        """The ``eval`` node (``tkc eval``; defaults when the config has none)."""
-        return self.nodes.get("eval") or EvalConfig()
-
-    @property
-    def pipeline(self) -> "PipelineSettings":
-        """The ``pipeline`` node with the task's ``pipeline:`` hints applied."""
-        return self.effective["pipeline"]
-
-    @property
-    def confidence(self) -> "ConfidenceSettings":
-        """The ``confidence`` node with the task's ``confidence:`` hints applied."""
-        return self.effective["confidence"]
-
-    def plugin(self, kind: str) -> PluginChoice:
-        """The selected plugin of ``kind``; a ConfigError if the config selects none."""
-        if kind not in self.choices:
-            from tkc import registry
-
-            raise ConfigError(f"the {kind} config has no 'name'; set {kind}=NAME (one of: "
-                              f"{', '.join(registry.names(kind))})")
-        return self.choices[kind]
-
-
 def _plain(cfg: Any) -> Any:
     try:
         from omegaconf import DictConfig, ListConfig, OmegaConf
@@ -664,63 +627,3 @@ def _plain(cfg: Any) -> Any:
     except ImportError:  # pragma: no cover
         pass
     return cfg
-
-
-def validate(cfg: Settings | Mapping[str, Any]) -> Settings:
-    """Check a composed config (``tkc run`` / ``tkc eval``) and return its typed objects.
-
-    Checks ``seed``, every node in :data:`NODE_SCHEMAS` that the config has (``task.<node>``
-    hints against the node's schema, partially), the sensor ``calibration`` and every plugin
-    group's options against the selected plugin's constructor.
-
-    A :class:`Settings` is returned as it is (it was checked when it was made).
-
-    Raises:
-        ConfigError: one sentence naming the first bad key and what it allows.
-    """
-    import importlib
-
-    from tkc import registry
-    from tkc.geometry import SensorCalibration
-
-    if isinstance(cfg, Settings):
-        return cfg
-    for m in SCHEMA_MODULES:
-        importlib.import_module(m)
-    c = _plain(cfg)
-    s = Settings()
-    if "seed" in c:
-        s.seed = check_value("seed", c["seed"], int, SEED_RANGE)
-    for name, schema in NODE_SCHEMAS.items():
-        if name in c:
-            s.nodes[name] = validate_node(schema, c[name], name)
-    task = c.get("task") or {}
-    for name in TASK_HINTS:  # the node as the pipeline reads it: the task's hints override its keys
-        if name not in NODE_SCHEMAS:
-            continue
-        hints = (task.get(name) if isinstance(task, AbcMapping) else None) or {}
-        if hints:
-            validate_node(NODE_SCHEMAS[name], hints, f"task.{name}", partial=True)  # a bad hint named as such
-        s.effective[name] = validate_node(NODE_SCHEMAS[name], {**dict(c.get(name) or {}), **dict(hints)}, name)
-    viz = c.get("viz")
-    s.viz = dict(viz) if isinstance(viz, AbcMapping) else {}
-    s.dataset = c.get("dataset")
-    s.loop = LoopSettings(**dataclasses.asdict(s.nodes.get("loop", LoopConfig())),
-                          **dataclasses.asdict(s.nodes.get("safety", SafetyConfig())))
-    for kind in registry.KINDS:
-        node = c.get(kind)
-        if node is None:
-            continue
-        if not isinstance(node, AbcMapping) or "name" not in node:
-            raise ConfigError(f"the {kind} config has no 'name'; set {kind}=NAME (one of: "
-                              f"{', '.join(registry.names(kind))})")
-        opts = {k: v for k, v in node.items() if k != "name"}
-        if kind == "sensor":
-            from tkc.profiles import sensor_geometry  # sensor.profile: the calibration's defaults
-
-            s.calibration = sensor_geometry(node)  # a sensor that declares no geometry: one sentence
-            opts.pop("profile", None), opts.pop("calibration", None)
-        factory = registry.load(kind, str(node["name"]))
-        s.plugins[kind] = check_options(factory, opts, kind, label=f"{kind} {node['name']!r}")
-        s.choices[kind] = PluginChoice(kind, str(node["name"]), s.plugins[kind])
-    return s

@@ -11,6 +11,7 @@ the end of a multirun, for every launcher; ``tkc report DIR...`` rebuilds or mer
 """
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 from typing import Any
 
@@ -157,3 +158,21 @@ class SweepTable(Callback):
                 self._lock.close()
                 self._lock = None
             exit_if_failed(sweep_dir)
+
+
+def sweep_tables_after_interrupt() -> str:
+    """In a multirun interrupted by Ctrl-C: write the sweep's tables of the jobs so far (Hydra's
+    end-of-sweep callback does not run); returns a clause for the message ('' if none)."""
+    try:
+        from hydra.core.hydra_config import HydraConfig
+        from hydra.types import RunMode
+
+        hc = HydraConfig.get()
+        if hc.mode != RunMode.MULTIRUN:
+            return ""
+        sweep = Path(hc.sweep.dir)
+        with contextlib.redirect_stdout(None):
+            res = write_tables([sweep], sweep, plots=False)
+        return f"; the sweep's tables of {res['jobs']} job(s) so far are in {str(sweep)!r}" if res["jobs"] else ""
+    except Exception:  # the tables are a courtesy here: never mask the interruption
+        return ""

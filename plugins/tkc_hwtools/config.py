@@ -24,7 +24,7 @@ def compose_config(overrides: Sequence[str], config_dir: str | None = None) -> d
         ConfigError: a malformed override, an unknown option, or a multirun request.
     """
     from tkc.app import compose
-    from tkc.settings import validate
+    from tkc.validation import validate
 
     overrides = list(overrides)
     if any(o in ("-m", "--multirun") or o.startswith("hydra/launcher=") for o in overrides):

@@ -122,12 +122,13 @@ def test_every_command_assembles_through_tkc_app():
 
 
 def test_the_helpers_take_the_checked_settings_and_a_plain_config_is_checked_once(gear, tmp_path, monkeypatch):
-    from tkc import settings
+    from tkc import validation
 
     s = app.settings_of(gear)
-    assert isinstance(s, settings.Settings) and app.settings_of(s) is s
+    assert isinstance(s, validation.Settings) and app.settings_of(s) is s
     calls = []
-    monkeypatch.setattr(app, "validate", lambda c: calls.append(c) or settings.validate(c))
+    real = validation.validate
+    monkeypatch.setattr(validation, "validate", lambda c: calls.append(c) or real(c))
     ctx = app.build_context(s, tmp_path)
     sensor, robot = app.build_rig(s, ctx)
     assert calls == []  # Settings are used as they are: nothing is checked twice

@@ -4,7 +4,7 @@ from __future__ import annotations
 import json
 
 import pytest
-from tkc import settings
+from tkc import validation
 from tkc.cli import main
 from tkc_testing import compose
 
@@ -17,7 +17,7 @@ def test_the_paper_preset_switches_every_improvement_off():
     assert c["confidence"]["partial_steps"] is False and c["confidence"]["max_residual_mm"] == 1000
     assert c["pipeline"]["subtract_background"] is False and c["pipeline"]["contact"] is False
     assert c["pipeline"]["extra_keypoints"] == 0 and c["loop"]["fresh_background"] is False
-    settings.validate(c)  # every key it sets is a known, valid option
+    validation.validate(c)  # every key it sets is a known, valid option
 
 
 def test_the_paper_preset_composes_with_the_protocol_preset():
@@ -43,10 +43,10 @@ def _options(group: str) -> list[str]:
 
 @pytest.mark.parametrize("task", _options("task"))
 def test_every_task_passes_the_schema(task):
-    s = settings.validate(compose([f"task={task}"]))
+    s = validation.validate(compose([f"task={task}"]))
     assert s.task.name == task and s.task.keypoints_uv and len(s.task.keypoints_uv[0]) == 2
 
 
 @pytest.mark.parametrize("experiment", _options("experiment"))
 def test_every_experiment_preset_passes_the_schema(experiment):
-    settings.validate(compose([f"+experiment={experiment}"]))
+    validation.validate(compose([f"+experiment={experiment}"]))

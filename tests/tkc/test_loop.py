@@ -136,14 +136,15 @@ def test_the_contact_alone_determines_the_pose_when_no_keypoint_is_usable(tmp_pa
 
 @pytest.mark.slow  # closed loop (two one-iteration runs)
 def test_run_takes_settings_and_a_plain_config_is_checked_once(tmp_path, monkeypatch):
-    from tkc import app, settings
+    from tkc import validation
 
     cfg = _cfg("gear", (1.0, -0.5, 0.0), "loop.max_iters=1")
     calls = []
-    monkeypatch.setattr(app, "validate", lambda c: calls.append(c) or settings.validate(c))
+    real = validation.validate
+    monkeypatch.setattr(validation, "validate", lambda c: calls.append(c) or real(c))
     a = loop.run(cfg, tmp_path / "dict", echo=lambda *_: None)
     assert len(calls) == 1  # the plain config: checked once, on entry (loop and safety included)
-    s = settings.validate(cfg)
+    s = validation.validate(cfg)
     b = loop.run(s, tmp_path / "settings", echo=lambda *_: None)
     assert len(calls) == 1  # the Settings are used as they are
     drop = ("wall_s",)
@@ -162,7 +163,7 @@ def test_a_config_refused_on_entry_still_writes_the_summary(tmp_path):
 
 
 def test_tkc_run_passes_the_settings_it_checked_to_the_loop(tmp_path, monkeypatch, capsys):
-    from tkc import settings
+    from tkc import validation
     from tkc.cli import main
 
     seen = []
@@ -174,7 +175,7 @@ def test_tkc_run_passes_the_settings_it_checked_to_the_loop(tmp_path, monkeypatc
     monkeypatch.setattr(loop, "run", fake_run)
     assert main(["run", "task=block", "seed=5", f"hydra.run.dir={tmp_path / 'out'}"]) == 0
     (s,) = seen
-    assert isinstance(s, settings.Settings) and s.seed == 5 and s.task.name == "block"
+    assert isinstance(s, validation.Settings) and s.seed == 5 and s.task.name == "block"
     out = capsys.readouterr().out.splitlines()
     assert out[0].startswith("tkc run: task=block descriptor=contact ") and " seed=5 -> " in out[0]
     assert out[-1] == "result: converged, success=True, iterations=1"

@@ -9,7 +9,7 @@ import pytest
 from tkc import profiles
 from tkc.errors import ConfigError
 from tkc.geometry import SensorCalibration
-from tkc.settings import validate
+from tkc.validation import validate
 from tkc_testing import compose
 
 

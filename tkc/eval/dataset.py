@@ -30,6 +30,7 @@ import numpy as np
 from tkc.demo import Demonstration, read_image, write_image
 from tkc.fsutil import inside
 from tkc.errors import InputError
+from tkc.schema import _optional_str, check_format, check_object, field_error
 from tkc.types import Image, Pose2D
 
 FORMAT = "tkc-dataset"
@@ -263,8 +264,6 @@ def read_dataset(root: str | Path) -> Dataset:
         meta = json.loads(meta_path.read_text())
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
         raise InputError(f"{str(meta_path)!r} is not valid JSON ({e}); regenerate the dataset") from None
-    from tkc.schema import check_dataset_meta
-
     meta = check_dataset_meta(meta, meta_path)  # every field's type: one sentence naming it
     demo = Demonstration.load(root / "demo")
     csv_path = root / "trials.csv"
@@ -285,3 +284,15 @@ def read_dataset(root: str | Path) -> Dataset:
     if len(set(ids)) != len(ids):
         raise InputError(f"{str(csv_path)!r} repeats trial numbers; each trial must appear once")
     return Dataset(root=root, meta=meta, demo=demo, trials=trials)
+
+
+def check_dataset_meta(meta: Any, path: Any) -> dict[str, Any]:
+    """Validate a parsed ``dataset.json``; returns it."""
+    fix = "fix it or regenerate the dataset with 'tkc dataset'"
+    meta = check_object(meta, path, "tkc dataset", fix)
+    check_format(meta, path, FORMAT, VERSION, fix, "tkc dataset")
+    _optional_str(meta, path, "task", fix)
+    _optional_str(meta, path, "created", fix)
+    if "source" in meta and meta["source"] not in SOURCES:
+        raise field_error(path, '"source"', meta["source"], f"one of {', '.join(map(repr, SOURCES))}", fix)
+    return meta

@@ -23,7 +23,7 @@ import torch
 from tkc.contracts import check_descriptors
 from tkc import events as tkc_events
 from tkc import registry
-from tkc.app import build_context, settings_of
+from tkc.app import build_context
 from tkc.demo import check_keypoints, write_image
 from tkc.fsutil import inside, make_dirs
 from tkc.errors import ConfigError
@@ -33,7 +33,7 @@ from tkc.eval.dataset import Dataset
 from tkc.eval.metrics import summarize, trial_errors, wrap_deg
 from tkc.interfaces import Correspondence, DescriptorModel
 from tkc.pipeline import Pipeline, build_pipeline
-from tkc.settings import Settings
+from tkc.validation import Settings, settings_of
 from tkc.types import DenseDescriptors, Matches, Pose2D
 
 #: metric columns of an eval row, in table order.
@@ -102,7 +102,7 @@ def evaluate(cfg: Settings | Mapping[str, Any], dataset: Dataset, out_dir: str |
              extra: Mapping[str, Any] | None = None, echo: Callable[[str], Any] = print) -> dict[str, Any]:
     """Evaluate the pipeline of the checked settings (descriptor, correspondence, solver,
     pipeline, confidence, eval) on ``dataset``; writes the job folder ``out_dir`` and returns the
-    summary. A plain config is checked on entry (:func:`tkc.app.settings_of`)."""
+    summary. A plain config is checked on entry (:func:`tkc.validation.settings_of`)."""
     t_start = time.perf_counter()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
