@@ -22,10 +22,13 @@ from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 from tkc import registry
+from tkc.config import register_plugin_configs
 from tkc.demo import Demonstration, check_keypoints
 from tkc.errors import ConfigError
 from tkc.geometry import SensorCalibration
 from tkc.interfaces import Demonstrable, Robot, Sensor
+from tkc.jobguard import bad_group_override, hydra_sentence
+from tkc.profiles import check_same_sensor, sensor_geometry
 from tkc.settings import TaskConfig, validate_node
 from tkc.validation import Settings, config_seed, settings_of, validate  # re-exported
 
@@ -48,8 +51,6 @@ def compose(config_name: str = "config", overrides: Sequence[str] = (), config_d
     from omegaconf import OmegaConf
     from omegaconf.errors import OmegaConfBaseException
 
-    from tkc.config import register_plugin_configs
-
     overrides = list(overrides)
     user = [o for o in overrides if not o.startswith("++task.pipeline.extra_keypoints")]  # only what was typed
     if config_dir:
@@ -64,8 +65,6 @@ def compose(config_name: str = "config", overrides: Sequence[str] = (), config_d
             cfg = _compose(config_name, overrides=overrides)
         return OmegaConf.to_container(cfg, resolve=True)  # type: ignore[return-value]
     except (HydraException, OmegaConfBaseException, ValueError, TypeError) as e:
-        from tkc.jobguard import bad_group_override, hydra_sentence
-
         raise ConfigError(bad_group_override(user, config_name) or hydra_sentence(e)) from None
     finally:
         GlobalHydra.instance().clear()
@@ -74,8 +73,6 @@ def compose(config_name: str = "config", overrides: Sequence[str] = (), config_d
 def sensor_calibration(sensor_cfg: Mapping[str, Any]) -> SensorCalibration:
     """The :class:`SensorCalibration` of ``cfg.sensor`` (its ``calibration`` node over its ``profile``'s
     geometry, :mod:`tkc.profiles`; the default when absent)."""
-    from tkc.profiles import sensor_geometry
-
     cal = sensor_cfg.get("calibration")
     if cal is not None and not isinstance(cal, Mapping):
         raise ConfigError(f"sensor.calibration holds {cal!r}; expected a mapping with mm_per_px, center_px, axes and "
@@ -113,7 +110,6 @@ def obtain_demo(task: TaskConfig | Mapping[str, Any], sensor: Sensor, robot: Rob
         task = validate_node(TaskConfig, task, "task")
     if task.demo:
         demo = Demonstration.load(task.demo)
-        from tkc.profiles import check_same_sensor
 
         check_same_sensor(demo.calibration, calib, f"the demonstration {task.demo!r}")
         if task.demo_keypoints_uv:  # replace the recorded keypoints: +task.demo_keypoints_uv=[[u,v],...]

@@ -10,8 +10,10 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
 
 from tkc import registry
-from tkc.errors import Interrupted, SafetyError, TkcError
-from tkc.jobguard import job_info  # re-exported: the Hydra job's choices and overrides
+from tkc.errors import ConfigError, Interrupted, SafetyError, TkcError
+from tkc.fsutil import describe_exception, disk_full, folder_lock, record_failure
+from tkc.jobguard import guard_job, hydra_argv, hydra_errors, job_info, signals_interrupt  # job_info: re-exported
+from tkc.settings import format_options, plugin_options, show_value
 
 if TYPE_CHECKING:
     from tkc.validation import Settings
@@ -82,8 +84,8 @@ def hydra_app(config_name: str, task: Callable[[Any], Any], argv: Sequence[str],
     from hydra.core.hydra_config import HydraConfig
     from hydra.types import RunMode
 
+    # import-inside: torch and hydra load only for the commands that need them ('tkc --help' stays fast)
     from tkc.config import register_plugin_configs
-    from tkc.jobguard import guard_job, hydra_argv, hydra_errors
     from tkc.sweep import sweep_tables_after_interrupt
 
     register_plugin_configs()
@@ -125,7 +127,7 @@ def start_job(cfg: Any) -> tuple[dict[str, Any], Path, Settings]:
     one-sentence ConfigError) and writes the resolved config into the output dir."""
     from hydra.core.hydra_config import HydraConfig
 
-    from tkc.errors import ConfigError
+    # import-inside: torch (through tkc.types) loads only for the commands that need it
     from tkc.runlog import RunLog
     from tkc.validation import validate
 
@@ -173,8 +175,7 @@ def run_main(argv: Sequence[str]) -> int:
 
 def run_task(cfg: Any) -> dict[str, Any]:
     """``tkc run``: one closed-loop run in Hydra's output dir."""
-    from tkc import loop
-    from tkc.fsutil import folder_lock
+    from tkc import loop  # import-inside: torch (through tkc.types) loads only for the commands that need it
 
     with folder_lock(job_info()["output_dir"]):  # one writer per run folder, before anything is written
         return _run_locked(cfg, loop)
@@ -202,6 +203,7 @@ def plugins_cmd(argv: Sequence[str]) -> int:
     """``tkc plugins [--check]``: every plugin by kind, with its package and config option;
     ``--check`` also runs the quick conformance checks of :mod:`tkc.testing` on each plugin and
     reports one line per plugin (exit 1 if one is broken or fails its contract)."""
+    # import-inside: torch (through tkc.types) and hydra load only for the commands that need them
     from tkc import testing
     from tkc.config import option_yamls, register_plugin_configs
 
@@ -244,8 +246,7 @@ def options_line(kind: str, name: str, yamls: Mapping[str, Mapping[str, Any]] | 
     ranges; None if it cannot be loaded (reported elsewhere: a broken plugin never breaks the listing)."""
     import inspect
 
-    from tkc.config import option_values
-    from tkc.settings import plugin_options, show_value
+    from tkc.config import option_values  # import-inside: hydra loads only for the commands that need it
 
     try:
         opts = plugin_options(registry.load(kind, name))
@@ -264,8 +265,6 @@ def options_line(kind: str, name: str, yamls: Mapping[str, Mapping[str, Any]] | 
 
 def presets_of(kind: str, name: str, yamls: Mapping[str, Mapping[str, Any]]) -> list[str]:
     """Options of ``kind`` that are presets of plugin ``name`` (``dino_vits16: model=vitb16``)."""
-    from tkc.settings import show_value
-
     return [f"{kind}={opt}" + "".join(f" {k}={show_value(v)}" for k, v in node.items() if k not in ("defaults", "name"))
             for opt, node in sorted(yamls.items()) if opt != name and str(node.get("name")) == name]
 
@@ -273,7 +272,7 @@ def presets_of(kind: str, name: str, yamls: Mapping[str, Mapping[str, Any]]) -> 
 def warn_problems() -> None:
     """One ``tkc: warning:`` line per broken plugin contribution and per unknown ``tkc.*``
     entry-point group (never fatal); name clashes are warned where the name is used."""
-    from tkc.config import problems
+    from tkc.config import problems  # import-inside: hydra loads only for the commands that need it
 
     registry.warn_unknown_groups()
     for line in problems():
@@ -291,8 +290,6 @@ def main(argv: Sequence[str] | None = None) -> int:
                         f"  {n:<24}  (from {cmds[n].value.split(':')[0]})\n" for n in order)
         print(USAGE.format(commands=lines))
         return 0
-    from tkc.jobguard import signals_interrupt
-
     cmd, rest = argv[0], argv[1:]
     if cmd not in cmds:
         error(f"unknown command {cmd!r}; commands: {', '.join(sorted(cmds))}")
@@ -317,8 +314,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         error(str(err))
         return err.exit_code
     except Exception as e:  # a bug: one line here, the traceback in a file for the bug report
-        from tkc.fsutil import describe_exception, disk_full, record_failure
-
         if disk_full(e):  # the environment, not a bug
             where = getattr(e, "filename", None)
             error(f"no space left on the disk{f' of {str(Path(where).parent)!r}' if where else ''} (No space left on "

@@ -56,7 +56,8 @@ from typing import Any, Callable, Iterator, Mapping
 from hydra.core.config_store import ConfigStore
 from omegaconf import OmegaConf
 
-from tkc import registry
+from tkc import registry, settings
+from tkc.settings import plugin_options
 
 CONFIG_MODULE = "tkc.conf"
 GROUPS = (*registry.KINDS, "task", "experiment")
@@ -256,8 +257,6 @@ def plugin_defaults(kind: str, name: str, factory: Callable[..., Any]) -> dict[s
     option as ``???``; a sensor's ``calibration`` from :class:`~tkc.geometry.SensorCalibration` and
     its ``profile`` from the class attribute it declares, ``Sensor.profile``: a sensor that declares
     none gets ``profile: null`` and a calibration without mm_per_px, center_px, image_size)."""
-    from tkc.settings import plugin_options
-
     out: dict[str, Any] = {"name": name} if kind in registry.KINDS else {}
     for opt, o in plugin_options(factory).items():
         d = o["default"]
@@ -267,6 +266,8 @@ def plugin_defaults(kind: str, name: str, factory: Callable[..., Any]) -> dict[s
     declared = getattr(factory, "profile", None)  # Sensor.profile: the geometry the sensor declares
     declared = declared if isinstance(declared, str) else None
     if kind == "sensor" and "calibration" not in out:
+        # import-inside: torch (through tkc.types) loads only when a sensor's defaults are stored, not
+        # for every command's check of the plugins (tkc.cli.warn_problems)
         from tkc.geometry import SensorCalibration
 
         cal = _config_value(SensorCalibration())
@@ -301,8 +302,6 @@ def _store_defaults(cs: ConfigStore) -> dict[tuple[str, str], dict[str, Any]]:
     """Store the defaults nodes (once per process); per-plugin failures leave that plugin an empty node."""
     import importlib
 
-    from tkc import settings
-
     out: dict[tuple[str, str], dict[str, Any]] = {}
     for m in settings.SCHEMA_MODULES:
         try:
@@ -323,7 +322,7 @@ def _store_defaults(cs: ConfigStore) -> dict[tuple[str, str], dict[str, Any]]:
         (kind, p.name, p.dist, (lambda kind=kind, name=p.name: registry.load(kind, name)))
         for kind in registry.KINDS for p in registry.available(kind)]
     try:
-        from tkc import events
+        from tkc import events  # import-inside: torch (through tkc.demo) loads only when the observers are stored
 
         plugins += [("viz", n, registry.dist_of(ep)[0], ep.load) for n, ep in sorted(events.available().items())]
     except Exception:  # noqa: BLE001

@@ -23,6 +23,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from tkc import alignment as al
+from tkc import registry
 from tkc.field import FieldFn, contact_field
 from tkc.geometry import SensorCalibration
 from tkc.interfaces import GlobalSearch, Refiner, Verifier
@@ -37,8 +38,6 @@ POLISH_ITERATIONS = 20  #: it starts within a fraction of a pixel: few iteration
 
 def default_stages() -> tuple[GlobalSearch, Refiner, Verifier]:
     """The default ``search``, ``refiner`` and ``verifier`` plugins, built through the registry."""
-    from tkc import registry  # the registry imports the settings, which import the pipeline: built on use
-
     return (registry.build("search", {"name": "grid"}), registry.build("refiner", {"name": "direct"}),
             registry.build("verifier", {"name": "rivals"}))
 

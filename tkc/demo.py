@@ -24,8 +24,9 @@ import cv2
 import numpy as np
 
 from tkc.errors import InputError
-from tkc.fsutil import relative_inside
+from tkc.fsutil import atomic_write_bytes, atomic_write_text, disk_full, quiet_native_stderr, relative_inside
 from tkc.geometry import SensorCalibration
+from tkc.images import check_image_size
 from tkc.schema import _is_number, _optional_str, check_calibration, check_format, check_object, field_error
 from tkc.types import Image
 
@@ -38,7 +39,6 @@ def read_image(path: str | Path) -> Image:
     p = Path(path)
     if not p.is_file():
         raise InputError(f"image {str(p)!r} does not exist; check the path")
-    from tkc.fsutil import quiet_native_stderr
 
     grey = False
     with quiet_native_stderr():  # a corrupt PNG: tkc's sentence below, not libpng's line
@@ -48,7 +48,6 @@ def read_image(path: str | Path) -> Image:
             img = cv2.imread(str(p), cv2.IMREAD_COLOR)  # OpenCV's conversion to 8-bit BGR
     if img is None:
         raise InputError(f"image {str(p)!r} could not be read as an image; give a PNG or JPEG file")
-    from tkc.images import check_image_size
 
     check_image_size(img.shape, f"image {str(p)!r}")  # before anything allocates per pixel
     if grey:  # after fd 2 is restored: inside quiet_native_stderr the warning went to /dev/null
@@ -75,8 +74,6 @@ def _warn_greyscale(p: Path) -> None:
 def write_image(path: str | Path, image: Image) -> None:
     """Write a uint8 RGB image (PNG by extension), atomically: whole or absent, and a symbolic link
     at ``path`` is replaced, never written through."""
-    from tkc.fsutil import atomic_write_bytes
-
     bgr = cv2.cvtColor(np.ascontiguousarray(image), cv2.COLOR_RGB2BGR)
     ok, buf = cv2.imencode(Path(path).suffix or ".png", bgr)  # encoded in memory: a full disk is an OSError
     if not ok:  # (ENOSPC) from the write below, never libpng's own "Write Error" line
@@ -84,8 +81,6 @@ def write_image(path: str | Path, image: Image) -> None:
     try:
         atomic_write_bytes(path, buf.tobytes())
     except OSError as e:
-        from tkc.fsutil import disk_full
-
         if disk_full(e):  # the command names its folder and what was kept
             raise
         raise InputError(f"could not write image {str(path)!r} ({e.strerror or type(e).__name__}); check that the "
@@ -191,7 +186,6 @@ class Demonstration:
             "source": self.source,
             "created": self.created or _dt.datetime.now().isoformat(timespec="seconds"),
         }
-        from tkc.fsutil import atomic_write_text
 
         atomic_write_text(folder / "demo.json", json.dumps(meta, indent=2))
         return folder

@@ -41,7 +41,7 @@ import numpy as np
 
 from tkc import registry
 from tkc.demo import Demonstration as Demo
-from tkc.errors import ConfigError
+from tkc.errors import ConfigError, SafetyError
 from tkc.types import Estimate, Pose2D
 
 if TYPE_CHECKING:
@@ -254,8 +254,6 @@ class Observers:
         if self.summary is not None:
             s = dict(self.summary)
             if error is not None:
-                from tkc.errors import SafetyError
-
                 s.update(status="refused" if isinstance(error, SafetyError) else "error", error=str(error),
                          error_type=type(error).__name__)
             self.emit(Result(s))

@@ -31,7 +31,7 @@ import traceback
 from pathlib import Path
 from typing import Any, Iterator, Mapping
 
-from tkc.errors import InputError
+from tkc.errors import FolderTaken, InputError
 
 
 @contextlib.contextmanager
@@ -205,7 +205,6 @@ def folder_lock(folder: str | Path, what: str = "run folder", hint: str = "give 
     except OSError:
         holder = os.pread(fd, 32, 0).decode(errors="replace").strip()
         os.close(fd)
-        from tkc.errors import FolderTaken
 
         by = f"another tkc process (pid {holder})" if holder.isdigit() else "another tkc process"
         raise FolderTaken(f"the {what} {str(folder)!r} is in use by {by}; {hint} or wait for it to end") from None

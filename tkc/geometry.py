@@ -18,7 +18,7 @@ from typing import Annotated, Any, Mapping
 import numpy as np
 
 from tkc.errors import ConfigError
-from tkc.settings import Range
+from tkc.settings import Range, validate_node
 from tkc.types import Pose2D
 
 _Positive = Annotated[float, Range(gt=0)]
@@ -55,8 +55,6 @@ class SensorCalibration:
     def from_config(cfg: Mapping[str, Any] | None, key: str = "sensor.calibration") -> "SensorCalibration":
         """Build from a config/JSON mapping (checked against the fields' types, ``key`` names it in
         messages); missing keys take the GelSight Mini defaults; a scalar ``mm_per_px`` is both axes."""
-        from tkc.settings import validate_node
-
         if cfg is not None and not isinstance(cfg, Mapping):
             raise ConfigError(f"{key} holds {cfg!r}; expected a mapping with mm_per_px, center_px, axes and image_size "
                               f"(as 'tkc calibrate' writes it)")

@@ -16,15 +16,15 @@ from tkc import app, registry
 from tkc.demo import Demonstration
 from tkc.errors import (ConfigError, FolderTaken, HardwareError, InternalError, Interrupted,
                         SafetyError, TkcError)
-from tkc.fsutil import describe_exception, disk_full, disk_full_error, folder_lock, record_failure
-from tkc.interfaces import Demonstrable, Robot, Sensor, hardware_devices, no_truth_reason, truth_observed
-from tkc.pipeline import Pipeline, build_pipeline, finite_pose, show_pose
 from tkc import events as ev
 from tkc.console import ConsoleObserver
+from tkc.fsutil import describe_exception, disk_full, disk_full_error, folder_lock, inside, record_failure
+from tkc.interfaces import Demonstrable, Robot, Sensor, hardware_devices, no_truth_reason, truth_observed
+from tkc.pipeline import Pipeline, build_pipeline, finite_pose, show_pose
 from tkc.runlog import RunLog, RunLogObserver, figure_path
 from tkc.settings import LoopSettings  # the loop/safety schema (re-exported)
-from tkc.validation import Settings, settings_of
 from tkc.types import Pose2D
+from tkc.validation import Settings, settings_of
 
 
 def check_bounds(command: Pose2D, total: Pose2D, s: LoopSettings) -> None:
@@ -139,7 +139,6 @@ def check_fresh_run_dir(run_dir: str | Path) -> None:
     if (Path(run_dir) / "iterations.jsonl").exists():
         raise FolderTaken(f"the run folder {str(run_dir)!r} already holds a run (iterations.jsonl); give a new "
                          f"hydra.run.dir or remove that folder first")
-    from tkc.fsutil import inside
 
     for name in RUN_OUTPUTS:  # a symbolic link where the run writes: refused before anything runs
         inside(run_dir, name)

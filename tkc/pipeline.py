@@ -30,6 +30,7 @@ import numpy as np
 import torch
 
 from tkc import registry
+from tkc.alignment import contact_strength
 from tkc.contact import ContactEstimator, ContactResult
 from tkc.contracts import check_descriptors, solver_result
 from tkc.demo import Demonstration, check_separation
@@ -37,6 +38,7 @@ from tkc.errors import ConfigError, InputError
 from tkc.field import field_of
 from tkc.geometry import SensorCalibration
 from tkc.interfaces import Correspondence, DescriptorModel, DisplacementSolver, GlobalSearch, Refiner, Verifier
+from tkc.keypoints import distinctiveness
 from tkc.registration import RegistrationContext
 from tkc.settings import ConfidenceSettings, PipelineSettings  # re-exported: the nodes' schemas live in tkc.settings
 from tkc.types import DenseDescriptors, Estimate, Image, Matches, Pose2D, SolverResult
@@ -171,8 +173,6 @@ class Pipeline:
             raise ConfigError(str(e)) from None
         self._goal_strength = None  # what a contact looks like here (Pipeline.untouched)
         if demo.background is not None:
-            from tkc.alignment import contact_strength
-
             self._goal_strength = float(np.percentile(contact_strength(demo.image, demo.background, floor=False), 99.5))
         self.keypoints_uv = demo.keypoints_uv
         s = self.settings
@@ -192,9 +192,6 @@ class Pipeline:
     def _propose(self, fixed: np.ndarray, n: int) -> np.ndarray:
         """Up to ``n`` distinctive goal points on the contact (where the goal differs from the
         no-contact frame), spread apart and away from the border; how many is decided by the image."""
-        from tkc.keypoints import distinctiveness
-        from tkc.alignment import contact_strength
-
         assert self.goal is not None and self.demo is not None
         uv, score = distinctiveness(self.goal)
         h, w = self.goal.image_size
@@ -346,8 +343,6 @@ class Pipeline:
         ``UNTOUCHED_PEAK`` times the median: noise and the sensor's drift only), or stays below a
         quarter of the goal's own contact. False without a demonstration background, or for a
         frame of another size."""
-        from tkc.alignment import contact_strength
-
         demo = self.demo
         frame = np.asarray(frame)
         if demo is None or demo.background is None or frame.shape != demo.background.shape:

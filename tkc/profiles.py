@@ -15,6 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Mapping
 
+from tkc import registry
 from tkc.errors import ConfigError
 from tkc.geometry import SensorCalibration
 
@@ -81,8 +82,6 @@ GEOMETRY_KEYS = ("mm_per_px", "image_size")
 
 def declared_profile(sensor: str) -> str | None:
     """The profile sensor plugin ``sensor`` declares (its class attribute ``profile``), else None."""
-    from tkc import registry
-
     try:
         p = getattr(registry.load("sensor", sensor), "profile", None)
     except Exception:  # noqa: BLE001 - a broken plugin is reported where it is built

@@ -27,6 +27,8 @@ from typing import Any, Iterable, Mapping, Sequence
 import numpy as np
 
 from tkc.errors import InputError
+from tkc.eval.table import _key_columns, configurations, EVAL_COLUMNS, job_rows, killed_summary, RUN_COLUMNS
+from tkc.fsutil import atomic_write_text
 
 REPORT = "report.html"
 
@@ -407,7 +409,6 @@ def run_body(run_dir: Path, heading: bool = True) -> tuple[str, str, str]:
     s = _json(run_dir / "summary.json")
     recs = read_records(run_dir)
     if recs and not (run_dir / "summary.json").exists():  # killed (SIGKILL) or still running: said, never written
-        from tkc.eval.table import killed_summary
 
         s = killed_summary(run_dir)
     tau = _config_value(run_dir, "loop.tau_mm")
@@ -541,8 +542,6 @@ def eval_body(job: Path, worst: int = 6) -> tuple[str, str, str]:
 # ---- a sweep -------------------------------------------------------------------------------------
 
 def sweep_body(sweep: Path, job_reports: bool = True) -> tuple[str, str, str]:
-    from tkc.eval.table import EVAL_COLUMNS, RUN_COLUMNS, _key_columns, configurations, job_rows
-
     sweep = Path(sweep)
     rows = job_rows([sweep])
     if not rows:
@@ -634,7 +633,6 @@ def write_report(d: str | Path, out: str | Path | None = None) -> Path:
         raise InputError(f"{str(d)!r} is not a folder; give a run folder (runs/DATE/TIME_TASK) or a sweep folder")
     text = render(d)
     path = Path(out) if out else d / REPORT
-    from tkc.fsutil import atomic_write_text
 
     atomic_write_text(path, text)  # a unique temporary name, removed on failure; a link at path replaced
     return path

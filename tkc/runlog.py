@@ -25,6 +25,7 @@ from tkc import events as ev
 from tkc.demo import Demonstration, write_image
 from tkc.fsutil import append_whole, atomic_write_text, inside, json_text, make_dirs, open_nofollow
 from tkc.types import Image, Matches
+from tkc.viz import heatmap_figure, match_figure
 
 
 def figure_path(kind: str, index: int) -> str:
@@ -59,8 +60,6 @@ class RunLog:
         return rel
 
     def write_matches(self, index: int, goal: Image, current: Image, matches: Matches) -> str:
-        from tkc.viz import heatmap_figure, match_figure
-
         rel = figure_path("matches", index)
         write_image(self.path(rel), match_figure(goal, current, matches))
         hm = heatmap_figure(current, matches)  # None when the correspondence gives no heatmaps

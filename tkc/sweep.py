@@ -18,7 +18,9 @@ from typing import Any
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig
 
+from tkc.errors import TkcError
 from tkc.eval.table import job_rows, write_csv, write_tables
+from tkc.fsutil import folder_lock
 
 __all__ = ["SweepTable", "collect", "failed_jobs", "write_csv", "write_tables"]
 
@@ -106,9 +108,6 @@ class SweepTable(Callback):
 
     def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
         import contextlib
-
-        from tkc.errors import TkcError
-        from tkc.fsutil import folder_lock
 
         sweep_dir = Path(config.hydra.sweep.dir)
         try:

@@ -49,6 +49,18 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 import torch
 
+from tkc import alignment as al
+from tkc import registry
+from tkc.app import compose
+from tkc.contact import ContactEstimator
+from tkc.errors import ConfigError, HardwareError, InputError, TkcError
+from tkc.field import field_of
+from tkc.geometry import SensorCalibration
+from tkc.interfaces import Robot, Sensor
+from tkc.profiles import sensor_geometry
+from tkc.registration import ContactResult, Pyramid, RegistrationContext
+from tkc.types import DenseDescriptors, Matches, Pose2D, SolverResult
+
 __all__ = [
     "ConformanceError", "CheckResult", "registered", "check", "assert_conforms", "build",
     "check_descriptor", "check_correspondence", "check_solver", "check_device",
@@ -130,8 +142,6 @@ class PatchDescriptor:
         self.patch, self.stride = int(patch), int(stride)
 
     def describe(self, images: Sequence[np.ndarray]) -> list:
-        from tkc.types import DenseDescriptors
-
         out = []
         for im in images:
             x = torch.from_numpy(np.ascontiguousarray(im)).float().permute(2, 0, 1)[None] / 255.0
@@ -166,8 +176,6 @@ def _nearest_match(goal, current, pts: np.ndarray) -> np.ndarray:
 
 
 def _check_dense(d: Any, size: tuple[int, int], who: str) -> None:
-    from tkc.types import DenseDescriptors
-
     if not isinstance(d, DenseDescriptors):
         _fail(f"{who} returned {type(d).__name__}, not tkc.types.DenseDescriptors")
     for field in ("desc", "u", "v"):
@@ -242,8 +250,6 @@ def check_field(model: Any, shift_px: tuple[float, float] = SHIFT_PX, size: tupl
     :class:`tkc.field.DescriptorField`) is ``[H, W, C]``, finite, and moves with the image: the
     current field shifted back by the known shift matches the goal's better than shifted the
     other way (a field in another frame, transposed or mirrored fails)."""
-    from tkc.field import field_of
-
     goal, cur = shifted_pair(shift_px, size)
     fn, _ = field_of(model, lambda im, bg: model.describe_one(im), goal, None)
     g, c = np.asarray(fn(goal, None)), np.asarray(fn(cur, None))
@@ -272,8 +278,6 @@ def check_field(model: Any, shift_px: tuple[float, float] = SHIFT_PX, size: tupl
 def check_correspondence(corr: Any, shift_px: tuple[float, float] = SHIFT_PX, size: tuple[int, int] = IMAGE_SIZE,
                          descriptor: Any = None) -> None:
     """A correspondence finds goal keypoints in an image translated by a known shift."""
-    from tkc.types import Matches
-
     if not callable(getattr(corr, "match", None)):
         _fail(f"correspondence {type(corr).__name__} has no match(goal, current, goal_uv)")
     descriptor = descriptor or PatchDescriptor()
@@ -307,8 +311,6 @@ def check_correspondence(corr: Any, shift_px: tuple[float, float] = SHIFT_PX, si
 
 
 def _solve(solver: Any, g: np.ndarray, c: np.ndarray, s: np.ndarray) -> tuple[Any, float]:
-    from tkc.types import SolverResult
-
     res = solver.solve(g, c, s)
     if isinstance(res, (tuple, list)):
         _fail(f"solve() returned a {type(res).__name__} (the contract before tkc 0.2); return "
@@ -332,8 +334,6 @@ def _check_finite_fit(pose: Any, rms: float, given: str) -> None:
 def check_solver(solver: Any, seed: int = 0) -> None:
     """A solver recovers a known motion from clean pairs, and never reports a tight fit for a
     wrong motion when some pairs are outliers."""
-    from tkc.types import Pose2D
-
     rng = np.random.default_rng(seed)
     lo, hi = int(getattr(solver, "min_points", 2)), getattr(solver, "max_points", None)
     truth = Pose2D(1.2, -0.7, 4.0)
@@ -375,8 +375,6 @@ def check_solver(solver: Any, seed: int = 0) -> None:
 def check_device(dev: Any, kind: str | None = None) -> None:
     """The Device lifecycle: connect/disconnect idempotent, is_connected follows them, ``with``
     disconnects even on an exception; a sensor's frames are uint8 [H, W, 3]."""
-    from tkc.interfaces import Robot, Sensor
-
     kind = kind or ("sensor" if isinstance(dev, Sensor) else "robot" if isinstance(dev, Robot) else "device")
     for meth in ("connect", "disconnect", "__enter__", "__exit__"):
         if not callable(getattr(dev, meth, None)):
@@ -429,9 +427,6 @@ def moved_fields(channels: int = 1, seed: int = 0, size: tuple[int, int] = IMAGE
     returns: ``current(W x) = goal(x)``)."""
     import cv2
 
-    from tkc import alignment as al
-    from tkc.geometry import SensorCalibration
-
     img = textured_image(size, seed).astype(np.float32)
     g = (img - img.mean((0, 1))) / (img.std((0, 1)) + 1e-6)
     g = np.ascontiguousarray(np.concatenate([g] * (channels // 3 + 1), axis=2)[..., :channels])
@@ -461,8 +456,6 @@ def check_search(search: Any) -> None:
     """A search proposes the known warp of :func:`moved_fields` among its first three candidates
     (within 8 px: its grid's precision), in the contract's frame: full-resolution goal -> current
     pixels (a warp inverted, or at the search's own scale, fails)."""
-    from tkc.registration import Pyramid, RegistrationContext
-
     ctx = RegistrationContext()
     goal, cur, truth = moved_fields()
     warps = search.propose(search.prepare(Pyramid(goal), ctx), Pyramid(cur), ctx)
@@ -484,9 +477,6 @@ def check_refiner(refiner: Any) -> None:
     """A refiner started 2.5 px and 0.8 deg off the known warp of :func:`moved_fields` ends within
     0.5 px of it at 2 and at 1 px per cell, for a 1- and a 3-channel field (an inverse or a warp at
     the refiner's own scale fails)."""
-    from tkc import alignment as al
-    from tkc.geometry import SensorCalibration
-
     for channels in (1, 3):
         goal, cur, truth = moved_fields(channels)
         start = al.rotation_warp(STAGE_WARP[0] + 0.8, tuple(SensorCalibration().center_px),
@@ -506,11 +496,6 @@ def check_verifier(verifier: Any) -> None:
     """With the default search and refiner, a verifier verifies the known motion of
     :func:`moved_fields` (unambiguous, its pose within 0.05 mm and 0.2 deg of the truth in the
     gripper frame) and does not verify an unrelated field."""
-    from tkc import alignment as al
-    from tkc.contact import ContactEstimator
-    from tkc.geometry import SensorCalibration
-    from tkc.registration import ContactResult
-
     goal, cur, truth = moved_fields()
     calib = SensorCalibration()
     ce = ContactEstimator(calib, verifier=verifier, field=lambda im, bg: im)
@@ -545,8 +530,6 @@ CHECKS: dict[str, Callable[..., None]] = {
 def registered(kind: str | None = None, dist: str | None = None) -> list:
     """The registered plugins (:class:`tkc.registry.PluginInfo`, ``str()`` = ``kind=name``) of one
     kind and/or one distribution -- the parameters of a conformance test."""
-    from tkc import registry
-
     out = []
     for k in ([kind] if kind else registry.KINDS):
         for p in registry.available(k):
@@ -573,8 +556,6 @@ def build(kind: str, name: str, overrides: Sequence[str] = (), run_dir: str | Pa
     """Build a registered plugin from its config option as ``tkc run {kind}={name}`` would (task
     ``gear``, so that the simulator has an object); ``options`` replace values of its node (a
     required option, a serial number, a file)."""
-    from tkc import registry
-
     node, ctx = _node(kind, name, overrides, run_dir)
     node.update(options or {})
     return registry.build(kind, node, ctx)
@@ -582,10 +563,7 @@ def build(kind: str, name: str, overrides: Sequence[str] = (), run_dir: str | Pa
 
 def _node(kind: str, name: str, overrides: Sequence[str] = (), run_dir: str | Path | None = None) -> tuple[dict, Any]:
     """The composed config node of ``kind=name`` (sensor calibration left out) and a BuildContext."""
-    from tkc import registry
-    from tkc.app import compose
     cfg = compose("config", [f"{kind}={name}", *overrides])
-    from tkc.profiles import sensor_geometry
 
     calib = sensor_geometry(cfg.get("sensor") or {})
     ctx = registry.BuildContext(task=cfg.get("task") or {}, seed=0,
@@ -605,9 +583,6 @@ def check(plugin: Any, name: str | None = None, hardware: bool = False,
     option YAML does not fit its constructor, or it raises an error of its own -- a HardwareError
     from a device that is not real hardware or was asked to be checked) or ``ok``.
     """
-    from tkc import registry
-    from tkc.errors import ConfigError, HardwareError, InputError, TkcError
-
     kind, name = (plugin, name) if name is not None else (plugin.kind, plugin.name)
     label = f"{kind}={name}"
     try:

@@ -14,6 +14,7 @@ from typing import Mapping, Sequence
 import cv2
 import numpy as np
 
+from tkc.fsutil import atomic_path
 from tkc.types import Image, Matches
 
 FONT = cv2.FONT_HERSHEY_SIMPLEX
@@ -159,7 +160,6 @@ def error_distribution_plot(errors: Mapping[str, Sequence[float]], path: str | P
             warnings.filterwarnings("ignore", message="Tight layout not applied", category=UserWarning)
             fig.tight_layout()
         path = Path(path)
-        from tkc.fsutil import atomic_path
 
         with atomic_path(path) as tmp:  # whole or absent (a full disk)
             fig.savefig(tmp, dpi=100, format=path.suffix.lstrip(".") or "png")

@@ -6,7 +6,7 @@
 The graph is grimp's (what import-linter checks), built from the source tree, so it counts every
 import wherever it sits; "inside functions" are the imports of a first-party module (tkc or a
 built-in plugin) found by `ast` in a function body, with `# import-inside: REASON` on the line
-(or the line above) counted as explained. A cycle is a strongly connected component of more than
+or in the block of imports and comments right above it counted as explained. A cycle is a strongly connected component of more than
 one module (plus a module importing itself), found with Tarjan's algorithm.
 """
 from __future__ import annotations
@@ -49,6 +49,20 @@ def _file_of(module: str) -> Path | None:
     return None
 
 
+def _explained(lines: list[str], lineno: int) -> bool:
+    """Whether the import on 1-based ``lineno`` or a comment or import line in the block right
+    above it (the function's group of imports) carries a ``# import-inside: REASON``."""
+    i = lineno - 1
+    while i >= 0:
+        text = lines[i].strip()
+        if REASON in text:
+            return True
+        if i < lineno - 1 and not text.startswith(("#", "from ", "import ")):
+            return False
+        i -= 1
+    return False
+
+
 def function_imports(module: str, first_party: set[str]) -> list[tuple[int, str, bool]]:
     """(line, imported module, explained) of each first-party import inside a function body."""
     path = _file_of(module)
@@ -74,8 +88,7 @@ def function_imports(module: str, first_party: set[str]) -> list[tuple[int, str,
                     names = [node.module]
             for name in names:
                 if name.split(".")[0] in first_party:
-                    near = " ".join(lines[max(0, node.lineno - 2):node.lineno])
-                    out.append((node.lineno, name, REASON in near))
+                    out.append((node.lineno, name, _explained(lines, node.lineno)))
     return sorted(set(out))
 
 

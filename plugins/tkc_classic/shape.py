@@ -87,11 +87,11 @@ class ShapeDescriptor(ContactDescriptor):
         """The gel calibration (loaded or built on first use)."""
         if self._calibration is None:
             if self.calibration_file:
-                from tkc.shape import Calibration
+                from tkc.shape import Calibration  # import-inside: scipy (tkc.shape) loads only when a gel calibration is used
 
                 self._calibration = Calibration.load(self.calibration_file)
             else:
-                from tkc.shape import SHARED_CALIBRATION
+                from tkc.shape import SHARED_CALIBRATION  # import-inside: scipy (tkc.shape) loads only when a gel calibration is used
 
                 shared = getattr(self.context, "shared", None) or {}
                 provider = shared.get(SHARED_CALIBRATION)
@@ -130,7 +130,7 @@ class ShapeDescriptor(ContactDescriptor):
         g = g.reshape(h, w, 2)
         gx, gy = g[..., 0], g[..., 1]
         if self.integrable:  # the nearest gradient field (Poisson): drops the curl of the noise
-            from tkc.shape.poisson import integrate
+            from tkc.shape.poisson import integrate  # import-inside: scipy (tkc.shape) loads only when a gel calibration is used
 
             hgt = integrate(gx.astype(np.float64), gy.astype(np.float64))
             gy2, gx2 = np.gradient(hgt)
@@ -158,7 +158,7 @@ class ShapeDescriptor(ContactDescriptor):
                 c = c * math.sqrt(float((parts[0] ** 2).sum()) / max(float((c ** 2).sum()), 1e-20) / 2)
             parts.append(c)
         if self.kind in ("height", "slopes_height"):
-            from tkc.shape.poisson import integrate
+            from tkc.shape.poisson import integrate  # import-inside: scipy (tkc.shape) loads only when a gel calibration is used
 
             su, sv = self.calibration().mm_per_px
             hgt = integrate(gx.astype(np.float64) * su, gy.astype(np.float64) * sv).astype(np.float32)

@@ -33,10 +33,16 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from tkc import registry
+from tkc.cliargs import ArgumentParser, nonneg_int, positive_int
+from tkc.errors import ConfigError
+from tkc.fsutil import check_output_file
+from tkc.types import DenseDescriptors
 from tkc_dino.descriptor import DinoDescriptor
-from tkc_dino.preprocess import cell_centres, preprocess
+from tkc_dino.preprocess import cell_centres, preprocess, resized_size
 from tkc_dino.specs import SPECS
 from tkc_dino.vit import VisionTransformer
+from tkc_dino.weights import load_state_dict
 
 # ----------------------------------------------------------------------------- inputs
 def random_vit(model: str = "vits8", seed: int = 0) -> VisionTransformer:
@@ -152,8 +158,6 @@ class BaselineDescriptor:
 
     @torch.inference_mode()
     def describe(self, images: list[np.ndarray]) -> list[Any]:
-        from tkc.types import DenseDescriptors
-
         out = []
         for img in images:
             d, grid, resized = baseline_descriptors(self.vit, img, load_size=self.load_size)
@@ -180,8 +184,6 @@ def _load() -> str:
 
 def _matcher():
     """The registered ``argmax`` correspondence (through the registry: a plugin never imports another)."""
-    from tkc import registry
-
     return registry.build("correspondence", {"name": "argmax", "keep_heatmaps": False, "mutual": False})
 
 
@@ -270,7 +272,6 @@ def timing(cfgs: list[dict[str, Any]], rounds: int, probe: bool = True) -> list[
 def _vit(model: str, weights: str | None) -> VisionTransformer:
     if weights is None:
         return random_vit(model)
-    from tkc_dino.weights import load_state_dict
 
     vit = VisionTransformer(SPECS[model])
     vit.load_state_dict(load_state_dict(weights, SPECS[model]), strict=True)
@@ -316,8 +317,6 @@ def agreement(model: str, size: tuple[int, int], pairs: int, k: int, device: str
 # ----------------------------------------------------------------------------- the floor
 def forward_cost(model: str, size: tuple[int, int], layer: int = 9, stride: int = 4, load_size: int = 224) -> dict[str, float]:
     """Work of the exact forward up to ``layer``'s key facet: matmul FLOPs and softmax exponentials."""
-    from tkc_dino.preprocess import resized_size
-
     spec = SPECS[model]
     rh, rw = resized_size(*size, load_size)
     gh, gw = 1 + (rh - spec.patch_size) // stride, 1 + (rw - spec.patch_size) // stride
@@ -408,8 +407,6 @@ def machine() -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from tkc.cliargs import ArgumentParser, nonneg_int, positive_int
-
     ap = ArgumentParser(prog="tkc bench", description=__doc__.split("\n\n")[0])
     ap.add_argument("--model", default="vits8", choices=sorted(SPECS))
     ap.add_argument("--size", default="240x320", help="sensor image HxW (px)")
@@ -435,12 +432,8 @@ def main(argv: list[str] | None = None) -> int:
         if h < 1 or w < 1:
             raise ValueError
     except ValueError:
-        from tkc.errors import ConfigError
-
         raise ConfigError(f"--size {a.size!r} must be HEIGHTxWIDTH in pixels, e.g. 240x320") from None
     if a.json:
-        from tkc.fsutil import check_output_file
-
         check_output_file(a.json, "--json file")  # before minutes of timing
     device = "cuda" if a.device == "cuda" or (a.device == "auto" and torch.cuda.is_available()) else "cpu"
     base = {"model": a.model, "size": [h, w], "repeats": a.repeats, "keypoints": a.keypoints, "threads": a.threads,

@@ -18,6 +18,7 @@ from typing import Callable, Mapping
 import torch
 
 from tkc.errors import InputError
+from tkc.fsutil import one_line
 from tkc_dino.specs import SPECS, ViTSpec
 
 #: set to 1 to never attempt a download (CI, air-gapped machines).
@@ -143,8 +144,6 @@ def expected_shapes(spec: ViTSpec) -> dict[str, tuple[int, ...]]:
 
 
 def _read(path: Path, spec: ViTSpec) -> object:
-    from tkc.fsutil import one_line  # a quoted torch error cut at a word, not mid-word
-
     size = path.stat().st_size
     hint = f"delete it and download {spec.url} again, or pass descriptor.weights=PATH"
     try:

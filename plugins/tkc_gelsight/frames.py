@@ -5,6 +5,7 @@ import cv2
 import numpy as np
 
 from tkc.errors import ConfigError
+from tkc.images import check_image_size
 from tkc.types import Image
 
 #: the vendor crop: 15 % of each border (older vendor code used 1/7).
@@ -40,8 +41,6 @@ def process_frame(bgr: np.ndarray, crop: float = VENDOR_CROP, output_size: tuple
     Returns:
         ``[output_size[0], output_size[1], 3]`` uint8 RGB.
     """
-    from tkc.images import check_image_size
-
     check_image_size(bgr.shape, "the sensor's frame")  # a wrong camera mode or file: refused, never resized
     if bgr.ndim == 2:
         bgr = cv2.cvtColor(bgr, cv2.COLOR_GRAY2BGR)

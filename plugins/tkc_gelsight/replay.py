@@ -12,6 +12,8 @@ from tkc.errors import ConfigError, InputError
 from tkc.interfaces import Sensor
 from tkc.types import Image
 
+from tkc.images import check_image_size
+from tkc_gelsight.bag import BagImages, check_geometry, is_bag
 from tkc_gelsight.frames import OUTPUT_SIZE, VENDOR_CROP, check_crop, check_size, process_frame
 
 IMAGE_EXTS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
@@ -67,7 +69,6 @@ class ReplaySensor(Sensor):
     def connect(self) -> None:
         if self.is_connected:
             return
-        from tkc_gelsight.bag import is_bag
 
         if self.source.exists() and is_bag(self.source):
             self._open_bag()
@@ -91,14 +92,10 @@ class ReplaySensor(Sensor):
         return cap
 
     def _open_bag(self) -> None:
-        from tkc_gelsight.bag import BagImages
-
         self._bag = BagImages(self.source, self.topic)
         self._bag_frames = self._bag.frames()
 
     def _next_bag_frame(self) -> np.ndarray:
-        from tkc_gelsight.bag import check_geometry
-
         for _ in range(2):
             nxt = next(self._bag_frames, None)
             if nxt is not None:
@@ -140,9 +137,6 @@ class ReplaySensor(Sensor):
         """Crop and resize a frame of the delivered geometry (or a larger one of its aspect ratio);
         another geometry is refused, never resized to it (``where`` names the frame)."""
         if where is not None:
-            from tkc.images import check_image_size
-            from tkc_gelsight.bag import check_geometry
-
             check_image_size(bgr.shape, where)
             check_geometry(bgr.shape, self.output_size, self.crop, where)
         crop = self.crop

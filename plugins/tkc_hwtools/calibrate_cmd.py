@@ -29,6 +29,7 @@ from tkc.keypoints import keypoint_figure, propose_keypoints
 from tkc.pipeline import Pipeline, build_pipeline
 from tkc.types import Pose2D
 
+from tkc.fsutil import check_output_file
 from tkc_hwtools.calibration_fit import CalibrationFit, Observation, calibration_moves, fit_calibration
 from tkc_hwtools.config import add_common, compose_config, parse
 from tkc_hwtools.demo_cmd import grasp_demonstration
@@ -114,7 +115,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     cfg = compose_config(a.overrides, a.config_dir)
     sensor_name = str(cfg["sensor"].get("name", "sensor"))
     path = Path(a.write) if a.write else Path("conf_local") / "sensor" / f"{sensor_name}_calibrated.yaml"
-    from tkc.fsutil import check_output_file
 
     check_output_file(path, "calibration file")  # before the robot moves
     settings = settings_of(cfg)  # checked once

@@ -7,7 +7,9 @@ import argparse
 from pathlib import Path
 from typing import Any, Sequence
 
+from tkc.app import compose
 from tkc.errors import ConfigError
+from tkc.validation import validate
 
 NO_LAUNCHER = ("this command drives the configured sensor and robot once and never runs under a launcher "
                "(hardware must not run in parallel); drop -m / hydra/launcher=...")
@@ -23,9 +25,6 @@ def compose_config(overrides: Sequence[str], config_dir: str | None = None) -> d
     Raises:
         ConfigError: a malformed override, an unknown option, or a multirun request.
     """
-    from tkc.app import compose
-    from tkc.validation import validate
-
     overrides = list(overrides)
     if any(o in ("-m", "--multirun") or o.startswith("hydra/launcher=") for o in overrides):
         raise ConfigError(NO_LAUNCHER)

@@ -25,6 +25,8 @@ from tkc.interfaces import Demonstrable, Robot, Sensor
 from tkc.keypoints import keypoint_figure, propose_keypoints
 from tkc.types import Image
 
+from tkc.fsutil import check_output_dir
+from tkc_hwtools.clickui import collect_clicks
 from tkc_hwtools.config import add_common, compose_config, parse
 
 
@@ -75,8 +77,6 @@ def choose_keypoints(mode: str, image: Image, cfg: dict[str, Any], context: regi
             raise ConfigError("--keypoints task needs task.keypoints_uv in the task config")
         return np.asarray(kp, dtype=np.float64)
     if mode == "click":
-        from tkc_hwtools.clickui import collect_clicks
-
         return collect_clicks(image, k=k, timeout_s=click_timeout_s, echo=echo)
     return parse_keypoints(mode)
 
@@ -124,7 +124,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         check_separation(parse_keypoints(a.keypoints), "keypoints", KEYPOINTS_APART)
     if (out / "demo.json").exists():
         raise InputError(f"{str(out)!r} already holds a demonstration; choose another --out or remove it")
-    from tkc.fsutil import check_output_dir
 
     check_output_dir(out, "--out demonstration folder")  # before the robot moves
     cfg = compose_config(a.overrides, a.config_dir)

@@ -24,6 +24,8 @@ from tkc.errors import ConfigError, InputError
 from tkc.interfaces import Demonstrable, GroundTruth, KinematicOffset, Robot, Sensor, truth_observed
 from tkc.types import Pose2D
 
+from tkc.eval.dataset import DatasetWriter
+from tkc.fsutil import check_output_dir
 from tkc_hwtools.config import add_common, compose_config, parse
 
 
@@ -63,8 +65,6 @@ def record(cfg: dict[str, Any], out: Path, trials: int, range_mm: float, theta_d
            max_step_mm: float = 4.0, max_step_deg: float = 10.0, overwrite: bool = False,
            sensor: Sensor | None = None, robot: Robot | None = None, echo=print) -> Path:
     """Record ``trials`` images at random offsets from the demonstrated grasp into ``out``."""
-    from tkc.eval.dataset import DatasetWriter
-
     settings = settings_of(cfg)  # checked once
     context = build_context(settings, out)
     if sensor is None or robot is None:
@@ -123,7 +123,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     a = parse(p, sys.argv[1:] if argv is None else argv)
     if a.trials < 1 or a.range_mm < 0 or a.theta_deg < 0 or a.max_step_mm <= 0:
         raise InputError("--trials must be >= 1, --range-mm and --theta-deg non-negative, --max-step-mm positive")
-    from tkc.fsutil import check_output_dir
 
     check_output_dir(a.out, "--out dataset folder")  # before the robot moves
     overrides = list(a.overrides) + ([f"task.demo={a.demo}"] if a.demo else [])

@@ -29,6 +29,8 @@ import numpy as np
 
 from tkc.errors import ConfigError
 from tkc.events import Observer, inlier_mask
+from tkc.types import Matches
+from tkc.viz import heatmap_figure, score_colour
 
 INSTALL = 'viz=rerun needs the rerun SDK, which is not installed: pip install rerun-sdk (tkc\'s "viz" extra)'
 GREY = (150, 150, 150)
@@ -144,8 +146,6 @@ class RerunObserver(Observer):
         self._scalar(f"{prefix}/theta_deg", p.theta_deg)
 
     def _matches(self, image: np.ndarray, est: Any, goal: np.ndarray | None) -> None:
-        from tkc.viz import score_colour
-
         rr = self.rr
         m = est.matches
         g, c = np.asarray(m.goal_uv, float), np.asarray(m.current_uv, float)
@@ -169,8 +169,6 @@ class RerunObserver(Observer):
         if self.heatmaps and m.heatmaps is not None and len(m.heatmaps):
             if self._heatmap_views != len(m.heatmaps):  # a view per keypoint, once K is known
                 self._send_blueprint(len(m.heatmaps))
-            from tkc.types import Matches
-            from tkc.viz import heatmap_figure
 
             for k, hm in enumerate(np.asarray(m.heatmaps)):
                 one = Matches(g[k:k + 1], c[k:k + 1], scores[k:k + 1], heatmaps=hm[None])

@@ -23,10 +23,15 @@ import cv2
 import numpy as np
 import torch
 
+from tkc.cliargs import ArgumentParser, positive_float, positive_int
+from tkc.errors import InputError
+from tkc.fsutil import check_output_file
 from tkc.geometry import SensorCalibration
 from tkc.registry import BuildContext
 from tkc.types import Pose2D
 from tkc_sim.optics import DATA, Renderer
+from tkc_sim.robot import SimRobot
+from tkc_sim.sensor import SimSensor
 
 BALLS_FILE = DATA / "gelsight_mini_balls.npz"
 CALIB_MM_PER_PX = 0.0295 * 640 / 320  # the calibration frames' scale at 240x320
@@ -206,9 +211,6 @@ def wall_ms(fn: Any, n: int = 10) -> float:
 def cost_metrics(n: int = 10) -> tuple[dict[str, float], list[np.ndarray]]:
     """Milliseconds per frame: the optics (``render``) and a full ``SimSensor.capture`` (object
     sampling + optics), as single-thread CPU time and as wall time; plus a picture per object."""
-    from tkc_sim.robot import SimRobot
-    from tkc_sim.sensor import SimSensor
-
     m: dict[str, float] = {}
     pics = []
     for kind in ("block", "gear", "key", "text"):
@@ -251,8 +253,6 @@ def run(real: str | None = None, out: str | None = "sim_check.png", ball_radius_
         tiles += [_label(np.concatenate([r, np.zeros_like(r[:, :320])], 1), "sim demo | sim shifted") for r in obj_rows]
         tiles = [t if t.shape[1] == w else cv2.resize(t, (w, int(t.shape[0] * w / t.shape[1]))) for t in tiles]
         if not cv2.imwrite(str(out), np.concatenate(tiles, 0)[..., ::-1]):
-            from tkc.errors import InputError
-
             raise InputError(f"could not write the picture {str(out)!r}; give a writable .png path with --out")
     return metrics
 
@@ -277,10 +277,6 @@ def _fmt(v: Any) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     """``tkc sim-check [--real DIR] [--out PNG] [--json FILE] [--ball-radius-mm R] [--every N]``; exit 1 if a bound fails."""
-    from tkc.cliargs import ArgumentParser, positive_float, positive_int
-    from tkc.errors import InputError
-    from tkc.fsutil import check_output_file
-
     ap = ArgumentParser(prog="tkc sim-check", description=__doc__.split("\n")[0])
     ap.add_argument("--real", default=None, help="folder of real GelSight Mini images (default: shared/data/gelsight_mini)")
     ap.add_argument("--out", default="sim_check.png", help="side-by-side picture (PNG)")

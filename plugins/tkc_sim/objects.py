@@ -18,6 +18,8 @@ import torch
 import torch.nn.functional as F
 
 from tkc.errors import ConfigError
+from tkc.images import load_npy
+from tkc.settings import validate_node
 
 OFF = -10.0  # mm: "no object here"
 
@@ -189,8 +191,6 @@ class HeightMap:
             if not p.is_file():
                 raise ConfigError(f"height map {str(p)!r} does not exist; give the path of a .npy (mm) or a grey PNG")
             if p.suffix.lower() == ".npy":
-                from tkc.images import load_npy
-
                 arr = load_npy(p, "height map").astype(np.float64)
             else:
                 img = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
@@ -511,6 +511,5 @@ def build_object(cfg: Mapping[str, Any]) -> Any:
         raise ConfigError(f"unknown simulated object kind {kind!r}; available: {', '.join(sorted(OBJECTS))}")
     if kind in ("block", "pads") and "height_mm" in cfg:
         cfg["height_mm_"] = cfg.pop("height_mm")
-    from tkc.settings import validate_node
 
     return validate_node(OBJECTS[kind], cfg, "task.object")  # the dataclass is the schema: types, unknown keys

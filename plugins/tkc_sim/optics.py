@@ -37,6 +37,7 @@ import torch
 import torch.nn.functional as F
 
 from tkc.errors import ConfigError
+from tkc.images import load_npy
 
 DATA = Path(__file__).resolve().parent / "data"
 CALIB_FILE = DATA / "gelsight_mini_taxim.npz"
@@ -152,8 +153,6 @@ def load_background(spec: str, image_size: tuple[int, int], calib: TaximCalibrat
         if not p.is_file():
             raise ConfigError(f"sim background {spec!r} is neither 'taxim_mini', 'synthetic' nor an existing image file")
         if p.suffix.lower() == ".npy":
-            from tkc.images import load_npy
-
             img = load_npy(p, "sim background")
         else:
             img = cv2.imread(str(p), cv2.IMREAD_COLOR)

@@ -77,7 +77,7 @@ def sim_calibration(options: dict, seed: int = 0):
     The presses are scaled to the image size (their centres are given for 240 x 320)."""
     key = (repr(sorted(options.items())), seed)
     if key not in _CALIBRATIONS:
-        from tkc.shape import calibrate
+        from tkc.shape import calibrate  # import-inside: scipy (tkc.shape) loads only when a calibration is built
 
         saved = torch.get_num_threads()
         torch.set_num_threads(1)

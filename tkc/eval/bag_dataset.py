@@ -14,7 +14,10 @@ import math
 from pathlib import Path
 from typing import Any
 
+from tkc import registry
+from tkc.demo import Demonstration
 from tkc.errors import InputError
+from tkc.eval.dataset import DatasetWriter
 from tkc.types import Pose2D
 
 COLUMNS = ("x_mm", "z_mm", "theta_deg")
@@ -63,10 +66,6 @@ def _row(row: dict[str, Any], line: int, p: Path, has_index: bool) -> tuple[int 
 def bag_dataset(out: str | Path, bag: str | Path, offsets: str | Path, demo: str | Path, topic: str | None = None,
                 crop: float | None = None, overwrite: bool = False) -> int:
     """Write the dataset ``out``; returns the number of trials."""
-    from tkc import registry
-    from tkc.demo import Demonstration
-    from tkc.eval.dataset import DatasetWriter
-
     rows = read_offsets(offsets)
     d = Demonstration.load(demo)
     if not Path(bag).exists():

@@ -17,6 +17,9 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from tkc import registry
+from tkc.fsutil import atomic_path
+
 CACHE_VERSION = 2  # 2: keys include the plugins' distributions, versions and code
 PREDICTION_COLUMNS = ("trial", "image", "true_x_mm", "true_z_mm", "true_theta_deg", "x_mm", "z_mm", "theta_deg",
                       "error_mm", "error_deg", "visible", "residual_mm", "used", "inliers", "confident", "kind", "min_score", "scores",
@@ -29,8 +32,6 @@ def matches_key(dataset_fingerprint: str, descriptor: Mapping[str, Any], corresp
     the stages whose output is cached (descriptor with its preprocessing, correspondence), the
     keypoints, and each of those plugins' distribution, version and code hash
     (:func:`tkc.registry.fingerprint`) -- reinstalling a changed plugin is a cache miss."""
-    from tkc import registry
-
     plugins = [registry.fingerprint(kind, str(node.get("name"))) for kind, node in
                (("descriptor", descriptor), ("correspondence", correspondence)) if node.get("name")]
     blob = json.dumps({"v": CACHE_VERSION, "data": dataset_fingerprint, "descriptor": dict(descriptor),
@@ -76,8 +77,6 @@ class MatchesCache:
 
 
 def write_predictions(path: str | Path, rows: Sequence[Mapping[str, Any]]) -> Path:
-    from tkc.fsutil import atomic_path
-
     path = Path(path)
     with atomic_path(path) as tmp, tmp.open("w", newline="") as f:  # whole or absent
         w = csv.DictWriter(f, fieldnames=PREDICTION_COLUMNS, extrasaction="ignore")

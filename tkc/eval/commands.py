@@ -9,20 +9,27 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from tkc.app import compose
+from tkc.app import build_context, compose, settings_of
+from tkc.cli import hydra_app, start_job
 from tkc.cliargs import ArgumentParser, nonneg_float, nonneg_int, positive_float, positive_int, seed_int
+from tkc.demo import Demonstration, read_image, write_image
 from tkc.errors import ConfigError, InputError, Interrupted, TkcError
+from tkc.eval.bag_dataset import bag_dataset
+from tkc.eval.dataset import read_dataset
+from tkc.eval.evaluate import evaluate
+from tkc.eval.generate import generate
+from tkc.eval.table import killed_runs, skipped_jobs, write_tables
 from tkc.fsutil import atomic_write_text, check_output_dir, check_output_file, disk_full, disk_full_error, json_text
+from tkc.geometry import SensorCalibration
+from tkc.pipeline import build_pipeline
+from tkc.report_html import REPORT, write_report
+from tkc.viz import heatmap_figure, match_figure
 
 
 # ---- tkc eval ------------------------------------------------------------------------------------
 
 def eval_task(cfg: Any) -> dict[str, Any]:
     """One ``tkc eval`` job in Hydra's output dir."""
-    from tkc.cli import start_job
-    from tkc.eval.dataset import read_dataset
-    from tkc.eval.evaluate import evaluate
-
     info, out, settings = start_job(cfg)
     ch = info["choices"]
     label = f"{ch.get('descriptor')}/{ch.get('correspondence')}/{ch.get('solver')}"
@@ -51,8 +58,6 @@ def eval_task(cfg: Any) -> dict[str, Any]:
 
 def eval_main(argv: Sequence[str]) -> int:
     """``tkc eval [OVERRIDES...] [-m]``."""
-    from tkc.cli import hydra_app
-
     return hydra_app("eval", eval_task, list(argv), prog="tkc eval")
 
 
@@ -60,8 +65,6 @@ def eval_main(argv: Sequence[str]) -> int:
 
 def report_main(argv: Sequence[str]) -> int:
     """``tkc report DIR... [--out DIR] [--gross-mm X]``: rebuild or merge sweep tables."""
-    from tkc.eval.table import killed_runs, skipped_jobs, write_tables
-
     p = ArgumentParser(prog="tkc report", description="Rebuild the table of one sweep folder, or merge "
                                 "several: a row per configuration, the chosen options and the metrics.")
     p.add_argument("dirs", nargs="+", help="sweep folders (or job folders) holding */summary.json")
@@ -76,8 +79,6 @@ def report_main(argv: Sequence[str]) -> int:
         if not Path(d).is_dir():
             raise InputError(f"{d!r} is not a folder; give sweep folders such as multirun/2026-01-01/12-00-00")
     if a.html:
-        from tkc.report_html import REPORT, write_report
-
         for d in a.dirs:
             target = Path(a.out) / REPORT if a.out and len(a.dirs) == 1 else Path(d) / REPORT
             try:
@@ -124,11 +125,6 @@ def _keypoint(s: str) -> list[float]:
 
 def match_main(argv: Sequence[str]) -> int:
     """``tkc match GOAL.png CURRENT.png --keypoints u,v u,v [OVERRIDES...]``."""
-    from tkc.demo import Demonstration, read_image, write_image
-    from tkc.app import build_context, settings_of
-    from tkc.pipeline import build_pipeline
-    from tkc.viz import heatmap_figure, match_figure
-
     p = ArgumentParser(
         prog="tkc match", description="Find goal keypoints in a current image, print dP and write the figure. "
         "Extra arguments are config overrides, e.g. descriptor=ncc solver=two_point sensor=gelsight_mini.")
@@ -164,8 +160,6 @@ def match_main(argv: Sequence[str]) -> int:
     goal, cur = read_image(a.goal), read_image(a.current)
     calib = settings.calibration
     if tuple(calib.image_size) != goal.shape[:2]:
-        from tkc.geometry import SensorCalibration
-
         calib = SensorCalibration.from_config({**calib.as_dict(), "image_size": list(goal.shape[:2])})
     demo = Demonstration(image=goal, keypoints_uv=np.asarray(keypoints), gripper_width_mm=0.0, calibration=calib)
     pipe = build_pipeline(settings, build_context(settings, calibration=calib))
@@ -195,8 +189,6 @@ def match_main(argv: Sequence[str]) -> int:
 def dataset_main(argv: Sequence[str]) -> int:
     """``tkc dataset OUT [--task gear] [--trials 200] [--seed 0] [--range-mm 5] [--theta-deg 0] [OVERRIDES...]``,
     or ``tkc dataset OUT --bag BAG --offsets CSV --demo DEMO [--topic T]`` (a ROS 2 bag, docs/ros.md)."""
-    from tkc.eval.generate import generate
-
     p = ArgumentParser(
         prog="tkc dataset", description="Generate an evaluation dataset in the simulator with the paper's protocol: "
         "offsets uniform in +-RANGE mm in x and z (and +-THETA deg), one tactile image per trial. Extra "
@@ -224,7 +216,6 @@ def dataset_main(argv: Sequence[str]) -> int:
     try:
         generate(cfg, a.out, a.trials, a.range_mm, a.theta_deg, overwrite=a.overwrite, progress=a.progress)
     except KeyboardInterrupt as e:  # the writer flushes each trial: what was recorded is a valid dataset
-        from tkc.eval.dataset import read_dataset
 
         try:
             n = len(read_dataset(a.out))
@@ -241,8 +232,6 @@ def dataset_main(argv: Sequence[str]) -> int:
 
 
 def _trials_kept(out: Any) -> int:
-    from tkc.eval.dataset import read_dataset
-
     try:
         return len(read_dataset(out))
     except TkcError:
@@ -254,7 +243,6 @@ def _bag_dataset(a: argparse.Namespace, overrides: list[str]) -> int:
     if not (a.bag and a.offsets and a.demo) or overrides:
         raise ConfigError("a dataset from a bag needs --bag BAG --offsets CSV --demo DEMO (and optionally --topic T), "
                           "and no simulator options" + (f"; got {' '.join(overrides)}" if overrides else ""))
-    from tkc.eval.bag_dataset import bag_dataset
 
     check_output_dir(a.out, "dataset folder")
     n = bag_dataset(a.out, a.bag, a.offsets, a.demo, topic=a.topic, overwrite=a.overwrite)

@@ -28,8 +28,8 @@ from typing import Any, Iterable, Mapping
 import numpy as np
 
 from tkc.demo import Demonstration, read_image, write_image
-from tkc.fsutil import inside
 from tkc.errors import InputError
+from tkc.fsutil import append_whole, atomic_write_text, inside, json_text, make_dirs, open_nofollow, relative_inside
 from tkc.schema import _optional_str, check_format, check_object, field_error
 from tkc.types import Image, Pose2D
 
@@ -133,7 +133,6 @@ class DatasetWriter:
             raise InputError(f"{str(self.root)!r} already holds a dataset; choose another folder or remove it first")
         if self.root.exists() and any(self.root.iterdir()) and not (self.root / "dataset.json").exists():
             raise InputError(f"{str(self.root)!r} exists and is not empty; give a new folder for the dataset")
-        from tkc.fsutil import make_dirs, open_nofollow
 
         for name in ("images", "demo", "trials.csv", "dataset.json"):  # before anything is deleted or written
             inside(self.root, name)  # a symbolic link (also a loop) is refused: the old dataset is kept
@@ -146,7 +145,6 @@ class DatasetWriter:
         self.root.mkdir(parents=True, exist_ok=True)
         self.meta = {"format": FORMAT, "version": VERSION, "task": demo.task, "source": source,
                      "created": _dt.datetime.now().isoformat(timespec="seconds"), **dict(extra or {})}
-        from tkc.fsutil import atomic_write_text, json_text
 
         atomic_write_text(self.root / "dataset.json", json_text(self.meta, indent=2))
         demo.save(make_dirs(self.root, "demo"))
@@ -159,8 +157,6 @@ class DatasetWriter:
     def _row(self, values: Any) -> None:
         """One trials.csv row, appended whole or not at all (a full disk never tears it)."""
         import io
-
-        from tkc.fsutil import append_whole
 
         buf = io.StringIO()
         csv.writer(buf).writerow(values)
@@ -196,8 +192,6 @@ class DatasetWriter:
         """Say in dataset.json that the writing stopped early (``"interrupted": true``,
         ``"trials_written"``): a reader (``tkc eval``) then calls the dataset partial. A write that
         fails (a full disk) leaves dataset.json as it was; ``protocol.trials`` still tells."""
-        from tkc.fsutil import atomic_write_text, json_text
-
         self.meta.update(interrupted=True, trials_written=self.n)
         try:
             atomic_write_text(self.root / "dataset.json", json_text(self.meta, indent=2))
@@ -232,7 +226,6 @@ def _trial(row: Mapping[str, Any], line: int, csv_path: Path, root: Path) -> Tri
             raise InputError(f"{where}: column {col!r} is empty; every row needs {','.join(COLUMNS)}")
         v = str(v).strip()
         if col == "image":  # a path inside the dataset folder: never an absolute path or '..'
-            from tkc.fsutil import relative_inside
 
             relative_inside(v, f"{where}: column 'image'", "a path inside the dataset folder such as 'images/000000.png'")
             vals[col] = v

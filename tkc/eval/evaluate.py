@@ -25,16 +25,17 @@ from tkc import events as tkc_events
 from tkc import registry
 from tkc.app import build_context
 from tkc.demo import check_keypoints, write_image
-from tkc.fsutil import inside, make_dirs
 from tkc.errors import ConfigError
-from tkc.eval.cache import MatchesCache, matches_key, write_predictions
-from tkc.fsutil import atomic_write_text, check_output_dir, json_text
+from tkc.eval.cache import matches_key, MatchesCache, read_predictions, write_predictions
 from tkc.eval.dataset import Dataset
 from tkc.eval.metrics import summarize, trial_errors, wrap_deg
+from tkc.fsutil import inside, make_dirs
+from tkc.fsutil import atomic_write_text, check_output_dir, json_text
 from tkc.interfaces import Correspondence, DescriptorModel
 from tkc.pipeline import Pipeline, build_pipeline
-from tkc.validation import Settings, settings_of
 from tkc.types import DenseDescriptors, Matches, Pose2D
+from tkc.validation import Settings, settings_of
+from tkc.viz import error_distribution_plot, heatmap_figure, match_figure
 
 #: metric columns of an eval row, in table order.
 EVAL_METRICS = ("d_error_mm", "d_error_std_mm", "median_mm", "p95_mm", "max_mm", "angle_error_deg",
@@ -181,7 +182,6 @@ def evaluate(cfg: Settings | Mapping[str, Any], dataset: Dataset, out_dir: str |
         img = dataset.image(i)
         est = estimates[i]
         tuv = true_current_uv(dataset.trials[i].offset, goal_uv, demo.calibration)
-        from tkc.viz import heatmap_figure, match_figure
 
         rel = f"figures/trial_{dataset.trials[i].trial:06d}_matches.png"
         make_dirs(out, "figures")  # never through a symlinked figures/
@@ -192,7 +192,6 @@ def evaluate(cfg: Settings | Mapping[str, Any], dataset: Dataset, out_dir: str |
             rel = f"figures/trial_{dataset.trials[i].trial:06d}_heatmaps.png"
             write_image(inside(out, rel), hm)
             figures.append(rel)
-    from tkc.viz import error_distribution_plot
 
     label = "/".join(s.plugin(g).name for g in ("descriptor", "correspondence", "solver"))
     error_distribution_plot({label: err_mm}, out / "errors.png", title=f"{dataset.task}: eq. (1) per trial", threshold=gross)
@@ -236,8 +235,6 @@ def visible_metrics(err_mm: np.ndarray, visible: np.ndarray) -> dict[str, float]
 def rescore(job_dir: str | Path, gross_mm: float) -> dict[str, Any]:
     """Recompute a job's metrics from its predictions.csv (no model), with another threshold;
     returns the updated summary (summary.json is rewritten)."""
-    from tkc.eval.cache import read_predictions
-
     job = Path(job_dir)
     s = json.loads((job / "summary.json").read_text())
     rows = read_predictions(job / "predictions.csv")

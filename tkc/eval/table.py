@@ -16,9 +16,12 @@ from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
+from tkc.eval.cache import read_predictions
+from tkc.eval.evaluate import rescore, visible_metrics
 from tkc.eval.metrics import GROSS_MM, LOOP_METRICS, aggregate, summarize
-from tkc.fsutil import atomic_write_text
+from tkc.fsutil import atomic_path, atomic_write_text, folder_locked
 from tkc.registry import provenance_label
+from tkc.viz import error_distribution_plot
 
 CHOICE_GROUPS = ("task", "descriptor", "correspondence", "solver", "search", "refiner", "verifier", "sensor", "robot")
 ALWAYS = ("task", "descriptor", "correspondence", "solver")
@@ -58,8 +61,6 @@ def _job_files(d: Path) -> list[Path]:
 def killed_runs(dirs: Iterable[str | Path]) -> list[tuple[str, int]]:
     """``(run folder, records)`` of every run folder below ``dirs`` that holds records but no
     summary.json: its process was killed (SIGKILL, the machine stopped) before it could write one."""
-    from tkc.fsutil import folder_locked
-
     return [(str(p.parent), _count_records(p)) for d in dirs for p in _job_files(Path(d))
             if p.name == "iterations.jsonl" and p.parent.name != "demo" and not folder_locked(p.parent)]
 
@@ -75,8 +76,6 @@ def _count_records(log: Path) -> int:
 def killed_summary(run: Path) -> dict[str, Any]:
     """What a killed run folder says of itself (read only, never written back): status ``killed``,
     its records, and the choices and overrides Hydra saved in ``.hydra/``."""
-    from tkc.fsutil import folder_locked
-
     n = _count_records(run / "iterations.jsonl")
     s: dict[str, Any] = {"status": "killed", "success": False, "iterations": n,
                          "error": f"the run ended without a summary.json (killed, e.g. by SIGKILL); {n} record(s) kept"}
@@ -184,8 +183,6 @@ def _key_columns(rows: Sequence[Mapping[str, Any]]) -> list[str]:
 
 def _pooled_errors(jobs: Sequence[Mapping[str, Any]]) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """Per-trial errors (mm, deg) and visibility (None if not recorded) of all jobs' predictions."""
-    from tkc.eval.cache import read_predictions
-
     e, a, v = [], [], []
     for j in jobs:
         p = Path(j["_dir"]) / "predictions.csv"
@@ -218,8 +215,6 @@ def configurations(rows: Sequence[Mapping[str, Any]], gross_mm: float | None = N
             else:
                 out.update(summarize(e, a, thr))
                 if vis is not None:
-                    from tkc.eval.evaluate import visible_metrics
-
                     out.update(visible_metrics(e, vis))
                 out["confident_rate"] = _mean(j["_summary"].get("confident_rate") for j in ok)
                 out["describe_ms"] = _mean(j["_summary"].get("describe_ms") for j in ok)
@@ -258,8 +253,6 @@ def _fmt(v: Any) -> str:
 
 
 def write_csv(rows: Sequence[Mapping[str, Any]], path: str | Path, columns: Sequence[str] | None = None) -> Path:
-    from tkc.fsutil import atomic_path
-
     path = Path(path)
     cols = list(columns) if columns else list(dict.fromkeys(k for r in rows for k in r if not k.startswith("_")))
     with atomic_path(path) as tmp, tmp.open("w", newline="") as f:  # whole or absent
@@ -291,8 +284,6 @@ def write_tables(dirs: Sequence[str | Path], out_dir: str | Path, gross_mm: floa
     if not rows:
         return result
     if gross_mm is not None:
-        from tkc.eval.evaluate import rescore
-
         for r in rows:
             if r["kind"] == "eval" and (Path(r["_dir"]) / "predictions.csv").is_file():
                 r["_summary"] = rescore(r["_dir"], gross_mm)
@@ -322,8 +313,6 @@ def write_tables(dirs: Sequence[str | Path], out_dir: str | Path, gross_mm: floa
         atomic_write_text(md_p, f"# {title}\n\n{md}")
         md_all.append(md)
         if plots and any(len(v) for v in dists.values()):
-            from tkc.viz import error_distribution_plot
-
             thr = table[0].get("gross_mm") if kind == "eval" else None
             error_distribution_plot(dists, out_dir / f"errors{suffix}.png",
                                     xlabel="eq. (1) error per trial (mm)" if kind == "eval" else "final true error per seed (mm)",

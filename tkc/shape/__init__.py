@@ -14,6 +14,8 @@ from typing import Any
 
 import numpy as np
 
+from tkc import registry
+from tkc.errors import ConfigError
 from tkc.shape.calibration import Calibration, calibrate
 from tkc.shape.reconstruction import PoissonReconstruction, Shape
 
@@ -28,8 +30,6 @@ __all__ = ["Calibration", "PoissonReconstruction", "Shape", "calibrate", "recons
 
 def models() -> list[str]:
     """Names registered in the ``tkc.reconstruction`` entry-point group."""
-    from tkc import registry
-
     return sorted(registry.winners(GROUP))
 
 
@@ -41,8 +41,6 @@ def model(name: str = DEFAULT) -> Any:
     one instance per name and process."""
     if name in _MODELS:
         return _MODELS[name]
-    from tkc import registry
-    from tkc.errors import ConfigError
 
     eps = registry.winners(GROUP)
     if name not in eps:

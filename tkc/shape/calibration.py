@@ -21,6 +21,7 @@ import cv2
 import numpy as np
 
 from tkc.errors import InputError
+from tkc.fsutil import atomic_write_text
 from tkc.shape.circles import Circle, find_circle
 from tkc.shape.model import PolyModel, positions
 
@@ -101,8 +102,6 @@ class Calibration:
                 "model": self.model.as_dict(), "presses": [p.as_dict() for p in self.presses], "fit": self.fit}
 
     def save(self, path: str | Path) -> Path:
-        from tkc.fsutil import atomic_write_text
-
         return atomic_write_text(path, json.dumps(self.as_dict(), indent=1))
 
     @classmethod

@@ -21,6 +21,7 @@ from typing import Sequence
 import numpy as np
 
 from tkc.errors import ConfigError
+from tkc.fsutil import atomic_path, check_output_file
 
 COMMANDS = ("calibrate", "reconstruct")
 
@@ -64,8 +65,8 @@ def _press(spec: str, default_mm: float | None) -> tuple[Path, float]:
 
 
 def calibrate_main(argv: Sequence[str]) -> int:
+    # import-inside: torch (through tkc.demo) and scipy load after the arguments are read
     from tkc.demo import read_image, write_image
-    from tkc.fsutil import check_output_file
     from tkc.shape.calibration import calibrate, circles_picture, contact_sheet
 
     p = _parser("tkc shape calibrate")
@@ -105,8 +106,8 @@ def calibrate_main(argv: Sequence[str]) -> int:
 
 
 def reconstruct_main(argv: Sequence[str]) -> int:
+    # import-inside: torch (through tkc.demo) and scipy load after the arguments are read
     from tkc.demo import read_image, write_image
-    from tkc.fsutil import atomic_path, check_output_file
     from tkc.shape import reconstruct
     from tkc.shape.calibration import Calibration
     from tkc.shape.picture import height_picture
