@@ -409,7 +409,6 @@ def run_body(run_dir: Path, heading: bool = True) -> tuple[str, str, str]:
     s = _json(run_dir / "summary.json")
     recs = read_records(run_dir)
     if recs and not (run_dir / "summary.json").exists():  # killed (SIGKILL) or still running: said, never written
-
         s = killed_summary(run_dir)
     tau = _config_value(run_dir, "loop.tau_mm")
     status = s.get("status", "unknown" if recs else "no iterations")

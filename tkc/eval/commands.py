@@ -216,7 +216,6 @@ def dataset_main(argv: Sequence[str]) -> int:
     try:
         generate(cfg, a.out, a.trials, a.range_mm, a.theta_deg, overwrite=a.overwrite, progress=a.progress)
     except KeyboardInterrupt as e:  # the writer flushes each trial: what was recorded is a valid dataset
-
         try:
             n = len(read_dataset(a.out))
         except TkcError:

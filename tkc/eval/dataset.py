@@ -226,7 +226,6 @@ def _trial(row: Mapping[str, Any], line: int, csv_path: Path, root: Path) -> Tri
             raise InputError(f"{where}: column {col!r} is empty; every row needs {','.join(COLUMNS)}")
         v = str(v).strip()
         if col == "image":  # a path inside the dataset folder: never an absolute path or '..'
-
             relative_inside(v, f"{where}: column 'image'", "a path inside the dataset folder such as 'images/000000.png'")
             vals[col] = v
             continue
