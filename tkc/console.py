@@ -16,6 +16,16 @@ SHIFTS = {"ambiguous": "step along the constrained directions only (ambiguous)",
           "partial": "partial (translation-only) step"}
 
 
+def contact_text(record: Any) -> str:
+    """`` | press 0.512 mm, area 245 mm^2, tilt x +0.3 z -0.5 deg`` when the record holds the
+    gel's numbers (:mod:`tkc.shape.contact_stats`), else ""."""
+    try:
+        return (f" | press {record['press_depth_mm']:.3f} mm, area {record['contact_area_mm2']:.0f} mm^2, "
+                f"tilt x {record['tilt_x_deg']:+.1f} z {record['tilt_z_deg']:+.1f} deg")
+    except (KeyError, TypeError, ValueError):
+        return ""
+
+
 def iteration_line(e: ev.Iteration) -> str:
     """The console line of one iteration: dP, the scores, the true dP and the error (simulator
     only), and what the loop did."""
@@ -25,6 +35,7 @@ def iteration_line(e: ev.Iteration) -> str:
     if truth is not None:
         line += (f" | true ({truth.x_mm:+.3f}, {truth.z_mm:+.3f}, {truth.theta_deg:+.2f}) "
                  f"err {e.record['estimate_error_mm']:.3f} mm")
+    line += contact_text(e.record)
     if e.outcome == "converged":
         return line + (" -> converged in x, z; theta free (" + e.estimate.reason + ")" if e.estimate.theta_free else " -> converged")
     if e.outcome == "bound":

@@ -81,6 +81,7 @@ class Estimated(Event):
         goal: the goal image (the demonstration's).
         truth: the true dP (simulator only), else None.
         tau_mm, tau_deg: the loop's convergence thresholds (None offline).
+        shape: the frame's reconstructed gel surface (:class:`tkc.shape.Shape`), when measured.
     """
 
     iteration: int
@@ -90,6 +91,7 @@ class Estimated(Event):
     truth: Any = None
     tau_mm: float | None = None
     tau_deg: float | None = None
+    shape: Any = None
     kind = "estimated"
 
 

@@ -95,7 +95,8 @@ def _run(cfg: Settings | Mapping[str, Any], run_dir: str | Path, extra: Mapping[
             pipeline.set_goal(demo)
             if pipeline.field_info:  # what the registration aligns (the descriptor's field)
                 summary["field"] = pipeline.field_info
-            _execute(pipeline, sensor, robot, demo, s.loop, summary, stream)
+            monitor = _contact_monitor(s.loop, context, demo, sensor, summary, echo)
+            _execute(pipeline, sensor, robot, demo, s.loop, summary, stream, monitor)
     except TkcError as e:
         summary.update(status="error", error=str(e), error_type=type(e).__name__)
         raise
@@ -168,6 +169,22 @@ def _record(i: int, est: Any, truth: Pose2D | None) -> dict[str, Any]:
     return rec
 
 
+def _contact_monitor(s: LoopSettings, context: Any, demo: Demonstration, sensor: Sensor, summary: dict[str, Any],
+                     echo: Callable[[str], Any]) -> Any:
+    """The gel-shape monitor of the run (:mod:`tkc.shape.contact_stats`) or None; its notes are said
+    once, and the demonstration's numbers go into the summary."""
+    from tkc.shape import contact_stats
+
+    monitor, notes = contact_stats.for_run(s.contact_stats, context, demo, getattr(sensor, "name", type(sensor).__name__))
+    for note in notes:
+        echo(f"note: {note}")
+    if notes:
+        summary["contact_notes"] = notes
+    if monitor is not None and monitor.demo is not None:
+        summary["demo_contact"] = monitor.demo.record()
+    return monitor
+
+
 def _robot_steps(robot: Robot, *steps: Callable[[], Any]) -> None:
     """Run robot commands in order; any robot error stops the loop (a HardwareError sentence)."""
     try:
@@ -180,7 +197,7 @@ def _robot_steps(robot: Robot, *steps: Callable[[], Any]) -> None:
 
 
 def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstration, s: LoopSettings,
-             summary: dict[str, Any], events: ev.Stream) -> None:
+             summary: dict[str, Any], events: ev.Stream, monitor: Any = None) -> None:
     frame = None  # this grasp's no-contact frame (loop.fresh_background), taken with the fingers open
     if s.fresh_background:
         if isinstance(robot, Demonstrable):
@@ -200,9 +217,11 @@ def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstrati
         image = sensor.capture()
         events.emit(ev.Capture(i, image))
         background = frame if frame is not None and pipeline.untouched(frame) else None
+        contact = _measure(monitor, image, background if background is not None else demo.background)
         est = pipeline.estimate(image, background=background)
         truth = _truth(robot)
-        events.emit(ev.Estimated(i, image, est, demo.image, truth, s.tau_mm, s.tau_deg))
+        events.emit(ev.Estimated(i, image, est, demo.image, truth, s.tau_mm, s.tau_deg,
+                                 shape=contact[1] if contact else None))
         d = est.displacement
         kind = getattr(est, "kind", "full" if est.confident and not est.partial else "partial")
         small = d.norm_mm < s.tau_mm and abs(d.theta_deg) < s.tau_deg
@@ -214,6 +233,17 @@ def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstrati
                                  "demonstration (the open-finger frame showed contact)" if frame is not None else "demonstration")
         summary["iterations"] = i + 1
         summary["last_estimate"] = _rounded(d)
+        if contact:
+            rec.update(contact[0].record())
+            rec.setdefault("timings_s", {})["shape"] = contact[2]
+            why = monitor.mismatch(contact[0], s.max_depth_change_mm, s.max_tilt_change_deg)
+            if why:  # the estimate assumes the demonstrated grasp: it is recorded, never acted on
+                reason = f"the re-grasp did not reproduce the grasp: {why}; nothing moved (check the grasp or the gel)"
+                rec["action"] = "refused"
+                events.emit(ev.Iteration(i, est, rec, "refused", truth, kind, reason))
+                events.emit(ev.Refusal(i, reason, rec))
+                summary.update(status="refused", reason=reason)
+                break
         if converged:
             rec["action"] = "stop"
             events.emit(ev.Iteration(i, est, rec, "converged", truth, kind))
@@ -255,6 +285,15 @@ def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstrati
     else:
         summary["success"] = bool(summary["converged"])
     summary["total_motion"] = _rounded(total)
+
+
+def _measure(monitor: Any, image: Any, background: Any) -> tuple[Any, Any, float] | None:
+    """``(ContactStats, Shape, seconds)`` of a frame, or None without a monitor or a no-contact frame."""
+    if monitor is None or background is None:
+        return None
+    t0 = time.perf_counter()
+    stats, shape = monitor.measure(image, background)
+    return stats, shape, round(time.perf_counter() - t0, 4)
 
 
 def success(summary: dict[str, Any], truth: Pose2D, s: LoopSettings) -> bool:

@@ -386,6 +386,9 @@ class LoopConfig:
     success_mm: float = opt(0.5, "simulation only: converged and true error below this = success", gt=0)
     success_deg: Optional[float] = opt(None, "simulation only: ... and true rotation error below this, deg (null: 2 x tau_deg; not required where the run reports theta free)", gt=0)
     fresh_background: bool = opt(True, "capture a no-contact frame with the gripper open before each grasp and take that grasp's contact against it (the demonstration's background frame, its noise and drift, is then not common to every difference image); the demonstration's is used where that frame shows contact")
+    contact_stats: bool = opt(True, "reconstruct every frame's gel surface (tkc.shape) and record its press depth, contact area and tilt; needs a gel calibration: sensor.calibration_file, or the simulator's own (docs/shape.md)")
+    max_depth_change_mm: Optional[float] = opt(0.5, "refuse a grasp whose press depth differs from the demonstration's by more, mm (null: not checked; needs contact_stats)", gt=0)
+    max_tilt_change_deg: Optional[float] = opt(5.0, "refuse a grasp whose contact tilt (about x or z) differs from the demonstration's by more, deg (null: not checked; needs contact_stats)", gt=0)
 
 
 @dataclass(frozen=True)
@@ -409,6 +412,9 @@ class LoopSettings(SafetyConfig, LoopConfig):
         success_deg: ... and its true rotation error below this (None: ``2 * tau_deg``); a run that
             converged with theta free (a rotationally symmetric contact) is judged in x, z only.
         fresh_background: a no-contact frame before each grasp is that grasp's background.
+        contact_stats: record each grasp's press depth, contact area and tilt (tkc.shape.contact_stats).
+        max_depth_change_mm, max_tilt_change_deg: a grasp whose press depth or tilt differs from the
+            demonstration's by more is refused (the re-grasp did not reproduce the grasp).
         max_step_mm, max_step_deg: largest single commanded shift.
         max_total_mm, max_total_deg: largest accumulated shift from the first grasp.
     """

@@ -92,4 +92,5 @@ def sim_calibration(options: dict, seed: int = 0):
         bg = ps[0].background
         _CALIBRATIONS[key] = calibrate([(f"sim press {i}", p.image, d) for i, (p, (d, _, _)) in
                                         enumerate(zip(ps, CALIBRATION_PRESSES))], bg, (r.su, r.sv), seed=seed)
+        _CALIBRATIONS[key].source = "simulator"
     return _CALIBRATIONS[key]

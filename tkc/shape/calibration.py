@@ -80,6 +80,7 @@ class Calibration:
     presses: list[PressResult] = field(default_factory=list)
     fit: dict[str, Any] = field(default_factory=dict)
     created: str = ""
+    source: str = ""  # where it came from: the file it was loaded from, or "simulator"
 
     def check_frame(self, image: np.ndarray, what: str) -> None:
         if tuple(image.shape[:2]) != tuple(self.image_size):
@@ -136,7 +137,7 @@ class Calibration:
             balls = [float(v) for v in d.get("ball_mm", [])]
         except (KeyError, TypeError, ValueError, AttributeError) as e:
             raise InputError(f"calibration file {str(p)!r} is damaged ({type(e).__name__}: {e}); {redo}") from None
-        return cls(model, mm, size, balls, sig, [], dict(d.get("fit", {})), str(d.get("created", "")))
+        return cls(model, mm, size, balls, sig, [], dict(d.get("fit", {})), str(d.get("created", "")), str(p))
 
 
 def sphere_slopes(du_px: np.ndarray, dv_px: np.ndarray, ball_mm: float, mm_per_px: tuple[float, float]) -> np.ndarray:
