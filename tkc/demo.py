@@ -10,6 +10,9 @@ On disk (format version 1), a folder::
       background.png  optional: a frame with nothing in contact (gripper open), same size;
                   listed as "background" in demo.json; used for background subtraction
 
+demo.json may hold ``"shape_calibration": {"id": "sha256:...", "source": FILE or "simulator",
+"created": ISO-8601}``: the gel calibration it was recorded with (docs/shape.md).
+
 Keypoints are (u, v) = (column, row) pixels of goal.png.
 """
 from __future__ import annotations
@@ -142,6 +145,9 @@ class Demonstration:
         calibration: the sensor calibration in force when it was recorded.
         task: task name.
         source: "sim", "robot" or free text.
+        background: the no-contact frame (fingers open), or None.
+        shape_calibration: the gel calibration it was recorded with (``id``, ``source``, ``created``:
+            :func:`tkc.shape.contact_stats.calibration_info`), or None (none configured).
     """
 
     image: Image
@@ -152,6 +158,7 @@ class Demonstration:
     source: str = ""
     created: str = ""
     background: Image | None = None
+    shape_calibration: dict[str, Any] | None = None
 
     def __post_init__(self) -> None:
         self.keypoints_uv = check_keypoints(self.keypoints_uv, self.image.shape[:2])
@@ -183,6 +190,7 @@ class Demonstration:
             **({"background": "background.png"} if self.background is not None else {}),
             "source": self.source,
             "created": self.created or _dt.datetime.now().isoformat(timespec="seconds"),
+            **({"shape_calibration": dict(self.shape_calibration)} if self.shape_calibration else {}),
         }
         from tkc.fsutil import atomic_write_text
 
@@ -222,4 +230,5 @@ class Demonstration:
             source=str(meta.get("source", "")),
             created=str(meta.get("created", "")),
             background=background,
+            shape_calibration=meta.get("shape_calibration"),
         )

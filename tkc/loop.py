@@ -91,6 +91,10 @@ def _run(cfg: Settings | Mapping[str, Any], run_dir: str | Path, extra: Mapping[
         stream.observers = events
         with sensor, robot, events:
             demo = app.obtain_demo(s.task, sensor, robot, context.calibration)
+            if not s.task.demo and s.loop.contact_stats:  # recorded now: with which gel calibration
+                from tkc.shape.contact_stats import stamp
+
+                stamp(demo, context)
             stream.emit(ev.Demonstration(demo))  # written to the run folder before set_goal can fail
             pipeline.set_goal(demo)
             if pipeline.field_info:  # what the registration aligns (the descriptor's field)
@@ -235,6 +239,8 @@ def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstrati
         summary["last_estimate"] = _rounded(d)
         if contact:
             rec.update(contact[0].record())
+            if callable(getattr(robot, "true_press", None)):  # the simulator's truth beside them
+                rec.update(robot.true_press())
             rec.setdefault("timings_s", {})["shape"] = contact[2]
             why = monitor.mismatch(contact[0], s.max_depth_change_mm, s.max_tilt_change_deg)
             if why:  # the estimate assumes the demonstrated grasp: it is recorded, never acted on

@@ -403,6 +403,7 @@ def _inlier_count(r: Mapping[str, Any]) -> str:
 
 def run_body(run_dir: Path, heading: bool = True) -> tuple[str, str, str]:
     """``(title, subtitle, body)`` of a run folder's report."""
+    from tkc.console import contact_text
     run_dir = Path(run_dir)
     s = _json(run_dir / "summary.json")
     recs = read_records(run_dir)
@@ -421,6 +422,7 @@ def run_body(run_dir: Path, heading: bool = True) -> tuple[str, str, str]:
               if isinstance(s.get("final_error_mm"), (int, float)) else ""),
              ("tau", f"{float(tau):g} mm" if isinstance(tau, (int, float)) else ""),
              ("wall", f"{float(s['wall_s']):.1f} s" if isinstance(s.get("wall_s"), (int, float)) else ""),
+             ("gel at the demonstration", esc(contact_text(s.get("demo_contact")).removeprefix(" | "))),
              ("overrides", esc(" ".join(s.get("overrides") or [])))]
     reason = s.get("error") or s.get("reason")
     body = _facts(facts) + (f'<p class="reason">{esc(reason)}</p>' if reason else "")
@@ -449,6 +451,9 @@ def run_body(run_dir: Path, heading: bool = True) -> tuple[str, str, str]:
                 ("pairs kept", _inlier_count(r)),
                 ("residual", f"{float(r['residual_mm']):.3f} mm" if isinstance(r.get("residual_mm"), (int, float)) else ""),
                 ("scores", " ".join(f"{float(x):.2f}" for x in r.get("scores", []) or [])),
+                ("gel", contact_text(r).removeprefix(" | ")),
+                ("gel (true)", f"press {float(r['true_press_depth_mm']):.3f} mm, tilt x {float(r.get('true_tilt_x_deg', 0)):+.1f} "
+                 f"z {float(r.get('true_tilt_z_deg', 0)):+.1f} deg" if isinstance(r.get("true_press_depth_mm"), (int, float)) else ""),
                 ("command sent", _pose(r.get("command_sent")) if r.get("command_sent") else ""),
                 ("timings", ", ".join(f"{k} {float(v) * 1000:.0f} ms" for k, v in (r.get("timings_s") or {}).items()))]
         kv = "".join(f"<tr><td><b>{esc(k)}</b></td><td>{esc(v)}</td></tr>" for k, v in rows if v)

@@ -118,6 +118,14 @@ def check_demo_meta(meta: Any, path: Any) -> dict[str, Any]:
     for key in ("task", "source", "created"):
         _optional_str(meta, path, key, fix)
     check_calibration(meta.get("calibration"), path, fix=fix)
+    gel = meta.get("shape_calibration")
+    if gel is not None:
+        if not (isinstance(gel, dict) and isinstance(gel.get("id"), str) and gel["id"].strip()):
+            raise field_error(path, '"shape_calibration"', gel,
+                              'an object with the gel calibration\'s "id" (and "source", "created")', fix)
+        for key in ("source", "created"):
+            if key in gel and gel[key] is not None and not isinstance(gel[key], str):
+                raise field_error(path, f'"shape_calibration".{key}', gel[key], "a string", fix)
     return meta
 
 

@@ -19,6 +19,32 @@ from tkc_gelsight.reader import FrameReader
 log = logging.getLogger(__name__)
 
 
+def load_gel_calibration(path: str, output_size: tuple[int, int], context: Any = None) -> Any:
+    """The gel calibration ``path`` checked against this sensor (its image size, and the sensor
+    calibration's mm per pixel within 2 %), offered to the run in ``context.shared``
+    (:data:`tkc.shape.SHARED_CALIBRATION`).
+
+    Raises:
+        InputError: missing or corrupt file; ConfigError: made for other images or another scale.
+    """
+    from tkc.shape import SHARED_CALIBRATION, Calibration
+
+    cal = Calibration.load(path)
+    if tuple(cal.image_size) != tuple(output_size):
+        raise ConfigError(f"sensor.calibration_file {path!r} was made on {cal.image_size[0]}x{cal.image_size[1]} images "
+                          f"but this sensor delivers {output_size[0]}x{output_size[1]} (sensor.output_size); calibrate "
+                          f"the gel at this resolution with 'tkc shape calibrate'")
+    geometry = getattr(context, "calibration", None)
+    mm = getattr(geometry, "mm_per_px", None)
+    if mm is not None and any(abs(a - b) > 0.02 * b for a, b in zip(cal.mm_per_px, mm)):
+        raise ConfigError(f"sensor.calibration_file {path!r} was made at {cal.mm_per_px[0]:g} x {cal.mm_per_px[1]:g} mm "
+                          f"per pixel but sensor.calibration.mm_per_px is {mm[0]:g} x {mm[1]:g}; recalibrate the gel "
+                          f"with 'tkc shape calibrate --mm-per-px {mm[0]:g}' or correct sensor.calibration")
+    if context is not None:
+        context.shared[SHARED_CALIBRATION] = lambda: cal
+    return cal
+
+
 def _is_camera_node(path: str) -> bool:
     try:
         import stat
@@ -47,6 +73,10 @@ class GelSightMini(Sensor):
         fresh_frames: new frames to wait for in ``capture()`` so the image postdates the call.
         reconnect: reopen the camera once when it stops delivering before failing.
         sys_root, by_id_root, dev_root: where discovery looks (tests point them at a fake tree).
+        calibration_file: a gel calibration (``tkc shape calibrate``): every frame of a run is then
+            reconstructed with it (press depth, contact area, tilt: docs/shape.md) and
+            ``descriptor=shape`` uses it; checked here, before anything connects (a missing,
+            corrupt or mismatched file is one sentence).
     """
 
     is_hardware = True
@@ -69,6 +99,8 @@ class GelSightMini(Sensor):
         sys_root: str = discovery.SYS_ROOT,
         by_id_root: str = discovery.BY_ID_ROOT,
         dev_root: str = discovery.DEV_ROOT,
+        calibration_file: str | None = None,
+        context: Any = None,
     ) -> None:
         self.device = device
         self.camera_name = name
@@ -89,6 +121,9 @@ class GelSightMini(Sensor):
         self._source: str | int | None = None
         self.last_timestamp: float = 0.0
         self.reconnects = 0
+        self.shape_calibration = None
+        if calibration_file not in (None, ""):
+            self.shape_calibration = load_gel_calibration(str(calibration_file), self.output_size, context)
 
     # -- opening -----------------------------------------------------------------------------
     def resolve(self) -> str | int:
@@ -221,6 +256,7 @@ class Digit(GelSightMini):
                  output_size: Any = OUTPUT_SIZE, warmup_frames: int = 15, frame_timeout_s: float = 2.0,
                  open_timeout_s: float = 8.0, fresh_frames: int = 1, reconnect: bool = True,
                  sys_root: str = discovery.SYS_ROOT, by_id_root: str = discovery.BY_ID_ROOT,
-                 dev_root: str = discovery.DEV_ROOT) -> None:
+                 dev_root: str = discovery.DEV_ROOT, calibration_file: str | None = None, context: Any = None) -> None:
         super().__init__(device, name, serial, width, height, fourcc, crop, output_size, warmup_frames,
-                         frame_timeout_s, open_timeout_s, fresh_frames, reconnect, sys_root, by_id_root, dev_root)
+                         frame_timeout_s, open_timeout_s, fresh_frames, reconnect, sys_root, by_id_root, dev_root,
+                         calibration_file, context)

@@ -103,6 +103,9 @@ def record_demo(cfg: dict[str, Any], out: Path, keypoints: str = "auto", k: int 
     demo = Demonstration(image=image, keypoints_uv=kp, gripper_width_mm=float(width), calibration=context.calibration,
                          task=str((cfg.get("task") or {}).get("name", "")),
                          source="robot" if robot.is_hardware else "sim", background=background)
+    from tkc.shape.contact_stats import stamp
+
+    stamp(demo, context)  # which gel calibration (sensor.calibration_file, the simulator's own) it was recorded with
     demo.save(out)
     write_image(out / "keypoints.png", keypoint_figure(image, kp))
     return demo

@@ -34,6 +34,10 @@ INSTALL = 'viz=rerun needs the rerun SDK, which is not installed: pip install re
 GREY = (150, 150, 150)
 
 
+#: the gel surface's point cloud takes every this-th pixel along u and v
+SURFACE_STEP = 2
+
+
 def has_display() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
@@ -66,13 +70,17 @@ class RerunObserver(Observer):
             to ``<run folder>/recording.rrd``. ``true``/``false`` force it.
         application_id: the rerun application id.
         heatmaps: log each keypoint's heatmap (when the correspondence gives them).
+        surface_scale: height exaggeration of the reconstructed gel surface's point cloud
+            (``surface/points``; the heights are tenths of mm over a 20 mm view).
     """
 
     def __init__(self, save: str | None = None, connect: str | None = None, spawn: Any = "auto",
-                 application_id: str = "tkc", heatmaps: bool = True, context: Any = None) -> None:
+                 application_id: str = "tkc", heatmaps: bool = True, surface_scale: float = 5.0,
+                 context: Any = None) -> None:
         rr = _import_rerun()
         self.rr = rr
         self.heatmaps = bool(heatmaps)
+        self.surface_scale = float(surface_scale)
         run_dir = Path(getattr(context, "run_dir", None) or ".")
         self.rec = rr.RecordingStream(application_id, recording_id=f"{run_dir.resolve()}")
         sinks, where = [], []
@@ -114,7 +122,8 @@ class RerunObserver(Observer):
             bp = rrb.Blueprint(rrb.Horizontal(
                 rrb.Vertical(rrb.Spatial2DView(origin="pair", name="matches (goal | current)"),
                              rrb.Horizontal(rrb.Spatial2DView(origin="current", name="current"),
-                                            rrb.Spatial2DView(origin="goal", name="goal")),
+                                            rrb.Spatial2DView(origin="goal", name="goal"),
+                                            rrb.Spatial3DView(origin="surface", name="gel surface (mm)")),
                              heat, row_shares=[3, 3, 4] if heatmaps else None),
                 rrb.Vertical(rrb.TimeSeriesView(origin="norm", name="|dP| vs tau (mm)"),
                              rrb.TimeSeriesView(origin="dP", name="dP estimated / true"),
@@ -178,6 +187,19 @@ class RerunObserver(Observer):
                 if panel is not None:
                     self.rec.log(f"heatmaps/kp_{k:02d}", rr.Image(panel))
 
+    def _surface(self, shape: Any, image: np.ndarray) -> None:
+        """The reconstructed gel surface (:class:`tkc.shape.Shape`) as a 3-D point cloud in mm
+        (``x, y`` = the pixel's position along u, v; ``z`` = the height times ``surface_scale``,
+        pressed in = up), every ``SURFACE_STEP``-th pixel, coloured by the image."""
+        h = np.asarray(shape.height_mm, np.float32)[::SURFACE_STEP, ::SURFACE_STEP]
+        vv, uu = np.mgrid[0:h.shape[0], 0:h.shape[1]] * SURFACE_STEP
+        su, sv = shape.mm_per_px
+        pts = np.stack([uu * su, vv * sv, h * self.surface_scale], -1).reshape(-1, 3)
+        colours = np.asarray(image)[::SURFACE_STEP, ::SURFACE_STEP].reshape(-1, 3)
+        self.rec.log("surface/points", self.rr.Points3D(pts, colors=colours, radii=SURFACE_STEP * 0.5 * su))
+        self._scalar("contact/press_depth_mm", float(shape.depth_mm))
+        self._scalar("contact/area_mm2", float(shape.contact_area_mm2))
+
     # ---- events ----
     def on_demonstration(self, e) -> None:
         demo = e.demo
@@ -200,6 +222,8 @@ class RerunObserver(Observer):
         est = e.estimate
         goal = e.goal if e.goal is not None else self._goal
         self._matches(np.asarray(e.image), est, goal)
+        if getattr(e, "shape", None) is not None:  # the gel surface, when the run measures it
+            self._surface(e.shape, np.asarray(e.image))
         self._estimate_scalars(est, e.truth)
         if e.tau_mm is not None:
             self._scalar("norm/tau", e.tau_mm)

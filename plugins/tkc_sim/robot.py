@@ -37,6 +37,14 @@ class Spread:
         return Pose2D(self.x_mm, self.z_mm, self.theta_deg)
 
 
+@dataclass(frozen=True)
+class Tilt:
+    """A grasp's tilt ``{x_deg, z_deg}`` about the gripper's x and z axes (``robot.press_tilt_deg``)."""
+
+    x_deg: float = opt(0.0, ge=-30, le=30)
+    z_deg: float = opt(0.0, ge=-30, le=30)
+
+
 _Depth = Annotated[float, Range(gt=0)]
 
 
@@ -49,6 +57,8 @@ class SimRobot(Robot, Demonstrable, GroundTruth):
         width_mm: nominal gripper opening at a grasp, mm (null = the object's ``thickness_mm``).
         width_std_mm: per-grasp Gaussian variation of the opening, mm.
         slip: slip on closing ``{probability, mean_mm, std_mm, theta_std_deg}`` (default none).
+        press_tilt_deg: tilt of the object's face in every grasp but the demonstration's
+            ``{x_deg, z_deg}`` (about the gripper's x and z axes; default none).
     """
 
     @checked("robot")
@@ -56,7 +66,8 @@ class SimRobot(Robot, Demonstrable, GroundTruth):
                  fixed_offset: Offset | None = None, regrasp_noise: Spread = Spread(0.05, 0.05, 0.2),
                  press_depth_mm: Union[_Depth, tuple[_Depth, _Depth]] = (0.45, 0.55),
                  width_mm: Annotated[float, Range(gt=0)] | None = None,
-                 width_std_mm: Annotated[float, Range(ge=0)] = 0.05, slip: Slip | None = None) -> None:
+                 width_std_mm: Annotated[float, Range(ge=0)] = 0.05, slip: Slip | None = None,
+                 press_tilt_deg: Tilt | None = None) -> None:
         self.world = get_world(context)
         self.range = initial_offset.pose()
         self.fixed = fixed_offset.pose() if fixed_offset else None
@@ -69,10 +80,12 @@ class SimRobot(Robot, Demonstrable, GroundTruth):
             self.world.width_nominal_mm = width_mm
         self.world.width_std_mm = width_std_mm
         self.world.slip = slip or Slip()
+        self.tilt = (press_tilt_deg.x_deg, press_tilt_deg.z_deg) if press_tilt_deg else (0.0, 0.0)
         self.rng = context.rng("sim.robot")
         self.commands: list[Pose2D] = []
 
     def grasp(self, width_mm: float) -> None:
+        self.world.tilt_deg = self.tilt
         self.world.grasp()
 
     def release(self) -> None:
@@ -88,6 +101,7 @@ class SimRobot(Robot, Demonstrable, GroundTruth):
     def go_to_demonstration(self) -> None:
         self.world.release()
         self.world.offset = Pose2D()
+        self.world.tilt_deg = (0.0, 0.0)
         self._exact_grasp()
 
     def _exact_grasp(self) -> None:
@@ -107,7 +121,15 @@ class SimRobot(Robot, Demonstrable, GroundTruth):
         else:
             r = self.range
             self.world.offset = Pose2D(*self.rng.uniform(-1, 1, 3) * [r.x_mm, r.z_mm, r.theta_deg])
+        self.world.tilt_deg = self.tilt
         self._exact_grasp()
 
     def true_offset(self) -> Pose2D:
         return self.world.offset
+
+    def true_press(self) -> dict[str, float]:
+        """This grasp's press depth (mm: how far the object's top face is pushed into the gel at
+        the sensor's centre) and tilt (deg), as the run log's ``true_*`` fields."""
+        w = self.world
+        return {"true_press_depth_mm": round(w.press_depth_mm, 4), "true_tilt_x_deg": round(w.tilt_deg[0], 2),
+                "true_tilt_z_deg": round(w.tilt_deg[1], 2)}

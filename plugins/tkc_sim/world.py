@@ -7,6 +7,7 @@ grows in +z), and draws this grasp's press depth and finger opening.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, Mapping
 
@@ -48,6 +49,8 @@ class SimWorld:
         grasped: whether the fingers hold the object (the gripper cannot shift while grasped).
         grasp_count: closings so far (the sensor starts a new capture state at each).
         press_depth_mm / width_mm: this grasp's press depth and finger opening.
+        tilt_deg: this grasp's tilt of the object's face (about the gripper's x and z axes, deg;
+            the face rises towards +z by tan(tilt_x) mm per mm, towards +x by tan(tilt_z)).
         last_slip: the slip added at the last closing (Pose2D, gripper frame).
     """
 
@@ -66,6 +69,7 @@ class SimWorld:
         self.width_mm = self.width_nominal_mm
         self.slip = Slip()
         self.last_slip = Pose2D()
+        self.tilt_deg = (0.0, 0.0)  # this grasp's tilt of the object's face about the gripper's x, z axes
         self._grids: dict[str, torch.Tensor] = {}
 
     def _pix_mm(self, margin: int = 0) -> torch.Tensor:
@@ -95,7 +99,11 @@ class SimWorld:
         m = torch.from_numpy(self.offset.matrix()).float()
         qx = p[:, 0] * m[0, 0] + p[:, 1] * m[0, 1] + m[0, 2]  # gripper point -> object frame
         qz = p[:, 0] * m[1, 0] + p[:, 1] * m[1, 1] + m[1, 2]
-        return self.obj.height_mm(qx, qz)
+        h = self.obj.height_mm(qx, qz)
+        if any(self.tilt_deg):  # a tilted grasp: the face rises towards +z by tan(tilt_x), towards +x by tan(tilt_z)
+            tx, tz = (math.tan(math.radians(t)) for t in self.tilt_deg)
+            h = h + tx * p[:, 1] + tz * p[:, 0]
+        return h
 
     def indentation_mm(self, supersample: int = 1, margin: int = 0) -> torch.Tensor:
         """Gel indentation ``[H + 2m, W + 2m]`` (mm) at each image pixel and ``m = margin`` pixels

@@ -217,3 +217,12 @@ def for_run(enabled: bool, context: Any, demo: Any, sensor_name: str) -> tuple[C
                      f"demonstration was recorded with ({then.get('source') or '?'!r}, {then['id']}): the "
                      f"demonstration's press depth and tilt are re-measured with this one")
     return monitor, notes
+
+
+def stamp(demo: Any, context: Any) -> None:
+    """Record in ``demo`` (``shape_calibration``) which gel calibration the sensor offers, if any."""
+    from tkc.shape import SHARED_CALIBRATION
+
+    provider = (getattr(context, "shared", None) or {}).get(SHARED_CALIBRATION)
+    if provider is not None:
+        demo.shape_calibration = calibration_info(provider())
