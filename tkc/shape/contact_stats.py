@@ -28,7 +28,7 @@ from tkc.shape.calibration import Calibration
 #: fewest contact pixels for a tilt (below: the tilt is 0, the contact a few pixels).
 MIN_TILT_PIXELS = 50
 #: the plane fit uses at most this many contact pixels (a regular sub-sample).
-TILT_SAMPLES = 6000
+TILT_SAMPLES = 3000
 
 
 @dataclass(frozen=True)
@@ -50,6 +50,8 @@ class ContactStats:
 DRIFT_FLOOR = 6.0
 #: ... and their difference to the background, blurred by this (px), is the drift.
 DRIFT_SIGMA_PX = 12.0
+#: ... computed at 1/DRIFT_SCALE of the resolution (it is smooth over 16-40 px).
+DRIFT_SCALE = 4
 
 
 def drift_corrected(image: np.ndarray, background: np.ndarray) -> np.ndarray:
@@ -72,13 +74,18 @@ def drift_corrected(image: np.ndarray, background: np.ndarray) -> np.ndarray:
     free = ~touched
     if not free.any():
         return background
-    w = free.astype(np.float32)
-    drift = np.broadcast_to(np.median(diff[free], 0).astype(np.float32), diff.shape).copy()
+    h, w = free.shape
+    k = DRIFT_SCALE  # the drift is smooth: estimated at 1/k resolution, then interpolated
+    small = (max(1, w // k), max(1, h // k))
+    wt = cv2.resize(free.astype(np.float32), small, interpolation=cv2.INTER_AREA)
+    num0 = cv2.resize(diff * free[..., None], small, interpolation=cv2.INTER_AREA)
+    drift = np.broadcast_to(np.median(diff[free], 0).astype(np.float32), num0.shape).copy()
     for sigma, least in ((4 * DRIFT_SIGMA_PX, 0.05), (DRIFT_SIGMA_PX, 0.2)):  # wide first, the local one over it
-        den = cv2.GaussianBlur(w, (0, 0), sigma)
-        num = cv2.GaussianBlur(diff * w[..., None], (0, 0), sigma)
+        den = cv2.GaussianBlur(wt, (0, 0), sigma / k)
+        num = cv2.GaussianBlur(num0, (0, 0), sigma / k)
         ok = den > least
         drift[ok] = num[ok] / den[ok][:, None]
+    drift = cv2.resize(drift, (w, h), interpolation=cv2.INTER_LINEAR)
     return np.clip(np.rint(bg + drift), 0, 255).astype(np.uint8)
 
 
@@ -96,7 +103,8 @@ def fit_tilt(height_mm: np.ndarray, contact: np.ndarray, mm_per_px: tuple[float,
     a[:, :2] -= a[:, :2].mean(0)
     keep = np.ones(len(y), bool)
     for _ in range(3):  # a recess (a gear's gaps, a key's cuts) is not the contact's plane
-        c, *_ = np.linalg.lstsq(a[keep], y[keep], rcond=None)
+        ak = a[keep]
+        c = np.linalg.solve(ak.T @ ak + 1e-9 * np.eye(3), ak.T @ y[keep])  # normal equations: 3 x 3
         res = y - a @ c
         sigma = 1.4826 * float(np.median(np.abs(res[keep]))) + 1e-6
         nxt = np.abs(res) < 3 * sigma

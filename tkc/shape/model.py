@@ -96,6 +96,33 @@ class PolyModel:
             return np.einsum("nc,nck->nk", mono, coef)
         return np.einsum("nc,nck->nk", mono, coef[idx])
 
+    def position_terms(self, h: int, w: int) -> np.ndarray:
+        """``[P, H*W]`` float32: the P position monomials of every pixel of an ``h x w`` frame; cached."""
+        cache = self.__dict__.setdefault("_pos_terms", {})
+        if (h, w) not in cache:
+            cache[(h, w)] = np.ascontiguousarray(_products(positions(h, w), self.position_degree).T, dtype=np.float32)
+        return cache[(h, w)]
+
+    def predict_factored(self, diff: np.ndarray, idx: np.ndarray, h: int, w: int) -> np.ndarray:
+        """:meth:`predict_frame` factorised (float32, equal to 1e-5): the C colour monomials of
+        each pixel times the coefficients (one ``[2P, C] @ [C, n]`` product), then a dot with the
+        pixel's P position monomials; several times faster than gathering per-pixel ``[C, 2]`` tables."""
+        d = np.ascontiguousarray(np.asarray(diff, dtype=np.float32).T) / np.float32(COLOUR_SCALE)  # [3, n]
+        monos = _monomials(3, self.colour_degree)
+        row = {m: i for i, m in enumerate(monos)}
+        mono = np.empty((len(monos), d.shape[1]), np.float32)  # [C, n], each from the one of degree one lower
+        mono[0] = 1.0
+        for i, m in enumerate(monos[1:], 1):
+            np.multiply(mono[row[m[:-1]]], d[m[-1]], out=mono[i])
+        npos = len(_monomials(2, self.position_degree))
+        if "_coef_pc" not in self.__dict__:  # [P * 2, C]: row p * 2 + k
+            c = self.coef.reshape(npos, len(monos), 2).transpose(0, 2, 1)
+            self.__dict__["_coef_pc"] = np.ascontiguousarray(c.reshape(npos * 2, len(monos)), dtype=np.float32)
+        a = self.__dict__["_coef_pc"] @ mono  # [P * 2, n]
+        pos = self.position_terms(h, w)
+        pos = pos if len(idx) == h * w else pos[:, idx]
+        return np.stack([np.einsum("pn,pn->n", a[k::2], pos) for k in range(2)], 1)
+
     def as_dict(self) -> dict:
         return {"kind": self.kind, "colour_degree": self.colour_degree, "position_degree": self.position_degree,
                 "coef": np.round(self.coef, 8).tolist()}

@@ -51,9 +51,9 @@ def slopes(image: np.ndarray, background: np.ndarray, calibration: Calibration) 
     mask = cv2.dilate((mag > MASK_FLOOR).astype(np.uint8), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))) > 0
     idx = np.flatnonzero(mask)
     diff = (image.astype(np.float32) - background.astype(np.float32)).reshape(-1, 3)[idx]
-    g = calibration.model.predict_frame(diff, idx, h, w)
-    gx = np.zeros(h * w)
-    gy = np.zeros(h * w)
+    g = calibration.model.predict_factored(diff, idx, h, w)
+    gx = np.zeros(h * w, np.float32)
+    gy = np.zeros(h * w, np.float32)
     gx[idx], gy[idx] = g[:, 0], g[:, 1]
     return gx.reshape(h, w), gy.reshape(h, w), mask
 
@@ -65,13 +65,13 @@ class PoissonReconstruction:
     def reconstruct(self, image: np.ndarray, background: np.ndarray, calibration: Calibration) -> Shape:
         gx, gy, mask = slopes(image, background, calibration)
         su, sv = calibration.mm_per_px
-        hgt = integrate(gx * su, gy * sv)
+        hgt = integrate(gx * np.float32(su), gy * np.float32(sv), np.float32)  # float32: 1e-6 mm of a 1 mm press
         # the no-contact gel is the zero level
         flat = hgt[~mask]
-        hgt -= float(np.percentile(flat[:: max(1, len(flat) // 4000)], ZERO_PERCENTILE)) if len(flat) else float(hgt.min())
-        gx32, gy32 = gx.astype(np.float32), gy.astype(np.float32)
-        n = np.stack([-gx32, -gy32, np.ones_like(gx32)], -1)
-        n /= np.sqrt(gx32 * gx32 + gy32 * gy32 + 1)[..., None]
+        hgt -= np.float32(np.percentile(flat[:: max(1, len(flat) // 4000)], ZERO_PERCENTILE)) if len(flat) else hgt.min()
+        n = np.empty(gx.shape + (3,), np.float32)
+        inv = 1.0 / np.sqrt(gx * gx + gy * gy + 1)
+        n[..., 0], n[..., 1], n[..., 2] = -gx * inv, -gy * inv, inv
         # contact: pressed in by more than CONTACT_MM and 5 % of the peak (a face pressed flat
         # changes no colour but is in contact)
         contact = hgt > max(CONTACT_MM, 0.05 * float(hgt.max()))
