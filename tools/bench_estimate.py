@@ -7,7 +7,11 @@ same simulated images, interleaved.
     python tools/bench_estimate.py --tasks gear block key --images 10 [extra overrides]
 
 Prints per task: median / best ms per estimate (describe + match + solve [+ register + refine +
-verify]) and the median error, per configuration, and the default's ratios to the other two.
+verify]) and the median error, per configuration, and the default's ratios to the other two;
+then two rows of the gel's shape on the same images: ``shape: reconstruct`` (tkc.shape.reconstruct,
+one 240x320 frame: colour -> slopes -> Poisson) and ``shape: contact stats`` (what every run adds
+per iteration: the background's drift, the reconstruction, press depth, area and tilt), with the
+median press depth error (mm) against the simulator's press depth and their share of the estimate.
 With a descriptor other than SIFT selected (an extra override) the kornia-pooling rows are skipped.
 """
 from __future__ import annotations
@@ -42,8 +46,8 @@ def scene(task: str, n: int, seed: int, extra: list[str]):
             robot.release()
             robot.world.offset = Pose2D(*rng.uniform(-5, 5, 2), rng.uniform(-3, 3))
             robot.grasp(0.0)
-            shots.append((sensor.capture(), robot.true_offset()))
-    return cfg, demo, shots
+            shots.append((sensor.capture(), robot.true_offset(), robot.world.press_depth_mm))
+    return cfg, demo, shots, ctx
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -61,7 +65,7 @@ def main(argv: list[str] | None = None) -> int:
     torch.set_num_threads(1)
     print(f"{'task':<8} {'configuration':<30} {'median ms':>10} {'best ms':>8} {'median err mm':>14} {'kinds':>20}")
     for task in a.tasks:
-        cfg0, demo, shots = scene(task, a.images, a.seed, a.extra)
+        cfg0, demo, shots, ctx = scene(task, a.images, a.seed, a.extra)
         sift = cfg0["descriptor"]["name"] == "sift"
         configs = {"default": [], SLOW: ["descriptor.pooling=kornia"], ROUND1: ["pipeline.contact=false", "descriptor.pooling=kornia"]}
         if not sift:
@@ -78,7 +82,20 @@ def main(argv: list[str] | None = None) -> int:
         times = {k: [] for k in pipes}
         errs = {k: [] for k in pipes}
         kinds = {k: {} for k in pipes}
-        for img, truth in shots:  # interleaved: a drifting machine affects both alike
+        monitor = shape_monitor(ctx, demo)
+        shape_ms: dict[str, list[float]] = {RECON: [], STATS: []}
+        depth_err: list[float] = []
+        for img, truth, depth in shots:  # interleaved: a drifting machine affects both alike
+            if monitor is not None:
+                from tkc.shape import reconstruct
+
+                t0 = time.perf_counter()
+                reconstruct(img, demo.background, monitor.calibration)
+                shape_ms[RECON].append(1e3 * (time.perf_counter() - t0))
+                t0 = time.perf_counter()
+                stats, _ = monitor.measure(img, demo.background)
+                shape_ms[STATS].append(1e3 * (time.perf_counter() - t0))
+                depth_err.append(abs(stats.press_depth_mm - depth))
             for name, p in pipes.items():
                 t0 = time.perf_counter()
                 est = p.estimate(img)
@@ -93,7 +110,26 @@ def main(argv: list[str] | None = None) -> int:
                              ((SLOW, "kornia pooling"), (ROUND1, "round 1")) if name == "default" and other in meds)
             print(f"{task:<8} {name:<30} {meds[name]:>10.1f} {min(times[name]):>8.1f} "
                   f"{statistics.median(errs[name]):>14.3f} {ks:>20}{ratios}")
+        for name, t in shape_ms.items():
+            if t:
+                print(f"{task:<8} {name:<30} {statistics.median(t):>10.1f} {min(t):>8.1f} "
+                      f"{statistics.median(depth_err):>14.3f} {'(press depth err)':>20}   "
+                      f"x{statistics.median(t) / meds['default']:.2f} of the estimate")
     return 0
+
+
+RECON = "shape: reconstruct"
+STATS = "shape: contact stats"
+
+
+def shape_monitor(ctx, demo):
+    """The run's gel monitor (the simulator's own calibration), or None without one; warmed up."""
+    from tkc.shape import contact_stats
+
+    monitor, _ = contact_stats.for_run(True, ctx, demo, "sim")
+    if monitor is not None:
+        monitor.measure(demo.image, demo.background)
+    return monitor
 
 
 if __name__ == "__main__":

@@ -8,8 +8,8 @@ tilt of each grasp, and the check that a re-grasp reproduced the demonstrated gr
 
 Units and frames: the press depth is the reconstructed height's peak (mm, positive into the gel);
 the area is the contact's (mm^2, :attr:`tkc.shape.Shape.contact`); the tilt is the slope of the
-plane fitted (least squares, outliers beyond 3 robust sigmas dropped twice) to the height over
-the contact, in the gripper frame (``axes`` of the sensor calibration, docs/conventions.md):
+plane fitted (least squares, from the upper half of the heights; then pixels more than 2 robust
+sigmas below it, a recess, or 4 above, dropped and refitted up to 5 times) to the height over the contact, in the gripper frame (``axes`` of the sensor calibration, docs/conventions.md):
 ``tilt_x_deg`` is the tilt about the gripper's x axis (the height rising towards +z by
 ``tan(tilt_x)`` mm per mm), ``tilt_z_deg`` about its z axis (rising towards +x).
 """
@@ -61,7 +61,7 @@ def drift_corrected(image: np.ndarray, background: np.ndarray) -> np.ndarray:
     1-2 levels) that the Poisson integration turns into up to 0.5 mm of false height over a large
     contact. The drift is the frame's difference to the background over the gel that shows no
     contact (colour change below :data:`DRIFT_FLOOR`, 4 px away from any that does), blurred by
-    :data:`DRIFT_SIGMA_PX` with the contact masked out (four times wider, then the median, deep
+    :data:`DRIFT_SIGMA_PX` with the contact masked out (four times wider, then the mean, deep
     inside a contact)."""
     import cv2
 
@@ -79,7 +79,8 @@ def drift_corrected(image: np.ndarray, background: np.ndarray) -> np.ndarray:
     small = (max(1, w // k), max(1, h // k))
     wt = cv2.resize(free.astype(np.float32), small, interpolation=cv2.INTER_AREA)
     num0 = cv2.resize(diff * free[..., None], small, interpolation=cv2.INTER_AREA)
-    drift = np.broadcast_to(np.median(diff[free], 0).astype(np.float32), num0.shape).copy()
+    mean = num0.reshape(-1, 3).sum(0) / max(float(wt.sum()), 1e-6)  # over the free gel
+    drift = np.broadcast_to(mean.astype(np.float32), num0.shape).copy()
     for sigma, least in ((4 * DRIFT_SIGMA_PX, 0.05), (DRIFT_SIGMA_PX, 0.2)):  # wide first, the local one over it
         den = cv2.GaussianBlur(wt, (0, 0), sigma / k)
         num = cv2.GaussianBlur(num0, (0, 0), sigma / k)
@@ -101,13 +102,13 @@ def fit_tilt(height_mm: np.ndarray, contact: np.ndarray, mm_per_px: tuple[float,
     y = height_mm[vv, uu].astype(np.float64)
     a = np.stack([uu * mm_per_px[0], vv * mm_per_px[1], np.ones(len(uu))], 1)
     a[:, :2] -= a[:, :2].mean(0)
-    keep = np.ones(len(y), bool)
-    for _ in range(3):  # a recess (a gear's gaps, a key's cuts) is not the contact's plane
+    keep = y >= np.median(y)  # start on the upper half: the face, whatever share its recesses take
+    for _ in range(6):  # a recess (a gear's gaps, a key's cuts) lies below the face: not its plane
         ak = a[keep]
         c = np.linalg.solve(ak.T @ ak + 1e-9 * np.eye(3), ak.T @ y[keep])  # normal equations: 3 x 3
         res = y - a @ c
-        sigma = 1.4826 * float(np.median(np.abs(res[keep]))) + 1e-6
-        nxt = np.abs(res) < 3 * sigma
+        sigma = 1.4826 * float(np.median(np.abs(res[keep]))) + 1e-4
+        nxt = (res > -2 * sigma) & (res < 4 * sigma)
         if nxt.sum() < MIN_TILT_PIXELS or np.array_equal(nxt, keep):
             break
         keep = nxt
