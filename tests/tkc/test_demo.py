@@ -54,3 +54,19 @@ def test_background_round_trip_and_size_check(tmp_path):
     assert e.background is not None and np.array_equal(e.background, d.background)
     with pytest.raises(InputError, match="background frame is 120x160x3 but the goal image is 240x320x3"):
         Demonstration(d.image, d.keypoints_uv, 20.0, background=d.image[::2, ::2])
+
+
+def test_the_gel_calibration_it_was_recorded_with_round_trips_and_is_checked(tmp_path):
+    d = _demo()
+    d.shape_calibration = {"id": "sha256:0123456789abcdef", "source": "gel.json", "created": "2026-12-19T00:00:00"}
+    d.save(tmp_path / "demo")
+    assert Demonstration.load(tmp_path / "demo").shape_calibration == d.shape_calibration
+    meta_path = tmp_path / "demo" / "demo.json"
+    meta = json.loads(meta_path.read_text())
+    for bad, what in (({"id": ""}, '"shape_calibration" holds an object'), (3, '"shape_calibration" holds 3'),
+                      ({"id": "sha256:1", "source": 5}, '"shape_calibration".source holds 5')):
+        meta_path.write_text(json.dumps({**meta, "shape_calibration": bad}))
+        with pytest.raises(InputError, match=what):
+            Demonstration.load(tmp_path / "demo")
+    _demo().save(tmp_path / "plain")  # none configured: the field is absent
+    assert "shape_calibration" not in json.loads((tmp_path / "plain" / "demo.json").read_text())

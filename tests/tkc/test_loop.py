@@ -275,3 +275,62 @@ def test_a_non_finite_command_past_the_pipeline_never_reaches_the_robot(tmp_path
     assert s["status"] == "error" and s["error_type"] == "SafetyError" and "non-finite step" in s["error"]
     rec = strict_json((tmp_path / "iterations.jsonl").read_text())
     assert rec["action"] == "refused" and rec["command"]["x_mm"] is None and "command_sent" not in rec
+
+
+def _records(run_dir):
+    return [json.loads(x) for x in (run_dir / "iterations.jsonl").read_text().splitlines()]
+
+
+@pytest.mark.slow  # closed loop
+def test_every_iteration_records_the_gels_press_depth_area_and_tilt_close_to_the_simulators(tmp_path):
+    lines = []
+    s = loop.run(_cfg("gear", (2.0, -1.5, 1.0), "robot.press_depth_mm=[0.35, 0.65]"), tmp_path, echo=lines.append)
+    assert s["status"] == "converged", s
+    recs = _records(tmp_path)
+    for r in recs:
+        values = [r[k] for k in ("press_depth_mm", "contact_area_mm2", "tilt_x_deg", "tilt_z_deg")]
+        assert all(isinstance(v, float) and math.isfinite(v) for v in values), r
+        # the simulator's truth: this grasp's press depth (the gear's face is its top), no tilt
+        assert abs(r["press_depth_mm"] - r["true_press_depth_mm"]) < 0.15, r
+        assert r["true_tilt_x_deg"] == r["true_tilt_z_deg"] == 0.0
+        assert abs(r["tilt_x_deg"]) < 3 and abs(r["tilt_z_deg"]) < 3 and 100 < r["contact_area_mm2"] < 76.8 * 4.1
+        assert r["timings_s"]["shape"] > 0
+    assert s["demo_contact"]["press_depth_mm"] > 0.2 and "contact_notes" not in s
+    assert sum(" | press " in x and " mm^2, tilt x " in x for x in lines) == len(recs)
+    demo = json.loads((tmp_path / "demo" / "demo.json").read_text())
+    assert demo["shape_calibration"]["source"] == "simulator" and demo["shape_calibration"]["id"].startswith("sha256:")
+
+
+@pytest.mark.slow  # three closed-loop runs
+def test_a_regrasp_at_another_press_depth_is_refused_not_estimated_through(tmp_path, monkeypatch):
+    loop.run(_cfg("gear", (1.5, 1.0, 0.0), "robot.press_depth_mm=0.3", "loop.max_iters=1"), tmp_path / "demo",
+             echo=lambda *_: None)
+    from tkc_sim.robot import SimRobot
+
+    moves = []
+    monkeypatch.setattr(SimRobot, "move_relative", lambda self, c: moves.append(c))
+    deep = ["robot.press_depth_mm=1.0", f"task.demo={tmp_path / 'demo' / 'demo'}"]
+    s = loop.run(_cfg("gear", (1.5, 1.0, 0.0), *deep), tmp_path / "deep", echo=lambda *_: None)
+    assert s["status"] == "refused" and s["iterations"] == 1, s
+    assert s["reason"].startswith("the re-grasp did not reproduce the grasp: the press depth is "), s["reason"]
+    assert "loop.max_depth_change_mm=0.5" in s["reason"] and "nothing moved" in s["reason"]
+    rec, = _records(tmp_path / "deep")
+    assert rec["action"] == "refused" and "command_sent" not in rec and moves == []
+    assert rec["press_depth_mm"] - s["demo_contact"]["press_depth_mm"] > 0.5
+    # the same grasp with the bound off is estimated and stepped on
+    s = loop.run(_cfg("gear", (1.5, 1.0, 0.0), *deep, "loop.max_depth_change_mm=null", "loop.max_iters=1"),
+                 tmp_path / "off", echo=lambda *_: None)
+    assert _records(tmp_path / "off")[0]["action"] == "shift" and len(moves) == 1
+
+
+@pytest.mark.slow  # two closed-loop runs
+def test_a_tilted_regrasp_is_refused_and_without_contact_stats_nothing_is_measured(tmp_path):
+    tilted = ["robot.press_tilt_deg={x_deg: 10.0, z_deg: 0.0}", "loop.max_tilt_change_deg=1.0"]
+    s = loop.run(_cfg("block", (1.0, -1.0, 0.0), *tilted), tmp_path / "on", echo=lambda *_: None)
+    assert s["status"] == "refused" and "the contact is tilted" in s["reason"] and "about x" in s["reason"], s
+    rec = _records(tmp_path / "on")[0]
+    assert rec["true_tilt_x_deg"] == 10.0 and rec["tilt_x_deg"] - s["demo_contact"]["tilt_x_deg"] > 1.0
+    s = loop.run(_cfg("block", (1.0, -1.0, 0.0), *tilted, "loop.contact_stats=false", "loop.max_iters=1"),
+                 tmp_path / "off", echo=lambda *_: None)
+    rec = _records(tmp_path / "off")[0]
+    assert rec["action"] == "shift" and "press_depth_mm" not in rec and "demo_contact" not in s

@@ -44,6 +44,7 @@ def test_demo_keypoints_from_the_command_line_and_bad_input(tmp_path, capsys):
     out = tmp_path / "demo"
     assert demo_cmd.main(["--out", str(out), "--keypoints", "80,60;240,60", "task=gear", *SIM]) == 0
     assert Demonstration.load(out).keypoints_uv.tolist() == [[80.0, 60.0], [240.0, 60.0]]
+    assert Demonstration.load(out).shape_calibration["source"] == "simulator"  # the gel calibration it used
     assert tkc_main(["demo", "--out", str(out), "task=gear"]) == 2
     assert "already holds a demonstration" in capsys.readouterr().err
     assert tkc_main(["demo", "--out", str(tmp_path / "d2"), "--keypoints", "80;x", "task=gear", *SIM]) == 2
