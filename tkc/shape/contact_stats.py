@@ -179,14 +179,14 @@ class ContactMonitor:
         d = self.demo
         if d is None:
             return ""
-        if max_depth_change_mm is not None and abs(stats.press_depth_mm - d.press_depth_mm) > max_depth_change_mm:
-            return (f"the press depth is {stats.press_depth_mm:.2f} mm against the demonstration's "
-                    f"{d.press_depth_mm:.2f} mm (more than loop.max_depth_change_mm={max_depth_change_mm:g} apart)")
-        if max_tilt_change_deg is not None:
+        if max_tilt_change_deg is not None:  # first: a tilted face also presses its far edge deeper
             for axis, now, then in (("x", stats.tilt_x_deg, d.tilt_x_deg), ("z", stats.tilt_z_deg, d.tilt_z_deg)):
                 if abs(now - then) > max_tilt_change_deg:
                     return (f"the contact is tilted {now:+.1f} deg about {axis} against the demonstration's "
                             f"{then:+.1f} deg (more than loop.max_tilt_change_deg={max_tilt_change_deg:g} apart)")
+        if max_depth_change_mm is not None and abs(stats.press_depth_mm - d.press_depth_mm) > max_depth_change_mm:
+            return (f"the press depth is {stats.press_depth_mm:.2f} mm against the demonstration's "
+                    f"{d.press_depth_mm:.2f} mm (more than loop.max_depth_change_mm={max_depth_change_mm:g} apart)")
         return ""
 
 

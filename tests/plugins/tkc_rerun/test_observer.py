@@ -67,13 +67,20 @@ def test_a_run_recorded_to_rrd_has_one_frame_per_iteration(tmp_path, tkc_cli):
         assert [t for t, _ in ent[e]] == [None], e  # static
     per_iter = ["/current/image", "/current/keypoints", "/current/flow", "/pair/image", "/pair/matches",
                 "/dP/estimated/x_mm", "/dP/estimated/z_mm", "/dP/estimated/theta_deg", "/dP/true/x_mm",
-                "/norm/estimated", "/norm/true", "/norm/tau", "/error/estimate_mm", "/heatmaps/kp_00"]
+                "/norm/estimated", "/norm/true", "/norm/tau", "/error/estimate_mm", "/heatmaps/kp_00",
+                "/surface/points", "/contact/press_depth_mm", "/contact/area_mm2"]
     for e in per_iter:
         assert [t for t, _ in ent[e]] == list(range(n)), e
     k = len(records[0]["scores"])
     assert len([e for e in ent if e.startswith("/heatmaps/kp_")]) == k
     for (t, row), r in zip(ent["/dP/estimated/x_mm"], records):
         assert row["Scalars:scalars"] == [pytest.approx(r["displacement"]["x_mm"])]
+    for (t, row), r in zip(ent["/contact/press_depth_mm"], records):  # the gel surface beside the images
+        assert row["Scalars:scalars"] == [pytest.approx(r["press_depth_mm"], abs=1e-3)]
+    for t, row in ent["/surface/points"]:
+        pts = np.asarray(row["Points3D:positions"])
+        peak = 5 * records[t]["press_depth_mm"]  # heights x viz.surface_scale, every 2nd pixel (may miss the peak)
+        assert pts.shape == (120 * 160, 3) and 0.9 * peak < pts[:, 2].max() <= peak + 1e-3
     for (t, row), r in zip(ent["/norm/true"], records):
         assert row["Scalars:scalars"][0] == pytest.approx(np.hypot(r["true_offset"]["x_mm"], r["true_offset"]["z_mm"]), abs=1e-3)
     assert all(row["Scalars:scalars"] == [0.25] for _, row in ent["/norm/tau"])
