@@ -10,6 +10,9 @@ On disk (format version 1), a folder::
       background.png  optional: a frame with nothing in contact (gripper open), same size;
                   listed as "background" in demo.json; used for background subtraction
 
+demo.json may hold ``"shape_calibration": {"id": "sha256:...", "source": FILE or "simulator",
+"created": ISO-8601}``: the gel calibration it was recorded with (docs/shape.md).
+
 Keypoints are (u, v) = (column, row) pixels of goal.png.
 """
 from __future__ import annotations
@@ -144,6 +147,9 @@ class Demonstration:
         calibration: the sensor calibration in force when it was recorded.
         task: task name.
         source: "sim", "robot" or free text.
+        background: the no-contact frame (fingers open), or None.
+        shape_calibration: the gel calibration it was recorded with (``id``, ``source``, ``created``:
+            :func:`tkc.shape.contact_stats.calibration_info`), or None (none configured).
     """
 
     image: Image
@@ -154,6 +160,7 @@ class Demonstration:
     source: str = ""
     created: str = ""
     background: Image | None = None
+    shape_calibration: dict[str, Any] | None = None
 
     def __post_init__(self) -> None:
         self.keypoints_uv = check_keypoints(self.keypoints_uv, self.image.shape[:2])
@@ -185,6 +192,7 @@ class Demonstration:
             **({"background": "background.png"} if self.background is not None else {}),
             "source": self.source,
             "created": self.created or _dt.datetime.now().isoformat(timespec="seconds"),
+            **({"shape_calibration": dict(self.shape_calibration)} if self.shape_calibration else {}),
         }
 
         atomic_write_text(folder / "demo.json", json.dumps(meta, indent=2))
@@ -221,6 +229,7 @@ class Demonstration:
             source=str(meta.get("source", "")),
             created=str(meta.get("created", "")),
             background=background,
+            shape_calibration=meta.get("shape_calibration"),
         )
 
 
@@ -248,4 +257,12 @@ def check_demo_meta(meta: Any, path: Any) -> dict[str, Any]:
     for key in ("task", "source", "created"):
         _optional_str(meta, path, key, fix)
     check_calibration(meta.get("calibration"), path, fix=fix)
+    gel = meta.get("shape_calibration")
+    if gel is not None:
+        if not (isinstance(gel, dict) and isinstance(gel.get("id"), str) and gel["id"].strip()):
+            raise field_error(path, '"shape_calibration"', gel,
+                              'an object with the gel calibration\'s "id" (and "source", "created")', fix)
+        for key in ("source", "created"):
+            if key in gel and gel[key] is not None and not isinstance(gel[key], str):
+                raise field_error(path, f'"shape_calibration".{key}', gel[key], "a string", fix)
     return meta

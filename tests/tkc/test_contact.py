@@ -425,7 +425,7 @@ def test_a_gear_seen_whole_is_theta_free_up_to_one_tooth(tmp_path):
     # one tooth on (10 deg) the gear matches itself inside the rotation prior: x and z are verified,
     # theta only up to that turn -- never a claimed rotation (it converged 10 deg off before)
     extra = ("task=heightmap", f"task.object.path={_fine_gear(tmp_path / 'gear.npy')}", "task.object.mm_per_px=0.05")
-    demo, shots = _scene("heightmap", [Pose2D(1.5, -2.0, 6.0), Pose2D(-2.0, -1.5, -8.5)], extra=extra)
+    demo, shots = _scene("heightmap", [Pose2D(1.5, -2.0, 6.0), Pose2D(-2.5, 1.0, -7.5)], extra=extra)
     ce = _estimator(demo)
     assert sorted(round(abs(phi)) for _, phi in ce.evidence.turns) == [10, 10]
     for image, truth in shots:
