@@ -28,6 +28,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from tkc.errors import ConfigError, TkcError
+from tkc.validation import NAME_OPTION, _disp, _prechecked, check_options
 
 KINDS = ("descriptor", "correspondence", "solver", "sensor", "robot")
 GROUP_PREFIX = "tkc."
@@ -35,8 +36,6 @@ GROUP_PREFIX = "tkc."
 BUILTIN_DIST = "tkc-tactile"
 #: environment variable listing distributions that win a name clash (``dist1,dist2``).
 PREFER_ENV = "TKC_PLUGIN_PREFER"
-#: config key carrying a plugin's own ``name`` constructor option (``name`` itself selects the plugin).
-NAME_OPTION = "name_"
 
 
 @dataclass
@@ -52,6 +51,21 @@ class PluginInfo:
     @property
     def group(self) -> str:
         return GROUP_PREFIX + self.kind
+
+
+@dataclass(frozen=True)
+class PluginChoice:
+    """The plugin selected for one kind (``descriptor=sift``): its name and its options, checked
+    against its constructor (:func:`tkc.validation.check_options`; its own ``name`` option as ``name``).
+    :func:`build` constructs it from these options as they are (they are not checked again)."""
+
+    kind: str
+    name: str
+    options: dict[str, Any] = field(default_factory=dict)
+
+    def as_config(self) -> dict[str, Any]:
+        """The config node again (``{"name": NAME, **options}``), as :func:`build` takes it."""
+        return {"name": self.name, **{_disp(k): v for k, v in self.options.items()}}
 
 
 @dataclass
@@ -186,33 +200,34 @@ def where(e: BaseException) -> str:
     return f" at {tb[-1].filename}:{tb[-1].lineno}" if tb else ""
 
 
-def build(kind: str, cfg: Mapping[str, Any], context: BuildContext | None = None) -> Any:
-    """Instantiate the plugin named by ``cfg['name']`` with the other keys as options.
+def build(kind: str, cfg: Mapping[str, Any] | PluginChoice, context: BuildContext | None = None) -> Any:
+    """Instantiate the plugin named by ``cfg['name']`` with the other keys as options, checked
+    against its constructor (:func:`tkc.validation.check_options`: the one place options are
+    checked), or a :class:`PluginChoice` of ``tkc.settings.validate`` with its checked options.
 
     Raises:
         ConfigError: unknown plugin, unknown or invalid option.
     """
-    cfg = dict(cfg)
-    if "name" not in cfg:
-        raise ConfigError(f"the {kind} config has no 'name'; set {kind}=NAME (one of: {', '.join(names(kind))})")
-    name = str(cfg.pop("name"))
-    factory = load(kind, name)
-    sig = inspect.signature(factory)
-    params = sig.parameters
-    if NAME_OPTION in cfg and "name" in params and NAME_OPTION not in params:
-        cfg["name"] = cfg.pop(NAME_OPTION)  # the plugin's own `name` option (`name` selects the plugin)
-    takes_kwargs = any(p.kind is p.VAR_KEYWORD for p in params.values())
-    allowed = [NAME_OPTION if p == "name" else p for p in params
-               if p not in ("self", "context") and params[p].kind is not inspect.Parameter.VAR_KEYWORD]
-    unknown = [NAME_OPTION if k == "name" else k for k in cfg if k not in params and not takes_kwargs]
-    if unknown:
-        raise ConfigError(
-            f"{kind} {name!r} has no option {', '.join(map(repr, unknown))}; its options are: "
-            f"{', '.join(allowed) or 'none'}"
-        )
-    if "context" in params:
-        cfg["context"] = context or BuildContext()
-    return instantiate(kind, name, factory, cfg)
+    if isinstance(cfg, PluginChoice):
+        name, kwargs = cfg.name, dict(cfg.options)
+        factory = load(kind, name)
+    else:
+        cfg = dict(cfg)
+        if "name" not in cfg:
+            raise ConfigError(f"the {kind} config has no 'name'; set {kind}=NAME (one of: {', '.join(names(kind))})")
+        name = str(cfg.pop("name"))
+        factory = load(kind, name)
+        kwargs = check_options(factory, cfg, kind, label=f"{kind} {name!r}")
+    try:
+        if "context" in inspect.signature(factory).parameters:
+            kwargs["context"] = context or BuildContext()
+    except (TypeError, ValueError):  # no introspectable signature
+        pass
+    _prechecked.append(factory)  # the options were just checked: the plugin's @checked does not repeat it
+    try:
+        return instantiate(kind, name, factory, kwargs)
+    finally:
+        _prechecked.pop()
 
 
 def instantiate(kind: str, name: str, factory: Any, kwargs: dict[str, Any]) -> Any:
