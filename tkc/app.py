@@ -75,34 +75,13 @@ def sensor_calibration(sensor_cfg: Mapping[str, Any]) -> SensorCalibration:
     geometry, :mod:`tkc.profiles`; the default when absent)."""
     from tkc.profiles import calibration_of
 
-    cal = sensor_cfg.get("calibration")
-    if cal is not None and not isinstance(cal, Mapping):
-        raise ConfigError(f"sensor.calibration holds {cal!r}; expected a mapping with mm_per_px, center_px, axes and "
-                          f"image_size (as 'tkc calibrate' writes it)")
-    return calibration_of(sensor_cfg.get("profile"), cal)
-
-
-def config_seed(cfg: Mapping[str, Any]) -> int:
-    """``cfg.seed`` (default 0) as an integer >= 0, else a ConfigError."""
-    try:
-        seed = int(cfg.get("seed", 0))
-    except (TypeError, ValueError):
-        raise ConfigError(f"seed must be an integer, got {cfg.get('seed')!r}") from None
-    if seed < 0:
-        raise ConfigError(f"seed must be an integer >= 0, got {seed}")
-    return seed
+    return calibration_of(sensor_cfg.get("profile"), sensor_cfg.get("calibration"))
 
 
 def settings_of(cfg: Settings | Mapping[str, Any]) -> Settings:
     """``cfg`` if it is a :class:`~tkc.settings.Settings`, else the plain config checked once
-    (:func:`tkc.settings.validate`; the seed first, worded as :func:`config_seed` words it)."""
-    if isinstance(cfg, Settings):
-        return cfg
-    from tkc.settings import _plain
-
-    c = _plain(cfg)
-    config_seed(c)
-    return validate(c)
+    (:func:`tkc.settings.validate`)."""
+    return validate(cfg)
 
 
 def build_context(cfg: Settings | Mapping[str, Any], run_dir: str | Path = ".",

@@ -143,13 +143,14 @@ def start_job(cfg: Any) -> tuple[dict[str, Any], Path, Settings]:
     from hydra.core.hydra_config import HydraConfig
 
     from tkc.errors import ConfigError
+    from tkc.provenance import value_source
     from tkc.runlog import RunLog
     from tkc.settings import validate
 
     info = job_info()
     out = Path(info["output_dir"])
     try:
-        settings = validate(cfg)
+        settings = validate(cfg, source=value_source())  # an error names the override or file of the value
     except ConfigError as e:  # the job's summary says which configuration was refused (sweep tables)
         kind = {"eval": {"kind": "eval"}}.get(str(HydraConfig.get().job.name), {})
         RunLog(out).write_summary({**kind, "status": "error", "success": False, "error": str(e),

@@ -81,8 +81,9 @@ def calibration_of(profile: str | None, calibration: Mapping[str, Any] | None) -
         return SensorCalibration.from_config(calibration)  # its own one-sentence error
     given = SensorCalibration.from_config(calibration).as_dict()  # checked, normalised (scalar mm_per_px ...)
     default = SensorCalibration().as_dict()
-    merged = {**base.as_dict(), **{k: v for k, v in given.items() if v != default[k]}}
-    return SensorCalibration.from_config(merged)
+    merged = {**base.as_dict(), **{k: v for k, v in given.items() if v != default[k]}}  # checked values
+    return SensorCalibration(mm_per_px=tuple(merged["mm_per_px"]), center_px=tuple(merged["center_px"]),
+                             axes=tuple(tuple(r) for r in merged["axes"]), image_size=tuple(merged["image_size"]))
 
 
 def _geometry(c: SensorCalibration) -> str:

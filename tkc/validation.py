@@ -488,8 +488,11 @@ def config_error(e: ValidationError, node: Node | Callable[[Any], Node],
         first = {**first, "loc": loc[1:]}
         errors = [{**x, "loc": tuple(x["loc"])[1:]} for x in errors if tuple(x["loc"])[:1] == loc[:1]]
     key, msg = _sentence(first, n, errors)
-    where = source(key) if source else None
-    return ConfigError(f"{msg} ({where})" if where else msg)
+    try:
+        where = source(key) if source else None
+    except Exception:  # noqa: BLE001 - where a value came from is a courtesy, never a second failure
+        where = None
+    return ConfigError(f"{msg} (from {where})" if where else msg)
 
 
 # ---- entry points ----------------------------------------------------------------------------------

@@ -7,12 +7,12 @@ import torch
 
 from tkc.errors import ConfigError, InputError
 from tkc.interfaces import DescriptorModel
-from tkc.settings import Range, checked
+from tkc.settings import Range, check_options, checked
 from tkc.types import DenseDescriptors, Image
 from tkc_dino.binning import LogBinnedDescriptors
 from tkc_dino.preprocess import cell_centres, check_image, preprocess, resized_size
 from tkc_dino.specs import SPECS, ViTSpec
-from tkc_dino.vit import FACETS, VisionTransformer
+from tkc_dino.vit import VisionTransformer
 from tkc_dino.weights import load_state_dict, resolve
 
 DTYPES = {"fp32": torch.float32, "bf16": torch.bfloat16, "fp16": torch.float16}
@@ -91,7 +91,9 @@ class DinoDescriptor(DescriptorModel):
 
     @classmethod
     def from_vit(cls, vit: VisionTransformer, **options: object) -> "DinoDescriptor":
-        """A descriptor around an already built ViT (random weights in tests and benchmarks)."""
+        """A descriptor around an already built ViT (random weights in tests and benchmarks); the
+        options are checked as the constructor's (its signature is their schema)."""
+        options = check_options(cls, {k: v for k, v in options.items() if k not in ("weights", "url")}, "descriptor")
         self = cls.__new__(cls)
         self._configure(vit.spec, **options)  # type: ignore[arg-type]
         self.weights_path = None
@@ -111,24 +113,15 @@ class DinoDescriptor(DescriptorModel):
         batch_size: int = 4,
         attention_subsample: int = 1,
     ) -> None:
+        """Options already checked against the constructor's signature; what depends on the model
+        (the patch size, the depth) is checked here."""
         p = spec.patch_size
-        if isinstance(stride, bool) or not isinstance(stride, int) or stride < 1 or p % stride:
+        if p % stride:
             raise ConfigError(f"descriptor.stride must divide the patch size {p} (e.g. {p // 2}), got {stride!r}")
-        if load_size is not None and (isinstance(load_size, bool) or not isinstance(load_size, int) or load_size < p):
+        if load_size is not None and load_size < p:
             raise ConfigError(f"descriptor.load_size must be an integer >= {p} px or null, got {load_size!r}")
-        if isinstance(layer, bool) or not isinstance(layer, int) or not 0 <= layer < spec.depth:
+        if not 0 <= layer < spec.depth:
             raise ConfigError(f"descriptor.layer must be 0..{spec.depth - 1} (0-based block), got {layer!r}")
-        if facet not in FACETS:
-            raise ConfigError(f"descriptor.facet must be one of {', '.join(FACETS)}, got {facet!r}")
-        if str(dtype) not in DTYPES:
-            raise ConfigError(f"descriptor.dtype must be one of {', '.join(DTYPES)}, got {dtype!r}")
-        if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
-            raise ConfigError(f"descriptor.batch_size must be a positive integer, got {batch_size!r}")
-        if isinstance(attention_subsample, bool) or not isinstance(attention_subsample, int) or attention_subsample < 1:
-            raise ConfigError(
-                "descriptor.attention_subsample must be a positive integer (1 = exact; 2 = attend to every "
-                f"other patch per axis), got {attention_subsample!r}"
-            )
         dev = pick_device(device)
         if dtype == "fp16" and dev.type == "cpu":
             raise ConfigError("descriptor.dtype=fp16 is for cuda; on cpu use descriptor.dtype=bf16 (or fp32)")

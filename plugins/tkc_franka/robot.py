@@ -26,6 +26,9 @@ from tkc.types import Pose2D
 
 from tkc_franka.mapping import PlaneMapping, as_box, rotation_angle_deg
 
+#: a bound, speed or force of the robot: a finite number > 0 (checked with the other options)
+_Positive = Annotated[float, Range(gt=0)]
+
 log = logging.getLogger(__name__)
 T = TypeVar("T")
 
@@ -119,14 +122,14 @@ class FrankaRobot(Robot):
         x_axis: Any = "+y",
         z_axis: Any = "+z",
         rotation_axis: Any = None,
-        max_step_mm: float = 6.0,
-        max_step_deg: float = 15.0,
-        max_total_mm: float = 15.0,
-        max_total_deg: float = 30.0,
+        max_step_mm: _Positive = 6.0,
+        max_step_deg: _Positive = 15.0,
+        max_total_mm: _Positive = 15.0,
+        max_total_deg: _Positive = 30.0,
         workspace_min_m: Sequence[float] | None = None,
         workspace_max_m: Sequence[float] | None = None,
-        gripper_speed_mps: float = 0.05,
-        grasp_force_n: float = 20.0,
+        gripper_speed_mps: _Positive = 0.05,
+        grasp_force_n: _Positive = 20.0,
         epsilon_inner_mm: float = 5.0,
         epsilon_outer_mm: float = 5.0,
         release_margin_mm: Annotated[float, Range(ge=0)] | None = 10.0,
@@ -135,15 +138,8 @@ class FrankaRobot(Robot):
         dry_run: bool = False,
         realtime: bool = False,
     ) -> None:
-        if not 0.0 < float(relative_dynamics_factor) <= 1.0:
-            raise ConfigError(f"robot relative_dynamics_factor must be in (0, 1], got {relative_dynamics_factor}")
         if ip in (None, "") and not dry_run:
             raise ConfigError("robot=franka needs robot.ip=ADDRESS (or robot.dry_run=true to run without a robot)")
-        for k, v in {"max_step_mm": max_step_mm, "max_step_deg": max_step_deg, "max_total_mm": max_total_mm,
-                     "max_total_deg": max_total_deg, "gripper_speed_mps": gripper_speed_mps,
-                     "grasp_force_n": grasp_force_n}.items():
-            if float(v) <= 0:
-                raise ConfigError(f"robot {k} must be positive, got {v}")
         self.ip = None if ip in (None, "") else str(ip)
         self.relative_dynamics_factor = float(relative_dynamics_factor)
         self.mapping = PlaneMapping.from_config(x_axis, z_axis, rotation_axis)

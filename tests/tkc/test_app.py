@@ -46,9 +46,9 @@ def test_calibration_and_context_from_the_config(gear, tmp_path):
     assert app.build_context(gear, tmp_path, calibration=own).calibration is own
     with pytest.raises(ConfigError, match=r"^sensor.calibration holds 3; expected a mapping"):
         app.sensor_calibration({"calibration": 3})
-    with pytest.raises(ConfigError, match=r"^seed must be an integer >= 0, got -1$"):
+    with pytest.raises(ConfigError, match=r"^seed must be in \[0, 4294967296\), got -1$"):
         app.build_context({**gear, "seed": -1}, tmp_path)
-    with pytest.raises(ConfigError, match=r"^seed must be an integer, got 'x'$"):
+    with pytest.raises(ConfigError, match=r"^seed must be an integer in \[0, 4294967296\), got 'x'$"):
         app.build_context({**gear, "seed": "x"}, tmp_path)
 
 

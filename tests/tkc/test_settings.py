@@ -46,8 +46,37 @@ BAD_VALUES = [
 def test_a_bad_value_is_refused_at_composition_in_one_sentence(capsys, tmp_path, override, message):
     code, err = run_cli(capsys, tmp_path, override)
     assert code == 2
-    assert err == [message]
+    assert err == [f"{message} (from the override {override})"]  # the key, its value, what is allowed, its source
     assert not (tmp_path / "out" / "iterations.jsonl").exists()  # nothing ran
+
+
+def test_a_bad_value_from_a_file_names_the_file(capsys, tmp_path):
+    exp = tmp_path / "conf" / "experiment"
+    exp.mkdir(parents=True)
+    (exp / "mine.yaml").write_text("# @package _global_\nloop:\n  tau_mm: -3\n")
+    code, err = run_cli(capsys, tmp_path, "+experiment=mine", "--config-dir", str(tmp_path / "conf"))
+    assert code == 2
+    assert err == [f"tkc: error: loop.tau_mm must be > 0, got -3 (from {exp / 'mine.yaml'})"]
+    code, err = run_cli(capsys, tmp_path, "+experiment=mine", "--config-dir", str(tmp_path / "conf"), "loop.tau_mm=-4")
+    assert err == ["tkc: error: loop.tau_mm must be > 0, got -4 (from the override loop.tau_mm=-4)"]  # the last wins
+    code, err = run_cli(capsys, tmp_path, "+experiment=stress", "robot.slip.probability=5")  # stress.yaml sets it too
+    assert err == ["tkc: error: robot.slip.probability must be in [0, 1], got 5 (from the override robot.slip.probability=5)"]
+
+
+def test_a_checked_plugin_choice_is_built_without_a_second_check(monkeypatch):
+    from tkc import validation
+    from tkc_classic.sift import DenseSift
+
+    calls = []
+    real = validation.check_options
+    monkeypatch.setattr(validation, "check_options", lambda *a, **k: calls.append(a[2]) or real(*a, **k))
+    monkeypatch.setattr(registry, "check_options", validation.check_options)
+    d = registry.build("descriptor", settings.PluginChoice("descriptor", "sift", {"stride": 8}))
+    assert isinstance(d, DenseSift) and d.stride == 8 and calls == []  # checked once, by settings.validate
+    registry.build("descriptor", {"name": "sift", "stride": 8})
+    assert calls == ["descriptor"]  # a plain mapping: checked once, in registry.build, not again by @checked
+    DenseSift(stride=8)
+    assert calls == ["descriptor", "descriptor"]  # the Python API: checked by @checked
 
 
 def test_the_python_api_refuses_the_same_values():
@@ -230,7 +259,7 @@ def test_a_refused_configuration_in_a_sweep_is_recorded_with_its_overrides(capsy
 
     assert main(["run", "-m", "loop.tau_mm=-1,-2", f"hydra.sweep.dir={tmp_path / 'sweep'}"]) == 1
     s = json.loads((tmp_path / "sweep" / "0" / "summary.json").read_text())
-    assert s["status"] == "error" and s["error"] == "loop.tau_mm must be > 0, got -1"
+    assert s["status"] == "error" and s["error"] == "loop.tau_mm must be > 0, got -1 (from the override loop.tau_mm=-1)"
     assert s["overrides"] == ["loop.tau_mm=-1"] and s["choices"]["task"] == "gear"
 
 

@@ -51,7 +51,7 @@ def test_kv_index_is_cls_plus_every_nth_patch():
 
 @pytest.mark.parametrize("bad", [0, -1, 1.5, True, "2"])
 def test_bad_subsample_is_one_sentence(ref, bad):
-    with pytest.raises(ConfigError, match=r"descriptor.attention_subsample must be a positive integer"):
+    with pytest.raises(ConfigError, match=r"^descriptor.attention_subsample must be (an integer )?>= 1, got (0|-1|1.5|true|'2')$"):
         _tiny(ref, layer=3, attention_subsample=bad)
 
 

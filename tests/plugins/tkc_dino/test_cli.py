@@ -42,5 +42,6 @@ def test_bad_attention_subsample_is_one_sentence(tmp_path, tkc_cli):
     p = tkc_cli(["run", "descriptor=dino_vits8", "descriptor.attention_subsample=0", "task=gear", "hydra.run.dir=out"],
                 cwd=tmp_path, env={"TKC_OFFLINE": "1"})
     assert p.returncode == 2
-    assert p.stderr.strip().splitlines()[-1] == "tkc: error: descriptor.attention_subsample must be >= 1, got 0"
+    assert p.stderr.strip().splitlines()[-1] == ("tkc: error: descriptor.attention_subsample must be >= 1, got 0 "
+                                                 "(from the override descriptor.attention_subsample=0)")
     assert "Traceback" not in p.stderr

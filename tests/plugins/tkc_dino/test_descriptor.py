@@ -100,13 +100,13 @@ def test_single_image_instead_of_list(make):
         ({"stride": 3}, "stride must divide the patch size 8"),
         ({"stride": 0}, "stride"),
         ({"layer": 4}, r"layer must be 0..3"),
-        ({"layer": -1}, r"layer must be 0..3"),
-        ({"facet": "attn"}, "facet must be one of query, key, value, token"),
+        ({"layer": -1}, r"^descriptor.layer must be in \[0, 11\], got -1$"),
+        ({"facet": "attn"}, "^descriptor.facet must be one of key, query, value, token, got 'attn'$"),
         ({"dtype": "int8"}, "dtype must be one of fp32, bf16, fp16"),
         ({"dtype": "fp16"}, "fp16 is for cuda"),
         ({"device": "tpu"}, "device must be one of cpu, cuda, auto"),
-        ({"load_size": 4}, "load_size must be an integer >= 8"),
-        ({"batch_size": 0}, "batch_size must be a positive integer"),
+        ({"load_size": 4}, r"^descriptor.load_size must be in \[8, 4096\], got 4$"),
+        ({"batch_size": 0}, "^descriptor.batch_size must be >= 1, got 0$"),
     ],
 )
 def test_bad_options(make, options, match):
