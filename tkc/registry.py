@@ -28,7 +28,7 @@ from typing import Any, Callable, Mapping
 import numpy as np
 
 from tkc.errors import ConfigError, TkcError
-from tkc.validation import NAME_OPTION, _disp, _prechecked, check_options
+from tkc.validation import NAME_OPTION, _disp, _prechecked, check_options  # noqa: F401 - registry.NAME_OPTION
 
 KINDS = ("descriptor", "correspondence", "solver", "sensor", "robot")
 GROUP_PREFIX = "tkc."

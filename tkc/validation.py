@@ -479,8 +479,10 @@ def config_error(e: ValidationError, node: Node | Callable[[Any], Node],
     """
     errors = e.errors()
     first = errors[0]
-    extra = next((x for x in errors if x["type"] == "extra_forbidden" and x["loc"][:1] == first["loc"][:1]), None)
-    if extra is not None:  # a node's unknown keys are named before its values
+    top = 1 if callable(node) else 0  # a node's unknown keys are named before its values
+    extra = next((x for x in errors if x["type"] == "extra_forbidden" and len(x["loc"]) == top + 1
+                  and tuple(x["loc"][:top]) == tuple(first["loc"][:top])), None)
+    if extra is not None:
         first = extra
     n = node(first["loc"][0] if first["loc"] else "") if callable(node) else node
     loc = tuple(first["loc"])

@@ -92,12 +92,11 @@ def main() -> int:
             sys.setprofile(None)
             loop.run = real_run
         # the pipeline and rig are built inside loop.run: build them the same way, traced
-        from tkc.app import build_context, build_rig
+        from tkc.app import build_context, build_rig, compose
         from tkc.pipeline import build_pipeline
         from tkc.settings import validate
-        from tkc_testing import compose
 
-        cfg = compose(["task=gear", "loop.max_iters=1", *(f"{k}={v}" for k, v in MARKS.items())])
+        cfg = compose("config", ["task=gear", "loop.max_iters=1", *(f"{k}={v}" for k, v in MARKS.items())])
         s = validate(cfg)
         sys.setprofile(prof)
         try:
@@ -114,5 +113,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.path.append(str(Path(__file__).resolve().parents[1] / "tests"))  # tkc_testing.compose
     raise SystemExit(main())

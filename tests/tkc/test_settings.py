@@ -251,7 +251,8 @@ def test_tkc_plugins_shows_each_plugins_options_with_defaults(capsys):
 
 def test_tkc_eval_checks_its_node_too(capsys, tmp_path):
     assert main(["eval", "eval.gross_mm=-1", f"hydra.run.dir={tmp_path / 'out'}"]) == 2
-    assert capsys.readouterr().err.strip().splitlines() == ["tkc: error: eval.gross_mm must be > 0, got -1"]
+    assert capsys.readouterr().err.strip().splitlines() == [
+        "tkc: error: eval.gross_mm must be > 0, got -1 (from the override eval.gross_mm=-1)"]
 
 
 def test_a_refused_configuration_in_a_sweep_is_recorded_with_its_overrides(capsys, tmp_path):
