@@ -81,7 +81,7 @@ def sensor_calibration(sensor_cfg: Mapping[str, Any]) -> SensorCalibration:
 def settings_of(cfg: Settings | Mapping[str, Any]) -> Settings:
     """``cfg`` if it is a :class:`~tkc.settings.Settings`, else the plain config checked once
     (:func:`tkc.settings.validate`)."""
-    return validate(cfg)
+    return cfg if isinstance(cfg, Settings) else validate(cfg)
 
 
 def build_context(cfg: Settings | Mapping[str, Any], run_dir: str | Path = ".",

@@ -6,7 +6,7 @@ Runs ``tkc run task=gear`` in this process with marked values (``descriptor.stri
 starts, the module of each function whose arguments hold a marked value (as itself, in a mapping,
 an OmegaConf node, a dataclass, a model or an object attribute, up to three levels deep)::
 
-    python tools/config_walk.py            # one line per value: N modules, then their names
+    python tools/config_walk.py            # per value: N modules, then their names; the functions
 
 Counts tkc's and its plugins' modules and, separately, the libraries (hydra, omegaconf, pydantic).
 """
@@ -55,6 +55,7 @@ def main() -> int:
     from tkc.cli import main as tkc_main
 
     seen: dict[str, list[str]] = {k: [] for k in MARKS}
+    funcs: dict[str, list[str]] = {k: [] for k in MARKS}
     leaf = {k: k.rsplit(".", 1)[1] for k in MARKS}
 
     class Stop(Exception):
@@ -67,12 +68,15 @@ def main() -> int:
         if not mod.startswith(OWN + LIBS):
             return
         loc = frame.f_locals
+        fn = f"{mod}.{frame.f_code.co_name}"
         for k, want in MARKS.items():
-            if mod in seen[k]:
+            if fn in funcs[k]:
                 continue
             if any(_holds(v, leaf[k], want) for n, v in loc.items() if n != "self") or \
                     ("self" in loc and mod.startswith(OWN) and _holds(loc["self"], leaf[k], want, 1)):
-                seen[k].append(mod)
+                funcs[k].append(fn)
+                if mod not in seen[k]:
+                    seen[k].append(mod)
 
     real_run = loop.run
 
@@ -109,6 +113,8 @@ def main() -> int:
         own = [m for m in mods if m.startswith(OWN)]
         libs = sorted({m.split(".")[0] for m in mods if not m.startswith(OWN)})
         print(f"{k}: {len(own)} tkc modules ({' -> '.join(own)}); libraries: {', '.join(libs)}")
+        checks = [f for f in funcs[k] if f.startswith(OWN)]
+        print(f"  {len(checks)} tkc functions: {', '.join(checks)}")
     return 0
 
 
