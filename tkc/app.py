@@ -100,8 +100,8 @@ def build_rig(cfg: Settings | Mapping[str, Any], context: registry.BuildContext)
     """The selected sensor and robot (the sensor's ``calibration`` is not an option), built but not
     yet connected (enter them as context managers)."""
     s = settings_of(cfg)
-    sensor = registry.build("sensor", s.plugin("sensor").as_config(), context)
-    robot = registry.build("robot", s.plugin("robot").as_config(), context)
+    sensor = registry.build("sensor", s.plugin("sensor"), context)
+    robot = registry.build("robot", s.plugin("robot"), context)
     return sensor, robot
 
 

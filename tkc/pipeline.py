@@ -430,8 +430,8 @@ def build_pipeline(cfg: Settings | Mapping[str, Any], context: registry.BuildCon
 
     s = settings_of(cfg)
     return Pipeline(
-        registry.build("descriptor", s.plugin("descriptor").as_config(), context),
-        registry.build("correspondence", s.plugin("correspondence").as_config(), context),
-        registry.build("solver", s.plugin("solver").as_config(), context),
+        registry.build("descriptor", s.plugin("descriptor"), context),
+        registry.build("correspondence", s.plugin("correspondence"), context),
+        registry.build("solver", s.plugin("solver"), context),
         s.pipeline, s.confidence,
     )
