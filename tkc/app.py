@@ -82,27 +82,11 @@ def sensor_calibration(sensor_cfg: Mapping[str, Any]) -> SensorCalibration:
     return sensor_geometry(sensor_cfg)
 
 
-def config_seed(cfg: Mapping[str, Any]) -> int:
-    """``cfg.seed`` (default 0) as an integer >= 0, else a ConfigError."""
-    try:
-        seed = int(cfg.get("seed", 0))
-    except (TypeError, ValueError):
-        raise ConfigError(f"seed must be an integer, got {cfg.get('seed')!r}") from None
-    if seed < 0:
-        raise ConfigError(f"seed must be an integer >= 0, got {seed}")
-    return seed
-
 
 def settings_of(cfg: Settings | Mapping[str, Any]) -> Settings:
     """``cfg`` if it is a :class:`~tkc.settings.Settings`, else the plain config checked once
-    (:func:`tkc.settings.validate`; the seed first, worded as :func:`config_seed` words it)."""
-    if isinstance(cfg, Settings):
-        return cfg
-    from tkc.settings import _plain
-
-    c = _plain(cfg)
-    config_seed(c)
-    return validate(c)
+    (:func:`tkc.settings.validate`)."""
+    return cfg if isinstance(cfg, Settings) else validate(cfg)
 
 
 def build_context(cfg: Settings | Mapping[str, Any], run_dir: str | Path = ".",
@@ -121,8 +105,8 @@ def build_rig(cfg: Settings | Mapping[str, Any], context: registry.BuildContext)
     """The selected sensor and robot (the sensor's ``calibration`` is not an option), built but not
     yet connected (enter them as context managers)."""
     s = settings_of(cfg)
-    sensor = registry.build("sensor", s.plugin("sensor").as_config(), context)
-    robot = registry.build("robot", s.plugin("robot").as_config(), context)
+    sensor = registry.build("sensor", s.plugin("sensor"), context)
+    robot = registry.build("robot", s.plugin("robot"), context)
     return sensor, robot
 
 

@@ -436,9 +436,9 @@ def build_pipeline(cfg: Settings | Mapping[str, Any], context: registry.BuildCon
 
     s = settings_of(cfg)
     return Pipeline(
-        registry.build("descriptor", s.plugin("descriptor").as_config(), context),
-        registry.build("correspondence", s.plugin("correspondence").as_config(), context),
-        registry.build("solver", s.plugin("solver").as_config(), context),
+        registry.build("descriptor", s.plugin("descriptor"), context),
+        registry.build("correspondence", s.plugin("correspondence"), context),
+        registry.build("solver", s.plugin("solver"), context),
         s.pipeline, s.confidence,
         tuple(registry.build(k, s.plugin(k).as_config(), context) for k in ("search", "refiner", "verifier")),
     )
