@@ -315,6 +315,7 @@ from tkc_classic_like import RigidLike
 
 class Flaky(Sensor):
     """Not real hardware, yet its connect() raises HardwareError: a bug the kit must report."""
+    profile = "gelsight_mini"  # the sensor's geometry
     def connect(self):
         raise HardwareError("the simulated camera is not responding")
     def capture(self):

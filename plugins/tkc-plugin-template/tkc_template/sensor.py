@@ -12,7 +12,11 @@ from tkc.types import Image
 class FolderSensor(Sensor):
     """Args: folder (required: a folder of uint8 RGB PNG frames), loop (start again after the last).
 
-    Not hardware (``is_hardware = False``): it runs under parallel launchers too."""
+    Not hardware (``is_hardware = False``): it runs under parallel launchers too. Its geometry
+    (image size, mm per pixel) is the GelSight Mini's: ``profile`` (docs/sensors.md); a sensor
+    that declares none is refused until the user sets ``sensor.profile`` or ``sensor.calibration``."""
+
+    profile = "gelsight_mini"
 
     def __init__(self, folder: str, loop: bool = True) -> None:
         self.folder, self.loop = Path(folder), bool(loop)
