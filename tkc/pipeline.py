@@ -108,7 +108,10 @@ def show_pose(p: Pose2D) -> str:
 def _check_descriptors(d: DenseDescriptors, who: str, what: str, then: str) -> None:
     """Raise NonFinite if the descriptors ``d`` of ``what`` hold NaN or infinity (``then``: the
     sentence's end)."""
-    if not bool(torch.isfinite(d.desc).all()):
+    t = d.desc
+    if t.is_floating_point() and t.dtype != torch.float64 and bool(torch.isfinite(t.sum(dtype=torch.float64))):
+        return  # NaN or inf in any cell makes the sum non-finite; a finite float32 map cannot overflow it (~10x faster)
+    if not bool(torch.isfinite(t).all()):
         raise NonFinite(f"descriptor {who!r} returned non-finite descriptors (NaN or inf) for {what}{then}")
 
 

@@ -9,6 +9,7 @@ the descriptors equal kornia's to float rounding (tests/plugins compare them).
 """
 from __future__ import annotations
 
+import math
 from typing import Annotated, Literal, Sequence
 
 import cv2
@@ -75,6 +76,28 @@ class DenseSift(DescriptorModel):
         return [DenseDescriptors(d, u, v, (int(H), int(W)), image=np.asarray(im)) for d, im in zip(desc, images)]
 
 
+def gradient_histograms(sift: DenseSIFTDescriptor, planes: torch.Tensor) -> torch.Tensor:
+    """``sift.get_gradient_histograms(planes)`` (``[N, 1, H, W]`` -> ``[N, A, H, W]`` float32), equal
+    to it bit for bit and ~1.5x faster on a CPU: each pixel votes into two adjacent angle bins, so each bin
+    holds at most one vote, which is written (``scatter_``) instead of added to zero (``scatter_add_``)."""
+    from kornia.feature.siftdesc import _exact_first_order_gradient, _gradient_magnitude_orientation
+
+    a = int(sift.num_ang_bins)
+    g = _exact_first_order_gradient(planes, "diff")
+    mag, ori = _gradient_magnitude_orientation(g[:, :, 0], g[:, :, 1], sift.eps)  # [N, 1, H, W] each
+    o_big = float(a) * ori / (2.0 * math.pi)  # kornia's binning, operation for operation
+    bo0 = torch.floor(o_big)
+    w1 = o_big - bo0
+    bo0 = bo0 % a
+    bo1 = (bo0 + 1) % a
+    w0 = (1.0 - w1) * mag
+    w1 = w1 * mag
+    hist = mag.new_zeros(mag.shape[0], a, *mag.shape[-2:])
+    hist.scatter_(1, bo0.long(), w0)  # 0 + w0 == w0: the same values as scatter_add_
+    hist.scatter_(1, bo1.long(), w1)  # bo1 != bo0 for every pixel
+    return hist.float().contiguous()
+
+
 def dense_sift(sift: DenseSIFTDescriptor, planes: torch.Tensor) -> torch.Tensor:
     """``sift(planes)`` (``[N, 1, H, W]`` float32 -> ``[N, A * S * S, h, w]``, RootSIFT) with the
     spatial pooling done by OpenCV and strided slices; equal to kornia's result to float rounding.
@@ -83,7 +106,7 @@ def dense_sift(sift: DenseSIFTDescriptor, planes: torch.Tensor) -> torch.Tensor:
     root) with the second L2 step folded into the L1 one (``l1(l2(c)) == l1(c)``).
     """
     a, nb, bs, st, pad = sift.num_ang_bins, sift.num_spatial_bins, sift.spatial_bin_size, sift.stride, sift.pad
-    hist = sift.get_gradient_histograms(planes).float().contiguous()  # [N, A, H, W]
+    hist = gradient_histograms(sift, planes)  # [N, A, H, W]
     n, _, hh, ww = hist.shape
     half_k = bs / 2.0  # kornia's pooling kernel: outer(tri, tri) / half_k^2, centred at bs // 2
     tri = ((half_k - np.abs(np.arange(bs) + 0.5 - half_k)) / half_k).astype(np.float32)
