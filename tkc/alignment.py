@@ -428,6 +428,29 @@ def compare_shared(goal: np.ndarray, current: np.ndarray, warps: list[np.ndarray
     return res, (gg / tot if tot > 1e-12 else 0.0)
 
 
+def compare_with(goal: np.ndarray, current: np.ndarray, best: np.ndarray, rivals: list[np.ndarray],
+                 scale: int = 1) -> list[tuple[float, float]]:
+    """``compare(goal, current, [best, r], scale)`` for each warp ``r`` in ``rivals``, equal to it
+    bit for bit, with the current image warped by ``best`` once (a verdict compares the best with
+    ~10 rivals)."""
+    g = goal.reshape(*goal.shape[:2], -1)
+    g2 = g * g
+    cb, vb = warp_into_goal(current, _scale_warp(best, scale))
+    cb = cb.reshape(*cb.shape[:2], -1)
+    cb2, gcb = cb * cb, g * cb
+    out = []
+    for w in rivals:
+        c, v = warp_into_goal(current, _scale_warp(w, scale))
+        c = c.reshape(*c.shape[:2], -1)
+        m = (vb & v)[..., None]
+        gg = float((g2 * m).sum())
+        res = []
+        for cc, gc in ((float((cb2 * m).sum()), float((gcb * m).sum())), (float((c * c * m).sum()), float((g * c * m).sum()))):
+            res.append(gc / math.sqrt(gg * cc) if gg > 1e-12 and cc > 1e-12 else 0.0)
+        out.append((res[0], res[1]))
+    return out
+
+
 def _scale_warp(warp: np.ndarray, scale: int) -> np.ndarray:
     """A full-resolution pixel warp expressed on a grid shrunk by ``scale`` (cell centres)."""
     if scale == 1:

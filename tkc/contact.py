@@ -559,7 +559,7 @@ class ContactEstimator:
         reps = self._repeat_rivals(best, cur, hyps, min(self.min_coverage, best.coverage)) if self.repeats else []
         res.repeat_rivals = len(reps)
         rivals = [h for h in hyps[1:] if self._distinct(h, best) and all(h is not k for k in reps)] + reps + probes
-        pairs = [(r, *al.compare(self._goal[rs], cur[rs], [best.warp, r.warp], rs)) for r in rivals]
+        pairs = [(r, *sc) for r, sc in zip(rivals, al.compare_with(self._goal[rs], cur[rs], best.warp, [r.warp for r in rivals], rs))]
         sharp = max((sb - sr for r, sb, sr in pairs if r.source == "probe"), default=0.0)
         repeat = {id(k) for k in reps}
         close = [(r, sr, sb) for r, sb, sr in pairs

@@ -123,6 +123,18 @@ def test_compare_scores_poses_on_shared_pixels_so_a_period_ties():
     assert b < -0.9  # half a period: anti-correlated
 
 
+@pytest.mark.parametrize("scale", [1, 2])
+def test_compare_with_one_best_equals_compare_pair_by_pair(scale):
+    goal = al.shrink(texture(3), scale)
+    cur = al.shrink(moved(texture(3), al.rotation_warp(2.0, CENTER, (5.0, -3.0))), scale)
+    best = al.rotation_warp(2.0, CENTER, (5.0, -3.0))
+    rivals = [al.rotation_warp(t, CENTER, (du, dv)) for t, du, dv in ((2.0, 21.0, -3.0), (0.0, 0.0, 0.0), (-4.0, 5.0, 60.0))]
+    got = al.compare_with(goal, cur, best, rivals, scale)
+    want = [tuple(al.compare(goal, cur, [best, r], scale)) for r in rivals]
+    assert got == want  # bit for bit: the verdict's rivals keep their scores
+    assert got[0][0] > got[0][1] + 0.2  # and they are scores: the true pose beats one 21 px off
+
+
 def test_information_is_weak_along_straight_ridges():
     v = np.arange(H, dtype=np.float32)
     ridges = np.sin(2 * np.pi * v / 15.0)[:, None, None].repeat(W, 1).repeat(3, 2)  # invariant along u
