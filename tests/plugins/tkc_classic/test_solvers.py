@@ -54,3 +54,46 @@ def test_rotation_prior_with_only_wide_hypotheses_is_infinite_residual():
     assert rms == float("inf")
     with pytest.raises(ConfigError, match="max_rotation_deg must be > 0"):
         RansacSolver(max_rotation_deg=0)
+
+
+def _exhaustive(solver: RansacSolver, g: np.ndarray, c: np.ndarray, w: np.ndarray) -> np.ndarray | None:
+    """The inliers of the best pair scored one pair at a time (the loop before the vectorised leaders)."""
+    from tkc.geometry import fit_rigid
+
+    best, best_key = None, (-1, -np.inf)
+    for i in range(len(g)):
+        for j in range(i + 1, len(g)):
+            if np.hypot(*(g[i] - g[j])) < 1e-6:
+                continue
+            pose, _ = fit_rigid(g[[i, j]], c[[i, j]])
+            if solver.max_rotation_deg is not None and abs(pose.theta_deg) > solver.max_rotation_deg:
+                continue
+            err = np.hypot(*(c - pose.apply(g)).T)
+            inl = err < solver.inlier_mm
+            key = (int(inl.sum()), float(w[inl].sum() - err[inl].sum()))
+            if key > best_key:
+                best, best_key = inl, key
+    return best
+
+
+@pytest.mark.parametrize("seed", range(2))
+def test_ransac_picks_the_pair_that_scoring_every_pair_exactly_picks(seed):
+    rng = np.random.default_rng(seed)
+    for trial in range(40):
+        k = int(rng.integers(2, 19))
+        g = rng.uniform(-10, 10, (k, 2))
+        if trial % 5 == 0:
+            g = np.round(g)  # a lattice: tied keys
+        th = np.radians(rng.uniform(-15, 15))
+        c = g @ np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]]).T + rng.uniform(-5, 5, 2)
+        c = c + rng.normal(0, rng.choice([0.01, 0.2, 0.5]), (k, 2))
+        out = rng.random(k) < 0.3
+        c[out] = rng.uniform(-10, 10, (int(out.sum()), 2))  # wrong matches
+        if trial % 7 == 0:
+            c[1] = c[0]  # two keypoints matched to one place (a zero cross-covariance)
+        w = rng.uniform(0.5, 1.0, k)
+        for solver in (RansacSolver(), RansacSolver(weighted=False), RansacSolver(max_rotation_deg=None)):
+            ww = w if solver.weighted else np.ones(k)
+            want = _exhaustive(solver, g, c, ww)
+            solver.solve(g, c, w)
+            assert (want is None and solver.last_inliers is None) or np.array_equal(want, solver.last_inliers)
