@@ -28,7 +28,7 @@ def records(path: Path) -> list[dict]:
 
 
 def differences(a: list[dict], b: list[dict]) -> tuple[float, float, bool]:
-    """``(largest |dx|, |dz| in mm, largest |dtheta| in deg, kinds and actions all equal)`` over
+    """``(largest |dx| or |dz| in mm, largest |dtheta| in deg, kinds and actions all equal)`` over
     the iterations both runs have; a different number of iterations is a disagreement."""
     mm = deg = 0.0
     same = len(a) == len(b)
@@ -59,7 +59,13 @@ def main(argv: list[str] | None = None) -> int:
         ra, rb = records(a.before / rel / "iterations.jsonl"), records(a.after / rel / "iterations.jsonl")
         mm, deg, same = differences(ra, rb)
         ok = same and mm <= a.tol_mm and deg <= a.tol_deg  # NaN (a missing value) is never <= tol
-        bad += not ok
+        if rb:
+            bad += not ok
+        if not rb:
+            ok = False
+            bad += 1
+            print(f"{str(rel):<16} {len(ra):>4}/{len(rb):<4} {'missing in ' + str(a.after):>45}   <-")
+            continue
         print(f"{str(rel):<16} {len(ra):>4}/{len(rb):<4} {mm:>14.2e} {deg:>15.2e} {'same' if same else 'DIFFER':>14}"
               f"{'' if ok else '   <-'}")
     print(f"{len(runs) - bad} of {len(runs)} runs agree (dP within {a.tol_mm} mm, {a.tol_deg} deg; same kinds and actions)")
