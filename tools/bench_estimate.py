@@ -7,7 +7,8 @@ same simulated images, interleaved.
     python tools/bench_estimate.py --tasks gear block key --images 10 [extra overrides]
 
 Prints per task: median / best ms per estimate (describe + match + solve [+ register + refine +
-verify]) and the median error, per configuration, and the default's ratios to the other two.
+verify]) and the median error, per configuration, the default's ratios to the other two, and the
+median ms of each stage the estimate times itself (describe_match, solve, contact).
 With a descriptor other than SIFT selected (an extra override) the kornia-pooling rows are skipped.
 """
 from __future__ import annotations
@@ -78,6 +79,7 @@ def main(argv: list[str] | None = None) -> int:
         times = {k: [] for k in pipes}
         errs = {k: [] for k in pipes}
         kinds = {k: {} for k in pipes}
+        stages = {k: {} for k in pipes}  # the estimate's own timings_s: describe_match, solve, contact
         for img, truth in shots:  # interleaved: a drifting machine affects both alike
             for name, p in pipes.items():
                 t0 = time.perf_counter()
@@ -86,13 +88,16 @@ def main(argv: list[str] | None = None) -> int:
                 d = est.displacement
                 errs[name].append(math.hypot(d.x_mm - truth.x_mm, d.z_mm - truth.z_mm))
                 kinds[name][est.kind] = kinds[name].get(est.kind, 0) + 1
+                for stage, sec in (est.timings_s or {}).items():
+                    stages[name].setdefault(stage, []).append(1e3 * sec)
         meds = {name: statistics.median(t) for name, t in times.items()}
         for name in pipes:
             ks = ",".join(f"{k}:{v}" for k, v in sorted(kinds[name].items()))
             ratios = "".join(f"   x{meds[name] / meds[other]:.2f} of {label}" for other, label in
                              ((SLOW, "kornia pooling"), (ROUND1, "round 1")) if name == "default" and other in meds)
+            parts = " ".join(f"{k} {statistics.median(v):.1f}" for k, v in stages[name].items())
             print(f"{task:<8} {name:<30} {meds[name]:>10.1f} {min(times[name]):>8.1f} "
-                  f"{statistics.median(errs[name]):>14.3f} {ks:>20}{ratios}")
+                  f"{statistics.median(errs[name]):>14.3f} {ks:>20}{ratios}   [median ms: {parts}]")
     return 0
 
 
