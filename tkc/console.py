@@ -41,7 +41,8 @@ def iteration_line(e: ev.Iteration) -> str:
 
 
 class ConsoleObserver(ev.Observer):
-    """Prints :func:`iteration_line` for every :class:`~tkc.events.Iteration` through ``echo``."""
+    """Prints :func:`iteration_line` for every :class:`~tkc.events.Iteration`, and each
+    :class:`~tkc.events.Notice` (e.g. why a run has no ground truth), through ``echo``."""
 
     name = "console"
 
@@ -50,3 +51,6 @@ class ConsoleObserver(ev.Observer):
 
     def on_iteration(self, e: ev.Iteration) -> None:
         self.echo(iteration_line(e))
+
+    def on_notice(self, e: ev.Notice) -> None:
+        self.echo(e.message)

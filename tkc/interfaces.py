@@ -1,12 +1,13 @@
-"""The five plugin contracts. A plugin is a class (or factory) registered under an entry-point
-group (``tkc.descriptor``, ``tkc.correspondence``, ``tkc.solver``, ``tkc.sensor``,
-``tkc.robot``); the registry calls it with the options of its config node as keyword
+"""The plugin contracts. A plugin is a class (or factory) registered under an entry-point
+group (``tkc.descriptor``, ``tkc.correspondence``, ``tkc.solver``, ``tkc.search``,
+``tkc.refiner``, ``tkc.verifier``, ``tkc.sensor``, ``tkc.robot``); the registry calls it with the options of its config node as keyword
 arguments, plus ``context=`` (:class:`tkc.registry.BuildContext`) if it accepts one.
 
 Sensors and robots are :class:`Device` s (as lerobot's cameras and robots): ``connect`` /
 ``disconnect`` (idempotent), ``is_connected``, ``is_hardware`` and ``with device: ...``.
 Optional capabilities are explicit runtime-checkable Protocols, tested with ``isinstance``:
-:class:`Demonstrable` (go to the demonstrated grasp), :class:`GroundTruth` (the true offset) and
+:class:`Demonstrable` (go to the demonstrated grasp), :class:`GroundTruth` (the true offset; used only
+where :func:`truth_observed`: the sensor images the world the truth is of) and
 :class:`KinematicOffset` (the gripper's measured offset from a reference grasp). A class has a
 capability when it has the methods; subclassing the Protocol only documents it.
 :mod:`tkc.testing` checks a plugin against its contract.
@@ -14,10 +15,11 @@ capability when it has the methods; subclassing the Protocol only documents it.
 from __future__ import annotations
 
 import abc
-from typing import Protocol, Sequence, runtime_checkable
+from typing import Any, Callable, Protocol, Sequence, runtime_checkable
 
 import numpy as np
 
+from tkc.registration import ContactResult, Hypothesis, Pyramid, Registered, RegistrationContext
 from tkc.types import DenseDescriptors, Image, Matches, Pose2D
 
 
@@ -59,6 +61,58 @@ class DisplacementSolver(abc.ABC):
         """Return ``(T, rms_mm)`` with ``current_mm ~ T.apply(goal_mm)``; inputs ``[K, 2]``, ``[K]``."""
 
 
+# ---- the registration stages: dense fields -> verified pose (frames: tkc.registration) ----------------
+
+class GlobalSearch(abc.ABC):
+    """Proposals over (x, z, theta) from the whole field, within the context's prior."""
+
+    name: str = ""
+
+    @abc.abstractmethod
+    def prepare(self, goal: Pyramid, context: RegistrationContext) -> Any:
+        """What depends on the goal only, once per demonstration; returned, and passed back to
+        :meth:`propose` (the stage keeps no state)."""
+
+    @abc.abstractmethod
+    def propose(self, prepared: Any, current: Pyramid, context: RegistrationContext) -> list[np.ndarray]:
+        """Separated candidate warps ``[2, 3]`` (full-resolution goal -> current pixels:
+        ``current(W x) ~ goal(x)``), best first, at most ``context.candidates``."""
+
+
+class Refiner(abc.ABC):
+    """Direct alignment of a field at one scale, started at a warp."""
+
+    name: str = ""
+
+    @abc.abstractmethod
+    def refine(self, goal: np.ndarray, current: np.ndarray, warp: np.ndarray, scale: int,
+               iterations: int = 60, eps: float = 1e-6, blur: int = 1) -> np.ndarray | None:
+        """``goal``/``current``: fields ``[h, w, C]`` at ``scale`` pixels per cell; ``warp`` and the
+        result ``[2, 3]`` in full-resolution goal -> current pixels; None when it fails."""
+
+
+#: ``register(current) -> the refined best hypothesis`` (or None): the search and refinement as the
+#: pipeline runs them, for a verifier that measures the goal's chance level on surrogates
+RegisterFn = Callable[[Pyramid], "Hypothesis | None"]
+
+
+class Verifier(abc.ABC):
+    """The verdict: does the best pose explain the image, and does anything else explain it as well?"""
+
+    name: str = ""
+
+    @abc.abstractmethod
+    def prepare(self, goal: Pyramid, context: RegistrationContext, register: RegisterFn) -> Any:
+        """The goal's own evidence (chance level, repeats, information matrix), once per
+        demonstration; returned and passed back to :meth:`judge`."""
+
+    @abc.abstractmethod
+    def judge(self, prepared: Any, case: Registered, context: RegistrationContext,
+              refiner: Refiner | None) -> ContactResult:
+        """The verdict on ``case``; ``best`` of the result is the pose it vouches for (goal ->
+        current, gripper mm and deg), ``refiner`` (None: refinement off) for rivals it re-aligns."""
+
+
 class Device(abc.ABC):
     """What sensors and robots share: a lifecycle and whether it is real hardware.
 
@@ -94,7 +148,16 @@ class Device(abc.ABC):
 
 
 class Sensor(Device):
-    """A tactile camera: a :class:`Device` whose ``capture()`` gives the newest frame."""
+    """A tactile camera: a :class:`Device` whose ``capture()`` gives the newest frame.
+
+    A sensor declares the geometry it delivers (image size, mm per pixel): :attr:`profile` names a
+    :mod:`tkc.profiles` geometry, or its config sets ``sensor.profile`` / ``sensor.calibration``;
+    a sensor that does neither is refused in one sentence (:func:`tkc.profiles.sensor_geometry`).
+    """
+
+    #: the :mod:`tkc.profiles` name of the geometry it delivers (``gelsight_mini``, ``digit``);
+    #: None = it declares none, and its config must set ``sensor.profile`` or ``sensor.calibration``.
+    profile: str | None = None
 
     @abc.abstractmethod
     def capture(self) -> Image:
@@ -152,6 +215,26 @@ class GroundTruth(Protocol):
     def true_offset(self) -> Pose2D:
         """The gripper's true offset from the demonstrated grasp (mm, deg)."""
         ...
+
+
+def truth_observed(sensor: object, robot: object) -> bool:
+    """Whether ``robot``'s ground truth is the truth of what ``sensor`` images: ``robot`` is a
+    :class:`GroundTruth` and, if it has ``observed_by(sensor) -> bool`` (the simulator: the sensor
+    renders the robot's world), that says yes. A real or replay sensor never sees a simulated
+    world, so its images get no simulated truth (no ``true (...)``, no ``true_offset``)."""
+    if not isinstance(robot, GroundTruth):
+        return False
+    check = getattr(robot, "observed_by", None)
+    return True if check is None else bool(check(sensor))
+
+
+def no_truth_reason(sensor: object, robot: object) -> str | None:
+    """One sentence when ``robot`` has ground truth that ``sensor`` does not observe, else None."""
+    if not isinstance(robot, GroundTruth) or truth_observed(sensor, robot):
+        return None
+    return (f"no ground truth: sensor={getattr(sensor, 'name', '') or type(sensor).__name__} does not observe the "
+            f"simulated world of robot={getattr(robot, 'name', '') or type(robot).__name__} (its true offset is not "
+            f"of these images)")
 
 
 @runtime_checkable
