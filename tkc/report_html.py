@@ -39,7 +39,7 @@ section{background:#fff;border-radius:8px;box-shadow:0 1px 3px rgba(0,0,0,.12);p
 h2{font-size:16px;margin:4px 0 10px}h3{font-size:14px;margin:2px 0 8px}
 .facts{display:flex;flex-wrap:wrap;gap:8px 20px;font-size:13px}.facts b{color:#55606e;font-weight:600}
 .badge{display:inline-block;padding:1px 8px;border-radius:10px;font-size:12px;font-weight:600;color:#fff;background:#6b7684}
-.ok,.stop,.converged,.full{background:#1f8f4e}.shift{background:#2f6fdb}.partial,.coarse,.max_iters{background:#c98a07}
+.ok,.stop,.converged,.full{background:#1f8f4e}.shift{background:#2f6fdb}.partial,.max_iters{background:#c98a07}
 .refused,.error,.fail,.ambiguous{background:#c23b2f}
 .cards{display:grid;grid-template-columns:1fr;gap:14px}.cards.jobs{grid-template-columns:repeat(auto-fill,minmax(600px,1fr))}
 .card{border:1px solid #dde2e8;border-radius:8px;padding:10px 12px}
@@ -403,6 +403,7 @@ def _inlier_count(r: Mapping[str, Any]) -> str:
 
 def run_body(run_dir: Path, heading: bool = True) -> tuple[str, str, str]:
     """``(title, subtitle, body)`` of a run folder's report."""
+    from tkc.console import contact_text
     run_dir = Path(run_dir)
     s = _json(run_dir / "summary.json")
     recs = read_records(run_dir)
@@ -421,6 +422,7 @@ def run_body(run_dir: Path, heading: bool = True) -> tuple[str, str, str]:
               if isinstance(s.get("final_error_mm"), (int, float)) else ""),
              ("tau", f"{float(tau):g} mm" if isinstance(tau, (int, float)) else ""),
              ("wall", f"{float(s['wall_s']):.1f} s" if isinstance(s.get("wall_s"), (int, float)) else ""),
+             ("gel at the demonstration", esc(contact_text(s.get("demo_contact")).removeprefix(" | "))),
              ("overrides", esc(" ".join(s.get("overrides") or [])))]
     reason = s.get("error") or s.get("reason")
     body = _facts(facts) + (f'<p class="reason">{esc(reason)}</p>' if reason else "")
@@ -440,7 +442,7 @@ def run_body(run_dir: Path, heading: bool = True) -> tuple[str, str, str]:
     for i, r in enumerate(recs):
         it = int(r.get("iteration", i))
         action = str(r.get("action", ""))
-        step = "coarse" if r.get("coarse") else "partial" if r.get("partial") else str(r.get("kind", "") or "")
+        step = str(r.get("kind", "") or "")
         rows = [("dP (estimated)", _pose(r.get("displacement")) + (f" |dP| = {_norm(r.get('displacement')):.3f} mm"
                                                                    if _norm(r.get("displacement")) is not None else "")),
                 ("dP (true)", _pose(r.get("true_offset")) if r.get("true_offset") else ""),
@@ -449,6 +451,9 @@ def run_body(run_dir: Path, heading: bool = True) -> tuple[str, str, str]:
                 ("pairs kept", _inlier_count(r)),
                 ("residual", f"{float(r['residual_mm']):.3f} mm" if isinstance(r.get("residual_mm"), (int, float)) else ""),
                 ("scores", " ".join(f"{float(x):.2f}" for x in r.get("scores", []) or [])),
+                ("gel", contact_text(r).removeprefix(" | ")),
+                ("gel (true)", f"press {float(r['true_press_depth_mm']):.3f} mm, tilt x {float(r.get('true_tilt_x_deg', 0)):+.1f} "
+                 f"z {float(r.get('true_tilt_z_deg', 0)):+.1f} deg" if isinstance(r.get("true_press_depth_mm"), (int, float)) else ""),
                 ("command sent", _pose(r.get("command_sent")) if r.get("command_sent") else ""),
                 ("timings", ", ".join(f"{k} {float(v) * 1000:.0f} ms" for k, v in (r.get("timings_s") or {}).items()))]
         kv = "".join(f"<tr><td><b>{esc(k)}</b></td><td>{esc(v)}</td></tr>" for k, v in rows if v)
@@ -489,7 +494,7 @@ def read_predictions(job: Path) -> list[dict[str, Any]]:
 
 
 TRIAL_COLUMNS = ("trial", "error_mm", "error_deg", "true_x_mm", "true_z_mm", "true_theta_deg", "x_mm", "z_mm",
-                 "theta_deg", "residual_mm", "used", "confident", "coarse", "visible", "min_score")
+                 "theta_deg", "residual_mm", "used", "confident", "kind", "visible", "min_score")
 
 
 def eval_body(job: Path, worst: int = 6) -> tuple[str, str, str]:
