@@ -100,7 +100,7 @@ class RansacSolver(DisplacementSolver):
         """The pairs ``(i, j)``, ``i < j``, in the exhaustive loop's order, whose hypothesis may win:
         every pair's two-point fit, inliers and key computed at once (closed form), then those
         within rounding of the best key. :meth:`solve` scores them exactly as one at a time, so it
-        picks the same pair (~10x faster for K = 18); with an error within rounding of ``inlier_mm``
+        picks the same pair (~40x faster for K = 18); with an error within rounding of ``inlier_mm``
         (a count that rounding could change) every pair is scored exactly."""
         i, j = np.triu_indices(len(g), 1)
         keep = np.hypot(*(g[i] - g[j]).T) >= 1e-6
