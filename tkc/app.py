@@ -12,7 +12,7 @@ own work::
     with sensor, robot:
         demo = obtain_demo(settings.task, sensor, robot, context.calibration)
 
-Each helper takes the :class:`~tkc.validation.Settings`; a plain config (a mapping or DictConfig)
+Each helper takes the :class:`~tkc.settings.Settings`; a plain config (a mapping or DictConfig)
 is also accepted and checked on entry (:func:`settings_of`).
 """
 from __future__ import annotations
@@ -29,8 +29,7 @@ from tkc.geometry import SensorCalibration
 from tkc.interfaces import Demonstrable, Robot, Sensor
 from tkc.jobguard import bad_group_override, hydra_sentence
 from tkc.profiles import check_same_sensor, sensor_geometry
-from tkc.settings import TaskConfig, validate_node
-from tkc.validation import Settings, config_seed, settings_of, validate  # re-exported
+from tkc.settings import Settings, TaskConfig, settings_of, validate, validate_node  # Settings, settings_of, validate: re-exported
 
 
 def compose(config_name: str = "config", overrides: Sequence[str] = (), config_dir: str | Path | None = None
@@ -42,7 +41,7 @@ def compose(config_name: str = "config", overrides: Sequence[str] = (), config_d
             e.g. one holding ``sensor/my_mini.yaml`` written by ``tkc calibrate``.
     Raises:
         ConfigError: one sentence for a malformed override, an unknown option or a bad config
-            file (the typed schema is not checked here: :func:`tkc.validation.validate`).
+            file (the typed schema is not checked here: :func:`tkc.settings.validate`).
     """
     from hydra import compose as _compose
     from hydra import initialize_config_module
@@ -96,8 +95,8 @@ def build_rig(cfg: Settings | Mapping[str, Any], context: registry.BuildContext)
     """The selected sensor and robot (the sensor's ``calibration`` is not an option), built but not
     yet connected (enter them as context managers)."""
     s = settings_of(cfg)
-    sensor = registry.build("sensor", s.plugin("sensor").as_config(), context)
-    robot = registry.build("robot", s.plugin("robot").as_config(), context)
+    sensor = registry.build("sensor", s.plugin("sensor"), context)
+    robot = registry.build("robot", s.plugin("robot"), context)
     return sensor, robot
 
 

@@ -13,10 +13,11 @@ from tkc import registry
 from tkc.errors import ConfigError, Interrupted, SafetyError, TkcError
 from tkc.fsutil import describe_exception, disk_full, folder_lock, record_failure
 from tkc.jobguard import guard_job, hydra_argv, hydra_errors, job_info, signals_interrupt  # job_info: re-exported
-from tkc.settings import format_options, plugin_options, show_value
+from tkc.provenance import value_source
+from tkc.settings import format_options, plugin_options, show_value, validate
 
 if TYPE_CHECKING:
-    from tkc.validation import Settings
+    from tkc.settings import Settings
 
 USAGE = """usage: tkc COMMAND [ARGS...]
 
@@ -123,18 +124,17 @@ def hydra_app(config_name: str, task: Callable[[Any], Any], argv: Sequence[str],
 
 def start_job(cfg: Any) -> tuple[dict[str, Any], Path, Settings]:
     """Prologue of every Hydra job: ``(job_info(), output dir, the checked Settings)``; checks the
-    config once against the schema (:func:`tkc.validation.validate`: a bad key or value is a
+    config once against the schema (:func:`tkc.settings.validate`: a bad key or value is a
     one-sentence ConfigError) and writes the resolved config into the output dir."""
     from hydra.core.hydra_config import HydraConfig
 
     # import-inside: torch (through tkc.types) loads only for the commands that need it
     from tkc.runlog import RunLog
-    from tkc.validation import validate
 
     info = job_info()
     out = Path(info["output_dir"])
     try:
-        settings = validate(cfg)
+        settings = validate(cfg, source=value_source())  # an error names the override or file of the value
     except ConfigError as e:  # the job's summary says which configuration was refused (sweep tables)
         kind = {"eval": {"kind": "eval"}}.get(str(HydraConfig.get().job.name), {})
         RunLog(out).write_summary({**kind, "status": "error", "success": False, "error": str(e),

@@ -18,7 +18,7 @@ from typing import Annotated, Any, Mapping
 import numpy as np
 
 from tkc.errors import ConfigError
-from tkc.settings import Range, validate_node
+from tkc.validation import Range, validate_node
 from tkc.types import Pose2D
 
 _Positive = Annotated[float, Range(gt=0)]

@@ -2,7 +2,7 @@
 re-grasp until |dP| < tau, with every motion bounded and every step recorded.
 
 The run is assembled by :mod:`tkc.app` (context, rig, demonstration) from the checked
-:class:`~tkc.validation.Settings`. The loop reports what it does only as events (:mod:`tkc.events`):
+:class:`~tkc.settings.Settings`. The loop reports what it does only as events (:mod:`tkc.events`):
 the run log (:class:`tkc.runlog.RunLogObserver`: the run folder, ``summary.json`` included), the
 console (:class:`tkc.console.ConsoleObserver`) and the ``viz`` observers consume them."""
 from __future__ import annotations
@@ -22,9 +22,8 @@ from tkc.fsutil import describe_exception, disk_full, disk_full_error, folder_lo
 from tkc.interfaces import Demonstrable, Robot, Sensor, hardware_devices, no_truth_reason, truth_observed
 from tkc.pipeline import Pipeline, build_pipeline, finite_pose, show_pose
 from tkc.runlog import RunLog, RunLogObserver, figure_path
-from tkc.settings import LoopSettings  # the loop/safety schema (re-exported)
+from tkc.settings import LoopSettings, Settings, settings_of  # LoopSettings: the loop/safety schema (re-exported)
 from tkc.types import Pose2D
-from tkc.validation import Settings, settings_of
 
 
 def check_bounds(command: Pose2D, total: Pose2D, s: LoopSettings) -> None:
@@ -53,8 +52,8 @@ def run(cfg: Settings | Mapping[str, Any], run_dir: str | Path, extra: Mapping[s
     """Run Algorithm 1 once with checked settings. Writes the run folder and returns the summary.
 
     Args:
-        cfg: the :class:`~tkc.validation.Settings` (``tkc run`` passes the ones it checked); a plain
-            config is checked here, once (:func:`tkc.validation.settings_of`).
+        cfg: the :class:`~tkc.settings.Settings` (``tkc run`` passes the ones it checked); a plain
+            config is checked here, once (:func:`tkc.settings.settings_of`).
         extra: merged into the summary (e.g. the Hydra choices and overrides of a sweep job).
         echo: where the console lines go.
 

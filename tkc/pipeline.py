@@ -40,9 +40,8 @@ from tkc.geometry import SensorCalibration
 from tkc.interfaces import Correspondence, DescriptorModel, DisplacementSolver, GlobalSearch, Refiner, Verifier
 from tkc.keypoints import distinctiveness
 from tkc.registration import RegistrationContext
-from tkc.settings import ConfidenceSettings, PipelineSettings  # re-exported: the nodes' schemas live in tkc.settings
+from tkc.settings import ConfidenceSettings, PipelineSettings, Settings, settings_of  # the nodes: re-exported
 from tkc.types import DenseDescriptors, Estimate, Image, Matches, Pose2D, SolverResult
-from tkc.validation import Settings, settings_of
 
 
 
@@ -78,7 +77,10 @@ def show_pose(p: Pose2D) -> str:
 def _check_descriptors(d: DenseDescriptors, who: str, what: str, then: str) -> None:
     """Raise NonFinite if the descriptors ``d`` of ``what`` hold NaN or infinity (``then``: the
     sentence's end)."""
-    if not bool(torch.isfinite(d.desc).all()):
+    t = d.desc
+    if t.is_floating_point() and t.dtype != torch.float64 and bool(torch.isfinite(t.sum(dtype=torch.float64))):
+        return  # NaN or inf in any cell makes the sum non-finite; a finite float32 map cannot overflow it (~10x faster)
+    if not bool(torch.isfinite(t).all()):
         raise NonFinite(f"descriptor {who!r} returned non-finite descriptors (NaN or inf) for {what}{then}")
 
 
@@ -388,13 +390,13 @@ def _constrained(res: ContactResult) -> Pose2D:
 def build_pipeline(cfg: Settings | Mapping[str, Any], context: registry.BuildContext | None = None) -> Pipeline:
     """The pipeline of checked settings: the selected ``descriptor``, ``correspondence`` and
     ``solver``, and the ``pipeline`` / ``confidence`` nodes with the task's hints applied
-    (:attr:`Settings.pipeline <tkc.validation.Settings.pipeline>`). A plain config is checked on
-    entry (:func:`tkc.validation.settings_of`)."""
+    (:attr:`Settings.pipeline <tkc.settings.Settings.pipeline>`). A plain config is checked on
+    entry (:func:`tkc.settings.settings_of`)."""
     s = settings_of(cfg)
     return Pipeline(
-        registry.build("descriptor", s.plugin("descriptor").as_config(), context),
-        registry.build("correspondence", s.plugin("correspondence").as_config(), context),
-        registry.build("solver", s.plugin("solver").as_config(), context),
+        registry.build("descriptor", s.plugin("descriptor"), context),
+        registry.build("correspondence", s.plugin("correspondence"), context),
+        registry.build("solver", s.plugin("solver"), context),
         s.pipeline, s.confidence,
         tuple(registry.build(k, s.plugin(k).as_config(), context) for k in ("search", "refiner", "verifier")),
     )

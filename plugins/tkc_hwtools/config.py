@@ -9,7 +9,7 @@ from typing import Any, Sequence
 
 from tkc.app import compose
 from tkc.errors import ConfigError
-from tkc.validation import validate
+from tkc.settings import validate
 
 NO_LAUNCHER = ("this command drives the configured sensor and robot once and never runs under a launcher "
                "(hardware must not run in parallel); drop -m / hydra/launcher=...")

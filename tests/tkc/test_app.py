@@ -46,9 +46,9 @@ def test_calibration_and_context_from_the_config(gear, tmp_path):
     assert app.build_context(gear, tmp_path, calibration=own).calibration is own
     with pytest.raises(ConfigError, match=r"^sensor.calibration holds 3; expected a mapping"):
         app.sensor_calibration({"calibration": 3})
-    with pytest.raises(ConfigError, match=r"^seed must be an integer >= 0, got -1$"):
+    with pytest.raises(ConfigError, match=r"^seed must be in \[0, 4294967296\), got -1$"):
         app.build_context({**gear, "seed": -1}, tmp_path)
-    with pytest.raises(ConfigError, match=r"^seed must be an integer, got 'x'$"):
+    with pytest.raises(ConfigError, match=r"^seed must be an integer in \[0, 4294967296\), got 'x'$"):
         app.build_context({**gear, "seed": "x"}, tmp_path)
 
 
@@ -122,13 +122,13 @@ def test_every_command_assembles_through_tkc_app():
 
 
 def test_the_helpers_take_the_checked_settings_and_a_plain_config_is_checked_once(gear, tmp_path, monkeypatch):
-    from tkc import validation
+    from tkc import settings
 
     s = app.settings_of(gear)
-    assert isinstance(s, validation.Settings) and app.settings_of(s) is s
+    assert isinstance(s, settings.Settings) and app.settings_of(s) is s
     calls = []
-    real = validation.validate
-    monkeypatch.setattr(validation, "validate", lambda c: calls.append(c) or real(c))
+    real = settings.validate
+    monkeypatch.setattr(settings, "validate", lambda c: calls.append(c) or real(c))
     ctx = app.build_context(s, tmp_path)
     sensor, robot = app.build_rig(s, ctx)
     assert calls == []  # Settings are used as they are: nothing is checked twice

@@ -11,7 +11,7 @@ import pytest
 import yaml
 from fault_helpers import tiered
 
-from tkc import registry, settings, validation
+from tkc import registry, settings
 from tkc.cli import main
 from tkc.errors import ConfigError
 from tkc.geometry import SensorCalibration
@@ -46,8 +46,37 @@ BAD_VALUES = [
 def test_a_bad_value_is_refused_at_composition_in_one_sentence(capsys, tmp_path, override, message):
     code, err = run_cli(capsys, tmp_path, override)
     assert code == 2
-    assert err == [message]
+    assert err == [f"{message} (from the override {override})"]  # the key, its value, what is allowed, its source
     assert not (tmp_path / "out" / "iterations.jsonl").exists()  # nothing ran
+
+
+def test_a_bad_value_from_a_file_names_the_file(capsys, tmp_path):
+    exp = tmp_path / "conf" / "experiment"
+    exp.mkdir(parents=True)
+    (exp / "mine.yaml").write_text("# @package _global_\nloop:\n  tau_mm: -3\n")
+    code, err = run_cli(capsys, tmp_path, "+experiment=mine", "--config-dir", str(tmp_path / "conf"))
+    assert code == 2
+    assert err == [f"tkc: error: loop.tau_mm must be > 0, got -3 (from {exp / 'mine.yaml'})"]
+    code, err = run_cli(capsys, tmp_path, "+experiment=mine", "--config-dir", str(tmp_path / "conf"), "loop.tau_mm=-4")
+    assert err == ["tkc: error: loop.tau_mm must be > 0, got -4 (from the override loop.tau_mm=-4)"]  # the last wins
+    code, err = run_cli(capsys, tmp_path, "+experiment=stress", "robot.slip.probability=5")  # stress.yaml sets it too
+    assert err == ["tkc: error: robot.slip.probability must be in [0, 1], got 5 (from the override robot.slip.probability=5)"]
+
+
+def test_a_checked_plugin_choice_is_built_without_a_second_check(monkeypatch):
+    from tkc import validation
+    from tkc_classic.sift import DenseSift
+
+    calls = []
+    real = validation.check_options
+    monkeypatch.setattr(validation, "check_options", lambda *a, **k: calls.append(a[2]) or real(*a, **k))
+    monkeypatch.setattr(registry, "check_options", validation.check_options)
+    d = registry.build("descriptor", settings.PluginChoice("descriptor", "sift", {"stride": 8}))
+    assert isinstance(d, DenseSift) and d.stride == 8 and calls == []  # checked once, by settings.validate
+    registry.build("descriptor", {"name": "sift", "stride": 8})
+    assert calls == ["descriptor"]  # a plain mapping: checked once, in registry.build, not again by @checked
+    DenseSift(stride=8)
+    assert calls == ["descriptor", "descriptor"]  # the Python API: checked by @checked
 
 
 def test_the_python_api_refuses_the_same_values():
@@ -100,9 +129,9 @@ def test_a_registered_node_is_validated_with_its_task_hints():
         settings.register_node("pipeline", PipelineSettings)
         cfg = {"pipeline": {"extra_keypoints": 2}, "task": {"name": "t", "pipeline": {"extra_keypoints": -1}}}
         with pytest.raises(ConfigError, match=r"^task.pipeline.extra_keypoints must be >= 0, got -1$"):
-            validation.validate(cfg)
+            settings.validate(cfg)
         cfg["task"]["pipeline"] = {"extra_keypoints": 1}
-        assert validation.validate(cfg).nodes["pipeline"] == PipelineSettings(2)
+        assert settings.validate(cfg).nodes["pipeline"] == PipelineSettings(2)
     finally:
         settings.NODE_SCHEMAS.clear()
         settings.NODE_SCHEMAS.update(saved)
@@ -230,7 +259,8 @@ def test_tkc_plugins_shows_each_plugins_options_with_defaults(capsys):
 
 def test_tkc_eval_checks_its_node_too(capsys, tmp_path):
     assert main(["eval", "eval.gross_mm=-1", f"hydra.run.dir={tmp_path / 'out'}"]) == 2
-    assert capsys.readouterr().err.strip().splitlines() == ["tkc: error: eval.gross_mm must be > 0, got -1"]
+    assert capsys.readouterr().err.strip().splitlines() == [
+        "tkc: error: eval.gross_mm must be > 0, got -1 (from the override eval.gross_mm=-1)"]
 
 
 def test_a_refused_configuration_in_a_sweep_is_recorded_with_its_overrides(capsys, tmp_path):
@@ -238,12 +268,47 @@ def test_a_refused_configuration_in_a_sweep_is_recorded_with_its_overrides(capsy
 
     assert main(["run", "-m", "loop.tau_mm=-1,-2", f"hydra.sweep.dir={tmp_path / 'sweep'}"]) == 1
     s = json.loads((tmp_path / "sweep" / "0" / "summary.json").read_text())
-    assert s["status"] == "error" and s["error"] == "loop.tau_mm must be > 0, got -1"
+    assert s["status"] == "error" and s["error"] == "loop.tau_mm must be > 0, got -1 (from the override loop.tau_mm=-1)"
     assert s["overrides"] == ["loop.tau_mm=-1"] and s["choices"]["task"] == "gear"
 
 
 def test_a_factory_without_a_signature_is_not_checked():
     assert check_options(dict, {"anything": 1}, "solver") == {"anything": 1}
+
+
+def test_settings_give_every_node_below_the_cli_as_a_typed_object():
+    from tkc_testing import compose
+
+    from tkc.pipeline import ConfidenceSettings, PipelineSettings
+
+    s = settings.validate(compose(["task=block", "seed=4", "pipeline.min_ncc=0.3", "++task.pipeline.extra_keypoints=0",
+                                   "descriptor.stride=8", "safety.max_step_mm=3"]))
+    assert settings.validate(s) is s  # already checked: returned as it is
+    assert s.seed == 4 and isinstance(s.loop, settings.LoopSettings) and s.loop.max_step_mm == 3.0
+    assert isinstance(s.task, settings.TaskConfig) and s.task.name == "block" and s.task.object
+    assert isinstance(s.eval, settings.EvalConfig) and s.eval == settings.EvalConfig()  # not an eval config: defaults
+    assert isinstance(s.pipeline, PipelineSettings) and isinstance(s.confidence, ConfidenceSettings)
+    assert s.pipeline.min_ncc == 0.3 and s.pipeline.extra_keypoints == 0  # the task's hint applied ...
+    assert s.nodes["pipeline"].extra_keypoints == 8  # ... to the node as configured
+    d = s.plugin("descriptor")
+    assert isinstance(d, settings.PluginChoice) and (d.kind, d.name) == ("descriptor", "contact") and d.options["stride"] == 8
+    assert d.options == s.plugins["descriptor"] and d.as_config() == {"name": "contact", **d.options}
+    assert "calibration" not in s.plugin("sensor").options and isinstance(s.calibration, SensorCalibration)
+    assert sorted(s.choices) == sorted(registry.KINDS) and s.viz == {"observers": []} and s.dataset is None
+    with pytest.raises(ConfigError, match=r"^the solver config has no 'name'; set solver=NAME \(one of: .*ransac"):
+        settings.Settings().plugin("solver")
+
+
+def test_a_plugin_choice_gives_its_own_name_option_back_as_configured():
+    c = settings.PluginChoice("descriptor", "dino", {"name": "dino_vits8", "stride": 4})
+    assert c.as_config() == {"name": "dino", settings.NAME_OPTION: "dino_vits8", "stride": 4}
+
+
+def test_an_eval_config_gives_its_node_and_dataset(tmp_path):
+    from tkc_testing import compose
+
+    s = settings.validate(compose([f"dataset={tmp_path}", "eval.figures=0", "eval.cache_dir=null"], config_name="eval"))
+    assert s.dataset == str(tmp_path) and s.eval.figures == 0 and s.eval.cache_dir is None
 
 
 # ---- bounded values: floats are finite unless a range allows infinity -------------------------------

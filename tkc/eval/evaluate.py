@@ -33,8 +33,8 @@ from tkc.fsutil import inside, make_dirs
 from tkc.fsutil import atomic_write_text, check_output_dir, json_text
 from tkc.interfaces import Correspondence, DescriptorModel
 from tkc.pipeline import Pipeline, build_pipeline
+from tkc.settings import Settings, settings_of
 from tkc.types import DenseDescriptors, Matches, Pose2D
-from tkc.validation import Settings, settings_of
 from tkc.viz import error_distribution_plot, heatmap_figure, match_figure
 
 #: metric columns of an eval row, in table order.
@@ -103,7 +103,7 @@ def evaluate(cfg: Settings | Mapping[str, Any], dataset: Dataset, out_dir: str |
              extra: Mapping[str, Any] | None = None, echo: Callable[[str], Any] = print) -> dict[str, Any]:
     """Evaluate the pipeline of the checked settings (descriptor, correspondence, solver,
     pipeline, confidence, eval) on ``dataset``; writes the job folder ``out_dir`` and returns the
-    summary. A plain config is checked on entry (:func:`tkc.validation.settings_of`)."""
+    summary. A plain config is checked on entry (:func:`tkc.settings.settings_of`)."""
     t_start = time.perf_counter()
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
