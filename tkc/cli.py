@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING, Any, Callable, Sequence
 
 from tkc import registry
 from tkc.errors import Interrupted, SafetyError, TkcError
+from tkc.records import failure
 
 if TYPE_CHECKING:
     from tkc.settings import Settings
@@ -151,9 +152,8 @@ def start_job(cfg: Any) -> tuple[dict[str, Any], Path, Settings]:
     try:
         settings = validate(cfg)
     except ConfigError as e:  # the job's summary says which configuration was refused (sweep tables)
-        kind = {"eval": {"kind": "eval"}}.get(str(HydraConfig.get().job.name), {})
-        RunLog(out).write_summary({**kind, "status": "error", "success": False, "error": str(e),
-                                   "error_type": type(e).__name__, **info})
+        eval_job = str(HydraConfig.get().job.name) == "eval"
+        RunLog(out).write_summary(failure(e, eval_job=eval_job, **info).to_json())
         raise
     RunLog(out).write_config(cfg)
     return info, out, settings

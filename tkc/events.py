@@ -41,6 +41,7 @@ import numpy as np
 
 from tkc import registry
 from tkc.errors import ConfigError
+from tkc.records import Record, Status, failure
 
 GROUP = "tkc.observer"
 
@@ -230,7 +231,7 @@ class Observers:
     ``summary`` was given) and closes every observer.
     """
 
-    def __init__(self, observers: list[Any] | None = None, summary: dict[str, Any] | None = None,
+    def __init__(self, observers: list[Any] | None = None, summary: Record | dict[str, Any] | None = None,
                  warn: Callable[[str], Any] | None = None) -> None:
         self.observers = list(observers or [])
         self.summary = summary
@@ -268,12 +269,12 @@ class Observers:
         if self._closed:
             return
         if self.summary is not None:
-            s = dict(self.summary)
+            s = self.summary.to_json() if isinstance(self.summary, Record) else dict(self.summary)
             if error is not None:
                 from tkc.errors import SafetyError
 
-                s.update(status="refused" if isinstance(error, SafetyError) else "error", error=str(error),
-                         error_type=type(error).__name__)
+                f = failure(error, status=Status.REFUSED if isinstance(error, SafetyError) else Status.ERROR)
+                s.update(status=f.status.value, error=f.error, error_type=f.error_type)
             self.emit(Result(s))
         self._closed = True
         for obs in self.observers:

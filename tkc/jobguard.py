@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any, Callable, Iterator
 
 from tkc.errors import ConfigError, FolderTaken, InputError, InternalError, Interrupted, Signalled, TkcError
+from tkc.records import failure
 from tkc.fsutil import (atomic_write_text, describe_exception, disk_full, disk_full_error, json_text, one_line,
                         record_failure)
 
@@ -39,18 +40,15 @@ def ensure_summary(folder: Path | None, e: TkcError, kind: str | None = None) ->
     """Write ``folder/summary.json`` with the status and reason of ``e`` unless the task wrote one."""
     if folder is None or (folder / "summary.json").exists() or isinstance(e, FolderTaken):
         return  # a folder that belongs to another run gets nothing (its run writes its own summary)
-    status = "interrupted" if isinstance(e, Interrupted) else "error"
-    sig = {"signal": e.signal} if isinstance(e, Interrupted) else {}
     try:  # the choices and overrides, so that tables place the job in its configuration
         from tkc.cli import job_info
 
         info = job_info()
     except Exception:
         info = {}
-    s: dict[str, Any] = {**({"kind": kind} if kind else {}), "status": status, "success": False,
-                         "error": str(e), "error_type": type(e).__name__, **sig, **info}
+    s = failure(e, eval_job=kind == "eval", **info)
     with contextlib.suppress(OSError):
-        atomic_write_text(folder / "summary.json", json_text(s, indent=2))
+        atomic_write_text(folder / "summary.json", json_text(s.to_json(), indent=2))
 
 
 def guard_job(task: Callable[[Any], Any], cfg: Any, kind: str | None = None) -> Any:

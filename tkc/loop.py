@@ -21,6 +21,7 @@ from tkc.interfaces import Demonstrable, GroundTruth, Robot, Sensor, hardware_de
 from tkc.pipeline import Pipeline, build_pipeline, finite_pose, show_pose
 from tkc import events as ev
 from tkc.console import ConsoleObserver
+from tkc.records import IterationRecord, Kind, Outcome, RunSummary, Status, failure
 from tkc.runlog import RunLog, RunLogObserver, figure_path
 from tkc.settings import LoopSettings, Settings  # LoopSettings: the loop/safety schema (re-exported)
 from tkc.types import Pose2D
@@ -70,7 +71,7 @@ def _run(cfg: Settings | Mapping[str, Any], run_dir: str | Path, extra: Mapping[
     check_fresh_run_dir(run_dir)
     # the run folder and the console first; the viz observers join once built
     stream = ev.Stream([RunLogObserver(RunLog(run_dir)), ConsoleObserver(echo)])
-    summary: dict[str, Any] = {"status": "error", "success": False, "converged": False, "iterations": 0, **(extra or {})}
+    summary = RunSummary(status=Status.ERROR, success=False, converged=False, iterations=0).update(**(extra or {}))
     t_start = time.perf_counter()
     try:
         s = app.settings_of(cfg)  # a bad key or value is a ConfigError in summary.json
@@ -94,38 +95,44 @@ def _run(cfg: Settings | Mapping[str, Any], run_dir: str | Path, extra: Mapping[
             stream.emit(ev.Demonstration(demo))  # written to the run folder before set_goal can fail
             pipeline.set_goal(demo)
             if pipeline.field_info:  # what the registration aligns (the descriptor's field)
-                summary["field"] = pipeline.field_info
+                summary.field = pipeline.field_info
             _execute(pipeline, sensor, robot, demo, s.loop, summary, stream)
     except TkcError as e:
-        summary.update(status="error", error=str(e), error_type=type(e).__name__)
+        summary.update(**_failed(e))
         raise
     except KeyboardInterrupt as e:  # Ctrl-C, SIGTERM, SIGHUP: the sensor and robot are already released (with-block)
         kept = _records(run_dir)
         err = Interrupted.of(e, f" during iteration {kept}; {kept} record(s) kept in {str(run_dir)!r}")
-        summary.update(status="interrupted", success=False, error=str(err), error_type="Interrupted", signal=err.signal)
+        summary.update(**_failed(err))
         raise err from None
     except Exception as e:  # a bug or the environment: the reason in summary.json, the traceback in error.txt
         if disk_full(e):  # one sentence naming the folder and what was kept (summary.json only if it fits)
             kept = _records(run_dir)
             err = disk_full_error(run_dir, f"{kept} record(s) kept", "choose another hydra.run.dir")
-            summary.update(status="error", success=False, error=str(err), error_type="DiskFull")
+            summary.update(**_failed(err, error_type="DiskFull"))
             raise err from None
         tb = record_failure(run_dir, e)
         msg = (f"the run failed with {describe_exception(e)}"
                + (f"; the traceback is in {str(tb)!r}" if tb else ""))
-        summary.update(status="error", success=False, error=msg, error_type=type(e).__name__)
+        summary.update(**_failed(msg, error_type=type(e).__name__))
         raise InternalError(msg) from e
     finally:
-        summary["wall_s"] = round(time.perf_counter() - t_start, 3)
+        summary.wall_s = round(time.perf_counter() - t_start, 3)
         try:
-            stream.finish(summary)  # summary.json, also when the run failed before any other event
+            stream.finish(summary.to_json())  # summary.json, also when the run failed before any other event
         except OSError as e:
             if not disk_full(e):
                 raise
-            if summary.get("error_type") != "DiskFull":  # the run ended, but its summary.json does not fit
+            if summary.error_type != "DiskFull":  # the run ended, but its summary.json does not fit
                 raise disk_full_error(run_dir, f"{_records(run_dir)} record(s) kept, no summary.json",
                                       "choose another hydra.run.dir") from None
-    return summary
+    return summary.to_json()
+
+
+def _failed(error: BaseException | str, error_type: str | None = None) -> dict[str, Any]:
+    """The error fields of the summary of a run that failed with ``error``."""
+    f = failure(error, error_type=error_type)
+    return {k: getattr(f, k) for k in ("status", "success", "error", "error_type", "signal") if getattr(f, k) is not None}
 
 
 #: what a run writes in its folder (none of them may be a symbolic link)
@@ -156,15 +163,15 @@ def _truth(robot: Robot) -> Pose2D | None:
     return robot.true_offset() if isinstance(robot, GroundTruth) else None
 
 
-def _record(i: int, est: Any, truth: Pose2D | None) -> dict[str, Any]:
+def _record(i: int, est: Any, truth: Pose2D | None) -> IterationRecord:
     """The run log's record of iteration ``i`` so far (the action is added once decided)."""
-    rec: dict[str, Any] = {"iteration": i, **est.record(), "image": figure_path("images", i),
-                           "matches_figure": figure_path("matches", i)}
+    rec = IterationRecord.from_json({"iteration": i, **est.record(), "image": figure_path("images", i),
+                                     "matches_figure": figure_path("matches", i)})
     if truth is not None:
         d = est.displacement
-        rec["true_offset"] = _rounded(truth)
-        rec["estimate_error_mm"] = round(math.hypot(d.x_mm - truth.x_mm, d.z_mm - truth.z_mm), 4)
-        rec["estimate_error_deg"] = round(abs(_wrap(d.theta_deg - truth.theta_deg)), 4)
+        rec.true_offset = _rounded(truth)
+        rec.estimate_error_mm = round(math.hypot(d.x_mm - truth.x_mm, d.z_mm - truth.z_mm), 4)
+        rec.estimate_error_deg = round(abs(_wrap(d.theta_deg - truth.theta_deg)), 4)
     return rec
 
 
@@ -180,7 +187,7 @@ def _robot_steps(robot: Robot, *steps: Callable[[], Any]) -> None:
 
 
 def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstration, s: LoopSettings,
-             summary: dict[str, Any], events: ev.Stream) -> None:
+             summary: RunSummary, events: ev.Stream) -> None:
     frame = None  # this grasp's no-contact frame (loop.fresh_background), taken with the fingers open
     if s.fresh_background:
         if isinstance(robot, Demonstrable):
@@ -192,10 +199,10 @@ def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstrati
         robot.grasp(demo.gripper_width_mm)
     truth = _truth(robot)
     if truth is not None:
-        summary["initial_true_offset"] = _rounded(truth)
-        summary["initial_error_mm"] = round(truth.norm_mm, 4)
+        summary.initial_true_offset = _rounded(truth)
+        summary.initial_error_mm = round(truth.norm_mm, 4)
     total = Pose2D()
-    summary["status"] = "max_iters"
+    summary.status = Status.MAX_ITERS
     for i in range(s.max_iters):
         image = sensor.capture()
         events.emit(ev.Capture(i, image))
@@ -204,42 +211,42 @@ def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstrati
         truth = _truth(robot)
         events.emit(ev.Estimated(i, image, est, demo.image, truth, s.tau_mm, s.tau_deg))
         d = est.displacement
-        kind = getattr(est, "kind", "full" if est.confident and not est.partial else "partial")
+        kind = Kind(est.kind)
         small = d.norm_mm < s.tau_mm and abs(d.theta_deg) < s.tau_deg
-        converged = kind == "full" and small  # verified, unambiguous and within tau
-        stuck = kind == "ambiguous" and small  # only the unconstrained part is left: nothing to step
+        converged = kind is Kind.FULL and small  # verified, unambiguous and within tau
+        stuck = kind is Kind.AMBIGUOUS and small  # only the unconstrained part is left: nothing to step
         rec = _record(i, est, truth)
         if s.fresh_background:
-            rec["background"] = ("fresh" if background is not None else
-                                 "demonstration (the open-finger frame showed contact)" if frame is not None else "demonstration")
-        summary["iterations"] = i + 1
-        summary["last_estimate"] = _rounded(d)
+            rec.background = ("fresh" if background is not None else
+                              "demonstration (the open-finger frame showed contact)" if frame is not None else "demonstration")
+        summary.iterations = i + 1
+        summary.last_estimate = _rounded(d)
+
+        def decided(outcome: Outcome, reason: str | None = None) -> dict[str, Any]:
+            """The record with its action, sent as the Iteration event; returns its JSON."""
+            rec.action = outcome.action
+            events.emit(ev.Iteration(i, est, rec.to_json(), outcome, truth, kind, reason))
+            return rec.to_json()
+
         if converged:
-            rec["action"] = "stop"
-            events.emit(ev.Iteration(i, est, rec, "converged", truth, kind))
-            summary.update(status="converged", converged=True)
+            decided(Outcome.CONVERGED)
+            summary.update(status=Status.CONVERGED, converged=True)
             if est.theta_free:  # x and z verified; the rotation is not claimed
                 summary.update(theta_free=True, theta="free", reason=est.reason)
             break
         if stuck or not est.confident:  # ends the run with the reason; nothing moves
-            status = "ambiguous" if stuck else "refused"
-            rec["action"] = status
-            events.emit(ev.Iteration(i, est, rec, status, truth, kind, est.reason))
-            events.emit(ev.Refusal(i, est.reason, rec))
-            summary.update(status=status, reason=est.reason)
+            outcome = Outcome.AMBIGUOUS if stuck else Outcome.REFUSED
+            events.emit(ev.Refusal(i, est.reason, decided(outcome, est.reason)))
+            summary.update(status=outcome.status, reason=est.reason)
             break
         try:
             check_bounds(est.command, total, s)
         except SafetyError as e:
-            rec["action"] = "refused"
-            events.emit(ev.Iteration(i, est, rec, "bound", truth, kind, str(e)))
-            events.emit(ev.Refusal(i, str(e), rec))
-            summary.update(status="refused", reason=str(e))
+            events.emit(ev.Refusal(i, str(e), decided(Outcome.BOUND, str(e))))
+            summary.update(status=Outcome.BOUND.status, reason=str(e))
             raise
-        rec["action"] = "shift"
-        rec["command_sent"] = _rounded(est.command)
-        events.emit(ev.Iteration(i, est, rec, "shift", truth, kind))
-        events.emit(ev.Command(i, est.command, ev.step_kind(est), rec))
+        rec.command_sent = _rounded(est.command)
+        events.emit(ev.Command(i, est.command, ev.step_kind(est), decided(Outcome.SHIFT)))
         _robot_steps(robot, robot.release, lambda: robot.move_relative(est.command))
         # the fingers are open: the next grasp's no-contact frame (none after the last iteration)
         frame = sensor.capture() if s.fresh_background and i + 1 < s.max_iters else None
@@ -248,22 +255,22 @@ def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstrati
         pipeline.moved(est.command)  # the last view, moved by the command, is evidence for the next
     truth = _truth(robot)
     if truth is not None:
-        summary["final_true_offset"] = _rounded(truth)
-        summary["final_error_mm"] = round(truth.norm_mm, 4)
-        summary["final_error_deg"] = round(abs(truth.theta_deg), 4)
-        summary["success"] = success(summary, truth, s)
+        summary.final_true_offset = _rounded(truth)
+        summary.final_error_mm = round(truth.norm_mm, 4)
+        summary.final_error_deg = round(abs(truth.theta_deg), 4)
+        summary.success = success(summary, truth, s)
     else:
-        summary["success"] = bool(summary["converged"])
-    summary["total_motion"] = _rounded(total)
+        summary.success = bool(summary.converged)
+    summary.total_motion = _rounded(total)
 
 
-def success(summary: dict[str, Any], truth: Pose2D, s: LoopSettings) -> bool:
+def success(summary: RunSummary, truth: Pose2D, s: LoopSettings) -> bool:
     """Simulation only: converged, the true position error below ``success_mm`` and the true
     rotation error below ``success_deg`` (default ``2 * tau_deg``), unless the run reported the
     rotation free (``theta_free``: a rotationally symmetric contact claims no rotation)."""
     limit_deg = s.success_deg if s.success_deg is not None else 2.0 * s.tau_deg
-    rotation_ok = bool(summary.get("theta_free")) or abs(_wrap(truth.theta_deg)) < limit_deg
-    return bool(summary["converged"] and truth.norm_mm < s.success_mm and rotation_ok)
+    rotation_ok = bool(summary.theta_free) or abs(_wrap(truth.theta_deg)) < limit_deg
+    return bool(summary.converged and truth.norm_mm < s.success_mm and rotation_ok)
 
 
 def _wrap(deg: float) -> float:

@@ -18,6 +18,7 @@ from hydra.experimental.callback import Callback
 from omegaconf import DictConfig
 
 from tkc.eval.table import job_rows, write_csv, write_tables
+from tkc.records import Status, summary_from_json
 
 __all__ = ["SweepTable", "collect", "failed_jobs", "write_csv", "write_tables"]
 
@@ -49,12 +50,12 @@ def failed_jobs(sweep_dir: str | Path) -> list[str]:
     out = []
     for p in sorted(Path(sweep_dir).glob("*/summary.json")):
         try:
-            s = json.loads(p.read_text())
-        except (OSError, ValueError):
+            s = summary_from_json(json.loads(p.read_text()))
+        except (OSError, ValueError):  # not JSON, or a damaged summary (RecordError)
             out.append(f"{p.parent.name}: unreadable summary.json")
             continue
-        if s.get("status") == "error" and s.get("error_type") != "SafetyError":
-            out.append(f"{p.parent.name}: {s.get('error', 'failed')}")
+        if s.status is Status.ERROR and s.error_type != "SafetyError":
+            out.append(f"{p.parent.name}: {s.error or 'failed'}")
     return out
 
 

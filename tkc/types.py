@@ -16,6 +16,8 @@ from typing import Any
 import numpy as np
 import torch
 
+from tkc.records import Kind
+
 Image = np.ndarray  # uint8 [H, W, 3] RGB
 
 
@@ -172,7 +174,7 @@ class SolverResult:
     inliers: np.ndarray | None = None
 
 
-ESTIMATE_KINDS = ("full", "partial", "ambiguous", "refused")
+ESTIMATE_KINDS = tuple(Kind)  # full, partial, ambiguous, refused (tkc.records.Kind)
 
 
 @dataclass
@@ -207,20 +209,20 @@ class Estimate:
     timings_s: dict[str, float] = field(default_factory=dict)
     used: np.ndarray | None = None
     partial: bool = False
-    kind: str = "full"
+    kind: Kind = Kind.FULL
     inliers: np.ndarray | None = None
     contact: Any = None
     theta_free: bool = False
 
     @staticmethod
-    def of(transform: Pose2D, kind: str, *, matches: Matches, residual_mm: float, reason: str = "",
+    def of(transform: Pose2D, kind: Kind | str, *, matches: Matches, residual_mm: float, reason: str = "",
            used: np.ndarray | None = None, inliers: np.ndarray | None = None, contact: Any = None,
            timings_s: dict[str, float] | None = None, theta_free: bool = False) -> "Estimate":
         """An estimate of ``kind`` for the object motion ``transform`` (goal -> current)."""
-        assert kind in ESTIMATE_KINDS, kind
+        kind = Kind(kind)
         return Estimate(matches=matches, transform=transform, displacement=transform.inverse(), command=transform,
                         residual_mm=residual_mm, confident=kind != "refused", reason=reason,
-                        timings_s=dict(timings_s or {}), used=used, partial=kind in ("partial", "ambiguous"),
+                        timings_s=dict(timings_s or {}), used=used, partial=kind in (Kind.PARTIAL, Kind.AMBIGUOUS),
                         kind=kind, inliers=inliers, contact=contact, theta_free=theta_free)
 
     def record(self) -> dict[str, Any]:

@@ -17,10 +17,10 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from tkc.records import TrialRecord, read_trials
+
 CACHE_VERSION = 2  # 2: keys include the plugins' distributions, versions and code
-PREDICTION_COLUMNS = ("trial", "image", "true_x_mm", "true_z_mm", "true_theta_deg", "x_mm", "z_mm", "theta_deg",
-                      "error_mm", "error_deg", "visible", "residual_mm", "used", "inliers", "confident", "kind", "min_score", "scores",
-                      "current_uv")
+PREDICTION_COLUMNS = TrialRecord.COLUMNS  # the columns of predictions.csv, in order
 
 
 def matches_key(dataset_fingerprint: str, descriptor: Mapping[str, Any], correspondence: Mapping[str, Any],
@@ -87,17 +87,15 @@ def write_predictions(path: str | Path, rows: Sequence[Mapping[str, Any]]) -> Pa
 
 
 def read_predictions(path: str | Path) -> list[dict[str, Any]]:
-    """Rows of a predictions.csv with numbers parsed."""
+    """Rows of a predictions.csv with numbers parsed (:class:`tkc.records.TrialRecord`; an empty
+    number is NaN, ``visible`` only when recorded); a damaged row is left out with one warning."""
+    nan = float("nan")
     out = []
-    with Path(path).open(newline="") as f:
-        for r in csv.DictReader(f):
-            row: dict[str, Any] = dict(r)
-            for k in ("true_x_mm", "true_z_mm", "true_theta_deg", "x_mm", "z_mm", "theta_deg", "error_mm",
-                      "error_deg", "residual_mm", "min_score"):
-                row[k] = float(r[k]) if r.get(k) not in (None, "") else float("nan")
-            row["trial"] = int(r["trial"])
-            row["confident"] = str(r.get("confident")).lower() == "true"
-            if "visible" in r:
-                row["visible"] = str(r.get("visible")).lower() == "true"
-            out.append(row)
+    for t in read_trials(path):
+        row: dict[str, Any] = {k: v for k, v in t.to_json().items() if k not in ("format", "version")}
+        for k in ("true_x_mm", "true_z_mm", "true_theta_deg", "x_mm", "z_mm", "theta_deg", "error_mm",
+                  "error_deg", "residual_mm", "min_score"):
+            row[k] = float(row[k]) if row.get(k) is not None else nan
+        row["confident"] = bool(t.confident)
+        out.append(row)
     return out

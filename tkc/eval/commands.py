@@ -12,6 +12,7 @@ import numpy as np
 from tkc.app import compose
 from tkc.cliargs import ArgumentParser, nonneg_float, nonneg_int, positive_float, positive_int, seed_int
 from tkc.errors import ConfigError, InputError, Interrupted, TkcError
+from tkc.records import failure
 from tkc.fsutil import atomic_write_text, check_output_dir, check_output_file, disk_full, disk_full_error, json_text
 
 
@@ -36,8 +37,7 @@ def eval_task(cfg: Any) -> dict[str, Any]:
                   f"pipeline hints apply (pass task={ds.task} if that config exists)", file=sys.stderr)
         s = evaluate(settings, ds, out, extra=info)
     except TkcError as e:
-        atomic_write_text(out / "summary.json", json_text({"kind": "eval", "status": "error", "error": str(e),
-                                                           "error_type": type(e).__name__, **info}, indent=2))
+        atomic_write_text(out / "summary.json", json_text(failure(e, eval_job=True, **info).to_json(), indent=2))
         raise
     print(f"tkc eval: {s['dataset_task']} {label} on {s['n']} trials: d_error = {s['d_error_mm']:.3f} +- "
           f"{s['d_error_std_mm']:.3f} mm (median {s['median_mm']:.3f}, p95 {s['p95_mm']:.3f}, max {s['max_mm']:.3f}), "

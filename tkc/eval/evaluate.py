@@ -32,6 +32,7 @@ from tkc.eval.dataset import Dataset
 from tkc.eval.metrics import summarize, trial_errors, wrap_deg
 from tkc.interfaces import Correspondence, DescriptorModel
 from tkc.pipeline import Pipeline, build_pipeline
+from tkc.records import EvalSummary
 from tkc.settings import Settings
 from tkc.types import DenseDescriptors, Matches, Pose2D
 
@@ -214,6 +215,7 @@ def evaluate(cfg: Settings | Mapping[str, Any], dataset: Dataset, out_dir: str |
         "match_ms": round(1000 * float(np.mean(arrays["match_s"])), 3),
         "cache": cache_state, "figures": figures, "wall_s": round(time.perf_counter() - t_start, 3),
     }
+    summary = EvalSummary.from_json(summary).to_json()  # checked as every reader reads it; format, version
     atomic_write_text(out / "summary.json", json_text(summary, indent=2))
     events.summary = summary
     events.close()
@@ -238,7 +240,7 @@ def rescore(job_dir: str | Path, gross_mm: float) -> dict[str, Any]:
     from tkc.eval.cache import read_predictions
 
     job = Path(job_dir)
-    s = json.loads((job / "summary.json").read_text())
+    s = EvalSummary.from_json(json.loads((job / "summary.json").read_text())).to_json()
     rows = read_predictions(job / "predictions.csv")
     pred = np.array([[r["x_mm"], r["z_mm"], r["theta_deg"]] for r in rows]).reshape(-1, 3)
     truth = np.array([[r["true_x_mm"], r["true_z_mm"], r["true_theta_deg"]] for r in rows]).reshape(-1, 3)

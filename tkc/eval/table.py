@@ -18,6 +18,7 @@ import numpy as np
 
 from tkc.eval.metrics import GROSS_MM, LOOP_METRICS, aggregate, summarize
 from tkc.fsutil import atomic_write_text
+from tkc.records import EvalSummary, RunSummary, Status, Summary, summary_from_json, summary_problem
 
 CHOICE_GROUPS = ("task", "descriptor", "correspondence", "solver", "sensor", "robot")
 ALWAYS = ("task", "descriptor", "correspondence", "solver")
@@ -38,12 +39,14 @@ def _seed_of(job: Path, overrides: Sequence[str]) -> Any:
     for o in overrides:
         if o.split("=", 1)[0].lstrip("+~") == "seed":
             return o.split("=", 1)[1]
-    cfg = job / "config.yaml"
-    if cfg.is_file():
-        for line in cfg.read_text().splitlines():
-            if line.startswith("seed:"):
-                return line.split(":", 1)[1].strip()
-    return ""
+    try:  # the resolved config the job wrote (a damaged one: no seed)
+        import yaml
+
+        cfg = yaml.safe_load((job / "config.yaml").read_text())
+    except (OSError, ValueError, yaml.YAMLError):
+        return ""
+    seed = cfg.get("seed") if isinstance(cfg, dict) else None
+    return "" if seed is None or isinstance(seed, (dict, list)) else str(seed)
 
 
 def _job_files(d: Path) -> list[Path]:
@@ -71,22 +74,22 @@ def _count_records(log: Path) -> int:
         return 0
 
 
-def killed_summary(run: Path) -> dict[str, Any]:
+def killed_summary(run: Path) -> RunSummary:
     """What a killed run folder says of itself (read only, never written back): status ``killed``,
     its records, and the choices and overrides Hydra saved in ``.hydra/``."""
     from tkc.fsutil import folder_locked
 
     n = _count_records(run / "iterations.jsonl")
-    s: dict[str, Any] = {"status": "killed", "success": False, "iterations": n,
-                         "error": f"the run ended without a summary.json (killed, e.g. by SIGKILL); {n} record(s) kept"}
+    s = RunSummary(status=Status.KILLED, success=False, iterations=n,
+                   error=f"the run ended without a summary.json (killed, e.g. by SIGKILL); {n} record(s) kept")
     if folder_locked(run):  # its process still holds the run folder's lock: not killed, still going
-        s.update(status="running", error=f"the run is still going; {n} record(s) so far")
+        s.update(status=Status.RUNNING, error=f"the run is still going; {n} record(s) so far")
     try:
         import yaml
 
         hydra = yaml.safe_load((run / ".hydra" / "hydra.yaml").read_text())["hydra"]
-        s["choices"] = {k: v for k, v in dict(hydra["runtime"]["choices"]).items() if not str(k).startswith("hydra/")}
-        s["overrides"] = [str(o) for o in hydra["overrides"]["task"]]
+        s.choices = {k: v for k, v in dict(hydra["runtime"]["choices"]).items() if not str(k).startswith("hydra/")}
+        s.overrides = [str(o) for o in hydra["overrides"]["task"]]
     except Exception:  # no or a damaged .hydra/: the row has no configuration
         pass
     return s
@@ -105,16 +108,14 @@ def job_rows(dirs: Iterable[str | Path]) -> list[dict[str, Any]]:
                 continue
             seen.add(job)
             if p.name == "iterations.jsonl":
-                s: Any = killed_summary(p.parent)
+                s: Summary = killed_summary(p.parent)
             else:
                 try:
-                    s = json.loads(p.read_text())
-                except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+                    s = summary_from_json(json.loads(p.read_text()))
+                except (OSError, UnicodeDecodeError, ValueError):  # a RecordError is a ValueError
                     continue  # named by skipped_jobs()
-            if not isinstance(s, dict):
-                continue
-            overrides = [str(o) for o in s.get("overrides", [])]
-            choices = dict(s.get("choices") or {})
+            overrides = list(s.overrides or [])
+            choices = dict(s.choices or {})
             other = [o for o in overrides if (k := o.split("=", 1)[0].lstrip("+~")) != "seed"
                      and k not in choices and k not in CHOICE_GROUPS and not k.startswith(NO_EFFECT)]
             row: dict[str, Any] = {"job": str(p.parent.relative_to(d)) if p.parent != d else p.parent.name,
@@ -129,7 +130,8 @@ def job_rows(dirs: Iterable[str | Path]) -> list[dict[str, Any]]:
             row["seed"] = _seed_of(p.parent, overrides)
             row["overrides"] = " ".join(overrides)
             for m in JOB_METRICS:
-                row[m] = s.get(m, "")
+                v = s.get(m, "")
+                row[m] = v.value if isinstance(v, Status) else v
             row["_summary"] = s
             rows.append(row)
     return rows
@@ -142,13 +144,9 @@ def skipped_jobs(dirs: Iterable[str | Path]) -> list[tuple[str, str]]:
         for p in sorted(Path(d).rglob("summary.json"), key=lambda q: _natural(str(q))):
             if p.parent.name == "demo":
                 continue
-            try:
-                s = json.loads(p.read_text())
-            except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
-                out.append((str(p), f"not valid JSON ({e}); the job was interrupted or the file damaged"))
-                continue
-            if not isinstance(s, dict):
-                out.append((str(p), f"holds a JSON {type(s).__name__}, not an object"))
+            why = summary_problem(p)
+            if why is not None:
+                out.append((str(p), why))
     return out
 
 
@@ -205,7 +203,7 @@ def configurations(rows: Sequence[Mapping[str, Any]], gross_mm: float | None = N
         label = " ".join(v for v in key if v)
         kind = jobs[0]["kind"]
         if kind == "eval":
-            ok = [j for j in jobs if j["_summary"].get("status") == "ok"]
+            ok = [j for j in jobs if j["_summary"].status is Status.OK]
             thr = gross_mm if gross_mm is not None else float(ok[0]["_summary"].get("gross_mm", GROSS_MM)) if ok else GROSS_MM
             e, a, vis = _pooled_errors(ok)
             if len(e) == 0 and ok:  # predictions missing: fall back to the jobs' own numbers
@@ -216,8 +214,8 @@ def configurations(rows: Sequence[Mapping[str, Any]], gross_mm: float | None = N
                     from tkc.eval.evaluate import visible_metrics
 
                     out.update(visible_metrics(e, vis))
-                out["confident_rate"] = _mean(j["_summary"].get("confident_rate") for j in ok)
-                out["describe_ms"] = _mean(j["_summary"].get("describe_ms") for j in ok)
+                out["confident_rate"] = _mean(j["_summary"].confident_rate for j in ok)
+                out["describe_ms"] = _mean(j["_summary"].describe_ms for j in ok)
             out["gross_mm"] = thr
             out["jobs"] = len(jobs)
             out["failed"] = len(jobs) - len(ok)
@@ -231,8 +229,8 @@ def configurations(rows: Sequence[Mapping[str, Any]], gross_mm: float | None = N
             for m in ("iterations", "final_error_mm", "final_error_deg"):
                 out[f"{m}_mean"] = agg.get(f"{m}_mean", math.nan)
                 out[f"{m}_std"] = agg.get(f"{m}_std", math.nan)
-            out["errors"] = sum(1 for s in summ if s.get("status") in ("error", "killed"))
-            dists[label] = np.asarray([s.get("final_error_mm", math.nan) for s in summ if isinstance(s.get("final_error_mm"), (int, float))], dtype=np.float64)
+            out["errors"] = sum(1 for s in summ if s.failed)
+            dists[label] = np.asarray([s.final_error_mm for s in summ if isinstance(s.get("final_error_mm"), (int, float))], dtype=np.float64)
         table.append(out)
     return table, dists
 
@@ -290,7 +288,7 @@ def write_tables(dirs: Sequence[str | Path], out_dir: str | Path, gross_mm: floa
 
         for r in rows:
             if r["kind"] == "eval" and (Path(r["_dir"]) / "predictions.csv").is_file():
-                r["_summary"] = rescore(r["_dir"], gross_mm)
+                r["_summary"] = EvalSummary.from_json(rescore(r["_dir"], gross_mm))
                 for m in JOB_METRICS:
                     r[m] = r["_summary"].get(m, "")
     write_csv(rows, out_dir / "results.csv",
