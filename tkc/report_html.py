@@ -1,7 +1,10 @@
 """``tkc report DIR --html``: one self-contained ``report.html`` for a run, an eval job or a sweep.
 
-Everything is inside the file: images as base64 ``data:`` URIs, plots as inline SVG, the table
-sorting as a few lines of inline JavaScript; no CDN, no server, it opens from disk offline.
+Everything is inside the file: images as base64 ``data:`` URIs, plots as inline SVG
+(:mod:`tkc.report_plots`, matplotlib), the table sorting as a few lines of inline JavaScript; no
+CDN, no server, it opens from disk offline. The pages are jinja2 templates
+(``tkc/templates/report/``, autoescaping on); this module only prepares their data from the typed
+records (:mod:`tkc.records`): a damaged record is left out with one warning and the rest renders.
 
 * a **run folder** (``iterations.jsonl``): the result, a plot of |dP| (estimated), the true offset
   and the estimate's error over iterations against tau, then a card per iteration (current image,
@@ -15,76 +18,26 @@ sorting as a few lines of inline JavaScript; no CDN, no server, it opens from di
 from __future__ import annotations
 
 import base64
-import csv
-import html
-import json
 import math
 import os
 import sys
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
 from tkc.errors import InputError
+from tkc.records import (EvalSummary, IterationRecord, RunSummary, Summary, TrialRecord, pose_norm, read_iterations,
+                         read_summary, read_trials)
+from tkc.report_plots import distribution_plot, line_plot
 
 REPORT = "report.html"
-
-CSS = """
-body{font-family:system-ui,-apple-system,Segoe UI,Roboto,sans-serif;margin:0;background:#f4f5f7;color:#1d232b}
-header{background:#1d232b;color:#fff;padding:14px 24px}header h1{margin:0;font-size:20px}
-header .sub{color:#b9c2cf;font-size:13px;margin-top:4px}
-main{padding:16px 24px;max-width:1500px}
-section{background:#fff;border-radius:8px;box-shadow:0 1px 3px rgba(0,0,0,.12);padding:12px 16px;margin:0 0 16px}
-h2{font-size:16px;margin:4px 0 10px}h3{font-size:14px;margin:2px 0 8px}
-.facts{display:flex;flex-wrap:wrap;gap:8px 20px;font-size:13px}.facts b{color:#55606e;font-weight:600}
-.badge{display:inline-block;padding:1px 8px;border-radius:10px;font-size:12px;font-weight:600;color:#fff;background:#6b7684}
-.ok,.stop,.converged,.full{background:#1f8f4e}.shift{background:#2f6fdb}.partial,.coarse,.max_iters{background:#c98a07}
-.refused,.error,.fail,.ambiguous{background:#c23b2f}
-.cards{display:grid;grid-template-columns:1fr;gap:14px}.cards.jobs{grid-template-columns:repeat(auto-fill,minmax(600px,1fr))}
-.card{border:1px solid #dde2e8;border-radius:8px;padding:10px 12px}
-.card .imgs{display:flex;flex-wrap:wrap;gap:8px;align-items:flex-start}
-figure{margin:0}figcaption{font-size:11px;color:#55606e}
-img{max-width:100%;image-rendering:pixelated;border-radius:4px;display:block}
-img.cur{width:320px}img.match{width:640px}img.wide{max-width:100%;margin-top:8px}
-table{border-collapse:collapse;font-size:12px;font-variant-numeric:tabular-nums}
-td,th{border-bottom:1px solid #e3e7ec;padding:3px 8px;text-align:right;white-space:nowrap}
-td:first-child,th:first-child{text-align:left}
-table.sortable th{cursor:pointer;user-select:none;background:#eef1f5;position:sticky;top:0}
-table.sortable th:hover{background:#dfe5ee}th.asc:after{content:" \\25B2"}th.desc:after{content:" \\25BC"}
-.kv td{text-align:left}.muted{color:#6b7684}.reason{color:#a3281e;font-size:12px;white-space:normal}
-.scroll{max-height:520px;overflow:auto}a{color:#2f6fdb}
-"""
-
-# a click on a header sorts its table by that column (numbers numerically, empty cells last)
-JS = """
-document.querySelectorAll('table.sortable').forEach(function(t){
-  t.querySelectorAll('th').forEach(function(th,i){th.addEventListener('click',function(){
-    var asc=!th.classList.contains('asc');
-    t.querySelectorAll('th').forEach(function(h){h.classList.remove('asc','desc')});
-    th.classList.add(asc?'asc':'desc');
-    var body=t.tBodies[0],rows=Array.prototype.slice.call(body.rows);
-    function key(r){var c=r.cells[i];var s=c?(c.getAttribute('data-v')||c.textContent).trim():'';
-      var n=parseFloat(s);return (s!==''&&!isNaN(n)&&isFinite(s))?n:s}
-    rows.sort(function(a,b){var x=key(a),y=key(b);
-      if(x===''&&y!=='')return 1;if(y===''&&x!=='')return -1;
-      var c=(typeof x==='number'&&typeof y==='number')?x-y:String(x).localeCompare(String(y));
-      return asc?c:-c});
-    rows.forEach(function(r){body.appendChild(r)});
-  })})
-});
-"""
-
-PALETTE = ("#2f6fdb", "#c23b2f", "#1f8f4e", "#c98a07", "#7d3fc2", "#0f8a99", "#6b7684")
 
 
 # ---- small helpers -------------------------------------------------------------------------------
 
-def esc(x: Any) -> str:
-    return html.escape(str(x), quote=True)
-
-
 def num(v: Any, fmt: str = "{:.3f}") -> str:
+    """A table cell's text: numbers formatted, None and non-finite numbers empty."""
     if isinstance(v, bool) or v is None or v == "":
         return "" if v is None or v == "" else str(v)
     if isinstance(v, (int, np.integer)):
@@ -155,190 +108,61 @@ def href(rel: str) -> str:
     return "./" + "/".join(quote(part, safe="") for part in Path(rel).parts)
 
 
-def img_tag(root: Path, rel: Any, caption: str = "", cls: str = "", named_in: str = "", **kw: Any) -> str:
+def image(root: Path, rel: Any, caption: str = "", cls: str = "", named_in: str = "", **kw: Any) -> dict[str, str] | None:
+    """A figure for the templates (``uri``, ``caption``, ``alt``, ``cls``), or None when the file
+    is missing or not inside ``root``."""
     path = inside_folder(root, rel, named_in)
-    if path is None:
-        return ""
-    uri = data_uri(path, **kw)
+    uri = data_uri(path, **kw) if path is not None else None
     if uri is None:
-        return ""
-    cap = f"<figcaption>{esc(caption)}</figcaption>" if caption else ""
-    return f'<figure><img class="{cls}" src="{uri}" alt="{esc(caption or path.name)}">{cap}</figure>'
+        return None
+    return {"uri": uri, "caption": caption, "alt": caption or path.name, "cls": cls}
 
 
-def badge(text: Any) -> str:
-    t = str(text)
-    return f'<span class="badge {esc(t.split()[0] if t else "")}">{esc(t)}</span>'
-
-
-def table_html(rows: Sequence[Mapping[str, Any]], columns: Sequence[str], sortable: bool = True,
-               fmt: Mapping[str, str] | None = None, cls: str = "", links: Mapping[str, str] | None = None) -> str:
+def table(rows: Sequence[Mapping[str, Any]], columns: Sequence[str], fmt: Mapping[str, str] | None = None,
+          links: Mapping[str, str] | None = None) -> dict[str, Any]:
+    """A table for the templates: each cell's text, its sort value (numbers) and its link."""
     fmt = fmt or {}
-    head = "".join(f"<th>{esc(c)}</th>" for c in columns)
-    body = []
+    out = []
     for r in rows:
         cells = []
         for c in columns:
             v = r.get(c, "")
             text = num(v, fmt.get(c, "{:.3f}")) if not isinstance(v, str) else v
-            dv = f' data-v="{esc(v)}"' if isinstance(v, (int, float)) and not isinstance(v, bool) else ""
-            if links and c in links and r.get(links[c]):
-                cells.append(f'<td{dv}><a href="{esc(r[links[c]])}">{esc(text)}</a></td>')
-            else:
-                cells.append(f"<td{dv}>{esc(text)}</td>")
-        body.append("<tr>" + "".join(cells) + "</tr>")
-    return (f'<table class="{"sortable " if sortable else ""}{cls}"><thead><tr>{head}</tr></thead>'
-            f'<tbody>{"".join(body)}</tbody></table>')
+            sort = v if isinstance(v, (int, float)) and not isinstance(v, bool) else None
+            link = r.get(links[c]) if links and c in links else None
+            cells.append({"text": text, "v": sort, "href": link or None})
+        out.append(cells)
+    return {"columns": list(columns), "rows": out, "cls": ""}
 
 
-def page(title: str, subtitle: str, body: str) -> str:
-    return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
-            "<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">"
-            f"<title>{esc(title)}</title><style>{CSS}</style></head><body>"
-            f"<header><h1>{esc(title)}</h1><div class=\"sub\">{esc(subtitle)}</div></header>"
-            f"<main>{body}</main><script>{JS}</script></body></html>\n")
+def _environment():
+    import jinja2
+
+    return jinja2.Environment(loader=jinja2.PackageLoader("tkc", "templates"), autoescape=True,
+                              undefined=jinja2.StrictUndefined, keep_trailing_newline=True)
 
 
-# ---- inline SVG plots ----------------------------------------------------------------------------
-
-def _ticks(lo: float, hi: float, n: int = 5) -> list[float]:
-    if not (math.isfinite(lo) and math.isfinite(hi)) or hi <= lo:
-        return [lo]
-    step = 10 ** math.floor(math.log10((hi - lo) / n))
-    for m in (1, 2, 5, 10):
-        if (hi - lo) / (step * m) <= n:
-            step *= m
-            break
-    start = math.ceil(lo / step) * step
-    return [round(start + k * step, 10) for k in range(int((hi - start) / step + 1e-9) + 1)]
-
-
-def line_plot(series: Mapping[str, Sequence[tuple[float, float]]], hlines: Mapping[str, float] | None = None,
-              xlabel: str = "", ylabel: str = "", width: int = 640, height: int = 260, log_y: bool = False) -> str:
-    """Lines with markers (one per series) and dashed horizontal lines, as an inline SVG."""
-    hlines = {k: v for k, v in (hlines or {}).items() if v is not None and math.isfinite(v)}
-    pts = [(x, y) for s in series.values() for x, y in s if y is not None and math.isfinite(y)]
-    if not pts:
-        return '<p class="muted">(nothing to plot)</p>'
-    xs = [p[0] for p in pts]
-    ys = [p[1] for p in pts] + list(hlines.values())
-    x0, x1 = min(xs), max(xs)
-    if x1 == x0:
-        x0, x1 = x0 - 0.5, x1 + 0.5
-    y0, y1 = 0.0, max(ys) * 1.08 if max(ys) > 0 else 1.0
-    if log_y:
-        pos = [y for y in ys if y > 0] or [1.0]
-        y0, y1 = math.log10(min(pos)) - 0.1, math.log10(max(pos)) + 0.1
-    L, R, T, B = 56, 150, 12, 36
-    W, H = width - L - R, height - T - B
-
-    def X(x: float) -> float:
-        return L + (x - x0) / (x1 - x0) * W
-
-    def Y(y: float) -> float:
-        v = math.log10(max(y, 1e-12)) if log_y else y
-        return T + H - (v - y0) / (y1 - y0) * H
-
-    out = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" font-size="11" '
-           f'font-family="system-ui,sans-serif" role="img">',
-           f'<rect x="{L}" y="{T}" width="{W}" height="{H}" fill="#fafbfc" stroke="#c9d0d8"/>']
-    for t in _ticks(y0, y1):
-        yy = T + H - (t - y0) / (y1 - y0) * H
-        lab = f"{10 ** t:.3g}" if log_y else f"{t:g}"
-        out.append(f'<line x1="{L}" x2="{L + W}" y1="{yy:.1f}" y2="{yy:.1f}" stroke="#e6e9ee"/>'
-                   f'<text x="{L - 6}" y="{yy + 4:.1f}" text-anchor="end">{lab}</text>')
-    for t in _ticks(x0, x1, 8):
-        if abs(t - round(t)) < 1e-9:
-            xx = X(t)
-            out.append(f'<text x="{xx:.1f}" y="{T + H + 14}" text-anchor="middle">{int(round(t))}</text>')
-    out.append(f'<text x="{L + W / 2}" y="{height - 4}" text-anchor="middle">{esc(xlabel)}</text>')
-    out.append(f'<text transform="translate(12,{T + H / 2}) rotate(-90)" text-anchor="middle">{esc(ylabel)}</text>')
-    legend = []
-    for k, (name, y) in enumerate(hlines.items()):
-        yy = Y(y)
-        out.append(f'<line x1="{L}" x2="{L + W}" y1="{yy:.1f}" y2="{yy:.1f}" stroke="#6b7684" stroke-dasharray="5,4"/>')
-        legend.append((name, "#6b7684", True))
-    for k, (name, s) in enumerate(series.items()):
-        col = PALETTE[k % len(PALETTE)]
-        good = [(x, y) for x, y in s if y is not None and math.isfinite(y)]
-        if not good:
-            continue
-        d = " ".join(f"{X(x):.1f},{Y(y):.1f}" for x, y in good)
-        out.append(f'<polyline points="{d}" fill="none" stroke="{col}" stroke-width="2"/>')
-        for x, y in good:
-            out.append(f'<circle cx="{X(x):.1f}" cy="{Y(y):.1f}" r="3.5" fill="{col}"><title>{esc(name)}: {y:.4g}</title></circle>')
-        legend.append((name, col, False))
-    for k, (name, col, dashed) in enumerate(legend):
-        ly = T + 10 + 16 * k
-        dash = ' stroke-dasharray="5,4"' if dashed else ""
-        out.append(f'<line x1="{L + W + 10}" x2="{L + W + 30}" y1="{ly}" y2="{ly}" stroke="{col}" stroke-width="2"{dash}/>'
-                   f'<text x="{L + W + 34}" y="{ly + 4}">{esc(name)}</text>')
-    out.append("</svg>")
-    return "".join(out)
-
-
-def distribution_plot(dists: Mapping[str, Sequence[float]], xlabel: str, threshold: float | None = None,
-                      width: int = 760) -> str:
-    """A box (quartiles, median) with every value as a dot, one row per label, as an inline SVG."""
-    data = {k: np.asarray([v for v in vals if v is not None and math.isfinite(v)], float) for k, vals in dists.items()}
-    data = {k: v for k, v in data.items() if v.size}
-    if not data:
-        return '<p class="muted">(no errors to plot)</p>'
-    lab_w = min(320, 12 + 6.4 * max(len(k) for k in data))
-    L, R, T, B, rh = lab_w, 20, 10, 34, 26
-    W, H = width - L - R, rh * len(data)
-    hi = max(float(v.max()) for v in data.values())
-    if threshold is not None and math.isfinite(threshold):
-        hi = max(hi, threshold)
-    hi = hi * 1.05 if hi > 0 else 1.0
-
-    def X(x: float) -> float:
-        return L + x / hi * W
-
-    out = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{H + T + B}" font-size="11" '
-           f'font-family="system-ui,sans-serif" role="img">']
-    for t in _ticks(0, hi, 8):
-        out.append(f'<line x1="{X(t):.1f}" x2="{X(t):.1f}" y1="{T}" y2="{T + H}" stroke="#e6e9ee"/>'
-                   f'<text x="{X(t):.1f}" y="{T + H + 14}" text-anchor="middle">{t:g}</text>')
-    rng = np.random.default_rng(0)
-    for i, (name, v) in enumerate(data.items()):
-        cy = T + rh * i + rh / 2
-        q1, med, q3 = np.percentile(v, [25, 50, 75])
-        out.append(f'<text x="{L - 6}" y="{cy + 4:.1f}" text-anchor="end">{esc(name)}</text>')
-        out.append(f'<line x1="{X(v.min()):.1f}" x2="{X(v.max()):.1f}" y1="{cy:.1f}" y2="{cy:.1f}" stroke="#9aa4b1"/>')
-        out.append(f'<rect x="{X(q1):.1f}" y="{cy - 8:.1f}" width="{max(1.0, X(q3) - X(q1)):.1f}" height="16" '
-                   f'fill="#dbe6fb" stroke="#2f6fdb"/>')
-        out.append(f'<line x1="{X(med):.1f}" x2="{X(med):.1f}" y1="{cy - 8:.1f}" y2="{cy + 8:.1f}" stroke="#1d232b" stroke-width="2"/>')
-        for x in v:
-            out.append(f'<circle cx="{X(x):.1f}" cy="{cy + rng.uniform(-5, 5):.1f}" r="2" fill="#2f6fdb" fill-opacity="0.55"/>')
-        out.append(f'<title>{esc(name)}: median {med:.3f}, n={v.size}</title>')
-    if threshold is not None and math.isfinite(threshold):
-        out.append(f'<line x1="{X(threshold):.1f}" x2="{X(threshold):.1f}" y1="{T}" y2="{T + H}" stroke="#c23b2f" '
-                   f'stroke-dasharray="5,4"/><text x="{X(threshold) + 3:.1f}" y="{T + 10}" fill="#c23b2f">{threshold:g}</text>')
-    out.append(f'<text x="{L + W / 2}" y="{H + T + B - 4}" text-anchor="middle">{esc(xlabel)}</text></svg>')
-    return "".join(out)
+def page(template: str, **context: Any) -> str:
+    """The report page ``template`` (``run``, ``eval``, ``sweep``) rendered with ``context``."""
+    return _environment().get_template(f"report/{template}.html.j2").render(**context).rstrip("\n") + "\n"
 
 
 # ---- reading folders -----------------------------------------------------------------------------
 
-def _json(path: Path) -> dict[str, Any]:
-    try:
-        s = json.loads(Path(path).read_text())
-        return s if isinstance(s, dict) else {}
-    except (OSError, ValueError):
-        return {}
+def read_records(run_dir: Path) -> list[IterationRecord]:
+    """The readable records of a run folder (a damaged line is left out with one warning)."""
+    return read_iterations(Path(run_dir) / "iterations.jsonl", warn=warn)
 
 
-def read_records(run_dir: Path) -> list[dict[str, Any]]:
-    out = []
-    p = Path(run_dir) / "iterations.jsonl"
-    if p.is_file():
-        for line in p.read_text().splitlines():
-            try:
-                out.append(json.loads(line))
-            except ValueError:  # a crash mid-line: keep what is readable
-                continue
-    return out
+def _summary(d: Path) -> Summary | None:
+    return read_summary(Path(d) / "summary.json", warn=warn)
+
+
+def read_predictions(job: Path) -> list[TrialRecord]:
+    """The readable rows of an eval job's predictions.csv, worst error first."""
+    p = Path(job) / "predictions.csv"
+    rows = read_trials(p, warn=warn) if p.is_file() else []
+    return sorted(rows, key=lambda r: -(r.error_mm if r.error_mm is not None and math.isfinite(r.error_mm) else 0.0))
 
 
 def _config_value(run_dir: Path, dotted: str) -> Any:
@@ -353,16 +177,18 @@ def _config_value(run_dir: Path, dotted: str) -> Any:
         return None
 
 
-def _norm(d: Any) -> float | None:
-    if isinstance(d, Mapping) and d.get("x_mm") is not None:
-        return math.hypot(float(d["x_mm"]), float(d.get("z_mm", 0.0)))
-    return None
-
-
-def _pose(d: Any) -> str:
-    if not isinstance(d, Mapping):
+def _pose(d: Mapping[str, Any] | None) -> str:
+    if not d:
         return ""
-    return f"({float(d.get('x_mm', 0)):+.3f} mm, {float(d.get('z_mm', 0)):+.3f} mm, {float(d.get('theta_deg', 0)):+.2f}°)"
+
+    def f(k: str, fmt: str) -> str:
+        v = d.get(k)
+        return fmt.format(float(v)) if isinstance(v, (int, float)) else "?"
+    return f"({f('x_mm', '{:+.3f}')} mm, {f('z_mm', '{:+.3f}')} mm, {f('theta_deg', '{:+.2f}')}°)"
+
+
+def _is_num(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
 def kind_of(d: Path) -> str:
@@ -370,10 +196,10 @@ def kind_of(d: Path) -> str:
     d = Path(d)
     if (d / "iterations.jsonl").is_file():
         return "run"
-    s = _json(d / "summary.json")
-    if s.get("kind") == "eval":
+    s = read_summary(d / "summary.json", warn=warn)
+    if isinstance(s, EvalSummary):
         return "eval"
-    if s and "iterations" in s:
+    if isinstance(s, RunSummary) and s.iterations is not None:
         return "run"
     if any(p.parent != d for p in d.rglob("summary.json")):
         return "sweep"
@@ -381,138 +207,89 @@ def kind_of(d: Path) -> str:
                      f"folder such as runs/DATE/TIME_TASK or a sweep folder such as multirun/DATE/TIME")
 
 
-# ---- a run ---------------------------------------------------------------------------------------
-
-def _facts(pairs: Iterable[tuple[str, Any]]) -> str:
-    return '<div class="facts">' + "".join(f"<span><b>{esc(k)}</b> {v}</span>" for k, v in pairs if v not in (None, "")) + "</div>"
-
-
-def _choices(s: Mapping[str, Any]) -> str:
-    ch = s.get("choices") or {}
+def _choices(s: Summary) -> str:
+    ch = s.choices or {}
     return " ".join(f"{k}={v}" for k, v in ch.items() if k in ("task", "descriptor", "correspondence", "solver", "sensor", "robot"))
 
 
-def _inlier_count(r: Mapping[str, Any]) -> str:
-    for key in ("inliers", "used"):
-        m = r.get(key)
-        if isinstance(m, list) and m and all(isinstance(x, bool) for x in m):
-            return f"{sum(m)}/{len(m)}"
-    v = r.get("valid")
-    return f"{sum(v)}/{len(v)} valid" if isinstance(v, list) and v else ""
+def _kept(r: IterationRecord) -> str:
+    k = r.kept()
+    if k is not None:
+        return f"{k[0]}/{k[1]}"
+    return f"{sum(r.valid)}/{len(r.valid)} valid" if r.valid else ""
 
 
-def run_body(run_dir: Path, heading: bool = True) -> tuple[str, str, str]:
-    """``(title, subtitle, body)`` of a run folder's report."""
+# ---- a run ---------------------------------------------------------------------------------------
+
+def run_context(run_dir: Path) -> dict[str, Any]:
+    """The data of a run folder's report."""
     run_dir = Path(run_dir)
-    s = _json(run_dir / "summary.json")
+    s = _summary(run_dir)
     recs = read_records(run_dir)
-    if recs and not (run_dir / "summary.json").exists():  # killed (SIGKILL) or still running: said, never written
+    if s is None and recs and not (run_dir / "summary.json").exists():  # killed (SIGKILL) or still running
         from tkc.eval.table import killed_summary
 
         s = killed_summary(run_dir)
+    s = s if isinstance(s, RunSummary) else RunSummary()
     tau = _config_value(run_dir, "loop.tau_mm")
-    status = s.get("status", "unknown" if recs else "no iterations")
-    title = f"tkc run: {(s.get('choices') or {}).get('task', '') or run_dir.name} — {status}"
-    subtitle = f"{run_dir.resolve()}  ·  {_choices(s)}"
-    parts = []
-    facts = [("status", badge(status)), ("success", esc(s.get("success", ""))), ("iterations", esc(s.get("iterations", len(recs)))),
-             ("start offset (true)", f"{float(s['initial_error_mm']):.3f} mm" if isinstance(s.get("initial_error_mm"), (int, float)) else ""),
-             ("final offset (true)", f"{float(s['final_error_mm']):.3f} mm / {float(s.get('final_error_deg', 0)):.2f}°"
-              if isinstance(s.get("final_error_mm"), (int, float)) else ""),
-             ("tau", f"{float(tau):g} mm" if isinstance(tau, (int, float)) else ""),
-             ("wall", f"{float(s['wall_s']):.1f} s" if isinstance(s.get("wall_s"), (int, float)) else ""),
-             ("overrides", esc(" ".join(s.get("overrides") or [])))]
-    reason = s.get("error") or s.get("reason")
-    body = _facts(facts) + (f'<p class="reason">{esc(reason)}</p>' if reason else "")
-    if (run_dir / "recording.rrd").is_file():
-        body += f'<p class="muted">rerun recording: <code>rerun {esc(run_dir / "recording.rrd")}</code></p>'
-    goal = img_tag(run_dir, "demo/goal.png", "goal (demonstration)", cls="cur")
+    tau = float(tau) if _is_num(tau) else None
+    status = s.status.value if s.status else ("unknown" if recs else "no iterations")
+    facts = [("status", status), ("success", "" if s.success is None else str(s.success)),
+             ("iterations", str(s.iterations if s.iterations is not None else len(recs))),
+             ("start offset (true)", f"{s.initial_error_mm:.3f} mm" if _is_num(s.initial_error_mm) else ""),
+             ("final offset (true)", f"{s.final_error_mm:.3f} mm / {float(s.final_error_deg or 0):.2f}°"
+              if _is_num(s.final_error_mm) else ""),
+             ("tau", f"{tau:g} mm" if tau is not None else ""),
+             ("wall", f"{s.wall_s:.1f} s" if _is_num(s.wall_s) else ""),
+             ("overrides", " ".join(s.overrides or []))]
+    its = [(r.iteration if r.iteration is not None else i) for i, r in enumerate(recs)]
     plot = line_plot({
-        "|dP| estimated": [(r.get("iteration", i), _norm(r.get("displacement"))) for i, r in enumerate(recs)],
-        "|dP| true": [(r.get("iteration", i), _norm(r.get("true_offset"))) for i, r in enumerate(recs)],
-        "estimate error": [(r.get("iteration", i), r.get("estimate_error_mm")) for i, r in enumerate(recs)],
-    }, {"tau": float(tau)} if isinstance(tau, (int, float)) else None, xlabel="iteration", ylabel="mm")
-    parts.append(f'<section id="summary"><h2>Result</h2>{body}<div class="card imgs" style="border:0;padding:0;'
-                 f'display:flex;gap:16px;flex-wrap:wrap;margin-top:10px">{goal}<figure>{plot}<figcaption>|dP| per '
-                 f'iteration (estimated; true and the estimate\'s error in simulation) against tau</figcaption></figure>'
-                 f'</div></section>')
+        "|dP| estimated": [(it, r.dp_norm_mm) for it, r in zip(its, recs)],
+        "|dP| true": [(it, pose_norm(r.true_offset)) for it, r in zip(its, recs)],
+        "estimate error": [(it, r.estimate_error_mm) for it, r in zip(its, recs)],
+    }, {"tau": tau}, xlabel="iteration", ylabel="mm")
     cards = []
-    for i, r in enumerate(recs):
-        it = int(r.get("iteration", i))
-        action = str(r.get("action", ""))
-        step = "coarse" if r.get("coarse") else "partial" if r.get("partial") else str(r.get("kind", "") or "")
-        rows = [("dP (estimated)", _pose(r.get("displacement")) + (f" |dP| = {_norm(r.get('displacement')):.3f} mm"
-                                                                   if _norm(r.get("displacement")) is not None else "")),
-                ("dP (true)", _pose(r.get("true_offset")) if r.get("true_offset") else ""),
-                ("estimate error", f"{float(r['estimate_error_mm']):.3f} mm / {float(r.get('estimate_error_deg', 0)):.2f}°"
-                 if isinstance(r.get("estimate_error_mm"), (int, float)) else ""),
-                ("pairs kept", _inlier_count(r)),
-                ("residual", f"{float(r['residual_mm']):.3f} mm" if isinstance(r.get("residual_mm"), (int, float)) else ""),
-                ("scores", " ".join(f"{float(x):.2f}" for x in r.get("scores", []) or [])),
-                ("command sent", _pose(r.get("command_sent")) if r.get("command_sent") else ""),
-                ("timings", ", ".join(f"{k} {float(v) * 1000:.0f} ms" for k, v in (r.get("timings_s") or {}).items()))]
-        kv = "".join(f"<tr><td><b>{esc(k)}</b></td><td>{esc(v)}</td></tr>" for k, v in rows if v)
-        why = r.get("reason") or (s.get("reason") if action == "refused" and i == len(recs) - 1 else "")
-        imgs = (img_tag(run_dir, r.get("image", f"images/iter_{it:03d}.png"), "current", cls="cur",
-                        named_in="iterations.jsonl")
-                + img_tag(run_dir, r.get("matches_figure", f"matches/iter_{it:03d}.png"),
-                          "matches: goal | current, coloured by score (grey: rejected)", cls="match",
-                          named_in="iterations.jsonl", jpeg=True)
-                + f'<table class="kv">{kv}</table>')
-        heat = img_tag(run_dir, f"heatmaps/iter_{it:03d}.png", "each keypoint's similarity over the current image",
-                       cls="wide", max_width=1920, jpeg=True)
-        cards.append(f'<div class="card" id="iter-{it}"><h3>iteration {it} {badge(action or "?")} '
-                     f'{badge(step) if step and step != "full" else ""}</h3>'
-                     f'{f"<p class=reason>{esc(why)}</p>" if why and action == "refused" else ""}'
-                     f'<div class="imgs">{imgs}</div>{heat}</div>')
-    parts.append(f'<section id="iterations"><h2>Iterations ({len(recs)})</h2><div class="cards">{"".join(cards)}</div></section>')
-    return title, subtitle, "".join(parts)
+    for i, (it, r) in enumerate(zip(its, recs)):
+        action = r.action.value if r.action else ""
+        step = r.kind.value if r.kind else "partial" if r.partial else ""
+        norm = r.dp_norm_mm
+        rows = [("dP (estimated)", _pose(r.displacement) + (f" |dP| = {norm:.3f} mm" if norm is not None else "")),
+                ("dP (true)", _pose(r.true_offset)),
+                ("estimate error", f"{r.estimate_error_mm:.3f} mm / {float(r.estimate_error_deg or 0):.2f}°"
+                 if _is_num(r.estimate_error_mm) else ""),
+                ("pairs kept", _kept(r)),
+                ("residual", f"{r.residual_mm:.3f} mm" if _is_num(r.residual_mm) else ""),
+                ("scores", " ".join(f"{float(x):.2f}" for x in r.scores or [] if _is_num(x))),
+                ("command sent", _pose(r.command_sent)),
+                ("timings", ", ".join(f"{k} {float(v) * 1000:.0f} ms" for k, v in (r.timings_s or {}).items() if _is_num(v)))]
+        why = r.reason or (s.reason if action == "refused" and i == len(recs) - 1 else "")
+        cards.append({
+            "iteration": it, "action": action, "step": step, "rows": rows,
+            "why": why if action == "refused" else "",
+            "current": image(run_dir, r.image or f"images/iter_{it:03d}.png", "current", cls="cur",
+                             named_in="iterations.jsonl"),
+            "matches": image(run_dir, r.matches_figure or f"matches/iter_{it:03d}.png",
+                             "matches: goal | current, coloured by score (grey: rejected)", cls="match",
+                             named_in="iterations.jsonl", jpeg=True),
+            "heatmaps": image(run_dir, f"heatmaps/iter_{it:03d}.png", "each keypoint's similarity over the current image",
+                              cls="wide", max_width=1920, jpeg=True)})
+    task = (s.choices or {}).get("task", "") or run_dir.name
+    return {"title": f"tkc run: {task} — {status}", "subtitle": f"{run_dir.resolve()}  ·  {_choices(s)}",
+            "facts": facts, "reason": s.error or s.reason or "",
+            "recording": str(run_dir / "recording.rrd") if (run_dir / "recording.rrd").is_file() else "",
+            "goal": image(run_dir, "demo/goal.png", "goal (demonstration)", cls="cur"), "plot": plot, "cards": cards}
 
 
 # ---- an eval job ---------------------------------------------------------------------------------
-
-def read_predictions(job: Path) -> list[dict[str, Any]]:
-    p = Path(job) / "predictions.csv"
-    if not p.is_file():
-        return []
-    out = []
-    with p.open(newline="") as f:
-        for r in csv.DictReader(f):
-            row: dict[str, Any] = {}
-            for k, v in r.items():
-                try:
-                    row[k] = int(v) if v.lstrip("-").isdigit() else float(v)
-                except (ValueError, AttributeError):
-                    row[k] = v
-            out.append(row)
-    return out
-
 
 TRIAL_COLUMNS = ("trial", "error_mm", "error_deg", "true_x_mm", "true_z_mm", "true_theta_deg", "x_mm", "z_mm",
                  "theta_deg", "residual_mm", "used", "confident", "coarse", "visible", "min_score")
 
 
-def eval_body(job: Path, worst: int = 6) -> tuple[str, str, str]:
-    job = Path(job)
-    s = _json(job / "summary.json")
-    preds = sorted(read_predictions(job), key=lambda r: -float(r.get("error_mm", 0) or 0))
-    label = "/".join(str((s.get("choices") or {}).get(g, "")) for g in ("descriptor", "correspondence", "solver"))
-    title = f"tkc eval: {s.get('dataset_task', '')} {label}"
-    subtitle = f"{job.resolve()}  ·  dataset {s.get('dataset', '')}"
-    facts = [("status", badge(s.get("status", "?"))), ("trials", esc(s.get("n", len(preds)))),
-             ("d_error (eq. 1)", f"{num(s.get('d_error_mm'))} ± {num(s.get('d_error_std_mm'))} mm"),
-             ("median", f"{num(s.get('median_mm'))} mm"), ("p95", f"{num(s.get('p95_mm'))} mm"),
-             ("max", f"{num(s.get('max_mm'))} mm"), ("angle", f"{num(s.get('angle_error_deg'), '{:.2f}')}°"),
-             ("gross", f"{100 * float(s.get('gross_failure_rate') or 0):.1f}% (> {num(s.get('gross_mm'), '{:g}')} mm)"),
-             ("cache", esc(s.get("cache", "")))]
-    parts = [f'<section id="summary"><h2>Result</h2>{_facts(facts)}'
-             + (f'<p class="reason">{esc(s["error"])}</p>' if s.get("error") else "")
-             + distribution_plot({label or "errors": [r.get("error_mm") for r in preds]}, "eq. (1) error per trial (mm)",
-                                 float(s["gross_mm"]) if isinstance(s.get("gross_mm"), (int, float)) else None)
-             + "</section>"]
-    err_of = {int(r["trial"]): float(r.get("error_mm", math.nan)) for r in preds if isinstance(r.get("trial"), int)}
+def _drawn(s: EvalSummary, err_of: Mapping[int, float]) -> list[tuple[float, int, str]]:
+    """``(error, trial, figure)`` of every trial drawn into figures/, worst first."""
     figs = []
-    for rel in s.get("figures") or []:
+    for rel in s.figures or []:
         if not str(rel).endswith("_matches.png"):
             continue
         try:
@@ -521,100 +298,113 @@ def eval_body(job: Path, worst: int = 6) -> tuple[str, str, str]:
             continue
         figs.append((err_of.get(trial, math.nan), trial, rel))
     figs.sort(key=lambda t: -t[0] if math.isfinite(t[0]) else math.inf)
-    cards = []
-    for e, trial, rel in figs[:worst]:
-        hm = str(rel).replace("_matches.png", "_heatmaps.png")
-        cards.append(f'<div class="card"><h3>trial {trial} — error {e:.3f} mm</h3><div class="imgs">'
-                     + img_tag(job, rel, "matches (white crosses: the true locations)", cls="wide",
-                               named_in="summary.json", jpeg=True)
-                     + img_tag(job, hm, "heatmaps", cls="wide", max_width=1920, named_in="summary.json", jpeg=True) + "</div></div>")
-    if cards:
-        parts.append(f'<section id="worst"><h2>Worst trials first (of those drawn into figures/)</h2>'
-                     f'<div class="cards">{"".join(cards)}</div></section>')
-    cols = [c for c in TRIAL_COLUMNS if any(c in r for r in preds)]
-    if preds:
-        parts.append(f'<section id="trials"><h2>Trials (sorted by error; click a column to sort)</h2>'
-                     f'<div class="scroll">{table_html(preds, cols)}</div></section>')
-    return title, subtitle, "".join(parts)
+    return figs
+
+
+def _errors(preds: Sequence[TrialRecord]) -> dict[int, float]:
+    return {p.trial: float(p.error_mm) if p.error_mm is not None else math.nan for p in preds}
+
+
+def eval_context(job: Path, worst: int = 6) -> dict[str, Any]:
+    """The data of an eval job's report."""
+    job = Path(job)
+    s = _summary(job)
+    s = s if isinstance(s, EvalSummary) else EvalSummary()
+    preds = read_predictions(job)
+    label = "/".join(str((s.choices or {}).get(g, "")) for g in ("descriptor", "correspondence", "solver"))
+    facts = [("status", s.status.value if s.status else "?"), ("trials", str(s.n if s.n is not None else len(preds))),
+             ("d_error (eq. 1)", f"{num(s.d_error_mm)} ± {num(s.d_error_std_mm)} mm"),
+             ("median", f"{num(s.median_mm)} mm"), ("p95", f"{num(s.p95_mm)} mm"),
+             ("max", f"{num(s.max_mm)} mm"), ("angle", f"{num(s.angle_error_deg, '{:.2f}')}°"),
+             ("gross", f"{100 * float(s.gross_failure_rate or 0):.1f}% (> {num(s.gross_mm, '{:g}')} mm)"),
+             ("cache", s.cache or "")]
+    worst_cards = [{"trial": trial, "error": f"{e:.3f}",
+                    "matches": image(job, rel, "matches (white crosses: the true locations)", cls="wide",
+                                     named_in="summary.json", jpeg=True),
+                    "heatmaps": image(job, str(rel).replace("_matches.png", "_heatmaps.png"), "heatmaps", cls="wide",
+                                      max_width=1920, named_in="summary.json", jpeg=True)}
+                   for e, trial, rel in _drawn(s, _errors(preds))[:worst]]
+    rows = [p.to_json() for p in preds]
+    cols = [c for c in TRIAL_COLUMNS if any(c in r for r in rows)]
+    return {"title": f"tkc eval: {s.dataset_task or ''} {label}", "subtitle": f"{job.resolve()}  ·  dataset {s.dataset or ''}",
+            "facts": facts, "reason": s.error or "",
+            "plot": distribution_plot({label or "errors": [p.error_mm for p in preds]}, "eq. (1) error per trial (mm)",
+                                      float(s.gross_mm) if _is_num(s.gross_mm) else None),
+            "worst": worst_cards, "trials": table(rows, cols) if rows else None}
 
 
 # ---- a sweep -------------------------------------------------------------------------------------
 
-def sweep_body(sweep: Path, job_reports: bool = True) -> tuple[str, str, str]:
-    from tkc.eval.table import EVAL_COLUMNS, RUN_COLUMNS, _key_columns, configurations, job_rows
+def sweep_context(sweep: Path, job_reports: bool = True) -> dict[str, Any]:
+    """The data of a sweep folder's report (and each job's own report.html when ``job_reports``)."""
+    from tkc.eval.table import EVAL_COLUMNS, RUN_COLUMNS, _key_columns, configurations, job_rows, skipped_jobs
 
     sweep = Path(sweep)
+    for path, why in skipped_jobs([sweep]):
+        warn(f"left out {path!r}: {why}")
     rows = job_rows([sweep])
     if not rows:
         raise InputError(f"no job folders with summary.json below {str(sweep)!r}; run a sweep first (tkc run -m / tkc eval -m)")
-    parts = []
-    kinds = list(dict.fromkeys(r["kind"] for r in rows))
-    for kind in kinds:
+    kinds = []
+    for kind in dict.fromkeys(r["kind"] for r in rows):
         krows = [r for r in rows if r["kind"] == kind]
-        table, dists = configurations(krows)
-        key_cols = _key_columns(krows)
+        confs, dists = configurations(krows)
         metric_cols = [*EVAL_COLUMNS, "gross_mm", "jobs", "failed"] if kind == "eval" else list(RUN_COLUMNS)
-        cols = [*key_cols, *[c for c in metric_cols if any(c in t for t in table)]]
-        what = "offline accuracy (tkc eval), trials pooled over jobs" if kind == "eval" else "closed loop (tkc run), over seeds"
-        thr = table[0].get("gross_mm") if kind == "eval" and table else None
-        parts.append(f'<section id="table-{kind}"><h2>Configurations: {esc(what)}</h2>'
-                     f'<p class="muted">{len(table)} configurations from {len(krows)} jobs; click a column to sort.</p>'
-                     f'{table_html(table, cols)}'
-                     f'<h3 style="margin-top:14px">Error distribution per configuration</h3>'
-                     + distribution_plot(dists, "eq. (1) error per trial (mm)" if kind == "eval" else "final true error per seed (mm)",
-                                         thr if isinstance(thr, float) else None)
-                     + "</section>")
-    # a row per job, then a section per job
+        cols = [*_key_columns(krows), *[c for c in metric_cols if any(c in t for t in confs)]]
+        thr = confs[0].get("gross_mm") if kind == "eval" and confs else None
+        kinds.append({"kind": kind, "configurations": len(confs), "jobs": len(krows), "table": table(confs, cols),
+                      "what": "offline accuracy (tkc eval), trials pooled over jobs" if kind == "eval"
+                      else "closed loop (tkc run), over seeds",
+                      "plot": distribution_plot(dists, "eq. (1) error per trial (mm)" if kind == "eval"
+                                                else "final true error per seed (mm)", thr if isinstance(thr, float) else None)})
     job_cols = ["job", "kind", *[c for c in ("task", "descriptor", "correspondence", "solver") if any(r.get(c) for r in rows)],
                 "seed", "status", "success", "iterations", "final_error_mm", "d_error_mm", "max_mm", "wall_s"]
     job_cols = [c for c in job_cols if any(r.get(c) not in ("", None) for r in rows)]
     for r in rows:
         r["_anchor"] = "#job-" + href(r["job"])[2:]  # URL-quoted (the id below is matched decoded)
-    parts.append(f'<section id="jobs"><h2>Jobs ({len(rows)})</h2>{table_html(rows, job_cols, links={"job": "_anchor"})}</section>')
-    secs = []
-    for r in rows:
-        jd = Path(r["_dir"])
-        s = r["_summary"]
-        link = ""
-        if job_reports:
-            try:
-                write_report(jd)
-                rel = Path(os.path.relpath(jd, sweep)).as_posix()
-                link = f' <a href="{esc(href(f"{rel}/{REPORT}"))}">full report</a>'
-            except (InputError, ValueError, OSError):
-                link = ""
-        if r["kind"] == "eval":
-            preds = sorted(read_predictions(jd), key=lambda p: -float(p.get("error_mm", 0) or 0))
-            fig = ""
-            err_of = {int(p["trial"]): float(p["error_mm"]) for p in preds if isinstance(p.get("trial"), int)}
-            cand = []
-            for rel in s.get("figures") or []:
-                if str(rel).endswith("_matches.png"):
-                    try:
-                        t = int(Path(rel).name.split("_")[1])
-                    except (IndexError, ValueError):
-                        continue
-                    cand.append((-err_of.get(t, -math.inf), t, rel))
-            if cand:
-                _, t, rel = sorted(cand)[0]
-                fig = img_tag(jd, rel, named_in="summary.json", caption=f"worst drawn trial {t} ({err_of.get(t, math.nan):.3f} mm)", max_width=640, jpeg=True)
-            facts = [("status", badge(s.get("status", "?"))), ("d_error", f"{num(s.get('d_error_mm'))} mm"),
-                     ("max", f"{num(s.get('max_mm'))} mm"), ("n", esc(s.get("n", "")))]
-        else:
-            recs = read_records(jd)
-            last = recs[-1] if recs else {}
-            it = last.get("iteration", len(recs) - 1)
-            fig = img_tag(jd, last.get("matches_figure", f"matches/iter_{it:03d}.png"), named_in="iterations.jsonl", caption=
-                          f"last iteration ({it}): matches", max_width=640, jpeg=True) if recs else ""
-            facts = [("status", badge(s.get("status", "?"))), ("success", esc(s.get("success", ""))),
-                     ("iterations", esc(s.get("iterations", ""))),
-                     ("final offset", f"{num(s.get('final_error_mm'))} mm" if s.get("final_error_mm") not in (None, "") else "")]
-        reason = s.get("error") or s.get("reason")
-        secs.append(f'<div class="card" id="job-{esc(r["job"])}"><h3>job {esc(r["job"])}: {esc(r.get("overrides", ""))}{link}</h3>'
-                    f'{_facts(facts)}{f"<p class=reason>{esc(reason)}</p>" if reason else ""}<div class="imgs">{fig}</div></div>')
-    parts.append(f'<section id="job-sections"><h2>Each job</h2><div class="cards jobs">{"".join(secs)}</div></section>')
-    title = f"tkc sweep: {sweep.name} — {len(rows)} jobs"
-    return title, str(sweep.resolve()), "".join(parts)
+    sections = [_job_section(sweep, r, job_reports) for r in rows]
+    return {"title": f"tkc sweep: {sweep.name} — {len(rows)} jobs", "subtitle": str(sweep.resolve()), "kinds": kinds,
+            "jobs": table(rows, job_cols, links={"job": "_anchor"}), "sections": sections}
+
+
+def _job_section(sweep: Path, r: Mapping[str, Any], job_reports: bool) -> dict[str, Any]:
+    """One job's card in a sweep's report (writing the job's own report.html first)."""
+    jd = Path(r["_dir"])
+    s: Summary = r["_summary"]
+    link = ""
+    if job_reports:
+        try:
+            write_report(jd)
+            link = href(f"{Path(os.path.relpath(jd, sweep)).as_posix()}/{REPORT}")
+        except (InputError, ValueError, OSError):
+            link = ""
+    status = s.status.value if s.status else "?"
+    if isinstance(s, EvalSummary):
+        preds = read_predictions(jd)
+        err_of = _errors(preds)
+        drawn = _drawn(s, err_of)
+        fig = None
+        if drawn:
+            e, t, rel = drawn[0]
+            fig = image(jd, rel, named_in="summary.json", caption=f"worst drawn trial {t} ({e:.3f} mm)", max_width=640,
+                        jpeg=True)
+        facts = [("status", status), ("d_error", f"{num(s.d_error_mm)} mm"), ("max", f"{num(s.max_mm)} mm"),
+                 ("n", "" if s.n is None else str(s.n))]
+    else:
+        recs = read_records(jd)
+        fig = None
+        if recs:
+            last = recs[-1]
+            it = last.iteration if last.iteration is not None else len(recs) - 1
+            fig = image(jd, last.matches_figure or f"matches/iter_{it:03d}.png", named_in="iterations.jsonl",
+                        caption=f"last iteration ({it}): matches", max_width=640, jpeg=True)
+        rs = s if isinstance(s, RunSummary) else RunSummary()
+        facts = [("status", status), ("success", "" if s.success is None else str(s.success)),
+                 ("iterations", "" if rs.iterations is None else str(rs.iterations)),
+                 ("final offset", f"{num(rs.final_error_mm)} mm" if rs.final_error_mm is not None else "")]
+    reason = s.error or (s.reason if isinstance(s, RunSummary) else None) or ""
+    return {"job": r["job"], "overrides": r.get("overrides", ""), "link": link, "facts": facts, "reason": reason,
+            "figure": fig}
 
 
 # ---- entry ---------------------------------------------------------------------------------------
@@ -623,8 +413,8 @@ def render(d: str | Path) -> str:
     """The report of folder ``d`` (run, eval job or sweep) as an HTML string."""
     d = Path(d)
     k = kind_of(d)
-    title, sub, body = run_body(d) if k == "run" else eval_body(d) if k == "eval" else sweep_body(d)
-    return page(title, sub, body)
+    context = run_context(d) if k == "run" else eval_context(d) if k == "eval" else sweep_context(d)
+    return page(k, **context)
 
 
 def write_report(d: str | Path, out: str | Path | None = None) -> Path:
@@ -638,3 +428,6 @@ def write_report(d: str | Path, out: str | Path | None = None) -> Path:
 
     atomic_write_text(path, text)  # a unique temporary name, removed on failure; a link at path replaced
     return path
+
+
+__all__ = ["REPORT", "distribution_plot", "href", "inside_folder", "kind_of", "line_plot", "render", "write_report"]

@@ -14,7 +14,8 @@ from pathlib import Path
 
 import pytest
 
-from tkc.report_html import distribution_plot, kind_of, line_plot, render
+from tkc.report_html import kind_of, render
+from tkc.report_plots import distribution_plot, line_plot
 
 CHROMIUM = ("/usr/bin/chromium", "/usr/bin/chromium-browser", "/usr/bin/google-chrome")
 INSTALL = ("needs headless Chromium and Playwright's driver: apt-get install chromium && pip install playwright "
@@ -107,7 +108,7 @@ def test_run_report_in_chromium(run_dir, browser, tmp_path):
         widths = page.evaluate("Array.from(document.images).map(i => i.complete ? i.naturalWidth : 0)")
         n = len((run_dir / "iterations.jsonl").read_text().splitlines())
         assert len(widths) == 3 * n + 1 and min(widths) > 0  # every image decoded
-        assert page.locator("svg polyline").count() >= 2  # |dP| and the true offset over iterations
+        assert page.locator("svg g[id^=values] use").count() >= 2 * n  # |dP| and the true offset over iterations
         assert page.locator("#iterations .card").count() == n
         page.screenshot(path=str(_shot_dir(tmp_path) / "report_run.png"))
     finally:
@@ -177,12 +178,24 @@ def test_eval_job_lists_its_worst_trials_first(tmp_path):
     assert rows == ["3", "7", "0"]  # the trials table starts worst first too
 
 
+def _marks(svg: str, prefix: str) -> list[int]:
+    """The number of marks (``<use>``) in each group of the SVG whose id starts with ``prefix``."""
+    import xml.etree.ElementTree as ET
+
+    ns = "{http://www.w3.org/2000/svg}"
+    return [len(list(g.iter(ns + "use"))) for g in ET.fromstring(svg).iter(ns + "g")
+            if g.get("id", "").startswith(prefix)]
+
+
 def test_plots_are_svg_with_one_mark_per_value():
     svg = line_plot({"a": [(0, 1.0), (1, 0.5), (2, float("nan"))]}, {"tau": 0.25}, xlabel="iteration")
-    assert svg.startswith("<svg") and svg.count("<circle") == 2 and 'stroke-dasharray="5,4"' in svg
+    assert svg.startswith("<svg") and _marks(svg, "values") == [2] and _marks(svg, "hline") == [0]
+    assert ">tau<" in svg and ">iteration<" in svg and "xlink" not in svg  # labels as text, SVG 2 links
     d = distribution_plot({"x": [0.1, 0.2, 0.3], "y": [1.0]}, "mm", threshold=2.0)
-    assert d.count("<circle") == 4 and d.count("<rect") == 2
+    assert _marks(d, "values") == [3, 1] and len(_marks(d, "box")) == 2 and len(_marks(d, "threshold")) == 1
     assert "nothing to plot" in line_plot({"a": []})
+    hostile = line_plot({"<script>alert(1)</script>": [(0, 1.0)]})
+    assert "<script>" not in hostile and "&lt;script&gt;" in hostile  # matplotlib escapes every label
 
 
 def test_eval_sweep_report_pools_trials_per_configuration(tmp_path):
@@ -199,8 +212,8 @@ def test_eval_sweep_report_pools_trials_per_configuration(tmp_path):
     table = text.split('id="table-eval"')[1].split("</table>")[0]
     assert table.count("<tr>") == 3  # header + two configurations
     assert ">sift<" in table and ">ncc<" in table
-    svg = text.split("Error distribution per configuration")[1].split("</svg>")[0]
-    assert svg.count("<circle") == 5 and svg.count("<rect") == 2  # every trial, a box per configuration
+    svg = text.split("Error distribution per configuration</h3>")[1].split("</svg>")[0] + "</svg>"
+    assert sum(_marks(svg, "values")) == 5 and len(_marks(svg, "box")) == 2  # every trial, a box per configuration
     assert (tmp_path / "0" / "report.html").is_file()  # each job's own report, linked
     assert 'href="./0/report.html"' in text  # a relative link tkc wrote, URL-quoted behind ./
 
