@@ -4,8 +4,11 @@ TkcError with one line (never another exception, never a traceback), and a comma
 files that parse."""
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import math
+import shutil
 import tempfile
 from pathlib import Path
 
@@ -199,6 +202,65 @@ def test_tkc_run_on_a_fuzzed_demo_prints_one_line_and_leaves_parseable_files(doc
             s = json.loads((out / "run" / "summary.json").read_text())
             assert s["status"] == "error" and s["error"] == lines[0][len("tkc: error: "):]
         assert_files_parse(out)
+
+
+# ---- records read by tkc report (iterations.jsonl lines, summary.json): left out, never a crash ------
+
+MAIN_RUN = Path(__file__).parent / "records_data" / "main_gear_run"  # a run folder written by main's code
+GOOD_RECORD = json.loads((MAIN_RUN / "iterations.jsonl").read_text().splitlines()[0])
+GOOD_SUMMARY = json.loads((MAIN_RUN / "summary.json").read_text())
+
+
+def _run_folder(root: Path, lines: list[str], summary: str) -> Path:
+    run = root / "run"
+    run.mkdir(parents=True)
+    (run / "iterations.jsonl").write_text("".join(line + "\n" for line in lines))
+    (run / "summary.json").write_text(summary)
+    shutil.copy(MAIN_RUN / "config.yaml", run / "config.yaml")
+    return run
+
+
+@pytest.mark.slow  # property-based: many examples
+@given(records=st.lists(_mutated(GOOD_RECORD), min_size=1, max_size=3), summary=_mutated(GOOD_SUMMARY))
+@settings(max_examples=100)
+def test_tkc_report_renders_whatever_the_records_hold(records, summary):
+    """A damaged record or summary is left out with one warning naming its file (and line); the
+    readable ones render; never an exception."""
+    from tkc.records import IterationRecord, RecordError, summary_from_json
+    from tkc.report_html import render
+
+    def readable(parse, doc) -> bool:
+        try:
+            parse(json.loads(_dump(doc)))
+            return True
+        except (RecordError, ValueError):
+            return False
+
+    with tempfile.TemporaryDirectory() as t:
+        run = _run_folder(Path(t), [_dump(r) for r in records], _dump(summary))
+        with contextlib.redirect_stderr(io.StringIO()) as stderr:
+            text = render(run)
+        err = stderr.getvalue().splitlines()
+        good = [readable(IterationRecord.from_json, r) for r in records]
+        assert text.count('class="card" id="iter-') == sum(good)
+        damaged = [f"left out line {n} of {str(run / 'iterations.jsonl')!r}: " for n, ok in enumerate(good, 1) if not ok]
+        if not readable(summary_from_json, summary):
+            damaged.insert(0, f"left out {str(run / 'summary.json')!r}: ")
+        assert len(err) == len(damaged) and all(e.startswith("tkc report: warning: " + d) for e, d in zip(err, damaged)), err
+
+
+@pytest.mark.slow  # property-based: many examples
+@given(text=st.text(max_size=200) | st.binary(max_size=200))
+@settings(max_examples=50)
+def test_tkc_report_renders_records_of_arbitrary_bytes(text):
+    from tkc.report_html import render
+
+    with tempfile.TemporaryDirectory() as t:
+        run = _run_folder(Path(t), [json.dumps(GOOD_RECORD)], json.dumps(GOOD_SUMMARY))
+        log = run / "iterations.jsonl"
+        log.write_bytes(log.read_bytes() + (text if isinstance(text, bytes) else text.encode()))
+        (run / "summary.json").write_bytes(text if isinstance(text, bytes) else text.encode())
+        assert render(run).count('class="card" id="iter-') >= 1  # the first, whole line always renders
 
 
 # ---- plugin stages returning arbitrary numbers (NaN, inf, huge): finite or nothing ---------------
