@@ -43,3 +43,9 @@ def test_wheel_install_runs(tmp_path):
     assert p.returncode == 0, p.stderr
     assert json.loads((run / "out" / "summary.json").read_text())["choices"]["task"] == "block"
     assert (target / "tkc" / "conf" / "config.yaml").is_file()
+    # report.html from the installed package's templates (package data), not the checkout's
+    p = subprocess.run([sys.executable, "-c", code, str(target), "report", "out", "--html"], cwd=run, env=env,
+                       capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    assert (target / "tkc" / "templates" / "report" / "run.html.j2").is_file()
+    assert 'class="card" id="iter-0"' in (run / "out" / "report.html").read_text()
