@@ -9,6 +9,7 @@ from typing import Any, Callable
 import numpy as np
 
 from tkc import events as ev
+from tkc.records import Outcome
 
 #: what follows ``->`` for each outcome of a shift, by the estimate's kind
 SHIFTS = {"ambiguous": "step along the constrained directions only (ambiguous)",
@@ -25,11 +26,11 @@ def iteration_line(e: ev.Iteration) -> str:
     if truth is not None:
         line += (f" | true ({truth.x_mm:+.3f}, {truth.z_mm:+.3f}, {truth.theta_deg:+.2f}) "
                  f"err {e.record['estimate_error_mm']:.3f} mm")
-    if e.outcome == "converged":
+    if e.outcome == Outcome.CONVERGED:
         return line + (" -> converged in x, z; theta free (" + e.estimate.reason + ")" if e.estimate.theta_free else " -> converged")
-    if e.outcome == "bound":
+    if e.outcome == Outcome.BOUND:
         return line + " -> refused (bound)"
-    if e.outcome in ("ambiguous", "refused"):
+    if e.outcome in (Outcome.AMBIGUOUS, Outcome.REFUSED):
         return line + f" -> {e.outcome} ({e.reason})"
     why = getattr(e.estimate, "reason", "")
     if e.step == "partial" and why:  # says why: part of the contact out of view, or too few pairs

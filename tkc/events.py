@@ -100,10 +100,11 @@ class Iteration(Event):
 
     Attributes:
         estimate: the :class:`tkc.types.Estimate` decided on.
-        record: the run log's record of the iteration (``iterations.jsonl``; its ``action`` is
-            ``stop``, ``ambiguous``, ``refused`` or ``shift``).
-        outcome: ``converged``, ``ambiguous`` or ``refused`` (unconfident: nothing moves),
-            ``bound`` (a safety bound refused the step) or ``shift``.
+        record: the run log's record of the iteration (``iterations.jsonl``: the JSON of a
+            :class:`tkc.records.IterationRecord`; its ``action`` is ``stop``, ``ambiguous``,
+            ``refused`` or ``shift``).
+        outcome: a :class:`tkc.records.Outcome`: ``converged``, ``ambiguous`` or ``refused``
+            (unconfident: nothing moves), ``bound`` (a safety bound refused the step) or ``shift``.
         truth: the true dP (simulator only), else None.
         step: the estimate's kind as the loop read it (``full``, ``partial``, ``ambiguous``).
         reason: why the loop stopped (``refused``, ``ambiguous``, ``bound``), else None.
