@@ -256,7 +256,7 @@ class Record:
     def from_json(cls: type[R], obj: Any) -> R:
         """The record of the JSON object ``obj``; raises :class:`RecordError` naming a damaged key."""
         if not isinstance(obj, dict):
-            raise RecordError(f"a record must be a JSON object, got {type(obj).__name__} {_short(obj)}")
+            raise RecordError(f"a JSON {type(obj).__name__} {_short(obj)}, not an object")
         fmt, version = obj.get("format"), obj.get("version", 0)
         if fmt is not None and fmt != cls.FORMAT:
             raise RecordError(f"format must be {cls.FORMAT!r}, got {fmt!r}")

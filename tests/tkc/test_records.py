@@ -113,7 +113,7 @@ def test_one_constructor_for_every_error_summary():
     ({"scores": "x"}, "scores must be a list of numbers"),
     ({"goal_uv": [[1, 2, 3]]}, "goal_uv[0] must be a [u, v] point"),
     ({"iteration": True}, "iteration must be an integer, got True"),
-    ([1, 2], "a record must be a JSON object, got list [1, 2]"),
+    ([1, 2], "a JSON list [1, 2], not an object"),
     ({"format": "tkc-run"}, "format must be 'tkc-iteration', got 'tkc-run'"),
     ({"version": VERSION + 1}, f"version {VERSION + 1}; this one reads up to {VERSION}); upgrade tkc"),
 ])
@@ -205,8 +205,8 @@ def test_tkc_report_leaves_out_damaged_records_with_one_warning_each(tmp_path, c
         f"got 'x')",
         f"tkc report: warning: left out line 1 of {str(log)!r}: a damaged record (displacement.x_mm must be a number, "
         f"got 'abc')",
-        f"tkc report: warning: left out line 2 of {str(log)!r}: a damaged record (a record must be a JSON object, "
-        f"got list [1, 2, 3])",
+        f"tkc report: warning: left out line 2 of {str(log)!r}: a damaged record (a JSON list [1, 2, 3], not an "
+        f"object)",
         f"tkc report: warning: left out line 4 of {str(log)!r}: not valid JSON (Unterminated string starting at); "
         f"the run was killed mid-line or the file damaged",
     ]
