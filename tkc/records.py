@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import json
 import math
+import numbers
 import sys
 from dataclasses import MISSING, dataclass, field, fields
 from enum import Enum
@@ -107,14 +108,19 @@ class RecordError(ValueError):
 
 # ---- checks of one JSON value (each returns the value or raises RecordError) -------------------------
 
+def _is_bool(v: Any) -> bool:
+    return isinstance(v, bool) or (type(v).__module__ == "numpy" and type(v).__name__ in ("bool_", "bool"))
+
+
 def _number(v: Any, key: str) -> float | int | None:
-    if v is None or (isinstance(v, (int, float)) and not isinstance(v, bool)):
+    """A number (numpy's scalars too, as the writer's JSON accepts them), or None."""
+    if v is None or (isinstance(v, numbers.Real) and not _is_bool(v)):
         return v
     raise RecordError(f"{key} must be a number, got {v!r}")
 
 
 def _integer(v: Any, key: str) -> int | None:
-    if v is None or (isinstance(v, int) and not isinstance(v, bool)):
+    if v is None or (isinstance(v, numbers.Integral) and not _is_bool(v)):
         return v
     if isinstance(v, float) and v.is_integer():
         return int(v)
@@ -128,7 +134,7 @@ def _text(v: Any, key: str) -> str | None:
 
 
 def _flag(v: Any, key: str) -> bool | None:
-    if v is None or isinstance(v, bool):
+    if v is None or _is_bool(v):
         return v
     raise RecordError(f"{key} must be true or false, got {v!r}")
 
@@ -213,10 +219,6 @@ def _enum(cls: type[StrEnum]) -> Callable[[Any, str], Any]:
             allowed = ", ".join(m.value for m in cls)
             raise RecordError(f"{key} must be one of {allowed}, got {v!r}") from None
     return check
-
-
-def _any(v: Any, key: str) -> Any:
-    return v
 
 
 def _f(check: Callable[[Any, str], Any], default: Any = None, *, omit_none: bool = True, factory: Any = None) -> Any:

@@ -247,3 +247,16 @@ def test_the_report_escapes_what_the_records_say(tmp_path):
     assert "<img src=x" not in text and "&lt;img src=x onerror=alert(2)&gt;" in text
     assert "<b>bold</b>" not in text and "&lt;b&gt;bold&lt;/b&gt;" in text
     assert text.count("<script>") == 1  # only the report's own sorting script
+
+
+def test_numpy_scalars_are_numbers_as_the_writer_accepts_them():
+    """A plugin's timing or count as a numpy scalar is recorded (json_text writes it), not refused."""
+    import numpy as np
+
+    from tkc.fsutil import json_text
+
+    rec = IterationRecord.from_json({"iteration": np.int64(2), "timings_s": {"describe": np.float32(0.25)},
+                                     "partial": np.bool_(False), "residual_mm": np.float64("nan")})
+    assert json.loads(json_text(rec.to_json()))["timings_s"] == {"describe": 0.25}
+    with pytest.raises(RecordError, match="partial must be true or false"):
+        IterationRecord.from_json({"partial": np.float32(1)})
