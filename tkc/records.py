@@ -406,15 +406,14 @@ class RunSummary(Summary):
 
 @dataclass
 class EvalSummary(Summary):
-    """``summary.json`` of a ``tkc eval`` job: eq. (1) metrics (mm, deg) and where they came from."""
+    """``summary.json`` of a ``tkc eval`` job: eq. (1) metrics (mm, deg) and where they came from
+    (what the dataset.json says of its source and renderer is kept as written, in ``extra``)."""
 
     FORMAT: ClassVar[str] = "tkc-eval"
 
     kind: str = _f(_text, "eval")
     dataset: str | None = _f(_text)
     dataset_task: str | None = _f(_text)
-    dataset_source: str | None = _f(_text)
-    renderer: str | None = _f(_text)
     n: int | None = _f(_integer)
     d_error_mm: float | None = _f(_number)
     d_error_std_mm: float | None = _f(_number)

@@ -44,7 +44,7 @@ RUN = {"status": "converged", "success": True, "converged": True, "iterations": 
        "last_estimate": {"x_mm": 0.0}, "final_true_offset": {"x_mm": 0.01}, "final_error_mm": 0.01,
        "final_error_deg": 0.2, "total_motion": {"x_mm": -1.0}, "wall_s": 3.2, "plugins": {"descriptor": "tkc 0.1"}}
 EVAL = {"kind": "eval", "status": "ok", "choices": {"descriptor": "sift"}, "overrides": [], "dataset": "ds",
-        "dataset_task": "gear", "dataset_source": "sim", "renderer": "taxim", "n": 3, "d_error_mm": 0.5,
+        "dataset_task": "gear", "dataset_source": "sim", "renderer": {"sensor": "sim", "options": {"noise_std": 0.9}}, "n": 3, "d_error_mm": 0.5,
         "d_error_std_mm": 0.1, "median_mm": 0.4, "p95_mm": 0.9, "max_mm": 1.0, "angle_error_deg": 0.3,
         "angle_error_std_deg": 0.1, "gross_failure_rate": 0.0, "gross_mm": 2.0, "mean_abs_x_mm": 0.3,
         "confident_rate": 1.0, "visible_rate": 1.0, "d_error_visible_mm": 0.5, "describe_ms": 3.0, "match_ms": 1.0,
