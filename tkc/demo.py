@@ -10,6 +10,9 @@ On disk (format version 1), a folder::
       background.png  optional: a frame with nothing in contact (gripper open), same size;
                   listed as "background" in demo.json; used for background subtraction
 
+demo.json may hold ``"shape_calibration": {"id": "sha256:...", "source": FILE or "simulator",
+"created": ISO-8601}``: the gel calibration it was recorded with (docs/shape.md).
+
 Keypoints are (u, v) = (column, row) pixels of goal.png.
 """
 from __future__ import annotations
@@ -38,14 +41,19 @@ def read_image(path: str | Path) -> Image:
         raise InputError(f"image {str(p)!r} does not exist; check the path")
     from tkc.fsutil import quiet_native_stderr
 
+    grey = False
     with quiet_native_stderr():  # a corrupt PNG: tkc's sentence below, not libpng's line
         img = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
         if img is not None and not (img.ndim == 3 and img.shape[2] == 3 and img.dtype == np.uint8):
-            if img.ndim == 2 or img.shape[2] == 1:
-                _warn_greyscale(p)
+            grey = img.ndim == 2 or img.shape[2] == 1
             img = cv2.imread(str(p), cv2.IMREAD_COLOR)  # OpenCV's conversion to 8-bit BGR
     if img is None:
         raise InputError(f"image {str(p)!r} could not be read as an image; give a PNG or JPEG file")
+    from tkc.images import check_image_size
+
+    check_image_size(img.shape, f"image {str(p)!r}")  # before anything allocates per pixel
+    if grey:  # after fd 2 is restored: inside quiet_native_stderr the warning went to /dev/null
+        _warn_greyscale(p)
     return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
 
 
@@ -142,6 +150,9 @@ class Demonstration:
         calibration: the sensor calibration in force when it was recorded.
         task: task name.
         source: "sim", "robot" or free text.
+        background: the no-contact frame (fingers open), or None.
+        shape_calibration: the gel calibration it was recorded with (``id``, ``source``, ``created``:
+            :func:`tkc.shape.contact_stats.calibration_info`), or None (none configured).
     """
 
     image: Image
@@ -152,6 +163,7 @@ class Demonstration:
     source: str = ""
     created: str = ""
     background: Image | None = None
+    shape_calibration: dict[str, Any] | None = None
 
     def __post_init__(self) -> None:
         self.keypoints_uv = check_keypoints(self.keypoints_uv, self.image.shape[:2])
@@ -183,6 +195,7 @@ class Demonstration:
             **({"background": "background.png"} if self.background is not None else {}),
             "source": self.source,
             "created": self.created or _dt.datetime.now().isoformat(timespec="seconds"),
+            **({"shape_calibration": dict(self.shape_calibration)} if self.shape_calibration else {}),
         }
         from tkc.fsutil import atomic_write_text
 
@@ -222,4 +235,5 @@ class Demonstration:
             source=str(meta.get("source", "")),
             created=str(meta.get("created", "")),
             background=background,
+            shape_calibration=meta.get("shape_calibration"),
         )

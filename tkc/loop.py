@@ -17,7 +17,7 @@ from tkc.demo import Demonstration
 from tkc.errors import (ConfigError, FolderTaken, HardwareError, InternalError, Interrupted,
                         SafetyError, TkcError)
 from tkc.fsutil import describe_exception, disk_full, disk_full_error, folder_lock, record_failure
-from tkc.interfaces import Demonstrable, GroundTruth, Robot, Sensor, hardware_devices
+from tkc.interfaces import Demonstrable, Robot, Sensor, hardware_devices, no_truth_reason, truth_observed
 from tkc.pipeline import Pipeline, build_pipeline, finite_pose, show_pose
 from tkc import events as ev
 from tkc.console import ConsoleObserver
@@ -92,11 +92,16 @@ def _run(cfg: Settings | Mapping[str, Any], run_dir: str | Path, extra: Mapping[
         stream.observers = events
         with sensor, robot, events:
             demo = app.obtain_demo(s.task, sensor, robot, context.calibration)
+            if not s.task.demo and s.loop.contact_stats:  # recorded now: with which gel calibration
+                from tkc.shape.contact_stats import stamp
+
+                stamp(demo, context)
             stream.emit(ev.Demonstration(demo))  # written to the run folder before set_goal can fail
             pipeline.set_goal(demo)
             if pipeline.field_info:  # what the registration aligns (the descriptor's field)
                 summary.field = pipeline.field_info
-            _execute(pipeline, sensor, robot, demo, s.loop, summary, stream)
+            monitor = _contact_monitor(s.loop, context, demo, sensor, summary, echo)
+            _execute(pipeline, sensor, robot, demo, s.loop, summary, stream, monitor)
     except TkcError as e:
         summary.update(**_failed(e))
         raise
@@ -159,8 +164,9 @@ def _records(run_dir: str | Path) -> int:
         return 0
 
 
-def _truth(robot: Robot) -> Pose2D | None:
-    return robot.true_offset() if isinstance(robot, GroundTruth) else None
+def _truth(robot: Robot, observed: bool) -> Pose2D | None:
+    """The true dP, only where the sensor observes the world it is of (:func:`tkc.interfaces.truth_observed`)."""
+    return robot.true_offset() if observed else None  # type: ignore[attr-defined]
 
 
 def _record(i: int, est: Any, truth: Pose2D | None) -> IterationRecord:
@@ -175,6 +181,22 @@ def _record(i: int, est: Any, truth: Pose2D | None) -> IterationRecord:
     return rec
 
 
+def _contact_monitor(s: LoopSettings, context: Any, demo: Demonstration, sensor: Sensor, summary: dict[str, Any],
+                     echo: Callable[[str], Any]) -> Any:
+    """The gel-shape monitor of the run (:mod:`tkc.shape.contact_stats`) or None; its notes are said
+    once, and the demonstration's numbers go into the summary."""
+    from tkc.shape import contact_stats
+
+    monitor, notes = contact_stats.for_run(s.contact_stats, context, demo, getattr(sensor, "name", type(sensor).__name__))
+    for note in notes:
+        echo(f"note: {note}")
+    if notes:
+        summary.update(contact_notes=notes)
+    if monitor is not None and monitor.demo is not None:
+        summary.update(demo_contact=monitor.demo.record())
+    return monitor
+
+
 def _robot_steps(robot: Robot, *steps: Callable[[], Any]) -> None:
     """Run robot commands in order; any robot error stops the loop (a HardwareError sentence)."""
     try:
@@ -187,7 +209,7 @@ def _robot_steps(robot: Robot, *steps: Callable[[], Any]) -> None:
 
 
 def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstration, s: LoopSettings,
-             summary: RunSummary, events: ev.Stream) -> None:
+             summary: RunSummary, events: ev.Stream, monitor: Any = None) -> None:
     frame = None  # this grasp's no-contact frame (loop.fresh_background), taken with the fingers open
     if s.fresh_background:
         if isinstance(robot, Demonstrable):
@@ -197,7 +219,12 @@ def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstrati
         robot.start_trial()
     else:
         robot.grasp(demo.gripper_width_mm)
-    truth = _truth(robot)
+    observed = truth_observed(sensor, robot)
+    why = no_truth_reason(sensor, robot)
+    if why:  # a real or replay sensor with the simulated robot: said once, no truth recorded
+        summary.update(ground_truth=why)
+        events.emit(ev.Notice(why))
+    truth = _truth(robot, observed)
     if truth is not None:
         summary.initial_true_offset = _rounded(truth)
         summary.initial_error_mm = round(truth.norm_mm, 4)
@@ -207,9 +234,11 @@ def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstrati
         image = sensor.capture()
         events.emit(ev.Capture(i, image))
         background = frame if frame is not None and pipeline.untouched(frame) else None
+        contact = _measure(monitor, image, background if background is not None else demo.background)
         est = pipeline.estimate(image, background=background)
-        truth = _truth(robot)
-        events.emit(ev.Estimated(i, image, est, demo.image, truth, s.tau_mm, s.tau_deg))
+        truth = _truth(robot, observed)
+        events.emit(ev.Estimated(i, image, est, demo.image, truth, s.tau_mm, s.tau_deg,
+                                 shape=contact[1] if contact else None))
         d = est.displacement
         kind = Kind(est.kind)
         small = d.norm_mm < s.tau_mm and abs(d.theta_deg) < s.tau_deg
@@ -228,13 +257,24 @@ def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstrati
             events.emit(ev.Iteration(i, est, rec.to_json(), outcome, truth, kind, reason))
             return rec.to_json()
 
+        if contact:
+            rec.update(**contact[0].record())
+            if observed and callable(getattr(robot, "true_press", None)):  # the simulator's truth beside them
+                rec.update(**robot.true_press())
+            rec.timings_s = {**(rec.timings_s or {}), "shape": contact[2]}
+            why = monitor.mismatch(contact[0], s.max_depth_change_mm, s.max_tilt_change_deg)
+            if why:  # the estimate assumes the demonstrated grasp: it is recorded, never acted on
+                reason = f"the re-grasp did not reproduce the grasp: {why}; nothing moved (check the grasp or the gel)"
+                events.emit(ev.Refusal(i, reason, decided(Outcome.REFUSED, reason)))
+                summary.update(status=Status.REFUSED, reason=reason)
+                break
         if converged:
             decided(Outcome.CONVERGED)
             summary.update(status=Status.CONVERGED, converged=True)
             if est.theta_free:  # x and z verified; the rotation is not claimed
                 summary.update(theta_free=True, theta="free", reason=est.reason)
             break
-        if stuck or not est.confident:  # ends the run with the reason; nothing moves
+        if stuck or kind is Kind.REFUSED:  # ends the run with the reason; nothing moves
             outcome = Outcome.AMBIGUOUS if stuck else Outcome.REFUSED
             events.emit(ev.Refusal(i, est.reason, decided(outcome, est.reason)))
             summary.update(status=outcome.status, reason=est.reason)
@@ -246,14 +286,14 @@ def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstrati
             summary.update(status=Outcome.BOUND.status, reason=str(e))
             raise
         rec.command_sent = _rounded(est.command)
-        events.emit(ev.Command(i, est.command, ev.step_kind(est), decided(Outcome.SHIFT)))
+        events.emit(ev.Command(i, est.command, est.kind, decided(Outcome.SHIFT)))
         _robot_steps(robot, robot.release, lambda: robot.move_relative(est.command))
         # the fingers are open: the next grasp's no-contact frame (none after the last iteration)
         frame = sensor.capture() if s.fresh_background and i + 1 < s.max_iters else None
         _robot_steps(robot, lambda: robot.grasp(demo.gripper_width_mm))
         total = total.compose(est.command)
         pipeline.moved(est.command)  # the last view, moved by the command, is evidence for the next
-    truth = _truth(robot)
+    truth = _truth(robot, observed)
     if truth is not None:
         summary.final_true_offset = _rounded(truth)
         summary.final_error_mm = round(truth.norm_mm, 4)
@@ -262,6 +302,15 @@ def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstrati
     else:
         summary.success = bool(summary.converged)
     summary.total_motion = _rounded(total)
+
+
+def _measure(monitor: Any, image: Any, background: Any) -> tuple[Any, Any, float] | None:
+    """``(ContactStats, Shape, seconds)`` of a frame, or None without a monitor or a no-contact frame."""
+    if monitor is None or background is None:
+        return None
+    t0 = time.perf_counter()
+    stats, shape = monitor.measure(image, background)
+    return stats, shape, round(time.perf_counter() - t0, 4)
 
 
 def success(summary: RunSummary, truth: Pose2D, s: LoopSettings) -> bool:

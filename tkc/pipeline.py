@@ -7,9 +7,12 @@ Stages (each a small object or function with typed input and output)::
     describe     image -> DenseDescriptors                         (tkc.descriptor plugin)
     match        goal + current descriptors, goal keypoints -> Matches (tkc.correspondence plugin)
     solve        keypoint pairs (mm) -> SolverResult(pose, rms, inliers) (tkc.solver plugin)
-    register     contact images -> separated global optima over (x, z, theta)    tkc.contact
-    refine       each candidate -> sub-pixel direct alignment (ECC)              tkc.contact
-    verify       best pose: does it explain the image; is another pose as good?  tkc.contact
+    field        image -> dense field [H, W, C] of the descriptor                 tkc.field
+    search       fields -> separated global optima over (x, z, theta)       (tkc.search plugin)
+    refine       each candidate -> sub-pixel direct alignment               (tkc.refiner plugin)
+    verify       best pose: does it explain the image; is another pose as good? (tkc.verifier plugin)
+
+(tkc.contact runs the last three in order; tkc.registration holds what they exchange.)
 
 Estimate kinds: ``full`` (verified, unambiguous: may converge), ``partial`` (a step that only
 brings features back into view, or only along the constrained directions; never convergence),
@@ -28,11 +31,13 @@ import torch
 
 from tkc import registry
 from tkc.contact import ContactEstimator, ContactResult
+from tkc.contracts import check_descriptors, solver_result
 from tkc.demo import Demonstration, check_separation
 from tkc.errors import ConfigError, InputError
 from tkc.field import field_of
 from tkc.geometry import SensorCalibration
-from tkc.interfaces import Correspondence, DescriptorModel, DisplacementSolver
+from tkc.interfaces import Correspondence, DescriptorModel, DisplacementSolver, GlobalSearch, Refiner, Verifier
+from tkc.registration import RegistrationContext
 from tkc.settings import Settings, opt, register_node
 from tkc.types import DenseDescriptors, Estimate, Image, Matches, Pose2D, SolverResult
 
@@ -141,11 +146,15 @@ class Pipeline:
     Args:
         descriptor, correspondence, solver: plugins.
         settings: the ``pipeline`` node; confidence: the ``confidence`` node (defaults if None).
+        stages: the ``search``, ``refiner`` and ``verifier`` plugins (default
+            :func:`tkc.contact.default_stages`).
     """
 
     def __init__(self, descriptor: DescriptorModel, correspondence: Correspondence, solver: DisplacementSolver,
-                 settings: PipelineSettings | None = None, confidence: ConfidenceSettings | None = None) -> None:
+                 settings: PipelineSettings | None = None, confidence: ConfidenceSettings | None = None,
+                 stages: tuple[GlobalSearch, Refiner, Verifier] | None = None) -> None:
         self.descriptor, self.correspondence, self.solver = descriptor, correspondence, solver
+        self.stages = stages
         self.settings = settings or PipelineSettings()
         self.confidence = confidence or ConfidenceSettings()
         self.demo: Demonstration | None = None
@@ -211,12 +220,9 @@ class Pipeline:
         self.field_info = {}
         if s.contact:
             field, self.field_info = field_of(self.descriptor, self.describe_image, demo.image, demo.background)
-            self.contact = ContactEstimator(
-                demo.calibration, max_rotation_deg=s.max_rotation_deg, theta_step_deg=s.theta_step_deg,
-                max_shift_mm=s.max_shift_mm, candidates=s.candidates, ambiguity_margin=s.ambiguity_margin,
-                min_ncc=s.min_ncc, min_coverage=s.min_coverage, precision_mm=s.precision_mm, refine=s.refine,
-                min_partial_coverage=s.min_partial_coverage, chance_margin=s.chance_margin,
-                partial_views=s.partial_views, cautious_steps=s.cautious_steps, repeats=s.repeats, field=field)
+            search, refiner, verifier = self.stages or (None, None, None)
+            self.contact = ContactEstimator(demo.calibration, RegistrationContext.of(demo.calibration, s),
+                                            search=search, refiner=refiner, verifier=verifier, field=field)
             self.contact.set_goal(demo.image, demo.background)
             self.field_info["channels"] = self.contact.channels
 
@@ -272,6 +278,7 @@ class Pipeline:
         if last is not None and last[0] is image and last[1] is background:
             return last[2]
         d = self.descriptor.describe_one(self.preprocess(image, background))
+        check_descriptors(self.descriptor, d, image.shape)  # a contract violation names the plugin
         self._described = (image, background, d)  # holds the arrays: their ids stay theirs
         return d
 
@@ -286,8 +293,7 @@ class Pipeline:
         if used.sum() < need:
             return None, used, (f"only {int(used.sum())} of {len(used)} keypoints matched with score >= "
                                 f"{self.confidence.min_score} and passed the correspondence's checks; {need} needed")
-        out = self.solver.solve(g_mm[used], c_mm[used], matches.scores[used])
-        res = out if isinstance(out, SolverResult) else SolverResult(out[0], float(out[1]), getattr(self.solver, "last_inliers", None))
+        res = solver_result(self.solver, self.solver.solve(g_mm[used], c_mm[used], matches.scores[used]))
         inl = np.zeros(len(used), bool)
         if res.inliers is not None and len(res.inliers) == int(used.sum()):
             inl[np.flatnonzero(used)] = np.asarray(res.inliers, bool)
@@ -434,4 +440,5 @@ def build_pipeline(cfg: Settings | Mapping[str, Any], context: registry.BuildCon
         registry.build("correspondence", s.plugin("correspondence").as_config(), context),
         registry.build("solver", s.plugin("solver").as_config(), context),
         s.pipeline, s.confidence,
+        tuple(registry.build(k, s.plugin(k).as_config(), context) for k in ("search", "refiner", "verifier")),
     )

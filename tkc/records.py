@@ -280,6 +280,16 @@ class Record:
         extra = {k: v for k, v in obj.items() if k not in known and k not in ("format", "version")}
         return cls(**kwargs, extra=extra)
 
+    def update(self: R, **values: Any) -> R:
+        """Set fields (unknown names go to ``extra``, e.g. a newer tkc's or a plugin's); returns self."""
+        names = {f.name for f in fields(self)}
+        for k, v in values.items():
+            if k in names and k != "extra":
+                setattr(self, k, v)
+            else:
+                self.extra[k] = v
+        return self
+
     def get(self, key: str, default: Any = None) -> Any:
         """A field or an extra key by name (for code that reads a record generically)."""
         if key != "extra" and key in {f.name for f in fields(self)}:
@@ -393,15 +403,6 @@ class RunSummary(Summary):
     final_error_deg: float | None = _f(_number)
     total_motion: dict[str, Any] | None = _f(_pose)
 
-    def update(self, **values: Any) -> "RunSummary":
-        """Set fields (unknown names go to ``extra``); returns self."""
-        names = {f.name for f in fields(self)}
-        for k, v in values.items():
-            if k in names and k != "extra":
-                setattr(self, k, v)
-            else:
-                self.extra[k] = v
-        return self
 
 
 @dataclass

@@ -223,6 +223,8 @@ def _kept(r: IterationRecord) -> str:
 
 def run_context(run_dir: Path) -> dict[str, Any]:
     """The data of a run folder's report."""
+    from tkc.console import contact_text
+
     run_dir = Path(run_dir)
     s = _summary(run_dir)
     recs = read_records(run_dir)
@@ -241,6 +243,7 @@ def run_context(run_dir: Path) -> dict[str, Any]:
               if _is_num(s.final_error_mm) else ""),
              ("tau", f"{tau:g} mm" if tau is not None else ""),
              ("wall", f"{s.wall_s:.1f} s" if _is_num(s.wall_s) else ""),
+             ("gel at the demonstration", contact_text(s.get("demo_contact")).removeprefix(" | ")),
              ("overrides", " ".join(s.overrides or []))]
     its = [(r.iteration if r.iteration is not None else i) for i, r in enumerate(recs)]
     plot = line_plot({
@@ -251,7 +254,7 @@ def run_context(run_dir: Path) -> dict[str, Any]:
     cards = []
     for i, (it, r) in enumerate(zip(its, recs)):
         action = r.action.value if r.action else ""
-        step = r.kind.value if r.kind else "partial" if r.partial else ""
+        step = r.kind.value if r.kind else ""
         norm = r.dp_norm_mm
         rows = [("dP (estimated)", _pose(r.displacement) + (f" |dP| = {norm:.3f} mm" if norm is not None else "")),
                 ("dP (true)", _pose(r.true_offset)),
@@ -260,6 +263,11 @@ def run_context(run_dir: Path) -> dict[str, Any]:
                 ("pairs kept", _kept(r)),
                 ("residual", f"{r.residual_mm:.3f} mm" if _is_num(r.residual_mm) else ""),
                 ("scores", " ".join(f"{float(x):.2f}" for x in r.scores or [] if _is_num(x))),
+                ("gel", contact_text(r.to_json()).removeprefix(" | ")),
+                ("gel (true)", f"press {float(r.get('true_press_depth_mm')):.3f} mm, tilt x "
+                 f"{float(r.get('true_tilt_x_deg', 0)):+.1f} z {float(r.get('true_tilt_z_deg', 0)):+.1f} deg"
+                 if _is_num(r.get("true_press_depth_mm")) and _is_num(r.get("true_tilt_x_deg", 0))
+                 and _is_num(r.get("true_tilt_z_deg", 0)) else ""),
                 ("command sent", _pose(r.command_sent)),
                 ("timings", ", ".join(f"{k} {float(v) * 1000:.0f} ms" for k, v in (r.timings_s or {}).items() if _is_num(v)))]
         why = r.reason or (s.reason if action == "refused" and i == len(recs) - 1 else "")
@@ -283,7 +291,7 @@ def run_context(run_dir: Path) -> dict[str, Any]:
 # ---- an eval job ---------------------------------------------------------------------------------
 
 TRIAL_COLUMNS = ("trial", "error_mm", "error_deg", "true_x_mm", "true_z_mm", "true_theta_deg", "x_mm", "z_mm",
-                 "theta_deg", "residual_mm", "used", "confident", "coarse", "visible", "min_score")
+                 "theta_deg", "residual_mm", "used", "confident", "kind", "visible", "min_score")
 
 
 def _drawn(s: EvalSummary, err_of: Mapping[int, float]) -> list[tuple[float, int, str]]:

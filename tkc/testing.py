@@ -23,7 +23,8 @@ registered plugin and reports one line per plugin. What is checked:
 * correspondence: a known translation of an image is recovered from a reference descriptor
   (normalised patches); the result is a :class:`~tkc.types.Matches` of the right shapes, with
   scores in [0, 1] and finite locations (a match without one is marked invalid);
-* solver: a finite pose and a numeric rms (NaN never, ``inf`` = no fit) for every input; a known
+* solver: ``solve`` returns a :class:`~tkc.types.SolverResult` (inliers ``[K]`` bool or None; tkc
+  0.1's ``(pose, rms)`` tuple fails); a finite pose and a numeric rms (NaN never, ``inf`` = no fit) for every input; a known
   rigid motion is recovered exactly from clean pairs, in the contract's direction
   (``current ~ T.apply(goal)``), with ~0 RMS; with outliers the solver either still recovers the
   motion or says the fit is bad (an RMS that the pipeline refuses) -- never a tight fit for a
@@ -34,7 +35,8 @@ registered plugin and reports one line per plugin. What is checked:
 
 The ``check_*`` functions take a plugin instance and raise :class:`ConformanceError` (an
 ``AssertionError``); :func:`check` builds a registered plugin from its config option as
-``tkc run`` would and returns one :class:`CheckResult` per check.
+``tkc run`` would (``options={...}``: values for its node, e.g. an option it requires) and returns
+one :class:`CheckResult` per check.
 """
 from __future__ import annotations
 
@@ -42,7 +44,7 @@ import math
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 import torch
@@ -50,6 +52,7 @@ import torch
 __all__ = [
     "ConformanceError", "CheckResult", "registered", "check", "assert_conforms", "build",
     "check_descriptor", "check_correspondence", "check_solver", "check_device",
+    "check_search", "check_refiner", "check_verifier", "moved_fields",
     "textured_image", "shifted_pair", "PatchDescriptor",
 ]
 
@@ -304,14 +307,18 @@ def check_correspondence(corr: Any, shift_px: tuple[float, float] = SHIFT_PX, si
 
 
 def _solve(solver: Any, g: np.ndarray, c: np.ndarray, s: np.ndarray) -> tuple[Any, float]:
+    from tkc.types import SolverResult
+
     res = solver.solve(g, c, s)
-    if isinstance(res, (tuple, list)) and len(res) >= 2:
-        return res[0], float(res[1])
-    pose = getattr(res, "pose", None)
-    rms = getattr(res, "rms", getattr(res, "rms_mm", None))
-    if pose is None or rms is None:
-        _fail(f"solve() must return (Pose2D, rms_mm) (or a result with .pose and .rms), got {type(res).__name__}")
-    return pose, float(rms)
+    if isinstance(res, (tuple, list)):
+        _fail(f"solve() returned a {type(res).__name__} (the contract before tkc 0.2); return "
+              f"tkc.types.SolverResult(pose, rms, inliers) with inliers [K] bool (None = all pairs)")
+    if not isinstance(res, SolverResult):
+        _fail(f"solve() must return tkc.types.SolverResult(pose, rms, inliers), got {type(res).__name__}")
+    if res.inliers is not None and np.asarray(res.inliers).shape != (len(g),):
+        _fail(f"SolverResult.inliers must be None or [{len(g)}] bool for {len(g)} pairs, got shape "
+              f"{np.asarray(res.inliers).shape}")
+    return res.pose, float(res.rms)
 
 
 def _check_finite_fit(pose: Any, rms: float, given: str) -> None:
@@ -410,8 +417,125 @@ class _Probe(Exception):
     pass
 
 
+# ---- registration stages: a field moved by a known rigid warp ---------------------------------------
+
+#: the known motion of the stage checks: 4 deg about the sensor's centre, then (+12, -7) px
+STAGE_WARP = (4.0, (12.0, -7.0))
+
+
+def moved_fields(channels: int = 1, seed: int = 0, size: tuple[int, int] = IMAGE_SIZE) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(goal, current, warp)``: a textured float32 field ``[H, W, C]`` and the same field moved by
+    ``warp`` (:data:`STAGE_WARP`; ``2x3``, full-resolution goal -> current pixels, as every stage
+    returns: ``current(W x) = goal(x)``)."""
+    import cv2
+
+    from tkc import alignment as al
+    from tkc.geometry import SensorCalibration
+
+    img = textured_image(size, seed).astype(np.float32)
+    g = (img - img.mean((0, 1))) / (img.std((0, 1)) + 1e-6)
+    g = np.ascontiguousarray(np.concatenate([g] * (channels // 3 + 1), axis=2)[..., :channels])
+    theta, shift = STAGE_WARP
+    w = al.rotation_warp(theta, tuple(SensorCalibration().center_px), shift)
+    c = cv2.warpAffine(g, w, (size[1], size[0]), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
+    c = c if c.ndim == 3 else c[..., None]
+    return g, np.ascontiguousarray(c, dtype=np.float32), w
+
+
+def warp_error_px(a: np.ndarray, b: np.ndarray, size: tuple[int, int] = IMAGE_SIZE) -> float:
+    """Largest distance between where two ``2x3`` warps put the corners of the central half of the image, px."""
+    h, w = size
+    pts = np.array([[w / 4, h / 4, 1], [3 * w / 4, h / 4, 1], [w / 4, 3 * h / 4, 1], [3 * w / 4, 3 * h / 4, 1]]).T
+    return float(np.max(np.hypot(*((np.asarray(a, float) - np.asarray(b, float)) @ pts))))
+
+
+def _check_warp(x: Any, who: str) -> np.ndarray:
+    a = np.asarray(x, dtype=np.float64) if x is not None else None
+    if a is None or a.shape != (2, 3) or not np.isfinite(a).all():
+        _fail(f"{who} must return finite 2x3 warps (full-resolution goal -> current pixels), got "
+              f"{type(x).__name__} {getattr(a, 'shape', '')}")
+    return a
+
+
+def check_search(search: Any) -> None:
+    """A search proposes the known warp of :func:`moved_fields` among its first three candidates
+    (within 8 px: its grid's precision), in the contract's frame: full-resolution goal -> current
+    pixels (a warp inverted, or at the search's own scale, fails)."""
+    from tkc.registration import Pyramid, RegistrationContext
+
+    ctx = RegistrationContext()
+    goal, cur, truth = moved_fields()
+    warps = search.propose(search.prepare(Pyramid(goal), ctx), Pyramid(cur), ctx)
+    if not isinstance(warps, (list, tuple)) or not warps:
+        _fail(f"propose() must return a non-empty list of 2x3 warps for a textured field, got {warps!r:.80}")
+    if len(warps) > ctx.candidates:
+        _fail(f"propose() returned {len(warps)} warps; at most context.candidates = {ctx.candidates}")
+    errs = [warp_error_px(_check_warp(w, "propose()"), truth) for w in warps[:3]]
+    if min(errs) > 8.0:
+        inv = np.linalg.inv(np.vstack([truth, [0, 0, 1]]))[:2]
+        hint = (" (it is the inverse: return goal -> current, current(W x) ~ goal(x))"
+                if warp_error_px(_check_warp(warps[int(np.argmin(errs))], "propose()"), inv) < 8.0 else
+                " (return warps in full-resolution pixels, goal -> current)")
+        _fail(f"the search did not find a known motion of 4 deg and (+12, -7) px: its best of the first three "
+              f"candidates is {min(errs):.1f} px off{hint}")
+
+
+def check_refiner(refiner: Any) -> None:
+    """A refiner started 2.5 px and 0.8 deg off the known warp of :func:`moved_fields` ends within
+    0.5 px of it at 2 and at 1 px per cell, for a 1- and a 3-channel field (an inverse or a warp at
+    the refiner's own scale fails)."""
+    from tkc import alignment as al
+    from tkc.geometry import SensorCalibration
+
+    for channels in (1, 3):
+        goal, cur, truth = moved_fields(channels)
+        start = al.rotation_warp(STAGE_WARP[0] + 0.8, tuple(SensorCalibration().center_px),
+                                 (STAGE_WARP[1][0] + 2.0, STAGE_WARP[1][1] - 1.5))
+        for scale in (2, 1):
+            out = refiner.refine(al.shrink(goal, scale), al.shrink(cur, scale), start.copy(), scale)
+            if out is None:
+                _fail(f"refine() failed (None) on a clean textured {channels}-channel pair at {scale} px per cell")
+            err = warp_error_px(_check_warp(out, "refine()"), truth)
+            if err > 0.5:
+                _fail(f"refine() at {scale} px per cell ({channels} channel(s)) ended {err:.2f} px from a known motion "
+                      f"it started {warp_error_px(start, truth):.1f} px from: return the refined warp in "
+                      f"full-resolution goal -> current pixels (current(W x) ~ goal(x))")
+
+
+def check_verifier(verifier: Any) -> None:
+    """With the default search and refiner, a verifier verifies the known motion of
+    :func:`moved_fields` (unambiguous, its pose within 0.05 mm and 0.2 deg of the truth in the
+    gripper frame) and does not verify an unrelated field."""
+    from tkc import alignment as al
+    from tkc.contact import ContactEstimator
+    from tkc.geometry import SensorCalibration
+    from tkc.registration import ContactResult
+
+    goal, cur, truth = moved_fields()
+    calib = SensorCalibration()
+    ce = ContactEstimator(calib, verifier=verifier, field=lambda im, bg: im)
+    ce.set_goal(goal, None)
+    res = ce.estimate(cur)
+    if not isinstance(res, ContactResult):
+        _fail(f"judge() must return a tkc.registration.ContactResult, got {type(res).__name__}")
+    want = al.warp_to_pose(truth, calib)
+    if not res.verified or res.ambiguous or res.best is None:
+        _fail(f"a textured field moved by a known motion was not verified as unambiguous "
+              f"(verified={res.verified}, ambiguous={res.ambiguous}: {res.reason or 'no reason'})")
+    p = res.best.pose
+    if not (math.hypot(p.x_mm - want.x_mm, p.z_mm - want.z_mm) < 0.05 and abs(p.theta_deg - want.theta_deg) < 0.2):
+        _fail(f"the verdict's best pose ({p.x_mm:+.3f} mm, {p.z_mm:+.3f} mm, {p.theta_deg:+.2f} deg) is not the known "
+              f"motion ({want.x_mm:+.3f}, {want.z_mm:+.3f}, {want.theta_deg:+.2f}): best.pose is the goal -> current "
+              f"motion in the gripper plane (tkc.alignment.warp_to_pose of the warp)")
+    other, _, _ = moved_fields(seed=7)
+    res2 = ce.estimate(other)
+    if res2.verified and not res2.ambiguous:
+        _fail("an unrelated textured field was verified as the goal moved: the verdict must refuse what does not match")
+
+
 CHECKS: dict[str, Callable[..., None]] = {
     "descriptor": check_descriptor, "correspondence": check_correspondence, "solver": check_solver,
+    "search": check_search, "refiner": check_refiner, "verifier": check_verifier,
     "sensor": check_device, "robot": check_device,
 }
 
@@ -444,44 +568,70 @@ class _Named:
     __repr__ = __str__
 
 
-def build(kind: str, name: str, overrides: Sequence[str] = (), run_dir: str | Path | None = None) -> Any:
+def build(kind: str, name: str, overrides: Sequence[str] = (), run_dir: str | Path | None = None,
+          options: Mapping[str, Any] | None = None) -> Any:
     """Build a registered plugin from its config option as ``tkc run {kind}={name}`` would (task
-    ``gear``, so that the simulator has an object)."""
+    ``gear``, so that the simulator has an object); ``options`` replace values of its node (a
+    required option, a serial number, a file)."""
     from tkc import registry
-    from tkc.app import compose
-    from tkc.geometry import SensorCalibration
 
-    cfg = compose("config", [f"{kind}={name}", *overrides])
-    from tkc.profiles import calibration_of
-
-    sensor_cfg = cfg.get("sensor") or {}
-    calib = calibration_of(sensor_cfg.get("profile"), sensor_cfg.get("calibration"))
-    ctx = registry.BuildContext(task=cfg.get("task") or {}, seed=0,
-                                run_dir=Path(run_dir or tempfile.mkdtemp(prefix="tkc-check-")), calibration=calib)
-    node = {k: v for k, v in dict(cfg[kind]).items() if not (kind == "sensor" and k in ("calibration", "profile"))}
+    node, ctx = _node(kind, name, overrides, run_dir)
+    node.update(options or {})
     return registry.build(kind, node, ctx)
 
 
-def check(plugin: Any, name: str | None = None, hardware: bool = False) -> CheckResult:
+def _node(kind: str, name: str, overrides: Sequence[str] = (), run_dir: str | Path | None = None) -> tuple[dict, Any]:
+    """The composed config node of ``kind=name`` (sensor calibration left out) and a BuildContext."""
+    from tkc import registry
+    from tkc.app import compose
+    cfg = compose("config", [f"{kind}={name}", *overrides])
+    from tkc.profiles import sensor_geometry
+
+    calib = sensor_geometry(cfg.get("sensor") or {})
+    ctx = registry.BuildContext(task=cfg.get("task") or {}, seed=0,
+                                run_dir=Path(run_dir or tempfile.mkdtemp(prefix="tkc-check-")), calibration=calib)
+    node = {k: v for k, v in dict(cfg[kind]).items() if not (kind == "sensor" and k in ("calibration", "profile"))}
+    return node, ctx
+
+
+def check(plugin: Any, name: str | None = None, hardware: bool = False,
+          options: Mapping[str, Any] | None = None) -> CheckResult:
     """Import, build and check one registered plugin (``check(info)`` or ``check(kind, name)``).
 
+    ``options``: values for its config node (``{"serial": "D20001"}``), e.g. an option it requires.
     Statuses: ``broken`` (it cannot be imported: a bug or a missing dependency), ``skipped`` (it
-    cannot be built here -- missing weights, a hardware device without ``hardware=True`` -- with
-    the reason), ``failed`` (it breaks its contract) or ``ok``.
+    cannot be built or checked here, with the reason: a required option not given, a missing file
+    or weights (InputError), real hardware without ``hardware=True``), ``failed`` (it breaks its contract, its
+    option YAML does not fit its constructor, or it raises an error of its own -- a HardwareError
+    from a device that is not real hardware or was asked to be checked) or ``ok``.
     """
     from tkc import registry
-    from tkc.errors import TkcError
+    from tkc.errors import ConfigError, HardwareError, InputError, TkcError
 
     kind, name = (plugin, name) if name is not None else (plugin.kind, plugin.name)
     label = f"{kind}={name}"
     try:
-        registry.load(kind, name)
+        factory = registry.load(kind, name)
     except TkcError as e:
         return CheckResult(label, "import", "broken", str(e))
+    real = bool(getattr(factory, "is_hardware", False))
     try:
-        obj = build(kind, name)
-    except TkcError as e:
+        node, ctx = _node(kind, name)
+        node.update(options or {})
+        missing = [k for k, v in node.items() if isinstance(v, str) and v == "???"]
+        if missing:
+            opts = ", ".join(f"{k!r}: ..." for k in missing)
+            return CheckResult(label, "build", "skipped", f"it needs the option(s) {', '.join(missing)}; check it with "
+                                                          f"testing.assert_conforms(plugin, options={{{opts}}})")
+        obj = registry.build(kind, node, ctx)
+    except InputError as e:  # a file it needs is not here (weights, a bag)
         return CheckResult(label, "build", "skipped", f"cannot build it here: {e}")
+    except HardwareError as e:
+        if real and not hardware:
+            return CheckResult(label, "build", "skipped", f"real hardware, not here: {e}")
+        return CheckResult(label, "build", "failed", f"HardwareError: {e}")
+    except TkcError as e:  # its option YAML does not fit its constructor (a typo), or it refuses its own options
+        return CheckResult(label, "build", "failed", f"{type(e).__name__}: {e}")
     except Exception as e:
         return CheckResult(label, "build", "failed", f"{type(e).__name__}{registry.where(e)}: {e}")
     if kind in ("sensor", "robot") and bool(getattr(obj, "is_hardware", False)) and not hardware:
@@ -492,21 +642,23 @@ def check(plugin: Any, name: str | None = None, hardware: bool = False) -> Check
         fn(obj)
     except ConformanceError as e:
         return CheckResult(label, what, "failed", str(e))
-    except TkcError as e:  # a device not here, or a descriptor missing what it needs here (a gel calibration)
-        from tkc.errors import ConfigError
-
-        skip = kind in ("sensor", "robot") or isinstance(e, ConfigError)
-        return CheckResult(label, what, "skipped" if skip else "failed",
-                           f"cannot check it here: {e}" if skip and kind == "descriptor" else str(e))
-    except Exception as e:  # the plugin raised: that is a failure of its contract
+    except InputError as e:  # a file it needs is not here (a bag, frames)
+        return CheckResult(label, what, "skipped", f"cannot check it here: {e}")
+    except ConfigError as e:  # a descriptor missing what it needs here (a gel calibration)
+        if kind == "descriptor":
+            return CheckResult(label, what, "skipped", f"cannot check it here: {e}")
+        return CheckResult(label, what, "failed", f"{type(e).__name__}: {e}")
+    except Exception as e:  # the plugin raised (a HardwareError of a device checked here too): its contract fails
         return CheckResult(label, what, "failed", f"{type(e).__name__}{registry.where(e)}: {e}")
     return CheckResult(label, what, "ok")
 
 
-def assert_conforms(plugin: Any, name: str | None = None, hardware: bool = False) -> None:
+def assert_conforms(plugin: Any, name: str | None = None, hardware: bool = False,
+                    options: Mapping[str, Any] | None = None) -> None:
     """:func:`check` for pytest: raises :class:`ConformanceError` unless ok; a plugin that
-    cannot be built here is skipped (``pytest.skip``) with the reason."""
-    r = check(plugin, name, hardware=hardware)
+    cannot be built here is skipped (``pytest.skip``) with the reason. ``options``: values for its
+    config node (``assert_conforms(plugin, options={"serial": "D20001"})``)."""
+    r = check(plugin, name, hardware=hardware, options=options)
     if r.status == "skipped":
         import pytest
 

@@ -190,7 +190,6 @@ class Estimate:
         kind: ``full`` (verified, unambiguous: may converge), ``partial`` (a step that never
             counts as convergence), ``ambiguous`` (the contact does not determine the pose; the
             command holds only the constrained part), ``refused``.
-        confident: kind is not ``refused`` (kept for older callers).
         used: ``[K]`` bool, the pairs the solver was given (valid and above min_score).
         inliers: ``[K]`` bool, the pairs the solver kept.
         contact: the contact stages' verdict (tkc.contact.ContactResult) or None.
@@ -204,7 +203,6 @@ class Estimate:
     displacement: Pose2D
     command: Pose2D
     residual_mm: float
-    confident: bool = True
     reason: str = ""
     timings_s: dict[str, float] = field(default_factory=dict)
     used: np.ndarray | None = None
@@ -221,7 +219,7 @@ class Estimate:
         """An estimate of ``kind`` for the object motion ``transform`` (goal -> current)."""
         kind = Kind(kind)
         return Estimate(matches=matches, transform=transform, displacement=transform.inverse(), command=transform,
-                        residual_mm=residual_mm, confident=kind != "refused", reason=reason,
+                        residual_mm=residual_mm, reason=reason,
                         timings_s=dict(timings_s or {}), used=used, partial=kind in (Kind.PARTIAL, Kind.AMBIGUOUS),
                         kind=kind, inliers=inliers, contact=contact, theta_free=theta_free)
 
@@ -229,9 +227,9 @@ class Estimate:
         """A JSON-serialisable summary."""
         return {
             "kind": self.kind,
-            "goal_uv": np.round(self.matches.goal_uv, 3).tolist(),
-            "current_uv": np.round(self.matches.current_uv, 3).tolist(),
-            "scores": np.round(self.matches.scores, 4).tolist(),
+            "goal_uv": _rounded(self.matches.goal_uv, 3),
+            "current_uv": _rounded(self.matches.current_uv, 3),
+            "scores": _rounded(self.matches.scores, 4),
             "valid": self.matches.valid_mask.tolist(),
             "used": self.used.tolist() if self.used is not None else None,
             "inliers": self.inliers.tolist() if self.inliers is not None else None,
@@ -240,8 +238,17 @@ class Estimate:
             "displacement": self.displacement.as_dict(),
             "command": self.command.as_dict(),
             "residual_mm": round(self.residual_mm, 4) if math.isfinite(self.residual_mm) else None,
-            "confident": self.confident,
+            "confident": self.kind != "refused",
             "reason": self.reason,
             "contact": self.contact.record() if self.contact is not None else None,
             "timings_s": {k: round(v, 4) for k, v in self.timings_s.items()},
         }
+
+
+def _rounded(a: Any, decimals: int) -> list[Any]:
+    """``a`` rounded to ``decimals`` as a list; a value too large to round (a plugin's 1e305 px) is
+    kept as it is, without numpy's overflow RuntimeWarning line."""
+    a = np.asarray(a)  # its own dtype: float32 scores stay as before
+    with np.errstate(over="ignore", invalid="ignore"):
+        r = np.round(a, decimals)
+    return np.where(np.isfinite(r) | ~np.isfinite(a), r, a).tolist()

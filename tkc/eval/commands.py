@@ -35,6 +35,9 @@ def eval_task(cfg: Any) -> dict[str, Any]:
         if ds.task and task_name and ds.task != task_name:
             print(f"tkc eval: warning: the dataset's task is {ds.task!r} but task={task_name!r} is configured; its "
                   f"pipeline hints apply (pass task={ds.task} if that config exists)", file=sys.stderr)
+        if ds.partial:  # fewer trials than planned: said, and in summary.json ("dataset_partial")
+            print(f"tkc eval: warning: the dataset {str(ds.root)!r} is partial: {ds.partial}; the metrics are of its "
+                  f"{len(ds)} trial(s)", file=sys.stderr)
         s = evaluate(settings, ds, out, extra=info)
     except TkcError as e:
         atomic_write_text(out / "summary.json", json_text(failure(e, eval_job=True, **info).to_json(), indent=2))
@@ -182,7 +185,7 @@ def match_main(argv: Sequence[str]) -> int:
         for i, (g, c, s) in enumerate(zip(est.matches.goal_uv, est.matches.current_uv, est.matches.scores)):
             print(f"keypoint {i}: goal ({g[0]:.1f}, {g[1]:.1f}) -> current ({c[0]:.1f}, {c[1]:.1f}) px, score {s:.3f}")
         print(f"dP = ({d.x_mm:+.3f} mm, {d.z_mm:+.3f} mm, {d.theta_deg:+.2f} deg), |dP| = {d.norm_mm:.3f} mm, "
-              f"residual {est.residual_mm:.3f} mm{'' if est.confident else ' (not confident: ' + est.reason + ')'}")
+              f"residual {est.residual_mm:.3f} mm{'' if est.kind != 'refused' else ' (not confident: ' + est.reason + ')'}")
     print(f"figure: {out}" + (f", heatmaps: {hm_path}" if hm is not None else ""))
     return 0
 
