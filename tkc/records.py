@@ -338,6 +338,14 @@ class IterationRecord(Record):
     estimate_error_mm: float | None = _f(_number)
     estimate_error_deg: float | None = _f(_number)
     background: str | None = _f(_text)
+    # the gel's shape (tkc.shape.contact_stats; with a gel calibration) and, in simulation, its truth
+    press_depth_mm: float | None = _f(_number)
+    contact_area_mm2: float | None = _f(_number)
+    tilt_x_deg: float | None = _f(_number)
+    tilt_z_deg: float | None = _f(_number)
+    true_press_depth_mm: float | None = _f(_number)
+    true_tilt_x_deg: float | None = _f(_number)
+    true_tilt_z_deg: float | None = _f(_number)
     action: Action | None = _f(_enum(Action))
     command_sent: dict[str, Any] | None = _f(_pose)
 

@@ -37,7 +37,7 @@ ITERATION = {"iteration": 3, "kind": "partial", "goal_uv": [[1.0, 2.0]], "curren
              "true_offset": {"x_mm": 1.1, "z_mm": -2.0, "theta_deg": 0.4}, "estimate_error_mm": 0.1,
              "estimate_error_deg": 0.1, "background": "fresh", "action": "shift",
              "command_sent": {"x_mm": -1.0, "z_mm": 2.0, "theta_deg": -0.5},
-             "press_depth_mm": 0.4}  # a key this tkc does not know (a newer one's, a plugin's): kept
+             "grip_force_n": 0.4}  # a key this tkc does not know (a newer one's, a plugin's): kept
 RUN = {"status": "converged", "success": True, "converged": True, "iterations": 2, "choices": {"task": "gear"},
        "overrides": ["task=gear"], "output_dir": "runs/x", "field": {"field": "contact"}, "theta_free": True,
        "theta": "free", "reason": "symmetric", "initial_true_offset": {"x_mm": 1.0}, "initial_error_mm": 1.0,
@@ -64,7 +64,7 @@ def test_to_json_from_json_round_trip(cls, obj):
 
 def test_typed_fields_hold_the_vocabulary():
     rec = IterationRecord.from_json(ITERATION)
-    assert rec.kind is Kind.PARTIAL and rec.action is Action.SHIFT and rec.extra == {"press_depth_mm": 0.4}
+    assert rec.kind is Kind.PARTIAL and rec.action is Action.SHIFT and rec.extra == {"grip_force_n": 0.4}
     assert rec.dp_norm_mm == pytest.approx(5 ** 0.5) and rec.kept() == (1, 1)
     assert RunSummary.from_json(RUN).status is Status.CONVERGED
     assert isinstance(summary_from_json(EVAL), EvalSummary) and isinstance(summary_from_json(RUN), RunSummary)
@@ -172,11 +172,17 @@ def test_a_new_run_writes_the_keys_an_old_one_has_plus_format_and_version(tmp_pa
     rc, _, err = run_tkc_inprocess(["run", "task=gear", "seed=0", f"hydra.run.dir={tmp_path / 'run'}"])
     assert rc == 0, err
     old, new = _lines(MAIN_RUN / "iterations.jsonl"), _lines(tmp_path / "run" / "iterations.jsonl")
-    assert [list(r) for r in new] == [["format", "version", *r] for r in old]  # the same keys, in the same order
+    shape = ["press_depth_mm", "contact_area_mm2", "tilt_x_deg", "tilt_z_deg", "true_press_depth_mm", "true_tilt_x_deg",
+             "true_tilt_z_deg"]  # added since (the gel's shape): typed optional fields, before the action
+    for n, o in zip(new, old):
+        assert [k for k in n if k not in shape] == ["format", "version", *o]  # the same keys, in the same order
+        assert list(n).index("press_depth_mm") == list(n).index("action") - len(shape)
+    assert all(IterationRecord.from_json(r).extra == {} for r in new)  # every key is a typed field
     assert [(r["format"], r["version"]) for r in new] == [("tkc-iteration", VERSION)] * 2
     old_s = json.loads((MAIN_RUN / "summary.json").read_text())
     new_s = json.loads((tmp_path / "run" / "summary.json").read_text())
-    assert set(new_s) == {"format", "version", *old_s} and new_s["format"] == "tkc-run"
+    assert set(new_s) - set(old_s) <= {"format", "version", "plugins", "demo_contact"} and new_s["format"] == "tkc-run"
+    assert set(old_s) <= set(new_s)
     for k in ("status", "success", "iterations", "initial_true_offset", "final_true_offset", "total_motion"):
         assert new_s[k] == old_s[k], k  # the same numbers as main's code
 
