@@ -377,7 +377,7 @@ class _Judgement:
                 if self.ev.repeats or self.ev.turns else [])
         res.repeat_rivals = len(reps)
         rivals = [h for h in hyps[1:] if self._distinct(h, best) and all(h is not k for k in reps)] + reps + probes
-        pairs = [(r, *al.compare(self.goal[rs], self.cur[rs], [best.warp, r.warp], rs)) for r in rivals]
+        pairs = [(r, *sc) for r, sc in zip(rivals, al.compare_with(self.goal[rs], self.cur[rs], best.warp, [r.warp for r in rivals], rs))]
         sharp = max((sb - sr for r, sb, sr in pairs if r.source == "probe"), default=0.0)
         repeat = {id(k) for k in reps}
         close = [(r, sr, sb) for r, sb, sr in pairs
