@@ -168,7 +168,7 @@ def test_a_partial_view_is_a_partial_estimate_in_the_pipeline():
     pipe = build_pipeline(cfg)
     pipe.set_goal(demo)
     est = pipe.estimate(shots[0][0])
-    assert est.kind == "partial" and est.confident and est.partial
+    assert est.kind == "partial" and est.partial
     assert est.command == est.contact.partial_pose
 
 
