@@ -15,6 +15,7 @@ from tkc.fsutil import describe_exception, disk_full, folder_lock, record_failur
 from tkc.jobguard import guard_job, hydra_argv, hydra_errors, job_info, signals_interrupt  # job_info: re-exported
 from tkc.provenance import value_source
 from tkc.settings import format_options, plugin_options, show_value, validate
+from tkc.records import failure
 
 if TYPE_CHECKING:
     from tkc.settings import Settings
@@ -136,9 +137,8 @@ def start_job(cfg: Any) -> tuple[dict[str, Any], Path, Settings]:
     try:
         settings = validate(cfg, source=value_source())  # an error names the override or file of the value
     except ConfigError as e:  # the job's summary says which configuration was refused (sweep tables)
-        kind = {"eval": {"kind": "eval"}}.get(str(HydraConfig.get().job.name), {})
-        RunLog(out).write_summary({**kind, "status": "error", "success": False, "error": str(e),
-                                   "error_type": type(e).__name__, **info})
+        eval_job = str(HydraConfig.get().job.name) == "eval"
+        RunLog(out).write_summary(failure(e, eval_job=eval_job, **info).to_json())
         raise
     info["plugins"] = selected_plugins(settings)
     RunLog(out).write_config(cfg)

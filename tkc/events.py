@@ -42,6 +42,7 @@ import numpy as np
 from tkc import registry
 from tkc.demo import Demonstration as Demo
 from tkc.errors import ConfigError, SafetyError
+from tkc.records import Record, Status, failure
 from tkc.types import Estimate, Pose2D
 
 if TYPE_CHECKING:
@@ -105,10 +106,11 @@ class Iteration(Event):
 
     Attributes:
         estimate: the :class:`tkc.types.Estimate` decided on.
-        record: the run log's record of the iteration (``iterations.jsonl``; its ``action`` is
-            ``stop``, ``ambiguous``, ``refused`` or ``shift``).
-        outcome: ``converged``, ``ambiguous`` or ``refused`` (unconfident: nothing moves),
-            ``bound`` (a safety bound refused the step) or ``shift``.
+        record: the run log's record of the iteration (``iterations.jsonl``: the JSON of a
+            :class:`tkc.records.IterationRecord`; its ``action`` is ``stop``, ``ambiguous``,
+            ``refused`` or ``shift``).
+        outcome: a :class:`tkc.records.Outcome`: ``converged``, ``ambiguous`` or ``refused``
+            (unconfident: nothing moves), ``bound`` (a safety bound refused the step) or ``shift``.
         truth: the true dP (simulator only), else None.
         step: the estimate's kind as the loop read it (``full``, ``partial``, ``ambiguous``).
         reason: why the loop stopped (``refused``, ``ambiguous``, ``bound``), else None.
@@ -216,7 +218,7 @@ class Observers:
     ``summary`` was given) and closes every observer.
     """
 
-    def __init__(self, observers: list[EventSink] | None = None, summary: dict[str, Any] | None = None,
+    def __init__(self, observers: list[EventSink] | None = None, summary: Record | dict[str, Any] | None = None,
                  warn: Callable[[str], Any] | None = None) -> None:
         self.observers = list(observers or [])
         self.summary = summary
@@ -254,10 +256,10 @@ class Observers:
         if self._closed:
             return
         if self.summary is not None:
-            s = dict(self.summary)
+            s = self.summary.to_json() if isinstance(self.summary, Record) else dict(self.summary)
             if error is not None:
-                s.update(status="refused" if isinstance(error, SafetyError) else "error", error=str(error),
-                         error_type=type(error).__name__)
+                f = failure(error, status=Status.REFUSED if isinstance(error, SafetyError) else Status.ERROR)
+                s.update(status=f.status.value, error=f.error, error_type=f.error_type)
             self.emit(Result(s))
         self._closed = True
         for obs in self.observers:
