@@ -20,7 +20,8 @@ def _tool(name: str):
 
 def test_height_maps_are_finite_and_distinct():
     maps = _tool("holdout_objects").height_maps()
-    assert set(maps) == {"studs", "knurl", "wave", "qr", "hexnut", "screw", "scratches", "bar", "washer", "slanted", "hexhead"}
+    assert set(maps) == {"studs", "knurl", "wave", "qr", "hexnut", "screw", "scratches", "bar", "washer", "slanted", "hexhead",
+                         "finegear", "peg", "notched"}
     for name, m in maps.items():
         assert m.shape == (680, 880) and np.isfinite(m).all() and np.ptp(m) > 0.1, name
 
