@@ -28,7 +28,7 @@ def test_template_conformance_suite_passes(tmp_path):
     p = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "tests"], cwd=tmp_path / "tpl",
                        env=env, capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stdout + p.stderr
-    assert "2 passed" in p.stdout, p.stdout
+    assert "4 passed" in p.stdout, p.stdout  # the registration test and its descriptor, solver and sensor
 
 
 @pytest.mark.slow  # subprocess: pytest of the template
