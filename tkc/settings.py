@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
+import re
 from collections.abc import Mapping as AbcMapping
 from dataclasses import dataclass, field
 from typing import Annotated, Any, Callable, Literal, Mapping, Optional
@@ -374,7 +375,15 @@ def validate(cfg: Settings | Mapping[str, Any], source: Callable[[str], str | No
         # import-inside: torch (tkc.profiles -> tkc.geometry -> tkc.types) loads only where a sensor is configured
         from tkc.profiles import sensor_geometry  # sensor.profile: the calibration's defaults
 
-        s.calibration = sensor_geometry(calibration)  # a sensor that declares no geometry: one sentence
+        try:
+            s.calibration = sensor_geometry(calibration)  # a sensor that declares no geometry: one sentence
+        except ConfigError as e:  # name where a bad calibration value came from, as the pass does
+            key = re.match(r"(sensor\.[A-Za-z_.]+)", str(e))
+            try:
+                where = source(key.group(1)) if source and key else None
+            except Exception:  # noqa: BLE001 - a courtesy, never a second failure
+                where = None
+            raise (ConfigError(f"{e} (from {where})") if where else e) from None
     for kind in registry.KINDS:
         if kind in got:
             s.plugins[kind] = dict(got[kind])

@@ -144,7 +144,7 @@ def test_run_takes_settings_and_a_plain_config_is_checked_once(tmp_path, monkeyp
     monkeypatch.setattr(settings, "validate", lambda c: calls.append(c) or real(c))
     a = loop.run(cfg, tmp_path / "dict", echo=lambda *_: None)
     assert len(calls) == 1  # the plain config: checked once, on entry (loop and safety included)
-    s = settings.validate(cfg)
+    s = real(cfg)  # checked here, not through the counting patch
     b = loop.run(s, tmp_path / "settings", echo=lambda *_: None)
     assert len(calls) == 1  # the Settings are used as they are
     drop = ("wall_s",)
@@ -310,14 +310,14 @@ def test_a_regrasp_at_another_press_depth_is_refused_not_estimated_through(tmp_p
 
     moves = []
     monkeypatch.setattr(SimRobot, "move_relative", lambda self, c: moves.append(c))
-    deep = ["robot.press_depth_mm=1.6", f"task.demo={tmp_path / 'demo' / 'demo'}"]
+    deep = ["robot.press_depth_mm=1.0", f"task.demo={tmp_path / 'demo' / 'demo'}", "loop.max_depth_change_mm=0.5"]
     s = loop.run(_cfg("gear", (1.5, 1.0, 0.0), *deep), tmp_path / "deep", echo=lambda *_: None)
     assert s["status"] == "refused" and s["iterations"] == 1, s
     assert s["reason"].startswith("the re-grasp did not reproduce the grasp: the press depth is "), s["reason"]
-    assert "loop.max_depth_change_mm=1.0" in s["reason"] and "nothing moved" in s["reason"]
+    assert "loop.max_depth_change_mm=0.5" in s["reason"] and "nothing moved" in s["reason"]
     rec, = _records(tmp_path / "deep")
     assert rec["action"] == "refused" and "command_sent" not in rec and moves == []
-    assert rec["press_depth_mm"] - s["demo_contact"]["press_depth_mm"] > 1.0
+    assert rec["press_depth_mm"] - s["demo_contact"]["press_depth_mm"] > 0.5
     # the same grasp with the bound off is estimated and stepped on
     s = loop.run(_cfg("gear", (1.5, 1.0, 0.0), *deep, "loop.max_depth_change_mm=null", "loop.max_iters=1"),
                  tmp_path / "off", echo=lambda *_: None)

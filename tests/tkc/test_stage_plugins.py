@@ -46,4 +46,4 @@ def test_a_third_party_refiner_selected_by_config_changes_the_estimate(tmp_path)
     assert summary["choices"]["refiner"] == "frozen"
     chk = run_tkc(["plugins", "--check"], tmp_path, env)
     line = next(l for l in chk.stdout.splitlines() if "refiner=frozen" in l)
-    assert "failed" in line and "px from a known motion" in line  # no refinement: the contract's check says so
+    assert "failed" in line.lower() and "px from a known motion" in line  # no refinement: the contract's check says so

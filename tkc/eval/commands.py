@@ -42,7 +42,7 @@ def eval_task(cfg: Any) -> dict[str, Any]:
         if ds.task and task_name and ds.task != task_name:
             print(f"tkc eval: warning: the dataset's task is {ds.task!r} but task={task_name!r} is configured; its "
                   f"pipeline hints apply (pass task={ds.task} if that config exists)", file=sys.stderr)
-        if ds.partial:  # fewer trials than planned: said, and in summary.json ("dataset_partial")
+        if ds.partial and len(ds):  # fewer trials than planned: said, and in summary.json ("dataset_partial"); none: the error says it
             print(f"tkc eval: warning: the dataset {str(ds.root)!r} is partial: {ds.partial}; the metrics are of its "
                   f"{len(ds)} trial(s)", file=sys.stderr)
         s = evaluate(settings, ds, out, extra=info)
