@@ -58,3 +58,20 @@ def fake_dist(site: Path, dist: str, entry_points: dict[str, dict[str, str]], fi
     for group, eps in entry_points.items():
         lines += [f"[{group}]", *(f"{k} = {v}" for k, v in eps.items()), ""]
     (info / "entry_points.txt").write_text("\n".join(lines))
+
+
+def gear_pipeline(overrides: list[str]):
+    """``(pipeline, sensor image)``: the gear's pipeline with its goal set, as `tkc run OVERRIDES`
+    builds it, and one current image of the simulator at the configured fixed offset."""
+    from tkc import registry
+    from tkc.app import build_rig, obtain_demo, sensor_calibration
+    from tkc.pipeline import build_pipeline
+
+    cfg = compose(["task=gear", *overrides])
+    calib = sensor_calibration(cfg["sensor"])
+    ctx = registry.BuildContext(task=cfg["task"], seed=0, calibration=calib)
+    pipe = build_pipeline(cfg, ctx)
+    sensor, robot = build_rig(cfg, ctx)
+    pipe.set_goal(obtain_demo(cfg["task"], sensor, robot, calib))
+    robot.start_trial()
+    return pipe, sensor.capture()

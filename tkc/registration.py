@@ -228,5 +228,3 @@ class ContactResult:
             "reason": self.reason,
         }
 
-
-Verdict = ContactResult  #: the verifier's result type

@@ -69,20 +69,9 @@ def test_a_descriptor_breaking_its_contract_is_named(change, expected):
 
 
 def _pipeline():
-    from tkc_testing import compose
+    from tkc_testing import gear_pipeline
 
-    from tkc import registry
-    from tkc.app import build_rig, obtain_demo, sensor_calibration
-    from tkc.pipeline import build_pipeline
-
-    cfg = compose(["task=gear", "robot.fixed_offset={x_mm: 1.0, z_mm: -0.5, theta_deg: 0.0}"])
-    calib = sensor_calibration(cfg["sensor"])
-    ctx = registry.BuildContext(task=cfg["task"], seed=0, calibration=calib)
-    pipe = build_pipeline(cfg, ctx)
-    sensor, robot = build_rig(cfg, ctx)
-    pipe.set_goal(obtain_demo(cfg["task"], sensor, robot, calib))
-    robot.start_trial()
-    return pipe, sensor.capture()
+    return gear_pipeline(["robot.fixed_offset={x_mm: 1.0, z_mm: -0.5, theta_deg: 0.0}"])
 
 
 def test_the_pipeline_names_a_channels_last_descriptor():

@@ -271,20 +271,9 @@ _PIPE: dict = {}
 def _keypoint_pipeline():
     """A no-contact pipeline on the gear with one current image and its real matches (built once)."""
     if not _PIPE:
-        from tkc_testing import compose
+        from tkc_testing import gear_pipeline
 
-        from tkc import registry
-        from tkc.app import build_rig, obtain_demo, sensor_calibration
-        from tkc.pipeline import build_pipeline
-
-        cfg = compose(["task=gear", "pipeline.contact=false", "robot.fixed_offset={x_mm: 1.0, z_mm: -0.5, theta_deg: 1.0}"])
-        calib = sensor_calibration(cfg["sensor"])
-        ctx = registry.BuildContext(task=cfg["task"], seed=0, calibration=calib)
-        pipe = build_pipeline(cfg, ctx)
-        sensor, robot = build_rig(cfg, ctx)
-        pipe.set_goal(obtain_demo(cfg["task"], sensor, robot, calib))
-        robot.start_trial()
-        image = sensor.capture()
+        pipe, image = gear_pipeline(["pipeline.contact=false", "robot.fixed_offset={x_mm: 1.0, z_mm: -0.5, theta_deg: 1.0}"])
         _PIPE.update(pipe=pipe, image=image, matches=pipe.match(image), solver=pipe.solver)
     return _PIPE
 
