@@ -624,5 +624,11 @@ def _why(e: Exception) -> str:
     return f"a damaged record ({e})"
 
 
+def _one_line(msg: str) -> str:
+    """``msg`` with control characters (a key such as ``"a\\rb"`` in a damaged record) escaped, so
+    one warning stays one line."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in msg)
+
+
 def _warn(warn: Warn | None, msg: str) -> None:
-    (warn or (lambda m: print(f"tkc: warning: {m}", file=sys.stderr)))(msg)
+    (warn or (lambda m: print(f"tkc: warning: {m}", file=sys.stderr)))(_one_line(msg))

@@ -218,6 +218,20 @@ def test_tkc_report_leaves_out_damaged_records_with_one_warning_each(tmp_path, c
     ]
 
 
+def test_a_warning_about_a_key_with_control_characters_stays_one_line(tmp_path):
+    """Found by the fuzz test: a key ``"\\r"`` inside ``command`` split the warning in two lines."""
+    from tkc.records import read_iterations
+
+    good = json.loads((MAIN_RUN / "iterations.jsonl").read_text().splitlines()[0])
+    good["command"] = {"\r\n": False}
+    log = tmp_path / "iterations.jsonl"
+    log.write_text(json.dumps(good) + "\n")
+    warnings: list[str] = []
+    assert read_iterations(log, warnings.append) == []
+    assert len(warnings) == 1 and "\n" not in warnings[0] and "\r" not in warnings[0]
+    assert "command.\\r\\n must be a number, got False" in warnings[0]
+
+
 def test_a_damaged_summary_in_a_sweep_is_left_out_and_named(tmp_path, capsys):
     from tkc.eval.table import job_rows, skipped_jobs
     from tkc.report_html import render
