@@ -14,6 +14,9 @@ from itertools import combinations_with_replacement
 import numpy as np
 
 COLOUR_SCALE = 64.0
+#: pixels per matrix product in :meth:`PolyModel.predict_factored` (20 x 20 x 512 stays below
+#: OpenBLAS's threading threshold).
+GEMM_BLOCK = 512
 
 
 def _monomials(n_vars: int, degree: int) -> list[tuple[int, ...]]:
@@ -115,13 +118,18 @@ class PolyModel:
         for i, m in enumerate(monos[1:], 1):
             np.multiply(mono[row[m[:-1]]], d[m[-1]], out=mono[i])
         npos = len(_monomials(2, self.position_degree))
-        if "_coef_pc" not in self.__dict__:  # [P * 2, C]: row p * 2 + k
-            c = self.coef.reshape(npos, len(monos), 2).transpose(0, 2, 1)
-            self.__dict__["_coef_pc"] = np.ascontiguousarray(c.reshape(npos * 2, len(monos)), dtype=np.float32)
-        a = self.__dict__["_coef_pc"] @ mono  # [P * 2, n]
+        if "_coef_kp" not in self.__dict__:  # [2 * P, C]: row k * P + p
+            c = self.coef.reshape(npos, len(monos), 2).transpose(2, 0, 1)
+            self.__dict__["_coef_kp"] = np.ascontiguousarray(c.reshape(2 * npos, len(monos)), dtype=np.float32)
+        coef = self.__dict__["_coef_kp"]
+        a = np.empty((2 * npos, d.shape[1]), np.float32)
+        # in blocks small enough for OpenBLAS to stay on one thread: a threaded sgemm this small
+        # stalls 20-40x on a loaded CPU (measured: 30-40 ms against 1 ms)
+        for i in range(0, d.shape[1], GEMM_BLOCK):
+            np.matmul(coef, mono[:, i:i + GEMM_BLOCK], out=a[:, i:i + GEMM_BLOCK])
         pos = self.position_terms(h, w)
         pos = pos if len(idx) == h * w else pos[:, idx]
-        return np.stack([np.einsum("pn,pn->n", a[k::2], pos) for k in range(2)], 1)
+        return np.stack([np.einsum("pn,pn->n", a[:npos], pos), np.einsum("pn,pn->n", a[npos:], pos)], 1)
 
     def as_dict(self) -> dict:
         return {"kind": self.kind, "colour_degree": self.colour_degree, "position_degree": self.position_degree,
