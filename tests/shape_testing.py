@@ -39,3 +39,17 @@ def calibration():
 
     bg, cal, _ = presses()
     return calibrate([(f"press{i}.png", p.image, d) for i, (p, (d, _, _)) in enumerate(zip(cal, CALIBRATION))], bg, MM_PER_PX)
+
+
+@lru_cache(maxsize=1)
+def run_calibration():
+    """The gel calibration a simulated run uses: the 8 presses of :data:`tkc_sim.presses.CALIBRATION_PRESSES`
+    (4-8 mm balls, 0.4-1.2 mm deep) rendered with this module's renderer."""
+    from tkc.shape import calibrate
+    from tkc_sim.presses import CALIBRATION_PRESSES, ball_press
+
+    r = renderer()
+    rng = np.random.default_rng(0)
+    ps = [ball_press(r, d, depth, c, rng, new_capture=(i == 0)) for i, (d, depth, c) in enumerate(CALIBRATION_PRESSES)]
+    return calibrate([(f"press{i}.png", p.image, d) for i, (p, (d, _, _)) in enumerate(zip(ps, CALIBRATION_PRESSES))],
+                     ps[0].background, MM_PER_PX)

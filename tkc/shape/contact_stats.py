@@ -9,7 +9,9 @@ tilt of each grasp, and the check that a re-grasp reproduced the demonstrated gr
 Units and frames: the press depth is the reconstructed height's peak (mm, positive into the gel);
 the area is the contact's (mm^2, :attr:`tkc.shape.Shape.contact`); the tilt is the slope of the
 plane fitted (least squares, from the upper half of the heights; then pixels more than 2 robust
-sigmas below it, a recess, or 4 above, dropped and refitted up to 5 times) to the height over the contact, in the gripper frame (``axes`` of the sensor calibration, docs/conventions.md):
+sigmas below it, a recess, or above it, the skirt beyond a tilted face's shallow edge, dropped and
+refitted up to 9 times) to the height over the pressed gel (:attr:`tkc.shape.Shape.pressed`: the
+contact and its skirt; a tilted face's shallow side is pressed in less than the contact's threshold), in the gripper frame (``axes`` of the sensor calibration, docs/conventions.md):
 ``tilt_x_deg`` is the tilt about the gripper's x axis (the height rising towards +z by
 ``tan(tilt_x)`` mm per mm), ``tilt_z_deg`` about its z axis (rising towards +x).
 """
@@ -31,6 +33,9 @@ from tkc.shape.circles import colour_change
 MIN_TILT_PIXELS = 50
 #: the plane fit uses at most this many contact pixels (a regular sub-sample).
 TILT_SAMPLES = 3000
+#: the plane fit drops pixels more than this many robust sigmas off the plane, up to TILT_ROUNDS times.
+TRIM_SIGMAS = 2.0
+TILT_ROUNDS = 10
 
 
 @dataclass(frozen=True)
@@ -103,12 +108,14 @@ def fit_tilt(height_mm: np.ndarray, contact: np.ndarray, mm_per_px: tuple[float,
     a = np.stack([uu * mm_per_px[0], vv * mm_per_px[1], np.ones(len(uu))], 1)
     a[:, :2] -= a[:, :2].mean(0)
     keep = y >= np.median(y)  # start on the upper half: the face, whatever share its recesses take
-    for _ in range(6):  # a recess (a gear's gaps, a key's cuts) lies below the face: not its plane
+    for _ in range(TILT_ROUNDS):  # a recess (a gear's gaps, a key's cuts) lies below the face: not its plane
         ak = a[keep]
         c = np.linalg.solve(ak.T @ ak + 1e-9 * np.eye(3), ak.T @ y[keep])  # normal equations: 3 x 3
         res = y - a @ c
         sigma = 1.4826 * float(np.median(np.abs(res[keep]))) + 1e-4
-        nxt = (res > -2 * sigma) & (res < 4 * sigma)
+        # symmetric: the skirt beyond a tilted face's shallow edge lies above the face's plane
+        # (pressed in where the plane is out of the gel) and flattened the tilt (block 10 deg: 5.9)
+        nxt = (res > -TRIM_SIGMAS * sigma) & (res < TRIM_SIGMAS * sigma)
         if nxt.sum() < MIN_TILT_PIXELS or np.array_equal(nxt, keep):
             break
         keep = nxt
@@ -119,7 +126,8 @@ def fit_tilt(height_mm: np.ndarray, contact: np.ndarray, mm_per_px: tuple[float,
 
 def stats_of(shape: Any, axes: Sequence[Sequence[float]] = ((1.0, 0.0), (0.0, -1.0))) -> ContactStats:
     """The :class:`ContactStats` of a reconstructed :class:`tkc.shape.Shape`."""
-    tx, tz = fit_tilt(shape.height_mm, shape.contact, shape.mm_per_px, axes)
+    pressed = getattr(shape, "pressed", None)  # the face and its skirt: a tilted face's shallow side
+    tx, tz = fit_tilt(shape.height_mm, shape.contact if pressed is None else pressed, shape.mm_per_px, axes)
     return ContactStats(float(shape.depth_mm), float(shape.contact_area_mm2), tx, tz)
 
 

@@ -3,7 +3,10 @@
 Conventions: ``height_mm`` [H, W] float32, mm, 0 = the undeformed gel, positive = pressed into the
 gel; ``normals`` [H, W, 3] float32 unit vectors ``(-gx, -gy, 1) / |.|`` of the surface
 ``z = height_mm(u, v)`` (``gx = dh/du``, ``gy = dh/dv`` per mm; a flat gel is ``(0, 0, 1)``);
-``contact`` [H, W] bool where the gel is pressed in by more than 0.02 mm and 5 % of the peak.
+``contact`` [H, W] bool: the real contact, where the gel is pressed in by more than 0.02 mm, 5 % of
+the peak and :data:`CONTACT_FRACTION` of the highest height within :data:`CONTACT_RADIUS_MM` (the
+gel's skirt around a contact is lower than that); ``pressed`` [H, W] bool: pressed in by more than
+0.02 mm and 5 % of the peak (the contact and its skirt).
 """
 from __future__ import annotations
 
@@ -23,6 +26,11 @@ MASK_FLOOR = 6.0
 ZERO_PERCENTILE = 2.0
 #: height (mm) above which a pixel counts as in contact (Shape.contact, contact_area_mm2).
 CONTACT_MM = 0.02
+#: the contact is where the height exceeds this fraction of the highest height within
+#: CONTACT_RADIUS_MM: the skirt of gel pulled down around a contact is lower. On simulated balls
+#: the contact is then 0.94-1.09x the geometric contact circle (the pressed area 1.6-1.9x).
+CONTACT_FRACTION = 0.2
+CONTACT_RADIUS_MM = 4.0
 
 
 @dataclass
@@ -33,6 +41,7 @@ class Shape:
     normals: np.ndarray
     contact: np.ndarray
     mm_per_px: tuple[float, float]
+    pressed: np.ndarray | None = None  # [H, W] bool: the contact and its skirt (None: the contact)
 
     @property
     def depth_mm(self) -> float:
@@ -41,7 +50,20 @@ class Shape:
 
     @property
     def contact_area_mm2(self) -> float:
+        """The real contact's area (mm^2): :attr:`contact` pixels times the pixel's area."""
         return float(self.contact.sum() * self.mm_per_px[0] * self.mm_per_px[1])
+
+
+def real_contact(height_mm: np.ndarray, mm_per_px: tuple[float, float]) -> np.ndarray:
+    """``[H, W]`` bool: the contact of ``height_mm [H, W]`` (mm) without the gel's skirt (module
+    docstring); the local maximum is taken at 1/4 resolution."""
+    h, w = height_mm.shape
+    small = cv2.resize(height_mm, (max(1, w // 4), max(1, h // 4)), interpolation=cv2.INTER_AREA)
+    r = max(1, int(round(CONTACT_RADIUS_MM / (4 * float(np.sqrt(mm_per_px[0] * mm_per_px[1]))))))
+    local = cv2.dilate(small, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1)))
+    local = cv2.resize(local, (w, h), interpolation=cv2.INTER_LINEAR)
+    floor = max(CONTACT_MM, 0.05 * float(height_mm.max()))
+    return height_mm > np.maximum(np.float32(floor), np.float32(CONTACT_FRACTION) * local)
 
 
 def slopes(image: np.ndarray, background: np.ndarray, calibration: Calibration) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -72,7 +94,8 @@ class PoissonReconstruction:
         n = np.empty(gx.shape + (3,), np.float32)
         inv = 1.0 / np.sqrt(gx * gx + gy * gy + 1)
         n[..., 0], n[..., 1], n[..., 2] = -gx * inv, -gy * inv, inv
-        # contact: pressed in by more than CONTACT_MM and 5 % of the peak (a face pressed flat
-        # changes no colour but is in contact)
-        contact = hgt > max(CONTACT_MM, 0.05 * float(hgt.max()))
-        return Shape(hgt.astype(np.float32), n.astype(np.float32), contact, (su, sv))
+        # pressed: in by more than CONTACT_MM and 5 % of the peak (a face pressed flat changes no
+        # colour but is in contact); the contact: that without the skirt
+        hgt = hgt.astype(np.float32)
+        pressed = hgt > max(CONTACT_MM, 0.05 * float(hgt.max()))
+        return Shape(hgt, n.astype(np.float32), real_contact(hgt, (su, sv)), (su, sv), pressed)

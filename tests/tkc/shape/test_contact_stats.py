@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from shape_testing import MM_PER_PX, calibration, presses, renderer
+from shape_testing import MM_PER_PX, calibration, presses, renderer, run_calibration
 
 from tkc.errors import InputError
 from tkc.registry import BuildContext
@@ -49,12 +49,11 @@ def test_a_ball_press_gives_its_depth_and_contact_area():
         stats, shape = monitor.measure(p.image, p.background)
         true_peak = float(p.height_mm.max())
         assert abs(stats.press_depth_mm - true_peak) < 0.1, (stats, true_peak)
-        # the area is where the reconstructed gel is pressed in (5 % of the peak, 0.02 mm at least):
-        # more than the ball's own contact circle (the gel bends down around it), less than where
-        # the true gel is pressed in that far (the skirt's slopes change the colour too little)
-        pressed = (p.height_mm > max(0.02, 0.05 * true_peak)).sum() * MM_PER_PX[0] * MM_PER_PX[1]
+        # the area is the real contact, not the skirt of gel pulled down around it: within 15 % of
+        # the ball's geometric contact circle (measured 0.94-1.09x); the pressed gel is much more
         ball = math.pi * (p.contact_radius_px ** 2) * MM_PER_PX[0] * MM_PER_PX[1]
-        assert 1.3 * ball < stats.contact_area_mm2 < pressed, (stats.contact_area_mm2, ball, pressed)
+        assert abs(stats.contact_area_mm2 / ball - 1) < 0.15, (stats.contact_area_mm2, ball)
+        assert shape.pressed.sum() > 1.4 * shape.contact.sum() and not (shape.contact & ~shape.pressed).any()
         assert abs(stats.tilt_x_deg) < 2 and abs(stats.tilt_z_deg) < 2  # a ball pressed straight in
         assert all(math.isfinite(v) for v in stats.record().values())
 
@@ -135,3 +134,33 @@ def test_another_sensors_demonstration_is_one_sentence():
         for_run(True, ctx, _Demo(cal[0].image, np.full_like(bg, 30)), "sim")
     with pytest.raises(InputError, match="calibrate this sensor at this resolution"):
         for_run(True, ctx, _Demo(cal[0].image[:200], bg[:200]), "sim")
+
+
+def _tilted_press(task: str, tilt_deg: tuple[float, float], rng: np.random.Generator):
+    """``(image, background)`` of the task's object pressed 0.5 mm at the demonstrated grasp, tilted."""
+    import torch
+
+    from tkc.app import compose
+    from tkc.geometry import SensorCalibration
+    from tkc_sim.objects import build_object
+    from tkc_sim.world import SimWorld
+
+    r = renderer()
+    world = SimWorld(build_object(compose("config", [f"task={task}"])["task"]["object"]),
+                     SensorCalibration(mm_per_px=MM_PER_PX), rng)
+    world.grasped, world.press_depth_mm, world.tilt_deg = True, 0.5, tilt_deg
+    ind = world.indentation_mm(2, r.margin_px)
+    return r.render(ind, rng), r.render(torch.zeros_like(ind), rng)
+
+
+@pytest.mark.slow  # renders four tilted presses and the run's 8-press calibration (~30 s)
+def test_a_ten_degree_tilt_reads_within_two_degrees_on_the_block_and_the_coin():
+    # the plane is fitted to the pressed gel with symmetric trimming: the skirt beyond the tilted
+    # face's shallow edge lies above the face's plane (block 10 deg about x read 4.9 before; with the
+    # 6-press calibration of calibration() it reads 6.3: the slopes' model matters as much)
+    rng = np.random.default_rng(3)
+    monitor = ContactMonitor(run_calibration(), MIRROR)
+    for task in ("block", "coin"):
+        for tilt in ((10.0, 0.0), (0.0, 10.0)):
+            stats = monitor.measure(*_tilted_press(task, tilt, rng))[0]
+            assert abs(stats.tilt_x_deg - tilt[0]) < 2.0 and abs(stats.tilt_z_deg - tilt[1]) < 2.0, (task, tilt, stats)
