@@ -40,6 +40,9 @@ MIN_IN_VIEW = 0.75
 LIMIT = 1.05  # a contact reaches the equator at most (5 % for the circle's error)
 SIGNATURE_GRID = 4
 SIGNATURE_TOLERANCE = 25.0
+#: ``balance``: the contact samples are weighed by the inverse of their count in a cell of this
+#: BALANCE_GRID x BALANCE_GRID grid over the image (presses near a border count as much as the middle's).
+BALANCE_GRID = 6
 
 
 def signature(background: np.ndarray) -> np.ndarray:
@@ -201,10 +204,29 @@ def depth_of(c: Circle, ball_mm: float, mm_per_px: tuple[float, float]) -> float
     return r - math.sqrt(r * r - a * a)
 
 
+def balance_weights(xy: np.ndarray, grad: np.ndarray, grid: int = BALANCE_GRID) -> np.ndarray:
+    """``[N]`` sample weights: 1 for the flat samples (``grad`` 0), the inverse of the count of contact
+    samples in their cell of a ``grid x grid`` grid over the normalised positions ``xy [N, 2]`` for
+    the contact samples (normalised to a mean of 1 over them)."""
+    contact = np.any(grad != 0, axis=1)
+    ix = np.clip(((np.asarray(xy) + 1) / 2 * grid).astype(int), 0, grid - 1)
+    cell = ix[:, 0] * grid + ix[:, 1]
+    count = np.bincount(cell[contact], minlength=grid * grid).astype(np.float64)
+    w = np.ones(len(xy))
+    if contact.any():
+        wc = 1.0 / count[cell[contact]]
+        w[contact] = wc / wc.mean()
+    return w
+
+
 def calibrate(presses: Sequence[tuple[str, np.ndarray, float]], background: np.ndarray,
               mm_per_px: tuple[float, float], seed: int = 0, colour_degree: int = 3,
-              position_degree: int = 3, inner: float = INNER) -> Calibration:
+              position_degree: int = 3, inner: float = INNER, balance: bool = False) -> Calibration:
     """Fit a calibration from ``(name, image, ball_mm)`` presses and their no-contact ``background``.
+
+    ``balance``: weigh the contact samples by the inverse of their density over the image
+    (:func:`balance_weights`), so that the few presses near a border shape the model there as much
+    as the many in the middle do (the real GelSLAM presses: held-out diameter error median 5.9 % -> 4.5 %).
 
     Raises:
         InputError: an image of another size than the background, or no usable press (each
@@ -232,12 +254,14 @@ def calibrate(presses: Sequence[tuple[str, np.ndarray, float]], background: np.n
     diff = np.concatenate([s[0] for s in samples])
     xy = np.concatenate([s[1] for s in samples])
     g = np.concatenate([s[2] for s in samples])
-    model = PolyModel.fit(diff, xy, g, colour_degree=colour_degree, position_degree=position_degree)
+    model = PolyModel.fit(diff, xy, g, balance_weights(xy, g) if balance else None,
+                          colour_degree=colour_degree, position_degree=position_degree)
     res_g = model.predict(diff, xy) - g
     contact = np.any(g != 0, axis=1)
     fit = {"samples": int(len(g)), "contact_samples": int(contact.sum()),
            "slope_rms_contact": round(float(np.sqrt((res_g[contact] ** 2).sum(1).mean())), 5),
-           "slope_rms_flat": round(float(np.sqrt((res_g[~contact] ** 2).sum(1).mean())), 5) if (~contact).any() else 0.0}
+           "slope_rms_flat": round(float(np.sqrt((res_g[~contact] ** 2).sum(1).mean())), 5) if (~contact).any() else 0.0,
+           "balanced": bool(balance)}
     used = sorted({r.ball_mm for r in results if r.circle is not None})
     return Calibration(model, (float(mm_per_px[0]), float(mm_per_px[1])), (int(shape[0]), int(shape[1])), used,
                        signature(background), results, fit, _dt.datetime.now().isoformat(timespec="seconds"))

@@ -76,6 +76,9 @@ def calibrate_main(argv: Sequence[str]) -> int:
     p.add_argument("--mm-per-px", required=True, help="the sensor's scale, mm per pixel: one value or u,v")
     p.add_argument("--out", required=True, help="calibration file to write (JSON)")
     p.add_argument("--picture", default=None, help="picture of the circles found (default: <out>.circles.png)")
+    p.add_argument("--balance", action="store_true",
+                   help="weigh the presses' pixels by the inverse of their density over the image (presses near "
+                        "a border count as much as the middle's; docs/shape.md)")
     a = p.parse_args(list(argv))
     mm = _mm_per_px(a.mm_per_px)
     out = Path(a.out)
@@ -86,7 +89,7 @@ def calibrate_main(argv: Sequence[str]) -> int:
     for spec in a.presses:
         path, ball = _press(spec, a.ball_mm)
         presses.append((path.name, read_image(path), ball))
-    calib = calibrate(presses, bg, mm)
+    calib = calibrate(presses, bg, mm, balance=a.balance)
     pictures = [circles_picture(img, bg, r) for (_, img, _), r in zip(presses, calib.presses)]
     write_image(pic, contact_sheet(pictures))
     for r in calib.presses:

@@ -140,3 +140,14 @@ def test_a_missing_calibration_file_is_one_sentence(tmp_path):
     with pytest.raises(InputError) as e:
         Calibration.load(tmp_path / "none.json")
     assert "does not exist" in _one_sentence(e)
+
+
+def test_balance_weighs_the_contact_samples_by_the_inverse_of_their_density():
+    from tkc.shape.calibration import balance_weights
+
+    xy = np.array([[-0.9, -0.9]] * 3 + [[0.9, 0.9]] + [[0.0, 0.0]] * 2)  # 3 in one cell, 1 in another; 2 flat
+    grad = np.array([[0.1, 0.0]] * 4 + [[0.0, 0.0]] * 2)
+    w = balance_weights(xy, grad)
+    assert w[4] == w[5] == 1.0  # flat samples keep their weight
+    assert w[3] == pytest.approx(3 * w[0]) and w[:4].mean() == pytest.approx(1.0)
+    assert 3 * w[0] == pytest.approx(w[3])  # each cell's contact samples weigh alike in total

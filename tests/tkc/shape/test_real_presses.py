@@ -17,7 +17,7 @@ from tkc.shape.metrics import fit_sphere
 GELSLAM = SHARED / "data" / "gelsight_mini" / "gelslam"
 MM_PER_PX = (0.0634, 0.0634)  # the vendor's figure for the Mini at 240x320
 
-pytestmark = [pytest.mark.slow,  # calibrates on 24 real presses (~10 s)
+pytestmark = [pytest.mark.slow,  # calibrates three times on 23-24 real presses (~30 s)
               pytest.mark.skipif(not GELSLAM.is_dir(), reason=f"the shared real presses are not at {GELSLAM}")]
 
 
@@ -27,19 +27,23 @@ def _presses():
 
 
 def test_real_presses_calibrate_and_held_out_presses_give_the_ball():
+    # three folds: every press is held out once, calibrated on the other two thirds (balanced:
+    # presses near a border weigh as much as the middle's)
     bg = read_image(GELSLAM / "background.png")
     presses = _presses()
-    train = [p for i, p in enumerate(presses) if i % 3 != 2]
-    test = [p for i, p in enumerate(presses) if i % 3 == 2]
-    calib = calibrate(train, bg, MM_PER_PX)
-    assert sum(p.circle is not None for p in calib.presses) >= 0.8 * len(train)
     errors = []
-    for name, img, ball in test:
-        c, _ = find_circle(img, bg)
-        if in_view(c, img.shape[:2]) < 0.99:  # the sphere fit needs the whole cap in view
-            continue
-        d, _ = fit_sphere(reconstruct(img, bg, calib).height_mm, MM_PER_PX)
-        errors.append(d / ball - 1)
-    assert len(errors) >= 6
-    # measured: median |error| 8.5 %, the worst 37 % (a press 7 px from the right border)
-    assert np.median(np.abs(errors)) < 0.12, np.round(errors, 3)
+    for fold in range(3):
+        train = [p for i, p in enumerate(presses) if i % 3 != fold]
+        calib = calibrate(train, bg, MM_PER_PX, balance=True)
+        assert sum(p.circle is not None for p in calib.presses) >= 0.8 * len(train)
+        for name, img, ball in (p for i, p in enumerate(presses) if i % 3 == fold):
+            c, _ = find_circle(img, bg)
+            if in_view(c, img.shape[:2]) < 0.99:  # the sphere fit needs the whole cap in view
+                continue
+            d, _ = fit_sphere(reconstruct(img, bg, calib).height_mm, MM_PER_PX)
+            errors.append(d / ball - 1)
+    assert len(errors) >= 20
+    # measured: median |error| 4.5 % (5.9 % unbalanced), 13 of 24 within 5 %; the worst +45 % and
+    # +33 %: presses 30-50 px from the right border, where the model's slopes read 0.85 of the sphere's
+    assert np.median(np.abs(errors)) < 0.05, np.round(errors, 3)
+    assert np.mean(np.abs(errors) < 0.05) >= 0.5, np.round(errors, 3)
