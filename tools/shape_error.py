@@ -9,10 +9,17 @@ fills the view has no undeformed gel in view, so its level is unobservable), and
 
     python tools/shape_error.py                         # every object, press depths 0.3 0.5 0.7 mm
     python tools/shape_error.py --tasks gear relief --depths 0.5
+    python tools/shape_error.py --baseline ../main          # beside another checkout's numbers, same presses
+
+``--baseline DIR`` runs DIR's own ``tools/shape_error.py`` (its tkc and plugins first on the path)
+on the same tasks, depths and seed, and prints its RMS and max in the contact beside this checkout's.
+The ``area x`` column is the reconstructed contact area over the area the object touches.
 """
 from __future__ import annotations
 
 import argparse
+import os
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -62,6 +69,7 @@ def main(argv=None) -> int:
     p.add_argument("--tasks", nargs="+", default=TASKS)
     p.add_argument("--depths", nargs="+", type=float, default=[0.3, 0.5, 0.7])
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--baseline", default=None, metavar="DIR", help="another checkout to compare with (its own tool)")
     a = p.parse_args(argv)
     import torch
 
@@ -91,11 +99,39 @@ def main(argv=None) -> int:
                          "peak mm": f"{s.depth_mm:.3f}", "contact %": f"{100 * contact.mean():.0f}",
                          "RMS µm (contact)": f"{rms_in:.1f}", "max µm (contact)": f"{max_in:.1f}",
                          "RMS µm (contact, offset removed)": f"{rms_rel:.1f}",
+                         "area x": f"{s.contact_area_mm2 / max(contact.sum() * MM_PER_PX[0] * MM_PER_PX[1], 1e-9):.2f}",
                          "RMS µm (frame)": f"{rms_all:.1f}", "max µm (frame)": f"{max_all:.1f}", "ms": f"{ms:.0f}"})
+    base = baseline_rows(a) if a.baseline else None
+    if base is not None:
+        for row in rows:
+            b = base.get((row["object"], row["press mm"]), {})
+            row["baseline RMS µm (contact)"] = b.get("RMS µm (contact)", "-")
+            row["baseline max µm (contact)"] = b.get("max µm (contact)", "-")
     print(markdown_table(rows))
     rms = [float(x["RMS µm (contact)"]) for x in rows]
     print(f"\nover {len(rows)} presses: median contact RMS {np.median(rms):.1f} µm, worst {max(rms):.1f} µm")
+    if base:
+        old = [float(b["RMS µm (contact)"]) for b in base.values()]
+        print(f"baseline {a.baseline}: median contact RMS {np.median(old):.1f} µm, worst {max(old):.1f} µm")
     return 0
+
+
+def baseline_rows(a) -> dict:
+    """``{(object, press mm): row}`` of the baseline checkout's own table (same tasks, depths, seed)."""
+    root = Path(a.baseline).resolve()
+    tool = root / "tools" / "shape_error.py"
+    if not tool.is_file():
+        sys.exit(f"shape_error.py: error: --baseline {a.baseline!r} has no tools/shape_error.py; give a tkc checkout")
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(root), str(root / "plugins"), os.environ.get("PYTHONPATH", "")]))
+    cmd = [sys.executable, str(tool), "--tasks", *a.tasks, "--depths", *map(str, a.depths), "--seed", str(a.seed)]
+    run = subprocess.run(cmd, env=env, cwd=root, capture_output=True, text=True)
+    if run.returncode != 0:
+        tail = (run.stderr.strip().splitlines() or ["no output"])[-1]
+        sys.exit(f"shape_error.py: error: the baseline's tool failed in {a.baseline!r}: {tail}")
+    lines = [ln for ln in run.stdout.splitlines() if ln.startswith("|")]
+    head = [c.strip() for c in lines[0].strip("|").split("|")]
+    rows = [dict(zip(head, (c.strip() for c in ln.strip("|").split("|")))) for ln in lines[2:]]
+    return {(r["object"], r["press mm"]): r for r in rows}
 
 
 if __name__ == "__main__":
