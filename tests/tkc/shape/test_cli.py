@@ -31,10 +31,11 @@ def _error_line(capsys) -> str:
 def test_calibrate_then_reconstruct(tmp_path, capsys):
     names = _files(tmp_path)
     assert main(["shape", "calibrate", "--mm-per-px", "0.0634", "--background", str(tmp_path / "bg.png"), *names,
-                 "--out", str(tmp_path / "gel.json")]) == 0
+                 "--out", str(tmp_path / "gel.json"), "--balance"]) == 0
     out = capsys.readouterr().out
     assert "used 6 of 6 presses" in out and (tmp_path / "gel.circles.png").is_file()
-    assert json.loads((tmp_path / "gel.json").read_text())["image_size"] == [240, 320]
+    written = json.loads((tmp_path / "gel.json").read_text())
+    assert written["image_size"] == [240, 320] and written["fit"]["balanced"] is True
     assert main(["shape", "reconstruct", str(tmp_path / "frame.png"), "--background", str(tmp_path / "bg.png"),
                  "--calibration", str(tmp_path / "gel.json"), "--out", str(tmp_path / "h.npy"),
                  "--normals", str(tmp_path / "n.npy"), "--picture", str(tmp_path / "h.png")]) == 0
