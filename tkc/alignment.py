@@ -42,8 +42,16 @@ def contact_image(image: Image, background: Image | None, sigma_px: float = 1.0,
     diff = image.astype(np.float32)
     if background is not None:
         diff = diff - background.astype(np.float32)
-    low = smooth(diff, highpass_px)
-    return (cv2.GaussianBlur(diff, (0, 0), sigma_px) if sigma_px > 0 else diff) - low
+    return band_pass(diff, sigma_px, highpass_px)
+
+
+def band_pass(x: np.ndarray, sigma_px: float, highpass_px: float, exact: bool = False) -> np.ndarray:
+    """``x`` (``[H, W(, C)]`` float32) blurred by ``sigma_px`` (0: not blurred) minus its blur of
+    ``highpass_px``: keeps edges and relief, drops slow illumination drift. The wide blur is
+    :func:`smooth` (``exact``: the full-resolution Gaussian); the result has ``x``'s shape."""
+    low = (cv2.GaussianBlur(x, (0, 0), sigma_px) if sigma_px > 0 else x).reshape(x.shape)
+    wide = cv2.GaussianBlur(x, (0, 0), highpass_px) if exact else smooth(x, highpass_px)
+    return low - wide.reshape(x.shape)
 
 
 def smooth(x: np.ndarray, sigma_px: float) -> np.ndarray:
@@ -67,7 +75,7 @@ def contact_strength(image: Image, background: Image, scale: int = 4, sigma_px: 
     is not touched), clipped at 0, area-downsampled by ``scale`` (``floor=False``: the sum itself).
     """
     diff = image.astype(np.float32) - background.astype(np.float32)
-    d = cv2.GaussianBlur(diff, (0, 0), sigma_px) - cv2.GaussianBlur(diff, (0, 0), highpass_px)
+    d = band_pass(diff, sigma_px, highpass_px, exact=True)
     s = np.abs(d).sum(axis=2)
     if floor:
         s = np.maximum(s - np.median(s), 0.0)
@@ -85,7 +93,7 @@ def contact_magnitude(image: Image, background: Image | None, sigma_px: float = 
     """
     c = contact_image(image, background, sigma_px, highpass_px)
     m = np.sqrt((c * c).sum(2))
-    return (m - smooth(m, highpass_px))[..., None]
+    return band_pass(m, 0.0, highpass_px)[..., None]
 
 
 def normalise(contact: np.ndarray, window_px: float = 8.0, floor: float | None = None) -> np.ndarray:
@@ -127,21 +135,15 @@ def warp_angle_deg(warp: np.ndarray) -> float:
     return math.degrees(math.atan2(warp[1, 0], warp[0, 0]))
 
 
-def _px_to_mm_matrix(calib: SensorCalibration) -> np.ndarray:
-    a = np.asarray(calib.axes, float) @ np.diag(np.asarray(calib.mm_per_px, float))
-    c = np.asarray(calib.center_px, float)
-    return np.vstack([np.hstack([a, (-a @ c)[:, None]]), [0.0, 0.0, 1.0]])
-
-
 def warp_to_pose(warp: np.ndarray, calib: SensorCalibration) -> Pose2D:
     """Object motion (goal -> current) in the gripper plane (mm, deg) of an image warp."""
-    m = _px_to_mm_matrix(calib)
+    m = calib.px_to_mm_matrix()
     return Pose2D.from_matrix(m @ np.vstack([warp, [0.0, 0.0, 1.0]]) @ np.linalg.inv(m))
 
 
 def pose_to_warp(pose: Pose2D, calib: SensorCalibration) -> np.ndarray:
     """The image warp of an object motion (inverse of :func:`warp_to_pose`)."""
-    m = _px_to_mm_matrix(calib)
+    m = calib.px_to_mm_matrix()
     return (np.linalg.inv(m) @ pose.matrix() @ m)[:2]
 
 

@@ -11,10 +11,17 @@ from tkc.errors import ConfigError
 
 
 class ArgumentParser(argparse.ArgumentParser):
-    """argparse with one-sentence errors (``tkc: error: tkc bench: --size: ...; see 'tkc bench --help'``)."""
+    """argparse with one-sentence errors (``tkc: error: tkc bench: --size: ...; see 'tkc bench --help'``;
+    ``see_help=False``: without the hint). The one place a command's argument error becomes a
+    :class:`~tkc.errors.ConfigError`."""
+
+    def __init__(self, *args: Any, see_help: bool = True, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.see_help = see_help
 
     def error(self, message: str) -> Any:  # type: ignore[override]
-        raise ConfigError(f"{self.prog}: {message}; see '{self.prog} --help'")
+        hint = f"; see '{self.prog} --help'" if self.see_help else ""
+        raise ConfigError(f"{self.prog}: {message}{hint}")
 
 
 def _number(kind: Callable[[str], Any], what: str, ok: Callable[[Any], bool]) -> Callable[[str], Any]:

@@ -42,8 +42,9 @@ import numpy as np
 from tkc import registry
 from tkc.demo import Demonstration as Demo
 from tkc.errors import ConfigError, SafetyError
-from tkc.records import Record, Status, failure
-from tkc.types import Estimate, Pose2D
+from tkc.records import Kind, Outcome, Record, Status, failure
+from tkc.types import Estimate, Pose2D, Shape
+from tkc.validation import check_options
 
 if TYPE_CHECKING:
     from tkc.settings import Settings
@@ -96,7 +97,7 @@ class Estimated(Event):
     truth: Pose2D | None = None
     tau_mm: float | None = None
     tau_deg: float | None = None
-    shape: Any = None
+    shape: Shape | None = None
     kind = "estimated"
 
 
@@ -112,18 +113,21 @@ class Iteration(Event):
         outcome: a :class:`tkc.records.Outcome`: ``converged``, ``ambiguous`` or ``refused``
             (unconfident: nothing moves), ``bound`` (a safety bound refused the step) or ``shift``.
         truth: the true dP (simulator only), else None.
-        step: the estimate's kind as the loop read it (``full``, ``partial``, ``ambiguous``).
+        step: the estimate's :class:`tkc.records.Kind` as the loop read it (``full``, ``partial``, ``ambiguous``).
         reason: why the loop stopped (``refused``, ``ambiguous``, ``bound``), else None.
     """
 
     iteration: int
     estimate: Estimate
     record: Mapping[str, Any]
-    outcome: str
+    outcome: Outcome
     truth: Pose2D | None = None
-    step: str = "full"
+    step: Kind = Kind.FULL
     reason: str | None = None
     kind = "iteration"
+
+    def __post_init__(self) -> None:  # a word ("shift", "full") from older callers: the enum
+        self.outcome, self.step = Outcome(self.outcome), Kind(self.step)
 
 
 @dataclass
@@ -133,9 +137,12 @@ class Command(Event):
 
     iteration: int
     command: Pose2D
-    step: str = "full"
+    step: Kind = Kind.FULL
     record: Mapping[str, Any] = field(default_factory=dict)
     kind = "command"
+
+    def __post_init__(self) -> None:
+        self.step = Kind(self.step)
 
 
 @dataclass
@@ -310,49 +317,27 @@ def available() -> dict[str, metadata.EntryPoint]:
     return dict(registry.observers())
 
 
-def build_observer(name: str, options: Mapping[str, Any], context: registry.BuildContext | None = None) -> EventSink:
-    """Instantiate observer ``name`` with the keys of ``options`` its constructor accepts.
+def build_observer(name: str, options: Mapping[str, Any], context: registry.BuildContext | None = None,
+                   checked: Mapping[str, Any] | None = None) -> EventSink:
+    """Instantiate observer ``name`` from a ``viz`` node ``options``
+    (:func:`tkc.registry.observer_options`), or from its ``checked`` options (those
+    :func:`tkc.settings.validate` checked in its one pass, :attr:`tkc.settings.Settings.observers`).
 
     Raises:
-        ConfigError: unknown observer, or the observer's own one-sentence error (e.g. a missing
-            optional dependency) as a :class:`TkcError`.
+        ConfigError: unknown observer, a bad option (checked as a plugin's), or the observer's own
+            one-sentence error (e.g. a missing optional dependency) as a :class:`TkcError`.
     """
-    eps = available()
-    if name not in eps and ":" in name:  # an unregistered observer given as module:attribute
-        eps[name] = metadata.EntryPoint(name=name, value=name, group=GROUP)
-    if name not in eps:
-        raise ConfigError(f"unknown observer {name!r} in viz.observers; available: {', '.join(sorted(eps)) or 'none'} "
-                          f"(install the package that provides it, or give one as module:Class)")
-    registry.warn_clash(GROUP, name)
-    try:
-        factory = eps[name].load()
-    except Exception as e:
-        raise ConfigError(f"observer plugin {name!r} ({eps[name].value}) failed to import: {e}") from e
-    params = inspect.signature(factory).parameters
-    takes_kwargs = any(p.kind is p.VAR_KEYWORD for p in params.values())
-    own = options.get(name) if isinstance(options.get(name), Mapping) else {}
-    merged = {k: v for k, v in options.items() if k != "observers" and not isinstance(v, Mapping)}
-    merged.update(own)
-    kwargs = {k: v for k, v in merged.items() if k in params or (takes_kwargs and k in own)}
-    if "context" in params:
+    factory = registry.load_observer(name)
+    if checked is None:
+        checked = check_options(factory, registry.observer_options(name, factory, options), f"viz.{name}",
+                                f"observer {name!r}")
+    kwargs = dict(checked)
+    if "context" in inspect.signature(factory).parameters:
         kwargs["context"] = context
-    unknown = [k for k in own if k not in params and not takes_kwargs]
-    if unknown:
-        raise ConfigError(f"observer {name!r} has no option {', '.join(map(repr, unknown))} (viz.{name}); its options "
-                          f"are: {', '.join(p for p in params if p not in ('self', 'context')) or 'none'}")
     return registry.instantiate("observer", name, factory, kwargs)
 
 
-def observer_names(viz: Any) -> list[str]:
-    """The observers a ``viz`` node selects (``observers: [a, b]`` or ``observers: a,b``)."""
-    if not viz:
-        return []
-    names = viz.get("observers") if isinstance(viz, Mapping) else None
-    if names is None:
-        return []
-    if isinstance(names, str):
-        names = [n for n in names.replace(" ", "").split(",") if n]
-    return [str(n) for n in names]
+observer_names = registry.observer_names  # the one reader of viz.observers (re-exported)
 
 
 def build_observers(cfg: Settings | Mapping[str, Any], context: registry.BuildContext | None = None,
@@ -362,7 +347,9 @@ def build_observers(cfg: Settings | Mapping[str, Any], context: registry.BuildCo
     or a plain config; none when absent)."""
     viz = cfg.get("viz") if isinstance(cfg, Mapping) else getattr(cfg, "viz", None)
     viz = dict(viz) if isinstance(viz, Mapping) else {}
-    obs = [build_observer(n, viz, context) for n in observer_names(viz)]
+    done = getattr(cfg, "observers", None)  # a Settings: the options its one pass checked
+    obs = [build_observer(n, viz, context, done.get(n) if isinstance(done, Mapping) else None)
+           for n in observer_names(viz)]
     bag = record_bag(cfg)
     if bag:  # record.bag=PATH: the ROS 2 bag recorder (tkc_ros), built here so a bad path fails first
         obs.append(build_observer("rosbag", {"bag": bag}, context))

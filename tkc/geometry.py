@@ -87,6 +87,12 @@ class SensorCalibration:
         d = (uv - np.asarray(self.center_px)) * np.asarray(self.mm_per_px)
         return d @ self.axes_matrix.T
 
+    def px_to_mm_matrix(self) -> np.ndarray:
+        """The ``3x3`` homogeneous matrix of :meth:`px_to_mm`: ``[x_mm, z_mm, 1] = M @ [u, v, 1]``."""
+        a = np.asarray(self.axes, float) @ np.diag(np.asarray(self.mm_per_px, float))
+        c = np.asarray(self.center_px, float)
+        return np.vstack([np.hstack([a, (-a @ c)[:, None]]), [0.0, 0.0, 1.0]])
+
     def mm_to_px(self, xz: np.ndarray) -> np.ndarray:
         """Gripper plane ``[N, 2]`` (x_mm, z_mm) -> pixels ``[N, 2]`` (u, v)."""
         xz = np.asarray(xz, dtype=np.float64).reshape(-1, 2)
@@ -98,6 +104,11 @@ class SensorCalibration:
         """Imaged area ``(width_mm, height_mm)``."""
         h, w = self.image_size
         return w * self.mm_per_px[0], h * self.mm_per_px[1]
+
+
+def wrap_deg(deg: np.ndarray | float) -> np.ndarray:
+    """Angles (deg, any shape) wrapped to [-180, 180)."""
+    return (np.asarray(deg, dtype=np.float64) + 180.0) % 360.0 - 180.0
 
 
 def fit_rigid(src: np.ndarray, dst: np.ndarray, weights: np.ndarray | None = None) -> tuple[Pose2D, float]:

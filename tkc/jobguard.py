@@ -22,6 +22,7 @@ import re
 from pathlib import Path
 from typing import Any, Callable, Iterator
 
+from tkc.cliargs import ArgumentParser
 from tkc.errors import ConfigError, FolderTaken, InputError, InternalError, Interrupted, Signalled, TkcError
 from tkc.records import failure
 from tkc.fsutil import (atomic_write_text, describe_exception, disk_full, disk_full_error, json_text, one_line,
@@ -315,11 +316,7 @@ def hydra_args_parser(prog: str) -> argparse.ArgumentParser:
     """A parser of the command line ``@hydra.main`` reads (its flags, then the overrides) whose
     errors are one ConfigError sentence instead of argparse's usage block."""
 
-    class Parser(argparse.ArgumentParser):
-        def error(self, message: str) -> Any:  # type: ignore[override]
-            raise ConfigError(f"{prog}: {message}; see '{prog} --help'")
-
-    parser = Parser(prog=prog, add_help=False)
+    parser = ArgumentParser(prog=prog, add_help=False)
     parser.add_argument("overrides", nargs="*")
     for flags, kw in HYDRA_FLAGS.items():
         parser.add_argument(*flags, **kw)

@@ -15,6 +15,7 @@ import cv2
 import numpy as np
 import torch
 
+from tkc.alignment import contact_strength
 from tkc.errors import InputError
 from tkc.types import DenseDescriptors, Image
 
@@ -109,17 +110,52 @@ def propose_keypoints(
         (uv[:, 0] >= border) & (uv[:, 0] <= img_w - 1 - border) & (uv[:, 1] >= border) & (uv[:, 1] <= img_h - 1 - border)
     )
     score = np.where(inside, score, -np.inf)
+    chosen = spread_greedy(uv, score, k, sep)
+    if len(chosen) < k:
+        raise InputError(
+            f"only {len(chosen)} of {k} keypoints fit {border:g} px from the border and {sep:g} px apart in the "
+            f"{img_w}x{img_h} image; lower border_px or min_separation_px, or give the keypoints by hand"
+        )
+    return chosen
+
+
+def spread_greedy(uv: np.ndarray, score: np.ndarray, n: int, min_separation_px: float) -> np.ndarray:
+    """Up to ``n`` of the points ``uv`` ``[N, 2]`` (px), best ``score`` ``[N]`` first, each at least
+    ``min_separation_px`` from those before it; a point scored ``-inf`` is never chosen.
+    Returns ``[m, 2]`` float64 (u, v), ``m <= n``."""
     chosen: list[np.ndarray] = []
-    for _ in range(k):
+    while len(chosen) < n:
         i = int(np.argmax(score))
         if not np.isfinite(score[i]):
-            raise InputError(
-                f"only {len(chosen)} of {k} keypoints fit {border:g} px from the border and {sep:g} px apart in the "
-                f"{img_w}x{img_h} image; lower border_px or min_separation_px, or give the keypoints by hand"
-            )
+            break
         chosen.append(uv[i].astype(np.float64))
-        score = np.where(np.hypot(*(uv - uv[i]).T) < sep, -np.inf, score)
-    return np.stack(chosen)
+        score = np.where(np.hypot(*(uv - uv[i]).T) < min_separation_px, -np.inf, score)
+    return np.asarray(chosen, dtype=np.float64).reshape(-1, 2)
+
+
+def propose_on_contact(goal: DenseDescriptors, fixed: np.ndarray, n: int, min_ratio: float, min_separation_px: float,
+                       image: Image | None = None, background: Image | None = None) -> np.ndarray:
+    """Up to ``n`` distinctive goal points beside the ``fixed`` keypoints ``[K, 2]`` (px): on the
+    contact (where ``image`` differs from the no-contact ``background``, when given), 8 % of the
+    shorter side from the border, scoring at least ``min_ratio`` times the least distinctive fixed
+    keypoint, ``min_separation_px`` from each other and from the fixed ones; how many is decided
+    by the image. Returns ``[m, 2]`` float64 (u, v), ``m <= n``."""
+    uv, score = distinctiveness(goal)
+    h, w = goal.image_size
+    border = 0.08 * min(h, w)
+    near = np.array([np.hypot(*(uv - k).T).argmin() for k in fixed])
+    floor = min_ratio * float(np.min(score[near]))
+    inside = (uv[:, 0] >= border) & (uv[:, 0] <= w - 1 - border) & (uv[:, 1] >= border) & (uv[:, 1] <= h - 1 - border)
+    if image is not None and background is not None:  # only on the contact
+        strength = contact_strength(image, background, scale=4)
+        iy = np.clip((uv[:, 1] / 4).astype(int), 0, strength.shape[0] - 1)
+        ix = np.clip((uv[:, 0] / 4).astype(int), 0, strength.shape[1] - 1)
+        on = strength[iy, ix] > 0.25 * float(np.percentile(strength, 99))
+        inside &= on
+    score = np.where(inside & (score >= floor), score, -np.inf)
+    for k in fixed:
+        score = np.where(np.hypot(*(uv - k).T) < min_separation_px, -np.inf, score)
+    return spread_greedy(uv, score, n, min_separation_px)
 
 
 def keypoint_figure(image: Image, keypoints_uv: np.ndarray, scale: int = 2) -> Image:

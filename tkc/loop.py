@@ -18,6 +18,7 @@ from tkc.errors import (ConfigError, FolderTaken, HardwareError, InternalError, 
                         SafetyError, TkcError)
 from tkc import events as ev
 from tkc.console import ConsoleObserver
+from tkc.geometry import wrap_deg
 from tkc.fsutil import describe_exception, disk_full, disk_full_error, folder_lock, inside, record_failure
 from tkc.interfaces import Demonstrable, Robot, Sensor, hardware_devices, no_truth_reason, truth_observed
 from tkc.pipeline import Pipeline, build_pipeline, finite_pose, show_pose
@@ -176,7 +177,7 @@ def _record(i: int, est: Any, truth: Pose2D | None) -> IterationRecord:
         d = est.displacement
         rec.true_offset = _rounded(truth)
         rec.estimate_error_mm = round(math.hypot(d.x_mm - truth.x_mm, d.z_mm - truth.z_mm), 4)
-        rec.estimate_error_deg = round(abs(_wrap(d.theta_deg - truth.theta_deg)), 4)
+        rec.estimate_error_deg = round(abs(float(wrap_deg(d.theta_deg - truth.theta_deg))), 4)
     return rec
 
 
@@ -317,12 +318,8 @@ def success(summary: RunSummary, truth: Pose2D, s: LoopSettings) -> bool:
     rotation error below ``success_deg`` (default ``2 * tau_deg``), unless the run reported the
     rotation free (``theta_free``: a rotationally symmetric contact claims no rotation)."""
     limit_deg = s.success_deg if s.success_deg is not None else 2.0 * s.tau_deg
-    rotation_ok = bool(summary.theta_free) or abs(_wrap(truth.theta_deg)) < limit_deg
+    rotation_ok = bool(summary.theta_free) or abs(float(wrap_deg(truth.theta_deg))) < limit_deg
     return bool(summary.converged and truth.norm_mm < s.success_mm and rotation_ok)
-
-
-def _wrap(deg: float) -> float:
-    return (deg + 180.0) % 360.0 - 180.0
 
 
 def _rounded(p: Pose2D) -> dict[str, float]:

@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 import torch
@@ -38,7 +38,7 @@ from tkc.errors import ConfigError, InputError
 from tkc.field import field_of
 from tkc.geometry import SensorCalibration
 from tkc.interfaces import Correspondence, DescriptorModel, DisplacementSolver, GlobalSearch, Refiner, Verifier
-from tkc.keypoints import distinctiveness
+from tkc.keypoints import propose_on_contact
 from tkc.registration import RegistrationContext
 from tkc.settings import ConfidenceSettings, PipelineSettings, Settings, settings_of  # the nodes: re-exported
 from tkc.types import DenseDescriptors, Estimate, Image, Matches, Pose2D, SolverResult
@@ -192,44 +192,36 @@ class Pipeline:
             self.field_info["channels"] = self.contact.channels
 
     def _propose(self, fixed: np.ndarray, n: int) -> np.ndarray:
-        """Up to ``n`` distinctive goal points on the contact (where the goal differs from the
-        no-contact frame), spread apart and away from the border; how many is decided by the image."""
+        """Up to ``n`` extra goal keypoints on the contact (:func:`tkc.keypoints.propose_on_contact`)."""
         assert self.goal is not None and self.demo is not None
-        uv, score = distinctiveness(self.goal)
-        h, w = self.goal.image_size
-        border = 0.08 * min(h, w)
-        near = np.array([np.hypot(*(uv - k).T).argmin() for k in fixed])
-        floor = self.settings.extra_min_ratio * float(np.min(score[near]))
-        inside = (uv[:, 0] >= border) & (uv[:, 0] <= w - 1 - border) & (uv[:, 1] >= border) & (uv[:, 1] <= h - 1 - border)
-        if self.demo.background is not None:  # only on the contact
-            strength = contact_strength(self.demo.image, self.demo.background, scale=4)
-            iy = np.clip((uv[:, 1] / 4).astype(int), 0, strength.shape[0] - 1)
-            ix = np.clip((uv[:, 0] / 4).astype(int), 0, strength.shape[1] - 1)
-            on = strength[iy, ix] > 0.25 * float(np.percentile(strength, 99))
-            inside &= on
-        score = np.where(inside & (score >= floor), score, -np.inf)
-        sep = self.settings.extra_min_separation_px
-        for k in fixed:
-            score = np.where(np.hypot(*(uv - k).T) < sep, -np.inf, score)
-        chosen = []
-        while len(chosen) < n:
-            i = int(np.argmax(score))
-            if not np.isfinite(score[i]):
-                break
-            chosen.append(uv[i])
-            score = np.where(np.hypot(*(uv - uv[i]).T) < sep, -np.inf, score)
-        return np.asarray(chosen, dtype=np.float64).reshape(-1, 2)
+        return propose_on_contact(self.goal, fixed, n, self.settings.extra_min_ratio, self.settings.extra_min_separation_px,
+                                  self.demo.image, self.demo.background)
 
     # ---- describe + match + solve -----------------------------------------------------------
     def match(self, image: Image, goal_uv: np.ndarray | None = None, background: Image | None = None) -> Matches:
         """Describe ``image`` and match the goal keypoints in it; raises :class:`NonFinite` when the
         descriptor returns NaN or inf."""
         assert self.goal is not None
-        goal_uv = self.keypoints_uv if goal_uv is None else np.asarray(goal_uv, dtype=np.float64)
         cur = self.describe_image(image, background)
         _check_descriptors(cur, _name(self.descriptor), "the current image",
                            "; the step is refused (a bug in the descriptor plugin)")
-        return self.correspondence.match(self.goal, cur, goal_uv)
+        return self.match_described(cur, goal_uv)
+
+    def describe_batch(self, images: Sequence[Image]) -> list[DenseDescriptors]:
+        """The descriptor's output for each of ``images`` (preprocessed as :meth:`estimate` does),
+        described in one batch; a contract violation names the plugin. Not cached."""
+        pre = [self.preprocess(im) for im in images]
+        descs = self.descriptor.describe(pre)
+        for d in descs:
+            check_descriptors(self.descriptor, d, pre[0].shape)
+        return list(descs)
+
+    def match_described(self, current: DenseDescriptors, goal_uv: np.ndarray | None = None) -> Matches:
+        """The goal keypoints (default :attr:`keypoints_uv`, ``[K, 2]`` px) matched in the current
+        image's descriptors ``current`` by the correspondence plugin."""
+        assert self.goal is not None
+        goal_uv = self.keypoints_uv if goal_uv is None else np.asarray(goal_uv, dtype=np.float64)
+        return self.correspondence.match(self.goal, current, goal_uv)
 
     def describe_image(self, image: Image, background: Image | None = None) -> DenseDescriptors:
         """The descriptor's output for ``image`` (preprocessed against ``background``); the last

@@ -363,6 +363,47 @@ def observers() -> dict[str, metadata.EntryPoint]:
     return winners("tkc.observer")
 
 
+def observer_names(viz: Any) -> list[str]:
+    """The observers a ``viz`` node selects (``observers: [a, b]`` or ``observers: a,b``)."""
+    if not viz:
+        return []
+    names = viz.get("observers") if isinstance(viz, Mapping) else None
+    if names is None:
+        return []
+    if isinstance(names, str):
+        names = [n for n in names.replace(" ", "").split(",") if n]
+    return [str(n) for n in names]
+
+
+def load_observer(name: str) -> Callable[..., Any]:
+    """The factory of observer ``name``: a ``tkc.observer`` entry point (the clash policy of every
+    kind) or an unregistered ``module:Class``.
+
+    Raises:
+        ConfigError: an unknown observer (the registered ones listed) or one that fails to import.
+    """
+    eps = dict(observers())
+    if name not in eps and ":" in name:  # an unregistered observer given as module:attribute
+        eps[name] = metadata.EntryPoint(name=name, value=name, group="tkc.observer")
+    if name not in eps:
+        raise ConfigError(f"unknown observer {name!r} in viz.observers; available: {', '.join(sorted(eps)) or 'none'} "
+                          f"(install the package that provides it, or give one as module:Class)")
+    warn_clash("tkc.observer", name)
+    try:
+        return eps[name].load()
+    except Exception as e:
+        raise ConfigError(f"observer plugin {name!r} ({eps[name].value}) failed to import: {e}") from e
+
+
+def observer_options(name: str, factory: Callable[..., Any], viz: Mapping[str, Any]) -> dict[str, Any]:
+    """The options observer ``name`` is given from a ``viz`` node: the shared keys (``viz.save``)
+    its constructor takes, then its own node ``viz.<name>`` (every key: an unknown one is an error)."""
+    params = inspect.signature(factory).parameters
+    own = viz.get(name) if isinstance(viz.get(name), Mapping) else {}
+    shared = {k: v for k, v in viz.items() if k != "observers" and not isinstance(v, Mapping) and k in params}
+    return {**shared, **own}
+
+
 def provenance(kind: str, name: str) -> dict[str, str]:
     """``{name, value, dist, version}`` of the plugin ``kind=name`` that is used (the class
     actually built, after the clash policy): what run headers, summaries and tables show."""

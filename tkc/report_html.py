@@ -161,7 +161,7 @@ def _summary(d: Path) -> Summary | None:
     return read_summary(Path(d) / "summary.json", warn=warn)
 
 
-def read_predictions(job: Path) -> list[TrialRecord]:
+def _trials(job: Path) -> list[TrialRecord]:
     """The readable rows of an eval job's predictions.csv, worst error first."""
     p = Path(job) / "predictions.csv"
     rows = read_trials(p, warn=warn) if p.is_file() else []
@@ -317,7 +317,7 @@ def eval_context(job: Path, worst: int = 6) -> dict[str, Any]:
     job = Path(job)
     s = _summary(job)
     s = s if isinstance(s, EvalSummary) else EvalSummary()
-    preds = read_predictions(job)
+    preds = _trials(job)
     label = "/".join(str((s.choices or {}).get(g, "")) for g in ("descriptor", "correspondence", "solver"))
     facts = [("status", s.status.value if s.status else "?"), ("trials", str(s.n if s.n is not None else len(preds))),
              ("d_error (eq. 1)", f"{num(s.d_error_mm)} ± {num(s.d_error_std_mm)} mm"),
@@ -385,7 +385,7 @@ def _job_section(sweep: Path, r: Mapping[str, Any], job_reports: bool) -> dict[s
             link = ""
     status = s.status.value if s.status else "?"
     if isinstance(s, EvalSummary):
-        preds = read_predictions(jd)
+        preds = _trials(jd)
         err_of = _errors(preds)
         drawn = _drawn(s, err_of)
         fig = None

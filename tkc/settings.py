@@ -121,7 +121,7 @@ class TaskConfig:
     demo: Optional[str] = opt(None, "a demonstration folder; null = record one in the simulator")
     keypoints_uv: Optional[list[Pixel]] = opt(None, "goal keypoints (u, v) px for a simulated demonstration")
     demo_keypoints_uv: Optional[list[Pixel]] = opt(None, "replace the loaded demonstration's keypoints")
-    object: Optional[dict[str, Any]] = opt(None, "simulator geometry: kind + parameters (checked by the simulator)")
+    object: Optional[dict[str, Any]] = opt(None, "simulator geometry: kind + parameters (checked against the simulator's object schema)")
     pipeline: Optional[dict[str, Any]] = opt(None, "estimation hints overriding the pipeline node")
 
 
@@ -224,7 +224,8 @@ class Settings:
         nodes: node name -> its dataclass as configured (``task``, ``eval``, ``pipeline`` ...).
         effective: the nodes a task may override (``pipeline``, ``confidence``), hints applied.
         plugins: kind -> the checked options (as in :attr:`choices`).
-        viz: the ``viz`` node (observers and their options; checked when they are built).
+        viz: the ``viz`` node (the observers it selects and their options).
+        observers: observer name -> its options, checked in the one pass (as a plugin's).
         dataset: ``tkc eval``'s dataset folder (None elsewhere).
     """
 
@@ -236,6 +237,7 @@ class Settings:
     choices: dict[str, PluginChoice] = field(default_factory=dict)
     effective: dict[str, Any] = field(default_factory=dict)
     viz: dict[str, Any] = field(default_factory=dict)
+    observers: dict[str, dict[str, Any]] = field(default_factory=dict)
     dataset: Optional[str] = None
 
     @property
@@ -334,6 +336,7 @@ def validate(cfg: Settings | Mapping[str, Any], source: Callable[[str], str | No
             add(f"task.{name}", _partial(NODE_SCHEMAS[name]), hints, Node(f"task.{name}", f"task.{name}",
                                                                               node_model(NODE_SCHEMAS[name])))
     calibration: tuple[Any, Any] | None = None
+    task_nodes: dict[str, Callable[[Mapping[str, Any]], tuple[type, Mapping[str, Any]]]] = {}
     for kind in registry.KINDS:
         node = c.get(kind)
         if node is None:
@@ -345,8 +348,24 @@ def validate(cfg: Settings | Mapping[str, Any], source: Callable[[str], str | No
             calibration = node
             opts.pop("profile", None), opts.pop("calibration", None)
         name = str(node["name"])
-        model = plugin_model(registry.load(kind, name)).model
+        factory = registry.load(kind, name)
+        model = plugin_model(factory).model
         add(kind, _plugin_type(model), opts, Node(kind, f"{kind} {name!r}", model))
+        for key, schema_of in (getattr(factory, "task_nodes", None) or {}).items():
+            task_nodes.setdefault(key, schema_of)  # a node of the task this plugin reads (the simulator: object)
+    for key, schema_of in task_nodes.items():
+        if isinstance(task.get(key), AbcMapping):
+            try:
+                schema, params = schema_of(task[key])
+            except ConfigError as e:  # an unknown kind: named with where it came from
+                raise _sourced(e, f"task.{key}.kind", source) from None
+            add(f"task.{key}", node_model(schema), params, Node(f"task.{key}", f"task.{key}", node_model(schema), schema))
+    viz = c.get("viz") if isinstance(c.get("viz"), AbcMapping) else {}
+    for name in registry.observer_names(viz):  # each observer's options, as a plugin's (viz.<name>)
+        factory = registry.load_observer(name)
+        model = plugin_model(factory).model
+        add(f"viz.{name}", _plugin_type(model), registry.observer_options(name, factory, viz),
+            Node(f"viz.{name}", f"observer {name!r}", model))
     root = pydantic.create_model("TkcConfig", __config__=pydantic.ConfigDict(extra="ignore", arbitrary_types_allowed=True),
                                  **fields)
     try:
@@ -366,8 +385,8 @@ def validate(cfg: Settings | Mapping[str, Any], source: Callable[[str], str | No
             s.effective[name] = schema(**{**kw, **got.get(f"task.{name}", {})})
         except (TypeError, ValueError) as e:
             raise ConfigError(f"{name}: {e}") from None
-    viz = c.get("viz")
-    s.viz = dict(viz) if isinstance(viz, AbcMapping) else {}
+    s.viz = dict(viz)
+    s.observers = {n: dict(got[f"viz.{n}"]) for n in registry.observer_names(viz)}
     s.dataset = c.get("dataset")
     s.loop = LoopSettings(**dataclasses.asdict(s.nodes.get("loop", LoopConfig())),
                           **dataclasses.asdict(s.nodes.get("safety", SafetyConfig())))
@@ -379,16 +398,21 @@ def validate(cfg: Settings | Mapping[str, Any], source: Callable[[str], str | No
             s.calibration = sensor_geometry(calibration)  # a sensor that declares no geometry: one sentence
         except ConfigError as e:  # name where a bad calibration value came from, as the pass does
             key = re.match(r"(sensor\.[A-Za-z_.]+)", str(e))
-            try:
-                where = source(key.group(1)) if source and key else None
-            except Exception:  # noqa: BLE001 - a courtesy, never a second failure
-                where = None
-            raise (ConfigError(f"{e} (from {where})") if where else e) from None
+            raise _sourced(e, key.group(1) if key else None, source) from None
     for kind in registry.KINDS:
         if kind in got:
             s.plugins[kind] = dict(got[kind])
             s.choices[kind] = PluginChoice(kind, str(c[kind]["name"]), s.plugins[kind])
     return s
+
+
+def _sourced(e: ConfigError, key: str | None, source: Callable[[str], str | None] | None) -> ConfigError:
+    """``e`` with where ``key``'s value came from appended, as the pass words it (``(from ...)``)."""
+    try:
+        where = source(key) if source and key else None
+    except Exception:  # noqa: BLE001 - a courtesy, never a second failure
+        where = None
+    return ConfigError(f"{e} (from {where})") if where else e
 
 
 def settings_of(cfg: Settings | Mapping[str, Any]) -> Settings:

@@ -252,3 +252,24 @@ def _rounded(a: Any, decimals: int) -> list[Any]:
     with np.errstate(over="ignore", invalid="ignore"):
         r = np.round(a, decimals)
     return np.where(np.isfinite(r) | ~np.isfinite(a), r, a).tolist()
+
+
+@dataclass
+class Shape:
+    """A reconstructed gel surface (:mod:`tkc.shape.reconstruction`): ``height_mm`` ``[H, W]``
+    float32 mm (0 = the undeformed gel, positive = pressed in), ``normals`` ``[H, W, 3]`` float32
+    unit vectors, ``contact`` ``[H, W]`` bool, ``mm_per_px`` ``(su, sv)``."""
+
+    height_mm: np.ndarray
+    normals: np.ndarray
+    contact: np.ndarray
+    mm_per_px: tuple[float, float]
+
+    @property
+    def depth_mm(self) -> float:
+        """Press depth: the peak height."""
+        return float(self.height_mm.max())
+
+    @property
+    def contact_area_mm2(self) -> float:
+        return float(self.contact.sum() * self.mm_per_px[0] * self.mm_per_px[1])

@@ -25,6 +25,8 @@ import time
 from collections import Counter
 from pathlib import Path
 
+from tkc.eval.table import markdown  # the one markdown table writer
+
 TASKS = ["gear", "block", "key", "text", "coin", "pads", "relief", "thread", "grid", "studs", "washer", "bars", "hexhead"]
 AMBIGUOUS = {"thread", "grid", "studs", "bars"}  # the contact does not determine the pose
 SYMMETRIC = {"washer"}  # the contact does not determine the rotation: x, z with theta free is a success
@@ -32,9 +34,7 @@ SYMMETRIC = {"washer"}  # the contact does not determine the rotation: x, z with
 
 def markdown_table(rows: list[dict]) -> str:
     """One markdown table of ``rows`` (the first row's keys are the columns)."""
-    cols = list(rows[0])
-    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
-    return "\n".join(lines + ["| " + " | ".join(str(r[k]) for k in cols) + " |" for r in rows])
+    return markdown(rows, columns=list(rows[0]), fmt=str).rstrip("\n")
 
 
 def outcome(s: dict) -> str:

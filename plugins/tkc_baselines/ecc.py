@@ -11,6 +11,7 @@ from typing import Annotated, Literal
 import cv2
 import numpy as np
 
+from tkc.alignment import band_pass
 from tkc.errors import ConfigError, InputError
 from tkc.interfaces import Correspondence
 from tkc.settings import Range, checked
@@ -23,7 +24,7 @@ def _gray(img: Image, sigma: float, highpass_sigma: float = 0.0) -> np.ndarray:
     if sigma > 0:
         g = cv2.GaussianBlur(g, (0, 0), sigma)
     if highpass_sigma > 0:
-        g = g - cv2.GaussianBlur(g, (0, 0), highpass_sigma)
+        g = band_pass(g, 0.0, highpass_sigma, exact=True)
     return g
 
 

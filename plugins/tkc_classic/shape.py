@@ -138,8 +138,7 @@ class ShapeDescriptor(ContactDescriptor):
         return gx, gy
 
     def _band(self, x: np.ndarray) -> np.ndarray:
-        low = (cv2.GaussianBlur(x, (0, 0), self.sigma_px) if self.sigma_px > 0 else x).reshape(x.shape)
-        return (low - al.smooth(x, self.highpass_px).reshape(x.shape)).astype(np.float32)
+        return al.band_pass(x, self.sigma_px, self.highpass_px).astype(np.float32)
 
     def field(self, image: Image, background: Image | None) -> np.ndarray:
         """The registration field ``[H, W, C]`` float32 of a raw sensor image (module doc)."""

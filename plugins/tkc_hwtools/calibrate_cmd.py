@@ -20,6 +20,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from tkc.cliargs import ArgumentParser
 from tkc.app import build_context, build_rig, settings_of
 from tkc.demo import Demonstration, write_image
 from tkc.errors import InputError
@@ -99,7 +100,8 @@ def sensor_yaml(sensor_cfg: dict[str, Any], calib: SensorCalibration, fit: Calib
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="tkc calibrate", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = ArgumentParser(prog="tkc calibrate", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
+                       see_help=False)
     p.add_argument("--step-mm", type=float, default=1.5, help="translation of each calibration move (default 1.5 mm)")
     p.add_argument("--step-deg", type=float, default=5.0, help="rotation of the rotation moves (default 5 deg; 0 = none)")
     p.add_argument("--repeats", type=int, default=1, help="repeat the set of moves (default 1)")

@@ -49,11 +49,8 @@ def add_common(p: argparse.ArgumentParser) -> None:
 
 
 def parse(p: argparse.ArgumentParser, argv: Sequence[str]) -> argparse.Namespace:
-    """Parse, turning argparse's exit into a ConfigError sentence (``--help`` still exits 0)."""
-    def fail(message: str) -> None:
-        raise ConfigError(f"{p.prog}: {message}")
-
-    p.error = fail  # type: ignore[method-assign]
+    """Parse ``p`` (a :class:`tkc.cliargs.ArgumentParser`: an argument error is one ConfigError
+    sentence; ``--help`` still exits 0)."""
     a = p.parse_intermixed_args(list(argv))
     if getattr(a, "multirun", False):
         raise ConfigError(NO_LAUNCHER)

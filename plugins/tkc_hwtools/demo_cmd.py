@@ -18,6 +18,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from tkc import registry
+from tkc.cliargs import ArgumentParser
 from tkc.app import build_context, build_rig, settings_of
 from tkc.demo import Demonstration, check_keypoints, check_separation, write_image
 from tkc.errors import ConfigError, InputError
@@ -112,7 +113,8 @@ def record_demo(cfg: dict[str, Any], out: Path, keypoints: str = "auto", k: int 
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="tkc demo", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = ArgumentParser(prog="tkc demo", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
+                       see_help=False)
     p.add_argument("--out", required=True, help="demonstration folder to write (demo.json, goal.png, keypoints.png)")
     p.add_argument("--keypoints", default="auto", help="auto (default), task, click, or 'u,v;u,v' pixel pairs")
     p.add_argument("--k", type=int, default=2, help="number of keypoints for auto/click (default 2)")

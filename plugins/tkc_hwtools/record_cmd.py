@@ -18,6 +18,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from tkc.cliargs import ArgumentParser
 from tkc.app import build_context, build_rig, obtain_demo, settings_of
 from tkc.demo import Demonstration
 from tkc.errors import ConfigError, InputError
@@ -111,7 +112,8 @@ def record(cfg: dict[str, Any], out: Path, trials: int, range_mm: float, theta_d
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="tkc record", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = ArgumentParser(prog="tkc record", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
+                       see_help=False)
     p.add_argument("--out", required=True, help="new dataset folder")
     p.add_argument("--demo", default=None, help="demonstration folder (default task.demo; the simulator records one)")
     p.add_argument("--trials", "-n", type=int, default=50, help="number of images (default 50)")

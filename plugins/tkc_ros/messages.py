@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from tkc.geometry import wrap_deg
 from tkc.rosbag import IMAGE, require_rosbags, typestore  # noqa: F401 (require_rosbags: the recorder calls m.require_rosbags)
 from tkc.types import Pose2D
 
@@ -51,7 +52,7 @@ def pose2d_of(msg: Any) -> Pose2D:
     """The in-plane pose (mm, mm, deg) of a ``geometry_msgs/msg/PoseStamped`` written by :func:`pose_msg`."""
     q, pos = msg.pose.orientation, msg.pose.position
     theta = math.degrees(2.0 * math.atan2(-q.y, q.w))
-    return Pose2D(pos.x * 1000.0, pos.z * 1000.0, (theta + 180.0) % 360.0 - 180.0)
+    return Pose2D(pos.x * 1000.0, pos.z * 1000.0, float(wrap_deg(theta)))
 
 
 def string_msg(text: str) -> Any:

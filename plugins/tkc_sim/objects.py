@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Annotated, Any, Mapping
 
 import cv2
 import numpy as np
@@ -19,7 +19,7 @@ import torch.nn.functional as F
 
 from tkc.errors import ConfigError
 from tkc.images import load_npy
-from tkc.settings import validate_node
+from tkc.settings import Range, validate_node
 
 OFF = -10.0  # mm: "no object here"
 
@@ -176,7 +176,7 @@ class HeightMap:
     """
 
     path: str | None = None
-    mm_per_px: float = 0.05
+    mm_per_px: Annotated[float, Range(gt=0)] = 0.05
     center_mm: tuple[float, float] = (0.0, 0.0)
     relief_mm: float = 1.0
     array: Any = None
@@ -204,8 +204,6 @@ class HeightMap:
             arr = np.asarray(self.array, dtype=np.float64)
         if arr.ndim != 2 or min(arr.shape) < 2 or not np.isfinite(arr).all():
             raise ConfigError(f"a height map must be a finite 2-D array of at least 2x2, got shape {arr.shape}")
-        if self.mm_per_px <= 0:
-            raise ConfigError(f"height map mm_per_px must be positive, got {self.mm_per_px}")
         arr = arr - arr.max()
         self._map = F.pad(torch.from_numpy(arr).float()[None, None], (1, 1, 1, 1), value=OFF)
 
@@ -499,11 +497,13 @@ OBJECTS = {"gear": Gear, "block": Block, "key": Key, "text": Text, "heightmap": 
            "washer": Washer, "bars": Bars, "hexhead": HexHead}
 
 
-def build_object(cfg: Mapping[str, Any]) -> Any:
-    """Build an object from a task's ``object:`` config node (``kind`` + parameters).
+def object_schema(cfg: Mapping[str, Any]) -> tuple[type, dict[str, Any]]:
+    """The dataclass of a task's ``object:`` node (by its ``kind``) and the node's parameters as
+    that dataclass's fields; :func:`tkc.settings.validate` checks them with the rest of the config
+    (the simulator's ``task_nodes``).
 
     Raises:
-        ConfigError: unknown kind or parameter.
+        ConfigError: unknown kind.
     """
     cfg = dict(cfg or {})
     kind = cfg.pop("kind", None)
@@ -511,5 +511,14 @@ def build_object(cfg: Mapping[str, Any]) -> Any:
         raise ConfigError(f"unknown simulated object kind {kind!r}; available: {', '.join(sorted(OBJECTS))}")
     if kind in ("block", "pads") and "height_mm" in cfg:
         cfg["height_mm_"] = cfg.pop("height_mm")
+    return OBJECTS[kind], cfg
 
-    return validate_node(OBJECTS[kind], cfg, "task.object")  # the dataclass is the schema: types, unknown keys
+
+def build_object(cfg: Mapping[str, Any]) -> Any:
+    """Build an object from a task's ``object:`` config node (``kind`` + parameters).
+
+    Raises:
+        ConfigError: unknown kind or parameter.
+    """
+    schema, params = object_schema(cfg)
+    return validate_node(schema, params, "task.object")  # the dataclass is the schema: types, unknown keys

@@ -9,7 +9,7 @@ from tkc.interfaces import Demonstrable, GroundTruth, Robot
 from tkc.registry import BuildContext
 from tkc.settings import Range, checked, opt
 from tkc.types import Pose2D
-from tkc_sim.world import Slip, get_world
+from tkc_sim.world import TASK_NODES, Slip, get_world
 
 
 @dataclass(frozen=True)
@@ -60,6 +60,8 @@ class SimRobot(Robot, Demonstrable, GroundTruth):
         press_tilt_deg: tilt of the object's face in every grasp but the demonstration's
             ``{x_deg, z_deg}`` (about the gripper's x and z axes; default none).
     """
+
+    task_nodes = TASK_NODES  # task.object: checked in the config's one pass (tkc.settings.validate)
 
     @checked("robot")
     def __init__(self, context: BuildContext, initial_offset: Spread = Spread(5.0, 5.0, 3.0),

@@ -14,7 +14,7 @@ from tkc.registry import BuildContext
 from tkc.types import Image
 from tkc_sim.optics import Renderer
 from tkc_sim.presses import sim_calibration
-from tkc_sim.world import get_world
+from tkc_sim.world import TASK_NODES, get_world
 
 
 class SimSensor(Sensor):
@@ -37,6 +37,7 @@ class SimSensor(Sensor):
     """
 
     profile = "gelsight_mini"  # the geometry it delivers by default (tkc.profiles; sensor.profile=... overrides)
+    task_nodes = TASK_NODES  # task.object: checked in the config's one pass (tkc.settings.validate)
 
     @checked("sensor")
     def __init__(self, context: BuildContext, background: str = "taxim_mini", flat_reference: bool = True,

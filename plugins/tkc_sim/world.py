@@ -20,7 +20,10 @@ from tkc.geometry import SensorCalibration
 from tkc.registry import BuildContext
 from tkc.settings import opt, validate_node
 from tkc.types import Pose2D
-from tkc_sim.objects import build_object
+from tkc_sim.objects import build_object, object_schema
+
+#: the task nodes the simulator reads, each with its schema (``tkc.settings.validate`` checks them)
+TASK_NODES = {"object": object_schema}
 
 WORLD_KEY = "tkc_sim.world"
 

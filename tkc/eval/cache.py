@@ -11,7 +11,6 @@ from __future__ import annotations
 import csv
 import hashlib
 import json
-import os
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
@@ -64,14 +63,8 @@ class MatchesCache:
         p = self.path(key)
         if p is None:
             return None
-        p.parent.mkdir(parents=True, exist_ok=True)
-        tmp = p.with_suffix(f".{os.getpid()}.tmp.npz")
-        try:
+        with atomic_path(p) as tmp:  # parallel jobs with the same key never see half a file
             np.savez_compressed(tmp, **{k: np.asarray(v) for k, v in arrays.items()})
-            tmp.replace(p)  # atomic: parallel jobs with the same key never see half a file
-        except BaseException:
-            tmp.unlink(missing_ok=True)
-            raise
         return p
 
 

@@ -20,7 +20,6 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 import torch
 
-from tkc.contracts import check_descriptors
 from tkc import events as tkc_events
 from tkc import registry
 from tkc.app import build_context
@@ -81,14 +80,13 @@ def compute_matches(pipeline: Pipeline, dataset: Dataset, goal_uv: np.ndarray, k
     with progress_bar(n, f"describe+match ({pipeline.descriptor.name}/{pipeline.correspondence.name})", progress) as bar:
         for start in range(0, n, bs):
             idx = list(range(start, min(n, start + bs)))
-            images = [pipeline.preprocess(dataset.image(i)) for i in idx]  # background subtraction, as estimate() does
+            images = [dataset.image(i) for i in idx]
             t0 = time.perf_counter()
-            descs = pipeline.descriptor.describe(images)
+            descs = pipeline.describe_batch(images)  # background subtraction, as estimate() does
             t_desc = (time.perf_counter() - t0) / len(idx)
             for i, d in zip(idx, descs):
-                check_descriptors(pipeline.descriptor, d, images[0].shape)  # a contract violation names the plugin
                 t1 = time.perf_counter()
-                m = pipeline.correspondence.match(pipeline.goal, d, goal_uv)
+                m = pipeline.match_described(d, goal_uv)
                 out["match_s"][i] = time.perf_counter() - t1
                 out["describe_s"][i] = t_desc
                 out["current_uv"][i] = m.current_uv

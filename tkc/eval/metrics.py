@@ -10,12 +10,9 @@ from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
+from tkc.geometry import wrap_deg  # the one owner of angle wrapping; re-exported
+
 GROSS_MM = 2.0  # default gross-failure threshold, mm
-
-
-def wrap_deg(deg: np.ndarray | float) -> np.ndarray:
-    """Angles wrapped to [-180, 180) degrees."""
-    return (np.asarray(deg, dtype=np.float64) + 180.0) % 360.0 - 180.0
 
 
 def trial_errors(pred: np.ndarray, truth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -12,7 +12,7 @@ import csv
 import json
 import math
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any, Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 
@@ -261,11 +261,14 @@ def write_csv(rows: Sequence[Mapping[str, Any]], path: str | Path, columns: Sequ
     return path
 
 
-def markdown(rows: Sequence[Mapping[str, Any]], columns: Sequence[str] | None = None) -> str:
+def markdown(rows: Sequence[Mapping[str, Any]], columns: Sequence[str] | None = None,
+             fmt: Callable[[Any], str] = _fmt) -> str:
+    """One markdown table of ``rows`` (``columns``: default every key not starting with ``_``),
+    each cell written by ``fmt`` (default: floats to 3 decimals, NaN empty); ends with a newline."""
     cols = list(columns) if columns else list(dict.fromkeys(k for r in rows for k in r if not k.startswith("_")))
     lines = ["| " + " | ".join(cols) + " |", "|" + "|".join("---" for _ in cols) + "|"]
     for r in rows:
-        lines.append("| " + " | ".join(_fmt(r.get(c, "")) for c in cols) + " |")
+        lines.append("| " + " | ".join(fmt(r.get(c, "")) for c in cols) + " |")
     return "\n".join(lines) + "\n"
 
 

@@ -20,6 +20,7 @@ from typing import Sequence
 
 import numpy as np
 
+from tkc.cliargs import ArgumentParser
 from tkc.errors import ConfigError
 from tkc.fsutil import atomic_path, check_output_file
 
@@ -27,13 +28,8 @@ COMMANDS = ("calibrate", "reconstruct")
 
 
 def _parser(prog: str) -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog=prog, description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-
-    def fail(message: str) -> None:
-        raise ConfigError(f"{prog}: {message}")
-
-    p.error = fail  # type: ignore[method-assign]
-    return p
+    return ArgumentParser(prog=prog, description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter,
+                          see_help=False)
 
 
 def _mm_per_px(text: str) -> tuple[float, float]:

@@ -7,14 +7,13 @@ gel; ``normals`` [H, W, 3] float32 unit vectors ``(-gx, -gy, 1) / |.|`` of the s
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import cv2
 import numpy as np
 
 from tkc.shape.calibration import Calibration
 from tkc.shape.circles import colour_change
 from tkc.shape.poisson import integrate
+from tkc.types import Shape  # the value (tkc.events carries it): re-exported
 
 #: colour distance (levels, blurred) below which a pixel's slope is taken as zero (noise).
 MASK_FLOOR = 6.0
@@ -23,25 +22,6 @@ MASK_FLOOR = 6.0
 ZERO_PERCENTILE = 2.0
 #: height (mm) above which a pixel counts as in contact (Shape.contact, contact_area_mm2).
 CONTACT_MM = 0.02
-
-
-@dataclass
-class Shape:
-    """A reconstructed gel surface (see the module docstring for the conventions)."""
-
-    height_mm: np.ndarray
-    normals: np.ndarray
-    contact: np.ndarray
-    mm_per_px: tuple[float, float]
-
-    @property
-    def depth_mm(self) -> float:
-        """Press depth: the peak height."""
-        return float(self.height_mm.max())
-
-    @property
-    def contact_area_mm2(self) -> float:
-        return float(self.contact.sum() * self.mm_per_px[0] * self.mm_per_px[1])
 
 
 def slopes(image: np.ndarray, background: np.ndarray, calibration: Calibration) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
