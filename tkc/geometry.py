@@ -58,11 +58,16 @@ class SensorCalibration:
         if cfg is not None and not isinstance(cfg, Mapping):
             raise ConfigError(f"{key} holds {cfg!r}; expected a mapping with mm_per_px, center_px, axes and image_size "
                               f"(as 'tkc calibrate' writes it)")
+        return validate_node(SensorCalibration, SensorCalibration.normalised(cfg), key)
+
+    @staticmethod
+    def normalised(cfg: Mapping[str, Any] | None) -> dict[str, Any]:
+        """A calibration mapping as its fields read it: a scalar ``mm_per_px`` is both axes."""
         cfg = dict(cfg or {})
         m = cfg.get("mm_per_px")
         if isinstance(m, (int, float)) and not isinstance(m, bool):
             cfg["mm_per_px"] = [m, m]
-        return validate_node(SensorCalibration, cfg, key)
+        return cfg
 
     def as_dict(self) -> dict[str, Any]:
         return {

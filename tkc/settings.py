@@ -43,7 +43,7 @@ from tkc.errors import ConfigError
 from tkc.registry import PluginChoice
 from tkc.validation import (NAME_OPTION, Node, Range, _as_mapping, _to_dataclass, check_options, check_value,
                             checked, config_error, describe_type, format_options, node_model, node_options, opt,
-                            plugin_kwargs, plugin_model, plugin_options, pyd_type, show_value, validate_node)
+                            plugin_kwargs, plugin_model, plugin_options, pyd_type, show_value, validate_node, _split)
 
 __all__ = [
     "Range", "opt", "LoopConfig", "SafetyConfig", "LoopSettings", "TaskConfig", "EvalConfig", "RecordConfig",
@@ -347,6 +347,14 @@ def validate(cfg: Settings | Mapping[str, Any], source: Callable[[str], str | No
         if kind == "sensor":  # sensor.profile and sensor.calibration: the calibration, not options
             calibration = node
             opts.pop("profile", None), opts.pop("calibration", None)
+            cal = node.get("calibration")
+            if isinstance(cal, AbcMapping):  # its values checked here; merged with the profile's below
+                # import-inside: torch (tkc.geometry -> tkc.types) loads only where a sensor is configured
+                from tkc.geometry import SensorCalibration
+
+                add("sensor.calibration", _partial(SensorCalibration),
+                    {k: v for k, v in SensorCalibration.normalised(cal).items() if v is not None},
+                    Node("sensor.calibration", "sensor.calibration", node_model(SensorCalibration)))
         name = str(node["name"])
         factory = registry.load(kind, name)
         model = plugin_model(factory).model
@@ -363,9 +371,13 @@ def validate(cfg: Settings | Mapping[str, Any], source: Callable[[str], str | No
     viz = c.get("viz") if isinstance(c.get("viz"), AbcMapping) else {}
     for name in registry.observer_names(viz):  # each observer's options, as a plugin's (viz.<name>)
         factory = registry.load_observer(name)
-        model = plugin_model(factory).model
-        add(f"viz.{name}", _plugin_type(model), registry.observer_options(name, factory, viz),
-            Node(f"viz.{name}", f"observer {name!r}", model))
+        sig = plugin_model(factory)
+        options = registry.observer_options(name, factory, viz)
+        own = viz.get(name) if isinstance(viz.get(name), AbcMapping) else {}
+        for k in sorted(options.keys() - own.keys()):  # a shared key (viz.save): named as it is set
+            if f"viz.{k}" not in data and k in sig.hints:
+                add(f"viz.{k}", pyd_type(*_split(sig.hints[k])), options[k], Node(f"viz.{k}", f"viz.{k}", None, sig.hints[k]))
+        add(f"viz.{name}", _plugin_type(sig.model), options, Node(f"viz.{name}", f"observer {name!r}", sig.model))
     root = pydantic.create_model("TkcConfig", __config__=pydantic.ConfigDict(extra="ignore", arbitrary_types_allowed=True),
                                  **fields)
     try:

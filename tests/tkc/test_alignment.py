@@ -155,3 +155,24 @@ def test_normalise_equalises_structure_and_suppresses_flat_gel():
     flat = np.abs(n[: H // 2 - 20, W // 2 + 20: -20]).mean()
     assert strong / weak < 3.2  # the 3.3x contrast is reduced (fully equalised far above the floor)
     assert flat < 0.7 * weak  # noise on flat gel is not amplified into structure
+
+
+def test_band_pass_is_the_blur_minus_the_wide_blur_in_the_input_shape():
+    x = texture(3)[..., :1].copy()  # [H, W, 1]: OpenCV's blur drops the channel, band_pass keeps it
+    out = al.band_pass(x, 1.5, 12.0)
+    want = cv2.GaussianBlur(x, (0, 0), 1.5)[..., None] - al.smooth(x, 12.0).reshape(x.shape)
+    assert out.shape == x.shape and np.array_equal(out, want)
+    exact = al.band_pass(x, 0.0, 12.0, exact=True)  # no low-pass blur; the full-resolution wide one
+    assert np.array_equal(exact, x - cv2.GaussianBlur(x, (0, 0), 12.0)[..., None])
+    flat = np.full((H, W), 7.0, np.float32)
+    assert np.abs(al.band_pass(flat, 1.0, 16.0)).max() < 1e-4  # a constant (vignetting, drift) is removed
+
+
+def test_the_warp_of_a_pose_uses_the_calibrations_pixel_to_mm_matrix():
+    calib = SensorCalibration(mm_per_px=(0.05, 0.07), center_px=(150.0, 110.0), axes=((0, 1), (1, 0)))
+    m = calib.px_to_mm_matrix()
+    uv = np.array([[3.0, 4.0], [200.0, 17.5]])
+    assert np.allclose((m @ np.c_[uv, np.ones(2)].T).T[:, :2], calib.px_to_mm(uv))
+    pose = Pose2D(1.2, -0.7, 4.0)
+    back = al.warp_to_pose(al.pose_to_warp(pose, calib), calib)
+    assert np.allclose(list(back.as_dict().values()), list(pose.as_dict().values()))

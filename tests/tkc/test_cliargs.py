@@ -37,3 +37,11 @@ def test_a_bad_value_is_one_sentence_naming_the_argument(argv, what):
 def test_an_unknown_argument_is_one_sentence():
     with pytest.raises(ConfigError, match=r"^tkc thing: unrecognized arguments: --nope; see 'tkc thing --help'$"):
         _parser().parse_args(["--nope"])
+
+
+def test_without_the_help_hint_the_sentence_ends_at_the_error():
+    p = ArgumentParser(prog="tkc shape calibrate", see_help=False)
+    p.add_argument("--n", type=int)
+    with pytest.raises(ConfigError) as e:
+        p.parse_args(["--n", "x"])
+    assert str(e.value) == "tkc shape calibrate: argument --n: invalid int value: 'x'"

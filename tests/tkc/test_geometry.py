@@ -60,3 +60,10 @@ def test_pose_compose_inverse():
     assert np.allclose(ab.apply([[1.0, 1.0]]), a.apply(b.apply([[1.0, 1.0]])))
     ident = a.compose(a.inverse())
     assert abs(ident.x_mm) < 1e-12 and abs(ident.theta_deg) < 1e-12
+
+
+def test_wrap_deg_wraps_to_minus_180_up_to_180():
+    from tkc.geometry import wrap_deg
+
+    assert wrap_deg(190.0) == -170.0 and wrap_deg(-190.0) == 170.0 and wrap_deg(180.0) == -180.0
+    assert wrap_deg(np.array([0.0, 359.5, -720.25])).tolist() == [0.0, -0.5, -0.25]

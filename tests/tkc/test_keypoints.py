@@ -111,3 +111,31 @@ def test_keypoint_figure_marks_each_keypoint():
     fig = keypoint_figure(img, np.array([[10.0, 10.0]]), scale=2)
     assert fig.shape == (48, 64, 3)
     assert fig[:, :, 0].max() == 255 and fig[:5, :5].max() == 0
+
+
+def test_spread_greedy_takes_the_best_points_apart_and_never_an_excluded_one():
+    from tkc.keypoints import spread_greedy
+
+    uv = np.array([[0.0, 0.0], [1.0, 0.0], [10.0, 0.0], [20.0, 0.0], [30.0, 0.0]])
+    score = np.array([5.0, 4.0, 3.0, -np.inf, 1.0])
+    got = spread_greedy(uv, score, n=4, min_separation_px=5.0)
+    assert got.dtype == np.float64 and got.shape == (3, 2)  # (1, 0) is too near (0, 0); (20, 0) is excluded
+    assert got.tolist() == [[0.0, 0.0], [10.0, 0.0], [30.0, 0.0]]
+    assert spread_greedy(uv, np.full(5, -np.inf), 2, 5.0).shape == (0, 2)
+
+
+def test_extra_keypoints_keep_away_from_the_fixed_ones_and_the_border():
+    from tkc.keypoints import propose_on_contact
+
+    d, stride = periodic_descriptors(seed=3)
+    for i, (iy, ix) in enumerate([(15, 20), (40, 55), (20, 60), (45, 15)]):
+        plant(d, iy, ix, seed=10 + i)
+    desc = to_dense(d, stride)
+    fixed = np.array([[20.0 * stride, 15.0 * stride]])  # the demonstration's keypoint, on the first patch
+    extra = propose_on_contact(desc, fixed, n=8, min_ratio=0.5, min_separation_px=40.0)
+    planted = np.array([[55.0, 40.0], [60.0, 20.0], [15.0, 45.0]]) * stride  # (u, v) of the other patches
+    assert len(extra) == 3  # the three other patches, and no cell of the repetitive texture
+    near = np.hypot(*(extra[:, None] - planted[None]).transpose(2, 0, 1)).min(axis=1)
+    assert (near <= 1.5 * stride).all(), extra / stride
+    assert (np.hypot(*(extra - fixed[0]).T) >= 40.0).all()  # none on the fixed keypoint
+    assert len(propose_on_contact(desc, fixed, n=1, min_ratio=0.5, min_separation_px=40.0)) == 1
