@@ -345,13 +345,13 @@ def validate(cfg: Settings | Mapping[str, Any], source: Callable[[str], str | No
             raise _no_name(kind)
         opts = {k: v for k, v in node.items() if k != "name"}
         if kind == "sensor":  # sensor.profile and sensor.calibration: the calibration, not options
+            # import-inside: torch (tkc.profiles -> tkc.geometry -> tkc.types) loads only where a sensor is configured
+            from tkc.profiles import SensorCalibration, sensor_geometry  # sensor.profile: the calibration's defaults
+
             calibration = node
             opts.pop("profile", None), opts.pop("calibration", None)
             cal = node.get("calibration")
             if isinstance(cal, AbcMapping):  # its values checked here; merged with the profile's below
-                # import-inside: torch (tkc.geometry -> tkc.types) loads only where a sensor is configured
-                from tkc.geometry import SensorCalibration
-
                 add("sensor.calibration", _partial(SensorCalibration),
                     {k: v for k, v in SensorCalibration.normalised(cal).items() if v is not None},
                     Node("sensor.calibration", "sensor.calibration", node_model(SensorCalibration)))
@@ -403,9 +403,6 @@ def validate(cfg: Settings | Mapping[str, Any], source: Callable[[str], str | No
     s.loop = LoopSettings(**dataclasses.asdict(s.nodes.get("loop", LoopConfig())),
                           **dataclasses.asdict(s.nodes.get("safety", SafetyConfig())))
     if calibration is not None:
-        # import-inside: torch (tkc.profiles -> tkc.geometry -> tkc.types) loads only where a sensor is configured
-        from tkc.profiles import sensor_geometry  # sensor.profile: the calibration's defaults
-
         try:
             s.calibration = sensor_geometry(calibration)  # a sensor that declares no geometry: one sentence
         except ConfigError as e:  # name where a bad calibration value came from, as the pass does

@@ -47,6 +47,27 @@ def test_every_task_passes_the_schema(task):
     assert s.task.name == task and s.task.keypoints_uv and len(s.task.keypoints_uv[0]) == 2
 
 
+def _leaves(node, prefix=""):
+    """``(dotted key, value)`` of every value a YAML node states (mappings walked, lists kept whole)."""
+    for k, v in node.items():
+        if isinstance(v, dict) and v:
+            yield from _leaves(v, f"{prefix}{k}.")
+        else:
+            yield f"{prefix}{k}", v
+
+
 @pytest.mark.parametrize("experiment", _options("experiment"))
-def test_every_experiment_preset_passes_the_schema(experiment):
-    settings.validate(compose([f"+experiment={experiment}"]))
+def test_every_experiment_preset_passes_the_schema_and_sets_what_it_states(experiment):
+    import yaml
+    from importlib import resources
+
+    from omegaconf import OmegaConf
+
+    c = compose([f"+experiment={experiment}", "task=gear"])
+    settings.validate(c)
+    stated = yaml.safe_load((resources.files("tkc.conf") / "experiment" / f"{experiment}.yaml").read_text())
+    leaves = list(_leaves({k: v for k, v in stated.items() if k not in ("defaults", "hydra")}))
+    assert leaves, f"{experiment}.yaml states no value"
+    cfg = OmegaConf.create(c)
+    for key, value in leaves:  # each value the preset states is in the composed config
+        assert OmegaConf.select(cfg, key) == value, (experiment, key)

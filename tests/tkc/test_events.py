@@ -114,3 +114,37 @@ def test_the_inlier_mask_is_the_fits_inliers_else_the_pairs_it_was_given():
     assert ev.inlier_mask(est).tolist() == [True, False, False]
     assert ev.inlier_mask(Estimate.of(Pose2D(), "refused", matches=m, residual_mm=math.inf)) is None
     assert not hasattr(ev, "step_kind") and not hasattr(ev, "estimate_field")  # kind is Estimate.kind
+
+
+def _checked(overrides):
+    """``settings.validate`` of the composed overrides, naming sources as ``tkc run`` does."""
+    from tkc import provenance, settings
+
+    c = compose(overrides)
+    return settings.validate(c, lambda k: provenance.find(k, overrides, {"task": c["task"]["name"]}, "config", []))
+
+
+def test_observer_options_are_checked_in_the_configs_one_pass():
+    s = _checked(["task=gear", "viz=rerun", "viz.save=run.rrd"])
+    assert s.observers["rerun"]["save"] == "run.rrd" and s.observers["rerun"]["heatmaps"] is True
+    with pytest.raises(ConfigError) as e:  # a wrong type of the observer's own option, before anything is built
+        _checked(["task=gear", "viz=rerun", "viz.rerun.heatmaps=maybe"])
+    assert str(e.value) == ("viz.rerun.heatmaps must be true or false, got 'maybe' "
+                            "(from the override viz.rerun.heatmaps=maybe)")
+    with pytest.raises(ConfigError) as e:  # a shared key is named as it was set
+        _checked(["task=gear", "viz=rerun", "viz.save=3"])
+    assert str(e.value).startswith("viz.save must be ") and str(e.value).endswith("(from the override viz.save=3)")
+    with pytest.raises(ConfigError, match=r"^observer 'rerun' has no option 'colour'; its options are: save, .*"
+                                          r"\(from the override \+viz.rerun.colour=1\)$"):
+        _checked(["task=gear", "viz=rerun", "+viz.rerun.colour=1"])
+
+
+def test_a_run_builds_its_observers_from_the_checked_options():
+    cfg = _cfg(["task=gear"], ["events_testing:Recorder"])
+    cfg["viz"]["events_testing:Recorder"] = {"label": "checked"}
+    from tkc import settings
+
+    s = settings.validate(cfg)
+    assert s.observers == {"events_testing:Recorder": {"label": "checked"}}
+    obs = ev.build_observers(s)
+    assert [o.label for o in obs.observers] == ["checked"]

@@ -106,3 +106,31 @@ def test_bad_object_configs_are_config_errors(tmp_path):
     np.save(tmp_path / "v.npy", np.zeros(5))
     with pytest.raises(ConfigError, match="2-D"):
         build_object({"kind": "heightmap", "path": str(tmp_path / "v.npy")})
+
+
+def _checked(overrides):
+    """``settings.validate`` of the composed overrides, naming sources as ``tkc run`` does."""
+    from tkc_testing import compose
+
+    from tkc import provenance, settings
+
+    c = compose(overrides)
+    return settings.validate(c, lambda k: provenance.find(k, overrides, {"task": c["task"]["name"]}, "config", []))
+
+
+@pytest.mark.parametrize("override, message", [
+    ("task.object.teeth=abc", "task.object.teeth must be an integer, got 'abc'"),
+    ("+task.object.colour=1", "task.object has no option 'colour'; its options are: teeth, module_mm, "),
+    ("task.object.kind=cube", "unknown simulated object kind 'cube'; available: bars, block, "),
+])
+def test_task_object_is_checked_in_the_configs_one_pass_naming_its_source(override, message):
+    with pytest.raises(ConfigError) as e:
+        _checked(["task=gear", override])
+    assert str(e.value).startswith(message) and str(e.value).endswith(f"(from the override {override})")
+
+
+def test_a_height_maps_scale_is_checked_before_the_map_is_read():
+    with pytest.raises(ConfigError) as e:  # the path does not exist: the scale is refused first, in the pass
+        _checked(["task=heightmap", "task.object.path=/nonexistent.png", "task.object.mm_per_px=-1"])
+    assert str(e.value) == "task.object.mm_per_px must be > 0, got -1 (from the override task.object.mm_per_px=-1)"
+    assert _checked(["task=gear"]).task.object["kind"] == "gear"  # a valid object passes as it is

@@ -1,6 +1,7 @@
 """The paper's protocol as config, and its boundary failure reproduced in simulation."""
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 
@@ -62,4 +63,12 @@ def test_paper_protocol_runs(tmp_path, task):
                           f"hydra.run.dir={tmp_path}"], capture_output=True, text=True, timeout=300,
                          cwd=tmp_path)  # not the repo root: `-m` would import tkc from the source tree
     assert res.returncode == 0, res.stderr[-2000:]
-    assert "result:" in res.stdout and "true (" in res.stdout
+    s = json.loads((tmp_path / "summary.json").read_text())
+    start = s["initial_true_offset"]  # the protocol's start: uniform in +-5 mm, no rotation
+    assert abs(start["x_mm"]) <= 5.0 and abs(start["z_mm"]) <= 5.0 and abs(start["theta_deg"]) < 1.0, start
+    assert s["choices"]["task"] == task and s["status"] in ("converged", "max_iters", "refused", "ambiguous")
+    records = [json.loads(line) for line in (tmp_path / "iterations.jsonl").read_text().splitlines()]
+    assert len(records) == s["iterations"] >= 1 and all("true_offset" in r for r in records)
+    result = [line for line in res.stdout.splitlines() if line.startswith("result: ")]
+    assert len(result) == 1 and result[0].startswith(f"result: {s['status']}"), res.stdout[-2000:]
+    assert f"success={s['success']}" in result[0] and f"iterations={s['iterations']}" in result[0]
