@@ -18,7 +18,7 @@ from typing import Callable, Mapping
 import torch
 
 from tkc.errors import InputError
-from tkc.fsutil import one_line
+from tkc.fsutil import atomic_path, one_line
 from tkc_dino.specs import SPECS, ViTSpec
 
 #: set to 1 to never attempt a download (CI, air-gapped machines).
@@ -100,21 +100,21 @@ def resolve(
         cached.parent.mkdir(parents=True, exist_ok=True)
     except OSError as e:  # TORCH_HOME on a read-only disk, in /proc, below a file ...
         raise InputError(_cache_message(spec, cached.parent, e)) from None
-    tmp = cached.with_name(cached.name + ".download")
     try:
-        (fetch or download)(url, tmp)
-    except (urllib.error.URLError, OSError, ValueError) as e:
-        tmp.unlink(missing_ok=True)
+        with atomic_path(cached) as tmp:  # cached whole or not at all: a failed or refused download leaves nothing
+            try:
+                (fetch or download)(url, tmp)
+            except (urllib.error.URLError, OSError, ValueError) as e:
+                raise InputError(_missing_message(spec, url, f"download failed: {e}")) from e
+            digest = md5_of(tmp)
+            if not digest.startswith(spec.md5_prefix):
+                raise InputError(
+                    f"the file downloaded from {url} is not the official {spec.file_name} (MD5 {digest[:12]}..., "
+                    f"expected {spec.md5_prefix}...); download it again or pass descriptor.weights=PATH"
+                )
+            load_state_dict(tmp, spec)  # refuse to cache a file that does not load
+    except OSError as e:  # no temporary file can be made there
         raise InputError(_missing_message(spec, url, f"download failed: {e}")) from e
-    digest = md5_of(tmp)
-    if not digest.startswith(spec.md5_prefix):
-        tmp.unlink(missing_ok=True)
-        raise InputError(
-            f"the file downloaded from {url} is not the official {spec.file_name} (MD5 {digest[:12]}..., "
-            f"expected {spec.md5_prefix}...); download it again or pass descriptor.weights=PATH"
-        )
-    load_state_dict(tmp, spec)  # refuse to cache a file that does not load
-    os.replace(tmp, cached)
     return cached
 
 

@@ -81,7 +81,7 @@ def test_download_into_cache_with_md5_check(vits8_checkpoint, torch_home, monkey
     cached = torch_home / "dino_deitsmall8_pretrain.pth"
     assert d.weights_path == cached and cached.is_file()
     assert md5(cached) == md5(vits8_checkpoint)
-    assert not list(torch_home.glob("*.download"))
+    assert [p.name for p in torch_home.iterdir()] == [cached.name]  # no temporary file left
     assert_same_weights(d, vits8_checkpoint)
 
 
