@@ -252,3 +252,27 @@ def _rounded(a: Any, decimals: int) -> list[Any]:
     with np.errstate(over="ignore", invalid="ignore"):
         r = np.round(a, decimals)
     return np.where(np.isfinite(r) | ~np.isfinite(a), r, a).tolist()
+
+
+@dataclass
+class Shape:
+    """A reconstructed gel surface (:mod:`tkc.shape.reconstruction`): ``height_mm`` ``[H, W]``
+    float32 mm (0 = the undeformed gel, positive = pressed in), ``normals`` ``[H, W, 3]`` float32
+    unit vectors, ``contact`` ``[H, W]`` bool (the real contact), ``mm_per_px`` ``(su, sv)``,
+    ``pressed`` ``[H, W]`` bool (the contact and the gel's skirt around it; None: the contact)."""
+
+    height_mm: np.ndarray
+    normals: np.ndarray
+    contact: np.ndarray
+    mm_per_px: tuple[float, float]
+    pressed: np.ndarray | None = None
+
+    @property
+    def depth_mm(self) -> float:
+        """Press depth: the peak height."""
+        return float(self.height_mm.max())
+
+    @property
+    def contact_area_mm2(self) -> float:
+        """The real contact's area (mm^2): :attr:`contact` pixels times the pixel's area."""
+        return float(self.contact.sum() * self.mm_per_px[0] * self.mm_per_px[1])

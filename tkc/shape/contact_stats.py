@@ -126,7 +126,7 @@ def fit_tilt(height_mm: np.ndarray, contact: np.ndarray, mm_per_px: tuple[float,
 
 def stats_of(shape: Any, axes: Sequence[Sequence[float]] = ((1.0, 0.0), (0.0, -1.0))) -> ContactStats:
     """The :class:`ContactStats` of a reconstructed :class:`tkc.shape.Shape`."""
-    pressed = getattr(shape, "pressed", None)  # the face and its skirt: a tilted face's shallow side
+    pressed = shape.pressed  # the face and its skirt: a tilted face's shallow side
     tx, tz = fit_tilt(shape.height_mm, shape.contact if pressed is None else pressed, shape.mm_per_px, axes)
     return ContactStats(float(shape.depth_mm), float(shape.contact_area_mm2), tx, tz)
 

@@ -10,14 +10,13 @@ gel's skirt around a contact is lower than that); ``pressed`` [H, W] bool: press
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import cv2
 import numpy as np
 
 from tkc.shape.calibration import Calibration
 from tkc.shape.circles import colour_change
 from tkc.shape.poisson import integrate
+from tkc.types import Shape  # the value (tkc.events carries it): re-exported
 
 #: colour distance (levels, blurred) below which a pixel's slope is taken as zero (noise).
 MASK_FLOOR = 6.0
@@ -31,27 +30,6 @@ CONTACT_MM = 0.02
 #: the contact is then 0.94-1.09x the geometric contact circle (the pressed area 1.6-1.9x).
 CONTACT_FRACTION = 0.2
 CONTACT_RADIUS_MM = 4.0
-
-
-@dataclass
-class Shape:
-    """A reconstructed gel surface (see the module docstring for the conventions)."""
-
-    height_mm: np.ndarray
-    normals: np.ndarray
-    contact: np.ndarray
-    mm_per_px: tuple[float, float]
-    pressed: np.ndarray | None = None  # [H, W] bool: the contact and its skirt (None: the contact)
-
-    @property
-    def depth_mm(self) -> float:
-        """Press depth: the peak height."""
-        return float(self.height_mm.max())
-
-    @property
-    def contact_area_mm2(self) -> float:
-        """The real contact's area (mm^2): :attr:`contact` pixels times the pixel's area."""
-        return float(self.contact.sum() * self.mm_per_px[0] * self.mm_per_px[1])
 
 
 def real_contact(height_mm: np.ndarray, mm_per_px: tuple[float, float]) -> np.ndarray:
