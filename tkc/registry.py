@@ -107,15 +107,47 @@ def normalize_dist(name: str) -> str:
     return re.sub(r"[-_.]+", "-", str(name)).lower()
 
 
+#: discovery, read once per process and again only when what it depends on changed (see
+#: :func:`_discovery_key`): reading every installed distribution's metadata took about 1 s of each
+#: ``tkc`` command's start (76 scans of all distributions, METADATA parsed 260 times)
+_DISCOVERED: dict[str, Any] = {}
+
+
+def _discovery_key() -> tuple:
+    """What entry-point discovery depends on: ``sys.path`` and each entry's modification time (a
+    distribution installed into a folder changes that folder's)."""
+    stamps = []
+    for p in sys.path:
+        try:
+            stamps.append((p, os.stat(p or ".").st_mtime_ns))
+        except OSError:
+            stamps.append((p, None))
+    return tuple(stamps)
+
+
+def _all_entry_points() -> metadata.EntryPoints:
+    """Every installed entry point (``importlib.metadata.entry_points()``), cached per discovery key."""
+    key = _discovery_key()
+    if _DISCOVERED.get("key") != key:
+        _DISCOVERED.clear()
+        _DISCOVERED.update(key=key, eps=metadata.entry_points(), dists={}, resolved={})
+    return _DISCOVERED["eps"]
+
+
 def dist_of(ep: metadata.EntryPoint) -> tuple[str, str]:
     """``(distribution name, version)`` of an entry point (``"?"`` where unknown)."""
     dist = getattr(ep, "dist", None)
     if dist is None:
         return "?", "?"
-    try:
-        return str(dist.metadata["Name"] or "?"), str(dist.version or "?")
-    except Exception:  # a damaged dist-info must not take down the listing
-        return "?", "?"
+    _all_entry_points()
+    cache = _DISCOVERED["dists"]
+    if id(dist) not in cache:
+        try:
+            found = str(dist.metadata["Name"] or "?"), str(dist.version or "?")
+        except Exception:  # a damaged dist-info must not take down the listing
+            found = "?", "?"
+        cache[id(dist)] = (dist, found)  # the dist kept alive: its id stays its own
+    return cache[id(dist)][1]
 
 
 def dist_rank(dist: str) -> tuple[int, int, str]:
@@ -127,8 +159,17 @@ def dist_rank(dist: str) -> tuple[int, int, str]:
 
 def _resolve(group: str) -> tuple[dict[str, metadata.EntryPoint], dict[str, list[metadata.EntryPoint]]]:
     """``({name: winning entry point}, {name: [entry points of other distributions]})``."""
+    eps = _all_entry_points()
+    key = (group, os.environ.get(PREFER_ENV, ""))
+    if key not in _DISCOVERED["resolved"]:
+        _DISCOVERED["resolved"][key] = _resolve_now(eps.select(group=group))
+    win, lost = _DISCOVERED["resolved"][key]
+    return dict(win), {n: list(e) for n, e in lost.items()}
+
+
+def _resolve_now(eps: metadata.EntryPoints) -> tuple[dict[str, metadata.EntryPoint], dict[str, list[metadata.EntryPoint]]]:
     by_name: dict[str, dict[str, metadata.EntryPoint]] = {}
-    for ep in metadata.entry_points(group=group):
+    for ep in eps:
         # the same dist can appear twice (editable + path): keep its first
         by_name.setdefault(ep.name, {}).setdefault(normalize_dist(dist_of(ep)[0]), ep)
     win: dict[str, metadata.EntryPoint] = {}
@@ -190,7 +231,7 @@ def warn_clash(group: str, name: str) -> None:
 def unknown_groups() -> list[str]:
     """One line per distribution registering entry points in a ``tkc.*`` group tkc does not read."""
     out = []
-    eps = metadata.entry_points()
+    eps = _all_entry_points()
     for group in sorted(g for g in eps.groups if g.startswith(GROUP_PREFIX) and g not in GROUPS):
         by_dist: dict[str, list[str]] = {}
         for ep in eps.select(group=group):
@@ -346,7 +387,7 @@ def cfg_repr(cfg: Mapping[str, Any]) -> str:
 
 def config_packages() -> list[tuple[str, str]]:
     """``(dist, module)`` of every package registered under ``tkc.conf``, in clash-winning order."""
-    eps = [ep for ep in metadata.entry_points(group="tkc.conf")]
+    eps = list(_all_entry_points().select(group="tkc.conf"))
     seen: dict[tuple[str, str], None] = {}
     for ep in eps:
         seen.setdefault((dist_of(ep)[0], ep.value), None)
