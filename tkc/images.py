@@ -45,9 +45,13 @@ def load_npy(path: str | Path, what: str) -> np.ndarray:
         raise InputError(f"{what} {str(p)!r} is not a NumPy .npy file (it lacks the .npy header: a text file or another "
                          f"format); write the array with numpy.save, or give a PNG")
     try:
-        arr = np.load(p, allow_pickle=False)
+        arr = np.load(p, mmap_mode="r", allow_pickle=False)  # the header first: the size is checked before reading
+        if arr.ndim >= 2:
+            check_image_size(arr.shape, f"{what} {str(p)!r}")
+        arr = np.array(arr)
     except (ValueError, OSError, EOFError) as e:
-        why = "it holds Python objects, which tkc never loads" if "pickle" in str(e) else "it is truncated or damaged"
+        why = ("it holds Python objects, which tkc never loads" if "pickle" in str(e) or "Python objects" in str(e)
+               else "it is truncated or damaged")
         raise InputError(f"{what} {str(p)!r} is not a readable numeric .npy array ({why}); write a numeric array with "
                          f"numpy.save") from None
     if arr.dtype.kind not in "biuf":

@@ -18,7 +18,7 @@ import torch
 import torch.nn.functional as F
 
 from tkc.errors import ConfigError
-from tkc.images import load_npy
+from tkc.images import check_image_size, load_npy
 from tkc.settings import validate_node
 
 OFF = -10.0  # mm: "no object here"
@@ -196,12 +196,15 @@ class HeightMap:
                 img = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
                 if img is None:
                     raise ConfigError(f"height map {str(p)!r} is not a readable image")
+                check_image_size(img.shape, f"height map {str(p)!r}")  # like every image: before the per-pixel work
                 if img.ndim == 3:
                     img = img[..., :3].mean(2)
                 full = 65535.0 if img.dtype == np.uint16 else 255.0
                 arr = img.astype(np.float64) / full * float(self.relief_mm)
         else:
             arr = np.asarray(self.array, dtype=np.float64)
+        if arr.ndim == 2:
+            check_image_size(arr.shape, "the height map" if self.array is not None else f"height map {str(self.path)!r}")
         if arr.ndim != 2 or min(arr.shape) < 2 or not np.isfinite(arr).all():
             raise ConfigError(f"a height map must be a finite 2-D array of at least 2x2, got shape {arr.shape}")
         if self.mm_per_px <= 0:

@@ -1264,6 +1264,26 @@ def test_a_npy_that_is_not_a_numeric_array_is_one_sentence(tmp_path, capsys, con
         assert msg.startswith(f"{what} '{p}' {expected}") and "allow_pickle" not in msg
 
 
+@pytest.mark.parametrize("kind", ["png", "npy"])
+def test_a_height_map_larger_than_the_size_limit_is_one_sentence(tmp_path, kind):
+    """A task object given as a height map (an image or a .npy) is size-limited like every image
+    (a .npy by its header, before its values are read)."""
+    from tkc.images import MAX_SIDE_PX
+
+    p = tmp_path / "in" / f"part.{kind}"
+    p.parent.mkdir()
+    arr = np.zeros((MAX_SIDE_PX + 1, 3), np.uint8)
+    np.save(p, arr) if kind == "npy" else cv2.imwrite(str(p), arr)
+    from tkc.errors import InputError
+    from tkc_sim.objects import HeightMap
+
+    with pytest.raises(InputError) as e:  # the CLI prints it as one line, exit 2 (the .npy cases above)
+        HeightMap(path=str(p))
+    assert str(e.value).startswith(f"height map '{p}' is 3x{MAX_SIDE_PX + 1} px, larger than the {MAX_SIDE_PX} px a "
+                                   f"side tkc takes") and "\n" not in str(e.value)
+    HeightMap(array=np.zeros((MAX_SIDE_PX, 3)))  # at the limit: taken
+
+
 def test_task_object_null_does_not_say_use_task_gear(tmp_path, capsys):
     rc, _, err = tkc(["run", "task=gear", "task.object=null", f"hydra.run.dir={tmp_path / 'run'}"], capsys)
     assert rc == 2
