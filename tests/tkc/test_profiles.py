@@ -109,6 +109,9 @@ class Cam(Sensor):
 
 class MiniCam(Cam):
     profile = "gelsight_mini"
+
+class HwCam(Cam):
+    is_hardware = True
 '''
 
 
@@ -122,7 +125,7 @@ def cam_site(tmp_path, monkeypatch):
     info = site / "tkc_cam-0.1.0.dist-info"
     info.mkdir()
     (info / "METADATA").write_text("Metadata-Version: 2.1\nName: tkc-cam\nVersion: 0.1.0\n")
-    (info / "entry_points.txt").write_text("[tkc.sensor]\ncam = tkc_cam:Cam\nminicam = tkc_cam:MiniCam\n")
+    (info / "entry_points.txt").write_text("[tkc.sensor]\ncam = tkc_cam:Cam\nminicam = tkc_cam:MiniCam\nhwcam = tkc_cam:HwCam\n")
     monkeypatch.syspath_prepend(str(site))
     return site
 
@@ -164,3 +167,16 @@ def test_a_sensor_without_a_declared_geometry_is_refused_in_one_sentence(cam_sit
     assert validate({"sensor": {"name": "minicam"}}).calibration == SensorCalibration()
     with pytest.raises(ConfigError, match="declares no geometry"):
         validate({"sensor": {"name": "cam"}})  # a hand-written config node: the same rule
+
+
+def test_plugins_check_fails_a_sensor_that_declares_no_geometry(cam_site, monkeypatch):
+    """``tkc plugins --check``: FAILED with the sentence, never "skipped" (also a hardware sensor,
+    which is otherwise skipped away from its device)."""
+    from tkc import config, testing
+
+    monkeypatch.setattr(config, "_registered", False)  # the test-local plugins' options registered anew
+
+    for name in ("cam", "hwcam"):
+        r = testing.check("sensor", name)
+        assert (r.status, r.check) == ("failed", "build"), r
+        assert r.message.startswith(f"ConfigError: sensor {name!r} declares no geometry (image size and mm per pixel")
