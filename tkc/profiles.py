@@ -15,6 +15,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Mapping
 
+import numpy as np
+
 from tkc import registry
 from tkc.errors import ConfigError
 from tkc.geometry import SensorCalibration
@@ -147,10 +149,40 @@ def check_same_sensor(demo: SensorCalibration, sensor: SensorCalibration, where:
     """
     ratio = [a / b for a, b in zip(demo.mm_per_px, sensor.mm_per_px)]
     if tuple(demo.image_size) == tuple(sensor.image_size) and all(abs(r - 1.0) <= tol for r in ratio):
-        return
+        return check_same_mount(demo, sensor, where)
     fits = [p.name for p in PROFILES.values() if tuple(p.calibration.image_size) == tuple(demo.image_size)
             and all(abs(a / b - 1.0) <= tol for a, b in zip(demo.mm_per_px, p.calibration.mm_per_px))]
     hint = f"sensor.profile={fits[0]}" if fits else "the demonstration's sensor.calibration"
     raise ConfigError(f"{where} was recorded at {_geometry(demo)} but the sensor is configured at {_geometry(sensor)} "
                       f"(sensor.profile, sensor.calibration): another sensor's geometry; record a demonstration with "
                       f"this sensor, or configure the demonstration's ({hint})")
+
+
+def _values(v: Any) -> str:
+    """``[[1, 0], [0, -1]]``: a calibration value as the config writes it (no spaces: an override)."""
+    if isinstance(v, (tuple, list)):
+        return "[" + ",".join(_values(x) for x in v) + "]"
+    return f"{float(v):g}"
+
+
+def check_same_mount(demo: SensorCalibration, sensor: SensorCalibration, where: str, center_tol_px: float = 0.5,
+                     axes_tol: float = 1e-3) -> None:
+    """Refuse a demonstration whose mount (``axes``) or rotation centre (``center_px``) differs from
+    the sensor config's, at the same image size and mm per pixel: its keypoints' millimetres, and so
+    every dP, would be of another frame (before: the demonstration's silently won).
+
+    Raises:
+        ConfigError: one sentence naming both values of each key that differs and how to agree.
+    """
+    differ = []
+    if any(abs(a - b) > center_tol_px for a, b in zip(demo.center_px, sensor.center_px)):
+        differ.append("center_px")
+    if not np.allclose(np.asarray(demo.axes, float), np.asarray(sensor.axes, float), atol=axes_tol):
+        differ.append("axes")
+    if not differ:
+        return
+    said = " and ".join(f"{k} {_values(getattr(demo, k))}" for k in differ)
+    conf = " and ".join(f"{k} {_values(getattr(sensor, k))}" for k in differ)
+    fix = " ".join(f"sensor.calibration.{k}={_values(getattr(demo, k))}" for k in differ)
+    raise ConfigError(f"{where} was recorded with {said} but the sensor is configured with {conf} (sensor.profile, "
+                      f"sensor.calibration): another mount or calibration of the sensor; re-record the demonstration with this sensor, or set {fix} (the demonstration's)")

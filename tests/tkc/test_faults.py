@@ -162,6 +162,8 @@ DEMO_FILES = [
      "background frame"),
     ("corrupt background.png", lambda d: (d / "background.png").write_bytes(b"\x89PNG\r\n\x1a\nxx"),
      "could not be read"),
+    ("another mount's axes", lambda d: _edit_json(d / "demo.json", lambda m: m["calibration"].update(axes=[[1, 0], [0, 1]])),
+     "was recorded with axes [[1,0],[0,1]] but the sensor is configured with axes [[1,0],[0,-1]]"),
 ]
 
 

@@ -29,7 +29,7 @@ json_values = st.recursive(json_scalars, lambda c: st.lists(c, max_size=4) | st.
 
 GOOD_DEMO = {"format": "tkc-demo", "version": 1, "task": "gear", "keypoints_uv": [[79.0, 61.0], [240.0, 61.0]],
              "gripper_width_mm": 30.0,
-             "calibration": {"mm_per_px": [0.0634, 0.0634], "center_px": [159.5, 119.5], "axes": [[1, 0], [0, 1]],
+             "calibration": {"mm_per_px": [0.0634, 0.0634], "center_px": [159.5, 119.5], "axes": [[1, 0], [0, -1]],
                              "image_size": [240, 320]},
              "image": "goal.png", "background": "background.png", "source": "sim", "created": "2026-01-01T00:00:00"}
 

@@ -54,6 +54,25 @@ def test_a_demonstration_of_another_geometry_is_refused():
                                                      image_size=(480, 640)), mini, "d")
 
 
+def test_a_demonstration_of_another_mount_or_centre_is_refused():
+    """Same image size and mm per pixel, another ``axes`` or ``center_px``: refused, naming both
+    values and the fix (before: the demonstration's calibration silently won)."""
+    mini = SensorCalibration()
+    profiles.check_same_sensor(SensorCalibration(center_px=(159.8, 119.5)), mini, "d")  # sub-pixel: the same
+    with pytest.raises(ConfigError) as e:
+        profiles.check_same_sensor(SensorCalibration(axes=((1, 0), (0, 1))), mini, "the demonstration 'D'")
+    assert str(e.value) == (
+        "the demonstration 'D' was recorded with axes [[1,0],[0,1]] but the sensor is configured with axes "
+        "[[1,0],[0,-1]] (sensor.profile, sensor.calibration): another mount or calibration of the sensor; re-record the "
+        "demonstration with this sensor, or set sensor.calibration.axes=[[1,0],[0,1]] (the demonstration's)")
+    with pytest.raises(ConfigError) as e:
+        profiles.check_same_sensor(SensorCalibration(center_px=(170, 100), axes=((0, 1), (1, 0))), mini, "d")
+    assert str(e.value).startswith("d was recorded with center_px [170,100] and axes [[0,1],[1,0]] but the sensor is "
+                                   "configured with center_px [159.5,119.5] and axes [[1,0],[0,-1]]")
+    assert str(e.value).endswith("or set sensor.calibration.center_px=[170,100] sensor.calibration.axes=[[0,1],[1,0]] "
+                                 "(the demonstration's)")
+
+
 @pytest.mark.slow  # closed loops
 def test_a_digit_geometry_run_converges_and_its_demonstration_is_refused_by_a_mini(tmp_path):
     from tkc import loop
