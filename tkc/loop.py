@@ -14,6 +14,7 @@ from typing import Any, Callable, Mapping
 
 from tkc import app, registry
 from tkc.demo import Demonstration
+from tkc.profiles import check_same_sensor
 from tkc.errors import (ConfigError, FolderTaken, HardwareError, InternalError, Interrupted,
                         SafetyError, TkcError)
 from tkc import events as ev
@@ -76,8 +77,9 @@ def _run(cfg: Settings | Mapping[str, Any], run_dir: str | Path, extra: Mapping[
     try:
         s = settings_of(cfg)  # a bad key or value is a ConfigError in summary.json
         context = app.build_context(s, run_dir)
-        if s.task.demo:  # a broken demonstration file fails before any device is built or connected
-            Demonstration.load(s.task.demo)
+        if s.task.demo:  # a broken demonstration file, or another sensor's, fails before any device is built
+            check_same_sensor(Demonstration.load(s.task.demo).calibration, context.calibration,
+                              f"the demonstration {s.task.demo!r}")
         registry.seed_everything(context.seed)
         pipeline = build_pipeline(s, context)
         sensor, robot = app.build_rig(s, context)

@@ -28,9 +28,10 @@ import numpy as np
 
 from tkc.console import contact_text
 from tkc.errors import InputError
-from tkc.eval.table import EVAL_COLUMNS, RUN_COLUMNS, _key_columns, configurations, job_rows, killed_summary, skipped_jobs
+from tkc.eval.table import (EVAL_COLUMNS, RUN_COLUMNS, _key_columns, configurations, job_rows, killed_summary, skipped_jobs,
+                            unfinished_eval_job)
 from tkc.fsutil import atomic_write_text
-from tkc.records import (EvalSummary, IterationRecord, RunSummary, Summary, TrialRecord, pose_norm, read_iterations,
+from tkc.records import (EvalSummary, IterationRecord, RunSummary, Status, Summary, TrialRecord, pose_norm, read_iterations,
                          read_summary, read_trials)
 from tkc.report_plots import distribution_plot, line_plot
 
@@ -200,7 +201,7 @@ def kind_of(d: Path) -> str:
     if (d / "iterations.jsonl").is_file():
         return "run"
     s = read_summary(d / "summary.json", warn=warn)
-    if isinstance(s, EvalSummary):
+    if isinstance(s, EvalSummary) or unfinished_eval_job(d):
         return "eval"
     if isinstance(s, RunSummary) and s.iterations is not None:
         return "run"
@@ -316,6 +317,8 @@ def eval_context(job: Path, worst: int = 6) -> dict[str, Any]:
     """The data of an eval job's report."""
     job = Path(job)
     s = _summary(job)
+    if s is None and unfinished_eval_job(job):  # killed (SIGKILL) or still running
+        s = killed_summary(job)
     s = s if isinstance(s, EvalSummary) else EvalSummary()
     preds = read_predictions(job)
     label = "/".join(str((s.choices or {}).get(g, "")) for g in ("descriptor", "correspondence", "solver"))
@@ -333,7 +336,8 @@ def eval_context(job: Path, worst: int = 6) -> dict[str, Any]:
                    for e, trial, rel in _drawn(s, _errors(preds))[:worst]]
     rows = [p.to_json() for p in preds]
     cols = [c for c in TRIAL_COLUMNS if any(c in r for r in rows)]
-    return {"title": f"tkc eval: {s.dataset_task or ''} {label}", "subtitle": f"{job.resolve()}  ·  dataset {s.dataset or ''}",
+    status = f" — {s.status.value}" if s.status in (Status.KILLED, Status.RUNNING) else ""
+    return {"title": f"tkc eval: {s.dataset_task or ''} {label}{status}", "subtitle": f"{job.resolve()}  ·  dataset {s.dataset or ''}",
             "facts": facts, "reason": s.error or "",
             "plot": distribution_plot({label or "errors": [p.error_mm for p in preds]}, "eq. (1) error per trial (mm)",
                                       float(s.gross_mm) if _is_num(s.gross_mm) else None),

@@ -76,7 +76,8 @@ def exit_if_failed(sweep_dir: str | Path) -> None:
 
 def held_sweep(sweep_dir: Path) -> str | None:
     """What of an earlier sweep ``sweep_dir`` holds (its table, job folders with records), or None."""
-    jobs = sorted({p.parent.name for pat in ("*/summary.json", "*/iterations.jsonl") for p in sweep_dir.glob(pat)})
+    jobs = sorted({p.parent.name for pat in ("*/summary.json", "*/iterations.jsonl", "*/config.yaml") for p in sweep_dir.glob(pat)
+                   if not p.parent.name.startswith(".")})
     table = [n for n in ("results.csv", "table.csv") if (sweep_dir / n).exists()]
     if not jobs and not table:
         return None

@@ -177,3 +177,43 @@ def test_a_killed_run_is_reported_as_killed(tmp_path):
     assert r.returncode == 0, r.stderr
     assert "tkc run: gear — killed" in (tmp_path / "sw" / "0" / "report.html").read_text()
     assert not (tmp_path / "sw" / "0" / "summary.json").exists()
+
+
+def test_a_killed_eval_job_is_reported_as_killed_and_never_rewritten(tmp_path):
+    """A real ``tkc eval`` (a one-job sweep) SIGKILLed once it started: no summary.json, its
+    config.yaml kept. ``tkc report`` (the tables), ``tkc report --html`` and a rerun into its folder
+    all see it as ``killed``; none writes its summary (before: dropped from the tables silently, and
+    a rerun overwrote it)."""
+    from fault_helpers import run_tkc_inprocess
+
+    rc, _, err = run_tkc_inprocess(["dataset", tmp_path / "ds", "-n", "6", "--progress", "false"])
+    assert rc == 0, err
+    p = start(["eval", "-m", "dataset=ds", "seed=0", "hydra.sweep.dir=sw"], tmp_path)
+    job = tmp_path / "sw" / "0"
+    wait_for(p, lambda: (job / "config.yaml").exists())  # the job has started
+    p.send_signal(signal.SIGKILL)
+    p.communicate(timeout=60)
+    assert not (job / "summary.json").exists()
+    before = {x.name: x.read_bytes() for x in job.iterdir() if x.is_file()}
+
+    rc, out, err = run_tkc_inprocess(["report", tmp_path / "sw", "--no-plots"])
+    assert rc == 0, err
+    assert err.strip() == (f"tkc report: warning: {str(job)!r} is a tkc eval job without a summary.json (its process "
+                           f"was killed); it is reported as killed")
+    rows = list(csv.DictReader((tmp_path / "sw" / "results.csv").open()))
+    assert [(r["job"], r["kind"], r["status"], r["seed"], r["task"]) for r in rows] == [("0", "eval", "killed", "0", "gear")]
+    table = list(csv.DictReader((tmp_path / "sw" / "table.csv").open()))
+    assert [(t["jobs"], t["failed"]) for t in table] == [("1", "1")]
+
+    rc, _, err = run_tkc_inprocess(["eval", f"dataset={tmp_path / 'ds'}", f"hydra.run.dir={job}"])  # a rerun into it
+    assert rc == 2
+    assert one_error_line(err) == (f"the eval job folder {str(job)!r} holds an eval job that was killed (a config.yaml, "
+                                   f"no summary.json); it is kept as it is: give a new hydra.run.dir or remove that "
+                                   f"folder first")
+    rc, _, err = run_tkc_inprocess(["report", job, "--html"])
+    assert rc == 0, err
+    assert "<title>tkc eval: gear contact/argmax/ransac — killed" in (job / "report.html").read_text()
+    assert not (job / "summary.json").exists()
+    ours = [n for n in before if n not in ("eval.log", ".tkc-lock")]  # Hydra's log and the lock's pid aside
+    assert {n: (job / n).read_bytes() for n in ours} == {n: before[n] for n in ours} and "config.yaml" in ours
+    assert_files_parse(tmp_path / "sw")

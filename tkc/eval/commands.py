@@ -10,16 +10,17 @@ from typing import Any, Sequence
 import numpy as np
 
 from tkc.app import build_context, compose, settings_of
-from tkc.cli import hydra_app, start_job
+from tkc.cli import hydra_app, job_info, start_job
 from tkc.cliargs import ArgumentParser, nonneg_float, nonneg_int, positive_float, positive_int, seed_int
 from tkc.demo import Demonstration, read_image, write_image
-from tkc.errors import ConfigError, InputError, Interrupted, TkcError
+from tkc.errors import ConfigError, FolderTaken, InputError, Interrupted, TkcError
 from tkc.eval.bag_dataset import bag_dataset
 from tkc.eval.dataset import read_dataset
 from tkc.eval.evaluate import evaluate
 from tkc.eval.generate import generate
-from tkc.eval.table import killed_runs, skipped_jobs, write_tables
-from tkc.fsutil import atomic_write_text, check_output_dir, check_output_file, disk_full, disk_full_error, json_text
+from tkc.eval.table import killed_runs, skipped_jobs, unfinished_eval_job, write_tables
+from tkc.fsutil import (atomic_write_text, check_output_dir, check_output_file, disk_full, disk_full_error, folder_lock,
+                         json_text)
 from tkc.geometry import SensorCalibration
 from tkc.pipeline import build_pipeline
 from tkc.records import failure
@@ -30,7 +31,16 @@ from tkc.viz import heatmap_figure, match_figure
 # ---- tkc eval ------------------------------------------------------------------------------------
 
 def eval_task(cfg: Any) -> dict[str, Any]:
-    """One ``tkc eval`` job in Hydra's output dir."""
+    """One ``tkc eval`` job in Hydra's output dir, holding its lock (one writer per folder)."""
+    out = job_info()["output_dir"]
+    with folder_lock(out, "eval job folder", "give a new hydra.run.dir"):  # before anything is written
+        if unfinished_eval_job(out):  # a killed job's folder is kept as it was (tkc report shows it killed)
+            raise FolderTaken(f"the eval job folder {out!r} holds an eval job that was killed (a config.yaml, no "
+                              f"summary.json); it is kept as it is: give a new hydra.run.dir or remove that folder first")
+        return _eval_locked(cfg)
+
+
+def _eval_locked(cfg: Any) -> dict[str, Any]:
     info, out, settings = start_job(cfg)
     ch = info["choices"]
     label = f"{ch.get('descriptor')}/{ch.get('correspondence')}/{ch.get('solver')}"
@@ -93,8 +103,9 @@ def report_main(argv: Sequence[str]) -> int:
     for job, why in skipped_jobs(a.dirs):  # every job left out, and why
         print(f"tkc report: warning: left out {job!r}: {why}", file=sys.stderr)
     for run, n in killed_runs(a.dirs):  # records but no summary.json: reported, never rewritten
-        print(f"tkc report: warning: {run!r} has {n} record(s) but no summary.json (its run was killed); "
-              f"it is reported as killed", file=sys.stderr)
+        what = f"has {n} record(s) but no summary.json (its run" if n is not None else \
+            "is a tkc eval job without a summary.json (its process"
+        print(f"tkc report: warning: {run!r} {what} was killed); it is reported as killed", file=sys.stderr)
     try:
         res = write_tables(a.dirs, out, gross_mm=a.gross_mm, plots=not a.no_plots)
     except OSError as e:

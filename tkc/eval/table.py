@@ -54,18 +54,41 @@ def _seed_of(job: Path, overrides: Sequence[str]) -> Any:
 
 
 def _job_files(d: Path) -> list[Path]:
-    """The summary.json of every job folder below ``d``, and the iterations.jsonl of every run
-    folder below it that has no summary.json (a killed run)."""
+    """The summary.json of every job folder below ``d``, the iterations.jsonl of every run folder
+    below it that has no summary.json (a killed run), and the config.yaml of every ``tkc eval`` job
+    folder without one (a killed eval job, :func:`unfinished_eval_job`)."""
     found = [*d.rglob("summary.json"), *(p for p in d.rglob("iterations.jsonl")
-                                          if not (p.parent / "summary.json").exists())]
+                                          if not (p.parent / "summary.json").exists()),
+             *(p for p in d.rglob("config.yaml") if p.parent.name != ".hydra" and unfinished_eval_job(p.parent))]
     return sorted(found, key=lambda q: (len(q.parts), _natural(str(q))))
 
 
-def killed_runs(dirs: Iterable[str | Path]) -> list[tuple[str, int]]:
-    """``(run folder, records)`` of every run folder below ``dirs`` that holds records but no
-    summary.json: its process was killed (SIGKILL, the machine stopped) before it could write one."""
-    return [(str(p.parent), _count_records(p)) for d in dirs for p in _job_files(Path(d))
-            if p.name == "iterations.jsonl" and p.parent.name != "demo" and not folder_locked(p.parent)]
+def _hydra_job_name(job: Path) -> str | None:
+    """The job name Hydra recorded in ``job/.hydra/hydra.yaml`` (``eval`` for ``tkc eval``), else None."""
+    try:
+        import yaml
+
+        return str(yaml.safe_load((job / ".hydra" / "hydra.yaml").read_text())["hydra"]["job"]["name"])
+    except Exception:  # no or a damaged .hydra/: not known to be an eval job
+        return None
+
+
+def unfinished_eval_job(job: str | Path) -> bool:
+    """Whether ``job`` is a ``tkc eval`` job folder that started (its config.yaml is written first)
+    but holds no summary.json: its process was killed (SIGKILL, the machine stopped), or it is still
+    going (:func:`tkc.fsutil.folder_locked`)."""
+    job = Path(job)
+    return ((job / "config.yaml").is_file() and not (job / "summary.json").exists()
+            and not (job / "iterations.jsonl").exists() and _hydra_job_name(job) == "eval")
+
+
+def killed_runs(dirs: Iterable[str | Path]) -> list[tuple[str, int | None]]:
+    """``(folder, records)`` of every run folder below ``dirs`` that holds records but no
+    summary.json, and ``(folder, None)`` of every eval job folder without one: its process was
+    killed (SIGKILL, the machine stopped) before it could write one."""
+    return [(str(p.parent), _count_records(p) if p.name == "iterations.jsonl" else None)
+            for d in dirs for p in _job_files(Path(d))
+            if p.name != "summary.json" and p.parent.name != "demo" and not folder_locked(p.parent)]
 
 
 def _count_records(log: Path) -> int:
@@ -76,14 +99,22 @@ def _count_records(log: Path) -> int:
         return 0
 
 
-def killed_summary(run: Path) -> RunSummary:
-    """What a killed run folder says of itself (read only, never written back): status ``killed``,
-    its records, and the choices and overrides Hydra saved in ``.hydra/``."""
-    n = _count_records(run / "iterations.jsonl")
-    s = RunSummary(status=Status.KILLED, success=False, iterations=n,
-                   error=f"the run ended without a summary.json (killed, e.g. by SIGKILL); {n} record(s) kept")
-    if folder_locked(run):  # its process still holds the run folder's lock: not killed, still going
-        s.update(status=Status.RUNNING, error=f"the run is still going; {n} record(s) so far")
+def killed_summary(run: Path) -> Summary:
+    """What a killed run folder or eval job folder says of itself (read only, never written back):
+    status ``killed``, its records (a run's), and the choices and overrides Hydra saved in ``.hydra/``."""
+    if unfinished_eval_job(run):
+        dataset, task = _config_dataset(run)
+        s: Summary = EvalSummary(status=Status.KILLED, success=False, dataset=dataset, dataset_task=task,
+                                 error="the eval job ended without a summary.json (killed, e.g. by SIGKILL); what it "
+                                       "wrote is kept")
+        if folder_locked(run):
+            s.update(status=Status.RUNNING, error="the eval job is still going")
+    else:
+        n = _count_records(run / "iterations.jsonl")
+        s = RunSummary(status=Status.KILLED, success=False, iterations=n,
+                       error=f"the run ended without a summary.json (killed, e.g. by SIGKILL); {n} record(s) kept")
+        if folder_locked(run):  # its process still holds the run folder's lock: not killed, still going
+            s.update(status=Status.RUNNING, error=f"the run is still going; {n} record(s) so far")
     try:
         import yaml
 
@@ -93,6 +124,18 @@ def killed_summary(run: Path) -> RunSummary:
     except Exception:  # no or a damaged .hydra/: the row has no configuration
         pass
     return s
+
+
+def _config_dataset(job: Path) -> tuple[str | None, str | None]:
+    """``(dataset, task name)`` of a job's config.yaml (None where it has none or cannot be read)."""
+    try:
+        import yaml
+
+        cfg = yaml.safe_load((job / "config.yaml").read_text())
+        ds, task = cfg.get("dataset"), (cfg.get("task") or {}).get("name")
+    except Exception:  # a damaged config.yaml: the row has no dataset
+        return None, None
+    return (ds if isinstance(ds, str) else None), (task if isinstance(task, str) else None)
 
 
 def job_rows(dirs: Iterable[str | Path]) -> list[dict[str, Any]]:
@@ -107,7 +150,7 @@ def job_rows(dirs: Iterable[str | Path]) -> list[dict[str, Any]]:
             if job in seen or job.name == "demo":
                 continue
             seen.add(job)
-            if p.name == "iterations.jsonl":
+            if p.name != "summary.json":  # a killed run (iterations.jsonl) or eval job (config.yaml)
                 s: Summary = killed_summary(p.parent)
             else:
                 try:
