@@ -88,7 +88,7 @@ def hydra_app(config_name: str, task: Callable[[Any], Any], argv: Sequence[str],
 
     # import-inside: torch and hydra load only for the commands that need them ('tkc --help' stays fast)
     from tkc.config import register_plugin_configs
-    from tkc.sweep import sweep_tables_after_interrupt
+    from tkc.sweep import parallel_sweep_ending, sweep_tables_after_interrupt
 
     register_plugin_configs()
 
@@ -99,7 +99,8 @@ def hydra_app(config_name: str, task: Callable[[Any], Any], argv: Sequence[str],
             return guard_job(task, cfg, kind="eval" if config_name == "eval" else None)
         except TkcError as e:
             if isinstance(e, Interrupted):  # Ctrl-C ends a sweep too, after writing its tables so far
-                error(str(e) + sweep_tables_after_interrupt())
+                if not job_info().get("parallel_launcher"):  # a worker's job: the launching process says it
+                    error(str(e) + sweep_tables_after_interrupt())
                 raise SystemExit(e.exit_code)
             error(str(e))
             if HydraConfig.get().mode == RunMode.MULTIRUN:
@@ -112,7 +113,8 @@ def hydra_app(config_name: str, task: Callable[[Any], Any], argv: Sequence[str],
     try:
         sys.argv = [prog, *hydra_argv(list(argv), prog)]  # flags among the overrides; one-sentence argparse errors
         with hydra_errors(list(argv), config_name):  # Hydra's errors (unknown option/key, unwritable run dir) as one sentence
-            _app()
+            with parallel_sweep_ending():  # a joblib sweep ended by a signal or a killed worker: its tables, one sentence
+                _app()
     except SystemExit as e:
         return int(e.code or 0) if not isinstance(e.code, str) else 1
     except TkcError as e:

@@ -75,7 +75,8 @@ def guard_job(task: Callable[[Any], Any], cfg: Any, kind: str | None = None) -> 
     out = job_dir()
     try:
         try:
-            return task(cfg)
+            with signals_interrupt():  # a launcher's worker process too (joblib): SIGTERM/SIGHUP end its job
+                return task(cfg)
         except KeyboardInterrupt as e:
             where = f"; what was written is kept in {str(out)!r}" if out else ""
             raise Interrupted.of(e, where) from None
@@ -129,6 +130,99 @@ def signals_interrupt() -> Iterator[None]:
     finally:
         for sig, previous in saved.items():
             signal.signal(sig, previous)
+
+
+# ---- a parallel launcher's workers (joblib) ------------------------------------------------------------
+
+#: the sweep folder of the parallel sweep this process launches, while it runs (:func:`forward_signals`)
+PARALLEL: dict[str, Any] = {}
+WARNINGS = "PYTHONWARNINGS"
+TRACKER_QUIET = "ignore:resource_tracker:UserWarning"
+
+
+def worker_pids() -> list[int]:
+    """The launcher's worker processes: this process's children, less the resource trackers
+    (joblib's loky workers; Linux ``/proc``, else psutil where installed)."""
+    me, found = os.getpid(), []
+    try:
+        for d in os.listdir("/proc"):
+            if d.isdigit():
+                with contextlib.suppress(OSError, IndexError, ValueError):
+                    stat = Path(f"/proc/{d}/stat").read_text()
+                    if int(stat.rsplit(")", 1)[1].split()[1]) == me:
+                        found.append((int(d), Path(f"/proc/{d}/cmdline").read_bytes()))
+    except OSError:  # no /proc: psutil, if it is there
+        with contextlib.suppress(ImportError):
+            import psutil
+
+            found = [(c.pid, " ".join(c.cmdline()).encode()) for c in psutil.Process(me).children()]
+    return [pid for pid, cmd in found if b"resource_tracker" not in cmd]
+
+
+def _jobs_running(sweep: Path) -> bool:
+    """Whether a job folder of ``sweep`` is still held by its job (its lock)."""
+    from tkc.fsutil import folder_locked
+
+    jobs = [d for d in sweep.iterdir() if d.is_dir() and not d.name.startswith(".")] if sweep.is_dir() else []
+    return any(folder_locked(d) for d in jobs)
+
+
+def end_workers_jobs(signum: int, wait_s: float = 120.0) -> None:
+    """Send ``signum`` to the launcher's workers and wait (at most ``wait_s``) until the jobs they
+    run have ended as ``interrupted`` (their folders' locks released, summaries written)."""
+    import time
+
+    for pid in worker_pids():
+        with contextlib.suppress(OSError):
+            os.kill(pid, signum)
+    sweep, t0 = Path(PARALLEL["sweep_dir"]), time.monotonic()
+    while _jobs_running(sweep) and time.monotonic() - t0 < wait_s:
+        time.sleep(0.05)
+    time.sleep(0.2)  # the summary a job writes as its lock is released
+
+
+def forward_signals(sweep_dir: str | Path) -> None:
+    """In the process that launches a parallel sweep (joblib): SIGINT, SIGTERM and SIGHUP are sent
+    on to the workers, whose jobs end ``interrupted`` (records kept, summary written), and then
+    raised here (:class:`~tkc.errors.Signalled`), so that the sweep writes its tables (tkc.sweep);
+    a second signal meanwhile is ignored. Undone by :func:`stop_forwarding`."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return
+    fired: list[int] = []
+
+    def handler(signum: int, frame: Any) -> None:
+        if fired:
+            return
+        fired.append(signum)
+        end_workers_jobs(signum)
+        raise Signalled(signum)
+
+    saved = {}
+    for name in ("SIGINT", *SIGNALS):
+        sig = getattr(signal, name, None)
+        if sig is not None and signal.getsignal(sig) is not signal.SIG_IGN:
+            saved[sig] = signal.signal(sig, handler)
+    PARALLEL.update(sweep_dir=str(sweep_dir), saved=saved, fired=fired, warnings=os.environ.get(WARNINGS))
+    # the workers' semaphores of an interrupted pool are cleaned up by multiprocessing's resource
+    # tracker (a process started later, with this environment), which would warn about each
+    os.environ[WARNINGS] = ",".join(filter(None, [os.environ.get(WARNINGS), TRACKER_QUIET]))
+
+
+def stop_forwarding() -> None:
+    """Restore the handlers :func:`forward_signals` replaced (also after an interruption)."""
+    import signal
+
+    for sig, previous in PARALLEL.pop("saved", {}).items():
+        signal.signal(sig, previous)
+    if "warnings" in PARALLEL:
+        if PARALLEL["warnings"] is None:
+            os.environ.pop(WARNINGS, None)
+        else:
+            os.environ[WARNINGS] = PARALLEL["warnings"]
+    PARALLEL.clear()
 
 
 # ---- Hydra's errors --------------------------------------------------------------------------------

@@ -13,14 +13,15 @@ from __future__ import annotations
 
 import contextlib
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterator
 
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig
 
-from tkc.errors import TkcError
+from tkc.errors import Interrupted, TkcError, signal_name
 from tkc.eval.table import job_rows, write_csv, write_tables
 from tkc.fsutil import folder_lock
+from tkc.jobguard import PARALLEL, forward_signals, stop_forwarding
 from tkc.records import Status, summary_from_json
 
 __all__ = ["SweepTable", "collect", "failed_jobs", "write_csv", "write_tables"]
@@ -127,6 +128,9 @@ class SweepTable(Callback):
             refuse(f"the sweep folder {str(sweep_dir)!r} already holds a sweep ({held}); {hint} or remove that "
                    f"folder first")
         self._lock = lock
+        if parallel_launcher(config):  # its workers' jobs end interrupted on a signal, then the tables
+            forward_signals(sweep_dir)
+            PARALLEL["jobs"] = sweep_size(list(config.hydra.overrides.task))
         self._start_bar(config)
 
     def _start_bar(self, config: DictConfig) -> None:
@@ -155,6 +159,7 @@ class SweepTable(Callback):
                 for kind, (csv_p, md_p, table) in res["tables"].items():
                     print(f"sweep table: {md_p} and {csv_p.name} ({len(table)} configurations from {res['jobs']} jobs)")
         finally:
+            stop_forwarding()
             if self._lock is not None:
                 self._lock.close()
                 self._lock = None
@@ -169,7 +174,7 @@ def sweep_tables_after_interrupt() -> str:
         from hydra.types import RunMode
 
         hc = HydraConfig.get()
-        if hc.mode != RunMode.MULTIRUN:
+        if hc.mode != RunMode.MULTIRUN or parallel_launcher(hc):  # a worker's job: the launching process writes them
             return ""
         sweep = Path(hc.sweep.dir)
         with contextlib.redirect_stdout(None):
@@ -177,3 +182,62 @@ def sweep_tables_after_interrupt() -> str:
         return f"; the sweep's tables of {res['jobs']} job(s) so far are in {str(sweep)!r}" if res["jobs"] else ""
     except Exception:  # the tables are a courtesy here: never mask the interruption
         return ""
+
+
+def parallel_launcher(config: Any) -> bool:
+    """Whether ``config`` (the sweep's, or its ``hydra`` node) runs its jobs in worker processes
+    (joblib, ray, submitit), not Hydra's basic launcher in this process."""
+    from omegaconf import OmegaConf
+
+    node = config.hydra if "hydra" in config else config
+    target = str(OmegaConf.select(node, "launcher._target_", default="") or "")
+    return bool(target) and not target.endswith("BasicLauncher")
+
+
+def _sweep_end(signum: int | None, what: str) -> str:
+    """The sweep's tables of the jobs so far, written in the launching process; a clause naming the
+    jobs that were interrupted (or ``what`` they were) and those never started."""
+    sweep = Path(PARALLEL["sweep_dir"])
+    with contextlib.redirect_stdout(None):
+        res = write_tables([sweep], sweep, plots=False)
+    rows = collect(sweep)
+    ended = [str(r["job"]) for r in rows if r.get("status") in (Status.INTERRUPTED.value, Status.KILLED.value)]
+    total = PARALLEL.get("jobs")
+    started = {str(r["job"]) for r in rows} | {d.name for d in sweep.iterdir() if d.is_dir()}
+    waiting = [str(i) for i in range(total) if str(i) not in started] if isinstance(total, int) else []
+    parts = [f"job(s) {', '.join(ended)} {what}" if ended else "", f"job(s) {', '.join(waiting)} not started" if waiting else ""]
+    said = ", ".join(p for p in parts if p)
+    return (f"{'; ' + said if said else ''}; the sweep's tables of {res['jobs']} job(s) are in {str(sweep)!r}"
+            if res["jobs"] else f"{'; ' + said if said else ''}")
+
+
+@contextlib.contextmanager
+def parallel_sweep_ending() -> Iterator[None]:
+    """Around a multirun in the process that launches it: when a parallel launcher's sweep ends by a
+    signal (its workers' jobs ended ``interrupted``: :func:`tkc.jobguard.forward_signals`) or by a
+    worker killed outright (its job: ``killed``), the tables of the jobs so far are written and the
+    sweep ends with one sentence (exit 128 + N, or 1)."""
+    try:
+        yield
+    except KeyboardInterrupt as e:
+        if not PARALLEL:
+            raise
+        signum = int(getattr(e, "signum", 2))
+        by = "" if signum == 2 else f" by {signal_name(signum)}"
+        raise Interrupted(f"interrupted{by}{_sweep_end(signum, 'interrupted')}", signum) from None
+    except SystemExit as e:  # a job interrupted by a signal sent to its worker alone: the sweep stops there
+        code = e.code if isinstance(e.code, int) else 0
+        if not PARALLEL or code <= 128:
+            raise
+        raise Interrupted(f"interrupted by {signal_name(code - 128)}{_sweep_end(code - 128, 'interrupted')}",
+                          code - 128) from None
+    except Exception as e:
+        if not PARALLEL or type(e).__name__ != "TerminatedWorkerError":
+            raise
+        err = TkcError(f"a worker process of the parallel launcher was killed outright (SIGKILL, out of memory, ...)"
+                       f"{_sweep_end(None, 'ended killed or interrupted')}; rerun the jobs left into a new "
+                       f"hydra.sweep.dir")
+        err.exit_code = 1
+        raise err from None
+    finally:
+        stop_forwarding()

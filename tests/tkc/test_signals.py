@@ -217,3 +217,55 @@ def test_a_killed_eval_job_is_reported_as_killed_and_never_rewritten(tmp_path):
     ours = [n for n in before if n not in ("eval.log", ".tkc-lock")]  # Hydra's log and the lock's pid aside
     assert {n: (job / n).read_bytes() for n in ours} == {n: before[n] for n in ours} and "config.yaml" in ours
     assert_files_parse(tmp_path / "sw")
+
+
+JOBLIB = ["run", "-m", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2", "seed=0,1,2", *RUN[1:-1], "hydra.sweep.dir=sw"]
+
+
+def _both_running(sw: Path):
+    return lambda: lines(sw / "0" / "iterations.jsonl") >= 1 and lines(sw / "1" / "iterations.jsonl") >= 1
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=lambda s: s.name)  # SIGHUP: SIGTERM's path
+def test_a_signal_to_a_joblib_sweep_interrupts_its_jobs_and_writes_the_tables(tmp_path, sig):
+    """``hydra/launcher=joblib``: the signal reaches the launching process only (a scheduler's
+    ``kill``); its jobs, in worker processes, end ``interrupted`` with the signal, the job not
+    started is named, the tables are written, exit 128 + N, one line (before: the workers were
+    killed, no summary, no table, a resource_tracker warning)."""
+    pytest.importorskip("hydra_plugins.hydra_joblib_launcher", reason="pip install '.[sweeps]'")
+    sw = tmp_path / "sw"
+    p = start(JOBLIB, tmp_path)
+    wait_for(p, _both_running(sw))
+    p.send_signal(sig)
+    rc, out, err = finish(p)
+    assert rc == 128 + sig, err
+    by = "" if sig == signal.SIGINT else f" by {sig.name}"
+    assert one_error_line(err) == (f"interrupted{by}; job(s) 0, 1 interrupted, job(s) 2 not started; the sweep's "
+                                   f"tables of 2 job(s) are in 'sw'")
+    rows = list(csv.DictReader((sw / "results.csv").open()))
+    assert [(r["job"], r["status"]) for r in rows] == [("0", "interrupted"), ("1", "interrupted")]
+    for job in ("0", "1"):
+        s = summary(sw / job)
+        assert s["signal"] == sig.name and s["iterations"] == lines(sw / job / "iterations.jsonl") >= 1
+    assert not (sw / "2").exists()
+    assert_files_parse(sw)
+
+
+def test_a_joblib_worker_killed_outright_ends_its_job_killed(tmp_path):
+    """SIGKILL to the worker running job 0 (its pid is in the job folder's lock): the sweep ends
+    with one sentence and exit 1; the tables are written with that job ``killed``."""
+    pytest.importorskip("hydra_plugins.hydra_joblib_launcher", reason="pip install '.[sweeps]'")
+    sw = tmp_path / "sw"
+    p = start(JOBLIB, tmp_path)
+    wait_for(p, _both_running(sw))
+    worker = int((sw / "0" / ".tkc-lock").read_text())
+    assert worker != p.pid
+    os.kill(worker, signal.SIGKILL)
+    rc, out, err = finish(p)
+    assert rc == 1, err
+    msg = one_error_line(err)
+    assert msg.startswith("a worker process of the parallel launcher was killed outright (SIGKILL, out of memory, ...)")
+    assert msg.endswith("the sweep's tables of 2 job(s) are in 'sw'; rerun the jobs left into a new hydra.sweep.dir")
+    rows = {r["job"]: r["status"] for r in csv.DictReader((sw / "results.csv").open())}
+    assert rows["0"] == "killed" and not (sw / "0" / "summary.json").exists()
+    assert_files_parse(sw)
