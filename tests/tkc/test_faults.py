@@ -919,6 +919,43 @@ def test_a_second_run_into_a_locked_run_folder_is_refused_before_writing(tmp_pat
         holder.wait()
 
 
+def test_an_eval_job_without_summary_is_running_while_locked_then_killed(tmp_path):
+    """An eval job folder (Hydra's job name ``eval``, a config.yaml, no summary.json): ``running``
+    while a process holds its lock, ``killed`` once none does (the real SIGKILL: test_signals.py)."""
+    from tkc.eval.table import job_rows, killed_runs
+    from tkc.fsutil import folder_lock
+
+    job = tmp_path / "sw" / "0"
+    (job / ".hydra").mkdir(parents=True)
+    (job / ".hydra" / "hydra.yaml").write_text("hydra:\n  job:\n    name: eval\n")
+    (job / "config.yaml").write_text("dataset: ds\ntask:\n  name: gear\n")
+    with folder_lock(job):
+        assert [(r["kind"], r["status"]) for r in job_rows([tmp_path / "sw"])] == [("eval", "running")]
+        assert killed_runs([tmp_path / "sw"]) == []
+    [row] = job_rows([tmp_path / "sw"])
+    assert (row["kind"], row["status"], row["dataset"]) == ("eval", "killed", "ds")
+    assert killed_runs([tmp_path / "sw"]) == [(str(job), None)]
+    (job / ".hydra" / "hydra.yaml").write_text("hydra:\n  job:\n    name: run\n")  # a run's folder: records count
+    assert job_rows([tmp_path / "sw"]) == []
+
+
+def test_forwarding_signals_to_launcher_workers_is_undone(tmp_path, monkeypatch):
+    """The launching process of a parallel sweep replaces the SIGINT/SIGTERM/SIGHUP handlers and
+    quiets the resource tracker's warning for its workers; both are restored at the sweep's end."""
+    from tkc import jobguard
+
+    monkeypatch.delenv("PYTHONWARNINGS", raising=False)
+    before = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
+    jobguard.forward_signals(tmp_path)
+    try:
+        assert all(signal.getsignal(sig) is not h for sig, h in before.items())
+        assert os.environ["PYTHONWARNINGS"] == jobguard.TRACKER_QUIET and jobguard.PARALLEL["sweep_dir"] == str(tmp_path)
+    finally:
+        jobguard.stop_forwarding()
+    assert {sig: signal.getsignal(sig) for sig in before} == before
+    assert "PYTHONWARNINGS" not in os.environ and jobguard.PARALLEL == {}
+
+
 def test_the_lock_of_a_killed_run_is_released(tmp_path, capsys):
     """SIGKILL: the OS drops the lock; the folder (no records yet) can be run into."""
     run = tmp_path / "out" / "run"
