@@ -956,6 +956,20 @@ def test_forwarding_signals_to_launcher_workers_is_undone(tmp_path, monkeypatch)
     assert "PYTHONWARNINGS" not in os.environ and jobguard.PARALLEL == {}
 
 
+@pytest.mark.parametrize("umask", [0o022, 0o027])
+def test_files_written_whole_get_the_mode_of_the_umask(tmp_path, umask):
+    """Before: summary.json, dataset.json, results.csv and the tables got the temporary file's 0600."""
+    from tkc.eval.table import write_csv
+    from tkc.fsutil import atomic_write_text
+
+    old = os.umask(umask)
+    try:
+        paths = [atomic_write_text(tmp_path / "summary.json", "{}"), write_csv([{"a": 1}], tmp_path / "results.csv")]
+    finally:
+        os.umask(old)
+    assert [p.stat().st_mode & 0o777 for p in paths] == [0o666 & ~umask] * 2
+
+
 def test_the_lock_of_a_killed_run_is_released(tmp_path, capsys):
     """SIGKILL: the OS drops the lock; the folder (no records yet) can be run into."""
     run = tmp_path / "out" / "run"
