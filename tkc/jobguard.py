@@ -182,8 +182,8 @@ def end_workers_jobs(signum: int, wait_s: float = 120.0) -> None:
 
 
 def forward_signals(sweep_dir: str | Path) -> None:
-    """In the process that launches a parallel sweep (joblib): SIGINT, SIGTERM and SIGHUP are sent
-    on to the workers, whose jobs end ``interrupted`` (records kept, summary written), and then
+    """In the process that launches a sweep under joblib's launcher: SIGINT, SIGTERM and SIGHUP are
+    sent on to its worker processes, whose jobs end ``interrupted`` (records kept, summary written), and then
     raised here (:class:`~tkc.errors.Signalled`), so that the sweep writes its tables (tkc.sweep);
     a second signal meanwhile is ignored. Undone by :func:`stop_forwarding`."""
     import signal

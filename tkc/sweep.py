@@ -128,7 +128,7 @@ class SweepTable(Callback):
             refuse(f"the sweep folder {str(sweep_dir)!r} already holds a sweep ({held}); {hint} or remove that "
                    f"folder first")
         self._lock = lock
-        if parallel_launcher(config):  # its workers' jobs end interrupted on a signal, then the tables
+        if "joblib" in parallel_launcher(config):  # its workers' jobs end interrupted on a signal, then the tables
             forward_signals(sweep_dir)
             PARALLEL["jobs"] = sweep_size(list(config.hydra.overrides.task))
         self._start_bar(config)
@@ -184,17 +184,17 @@ def sweep_tables_after_interrupt() -> str:
         return ""
 
 
-def parallel_launcher(config: Any) -> bool:
-    """Whether ``config`` (the sweep's, or its ``hydra`` node) runs its jobs in worker processes
-    (joblib, ray, submitit), not Hydra's basic launcher in this process."""
+def parallel_launcher(config: Any) -> str:
+    """The launcher of ``config`` (the sweep's, or its ``hydra`` node) when it runs its jobs in
+    other processes (joblib's workers, ray, submitit), else '' (Hydra's basic launcher, here)."""
     from omegaconf import OmegaConf
 
     node = config.hydra if "hydra" in config else config
     target = str(OmegaConf.select(node, "launcher._target_", default="") or "")
-    return bool(target) and not target.endswith("BasicLauncher")
+    return "" if target.endswith("BasicLauncher") else target
 
 
-def _sweep_end(signum: int | None, what: str) -> str:
+def _sweep_end(what: str) -> str:
     """The sweep's tables of the jobs so far, written in the launching process; a clause naming the
     jobs that were interrupted (or ``what`` they were) and those never started."""
     sweep = Path(PARALLEL["sweep_dir"])
@@ -224,18 +224,18 @@ def parallel_sweep_ending() -> Iterator[None]:
             raise
         signum = int(getattr(e, "signum", 2))
         by = "" if signum == 2 else f" by {signal_name(signum)}"
-        raise Interrupted(f"interrupted{by}{_sweep_end(signum, 'interrupted')}", signum) from None
+        raise Interrupted(f"interrupted{by}{_sweep_end('interrupted')}", signum) from None
     except SystemExit as e:  # a job interrupted by a signal sent to its worker alone: the sweep stops there
         code = e.code if isinstance(e.code, int) else 0
         if not PARALLEL or code <= 128:
             raise
-        raise Interrupted(f"interrupted by {signal_name(code - 128)}{_sweep_end(code - 128, 'interrupted')}",
+        raise Interrupted(f"interrupted by {signal_name(code - 128)}{_sweep_end('interrupted')}",
                           code - 128) from None
     except Exception as e:
         if not PARALLEL or type(e).__name__ != "TerminatedWorkerError":
             raise
         err = TkcError(f"a worker process of the parallel launcher was killed outright (SIGKILL, out of memory, ...)"
-                       f"{_sweep_end(None, 'ended killed or interrupted')}; rerun the jobs left into a new "
+                       f"{_sweep_end('ended killed or interrupted')}; rerun the jobs left into a new "
                        f"hydra.sweep.dir")
         err.exit_code = 1
         raise err from None
