@@ -24,8 +24,8 @@ from typing import Any, Callable, Iterator
 
 from tkc.errors import ConfigError, FolderTaken, InputError, InternalError, Interrupted, Signalled, TkcError
 from tkc.records import failure
-from tkc.fsutil import (atomic_write_text, describe_exception, disk_full, disk_full_error, json_text, one_line,
-                        record_failure)
+from tkc.fsutil import (atomic_write_text, describe_exception, disk_full, disk_full_error, folder_locked, json_text,
+                        one_line, record_failure)
 
 
 def job_dir() -> Path | None:
@@ -161,8 +161,6 @@ def worker_pids() -> list[int]:
 
 def _jobs_running(sweep: Path) -> bool:
     """Whether a job folder of ``sweep`` is still held by its job (its lock)."""
-    from tkc.fsutil import folder_locked
-
     jobs = [d for d in sweep.iterdir() if d.is_dir() and not d.name.startswith(".")] if sweep.is_dir() else []
     return any(folder_locked(d) for d in jobs)
 
