@@ -956,7 +956,7 @@ def test_forwarding_signals_to_launcher_workers_is_undone(tmp_path, monkeypatch)
     assert "PYTHONWARNINGS" not in os.environ and jobguard.PARALLEL == {}
 
 
-@pytest.mark.parametrize("umask", [0o022, 0o027])
+@pytest.mark.parametrize("umask", [0o022, 0o027], ids=["umask022", "umask027"])
 def test_files_written_whole_get_the_mode_of_the_umask(tmp_path, umask):
     """Before: summary.json, dataset.json, results.csv and the tables got the temporary file's 0600."""
     from tkc.eval.table import write_csv
