@@ -945,15 +945,21 @@ def test_forwarding_signals_to_launcher_workers_is_undone(tmp_path, monkeypatch)
     from tkc import jobguard
 
     monkeypatch.delenv("PYTHONWARNINGS", raising=False)
-    before = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
-    jobguard.forward_signals(tmp_path)
+    sigs = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+    outer = {sig: signal.signal(sig, signal.SIG_DFL) for sig in sigs}  # whatever the test runner set
     try:
-        assert all(signal.getsignal(sig) is not h for sig, h in before.items())
-        assert os.environ["PYTHONWARNINGS"] == jobguard.TRACKER_QUIET and jobguard.PARALLEL["sweep_dir"] == str(tmp_path)
+        jobguard.forward_signals(tmp_path)
+        try:
+            assert all(signal.getsignal(sig) not in (signal.SIG_DFL, None) for sig in sigs)
+            assert os.environ["PYTHONWARNINGS"] == jobguard.TRACKER_QUIET
+            assert jobguard.PARALLEL["sweep_dir"] == str(tmp_path)
+        finally:
+            jobguard.stop_forwarding()
+        assert all(signal.getsignal(sig) is signal.SIG_DFL for sig in sigs)
+        assert "PYTHONWARNINGS" not in os.environ and jobguard.PARALLEL == {}
     finally:
-        jobguard.stop_forwarding()
-    assert {sig: signal.getsignal(sig) for sig in before} == before
-    assert "PYTHONWARNINGS" not in os.environ and jobguard.PARALLEL == {}
+        for sig, handler in outer.items():
+            signal.signal(sig, handler)
 
 
 @pytest.mark.parametrize("umask", [0o022, 0o027], ids=["umask022", "umask027"])
