@@ -162,6 +162,8 @@ DEMO_FILES = [
      "background frame"),
     ("corrupt background.png", lambda d: (d / "background.png").write_bytes(b"\x89PNG\r\n\x1a\nxx"),
      "could not be read"),
+    ("another mount's axes", lambda d: _edit_json(d / "demo.json", lambda m: m["calibration"].update(axes=[[1, 0], [0, 1]])),
+     "was recorded with axes [[1,0],[0,1]] but the sensor is configured with axes [[1,0],[0,-1]]"),
 ]
 
 
@@ -917,6 +919,63 @@ def test_a_second_run_into_a_locked_run_folder_is_refused_before_writing(tmp_pat
         holder.wait()
 
 
+def test_an_eval_job_without_summary_is_running_while_locked_then_killed(tmp_path):
+    """An eval job folder (Hydra's job name ``eval``, a config.yaml, no summary.json): ``running``
+    while a process holds its lock, ``killed`` once none does (the real SIGKILL: test_signals.py)."""
+    from tkc.eval.table import job_rows, killed_runs
+    from tkc.fsutil import folder_lock
+
+    job = tmp_path / "sw" / "0"
+    (job / ".hydra").mkdir(parents=True)
+    (job / ".hydra" / "hydra.yaml").write_text("hydra:\n  job:\n    name: eval\n")
+    (job / "config.yaml").write_text("dataset: ds\ntask:\n  name: gear\n")
+    with folder_lock(job):
+        assert [(r["kind"], r["status"]) for r in job_rows([tmp_path / "sw"])] == [("eval", "running")]
+        assert killed_runs([tmp_path / "sw"]) == []
+    [row] = job_rows([tmp_path / "sw"])
+    assert (row["kind"], row["status"], row["dataset"]) == ("eval", "killed", "ds")
+    assert killed_runs([tmp_path / "sw"]) == [(str(job), None)]
+    (job / ".hydra" / "hydra.yaml").write_text("hydra:\n  job:\n    name: run\n")  # a run's folder: records count
+    assert job_rows([tmp_path / "sw"]) == []
+
+
+def test_forwarding_signals_to_launcher_workers_is_undone(tmp_path, monkeypatch):
+    """The launching process of a parallel sweep replaces the SIGINT/SIGTERM/SIGHUP handlers and
+    quiets the resource tracker's warning for its workers; both are restored at the sweep's end."""
+    from tkc import jobguard
+
+    monkeypatch.delenv("PYTHONWARNINGS", raising=False)
+    sigs = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+    outer = {sig: signal.signal(sig, signal.SIG_DFL) for sig in sigs}  # whatever the test runner set
+    try:
+        jobguard.forward_signals(tmp_path)
+        try:
+            assert all(signal.getsignal(sig) not in (signal.SIG_DFL, None) for sig in sigs)
+            assert os.environ["PYTHONWARNINGS"] == jobguard.TRACKER_QUIET
+            assert jobguard.PARALLEL["sweep_dir"] == str(tmp_path)
+        finally:
+            jobguard.stop_forwarding()
+        assert all(signal.getsignal(sig) is signal.SIG_DFL for sig in sigs)
+        assert "PYTHONWARNINGS" not in os.environ and jobguard.PARALLEL == {}
+    finally:
+        for sig, handler in outer.items():
+            signal.signal(sig, handler)
+
+
+@pytest.mark.parametrize("umask", [0o022, 0o027], ids=["umask022", "umask027"])
+def test_files_written_whole_get_the_mode_of_the_umask(tmp_path, umask):
+    """Before: summary.json, dataset.json, results.csv and the tables got the temporary file's 0600."""
+    from tkc.eval.table import write_csv
+    from tkc.fsutil import atomic_write_text
+
+    old = os.umask(umask)
+    try:
+        paths = [atomic_write_text(tmp_path / "summary.json", "{}"), write_csv([{"a": 1}], tmp_path / "results.csv")]
+    finally:
+        os.umask(old)
+    assert [p.stat().st_mode & 0o777 for p in paths] == [0o666 & ~umask] * 2
+
+
 def test_the_lock_of_a_killed_run_is_released(tmp_path, capsys):
     """SIGKILL: the OS drops the lock; the folder (no records yet) can be run into."""
     run = tmp_path / "out" / "run"
@@ -1262,6 +1321,26 @@ def test_a_npy_that_is_not_a_numeric_array_is_one_sentence(tmp_path, capsys, con
         assert rc == 2
         msg = one_error_line(err)  # one line: no ComplexWarning before it
         assert msg.startswith(f"{what} '{p}' {expected}") and "allow_pickle" not in msg
+
+
+@pytest.mark.parametrize("kind", ["png", "npy"])
+def test_a_height_map_larger_than_the_size_limit_is_one_sentence(tmp_path, kind):
+    """A task object given as a height map (an image or a .npy) is size-limited like every image
+    (a .npy by its header, before its values are read)."""
+    from tkc.images import MAX_SIDE_PX
+
+    p = tmp_path / "in" / f"part.{kind}"
+    p.parent.mkdir()
+    arr = np.zeros((MAX_SIDE_PX + 1, 3), np.uint8)
+    np.save(p, arr) if kind == "npy" else cv2.imwrite(str(p), arr)
+    from tkc.errors import InputError
+    from tkc_sim.objects import HeightMap
+
+    with pytest.raises(InputError) as e:  # the CLI prints it as one line, exit 2 (the .npy cases above)
+        HeightMap(path=str(p))
+    assert str(e.value).startswith(f"height map '{p}' is 3x{MAX_SIDE_PX + 1} px, larger than the {MAX_SIDE_PX} px a "
+                                   f"side tkc takes") and "\n" not in str(e.value)
+    HeightMap(array=np.zeros((MAX_SIDE_PX, 3)))  # at the limit: taken
 
 
 def test_task_object_null_does_not_say_use_task_gear(tmp_path, capsys):

@@ -54,6 +54,25 @@ def test_a_demonstration_of_another_geometry_is_refused():
                                                      image_size=(480, 640)), mini, "d")
 
 
+def test_a_demonstration_of_another_mount_or_centre_is_refused():
+    """Same image size and mm per pixel, another ``axes`` or ``center_px``: refused, naming both
+    values and the fix (before: the demonstration's calibration silently won)."""
+    mini = SensorCalibration()
+    profiles.check_same_sensor(SensorCalibration(center_px=(159.8, 119.5)), mini, "d")  # sub-pixel: the same
+    with pytest.raises(ConfigError) as e:
+        profiles.check_same_sensor(SensorCalibration(axes=((1, 0), (0, 1))), mini, "the demonstration 'D'")
+    assert str(e.value) == (
+        "the demonstration 'D' was recorded with axes [[1,0],[0,1]] but the sensor is configured with axes "
+        "[[1,0],[0,-1]] (sensor.profile, sensor.calibration): another mount or calibration of the sensor; re-record the "
+        "demonstration with this sensor, or set sensor.calibration.axes=[[1,0],[0,1]] (the demonstration's)")
+    with pytest.raises(ConfigError) as e:
+        profiles.check_same_sensor(SensorCalibration(center_px=(170, 100), axes=((0, 1), (1, 0))), mini, "d")
+    assert str(e.value).startswith("d was recorded with center_px [170,100] and axes [[0,1],[1,0]] but the sensor is "
+                                   "configured with center_px [159.5,119.5] and axes [[1,0],[0,-1]]")
+    assert str(e.value).endswith("or set sensor.calibration.center_px=[170,100] sensor.calibration.axes=[[0,1],[1,0]] "
+                                 "(the demonstration's)")
+
+
 @pytest.mark.slow  # closed loops
 def test_a_digit_geometry_run_converges_and_its_demonstration_is_refused_by_a_mini(tmp_path):
     from tkc import loop
@@ -109,6 +128,9 @@ class Cam(Sensor):
 
 class MiniCam(Cam):
     profile = "gelsight_mini"
+
+class HwCam(Cam):
+    is_hardware = True
 '''
 
 
@@ -122,7 +144,7 @@ def cam_site(tmp_path, monkeypatch):
     info = site / "tkc_cam-0.1.0.dist-info"
     info.mkdir()
     (info / "METADATA").write_text("Metadata-Version: 2.1\nName: tkc-cam\nVersion: 0.1.0\n")
-    (info / "entry_points.txt").write_text("[tkc.sensor]\ncam = tkc_cam:Cam\nminicam = tkc_cam:MiniCam\n")
+    (info / "entry_points.txt").write_text("[tkc.sensor]\ncam = tkc_cam:Cam\nminicam = tkc_cam:MiniCam\nhwcam = tkc_cam:HwCam\n")
     monkeypatch.syspath_prepend(str(site))
     return site
 
@@ -164,3 +186,16 @@ def test_a_sensor_without_a_declared_geometry_is_refused_in_one_sentence(cam_sit
     assert validate({"sensor": {"name": "minicam"}}).calibration == SensorCalibration()
     with pytest.raises(ConfigError, match="declares no geometry"):
         validate({"sensor": {"name": "cam"}})  # a hand-written config node: the same rule
+
+
+def test_plugins_check_fails_a_sensor_that_declares_no_geometry(cam_site, monkeypatch):
+    """``tkc plugins --check``: FAILED with the sentence, never "skipped" (also a hardware sensor,
+    which is otherwise skipped away from its device)."""
+    from tkc import config, testing
+
+    monkeypatch.setattr(config, "_registered", False)  # the test-local plugins' options registered anew
+
+    for name in ("cam", "hwcam"):
+        r = testing.check("sensor", name)
+        assert (r.status, r.check) == ("failed", "build"), r
+        assert r.message.startswith(f"ConfigError: sensor {name!r} declares no geometry (image size and mm per pixel")
