@@ -13,7 +13,9 @@ For a goal (the demonstration) and a current image :class:`ContactEstimator`
    refused -- with its evidence and one sentence.
 
 What depends on the goal only is prepared once (:meth:`ContactEstimator.set_goal`) and held here,
-with the previous view (:meth:`ContactEstimator.moved`); the stages keep no state.
+with the previous view (:meth:`ContactEstimator.moved`); the stages keep no state. What each stage
+returns is checked where it arrives (:mod:`tkc.contracts`): a wrong type or shape ends the run
+naming the plugin; a non-finite warp or pose, or a hypothesis outside the prior, refuses the estimate.
 """
 from __future__ import annotations
 
@@ -23,7 +25,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from tkc import alignment as al
-from tkc import registry
+from tkc import contracts, registry
 from tkc.field import FieldFn, contact_field
 from tkc.geometry import SensorCalibration
 from tkc.interfaces import GlobalSearch, Refiner, Verifier
@@ -97,7 +99,7 @@ class ContactEstimator:
 
     @property
     def _refiner(self) -> Refiner | None:
-        return self.refiner if self.context.refine else None
+        return _CheckedRefiner(self.refiner) if self.context.refine else None
 
     def contact(self, image: Image, background: Image | None = None) -> np.ndarray:
         """The registration field ``[H, W, C]`` of a sensor image against ``background`` (default:
@@ -128,7 +130,7 @@ class ContactEstimator:
         by one tooth)."""
         assert self._goal is not None
         ctx, m, ref = self.context, self.context.mid_scale, self._refiner
-        starts = [(w, "registration") for w in self.search.propose(self._plan, cur, ctx)]
+        starts = [(w, "registration") for w in contracts.search_warps(self.search, self.search.propose(self._plan, cur, ctx), ctx)]
         starts += [(al.pose_to_warp(p, self.calibration), "keypoints") for p in proposals]
         hyps: list[Hypothesis] = []
         for w0, src in starts:
@@ -188,6 +190,13 @@ class ContactEstimator:
             raise RuntimeError("ContactEstimator.set_goal() must be called before estimate()")
         cur = Pyramid(self.contact(image, background))
         before, self._history, self._last = self._history, None, cur  # the previous view is used once
+        try:
+            return self._estimate(cur, proposals, before)
+        except contracts.StageRefused as e:  # a stage returned NaN or a pose outside the prior: nothing moves
+            return ContactResult(None, reason=e.refusal())
+
+    def _estimate(self, cur: Pyramid, proposals: Sequence[Pose2D], before: PreviousView | None) -> ContactResult:
+        assert self._goal is not None
         hyps = self._candidates(cur, proposals)
         if not hyps:
             return ContactResult(None, reason="the current image has no contact that overlaps the demonstration's; "
@@ -198,9 +207,22 @@ class ContactEstimator:
             refined = refined or polished
             hyps = [best, *hyps[1:]]
         case = Registered(self._goal, cur, best, hyps, refined, before)
-        return self.verifier.judge(self.evidence, case, self.context, self._refiner)
+        return contracts.verdict(self.verifier, self.verifier.judge(self.evidence, case, self.context, self._refiner),
+                                 case, self.context)
 
     def moved(self, command: Pose2D) -> None:
         """The gripper was moved by ``command`` (the last estimate's) since the last estimate: the
         next estimate may use that view as evidence."""
         self._history = PreviousView(self._last, command) if self._last is not None else None
+
+
+class _CheckedRefiner(Refiner):
+    """The refiner plugin with each result checked where it arrives (:func:`tkc.contracts.refined_warp`);
+    the calls are passed on as they are."""
+
+    def __init__(self, inner: Refiner) -> None:
+        self.inner, self.name = inner, inner.name
+
+    def refine(self, goal: np.ndarray, current: np.ndarray, warp: np.ndarray, scale: int, *args: Any,
+               **options: Any) -> np.ndarray | None:
+        return contracts.refined_warp(self.inner, self.inner.refine(goal, current, warp, scale, *args, **options))

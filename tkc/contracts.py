@@ -9,9 +9,15 @@ instead of an unexpected exception deep in a later stage.
   warning per class, and ``tkc plugins --check`` reports it as FAILED.
 * :func:`check_descriptors`: the structure of a descriptor's output (type, torch tensors,
   ``desc [C, h, w]`` on the ``u [w]``, ``v [h]`` grid).
+* :func:`search_warps`, :func:`refined_warp`, :func:`verdict`: what the registration stages
+  (``tkc.search``, ``tkc.refiner``, ``tkc.verifier``) return. A wrong type or shape is a
+  :class:`~tkc.errors.PluginError`; a non-finite warp or pose, or a hypothesis outside the prior, is
+  a :class:`StageRefused` (a PluginError too): :class:`tkc.contact.ContactEstimator` refuses that
+  estimate with its sentence (nothing moves). A few comparisons on ``2x3`` arrays per stage call.
 """
 from __future__ import annotations
 
+import math
 import sys
 from typing import Any, Callable
 
@@ -20,6 +26,7 @@ import torch
 
 from tkc import registry
 from tkc.errors import PluginError
+from tkc.registration import ContactResult, Hypothesis, Registered, RegistrationContext
 from tkc.types import DenseDescriptors, Pose2D, SolverResult
 
 CHECK_HINT = "run 'tkc plugins --check' to see what its contract asks"
@@ -76,6 +83,114 @@ def check_descriptors(model: Any, d: Any, image_shape: tuple[int, ...]) -> None:
         raise bad(f"returned desc of shape {list(shape)} for a grid of {len(d.v)} v x {len(d.u)} u values{hint}")
     if tuple(int(x) for x in d.image_size) != tuple(image_shape[:2]):
         raise bad(f"returned image_size {tuple(d.image_size)} for an image of {tuple(image_shape[:2])} (H, W)")
+
+
+class StageRefused(PluginError):
+    """A registration stage returned a value its contract forbids (a non-finite warp or pose, a
+    hypothesis outside the prior). :meth:`refusal` is the estimate's reason (nothing moves);
+    raised while the demonstration is prepared it ends the run like any PluginError."""
+
+    def __init__(self, head: str) -> None:
+        super().__init__(f"{head} while the demonstration was prepared; {CHECK_HINT}")
+        self.head = head
+
+    def refusal(self) -> str:
+        """The refused estimate's reason: one sentence naming the stage plugin."""
+        return f"{self.head}; the estimate is refused; {CHECK_HINT}"
+
+
+def _stage_error(stage: Any, kind: str, what: str, refuse: bool = False) -> PluginError:
+    """One sentence naming the stage plugin, what it returned and the check to run."""
+    return StageRefused(f"{who(stage, kind)} {what}") if refuse else PluginError(f"{who(stage, kind)} {what}; {CHECK_HINT}")
+
+
+def _warp(stage: Any, kind: str, call: str, x: Any) -> np.ndarray:
+    """``x`` as a finite ``2x3`` float64 warp, else the stage's error (wrong type or shape: a
+    PluginError; NaN or inf: a StageRefused)."""
+    if not isinstance(x, np.ndarray):
+        raise _stage_error(stage, kind, f"returned {type(x).__name__} from {call}, not a 2x3 numpy warp "
+                                        f"(full-resolution goal -> current pixels)")
+    if x.shape != (2, 3):
+        raise _stage_error(stage, kind, f"returned a warp of shape {list(x.shape)} from {call}, not 2x3 "
+                                        f"(full-resolution goal -> current pixels, without the homogeneous row)")
+    a = x.astype(np.float64, copy=False)
+    if not np.isfinite(a).all():
+        raise _stage_error(stage, kind, f"returned a non-finite warp from {call} ({', '.join(f'{v:.3g}' for v in a.ravel())})",
+                           refuse=True)
+    return a
+
+
+def _angle_deg(w: np.ndarray) -> float:
+    return math.degrees(math.atan2(float(w[1, 0]), float(w[0, 0])))
+
+
+def search_warps(stage: Any, out: Any, context: RegistrationContext) -> list[np.ndarray]:
+    """The proposals of ``search.propose`` checked: a list (or tuple) of at most
+    ``context.candidates`` finite ``2x3`` warps inside the prior (rotation within
+    ``max_rotation_deg`` plus half an angle step, the rotation centre's shift within
+    ``max_shift_mm`` plus one search cell along each axis: the grid's rounding)."""
+    if not isinstance(out, (list, tuple)):
+        raise _stage_error(stage, "search", f"returned {type(out).__name__} from propose(), not a list of 2x3 warps")
+    if len(out) > context.candidates:
+        raise _stage_error(stage, "search", f"returned {len(out)} warps from propose(); at most context.candidates = "
+                                            f"{context.candidates}")
+    warps = [_warp(stage, "search", "propose()", w) for w in out]
+    max_deg = context.max_rotation_deg + 0.5 * context.theta_step_deg + 1e-6
+    max_px = context.max_shift_px + context.coarse_scale
+    c = np.asarray(context.center_px, np.float64)
+    for w in warps:
+        shift = w[:, :2] @ c + w[:, 2] - c
+        th = _angle_deg(w)
+        if abs(th) > max_deg or float(np.abs(shift).max()) > max_px:
+            mm = shift * context.mm_per_px
+            raise _stage_error(stage, "search", f"proposed a hypothesis outside the prior ({th:+.2f} deg, shift "
+                                                f"({mm[0]:+.2f}, {mm[1]:+.2f}) mm in image axes; the prior is "
+                                                f"{context.max_rotation_deg:g} deg and {context.max_shift_mm:g} mm)",
+                               refuse=True)
+    return warps
+
+
+def refined_warp(stage: Any, out: Any) -> np.ndarray | None:
+    """``refiner.refine``'s result checked: None (it failed) or a finite ``2x3`` warp."""
+    return None if out is None else _warp(stage, "refiner", "refine()", out)
+
+
+def _finite_pose(p: Any) -> bool:
+    try:
+        return all(math.isfinite(float(v)) for v in (p.x_mm, p.z_mm, p.theta_deg))
+    except (TypeError, ValueError, AttributeError):
+        return False
+
+
+def verdict(stage: Any, res: Any, case: Registered, context: RegistrationContext) -> ContactResult:
+    """``verifier.judge``'s result checked: a ContactResult whose ``best`` (None or a Hypothesis)
+    has a finite ``2x3`` warp and a finite pose whose rotation is within the prior (or within that
+    of the best it was given), and whose steps (``partial_pose``, ``cautious_pose``) and
+    ``unconstrained_dir`` are finite."""
+    if not isinstance(res, ContactResult):
+        raise _stage_error(stage, "verifier", f"returned {type(res).__name__} from judge(), not a "
+                                              f"tkc.registration.ContactResult")
+    b = res.best
+    if b is None:
+        if res.verified:
+            raise _stage_error(stage, "verifier", "returned a verified verdict without a best hypothesis from judge()")
+        return res
+    if not isinstance(b, Hypothesis) or not isinstance(b.pose, Pose2D):
+        raise _stage_error(stage, "verifier", f"returned best = {type(b).__name__} from judge(), not a "
+                                              f"tkc.registration.Hypothesis with a Pose2D pose")
+    _warp(stage, "verifier", "judge() as best.warp", b.warp)
+    for name, p in (("best.pose", b.pose), ("partial_pose", res.partial_pose), ("cautious_pose", res.cautious_pose)):
+        if p is not None and not _finite_pose(p):
+            raise _stage_error(stage, "verifier", f"returned a non-finite {name} from judge() ({p})", refuse=True)
+    d = res.unconstrained_dir
+    if d is not None and not (len(d) == 2 and all(math.isfinite(float(v)) for v in d)):
+        raise _stage_error(stage, "verifier", f"returned a non-finite unconstrained_dir from judge() ({d})", refuse=True)
+    limit = max(context.max_rotation_deg, abs(case.best.pose.theta_deg)) + 1e-6
+    if abs(b.pose.theta_deg) > limit:
+        raise _stage_error(stage, "verifier", f"vouched for a pose outside the prior from judge() "
+                                              f"({b.pose.theta_deg:+.2f} deg; the prior is "
+                                              f"{context.max_rotation_deg:g} deg)", refuse=True)
+    return res
 
 
 def _stderr(msg: str) -> None:
