@@ -133,16 +133,33 @@ def _px_to_mm_matrix(calib: SensorCalibration) -> np.ndarray:
     return np.vstack([np.hstack([a, (-a @ c)[:, None]]), [0.0, 0.0, 1.0]])
 
 
+_PX_MM: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _px_mm(calib: SensorCalibration) -> tuple[np.ndarray, np.ndarray]:
+    """``(px -> mm matrix, its inverse)`` of a calibration, computed once per calibration (the
+    same arrays as computing them per call: a verdict converts ~20 warps)."""
+    key = (tuple(map(float, calib.mm_per_px)), tuple(map(float, calib.center_px)),
+           tuple(float(v) for row in calib.axes for v in row))
+    got = _PX_MM.get(key)
+    if got is None:
+        m = _px_to_mm_matrix(calib)
+        got = _PX_MM[key] = (m, np.linalg.inv(m))
+        if len(_PX_MM) > 64:  # many calibrations in one process (tests): keep it bounded
+            _PX_MM.pop(next(iter(_PX_MM)))
+    return got
+
+
 def warp_to_pose(warp: np.ndarray, calib: SensorCalibration) -> Pose2D:
     """Object motion (goal -> current) in the gripper plane (mm, deg) of an image warp."""
-    m = _px_to_mm_matrix(calib)
-    return Pose2D.from_matrix(m @ np.vstack([warp, [0.0, 0.0, 1.0]]) @ np.linalg.inv(m))
+    m, inv = _px_mm(calib)
+    return Pose2D.from_matrix(m @ np.vstack([warp, [0.0, 0.0, 1.0]]) @ inv)
 
 
 def pose_to_warp(pose: Pose2D, calib: SensorCalibration) -> np.ndarray:
     """The image warp of an object motion (inverse of :func:`warp_to_pose`)."""
-    m = _px_to_mm_matrix(calib)
-    return (np.linalg.inv(m) @ pose.matrix() @ m)[:2]
+    m, inv = _px_mm(calib)
+    return (inv @ pose.matrix() @ m)[:2]
 
 
 def _pad_fft(x: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
@@ -365,8 +382,20 @@ def warp_into_goal(current: np.ndarray, warp: np.ndarray) -> tuple[np.ndarray, n
     h, w = current.shape[:2]
     flags = cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP
     out = cv2.warpAffine(current, warp, (w, h), flags=flags, borderValue=0)
-    valid = cv2.warpAffine(np.ones((h, w), np.float32), warp, (w, h), flags=flags, borderValue=0) > 0.999
+    valid = cv2.warpAffine(_ones(h, w), warp, (w, h), flags=flags, borderValue=0) > 0.999
     return out, valid
+
+
+_ONES: dict[tuple[int, int], np.ndarray] = {}
+
+
+def _ones(h: int, w: int) -> np.ndarray:
+    """A read-only ``[h, w]`` float32 array of ones, made once per size."""
+    a = _ONES.get((h, w))
+    if a is None:
+        a = _ONES[(h, w)] = np.ones((h, w), np.float32)
+        a.setflags(write=False)
+    return a
 
 
 @dataclass(frozen=True)
@@ -455,9 +484,21 @@ def _scale_warp(warp: np.ndarray, scale: int) -> np.ndarray:
     """A full-resolution pixel warp expressed on a grid shrunk by ``scale`` (cell centres)."""
     if scale == 1:
         return warp
-    # cell coordinate q = (p + 0.5) / scale - 0.5
-    a = np.array([[1 / scale, 0, 0.5 / scale - 0.5], [0, 1 / scale, 0.5 / scale - 0.5], [0, 0, 1]])
-    return (a @ np.vstack([warp, [0, 0, 1]]) @ np.linalg.inv(a))[:2]
+    a, inv = _cells(scale)
+    return (a @ np.vstack([warp, [0, 0, 1]]) @ inv)[:2]
+
+
+_CELLS: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _cells(scale: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(full-resolution pixel -> cell coordinate matrix, its inverse)`` of a grid shrunk by
+    ``scale`` (cell coordinate ``q = (p + 0.5) / scale - 0.5``), computed once per scale."""
+    got = _CELLS.get(scale)
+    if got is None:
+        a = np.array([[1 / scale, 0, 0.5 / scale - 0.5], [0, 1 / scale, 0.5 / scale - 0.5], [0, 0, 1]])
+        got = _CELLS[scale] = (a, np.linalg.inv(a))
+    return got
 
 
 def refine(goal: np.ndarray, current: np.ndarray, warp: np.ndarray, scale: int = 2, iterations: int = 60,
@@ -487,8 +528,8 @@ def refine_scaled(goal: np.ndarray, current: np.ndarray, warp: np.ndarray, scale
         return None
     if not np.isfinite(w).all():
         return None
-    a = np.array([[1 / scale, 0, 0.5 / scale - 0.5], [0, 1 / scale, 0.5 / scale - 0.5], [0, 0, 1]])
-    return (np.linalg.inv(a) @ np.vstack([w.astype(np.float64), [0, 0, 1]]) @ a)[:2]
+    a, inv = _cells(scale)
+    return (inv @ np.vstack([w.astype(np.float64), [0, 0, 1]]) @ a)[:2]
 
 
 def refine_field(goal: np.ndarray, current: np.ndarray, warp: np.ndarray, scale: int, iterations: int = 60,

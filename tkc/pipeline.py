@@ -78,8 +78,8 @@ def _check_descriptors(d: DenseDescriptors, who: str, what: str, then: str) -> N
     """Raise NonFinite if the descriptors ``d`` of ``what`` hold NaN or infinity (``then``: the
     sentence's end)."""
     t = d.desc
-    if t.is_floating_point() and t.dtype != torch.float64 and bool(torch.isfinite(t.sum(dtype=torch.float64))):
-        return  # NaN or inf in any cell makes the sum non-finite; a finite float32 map cannot overflow it (~10x faster)
+    if t.is_floating_point() and bool(torch.isfinite(t.sum())):
+        return  # NaN or inf in any cell makes the sum non-finite (an overflow only sends it to the full check; ~15x faster than a float64 sum)
     if not bool(torch.isfinite(t).all()):
         raise NonFinite(f"descriptor {who!r} returned non-finite descriptors (NaN or inf) for {what}{then}")
 
