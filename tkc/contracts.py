@@ -104,24 +104,30 @@ def _stage_error(stage: Any, kind: str, what: str, refuse: bool = False) -> Plug
     return StageRefused(f"{who(stage, kind)} {what}") if refuse else PluginError(f"{who(stage, kind)} {what}; {CHECK_HINT}")
 
 
-def _warp(stage: Any, kind: str, call: str, x: Any) -> np.ndarray:
-    """``x`` as a finite ``2x3`` float64 warp, else the stage's error (wrong type or shape: a
-    PluginError; NaN or inf: a StageRefused)."""
+def _shape_of(stage: Any, kind: str, call: str, x: Any) -> None:
+    """Raise the stage's PluginError unless ``x`` is a ``2x3`` numpy array."""
     if not isinstance(x, np.ndarray):
         raise _stage_error(stage, kind, f"returned {type(x).__name__} from {call}, not a 2x3 numpy warp "
                                         f"(full-resolution goal -> current pixels)")
     if x.shape != (2, 3):
         raise _stage_error(stage, kind, f"returned a warp of shape {list(x.shape)} from {call}, not 2x3 "
                                         f"(full-resolution goal -> current pixels, without the homogeneous row)")
-    a = x.astype(np.float64, copy=False)
-    if not np.isfinite(a).all():
-        raise _stage_error(stage, kind, f"returned a non-finite warp from {call} ({', '.join(f'{v:.3g}' for v in a.ravel())})",
-                           refuse=True)
-    return a
+    if x.dtype.kind not in "fiu":
+        raise _stage_error(stage, kind, f"returned a warp of dtype {x.dtype} from {call}, not a real number type")
 
 
-def _angle_deg(w: np.ndarray) -> float:
-    return math.degrees(math.atan2(float(w[1, 0]), float(w[0, 0])))
+def _non_finite(stage: Any, kind: str, call: str, x: np.ndarray) -> StageRefused:
+    return StageRefused(f"{who(stage, kind)} returned a non-finite warp from {call} "
+                        f"({', '.join(f'{v:.3g}' for v in np.asarray(x, np.float64).ravel())})")
+
+
+def _warp(stage: Any, kind: str, call: str, x: Any) -> np.ndarray:
+    """``x`` as a finite ``2x3`` warp, else the stage's error (wrong type or shape: a
+    PluginError; NaN or inf: a StageRefused)."""
+    _shape_of(stage, kind, call, x)
+    if not math.isfinite(float(x.sum())):  # NaN or inf anywhere (six numbers: one sum)
+        raise _non_finite(stage, kind, call, x)
+    return x
 
 
 def search_warps(stage: Any, out: Any, context: RegistrationContext) -> list[np.ndarray]:
@@ -134,20 +140,27 @@ def search_warps(stage: Any, out: Any, context: RegistrationContext) -> list[np.
     if len(out) > context.candidates:
         raise _stage_error(stage, "search", f"returned {len(out)} warps from propose(); at most context.candidates = "
                                             f"{context.candidates}")
-    warps = [_warp(stage, "search", "propose()", w) for w in out]
-    max_deg = context.max_rotation_deg + 0.5 * context.theta_step_deg + 1e-6
-    max_px = context.max_shift_px + context.coarse_scale
-    c = np.asarray(context.center_px, np.float64)
-    for w in warps:
-        shift = w[:, :2] @ c + w[:, 2] - c
-        th = _angle_deg(w)
-        if abs(th) > max_deg or float(np.abs(shift).max()) > max_px:
-            mm = shift * context.mm_per_px
-            raise _stage_error(stage, "search", f"proposed a hypothesis outside the prior ({th:+.2f} deg, shift "
-                                                f"({mm[0]:+.2f}, {mm[1]:+.2f}) mm in image axes; the prior is "
-                                                f"{context.max_rotation_deg:g} deg and {context.max_shift_mm:g} mm)",
-                               refuse=True)
-    return warps
+    for w in out:
+        _shape_of(stage, "search", "propose()", w)
+    if not out:
+        return list(out)
+    a = np.asarray(out, np.float64)  # [n, 2, 3]: every check at once
+    if not math.isfinite(float(a.sum())):
+        raise _non_finite(stage, "search", "propose()", next(w for w in out if not np.isfinite(w).all()))
+    cal = context.calibration
+    c = np.asarray(cal.center_px, np.float64)
+    shift = a[:, :, :2] @ c + a[:, :, 2] - c  # [n, 2]: where each warp moves the rotation centre, px
+    deg = np.degrees(np.arctan2(a[:, 1, 0], a[:, 0, 0]))
+    mm_px = 0.5 * (float(cal.mm_per_px[0]) + float(cal.mm_per_px[1]))
+    bad = (np.abs(deg) > context.max_rotation_deg + 0.5 * context.theta_step_deg + 1e-6) | \
+          (np.abs(shift).max(1) > context.max_shift_mm / mm_px + context.coarse_scale)
+    if bad.any():
+        i = int(np.argmax(bad))
+        mm = shift[i] * mm_px
+        raise StageRefused(f"{who(stage, 'search')} proposed a hypothesis outside the prior ({deg[i]:+.2f} deg, shift "
+                           f"({mm[0]:+.2f}, {mm[1]:+.2f}) mm in image axes; the prior is {context.max_rotation_deg:g} "
+                           f"deg and {context.max_shift_mm:g} mm)")
+    return list(out)
 
 
 def refined_warp(stage: Any, out: Any) -> np.ndarray | None:

@@ -175,6 +175,24 @@ def test_a_descriptor_with_non_finite_goal_descriptors_is_a_config_error():
         pipe.set_goal(demo)
 
 
+@pytest.mark.parametrize("value, finite", [(math.nan, False), (math.inf, False), (-math.inf, False), (3e38, True)],
+                         ids=["nan", "inf", "neg-inf", "overflowing-sum"])
+def test_the_descriptor_check_finds_one_non_finite_cell_and_passes_a_sum_that_overflows(value, finite):
+    """The fast path is a float32 sum: one NaN or inf cell makes it non-finite; finite cells whose sum
+    overflows go to the elementwise check and pass."""
+    from tkc.pipeline import NonFinite, _check_descriptors
+    from tkc.types import DenseDescriptors
+
+    desc = torch.full((8, 6, 5), 3e38 if finite else 0.5)
+    desc[3, 2, 1] = value
+    d = DenseDescriptors(desc, torch.arange(5.0), torch.arange(6.0), (6, 5))
+    if finite:
+        assert not torch.isfinite(desc.sum()) and _check_descriptors(d, "mine", "x", "") is None
+    else:
+        with pytest.raises(NonFinite, match="descriptor 'mine' returned non-finite descriptors"):
+            _check_descriptors(d, "mine", "x", "")
+
+
 def test_invalid_matches_may_hold_nan():
     """A correspondence may put NaN on a match it marks invalid: that match is left out, not refused."""
     pipe, sensor, robot, _ = _setup(["task=gear", "pipeline.contact=false"], (1.5, -1.0, 0.0))

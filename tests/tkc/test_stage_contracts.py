@@ -75,6 +75,8 @@ BROKEN = {  # id: (stage, what it returns, refused (True) or a PluginError (Fals
     "search-3x3": ("search", lambda ws: [np.vstack([w, [0, 0, 1]]) for w in ws], False,
                    r"returned a warp of shape \[3, 3\] from propose\(\), not 2x3"),
     "search-list": ("search", lambda ws: [w.tolist() for w in ws], False, r"returned list from propose\(\), not a 2x3 numpy warp"),
+    "search-complex": ("search", lambda ws: [w.astype(complex) for w in ws], False,
+                       r"returned a warp of dtype complex128 from propose\(\), not a real number type"),
     "search-too-many": ("search", lambda ws: ws * 9, False, r"returned \d+ warps from propose\(\); at most context.candidates = 8"),
     "search-nan": ("search", lambda ws: [NAN_WARP, *ws], True, r"returned a non-finite warp from propose\(\) \(nan, nan"),
     "search-outside-prior": ("search", lambda ws: [WILD, *ws[1:]], True,
