@@ -102,9 +102,13 @@ def _grid(d) -> tuple[int, int]:
 def field_of(descriptor, describe: Callable[[Image, "Image | None"], object], goal: Image,
              background: Image | None) -> tuple[FieldFn, dict]:
     """The registration field of a descriptor plugin for one demonstration, and what it is
-    (``{"field": name, "kept": fraction}``, plus ``"channels": C`` for a projection, for records): the plugin's own ``field``
+    (``{"field": name, "kept": fraction}``, plus ``"channels": C`` for a projection, for records): the
+    field its ``field_for(goal, background) -> (field, info)`` picks for this demonstration, the plugin's own ``field``
     if it has one, else its dense descriptors (``describe(image, background)``) projected
     (:class:`DescriptorField`)."""
+    choose = getattr(descriptor, "field_for", None)
+    if callable(choose):  # the plugin picks its field for this demonstration (contact: the shape field of a smooth goal)
+        return choose(goal, background)
     own = getattr(descriptor, "field", None)
     if callable(own):  # its channels are counted where the goal's field is computed (ContactEstimator.channels)
         return own, {"field": getattr(descriptor, "name", "") or type(descriptor).__name__, "kept": 1.0}

@@ -75,12 +75,17 @@ class ShapeDescriptor(ContactDescriptor):
                  bin_size: Annotated[int, Range(ge=1, le=32)] = 6, stride: Annotated[int, Range(ge=1, le=64)] = 4,
                  blur_sigma: Annotated[float, Range(ge=0)] = 1.0, channels: Literal["gray", "rgb"] = "rgb",
                  pooling: Literal["opencv", "kornia"] = "opencv") -> None:
-        super().__init__(bin_size=bin_size, stride=stride, blur_sigma=blur_sigma, channels=channels, pooling=pooling)
-        self.context, self.calibration_file, self.kind = context, calibration, field
+        super().__init__(context=context, smooth="contact", bin_size=bin_size, stride=stride, blur_sigma=blur_sigma,
+                         channels=channels, pooling=pooling)
+        self.calibration_file, self.kind = calibration, field
         self.sigma_px, self.highpass_px, self.window_px = float(sigma_px), float(highpass_px), float(window_px)
         self.slope_floor, self.mask_floor, self.integrable = float(slope_floor), float(mask_floor), bool(integrable)
         self.contact_weight = float(contact_weight)
         self._calibration = None
+
+    def field_for(self, goal: Image, background: Image | None) -> tuple[Any, dict[str, Any]]:
+        """Always the shape field (:meth:`field`), whatever the goal's texture."""
+        return self.field, {"field": str(getattr(self, "name", "") or "shape"), "kept": 1.0}
 
     # ----- calibration -----
     def calibration(self):
