@@ -123,3 +123,44 @@ def test_swapping_the_contact_descriptor_for_shape_changes_the_estimate(tmp_path
 def test_the_conformance_check_without_a_sensor_skips_it_naming_the_calibration_to_make():
     r = testing.check("descriptor", "shape")  # `tkc plugins --check`: no sensor built, no calibration file
     assert r.status == "skipped" and "tkc shape calibrate" in r.message, str(r)
+
+
+# ---- the default descriptor (contact) registers a smooth goal's shape --------------------------------
+
+def _textured(demo) -> np.ndarray:
+    """The relief's goal with a strong texture pressed into it: 40-level squares, 8 px apart."""
+    v, u = np.mgrid[0:demo.image.shape[0], 0:demo.image.shape[1]]
+    squares = (((u // 8) + (v // 8)) % 2 * 40).astype(np.int16)[..., None]
+    return np.clip(demo.image.astype(np.int16) + squares, 0, 255).astype(np.uint8)
+
+
+def test_the_contact_descriptor_registers_the_shape_field_of_a_smooth_goal(sim_context):
+    from tkc.field import field_of
+    from tkc_classic.contact import SMOOTH_BELOW, texture
+
+    ctx, demo = sim_context
+    contact = registry.build("descriptor", {"name": "contact"}, ctx)
+    assert texture(demo.image, demo.background) < SMOOTH_BELOW  # the relief: 2.8 colour levels
+    fn, info = field_of(contact, None, demo.image, demo.background)  # what the pipeline asks, once per demonstration
+    assert info["field"] == "shape (smooth goal)" and info["texture"] < SMOOTH_BELOW
+    shape = registry.build("descriptor", {"name": "shape"}, ctx)
+    np.testing.assert_allclose(fn(demo.image, demo.background), shape.field(demo.image, demo.background), atol=1e-5)
+
+    textured = _textured(demo)
+    assert texture(textured, demo.background) > SMOOTH_BELOW
+    fn, info = contact.field_for(textured, demo.background)
+    assert info["field"] == "contact"
+    np.testing.assert_array_equal(fn(textured, demo.background), contact.field(textured, demo.background))
+
+
+def test_the_smooth_rule_can_be_turned_off_and_without_a_gel_calibration_the_record_says_why(sim_context):
+    ctx, demo = sim_context
+    off = registry.build("descriptor", {"name": "contact", "smooth": "contact"}, ctx)
+    fn, info = off.field_for(demo.image, demo.background)
+    assert info["field"] == "contact" and fn(demo.image, demo.background).shape[-1] == 1
+    bare = registry.build("descriptor", {"name": "contact"}, registry.BuildContext())  # a real sensor, no calibration
+    fn, info = bare.field_for(demo.image, demo.background)
+    assert info["field"] == "contact" and "sensor.calibration_file" in info["smooth"]
+    assert fn(demo.image, demo.background).shape[-1] == 1
+    shape = registry.build("descriptor", {"name": "shape"}, ctx)  # descriptor=shape: its field whatever the texture
+    assert shape.field_for(_textured(demo), demo.background)[1]["field"] == "shape"
