@@ -8,9 +8,10 @@ the same options).
 
 A smooth part (Gaussian bumps, a cast surface) barely changes the colour within the contact
 field's band, and its contact correlates no better than chance. Once per demonstration
-(:meth:`ContactDescriptor.field_for`) the goal's texture is measured -- the 99th percentile of
-its contact magnitude, in colour levels: 2.8-5.1 on the simulator's smooth reliefs, 19-49 on
-every textured suite object -- and below ``smooth_below`` the registration aligns the gel's
+(:meth:`ContactDescriptor.field_for`) the goal's texture is measured -- the 99.5th percentile of
+its contact magnitude, in colour levels: 3.4 and 6.9 on the simulator's smooth reliefs, 10.9-12.8
+on the held-out smooth waves and flat bar, 19.5 or more on every textured suite object -- and
+below ``smooth_below`` the registration aligns the gel's
 reconstructed slopes (:class:`~tkc_classic.shape.ShapeDescriptor`, its defaults) instead, when a
 gel calibration is available (the simulator's own, or the sensor's ``sensor.calibration_file``).
 One rule for every object; ``smooth=contact`` turns it off.
@@ -28,14 +29,14 @@ from tkc.settings import Range, checked
 from tkc.types import Image
 from tkc_classic.sift import DenseSift
 
-#: a goal whose contact magnitude's 99th percentile is below this (colour levels) is smooth
-SMOOTH_BELOW = 10.0
+#: a goal whose contact magnitude's 99.5th percentile is below this (colour levels) is smooth
+SMOOTH_BELOW = 9.0
 
 
 def texture(goal: Image, background: Image | None) -> float:
-    """The goal's texture: the 99th percentile of :func:`tkc.alignment.contact_magnitude`'s
+    """The goal's texture: the 99.5th percentile of :func:`tkc.alignment.contact_magnitude`'s
     absolute value (colour levels, 0-255 scale)."""
-    return float(np.percentile(np.abs(al.contact_magnitude(goal, background)), 99))
+    return float(np.percentile(np.abs(al.contact_magnitude(goal, background)), 99.5))
 
 
 class ContactDescriptor(DenseSift):

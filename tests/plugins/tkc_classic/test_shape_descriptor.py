@@ -140,7 +140,7 @@ def test_the_contact_descriptor_registers_the_shape_field_of_a_smooth_goal(sim_c
 
     ctx, demo = sim_context
     contact = registry.build("descriptor", {"name": "contact"}, ctx)
-    assert texture(demo.image, demo.background) < SMOOTH_BELOW  # the relief: 2.8 colour levels
+    assert texture(demo.image, demo.background) < SMOOTH_BELOW  # the relief: 3.4 colour levels
     fn, info = field_of(contact, None, demo.image, demo.background)  # what the pipeline asks, once per demonstration
     assert info["field"] == "shape (smooth goal)" and info["texture"] < SMOOTH_BELOW
     shape = registry.build("descriptor", {"name": "shape"}, ctx)
