@@ -58,11 +58,16 @@ class SensorCalibration:
         if cfg is not None and not isinstance(cfg, Mapping):
             raise ConfigError(f"{key} holds {cfg!r}; expected a mapping with mm_per_px, center_px, axes and image_size "
                               f"(as 'tkc calibrate' writes it)")
+        return validate_node(SensorCalibration, SensorCalibration.normalised(cfg), key)
+
+    @staticmethod
+    def normalised(cfg: Mapping[str, Any] | None) -> dict[str, Any]:
+        """A calibration mapping as its fields read it: a scalar ``mm_per_px`` is both axes."""
         cfg = dict(cfg or {})
         m = cfg.get("mm_per_px")
         if isinstance(m, (int, float)) and not isinstance(m, bool):
             cfg["mm_per_px"] = [m, m]
-        return validate_node(SensorCalibration, cfg, key)
+        return cfg
 
     def as_dict(self) -> dict[str, Any]:
         return {
@@ -87,6 +92,12 @@ class SensorCalibration:
         d = (uv - np.asarray(self.center_px)) * np.asarray(self.mm_per_px)
         return d @ self.axes_matrix.T
 
+    def px_to_mm_matrix(self) -> np.ndarray:
+        """The ``3x3`` homogeneous matrix of :meth:`px_to_mm`: ``[x_mm, z_mm, 1] = M @ [u, v, 1]``."""
+        a = np.asarray(self.axes, float) @ np.diag(np.asarray(self.mm_per_px, float))
+        c = np.asarray(self.center_px, float)
+        return np.vstack([np.hstack([a, (-a @ c)[:, None]]), [0.0, 0.0, 1.0]])
+
     def mm_to_px(self, xz: np.ndarray) -> np.ndarray:
         """Gripper plane ``[N, 2]`` (x_mm, z_mm) -> pixels ``[N, 2]`` (u, v)."""
         xz = np.asarray(xz, dtype=np.float64).reshape(-1, 2)
@@ -98,6 +109,11 @@ class SensorCalibration:
         """Imaged area ``(width_mm, height_mm)``."""
         h, w = self.image_size
         return w * self.mm_per_px[0], h * self.mm_per_px[1]
+
+
+def wrap_deg(deg: np.ndarray | float) -> np.ndarray:
+    """Angles (deg, any shape) wrapped to [-180, 180)."""
+    return (np.asarray(deg, dtype=np.float64) + 180.0) % 360.0 - 180.0
 
 
 def fit_rigid(src: np.ndarray, dst: np.ndarray, weights: np.ndarray | None = None) -> tuple[Pose2D, float]:
