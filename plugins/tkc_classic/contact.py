@@ -23,6 +23,7 @@ from typing import Annotated, Any, Literal
 import numpy as np
 
 from tkc import alignment as al
+from tkc import registry
 from tkc.errors import ConfigError
 from tkc.field import FieldFn, contact_field
 from tkc.settings import Range, checked
@@ -73,9 +74,7 @@ class ContactDescriptor(DenseSift):
         info: dict[str, Any] = {"field": name, "kept": 1.0, "texture": round(t, 2)}
         if self.smooth != "shape" or t >= self.smooth_below:
             return self.field, info
-        from tkc_classic.shape import ShapeDescriptor  # import-inside: only a smooth goal needs the gel's model
-
-        shape = ShapeDescriptor(context=self.context)
+        shape = registry.build("descriptor", {"name": "shape"}, self.context)  # the registered shape field
         try:
             shape.calibration()
         except ConfigError:  # no gel calibration on this sensor: the contact field, and the record says why

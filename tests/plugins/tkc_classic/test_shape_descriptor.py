@@ -112,7 +112,8 @@ def test_swapping_the_contact_descriptor_for_shape_changes_the_estimate(tmp_path
 
     dps = {}
     for desc in ("contact", "shape"):
-        cfg = compose(["task=relief", "seed=1", f"descriptor={desc}", "loop.max_iters=1",
+        smooth = ["descriptor.smooth=contact"] if desc == "contact" else []  # the contact field, not the switch
+        cfg = compose(["task=relief", "seed=1", f"descriptor={desc}", *smooth, "loop.max_iters=1",
                        "robot.fixed_offset={x_mm: 1.5, z_mm: -1.0, theta_deg: 2.0}"])
         s = loop.run(cfg, tmp_path / desc, echo=lambda *_: None)
         dps[desc] = (s["last_estimate"], s.get("field"))
