@@ -1,0 +1,85 @@
+"""tkc.schema: the input-file checks and their one-sentence errors."""
+from __future__ import annotations
+
+import pytest
+
+from tkc.errors import InputError
+from tkc.schema import check_calibration, check_format, check_object, field_error
+
+
+def test_field_error_names_file_field_value_and_expectation():
+    e = field_error("D/demo.json", '"task"', 3, "a string")
+    assert isinstance(e, InputError)
+    assert str(e) == "'D/demo.json': \"task\" holds 3 (a number); expected a string (fix or re-record it)"
+
+
+@pytest.mark.parametrize("value, holds", [
+    (None, "null"), (True, "true (a boolean)"), ("ab", "'ab' (a string)"), (1.5, "1.5 (a number)"),
+    ([1, 2], "a list of 2 item(s)"), ({"a": 1}, "an object"),
+])
+def test_field_error_says_what_the_field_holds(value, holds):
+    assert f"holds {holds};" in str(field_error("f", "k", value, "x"))
+
+
+def test_field_error_shortens_a_long_string():
+    msg = str(field_error("f", "k", "x" * 100, "y"))
+    assert "'" + "x" * 40 + "...'" in msg and "x" * 41 not in msg
+
+
+def test_check_object_returns_a_dict_and_refuses_anything_else():
+    d = {"a": 1}
+    assert check_object(d, "f.json", "demonstration", "re-record it") is d
+    with pytest.raises(InputError, match=r"'f.json' holds a list of 0 item\(s\), not a JSON object; expected a demonstration"):
+        check_object([], "f.json", "demonstration", "re-record it")
+
+
+def test_check_format_accepts_versions_up_to_the_current():
+    assert check_format({"format": "tkc-demo", "version": 1}, "d", "tkc-demo", 2, "fix", "demonstration") == 1
+    assert check_format({"format": "tkc-demo", "version": 2}, "d", "tkc-demo", 2, "fix", "demonstration") == 2
+
+
+def test_check_format_refuses_another_format():
+    with pytest.raises(InputError, match='"format" holds \'tkc-eval\' .*expected "tkc-demo": this is not a demonstration'):
+        check_format({"format": "tkc-eval", "version": 1}, "d", "tkc-demo", 1, "fix", "demonstration")
+
+
+@pytest.mark.parametrize("v", [None, "1", True, 1.0])
+def test_check_format_refuses_a_version_that_is_no_integer(v):
+    with pytest.raises(InputError, match='"version" holds .*expected an integer format version such as 1'):
+        check_format({"format": "tkc-demo", "version": v}, "d", "tkc-demo", 1, "fix", "demonstration")
+
+
+def test_check_format_refuses_version_0_and_a_newer_version():
+    with pytest.raises(InputError, match="a format version from 1 to 1"):
+        check_format({"format": "tkc-demo", "version": 0}, "d", "tkc-demo", 1, "fix", "demonstration")
+    with pytest.raises(InputError, match=r"format version 3, newer than this tkc understands \(1\); upgrade tkc"):
+        check_format({"format": "tkc-demo", "version": 3}, "d", "tkc-demo", 1, "fix", "demonstration")
+
+
+def test_check_calibration_accepts_none_partial_and_full_mappings():
+    check_calibration(None, "c")
+    check_calibration({}, "c")
+    check_calibration({"mm_per_px": 0.06}, "c")
+    check_calibration({"mm_per_px": [0.06, 0.07], "center_px": [159.5, 119.5], "axes": [[1, 0], [0, -1]],
+                       "image_size": [240, 320]}, "c")
+
+
+@pytest.mark.parametrize("cal, field", [
+    ([1, 2], '"calibration" holds a list'),
+    ({"mm_per_px": 0}, '"calibration".mm_per_px'),
+    ({"mm_per_px": [0.06, -1]}, '"calibration".mm_per_px'),
+    ({"mm_per_px": True}, '"calibration".mm_per_px'),
+    ({"mm_per_px": float("nan")}, '"calibration".mm_per_px'),
+    ({"center_px": [1]}, '"calibration".center_px'),
+    ({"center_px": [1, "a"]}, '"calibration".center_px'),
+    ({"axes": [[1, 0], [0]]}, '"calibration".axes'),
+    ({"axes": [1, 0]}, '"calibration".axes'),
+    ({"image_size": [240.0, 320]}, '"calibration".image_size'),
+    ({"image_size": [240, 0]}, '"calibration".image_size'),
+    ({"image_size": [True, 320]}, '"calibration".image_size'),
+])
+def test_check_calibration_names_the_bad_key(cal, field):
+    with pytest.raises(InputError) as e:
+        check_calibration(cal, "cal.json")
+    assert str(e.value).startswith("'cal.json': " + field)
+    assert str(e.value).endswith("(re-run 'tkc calibrate')")
