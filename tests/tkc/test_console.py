@@ -1,16 +1,10 @@
-"""The run log and the console reporter as observers of the loop's events: the lines and the
-records they make of a fake event stream, and a sink's failure stopping the run (unlike a viz
-observer's)."""
+"""tkc.console: the console reporter's line for each iteration of a fake event stream."""
 from __future__ import annotations
 
-import json
-
 import numpy as np
-import pytest
 
 from tkc import events as ev
 from tkc.console import ConsoleObserver, iteration_line
-from tkc.runlog import RunLog, RunLogObserver, figure_path
 from tkc.types import Estimate, Matches, Pose2D
 
 
@@ -61,50 +55,25 @@ def test_the_console_prints_one_line_per_iteration_as_the_loop_did():
         f"iter 8: {head} -> partial step (only 8% of the goal's contact is in view)")
 
 
-def test_the_run_log_writes_the_demo_figures_and_records_of_the_events(tmp_path):
-    from tkc.demo import Demonstration
-    from tkc.geometry import SensorCalibration
-
-    log = RunLogObserver(RunLog(tmp_path))
-    img = np.full((48, 64, 3), 120, np.uint8)
-    demo = Demonstration(image=img, keypoints_uv=np.array([[10.0, 20.0], [30.0, 40.0]]), gripper_width_mm=12.0,
-                         calibration=SensorCalibration(image_size=(48, 64)), task="t")
-    est = _estimate()
-    recs = [{"iteration": 0, **est.record(), "image": figure_path("images", 0),
-             "matches_figure": figure_path("matches", 0), "action": "shift", "command_sent": {"x_mm": -1.0}},
-            {"iteration": 1, **est.record(), "image": figure_path("images", 1),
-             "matches_figure": figure_path("matches", 1), "action": "stop"}]
-    for e in [ev.Demonstration(demo),
-              ev.Capture(0, img), ev.Estimated(0, img, est, img), _iteration(0, "shift", est, record=recs[0]),
-              ev.Command(0, est.command, "full", recs[0]),
-              ev.Capture(1, img), ev.Estimated(1, img, est, img), _iteration(1, "converged", est, record=recs[1]),
-              ev.Result({"status": "converged"})]:
-        log.handle(e)
-    assert Demonstration.load(tmp_path / "demo").gripper_width_mm == 12.0
-    lines = (tmp_path / "iterations.jsonl").read_text().splitlines()
-    assert lines == [json.dumps(r) for r in recs]  # the records as they were sent, one line each
-    for r in recs:
-        assert (tmp_path / r["image"]).is_file() and (tmp_path / r["matches_figure"]).is_file()
-    assert figure_path("images", 3) == "images/iter_003.png"
+def test_a_converged_estimate_with_theta_free_says_so_and_why():
+    e = Estimate.of(Pose2D(0.01, 0.0, 0.0).inverse(), "full", matches=_estimate().matches, residual_mm=0.01,
+                    reason="the contact is symmetric under rotation", theta_free=True)
+    assert iteration_line(_iteration(0, "converged", e)).endswith(
+        " -> converged in x, z; theta free (the contact is symmetric under rotation)")
 
 
-def test_a_failing_sink_stops_the_run_and_a_failing_observer_does_not():
-    class Full:
-        def handle(self, event):
-            raise OSError("no space left on device")
+def test_contact_text_holds_the_gels_numbers_or_nothing():
+    from tkc.console import contact_text
 
-    class Seen:
-        def __init__(self):
-            self.events = []
+    rec = {"press_depth_mm": 0.5123, "contact_area_mm2": 245.4, "tilt_x_deg": 0.31, "tilt_z_deg": -0.5}
+    assert contact_text(rec) == " | press 0.512 mm, area 245 mm^2, tilt x +0.3 z -0.5 deg"
+    assert contact_text({"press_depth_mm": 0.5}) == ""
+    assert contact_text({**rec, "tilt_z_deg": None}) == ""
+    line = iteration_line(_iteration(0, "shift", _estimate(), record=rec))
+    assert " | press 0.512 mm, area 245 mm^2, tilt x +0.3 z -0.5 deg -> release, shift, re-grasp" in line
 
-        def handle(self, event):
-            self.events.append(event)
 
-    warned: list[str] = []
-    seen = Seen()
-    stream = ev.Stream([seen], ev.Observers([Full(), seen], warn=warned.append))
-    stream.emit(ev.Capture(0, None))
-    assert len(seen.events) == 2 and len(warned) == 1  # sink first, then the observers; one warning
-    with pytest.raises(OSError, match="no space"):
-        ev.Stream([Full()], ev.Observers([seen])).emit(ev.Capture(1, None))
-    assert len(seen.events) == 2  # the observers get nothing the run log could not write
+def test_the_console_echoes_a_notice():
+    lines: list[str] = []
+    ConsoleObserver(echo=lines.append).handle(ev.Notice("no ground truth: sensor=replay does not observe it"))
+    assert lines == ["no ground truth: sensor=replay does not observe it"]
