@@ -145,3 +145,25 @@ def test_a_run_builds_its_observers_from_the_checked_options():
     assert s.observers == {"events_testing:Recorder": {"label": "checked"}}
     obs = ev.build_observers(s)
     assert [o.label for o in obs.observers] == ["checked"]
+
+
+def test_a_failing_sink_stops_the_run_and_a_failing_observer_does_not():
+    class Full:
+        def handle(self, event):
+            raise OSError("no space left on device")
+
+    class Seen:
+        def __init__(self):
+            self.events = []
+
+        def handle(self, event):
+            self.events.append(event)
+
+    warned: list[str] = []
+    seen = Seen()
+    stream = ev.Stream([seen], ev.Observers([Full(), seen], warn=warned.append))
+    stream.emit(ev.Capture(0, None))
+    assert len(seen.events) == 2 and len(warned) == 1  # sink first, then the observers; one warning
+    with pytest.raises(OSError, match="no space"):
+        ev.Stream([Full()], ev.Observers([seen])).emit(ev.Capture(1, None))
+    assert len(seen.events) == 2  # the observers get nothing the run log could not write

@@ -1,0 +1,50 @@
+"""tkc.runlog: the run folder the run log observer writes from a fake event stream."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from tkc import events as ev
+from tkc.runlog import RunLog, RunLogObserver, figure_path
+from tkc.types import Estimate, Matches, Pose2D
+
+
+def _estimate(x=1.0, z=-0.5, th=0.0, kind="full", reason=""):
+    m = Matches(goal_uv=np.array([[10.0, 20.0], [30.0, 40.0]]), current_uv=np.array([[12.0, 21.0], [33.0, 41.0]]),
+                scores=np.array([0.931, 0.9]))
+    return Estimate.of(Pose2D(x, z, th).inverse(), kind, matches=m, residual_mm=0.01, reason=reason)
+
+
+def _iteration(i, outcome, est, truth=None, record=None, reason=None):
+    rec = dict(record or {"iteration": i, "action": "x"})
+    if truth is not None:
+        rec.setdefault("estimate_error_mm", 0.1234)
+    return ev.Iteration(i, est, rec, outcome, truth, est.kind, reason)
+
+
+def test_the_run_log_writes_the_demo_figures_and_records_of_the_events(tmp_path):
+    from tkc.demo import Demonstration
+    from tkc.geometry import SensorCalibration
+
+    log = RunLogObserver(RunLog(tmp_path))
+    img = np.full((48, 64, 3), 120, np.uint8)
+    demo = Demonstration(image=img, keypoints_uv=np.array([[10.0, 20.0], [30.0, 40.0]]), gripper_width_mm=12.0,
+                         calibration=SensorCalibration(image_size=(48, 64)), task="t")
+    est = _estimate()
+    recs = [{"iteration": 0, **est.record(), "image": figure_path("images", 0),
+             "matches_figure": figure_path("matches", 0), "action": "shift", "command_sent": {"x_mm": -1.0}},
+            {"iteration": 1, **est.record(), "image": figure_path("images", 1),
+             "matches_figure": figure_path("matches", 1), "action": "stop"}]
+    for e in [ev.Demonstration(demo),
+              ev.Capture(0, img), ev.Estimated(0, img, est, img), _iteration(0, "shift", est, record=recs[0]),
+              ev.Command(0, est.command, "full", recs[0]),
+              ev.Capture(1, img), ev.Estimated(1, img, est, img), _iteration(1, "converged", est, record=recs[1]),
+              ev.Result({"status": "converged"})]:
+        log.handle(e)
+    assert Demonstration.load(tmp_path / "demo").gripper_width_mm == 12.0
+    lines = (tmp_path / "iterations.jsonl").read_text().splitlines()
+    assert lines == [json.dumps(r) for r in recs]  # the records as they were sent, one line each
+    for r in recs:
+        assert (tmp_path / r["image"]).is_file() and (tmp_path / r["matches_figure"]).is_file()
+    assert figure_path("images", 3) == "images/iter_003.png"
