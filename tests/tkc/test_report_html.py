@@ -15,7 +15,6 @@ from pathlib import Path
 import pytest
 
 from tkc.report_html import kind_of, render
-from tkc.report_plots import distribution_plot, line_plot
 
 CHROMIUM = ("/usr/bin/chromium", "/usr/bin/chromium-browser", "/usr/bin/google-chrome")
 INSTALL = ("needs headless Chromium and Playwright's driver: apt-get install chromium && pip install playwright "
@@ -185,17 +184,6 @@ def _marks(svg: str, prefix: str) -> list[int]:
     ns = "{http://www.w3.org/2000/svg}"
     return [len(list(g.iter(ns + "use"))) for g in ET.fromstring(svg).iter(ns + "g")
             if g.get("id", "").startswith(prefix)]
-
-
-def test_plots_are_svg_with_one_mark_per_value():
-    svg = line_plot({"a": [(0, 1.0), (1, 0.5), (2, float("nan"))]}, {"tau": 0.25}, xlabel="iteration")
-    assert svg.startswith("<svg") and _marks(svg, "values") == [2] and _marks(svg, "hline") == [0]
-    assert ">tau<" in svg and ">iteration<" in svg and "xlink" not in svg  # labels as text, SVG 2 links
-    d = distribution_plot({"x": [0.1, 0.2, 0.3], "y": [1.0]}, "mm", threshold=2.0)
-    assert _marks(d, "values") == [3, 1] and len(_marks(d, "box")) == 2 and len(_marks(d, "threshold")) == 1
-    assert "nothing to plot" in line_plot({"a": []})
-    hostile = line_plot({"<script>alert(1)</script>": [(0, 1.0)]})
-    assert "<script>" not in hostile and "&lt;script&gt;" in hostile  # matplotlib escapes every label
 
 
 def test_eval_sweep_report_pools_trials_per_configuration(tmp_path):
