@@ -384,3 +384,16 @@ def test_a_solver_returning_the_old_tuple_fails_naming_the_contract():
 
     with pytest.raises(ConformanceError, match=r"returned a tuple .*return tkc.types.SolverResult\(pose, rms, inliers\)"):
         testing.check_solver(Old())
+
+
+def _inverse_warp(w: np.ndarray) -> np.ndarray:
+    return np.linalg.inv(np.vstack([w, [0.0, 0.0, 1.0]]))[:2]
+
+
+def test_moved_fields_are_the_goal_moved_by_the_known_warp():
+    from tkc import alignment as al
+
+    goal, cur, w = testing.moved_fields()
+    s = al.score(goal, cur, w, 1)
+    assert s.ncc > 0.99 and s.coverage > 0.8
+    assert al.score(goal, cur, _inverse_warp(w), 1).ncc < 0.3
