@@ -1,15 +1,14 @@
-"""The capture path against real MJPG .avi files read through cv2.VideoCapture."""
+"""tkc_gelsight.sensor: the GelSight Mini's capture path against real MJPG .avi files read through
+cv2.VideoCapture (was test_capture.py; its replay cases are test_replay.py's)."""
 import time
 
 import numpy as np
 import pytest
 
-from tkc.errors import HardwareError, InputError
+from tkc.errors import HardwareError
 from tkc_gelsight.sensor import GelSightMini
-from tkc_gelsight.replay import ReplaySensor
-from tkc.demo import write_image
 
-from .conftest import fake_tree, frame_index, make_frame
+from .conftest import fake_tree, frame_index
 
 
 def wait_until(condition, what: str, timeout_s: float = 10.0) -> None:
@@ -80,35 +79,6 @@ def test_unreadable_device_is_a_hardware_error(tmp_path):
     bad.write_bytes(b"garbage" * 10)
     with pytest.raises(HardwareError, match="could not open|delivered no image"):
         GelSightMini(device=str(bad), open_timeout_s=0.5).connect()
-
-
-def test_replay_video_through_the_same_crop(avi):
-    path = avi(6)
-    s = ReplaySensor(str(path), loop=True)
-    idx = [frame_index(s.capture()) for _ in range(8)]
-    assert idx == [0, 1, 2, 3, 4, 5, 0, 1]
-    img = s.capture()
-    assert img.shape == (240, 320, 3) and img[..., 0].min() > 120  # raw frames: vendor crop applied
-
-
-def test_replay_folder_in_name_order_without_loop(tmp_path):
-    for i in (2, 0, 1):
-        write_image(tmp_path / f"{i:03d}.png", make_frame(i, 240, 320)[..., ::-1])  # RGB on disk
-    s = ReplaySensor(str(tmp_path), loop=False)
-    imgs = [s.capture() for _ in range(3)]
-    assert [frame_index(i) for i in imgs] == [0, 1, 2]
-    # frames already at 240x320 are not cropped again: the dark border stays
-    assert imgs[0][0, 0].max() == 0
-    with pytest.raises(InputError, match="no more frames"):
-        s.capture()
-
-
-def test_replay_bad_source(tmp_path):
-    with pytest.raises(InputError, match="does not exist"):
-        ReplaySensor(str(tmp_path / "none")).capture()
-    with pytest.raises(InputError, match="holds no images"):
-        ReplaySensor(str(tmp_path)).capture()
-
 
 
 def test_found_by_name_then_replugged_under_a_new_node(avi, tmp_path):
