@@ -14,7 +14,9 @@ on the held-out smooth waves and flat bar, 19.5 or more on every textured suite 
 below ``smooth_below`` the registration aligns the gel's
 reconstructed slopes (:class:`~tkc_classic.shape.ShapeDescriptor`, its defaults) instead, when a
 gel calibration is available (the simulator's own, or the sensor's ``sensor.calibration_file``).
-One rule for every object; ``smooth=contact`` turns it off.
+One rule for every object, opt-in (``smooth=shape``): by default (``smooth=contact``) the contact
+field is registered whatever the goal, because over 40 stress seeds the relief's shape field
+converged twice with its rotation 2.02 deg off (a false convergence), docs/shape.md.
 """
 from __future__ import annotations
 
@@ -46,14 +48,14 @@ class ContactDescriptor(DenseSift):
     Args:
         context: the build context (the sensor's gel calibration, for smooth parts).
         smooth: the field of a smooth goal (:meth:`field_for`): ``shape`` (the gel's slopes) or
-            ``contact`` (always the contact field).
+            ``contact`` (always the contact field: the default, see the module doc).
         smooth_below: a goal whose :func:`texture` is below this (colour levels) is smooth.
         bin_size, stride, blur_sigma, channels, pooling: the keypoints' dense RootSIFT
             (:class:`~tkc_classic.sift.DenseSift`).
     """
 
     @checked("descriptor")
-    def __init__(self, context: Any = None, smooth: Literal["shape", "contact"] = "shape",
+    def __init__(self, context: Any = None, smooth: Literal["shape", "contact"] = "contact",
                  smooth_below: Annotated[float, Range(ge=0)] = SMOOTH_BELOW,
                  bin_size: Annotated[int, Range(ge=1, le=32)] = 6, stride: Annotated[int, Range(ge=1, le=64)] = 4,
                  blur_sigma: Annotated[float, Range(ge=0)] = 1.0, channels: Literal["gray", "rgb"] = "rgb",

@@ -51,7 +51,7 @@ def test_smooth_contact_keeps_the_contact_field_whatever_the_texture():
 
 def test_a_smooth_goal_without_a_gel_calibration_falls_back_to_the_contact_field_and_says_why():
     _, bg = _frames()
-    d = registry.build("descriptor", {"name": "contact"}, registry.BuildContext())
+    d = registry.build("descriptor", {"name": "contact", "smooth": "shape"}, registry.BuildContext())
     fn, info = d.field_for(bg, bg)
     assert info["field"] == "contact" and info["smooth"] == "no gel calibration (sensor.calibration_file): the contact field"
     assert fn == d.field

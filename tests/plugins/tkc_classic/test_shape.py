@@ -140,7 +140,7 @@ def test_the_contact_descriptor_registers_the_shape_field_of_a_smooth_goal(sim_c
     from tkc_classic.contact import SMOOTH_BELOW, texture
 
     ctx, demo = sim_context
-    contact = registry.build("descriptor", {"name": "contact"}, ctx)
+    contact = registry.build("descriptor", {"name": "contact", "smooth": "shape"}, ctx)
     assert texture(demo.image, demo.background) < SMOOTH_BELOW  # the relief: 3.4 colour levels
     fn, info = field_of(contact, None, demo.image, demo.background)  # what the pipeline asks, once per demonstration
     assert info["field"] == "shape (smooth goal)" and info["texture"] < SMOOTH_BELOW
@@ -154,12 +154,12 @@ def test_the_contact_descriptor_registers_the_shape_field_of_a_smooth_goal(sim_c
     np.testing.assert_array_equal(fn(textured, demo.background), contact.field(textured, demo.background))
 
 
-def test_the_smooth_rule_can_be_turned_off_and_without_a_gel_calibration_the_record_says_why(sim_context):
+def test_the_smooth_rule_is_opt_in_and_without_a_gel_calibration_the_record_says_why(sim_context):
     ctx, demo = sim_context
-    off = registry.build("descriptor", {"name": "contact", "smooth": "contact"}, ctx)
-    fn, info = off.field_for(demo.image, demo.background)
+    default = registry.build("descriptor", {"name": "contact"}, ctx)  # smooth=contact: 2 false convergences in 40 relief seeds
+    fn, info = default.field_for(demo.image, demo.background)
     assert info["field"] == "contact" and fn(demo.image, demo.background).shape[-1] == 1
-    bare = registry.build("descriptor", {"name": "contact"}, registry.BuildContext())  # a real sensor, no calibration
+    bare = registry.build("descriptor", {"name": "contact", "smooth": "shape"}, registry.BuildContext())  # no calibration
     fn, info = bare.field_for(demo.image, demo.background)
     assert info["field"] == "contact" and "sensor.calibration_file" in info["smooth"]
     assert fn(demo.image, demo.background).shape[-1] == 1
