@@ -31,3 +31,24 @@ class Broken:
 
     def close(self) -> None:
         raise RuntimeError("cannot flush")
+
+
+def fake_estimate(x=1.0, z=-0.5, th=0.0, kind="full", reason=""):
+    """An estimate of the motion ``(x, z, th)`` (mm, deg) with two matches, as a pipeline returns it."""
+    import numpy as np
+
+    from tkc.types import Estimate, Matches, Pose2D
+
+    m = Matches(goal_uv=np.array([[10.0, 20.0], [30.0, 40.0]]), current_uv=np.array([[12.0, 21.0], [33.0, 41.0]]),
+                scores=np.array([0.931, 0.9]))
+    return Estimate.of(Pose2D(x, z, th).inverse(), kind, matches=m, residual_mm=0.01, reason=reason)
+
+
+def fake_iteration(i, outcome, est, truth=None, record=None, reason=None):
+    """The loop's ``Iteration`` event of iteration ``i`` (its record minimal unless given)."""
+    from tkc import events as ev
+
+    rec = dict(record or {"iteration": i, "action": "x"})
+    if truth is not None:
+        rec.setdefault("estimate_error_mm", 0.1234)
+    return ev.Iteration(i, est, rec, outcome, truth, est.kind, reason)

@@ -75,3 +75,31 @@ def gear_pipeline(overrides: list[str]):
     pipe.set_goal(obtain_demo(cfg["task"], sensor, robot, calib))
     robot.start_trial()
     return pipe, sensor.capture()
+
+
+def block_texture(seed: int, h: int = 240, w: int = 320):
+    """``[h, w, 3]`` uint8: random colours in 8 x 8 px blocks (a frame every descriptor can match)."""
+    import numpy as np
+
+    rng = np.random.default_rng(seed)
+    small = rng.integers(0, 255, (h // 8, w // 8, 3)).astype(np.uint8)
+    return np.ascontiguousarray(np.kron(small, np.ones((8, 8, 1), np.uint8)))
+
+
+def blurred_texture(h: int = 120, w: int = 160, seed: int = 0):
+    """``[h, w, 3]`` uint8: uniform noise blurred by a 1.5 px Gaussian, stretched to 0-255."""
+    import cv2
+    import numpy as np
+
+    rng = np.random.default_rng(seed)
+    img = cv2.GaussianBlur(rng.uniform(0, 1, (h, w, 3)).astype(np.float32), (0, 0), 1.5)
+    img = (img - img.min()) / (img.max() - img.min())
+    return (img * 255).astype(np.uint8)
+
+
+def build_from_config(kind: str, overrides: list[str]):
+    """The ``kind`` plugin as the composed config ``overrides`` selects it (no build context)."""
+    from tkc import registry
+
+    return registry.build(kind, compose(overrides)[kind], registry.BuildContext())
+

@@ -5,20 +5,11 @@ import numpy as np
 
 from tkc import events as ev
 from tkc.console import ConsoleObserver, iteration_line
-from tkc.types import Estimate, Matches, Pose2D
+from tkc.types import Estimate, Pose2D
+from events_testing import fake_estimate, fake_iteration
 
 
-def _estimate(x=1.0, z=-0.5, th=0.0, kind="full", reason=""):
-    m = Matches(goal_uv=np.array([[10.0, 20.0], [30.0, 40.0]]), current_uv=np.array([[12.0, 21.0], [33.0, 41.0]]),
-                scores=np.array([0.931, 0.9]))
-    return Estimate.of(Pose2D(x, z, th).inverse(), kind, matches=m, residual_mm=0.01, reason=reason)
-
-
-def _iteration(i, outcome, est, truth=None, record=None, reason=None):
-    rec = dict(record or {"iteration": i, "action": "x"})
-    if truth is not None:
-        rec.setdefault("estimate_error_mm", 0.1234)
-    return ev.Iteration(i, est, rec, outcome, truth, est.kind, reason)
+_estimate, _iteration = fake_estimate, fake_iteration
 
 
 def test_the_console_prints_one_line_per_iteration_as_the_loop_did():

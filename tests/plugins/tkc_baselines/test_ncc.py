@@ -1,25 +1,14 @@
 """tkc_baselines.ncc: the normalised-patch descriptor (template matching with argmax)."""
-import cv2
 import numpy as np
 import pytest
 import torch
 
 from tkc import registry
 from tkc.errors import ConfigError
-from tkc.registry import BuildContext
-from tkc_testing import compose
+from tkc_testing import blurred_texture, build_from_config
 
 
-def _texture(h=120, w=160, seed=0):
-    rng = np.random.default_rng(seed)
-    img = cv2.GaussianBlur(rng.uniform(0, 1, (h, w, 3)).astype(np.float32), (0, 0), 1.5)
-    img = (img - img.min()) / (img.max() - img.min())
-    return (img * 255).astype(np.uint8)
-
-
-def _build(kind, overrides):
-    cfg = compose(overrides)
-    return registry.build(kind, cfg[kind], BuildContext())
+_texture, _build = blurred_texture, build_from_config
 
 
 def test_ncc_descriptor_contract():

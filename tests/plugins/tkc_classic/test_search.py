@@ -37,7 +37,7 @@ def test_the_default_search_conforms_as_tkc_plugins_check_builds_it():
 @pytest.mark.parametrize("check, stage, words", [
     (testing.check_search, InverseSearch(), "it is the inverse"),
     (testing.check_search, CoarseFrameSearch(), "full-resolution pixels"),
-], ids=lambda x: type(x).__name__ if not callable(x) or isinstance(x, object) and not hasattr(x, "__name__") else x.__name__)
+], ids=["inverse", "coarse frame"])
 def test_the_kit_catches_a_stage_in_the_wrong_frame_or_direction(check, stage, words):
     with pytest.raises(testing.ConformanceError, match=words):
         check(stage)

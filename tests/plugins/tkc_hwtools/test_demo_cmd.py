@@ -11,13 +11,12 @@ from tkc.demo import Demonstration, read_image, write_image
 from tkc.errors import InputError
 from tkc_hwtools import demo_cmd
 
+from tkc_testing import block_texture  # noqa: E402
+
 SIM: list[str] = []  # extra overrides for the simulator (none)
 
 
-def texture(seed: int, h: int = 240, w: int = 320) -> np.ndarray:
-    rng = np.random.default_rng(seed)
-    small = rng.integers(0, 255, (h // 8, w // 8, 3)).astype(np.uint8)
-    return np.ascontiguousarray(np.kron(small, np.ones((8, 8, 1), np.uint8)))
+texture = block_texture
 
 
 @pytest.mark.slow  # end-to-end command in the simulator
