@@ -8,8 +8,8 @@ rigid warp of the image plane about the gripper's rotation centre:
   every translation (FFT-based masked correlation, Padfield 2012) on a coarse map; it keeps the
   whole score volume so that a second, clearly different optimum (one period along a repeating
   structure) can be found;
-* :func:`refine` — sub-pixel direct alignment from a start pose (OpenCV's ECC,
-  Evangelidis & Psarakis 2008, with masks for both images);
+* :func:`refine` — sub-pixel direct alignment from a start pose (inverse-compositional
+  Gauss-Newton with a contrast gain, :class:`GoalAligner`: the goal's side computed once per goal);
 * :func:`score` — the verification score of a pose: correlation of the warped goal contact
   with the current one over the overlap, and how much of the goal's contact the overlap holds;
 * :func:`information` — the Gauss-Newton information matrix of the alignment at a pose (image
@@ -22,6 +22,7 @@ Warps are ``2x3`` float64 matrices ``W`` in pixels of the full sensor image, map
 from __future__ import annotations
 
 import math
+import weakref
 from dataclasses import dataclass
 
 import cv2
@@ -506,7 +507,7 @@ def _cells(scale: int) -> tuple[np.ndarray, np.ndarray]:
 
 def refine(goal: np.ndarray, current: np.ndarray, warp: np.ndarray, scale: int = 2, iterations: int = 60,
            eps: float = 1e-6) -> np.ndarray | None:
-    """Sub-pixel Euclidean alignment (OpenCV ECC with masks) started at ``warp``; None if ECC fails.
+    """Sub-pixel Euclidean alignment (:class:`GoalAligner`) started at ``warp``; None if it fails.
 
     ``goal``/``current`` are full-resolution contact images ``[H, W, C]``; the alignment runs on
     them shrunk by ``scale``; the returned warp is in full-resolution pixels.
@@ -516,76 +517,160 @@ def refine(goal: np.ndarray, current: np.ndarray, warp: np.ndarray, scale: int =
 
 def refine_scaled(goal: np.ndarray, current: np.ndarray, warp: np.ndarray, scale: int, iterations: int = 60,
                   eps: float = 1e-6, blur: int = 1) -> np.ndarray | None:
-    """:func:`refine` on contact images already shrunk by ``scale`` (warps in full-resolution pixels);
-    ``blur``: ECC's Gaussian pre-filter size (odd; larger widens the basin of convergence)."""
-    g = np.ascontiguousarray(goal, dtype=np.float32)
-    c = np.ascontiguousarray(current, dtype=np.float32)
-    if g.ndim == 3 and g.shape[2] > 1:  # a multi-channel field (OpenCV's ECC takes one channel)
-        return refine_field(g, c, warp, scale, iterations, blur=blur)
-    mask = np.full(g.shape[:2], 255, np.uint8)
-    w0 = _scale_warp(warp, scale).astype(np.float32)
+    """:func:`refine` on fields ``[h, w(, C)]`` already shrunk by ``scale`` (warps in full-resolution
+    pixels): the goal's :class:`GoalAligner` (made once per goal array and ``blur``, :func:`aligner`)
+    aligns ``current``. ``blur``: the Gaussian pre-filter's size (odd, as ECC's; larger widens the
+    basin of convergence); ``eps`` is kept for the interface (the stop is :data:`STOP_PX`)."""
+    g = goal if goal.ndim == 3 else goal[..., None]
+    c = current if current.ndim == 3 else current[..., None]
+    return aligner(g, blur).refine(c, warp, scale, iterations)
+
+
+STOP_PX = 5e-3  #: an alignment stops when a step moves the field by less than this (cells, rotation at its radius)
+
+
+class GoalAligner:
+    """The goal's side of a Euclidean inverse-compositional Gauss-Newton alignment (Baker & Matthews
+    2004) of a field ``[h, w, C]`` at one scale, computed once: its gradients, steepest-descent
+    images ``[h*w, C, 3]`` (translation in cells, rotation in rad about the grid's centre) and each
+    pixel's Hessian term ``[h*w, 9]``. Each :meth:`align` then costs per iteration one warp of the
+    current field (with its validity), a gain, a residual and a 3x3 solve. The gain (per iteration,
+    over the pixels the warped current covers) makes it invariant to the current field's contrast,
+    like OpenCV's ECC."""
+
+    def __init__(self, goal: np.ndarray, blur: int = 1) -> None:
+        g = np.ascontiguousarray(goal, dtype=np.float32)
+        g = g.reshape(*g.shape[:2], -1)
+        self.blur = int(blur)
+        g = self._blur(g)
+        h, w, ch = self.shape = g.shape
+        gx = cv2.Sobel(g, cv2.CV_32F, 1, 0, ksize=3).reshape(h, w, ch) / 8.0
+        gy = cv2.Sobel(g, cv2.CV_32F, 0, 1, ksize=3).reshape(h, w, ch) / 8.0
+        self.center = ((w - 1) / 2.0, (h - 1) / 2.0)
+        vv, uu = np.mgrid[0:h, 0:w].astype(np.float32)
+        jr = gx * (-(vv - self.center[1]))[..., None] + gy * (uu - self.center[0])[..., None]
+        self.sd = np.ascontiguousarray(np.stack([gx, gy, jr], -1).reshape(h * w * ch, 3), dtype=np.float32)
+        self.hp = np.ascontiguousarray(np.einsum("nci,ncj->nij", self.sd.reshape(h * w, ch, 3),
+                                                 self.sd.reshape(h * w, ch, 3)).reshape(h * w, 9), dtype=np.float64)
+        self.h_all = self.hp.sum(0).reshape(3, 3)
+        self.goal = g.reshape(h * w, ch)
+        self.radius = math.hypot(w, h) / 2.0
+
+    def _blur(self, x: np.ndarray) -> np.ndarray:
+        if self.blur <= 1:
+            return x
+        k = self.blur | 1
+        return cv2.GaussianBlur(x, (k, k), 0).reshape(x.shape)
+
+    def refine(self, current: np.ndarray, warp: np.ndarray, scale: int, iterations: int = 60,
+               stop_px: float = STOP_PX) -> np.ndarray | None:
+        """``current`` (``[h, w, C]`` at ``scale``) aligned to the goal from ``warp`` (full-resolution
+        ``2x3``); the full-resolution result, or None (too little overlap, no contrast, singular)."""
+        a, inv = _cells(scale)
+        w3 = self.align(current, a @ np.vstack([np.asarray(warp, np.float64), [0, 0, 1]]) @ inv, iterations, stop_px)
+        return None if w3 is None else (inv @ w3 @ a)[:2]
+
+    def align(self, current: np.ndarray, w3: np.ndarray, iterations: int = 60,
+              stop_px: float = STOP_PX) -> np.ndarray | None:
+        """The ``3x3`` cell warp (goal -> current) aligning ``current`` from ``w3``, or None.
+
+        Returns the iterate of least misfit (``1 - ncc^2`` over the overlap). It stops when a step
+        moves the field by less than ``stop_px``, or when :data:`PATIENCE` iterations in a row found
+        no better one: warpAffine resolves 1/32 of a cell, so where the fields differ (another press
+        depth) the steps end jittering at about that size over a changing overlap instead of shrinking."""
+        h, w, ch = self.shape
+        cur = np.ascontiguousarray(current, dtype=np.float32).reshape(h, w, -1)
+        if cur.shape[2] != ch:
+            raise ValueError(f"current field has {cur.shape[2]} channels, the goal {ch}")
+        stack = np.concatenate([self._blur(cur), np.ones((h, w, 1), np.float32)], axis=2)  # + its validity
+        n_all, flags = h * w, cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP
+        gf, sd, cu, cv_ = self.goal, self.sd, self.center[0], self.center[1]
+        hess, n_hess = self.h_all, n_all
+        best, best_cost, since = None, math.inf, 0
+        for it in range(iterations + 1):
+            cw = cv2.warpAffine(stack, w3[:2], (w, h), flags=flags, borderValue=0).reshape(n_all, ch + 1)
+            valid = cw[:, ch] > 0.999
+            n = int(np.count_nonzero(valid))
+            if n < 0.1 * n_all:
+                return best
+            if n == n_all:
+                cf, gm = cw[:, :ch], gf
+                if n_hess != n_all:
+                    hess, n_hess = self.h_all, n_all
+            else:
+                mf = valid.astype(np.float32)
+                cf, gm = cw[:, :ch] * mf[:, None], gf * mf[:, None]
+                if abs(n - n_hess) > 0.02 * n_all:  # the overlap changed: its Hessian
+                    hess, n_hess = (mf @ self.hp).astype(np.float64).reshape(3, 3), n
+            cc = float(np.vdot(cf, cf))
+            if cc <= 1e-12:
+                return best
+            gc, gg = float(np.vdot(gm, cf)), float(np.vdot(gm, gm))
+            cost = 1.0 - gc * gc / max(cc * gg, 1e-30)  # 1 - ncc^2 over the overlap
+            if cost < best_cost:
+                best, best_cost, since = w3, cost, 0
+            else:
+                since += 1
+                if since >= PATIENCE:
+                    break
+            if it == iterations:
+                break
+            r = (gc / cc) * cf - gm                              # [n, C]
+            try:
+                dp = np.linalg.solve(hess + np.eye(3) * 1e-9 * max(float(np.trace(hess)), 1e-12), sd.T @ r.reshape(-1))
+            except np.linalg.LinAlgError:
+                return best
+            w3 = w3 @ _inverse_motion(dp, cu, cv_)
+            if not np.isfinite(w3).all():
+                break
+            if math.hypot(dp[0], dp[1]) + abs(dp[2]) * self.radius < stop_px:
+                if since == 0:  # converged from the best iterate: its tiny last step is kept
+                    best = w3
+                break
+        return best
+
+
+PATIENCE = 4  #: iterations without a better misfit after which an alignment stops
+
+
+def _inverse_motion(dp: np.ndarray, cu: float, cv: float) -> np.ndarray:
+    """``inv(M)`` (3x3) of the motion ``M`` = rotation by ``dp[2]`` rad about ``(cu, cv)`` then the
+    shift ``(dp[0], dp[1])``, in closed form."""
+    c, s = math.cos(dp[2]), math.sin(dp[2])
+    tx = cu - c * cu + s * cv + dp[0]
+    ty = cv - s * cu - c * cv + dp[1]
+    return np.array([[c, s, -(c * tx + s * ty)], [-s, c, s * tx - c * ty], [0.0, 0.0, 1.0]])
+
+
+_ALIGNERS: dict[tuple[int, int], tuple["weakref.ref[np.ndarray]", GoalAligner]] = {}
+
+
+def aligner(goal: np.ndarray, blur: int = 1) -> GoalAligner:
+    """The :class:`GoalAligner` of a goal field array and ``blur``, made on first use and kept while
+    that array lives (a goal's :class:`~tkc.registration.Pyramid` levels live as long as the
+    demonstration: every refinement of every estimate reuses them). A new goal (another array)
+    gets its own."""
+    key = (id(goal), int(blur))
+    got = _ALIGNERS.get(key)
+    if got is not None and got[0]() is goal and got[1].shape[:2] == goal.shape[:2]:
+        return got[1]
+    made = GoalAligner(goal, blur)
     try:
-        _, w = cv2.findTransformECCWithMask(g, c, mask, mask, w0, cv2.MOTION_EUCLIDEAN,
-                                            (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, iterations, eps), blur)
-    except cv2.error:
-        return None
-    if not np.isfinite(w).all():
-        return None
-    a, inv = _cells(scale)
-    return (inv @ np.vstack([w.astype(np.float64), [0, 0, 1]]) @ a)[:2]
+        ref = weakref.ref(goal)
+    except TypeError:  # not weak-referenceable: not cached
+        return made
+    for k in [k for k, (r, _) in _ALIGNERS.items() if r() is None]:
+        del _ALIGNERS[k]
+    _ALIGNERS[key] = (ref, made)
+    return made
 
 
 def refine_field(goal: np.ndarray, current: np.ndarray, warp: np.ndarray, scale: int, iterations: int = 60,
-                 eps_px: float = 5e-3, blur: int = 1) -> np.ndarray | None:
-    """:func:`refine_scaled` for ``[h, w, C]`` fields with any C: Euclidean inverse-compositional
-    Gauss-Newton (Baker & Matthews 2004) with a per-iteration gain (like ECC, invariant to the
-    current field's contrast), over the pixels the warped current covers. ``warp`` and the result
-    are full-resolution; None when the overlap is too small or the system is singular."""
-    a = np.array([[1 / scale, 0, 0.5 / scale - 0.5], [0, 1 / scale, 0.5 / scale - 0.5], [0, 0, 1]])
-    w3 = a @ np.vstack([np.asarray(warp, np.float64), [0, 0, 1]]) @ np.linalg.inv(a)
-    g, c = goal, current
-    if blur > 1:
-        k = blur | 1
-        g = cv2.GaussianBlur(g, (k, k), 0).reshape(goal.shape)
-        c = cv2.GaussianBlur(c, (k, k), 0).reshape(current.shape)
-    h, w, ch = g.shape
-    gx = cv2.Sobel(g, cv2.CV_32F, 1, 0, ksize=3).reshape(h, w, ch) / 8.0
-    gy = cv2.Sobel(g, cv2.CV_32F, 0, 1, ksize=3).reshape(h, w, ch) / 8.0
-    ctr = ((w - 1) / 2.0, (h - 1) / 2.0)
-    vv, uu = np.mgrid[0:h, 0:w].astype(np.float32)
-    jr = gx * (-(vv - ctr[1]))[..., None] + gy * (uu - ctr[0])[..., None]
-    sd = np.stack([gx, gy, jr], -1).reshape(h * w, ch, 3)  # steepest-descent images per channel
-    hp = np.einsum("nci,ncj->nij", sd, sd).reshape(h * w, 9)  # each pixel's Hessian term, once
-    h_all = hp.sum(0)
-    gf = g.reshape(h * w, ch)
-    radius = math.hypot(w, h) / 2.0
-    for _ in range(iterations):
-        cw, valid = warp_into_goal(c, w3[:2])
-        m = valid.reshape(-1)
-        n = int(m.sum())
-        if n < 0.1 * h * w:
-            return None
-        full = n == h * w
-        cf = cw.reshape(h * w, ch) if full else cw.reshape(h * w, ch)[m]
-        gm, sdm = (gf, sd) if full else (gf[m], sd[m])
-        cc = float((cf * cf).sum())
-        if cc <= 1e-12:
-            return None
-        gain = float((gm * cf).sum()) / cc
-        r = gain * cf - gm                                  # [n, C]
-        hess = (h_all if full else hp[m].sum(0)).reshape(3, 3)
-        b = sdm.reshape(-1, 3).T @ r.reshape(-1)
-        try:
-            dp = np.linalg.solve(hess + np.eye(3) * 1e-9 * max(float(np.trace(hess)), 1e-12), b)
-        except np.linalg.LinAlgError:
-            return None
-        mm = np.vstack([rotation_warp(math.degrees(dp[2]), ctr, (dp[0], dp[1])), [0, 0, 1]])
-        w3 = w3 @ np.linalg.inv(mm)
-        if math.hypot(dp[0], dp[1]) + abs(dp[2]) * radius < eps_px:
-            break
-    if not np.isfinite(w3).all():
-        return None
-    return (np.linalg.inv(a) @ w3 @ a)[:2]
+                 eps_px: float = STOP_PX, blur: int = 1) -> np.ndarray | None:
+    """:func:`refine_scaled` for ``[h, w, C]`` fields with the goal's side computed for this call
+    only (:class:`GoalAligner`); ``warp`` and the result are full-resolution; None when the overlap
+    is too small or the system is singular."""
+    return GoalAligner(goal, blur).refine(current, warp, scale, iterations, eps_px)
 
 
 def information(goal: np.ndarray, center_px: tuple[float, float], scale: int = 2) -> np.ndarray:
