@@ -521,9 +521,7 @@ def refine_scaled(goal: np.ndarray, current: np.ndarray, warp: np.ndarray, scale
     pixels): the goal's :class:`GoalAligner` (made once per goal array and ``blur``, :func:`aligner`)
     aligns ``current``. ``blur``: the Gaussian pre-filter's size (odd, as ECC's; larger widens the
     basin of convergence); ``eps`` is kept for the interface (the stop is :data:`STOP_PX`)."""
-    g = goal if goal.ndim == 3 else goal[..., None]
-    c = current if current.ndim == 3 else current[..., None]
-    return aligner(g, blur).refine(c, warp, scale, iterations)
+    return aligner(goal, blur).refine(current, warp, scale, iterations)
 
 
 STOP_PX = 5e-3  #: an alignment stops when a step moves the field by less than this (cells, rotation at its radius)
