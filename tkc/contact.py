@@ -126,8 +126,8 @@ class ContactEstimator:
 
     def _candidates(self, cur: Pyramid, proposals: Sequence[Pose2D]) -> list[Hypothesis]:
         """The search's optima and the proposals, each refined on the mid grid and scored there,
-        best first; those whose refinement leaves the rotation prior are dropped (e.g. a gear turned
-        by one tooth)."""
+        best first; where the refinement turns a hypothesis past the rotation prior (a gear turned by
+        one tooth, a washer's free rotation) the unrefined one is kept."""
         assert self._goal is not None
         ctx, m, ref = self.context, self.context.mid_scale, self._refiner
         starts = [(w, "registration") for w in contracts.search_warps(self.search, self.search.propose(self._plan, cur, ctx), ctx)]
@@ -137,8 +137,10 @@ class ContactEstimator:
             w1 = ref.refine(self._goal[m], cur[m], w0, m, blur=5) if ref is not None else None
             h0 = self._hyp(w0, cur, m, src)
             h1 = self._hyp(w1, cur, m, src) if w1 is not None else h0
-            if abs(h1.pose.theta_deg) > ctx.max_rotation_deg:
-                continue
+            if abs(h1.pose.theta_deg) > ctx.max_rotation_deg:  # turned past the prior: keep the start
+                if abs(h0.pose.theta_deg) > ctx.max_rotation_deg:
+                    continue
+                h1 = h0
             hyps.append(h1 if h1.ncc >= h0.ncc else h0)
         return sorted((h for h in hyps if np.isfinite(h.ncc)), key=lambda h: -h.ncc)
 

@@ -208,3 +208,30 @@ def test_broken_stages_registered_by_config_end_the_run_in_one_sentence_and_noth
     s = json.loads((tmp_path / "s" / "summary.json").read_text())
     assert s["status"] == "error" and msg in s["error"] and not (tmp_path / "s" / "iterations.jsonl").exists()
     assert not (tmp_path / "s" / "error.txt").exists()  # a sentence, not a traceback
+
+
+class TurningRefiner(DirectRefiner):
+    """Turns every first (4 px per cell) refinement 15 deg past the prior about the sensor's centre,
+    as the washer's free rotation did; the finer refinements are the default's."""
+
+    name = "turning"
+
+    def refine(self, goal, current, warp, scale, *a, **k):
+        w = super().refine(goal, current, warp, scale, *a, **k)
+        if w is None or scale != 4:
+            return w
+        turn = np.vstack([al.rotation_warp(15.0, (159.5, 119.5)), [0.0, 0.0, 1.0]])
+        return (turn @ np.vstack([w, [0.0, 0.0, 1.0]]))[:2]
+
+
+def test_a_hypothesis_refined_past_the_prior_is_kept_unrefined_not_dropped(estimator):
+    ce, cur = estimator
+    default = ce.refiner
+    ce.refiner = TurningRefiner()
+    try:
+        res = ce.estimate(cur)
+    finally:
+        ce.refiner = default
+    # before: every candidate was dropped and the estimate refused as "no contact that overlaps"
+    assert "no contact that overlaps" not in res.reason
+    assert res.verified and res.best is not None and abs(res.best.pose.theta_deg + 4.0) < 0.1, res.reason
