@@ -176,3 +176,55 @@ def test_the_warp_of_a_pose_uses_the_calibrations_pixel_to_mm_matrix():
     pose = Pose2D(1.2, -0.7, 4.0)
     back = al.warp_to_pose(al.pose_to_warp(pose, calib), calib)
     assert np.allclose(list(back.as_dict().values()), list(pose.as_dict().values()))
+
+
+# ---- the cached inverse-compositional aligner (tkc.alignment.GoalAligner) -----------------------
+
+def _small(channels: int, seed: int = 0) -> np.ndarray:
+    """A textured field ``[H, W, C]`` (C <= 6: the texture and its negative, channels reversed)."""
+    t = texture(seed)
+    f = np.concatenate([t, -t[..., ::-1]], axis=2)[..., :channels]
+    return np.ascontiguousarray(f)
+
+
+@pytest.mark.parametrize("channels", [1, 4])
+def test_the_cached_aligner_recovers_a_subpixel_shift_and_a_rotation(channels):
+    goal = _small(channels)
+    truth = al.rotation_warp(3.0, CENTER, (4.37, -2.61))  # full-resolution px, about the sensor's centre
+    cur = moved(goal, truth).reshape(goal.shape)
+    g2, c2 = al.shrink(goal, 2), al.shrink(cur, 2)
+    start = al.rotation_warp(1.0, CENTER, (3.0, -1.5))
+    fine = al.refine_scaled(g2, c2, start, 2)
+    assert fine is not None
+    assert abs(al.warp_angle_deg(fine) - 3.0) < 0.05
+    pts = np.array([[80.0, 60.0, 1.0], [240.0, 180.0, 1.0], [*CENTER, 1.0]]).T
+    assert np.abs((fine - truth) @ pts).max() < 0.15  # px at full resolution, refined on a 2-px grid
+    # the polish at full resolution gets closer still
+    polished = al.refine_scaled(goal, cur, fine, 1)
+    assert np.abs((polished - truth) @ pts).max() < 0.06
+    # contrast-invariant (ECC's gain): the current at a third of the contrast aligns the same
+    dim = al.refine_scaled(g2, (c2 / 3.0).astype(np.float32), start, 2)
+    assert np.abs((dim - fine) @ pts).max() < 1e-3
+
+
+def test_the_aligner_is_made_once_per_goal_and_a_new_goal_gets_its_own():
+    goal, other = _small(1, seed=4), _small(1, seed=5)
+    assert al.aligner(goal) is al.aligner(goal)  # the goal's side is computed once
+    assert al.aligner(goal, blur=5) is not al.aligner(goal)  # per pre-filter
+    assert al.aligner(other) is not al.aligner(goal)
+    truth = al.rotation_warp(0.0, CENTER, (2.3, 1.4))
+    start = al.rotation_warp(0.0, CENTER, (2.0, 1.0))
+    on_goal = al.refine_scaled(goal, moved(goal, truth).reshape(goal.shape), start, 1)
+    on_other = al.refine_scaled(other, moved(other, truth).reshape(other.shape), start, 1)
+    assert np.abs(on_goal - truth).max() < 0.05 and np.abs(on_other - truth).max() < 0.05
+    # the other goal's own texture, aligned against the first goal's cache, would not find the shift
+    wrong = al.aligner(goal).refine(moved(other, truth).reshape(other.shape), start, 1)
+    assert wrong is None or np.abs(wrong - truth).max() > 0.05
+
+
+def test_the_aligner_returns_none_on_too_little_overlap():
+    goal = al.shrink(_small(1), 2)
+    far = al.rotation_warp(0.0, CENTER, (300.0, 0.0))  # the current lies almost all outside the goal's view
+    assert al.refine_scaled(goal, goal, far, 2) is None
+    flat = np.zeros_like(goal)  # no contrast in the current: nothing to align
+    assert al.refine_scaled(goal, flat, al.rotation_warp(0.0, CENTER), 2) is None
