@@ -7,7 +7,8 @@ same simulated images, interleaved.
     python tools/bench_estimate.py --tasks gear block key --images 10 [extra overrides]
 
 Prints per task: median / best ms per estimate (describe + match + solve [+ register + refine +
-verify]) and the median error, per configuration, and the default's ratios to the other two;
+verify]), the median CPU time of this process per estimate (``time.process_time``: far less
+sensitive than wall time to other processes on a loaded machine) and the median error, per configuration, and the default's ratios to the other two;
 then two rows of the gel's shape on the same images: ``shape: reconstruct`` (tkc.shape.reconstruct,
 one 240x320 frame: colour -> slopes -> Poisson) and ``shape: contact stats`` (what every run adds
 per iteration: the background's drift, the reconstruction, press depth, area and tilt), with the
@@ -63,7 +64,7 @@ def main(argv: list[str] | None = None) -> int:
     import torch
 
     torch.set_num_threads(1)
-    print(f"{'task':<8} {'configuration':<30} {'median ms':>10} {'best ms':>8} {'median err mm':>14} {'kinds':>20}")
+    print(f"{'task':<8} {'configuration':<30} {'median ms':>10} {'best ms':>8} {'cpu ms':>7} {'median err mm':>14} {'kinds':>20}")
     for task in a.tasks:
         cfg0, demo, shots, ctx = scene(task, a.images, a.seed, a.extra)
         sift = cfg0["descriptor"]["name"] == "sift"
@@ -80,6 +81,7 @@ def main(argv: list[str] | None = None) -> int:
             p.estimate(shots[0][0])  # warm-up
             pipes[name] = p
         times = {k: [] for k in pipes}
+        cpu = {k: [] for k in pipes}
         errs = {k: [] for k in pipes}
         kinds = {k: {} for k in pipes}
         monitor = shape_monitor(ctx, demo)
@@ -97,9 +99,10 @@ def main(argv: list[str] | None = None) -> int:
                 shape_ms[STATS].append(1e3 * (time.perf_counter() - t0))
                 depth_err.append(abs(stats.press_depth_mm - depth))
             for name, p in pipes.items():
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 est = p.estimate(img)
                 times[name].append(1e3 * (time.perf_counter() - t0))
+                cpu[name].append(1e3 * (time.process_time() - c0))
                 d = est.displacement
                 errs[name].append(math.hypot(d.x_mm - truth.x_mm, d.z_mm - truth.z_mm))
                 kinds[name][est.kind] = kinds[name].get(est.kind, 0) + 1
@@ -108,11 +111,11 @@ def main(argv: list[str] | None = None) -> int:
             ks = ",".join(f"{k}:{v}" for k, v in sorted(kinds[name].items()))
             ratios = "".join(f"   x{meds[name] / meds[other]:.2f} of {label}" for other, label in
                              ((SLOW, "kornia pooling"), (ROUND1, "round 1")) if name == "default" and other in meds)
-            print(f"{task:<8} {name:<30} {meds[name]:>10.1f} {min(times[name]):>8.1f} "
+            print(f"{task:<8} {name:<30} {meds[name]:>10.1f} {min(times[name]):>8.1f} {statistics.median(cpu[name]):>7.1f} "
                   f"{statistics.median(errs[name]):>14.3f} {ks:>20}{ratios}")
         for name, t in shape_ms.items():
             if t:
-                print(f"{task:<8} {name:<30} {statistics.median(t):>10.1f} {min(t):>8.1f} "
+                print(f"{task:<8} {name:<30} {statistics.median(t):>10.1f} {min(t):>8.1f} {'':>7} "
                       f"{statistics.median(depth_err):>14.3f} {'(press depth err)':>20}   "
                       f"x{statistics.median(t) / meds['default']:.2f} of the estimate")
     return 0
