@@ -547,11 +547,20 @@ class GoalAligner:
         self.center = ((w - 1) / 2.0, (h - 1) / 2.0)
         vv, uu = np.mgrid[0:h, 0:w].astype(np.float32)
         jr = gx * (-(vv - self.center[1]))[..., None] + gy * (uu - self.center[0])[..., None]
-        self.sd = np.ascontiguousarray(np.stack([gx, gy, jr], -1).reshape(h * w * ch, 3), dtype=np.float32)
-        self.hp = np.ascontiguousarray(np.einsum("nci,ncj->nij", self.sd.reshape(h * w, ch, 3),
-                                                 self.sd.reshape(h * w, ch, 3)).reshape(h * w, 9), dtype=np.float64)
-        self.h_all = self.hp.sum(0).reshape(3, 3)
-        self.goal = g.reshape(h * w, ch)
+        sd = np.stack([gx, gy, jr], -1).reshape(h * w, ch, 3)
+        self.sd = np.ascontiguousarray(sd.reshape(h * w * ch, 3), dtype=np.float32)
+        # per pixel, as [k, h*w] float32 rows (a masked sum is then one BLAS product): the Hessian
+        # terms [9], the steepest-descent images times the goal [3], the goal's energy
+        self.hp_t = np.ascontiguousarray(np.einsum("nci,ncj->ijn", sd, sd).reshape(9, h * w), dtype=np.float32)
+        gflat = g.reshape(h * w, ch)
+        self.sdg_t = np.ascontiguousarray(np.einsum("nci,nc->in", sd, gflat), dtype=np.float32)
+        self.energy = np.ascontiguousarray((gflat * gflat).sum(1), dtype=np.float32)
+        self.h_all = self.hp_t.astype(np.float64).sum(1).reshape(3, 3)
+        self.sdg_all = self.sdg_t.astype(np.float64).sum(1)
+        self.gg_all = float(self.energy.astype(np.float64).sum())
+        self.goal = np.ascontiguousarray(gflat, dtype=np.float32)
+        for x in (self.sd, self.hp_t, self.sdg_t, self.energy, self.goal):
+            _flush(x)
         self.radius = math.hypot(w, h) / 2.0
 
     def _blur(self, x: np.ndarray) -> np.ndarray:
@@ -580,30 +589,32 @@ class GoalAligner:
         cur = np.ascontiguousarray(current, dtype=np.float32).reshape(h, w, -1)
         if cur.shape[2] != ch:
             raise ValueError(f"current field has {cur.shape[2]} channels, the goal {ch}")
-        stack = np.concatenate([self._blur(cur), np.ones((h, w, 1), np.float32)], axis=2)  # + its validity
+        cur = _flush(np.array(self._blur(cur).reshape(h, w) if ch == 1 else self._blur(cur), np.float32))
+        ones = _ones(h, w)
         n_all, flags = h * w, cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP
-        gf, sd, cu, cv_ = self.goal, self.sd, self.center[0], self.center[1]
+        gf, sd, cu, cv_ = self.goal.reshape(-1), self.sd, self.center[0], self.center[1]
         hess, n_hess = self.h_all, n_all
         best, best_cost, since = None, math.inf, 0
         for it in range(iterations + 1):
-            cw = cv2.warpAffine(stack, w3[:2], (w, h), flags=flags, borderValue=0).reshape(n_all, ch + 1)
-            valid = cw[:, ch] > 0.999
+            cw = cv2.warpAffine(cur, w3[:2], (w, h), flags=flags, borderValue=0).reshape(-1)
+            valid = cv2.warpAffine(ones, w3[:2], (w, h), flags=flags, borderValue=0).reshape(-1) > 0.999
             n = int(np.count_nonzero(valid))
             if n < 0.1 * n_all:
                 return best
             if n == n_all:
-                cf, gm = cw[:, :ch], gf
+                cf, gg, sdg = cw, self.gg_all, self.sdg_all
                 if n_hess != n_all:
                     hess, n_hess = self.h_all, n_all
             else:
                 mf = valid.astype(np.float32)
-                cf, gm = cw[:, :ch] * mf[:, None], gf * mf[:, None]
+                cf = (cw.reshape(n_all, ch) * mf[:, None]).reshape(-1) if ch > 1 else cw * mf
+                gg, sdg = float(np.dot(self.energy, mf)), (self.sdg_t @ mf).astype(np.float64)
                 if abs(n - n_hess) > 0.02 * n_all:  # the overlap changed: its Hessian
-                    hess, n_hess = (mf @ self.hp).astype(np.float64).reshape(3, 3), n
-            cc = float(np.vdot(cf, cf))
+                    hess, n_hess = (self.hp_t @ mf).astype(np.float64).reshape(3, 3), n
+            cc = float(np.dot(cf, cf))
             if cc <= 1e-12:
                 return best
-            gc, gg = float(np.vdot(gm, cf)), float(np.vdot(gm, gm))
+            gc = float(np.dot(gf, cf))  # cf is zero off the overlap
             cost = 1.0 - gc * gc / max(cc * gg, 1e-30)  # 1 - ncc^2 over the overlap
             if cost < best_cost:
                 best, best_cost, since = w3, cost, 0
@@ -613,9 +624,10 @@ class GoalAligner:
                     break
             if it == iterations:
                 break
-            r = (gc / cc) * cf - gm                              # [n, C]
+            # b = SD^T r with r = gain * current - goal over the overlap
+            bvec = (gc / cc) * (sd.T @ cf).astype(np.float64) - sdg
             try:
-                dp = np.linalg.solve(hess + np.eye(3) * 1e-9 * max(float(np.trace(hess)), 1e-12), sd.T @ r.reshape(-1))
+                dp = np.linalg.solve(hess + np.eye(3) * 1e-9 * max(float(np.trace(hess)), 1e-12), bvec)
             except np.linalg.LinAlgError:
                 return best
             w3 = w3 @ _inverse_motion(dp, cu, cv_)
@@ -629,6 +641,13 @@ class GoalAligner:
 
 
 PATIENCE = 4  #: iterations without a better misfit after which an alignment stops
+
+
+def _flush(x: np.ndarray) -> np.ndarray:
+    """``x`` (float32, in place) with subnormal values set to 0: products of a field's tiny values
+    on flat gel (its gain falls to 0 there) are subnormal, and a CPU sums those ~100x slower."""
+    x[np.abs(x) < 1e-30] = 0.0
+    return x
 
 
 def _inverse_motion(dp: np.ndarray, cu: float, cv: float) -> np.ndarray:
