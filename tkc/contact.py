@@ -126,23 +126,26 @@ class ContactEstimator:
 
     def _candidates(self, cur: Pyramid, proposals: Sequence[Pose2D]) -> list[Hypothesis]:
         """The search's optima and the proposals, each refined on the mid grid and scored there,
-        best first; where the refinement turns a hypothesis past the rotation prior (a gear turned by
-        one tooth, a washer's free rotation) the unrefined one is kept."""
+        best first. A hypothesis whose refinement turns it past the rotation prior (a gear turned by
+        one tooth) is dropped: on the prior's border it is no explanation of its own, only the slope
+        toward one outside. When that leaves none (a washer, whose rotation is free), the unrefined
+        ones are kept instead of refusing the image as showing no contact."""
         assert self._goal is not None
         ctx, m, ref = self.context, self.context.mid_scale, self._refiner
         starts = [(w, "registration") for w in contracts.search_warps(self.search, self.search.propose(self._plan, cur, ctx), ctx)]
         starts += [(al.pose_to_warp(p, self.calibration), "keypoints") for p in proposals]
         hyps: list[Hypothesis] = []
+        turned: list[Hypothesis] = []  # unrefined, their refinement left the prior
         for w0, src in starts:
             w1 = ref.refine(self._goal[m], cur[m], w0, m, blur=5) if ref is not None else None
             h0 = self._hyp(w0, cur, m, src)
             h1 = self._hyp(w1, cur, m, src) if w1 is not None else h0
-            if abs(h1.pose.theta_deg) > ctx.max_rotation_deg:  # turned past the prior: keep the start
-                if abs(h0.pose.theta_deg) > ctx.max_rotation_deg:
-                    continue
-                h1 = h0
+            if abs(h1.pose.theta_deg) > ctx.max_rotation_deg:
+                if abs(h0.pose.theta_deg) <= ctx.max_rotation_deg:
+                    turned.append(h0)
+                continue
             hyps.append(h1 if h1.ncc >= h0.ncc else h0)
-        return sorted((h for h in hyps if np.isfinite(h.ncc)), key=lambda h: -h.ncc)
+        return sorted((h for h in (hyps or turned) if np.isfinite(h.ncc)), key=lambda h: -h.ncc)
 
     def _best(self, cur: Pyramid, hyps: list[Hypothesis]) -> tuple[Hypothesis, bool, list[Hypothesis]]:
         """The three best distinct hypotheses at sub-pixel precision (each refinement kept only if

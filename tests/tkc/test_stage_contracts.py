@@ -224,7 +224,7 @@ class TurningRefiner(DirectRefiner):
         return (turn @ np.vstack([w, [0.0, 0.0, 1.0]]))[:2]
 
 
-def test_a_hypothesis_refined_past_the_prior_is_kept_unrefined_not_dropped(estimator):
+def test_when_every_refinement_turns_past_the_prior_the_unrefined_hypotheses_are_kept(estimator):
     ce, cur = estimator
     default = ce.refiner
     ce.refiner = TurningRefiner()
