@@ -10,6 +10,7 @@ fills the view has no undeformed gel in view, so its level is unobservable), and
     python tools/shape_error.py                         # every object, press depths 0.3 0.5 0.7 mm
     python tools/shape_error.py --tasks gear relief --depths 0.5
     python tools/shape_error.py --baseline ../main          # beside another checkout's numbers, same presses
+    python tools/shape_error.py --model lut             # the gel calibrated with another colour -> slope model
 
 ``--baseline DIR`` runs DIR's own ``tools/shape_error.py`` (its tkc and plugins first on the path)
 on the same tasks, depths and seed, and prints its RMS and max in the contact beside this checkout's.
@@ -35,13 +36,13 @@ CALIBRATION = [(6.0, 0.6, (120, 100)), (6.0, 0.9, (200, 140)), (4.0, 0.5, (90, 1
                (6.0, 1.2, (230, 110)), (4.0, 0.8, (160, 80)), (5.0, 0.4, (150, 130)), (8.0, 0.6, (110, 120))]
 
 
-def calibrate_sim(renderer, rng):
+def calibrate_sim(renderer, rng, **kw):
     from tkc.shape import calibrate
     from tkc_sim.presses import ball_press
 
     ps = [ball_press(renderer, d, depth, c, rng, new_capture=(i == 0)) for i, (d, depth, c) in enumerate(CALIBRATION)]
     bg = ps[0].background
-    return bg, calibrate([(f"press{i}", p.image, d) for i, (p, (d, _, _)) in enumerate(zip(ps, CALIBRATION))], bg, MM_PER_PX)
+    return bg, calibrate([(f"press{i}", p.image, d) for i, (p, (d, _, _)) in enumerate(zip(ps, CALIBRATION))], bg, MM_PER_PX, **kw)
 
 
 def object_press(renderer, task: str, depth_mm: float, rng):
@@ -69,6 +70,7 @@ def main(argv=None) -> int:
     p.add_argument("--tasks", nargs="+", default=TASKS)
     p.add_argument("--depths", nargs="+", type=float, default=[0.3, 0.5, 0.7])
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--model", default=None, help="the calibration's model kind (poly, lut, mlp; default: calibrate's)")
     p.add_argument("--baseline", default=None, metavar="DIR", help="another checkout to compare with (its own tool)")
     a = p.parse_args(argv)
     import torch
@@ -80,7 +82,7 @@ def main(argv=None) -> int:
     torch.set_num_threads(1)
     rng = np.random.default_rng(a.seed)
     r = Renderer((240, 320), MM_PER_PX)
-    _, calib = calibrate_sim(r, rng)
+    _, calib = calibrate_sim(r, rng, **({"model": a.model} if a.model else {}))
     rows = []
     for task in a.tasks:
         for depth in a.depths:

@@ -6,7 +6,7 @@ File (JSON, format ``tkc-shape-calibration`` version 1)::
     {"format": "tkc-shape-calibration", "version": 1, "created": ISO time,
      "ball_mm": [D, ...], "mm_per_px": [su, sv], "image_size": [H, W],
      "background_signature": 4x4x3 mean RGB of the background (another sensor's frames differ),
-     "model": {"kind": "poly", ...}, "presses": [{"file", "ball_mm", "circle" | "reason"}], "fit": {...}}
+     "model": {"kind": "poly" | "lut" | "mlp", ...}, "presses": [{"file", "ball_mm", "circle" | "reason"}], "fit": {...}}
 """
 from __future__ import annotations
 
@@ -20,9 +20,11 @@ from typing import Any, Sequence
 import cv2
 import numpy as np
 
-from tkc.errors import InputError
+from tkc.errors import ConfigError, InputError
 from tkc.fsutil import atomic_write_text
 from tkc.shape.circles import Circle, find_circle
+from tkc.shape.lut import LutModel
+from tkc.shape.mlp import MlpModel
 from tkc.shape.model import PolyModel, positions
 
 FORMAT = "tkc-shape-calibration"
@@ -43,6 +45,10 @@ SIGNATURE_TOLERANCE = 25.0
 #: ``balance``: the contact samples are weighed by the inverse of their count in a cell of this
 #: BALANCE_GRID x BALANCE_GRID grid over the image (presses near a border count as much as the middle's).
 BALANCE_GRID = 6
+#: the colour -> slope model kinds (``model.kind`` of the file; ``calibrate(model=...)``): each with
+#: ``fit(diff, xy, grad, weight)``, ``predict``, ``predict_factored``, ``as_dict`` and ``from_dict``.
+MODEL_KINDS = {"poly": PolyModel, "lut": LutModel, "mlp": MlpModel}
+DEFAULT_MODEL = "poly"
 
 
 def signature(background: np.ndarray) -> np.ndarray:
@@ -76,7 +82,7 @@ class PressResult:
 class Calibration:
     """A fitted gel calibration (see the module docstring for the file)."""
 
-    model: PolyModel
+    model: PolyModel | LutModel | MlpModel
     mm_per_px: tuple[float, float]
     image_size: tuple[int, int]
     ball_mm: list[float]
@@ -133,9 +139,10 @@ class Calibration:
                   and all(v > 0 for v in size) and sig.shape == (SIGNATURE_GRID, SIGNATURE_GRID, 3))
             if not ok:
                 raise ValueError("mm_per_px, image_size or background_signature out of range")
-            if d["model"].get("kind") != "poly":
-                raise ValueError(f"unknown model kind {d['model'].get('kind')!r}")
-            model = PolyModel.from_dict(d["model"])
+            kind = d["model"].get("kind")
+            if kind not in MODEL_KINDS:
+                raise ValueError(f"unknown model kind {kind!r}, this tkc reads {', '.join(sorted(MODEL_KINDS))}")
+            model = MODEL_KINDS[kind].from_dict(d["model"])
             balls = [float(v) for v in d.get("ball_mm", [])]
         except (KeyError, TypeError, ValueError, AttributeError) as e:
             raise InputError(f"calibration file {str(p)!r} is damaged ({type(e).__name__}: {e}); {redo}") from None
@@ -221,8 +228,12 @@ def balance_weights(xy: np.ndarray, grad: np.ndarray, grid: int = BALANCE_GRID) 
 
 def calibrate(presses: Sequence[tuple[str, np.ndarray, float]], background: np.ndarray,
               mm_per_px: tuple[float, float], seed: int = 0, colour_degree: int = 3,
-              position_degree: int = 3, inner: float = INNER, balance: bool = False) -> Calibration:
+              position_degree: int = 3, inner: float = INNER, balance: bool = False,
+              model: str = DEFAULT_MODEL) -> Calibration:
     """Fit a calibration from ``(name, image, ball_mm)`` presses and their no-contact ``background``.
+
+    ``model``: the colour -> slope model's kind (:data:`MODEL_KINDS`: ``poly``, the polynomial of
+    ``colour_degree`` x ``position_degree``; ``lut``, a lookup table; ``mlp``, a small MLP).
 
     ``balance``: weigh the contact samples by the inverse of their density over the image
     (:func:`balance_weights`), so that the few presses near a border shape the model there as much
@@ -231,7 +242,10 @@ def calibrate(presses: Sequence[tuple[str, np.ndarray, float]], background: np.n
     Raises:
         InputError: an image of another size than the background, or no usable press (each
             unusable press is named with its reason).
+        ConfigError: an unknown ``model`` kind.
     """
+    if model not in MODEL_KINDS:
+        raise ConfigError(f"unknown gel model {model!r}; use one of: {', '.join(sorted(MODEL_KINDS))}")
     rng = np.random.default_rng(seed)
     shape = background.shape[:2]
     results: list[PressResult] = []
@@ -254,16 +268,19 @@ def calibrate(presses: Sequence[tuple[str, np.ndarray, float]], background: np.n
     diff = np.concatenate([s[0] for s in samples])
     xy = np.concatenate([s[1] for s in samples])
     g = np.concatenate([s[2] for s in samples])
-    model = PolyModel.fit(diff, xy, g, balance_weights(xy, g) if balance else None,
-                          colour_degree=colour_degree, position_degree=position_degree)
-    res_g = model.predict(diff, xy) - g
+    weight = balance_weights(xy, g) if balance else None
+    if model == "poly":
+        fitted = PolyModel.fit(diff, xy, g, weight, colour_degree=colour_degree, position_degree=position_degree)
+    else:
+        fitted = MODEL_KINDS[model].fit(diff, xy, g, weight)
+    res_g = fitted.predict(diff, xy) - g
     contact = np.any(g != 0, axis=1)
     fit = {"samples": int(len(g)), "contact_samples": int(contact.sum()),
            "slope_rms_contact": round(float(np.sqrt((res_g[contact] ** 2).sum(1).mean())), 5),
            "slope_rms_flat": round(float(np.sqrt((res_g[~contact] ** 2).sum(1).mean())), 5) if (~contact).any() else 0.0,
            "balanced": bool(balance)}
     used = sorted({r.ball_mm for r in results if r.circle is not None})
-    return Calibration(model, (float(mm_per_px[0]), float(mm_per_px[1])), (int(shape[0]), int(shape[1])), used,
+    return Calibration(fitted, (float(mm_per_px[0]), float(mm_per_px[1])), (int(shape[0]), int(shape[1])), used,
                        signature(background), results, fit, _dt.datetime.now().isoformat(timespec="seconds"))
 
 

@@ -75,6 +75,8 @@ def calibrate_main(argv: Sequence[str]) -> int:
     p.add_argument("--balance", action="store_true",
                    help="weigh the presses' pixels by the inverse of their density over the image (presses near "
                         "a border count as much as the middle's; docs/shape.md)")
+    p.add_argument("--model", default="poly", choices=("poly", "lut", "mlp"),
+                   help="the colour -> slope model: poly (default), lut (a lookup table) or mlp (a small MLP); docs/shape.md")
     a = p.parse_args(list(argv))
     mm = _mm_per_px(a.mm_per_px)
     out = Path(a.out)
@@ -85,7 +87,7 @@ def calibrate_main(argv: Sequence[str]) -> int:
     for spec in a.presses:
         path, ball = _press(spec, a.ball_mm)
         presses.append((path.name, read_image(path), ball))
-    calib = calibrate(presses, bg, mm, balance=a.balance)
+    calib = calibrate(presses, bg, mm, balance=a.balance, model=a.model)
     pictures = [circles_picture(img, bg, r) for (_, img, _), r in zip(presses, calib.presses)]
     write_image(pic, contact_sheet(pictures))
     for r in calib.presses:
