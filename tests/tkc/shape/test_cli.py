@@ -73,3 +73,17 @@ def test_bad_arguments_are_one_sentence(capsys):
     assert "--mm-per-px '-1' must be one positive number" in _error_line(capsys)
     assert main(["shape", "rebuild"]) == 2
     assert "unknown subcommand 'rebuild'" in _error_line(capsys)
+
+
+def test_calibrate_with_the_lookup_table_then_reconstruct(tmp_path, capsys):
+    names = _files(tmp_path)
+    assert main(["shape", "calibrate", "--mm-per-px", "0.0634", "--background", str(tmp_path / "bg.png"), *names,
+                 "--out", str(tmp_path / "gel.json"), "--model", "lut"]) == 0
+    assert json.loads((tmp_path / "gel.json").read_text())["model"]["kind"] == "lut"
+    capsys.readouterr()
+    assert main(["shape", "reconstruct", str(tmp_path / "frame.png"), "--background", str(tmp_path / "bg.png"),
+                 "--calibration", str(tmp_path / "gel.json"), "--out", str(tmp_path / "h.npy")]) == 0
+    assert "press depth 0.7" in capsys.readouterr().out  # the held-out 5 mm ball, 0.70 mm deep
+    assert main(["shape", "calibrate", "--mm-per-px", "0.0634", "--background", str(tmp_path / "bg.png"), *names,
+                 "--out", str(tmp_path / "g2.json"), "--model", "spline"]) == 2
+    assert "--model" in _error_line(capsys) and not (tmp_path / "g2.json").exists()
