@@ -48,7 +48,9 @@ def fake_iteration(i, outcome, est, truth=None, record=None, reason=None):
     """The loop's ``Iteration`` event of iteration ``i`` (its record minimal unless given)."""
     from tkc import events as ev
 
-    rec = dict(record or {"iteration": i, "action": "x"})
+    from tkc.records import IterationRecord, Outcome
+
+    rec = dict(record or {"iteration": i, "action": Outcome(outcome).action.value})
     if truth is not None:
         rec.setdefault("estimate_error_mm", 0.1234)
-    return ev.Iteration(i, est, rec, outcome, truth, est.kind, reason)
+    return ev.Iteration(i, est, IterationRecord.from_json(rec), outcome, truth, est.kind, reason)

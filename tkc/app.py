@@ -71,11 +71,7 @@ def compose(config_name: str = "config", overrides: Sequence[str] = (), config_d
 
 def sensor_calibration(sensor_cfg: Mapping[str, Any]) -> SensorCalibration:
     """The :class:`SensorCalibration` of ``cfg.sensor`` (its ``calibration`` node over its ``profile``'s
-    geometry, :mod:`tkc.profiles`; the default when absent)."""
-    cal = sensor_cfg.get("calibration")
-    if cal is not None and not isinstance(cal, Mapping):
-        raise ConfigError(f"sensor.calibration holds {cal!r}; expected a mapping with mm_per_px, center_px, axes and "
-                          f"image_size (as 'tkc calibrate' writes it)")
+    geometry, :mod:`tkc.profiles`; the default when absent), checked by the schema of the one pass."""
     return sensor_geometry(sensor_cfg)
 
 

@@ -20,10 +20,10 @@ SHIFTS = {"ambiguous": "step along the constrained directions only (ambiguous)",
 def contact_text(record: Any) -> str:
     """`` | press 0.512 mm, area 245 mm^2, tilt x +0.3 z -0.5 deg`` when the record holds the
     gel's numbers (:mod:`tkc.shape.contact_stats`), else ""."""
-    try:
-        return (f" | press {record['press_depth_mm']:.3f} mm, area {record['contact_area_mm2']:.0f} mm^2, "
-                f"tilt x {record['tilt_x_deg']:+.1f} z {record['tilt_z_deg']:+.1f} deg")
-    except (KeyError, TypeError, ValueError):
+    try:  # an IterationRecord, or the mapping of a summary's demo_contact
+        return (f" | press {record.get('press_depth_mm'):.3f} mm, area {record.get('contact_area_mm2'):.0f} mm^2, "
+                f"tilt x {record.get('tilt_x_deg'):+.1f} z {record.get('tilt_z_deg'):+.1f} deg")
+    except (AttributeError, TypeError, ValueError):
         return ""
 
 
@@ -35,7 +35,7 @@ def iteration_line(e: ev.Iteration) -> str:
             f"|dP| = {d.norm_mm:.3f} mm scores {np.array2string(e.estimate.matches.scores, precision=2)}")
     if truth is not None:
         line += (f" | true ({truth.x_mm:+.3f}, {truth.z_mm:+.3f}, {truth.theta_deg:+.2f}) "
-                 f"err {e.record['estimate_error_mm']:.3f} mm")
+                 f"err {e.record.estimate_error_mm:.3f} mm")
     line += contact_text(e.record)
     if e.outcome == Outcome.CONVERGED:
         return line + (" -> converged in x, z; theta free (" + e.estimate.reason + ")" if e.estimate.theta_free else " -> converged")

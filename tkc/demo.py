@@ -17,20 +17,21 @@ Keypoints are (u, v) = (column, row) pixels of goal.png.
 """
 from __future__ import annotations
 
+import dataclasses
 import datetime as _dt
 import json
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Mapping
 
 import cv2
 import numpy as np
 
-from tkc.errors import InputError
+from tkc.errors import ConfigError, InputError
 from tkc.fsutil import atomic_write_bytes, atomic_write_text, disk_full, quiet_native_stderr, relative_inside
 from tkc.geometry import SensorCalibration
 from tkc.images import check_image_size
-from tkc.schema import _is_number, _optional_str, check_calibration, check_format, check_object, field_error
+from tkc.schema import _is_number, _optional_str, check_format, check_object, field_error
 from tkc.types import Image
 
 FORMAT = "tkc-demo"
@@ -217,9 +218,9 @@ class Demonstration:
         meta = check_demo_meta(meta, meta_path)  # every field's type: one sentence naming it
         image = read_image(p / meta.get("image", "goal.png"))
         background = read_image(p / meta["background"]) if meta.get("background") else None
-        calib = SensorCalibration.from_config(meta.get("calibration"))
+        calib = meta["calibration"]  # checked by check_demo_meta
         if tuple(calib.image_size) != image.shape[:2]:
-            calib = SensorCalibration.from_config({**calib.as_dict(), "image_size": list(image.shape[:2])})
+            calib = dataclasses.replace(calib, image_size=tuple(image.shape[:2]))
         return Demonstration(
             image=image,
             keypoints_uv=check_keypoints(meta["keypoints_uv"], image.shape[:2], f"keypoints of {str(meta_path)!r}"),
@@ -233,8 +234,22 @@ class Demonstration:
         )
 
 
+def demo_calibration(meta: Mapping[str, Any], path: Any, fix: str) -> SensorCalibration:
+    """The ``calibration`` of a parsed ``demo.json``, checked by the calibration's schema (the one
+    formatter: ``calibration.axes must be ..., got ... (from 'DEMO/demo.json')``; missing: the
+    GelSight Mini's defaults).
+
+    Raises:
+        InputError: that sentence, with ``fix``.
+    """
+    try:
+        return SensorCalibration.from_config(meta.get("calibration"), "calibration", source=lambda _: repr(str(path)))
+    except ConfigError as e:
+        raise InputError(f"{e}; {fix}") from None
+
+
 def check_demo_meta(meta: Any, path: Any) -> dict[str, Any]:
-    """Validate a parsed ``demo.json``; returns it."""
+    """Validate a parsed ``demo.json``; returns it, its ``calibration`` a :class:`SensorCalibration`."""
     fix = "fix it or re-record the demonstration with 'tkc demo'"
     meta = check_object(meta, path, "tkc demonstration", fix)
     check_format(meta, path, FORMAT, VERSION, fix, "tkc demonstration")
@@ -256,7 +271,7 @@ def check_demo_meta(meta: Any, path: Any) -> dict[str, Any]:
             relative_inside(v, f'{str(path)!r}: "{key}"', 'the file name of a PNG next to demo.json, e.g. "goal.png"')
     for key in ("task", "source", "created"):
         _optional_str(meta, path, key, fix)
-    check_calibration(meta.get("calibration"), path, fix=fix)
+    meta["calibration"] = demo_calibration(meta, path, fix)
     gel = meta.get("shape_calibration")
     if gel is not None:
         if not (isinstance(gel, dict) and isinstance(gel.get("id"), str) and gel["id"].strip()):

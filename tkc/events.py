@@ -21,6 +21,10 @@ entry-point group ``tkc.observer`` and chosen by the ``viz`` config node::
       save: null             # options: every observer receives the keys its constructor accepts,
       rerun: {...}           # and viz.<name> (a mapping) only for that observer
 
+The records an event carries are typed (:mod:`tkc.records`): ``Iteration.record``,
+``Command.record`` and ``Refusal.record`` an :class:`IterationRecord`, ``Result.summary`` a
+:class:`RunSummary` or :class:`EvalSummary` (all four importable from here, for observer plugins).
+
 A failing observer never stops the run: :class:`Observers` prints one warning for it and keeps
 calling it (a viewer that went away costs nothing but that line).
 
@@ -42,7 +46,7 @@ import numpy as np
 from tkc import registry
 from tkc.demo import Demonstration as Demo
 from tkc.errors import ConfigError, SafetyError
-from tkc.records import Kind, Outcome, Record, Status, failure
+from tkc.records import EvalSummary, IterationRecord, Kind, Outcome, Record, RunSummary, Status, failure, summary_from_json
 from tkc.types import Estimate, Pose2D, Shape
 from tkc.validation import check_options
 
@@ -107,9 +111,9 @@ class Iteration(Event):
 
     Attributes:
         estimate: the :class:`tkc.types.Estimate` decided on.
-        record: the run log's record of the iteration (``iterations.jsonl``: the JSON of a
-            :class:`tkc.records.IterationRecord`; its ``action`` is ``stop``, ``ambiguous``,
-            ``refused`` or ``shift``).
+        record: the run log's record of the iteration, a :class:`tkc.records.IterationRecord`
+            (``iterations.jsonl`` holds its ``to_json()``; its ``action`` is ``stop``,
+            ``ambiguous``, ``refused`` or ``shift``).
         outcome: a :class:`tkc.records.Outcome`: ``converged``, ``ambiguous`` or ``refused``
             (unconfident: nothing moves), ``bound`` (a safety bound refused the step) or ``shift``.
         truth: the true dP (simulator only), else None.
@@ -119,15 +123,23 @@ class Iteration(Event):
 
     iteration: int
     estimate: Estimate
-    record: Mapping[str, Any]
+    record: IterationRecord
     outcome: Outcome
     truth: Pose2D | None = None
     step: Kind = Kind.FULL
     reason: str | None = None
     kind = "iteration"
 
-    def __post_init__(self) -> None:  # a word ("shift", "full") from older callers: the enum
+    def __post_init__(self) -> None:  # a word ("shift", "full") or a JSON record from older callers: the types
         self.outcome, self.step = Outcome(self.outcome), Kind(self.step)
+        self.record = _iteration_record(self.record)
+
+
+def _iteration_record(record: IterationRecord | Mapping[str, Any] | None) -> IterationRecord:
+    """``record`` as an :class:`IterationRecord` (a JSON mapping is read as ``iterations.jsonl`` is)."""
+    if isinstance(record, IterationRecord):
+        return record
+    return IterationRecord.from_json(dict(record or {}))
 
 
 @dataclass
@@ -138,11 +150,11 @@ class Command(Event):
     iteration: int
     command: Pose2D
     step: Kind = Kind.FULL
-    record: Mapping[str, Any] = field(default_factory=dict)
+    record: IterationRecord = field(default_factory=IterationRecord)
     kind = "command"
 
     def __post_init__(self) -> None:
-        self.step = Kind(self.step)
+        self.step, self.record = Kind(self.step), _iteration_record(self.record)
 
 
 @dataclass
@@ -151,8 +163,11 @@ class Refusal(Event):
 
     iteration: int
     reason: str
-    record: Mapping[str, Any] = field(default_factory=dict)
+    record: IterationRecord = field(default_factory=IterationRecord)
     kind = "refusal"
+
+    def __post_init__(self) -> None:
+        self.record = _iteration_record(self.record)
 
 
 @dataclass
@@ -180,10 +195,15 @@ class Notice(Event):
 
 @dataclass
 class Result(Event):
-    """The end: the summary (``status``, ``success``, ``iterations``, errors ...)."""
+    """The end: the job's summary (``summary.json``), a :class:`tkc.records.RunSummary` (``tkc run``)
+    or :class:`tkc.records.EvalSummary` (``tkc eval``): ``status``, ``success``, ``iterations``, errors ..."""
 
-    summary: Mapping[str, Any]
+    summary: RunSummary | EvalSummary
     kind = "result"
+
+    def __post_init__(self) -> None:  # a JSON summary from older callers: read as summary.json is
+        if not isinstance(self.summary, (RunSummary, EvalSummary)):
+            self.summary = summary_from_json(dict(self.summary))
 
 
 def inlier_mask(est: Estimate) -> np.ndarray | None:
@@ -263,10 +283,10 @@ class Observers:
         if self._closed:
             return
         if self.summary is not None:
-            s = self.summary.to_json() if isinstance(self.summary, Record) else dict(self.summary)
+            s = summary_from_json(self.summary.to_json() if isinstance(self.summary, Record) else dict(self.summary))
             if error is not None:
                 f = failure(error, status=Status.REFUSED if isinstance(error, SafetyError) else Status.ERROR)
-                s.update(status=f.status.value, error=f.error, error_type=f.error_type)
+                s.update(status=f.status, error=f.error, error_type=f.error_type)
             self.emit(Result(s))
         self._closed = True
         for obs in self.observers:
@@ -302,7 +322,7 @@ class Stream:
             sink.handle(event)
         self.observers.emit(event)
 
-    def finish(self, summary: Mapping[str, Any]) -> None:
+    def finish(self, summary: RunSummary | EvalSummary) -> None:
         """The end of the run: :class:`Result` to the sinks (the run log writes ``summary.json``);
         the optional observers get theirs when they are closed (:meth:`Observers.close`)."""
         for sink in self.sinks:

@@ -13,16 +13,27 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Annotated, Any, Mapping
+from typing import Annotated, Any, Callable, Mapping
 
 import numpy as np
 
 from tkc.errors import ConfigError
-from tkc.validation import Range, validate_node
+from tkc.validation import Check, Range, show_value, validate_node
 from tkc.types import Pose2D
 
 _Positive = Annotated[float, Range(gt=0)]
 _Size = Annotated[int, Range(ge=1)]
+
+
+def orthonormal(axes: Any) -> bool:
+    """Whether ``axes`` is a 2x2 orthonormal matrix (a rotation or a reflection), to 1e-3."""
+    a = np.asarray(axes, dtype=np.float64)
+    return a.shape == (2, 2) and bool(np.allclose(a @ a.T, np.eye(2), atol=1e-3))
+
+
+#: the rule of ``axes``, checked in the schema pass with every other calibration value
+AXES = Check(orthonormal, "a 2x2 orthonormal matrix (rotation or reflection), e.g. [[1,0],[0,-1]]")
+_Axes = Annotated[tuple[tuple[float, float], tuple[float, float]], AXES]
 
 
 @dataclass(frozen=True)
@@ -38,31 +49,29 @@ class SensorCalibration:
 
     mm_per_px: tuple[_Positive, _Positive] = (0.0634, 0.0634)
     center_px: tuple[float, float] = (159.5, 119.5)
-    axes: tuple[tuple[float, float], tuple[float, float]] = ((1.0, 0.0), (0.0, -1.0))
+    axes: _Axes = ((1.0, 0.0), (0.0, -1.0))
     image_size: tuple[_Size, _Size] = (240, 320)
 
-    def __post_init__(self) -> None:
-        a = np.asarray(self.axes, dtype=np.float64)
-        if a.shape != (2, 2) or not np.allclose(a @ a.T, np.eye(2), atol=1e-3):
-            raise ConfigError(
-                f"sensor calibration 'axes' must be a 2x2 orthonormal matrix (rotation or "
-                f"reflection), got {self.axes}; use e.g. [[1,0],[0,-1]]"
-            )
+    def __post_init__(self) -> None:  # built from Python: the rules the schema pass checks in a config
+        if not orthonormal(self.axes):
+            raise ConfigError(f"sensor.calibration.axes must be {AXES.allowed}, got {show_value(self.axes)}")
         if min(self.mm_per_px) <= 0:
-            raise ConfigError(f"sensor calibration 'mm_per_px' must be positive, got {self.mm_per_px}")
+            raise ConfigError(f"sensor.calibration.mm_per_px must be > 0, got {show_value(self.mm_per_px)}")
 
     @staticmethod
-    def from_config(cfg: Mapping[str, Any] | None, key: str = "sensor.calibration") -> "SensorCalibration":
-        """Build from a config/JSON mapping (checked against the fields' types, ``key`` names it in
-        messages); missing keys take the GelSight Mini defaults; a scalar ``mm_per_px`` is both axes."""
+    def from_config(cfg: Mapping[str, Any] | None, key: str = "sensor.calibration",
+                    source: Callable[[str], str | None] | None = None) -> "SensorCalibration":
+        """Build from a config/JSON mapping, checked by the calibration's schema (the one formatter:
+        ``key`` names it, ``source`` where it came from, e.g. a demo.json); missing keys take the
+        GelSight Mini defaults; a scalar ``mm_per_px`` is both axes."""
+        return validate_node(SensorCalibration, SensorCalibration.normalised(cfg), key, source=source)
+
+    @staticmethod
+    def normalised(cfg: Any) -> Any:
+        """A calibration mapping as its fields read it: a scalar ``mm_per_px`` is both axes (anything
+        but a mapping is returned as it is, for the schema to refuse)."""
         if cfg is not None and not isinstance(cfg, Mapping):
-            raise ConfigError(f"{key} holds {cfg!r}; expected a mapping with mm_per_px, center_px, axes and image_size "
-                              f"(as 'tkc calibrate' writes it)")
-        return validate_node(SensorCalibration, SensorCalibration.normalised(cfg), key)
-
-    @staticmethod
-    def normalised(cfg: Mapping[str, Any] | None) -> dict[str, Any]:
-        """A calibration mapping as its fields read it: a scalar ``mm_per_px`` is both axes."""
+            return cfg
         cfg = dict(cfg or {})
         m = cfg.get("mm_per_px")
         if isinstance(m, (int, float)) and not isinstance(m, bool):

@@ -7,6 +7,7 @@ the run log (:class:`tkc.runlog.RunLogObserver`: the run folder, ``summary.json`
 console (:class:`tkc.console.ConsoleObserver`) and the ``viz`` observers consume them."""
 from __future__ import annotations
 
+import copy
 import math
 import time
 from pathlib import Path
@@ -127,7 +128,7 @@ def _run(cfg: Settings | Mapping[str, Any], run_dir: str | Path, extra: Mapping[
     finally:
         summary.wall_s = round(time.perf_counter() - t_start, 3)
         try:
-            stream.finish(summary.to_json())  # summary.json, also when the run failed before any other event
+            stream.finish(copy.deepcopy(summary))  # summary.json, also when the run failed before any other event
         except OSError as e:
             if not disk_full(e):
                 raise
@@ -253,11 +254,12 @@ def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstrati
         summary.iterations = i + 1
         summary.last_estimate = _rounded(d)
 
-        def decided(outcome: Outcome, reason: str | None = None) -> dict[str, Any]:
-            """The record with its action, sent as the Iteration event; returns its JSON."""
+        def decided(outcome: Outcome, reason: str | None = None) -> IterationRecord:
+            """The record with its action, sent as the Iteration event; returns that record (a copy)."""
             rec.action = outcome.action
-            events.emit(ev.Iteration(i, est, rec.to_json(), outcome, truth, kind, reason))
-            return rec.to_json()
+            sent = copy.deepcopy(rec)
+            events.emit(ev.Iteration(i, est, sent, outcome, truth, kind, reason))
+            return sent
 
         if contact:
             rec.update(**contact[0].record())

@@ -12,14 +12,19 @@ one :func:`register` call, or simply its measured ``sensor.calibration`` (docs/s
 """
 from __future__ import annotations
 
+import dataclasses
+import functools
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Annotated, Any, Mapping, Optional
 
 import numpy as np
+import pydantic
+from pydantic import AfterValidator, BeforeValidator
 
 from tkc import registry
 from tkc.errors import ConfigError
 from tkc.geometry import SensorCalibration
+from tkc.validation import Check, Node, _to_dataclass, config_error, node_model, pyd_type, sentence_error
 
 DEFAULT = "gelsight_mini"
 
@@ -76,8 +81,6 @@ def get(name: str | None) -> SensorProfile:
     return PROFILES[key]
 
 
-#: ``sensor.profile`` when the config names none: the sensor's declared one (``Sensor.profile``)
-DECLARED = object()
 #: what a sensor must declare (unless ``sensor.profile`` names a profile)
 GEOMETRY_KEYS = ("mm_per_px", "image_size")
 
@@ -91,47 +94,87 @@ def declared_profile(sensor: str) -> str | None:
     return p if isinstance(p, str) else None
 
 
+def _given(cal: Any) -> Any:
+    """A calibration mapping as its fields read it (a scalar ``mm_per_px`` is both axes), without
+    the keys set to null (not given)."""
+    if not isinstance(cal, Mapping):
+        return cal
+    return {k: v for k, v in SensorCalibration.normalised(cal).items() if v is not None}
+
+
+#: ``sensor.calibration``: the keys given, each checked against :class:`SensorCalibration`'s field
+_CALIBRATION = Annotated[node_model(SensorCalibration), BeforeValidator(_given),
+                         AfterValidator(_to_dataclass(SensorCalibration, True))]
+
+
+def _no_geometry(sensor: str | None, missing: list[str]) -> str:
+    who = f"sensor {sensor!r}" if sensor else "the sensor"
+    return (f"{who} declares no geometry (image size and mm per pixel; no sensor.profile, no sensor.calibration."
+            f"{' and sensor.calibration.'.join(missing)}); set sensor.profile (one of: {', '.join(sorted(PROFILES))}) "
+            f"or sensor.calibration.mm_per_px and sensor.calibration.image_size (measure them with 'tkc calibrate'; "
+            f"a plugin declares its own with the class attribute 'profile', docs/sensors.md)")
+
+
+def _merged(sensor: str | None, m: pydantic.BaseModel) -> SensorCalibration:
+    """The calibration of a checked ``sensor`` node: the profile's, with the configured keys that
+    differ from the default (GelSight Mini) values over it; with no profile (None), the configured
+    keys alone, which must give ``mm_per_px`` and ``image_size`` (``center_px`` defaults to the
+    image's centre)."""
+    profile, cal = m.f_profile, dict(m.f_calibration or {})  # type: ignore[attr-defined]
+    if profile is None:
+        missing = [k for k in GEOMETRY_KEYS if k not in cal]
+        if missing:
+            raise sentence_error(_no_geometry(sensor, missing))
+        if "center_px" not in cal:
+            h, w = cal["image_size"]
+            cal["center_px"] = ((w - 1) / 2.0, (h - 1) / 2.0)
+        return SensorCalibration(**cal)
+    if profile not in PROFILES:  # a plugin's declared profile (a configured one was checked)
+        raise sentence_error(f"sensor {sensor!r} declares the profile {profile!r}, which is unknown; "
+                             f"the profiles are: {', '.join(sorted(PROFILES))}")
+    default = SensorCalibration()
+    return dataclasses.replace(get(profile).calibration,
+                               **{k: v for k, v in cal.items() if v != getattr(default, k)})
+
+
+def geometry_schema(sensor: str | None, declared: str | None = DEFAULT) -> tuple[Any, Node]:
+    """The schema of a ``sensor`` node's geometry keys, ``{profile, calibration}`` (``profile``
+    defaults to ``declared``, the plugin's own): its pydantic type, whose value is the merged
+    :class:`SensorCalibration`, and how the formatter names its keys (``sensor.profile``,
+    ``sensor.calibration.axes``). :func:`tkc.settings.validate` checks it in the one pass."""
+    names = ", ".join(sorted(PROFILES))
+    profile = Annotated[Optional[str], Check(lambda p: p is None or p in PROFILES,
+                                             f"one of: {names} (or null with a measured sensor.calibration: "
+                                             f"'tkc calibrate')")]
+    model = pydantic.create_model(
+        "SensorGeometry", __config__=pydantic.ConfigDict(extra="forbid", arbitrary_types_allowed=True),
+        f_profile=(pyd_type(profile), pydantic.Field(default=declared, alias="profile")),
+        f_calibration=(Optional[_CALIBRATION], pydantic.Field(default=None, alias="calibration")))
+    model.__tkc_hints__ = {"profile": (profile, None),  # type: ignore[attr-defined]
+                           "calibration": (Optional[SensorCalibration], None)}
+    return Annotated[model, AfterValidator(functools.partial(_merged, sensor))], Node("sensor", "sensor", model)
+
+
+def geometry_keys(node: Mapping[str, Any]) -> dict[str, Any]:
+    """The geometry keys a ``sensor`` node states (``profile``, ``calibration``)."""
+    return {k: node[k] for k in ("profile", "calibration") if k in node}
+
+
 def sensor_geometry(node: Mapping[str, Any]) -> SensorCalibration:
     """The calibration of a ``sensor`` config node (``name``, ``profile``, ``calibration``): the node's
-    profile (else the plugin's declared one) with ``calibration`` over it.
+    profile (else the plugin's declared one) with ``calibration`` over it, checked by the schema
+    :func:`tkc.settings.validate` uses (:func:`geometry_schema`).
 
     Raises:
-        ConfigError: a sensor that declares no geometry (no profile, no ``sensor.calibration``
-            mm_per_px and image_size): one sentence naming the options to set.
+        ConfigError: a bad value (key, value, what is allowed), or a sensor that declares no
+            geometry (no profile, no ``sensor.calibration`` mm_per_px and image_size).
     """
     name = str(node.get("name", ""))
-    profile = node["profile"] if "profile" in node else (declared_profile(name) if name else DEFAULT)
-    return calibration_of(profile, node.get("calibration"), sensor=name)
-
-
-def calibration_of(profile: str | None, calibration: Mapping[str, Any] | None, sensor: str | None = None
-                   ) -> SensorCalibration:
-    """The sensor's calibration: ``profile``'s, with the keys of ``calibration`` that differ from
-    the default (GelSight Mini) values applied over it; with no profile (None), ``calibration``
-    alone, which must then give ``mm_per_px`` and ``image_size`` (``center_px`` defaults to the
-    image's centre). A key set to null in ``calibration`` is not given."""
-    if calibration is not None and not isinstance(calibration, Mapping):
-        return SensorCalibration.from_config(calibration)  # its own one-sentence error
-    calibration = {k: v for k, v in dict(calibration or {}).items() if v is not None}
-    if profile is None:
-        missing = [k for k in GEOMETRY_KEYS if k not in calibration]
-        if missing:
-            who = f"sensor {sensor!r}" if sensor else "the sensor"
-            raise ConfigError(
-                f"{who} declares no geometry (image size and mm per pixel; no sensor.profile, no sensor.calibration."
-                f"{' and sensor.calibration.'.join(missing)}); set sensor.profile (one of: {', '.join(sorted(PROFILES))}) "
-                f"or sensor.calibration.mm_per_px and sensor.calibration.image_size (measure them with 'tkc calibrate'; "
-                f"a plugin declares its own with the class attribute 'profile', docs/sensors.md)")
-        if "center_px" not in calibration:
-            h, w = SensorCalibration.from_config({"image_size": calibration["image_size"]}).image_size
-            calibration["center_px"] = [(w - 1) / 2.0, (h - 1) / 2.0]
-        return SensorCalibration.from_config(calibration)
-    base = get(profile).calibration
-    given = SensorCalibration.from_config(calibration).as_dict()  # checked, normalised (scalar mm_per_px ...)
-    default = SensorCalibration().as_dict()
-    merged = {**base.as_dict(), **{k: v for k, v in given.items() if v != default[k]}}  # checked values
-    return SensorCalibration(mm_per_px=tuple(merged["mm_per_px"]), center_px=tuple(merged["center_px"]),
-                             axes=tuple(tuple(r) for r in merged["axes"]), image_size=tuple(merged["image_size"]))
+    typ, label = geometry_schema(name or None, declared_profile(name) if name else DEFAULT)
+    try:
+        return pydantic.TypeAdapter(typ).validate_python(geometry_keys(node))
+    except pydantic.ValidationError as e:
+        raise config_error(e, label) from None
 
 
 def _geometry(c: SensorCalibration) -> str:

@@ -95,7 +95,7 @@ class RunLogObserver(ev.Observer):
         self.log.write_matches(e.iteration, e.goal, e.image, e.estimate.matches)
 
     def on_iteration(self, e: ev.Iteration) -> None:
-        self.log.append(dict(e.record))
+        self.log.append(e.record.to_json())
 
     def on_result(self, e: ev.Result) -> None:
-        self.log.write_summary(dict(e.summary))
+        self.log.write_summary(e.summary.to_json())

@@ -2,9 +2,10 @@
 sentence names the file, the field, what it holds and what is expected.
 
 * ``check_demo_meta`` in :mod:`tkc.demo` - ``demo.json`` of a demonstration;
-* ``check_dataset_meta`` in :mod:`tkc.eval.dataset` - ``dataset.json`` of a dataset;
-* :func:`check_calibration` - a sensor calibration mapping (a demo's ``calibration``, a
-  calibration file written by ``tkc calibrate``).
+* ``check_dataset_meta`` in :mod:`tkc.eval.dataset` - ``dataset.json`` of a dataset.
+
+A calibration (a demo's ``calibration``) is checked by its config schema, the one formatter's
+sentence naming the file (:func:`tkc.demo.demo_calibration`, :class:`tkc.geometry.SensorCalibration`).
 
 ``trials.csv`` rows are checked where they are read (:func:`tkc.eval.dataset.read_dataset`).
 """
@@ -65,26 +66,3 @@ def check_format(meta: Mapping[str, Any], path: Any, fmt: str, version: int, fix
 def _optional_str(meta: Mapping[str, Any], path: Any, key: str, fix: str) -> None:
     if key in meta and meta[key] is not None and not isinstance(meta[key], str):
         raise field_error(path, f'"{key}"', meta[key], "a string", fix)
-
-
-def check_calibration(cal: Any, path: Any, field: str = '"calibration"', fix: str = "re-run 'tkc calibrate'") -> None:
-    """Types of a calibration mapping (its keys and values: tkc.geometry.SensorCalibration)."""
-    if cal is None:
-        return
-    if not isinstance(cal, dict):
-        raise field_error(path, field, cal, "an object with mm_per_px, center_px, axes, image_size", fix)
-    m = cal.get("mm_per_px")
-    if "mm_per_px" in cal and not (_is_number(m) and m > 0 or isinstance(m, list) and len(m) == 2
-                                   and all(_is_number(x) and x > 0 for x in m)):
-        raise field_error(path, f"{field}.mm_per_px", m, "a positive number or [mx, my] of positive numbers", fix)
-    c = cal.get("center_px")
-    if "center_px" in cal and not (isinstance(c, list) and len(c) == 2 and all(_is_number(x) for x in c)):
-        raise field_error(path, f"{field}.center_px", c, "[u, v], two numbers", fix)
-    a = cal.get("axes")
-    if "axes" in cal and not (isinstance(a, list) and len(a) == 2 and all(
-            isinstance(r, list) and len(r) == 2 and all(_is_number(x) for x in r) for r in a)):
-        raise field_error(path, f"{field}.axes", a, "a 2x2 matrix [[a, b], [c, d]] of numbers", fix)
-    s = cal.get("image_size")
-    if "image_size" in cal and not (isinstance(s, list) and len(s) == 2 and all(
-            isinstance(x, int) and not isinstance(x, bool) and x > 0 for x in s)):
-        raise field_error(path, f"{field}.image_size", s, "[height, width], two positive integers", fix)

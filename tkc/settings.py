@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
-import re
 from collections.abc import Mapping as AbcMapping
 from dataclasses import dataclass, field
 from typing import Annotated, Any, Callable, Literal, Mapping, Optional
@@ -155,6 +154,9 @@ NODE_SCHEMAS: dict[str, type] = {
 
 #: modules that register their nodes' schemas on import (imported by :func:`validate`)
 SCHEMA_MODULES: list[str] = []
+
+#: the pass's alias of the sensor's geometry keys (``sensor.profile``, ``sensor.calibration``)
+GEOMETRY = "sensor geometry"
 
 #: task keys that override a node (``task.pipeline`` overrides ``pipeline``): checked partially
 #: against that node's schema once one is registered
@@ -298,7 +300,8 @@ def validate(cfg: Settings | Mapping[str, Any], source: Callable[[str], str | No
     One pydantic model of the whole config is validated once: ``seed``, every node in
     :data:`NODE_SCHEMAS` that the config has, ``task.<node>`` hints (against the node's model, only
     the keys given) and the options of every selected plugin (its constructor's model). The sensor's
-    ``calibration`` is its profile's with the configured keys over it (:func:`tkc.profiles.calibration_of`).
+    ``profile`` and ``calibration`` are checked in the same pass and merged there: the calibration is
+    the profile's with the configured keys over it (:func:`tkc.profiles.geometry_schema`).
     A :class:`Settings` is returned as it is (it was checked when it was made).
 
     Args:
@@ -335,7 +338,6 @@ def validate(cfg: Settings | Mapping[str, Any], source: Callable[[str], str | No
         if hints:
             add(f"task.{name}", _partial(NODE_SCHEMAS[name]), hints, Node(f"task.{name}", f"task.{name}",
                                                                               node_model(NODE_SCHEMAS[name])))
-    calibration: tuple[Any, Any] | None = None
     task_nodes: dict[str, Callable[[Mapping[str, Any]], tuple[type, Mapping[str, Any]]]] = {}
     for kind in registry.KINDS:
         node = c.get(kind)
@@ -344,18 +346,14 @@ def validate(cfg: Settings | Mapping[str, Any], source: Callable[[str], str | No
         if not isinstance(node, AbcMapping) or "name" not in node:
             raise _no_name(kind)
         opts = {k: v for k, v in node.items() if k != "name"}
+        name = str(node["name"])
         if kind == "sensor":  # sensor.profile and sensor.calibration: the calibration, not options
             # import-inside: torch (tkc.profiles -> tkc.geometry -> tkc.types) loads only where a sensor is configured
-            from tkc.profiles import SensorCalibration, sensor_geometry  # sensor.profile: the calibration's defaults
+            from tkc import profiles  # sensor.profile: the calibration's defaults
 
-            calibration = node
             opts.pop("profile", None), opts.pop("calibration", None)
-            cal = node.get("calibration")
-            if isinstance(cal, AbcMapping):  # its values checked here; merged with the profile's below
-                add("sensor.calibration", _partial(SensorCalibration),
-                    {k: v for k, v in SensorCalibration.normalised(cal).items() if v is not None},
-                    Node("sensor.calibration", "sensor.calibration", node_model(SensorCalibration)))
-        name = str(node["name"])
+            typ, label = profiles.geometry_schema(name, profiles.declared_profile(name))
+            add(GEOMETRY, typ, profiles.geometry_keys(node), label)  # checked and merged over the profile
         factory = registry.load(kind, name)
         model = plugin_model(factory).model
         add(kind, _plugin_type(model), opts, Node(kind, f"{kind} {name!r}", model))
@@ -402,12 +400,7 @@ def validate(cfg: Settings | Mapping[str, Any], source: Callable[[str], str | No
     s.dataset = c.get("dataset")
     s.loop = LoopSettings(**dataclasses.asdict(s.nodes.get("loop", LoopConfig())),
                           **dataclasses.asdict(s.nodes.get("safety", SafetyConfig())))
-    if calibration is not None:
-        try:
-            s.calibration = sensor_geometry(calibration)  # a sensor that declares no geometry: one sentence
-        except ConfigError as e:  # name where a bad calibration value came from, as the pass does
-            key = re.match(r"(sensor\.[A-Za-z_.]+)", str(e))
-            raise _sourced(e, key.group(1) if key else None, source) from None
+    s.calibration = got.get(GEOMETRY)
     for kind in registry.KINDS:
         if kind in got:
             s.plugins[kind] = dict(got[kind])

@@ -41,6 +41,7 @@ one :class:`CheckResult` per check.
 from __future__ import annotations
 
 import math
+import re
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -60,12 +61,15 @@ from tkc.interfaces import Robot, Sensor
 from tkc.profiles import sensor_geometry
 from tkc.registration import ContactResult, Pyramid, RegistrationContext
 from tkc.types import DenseDescriptors, Matches, Pose2D, SolverResult
+from tkc.validation import show_value
+
+_UNSET = object()
 
 __all__ = [
     "ConformanceError", "CheckResult", "registered", "check", "assert_conforms", "build",
     "check_descriptor", "check_correspondence", "check_solver", "check_device",
     "check_search", "check_refiner", "check_verifier", "moved_fields",
-    "textured_image", "shifted_pair", "PatchDescriptor",
+    "textured_image", "shifted_pair", "PatchDescriptor", "assert_says",
 ]
 
 IMAGE_SIZE = (240, 320)  # the GelSight Mini's delivered size (H, W)
@@ -92,6 +96,42 @@ class CheckResult:
 
 def _fail(msg: str) -> None:
     raise ConformanceError(msg)
+
+
+# ---- the facts of a one-sentence error -----------------------------------------------------------
+
+
+def _token(fragment: str) -> str:
+    """A regex of ``fragment`` as a whole token (not part of a longer key, word or number)."""
+    return rf"(?<![\w.]){re.escape(fragment)}(?![\w]|\.\d)"
+
+
+def assert_says(message: Any, *, key: str | None = None, value: Any = _UNSET, allowed: str | Sequence[str] = (),
+                source: str | None = None, says: str | Sequence[str] = ()) -> str:
+    """Assert that a user-facing error states its facts, whatever the wording around them: one line
+    and no traceback; the dotted ``key`` it is about (a whole key: ``loop.tau`` is not
+    ``loop.tau_mm``); the ``value`` given, as a config writes it (a string as written, quoted or not;
+    ``-1``, ``[1, 2]``, ``null``); what is ``allowed`` and the other fragments it ``says`` (each
+    fragment present); ``source``, where the value came from, after ``from`` (``"the override
+    loop.tau_mm=-1"``, a file's path). Returns the message.
+
+    Args:
+        message: the message, the exception, or pytest's ``ExceptionInfo`` of it.
+    """
+    exc = getattr(message, "value", None)
+    text = str(exc if isinstance(exc, BaseException) else message)
+    assert "\n" not in text.strip() and "Traceback" not in text, f"not one sentence: {text!r}"
+    if key is not None:
+        assert re.search(_token(key), text), f"the message does not name the key {key!r}: {text!r}"
+    if value is not _UNSET:
+        shown = [value, repr(value)] if isinstance(value, str) else [show_value(value)]
+        assert any(re.search(_token(v), text) for v in shown), f"the message does not give the value {shown[0]}: {text!r}"
+    for part in ([allowed] if isinstance(allowed, str) else list(allowed)) + ([says] if isinstance(says, str) else list(says)):
+        assert part in text, f"the message does not say {part!r}: {text!r}"
+    if source is not None:
+        assert "from " in text and source in text[text.index("from "):], \
+            f"the message does not say where the value came from ({source!r}): {text!r}"
+    return text
 
 
 # ---- synthetic data -------------------------------------------------------------------------------

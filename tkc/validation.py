@@ -35,7 +35,7 @@ from pydantic_core import PydanticCustomError
 from tkc.errors import ConfigError
 
 __all__ = [
-    "Range", "opt", "NAME_OPTION", "node_model", "plugin_model", "validate_node", "check_options", "check_value",
+    "Range", "Check", "opt", "NAME_OPTION", "sentence_error", "node_model", "plugin_model", "validate_node", "check_options", "check_value",
     "checked", "config_error", "describe_type", "show_value", "plugin_options", "format_options", "node_options",
 ]
 
@@ -75,6 +75,28 @@ class Range:
 
     def bounds(self) -> dict[str, float]:
         return {k: v for k, v in (("gt", self.gt), ("ge", self.ge), ("lt", self.lt), ("le", self.le)) if v is not None}
+
+
+@dataclass(frozen=True)
+class Check:
+    """A rule on a value that its type cannot say (``Annotated[T, Check(ok, "what is allowed")]``):
+    a value for which ``ok(value)`` is false is refused by the formatter as
+    ``KEY must be ALLOWED, got VALUE``. ``ok`` receives the value already converted to ``T``."""
+
+    ok: Callable[[Any], bool]
+    allowed: str
+
+
+def _check(rule: Check, v: Any) -> Any:
+    if not rule.ok(v):
+        raise PydanticCustomError("tkc_check", "Input should be {allowed}", {"allowed": rule.allowed})
+    return v
+
+
+def sentence_error(sentence: str) -> PydanticCustomError:
+    """A validator's refusal that is a whole sentence of its own (what is missing and how to set it);
+    the formatter words it as it is, with where the value came from appended."""
+    return PydanticCustomError("tkc_sentence", "{sentence}", {"sentence": sentence})
 
 
 def _num(x: float) -> str:
@@ -180,10 +202,23 @@ def _to_dataclass(schema: type, partial: bool = False) -> Callable[[Any], Any]:
     return f
 
 
+def _checks(hint: Any) -> list[Check]:
+    """The :class:`Check` rules of ``Annotated[T, ...]``."""
+    if typing.get_origin(hint) is Annotated:
+        return [e for e in typing.get_args(hint)[1:] if isinstance(e, Check)]
+    return []
+
+
 def pyd_type(hint: Any, rng: Range | None = None) -> Any:
     """The pydantic type of a type hint with tkc's value rules (see the module docs)."""
+    rules = _checks(hint)
     hint, r2 = _split(hint)
     rng = rng or r2
+    if rules:
+        t = pyd_type(hint, rng)
+        for r in rules:
+            t = Annotated[t, AfterValidator(functools.partial(_check, r))]
+        return t
     if hint is Any or hint is inspect.Parameter.empty or hint is object or isinstance(hint, str):
         return Any
     origin, args = typing.get_origin(hint), typing.get_args(hint)
@@ -458,6 +493,10 @@ def _sentence(err: Any, node: Node, errors: list[Any]) -> tuple[str, str]:
     if kind == "finite_number":
         within = f" {rng.describe()}" if rng is not None and rng.describe() != "any number" else ""
         return key, f"{key} must be a finite number{within}, got {_show(value)}"
+    if kind == "tkc_check":
+        return key, f"{key} must be {err['ctx']['allowed']}, got {_show(value) if isinstance(value, str) else show_value(value)}"
+    if kind == "tkc_sentence":
+        return key, str(err["ctx"]["sentence"])
     if kind == "value_error":
         msg = str(err.get("ctx", {}).get("error", err["msg"]))
         return key, f"{key}: {msg}"
@@ -522,9 +561,11 @@ def check_value(key: str, value: Any, hint: Any, rng: Range | None = None) -> An
         raise config_error(e, Node(key, key, None, Annotated[hint, rng] if rng else hint)) from None
 
 
-def validate_node(schema: type, data: Mapping[str, Any] | None, prefix: str, partial: bool = False) -> Any:
+def validate_node(schema: type, data: Mapping[str, Any] | None, prefix: str, partial: bool = False,
+                  source: Callable[[str], str | None] | None = None) -> Any:
     """Check a config mapping against a dataclass node; returns the dataclass instance (or, with
     ``partial``, a dict of the given keys only, checked: for override nodes such as task hints).
+    ``source`` (key -> the override or file) names where a bad value came from, as in :func:`config_error`.
 
     Raises:
         ConfigError: an unknown key (the known ones are listed) or a wrong value (key and range).
@@ -535,12 +576,14 @@ def validate_node(schema: type, data: Mapping[str, Any] | None, prefix: str, par
         data = _as_mapping(schema)(data)
     model = node_model(schema)
     if not isinstance(data, AbcMapping):
-        raise ConfigError(f"{prefix} must be {describe_type(schema)}, got {_show(data)}")
+        where = source(prefix) if source else None
+        raise ConfigError(f"{prefix} must be {describe_type(schema)}, got {show_value(data)}"
+                          + (f" (from {where})" if where else ""))
     try:
         m = model.model_validate(dict(data))
         return _to_dataclass(schema, partial)(m)
     except ValidationError as e:
-        raise config_error(e, Node(prefix, prefix, model)) from None
+        raise config_error(e, Node(prefix, prefix, model), source) from None
 
 
 def check_options(factory: Callable[..., Any], options: Mapping[str, Any], prefix: str,

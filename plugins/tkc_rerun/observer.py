@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from tkc.errors import ConfigError
-from tkc.events import Observer, inlier_mask
+from tkc.events import EvalSummary, Observer, RunSummary, inlier_mask
 from tkc.types import Matches
 from tkc.viz import heatmap_figure, score_colour
 
@@ -263,16 +263,17 @@ class RerunObserver(Observer):
         self._text(f"trial {e.trial}: {e.estimate.kind}, error {e.error_mm if e.error_mm is not None else float('nan'):.3f} mm")
 
     def on_result(self, e) -> None:
-        s = e.summary
-        ok = s.get("success")
-        txt = f"result: {s.get('status')}, success={ok}, iterations={s.get('iterations')}"
-        if s.get("final_error_mm") is not None:
-            txt += f", final true offset {float(s['final_error_mm']):.3f} mm"
-        if s.get("d_error_mm") is not None:
-            txt += f", d_error {float(s['d_error_mm']):.3f} mm over {s.get('n')} trials"
-        if s.get("error") or s.get("reason"):
-            txt += f" ({s.get('error') or s.get('reason')})"
-        self._text(txt, level="INFO" if ok or s.get("kind") == "eval" else "WARN")
+        s = e.summary  # a tkc.records.RunSummary or EvalSummary
+        run = isinstance(s, RunSummary)
+        txt = f"result: {s.status}, success={s.success}, iterations={s.iterations if run else None}"
+        if run and s.final_error_mm is not None:
+            txt += f", final true offset {float(s.final_error_mm):.3f} mm"
+        if isinstance(s, EvalSummary) and s.d_error_mm is not None:
+            txt += f", d_error {float(s.d_error_mm):.3f} mm over {s.n} trials"
+        why = s.error or (s.reason if run else None)
+        if why:
+            txt += f" ({why})"
+        self._text(txt, level="INFO" if s.success or not run else "WARN")
 
     def close(self) -> None:
         try:

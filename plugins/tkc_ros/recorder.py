@@ -119,9 +119,8 @@ class BagRecorder(Observer):
             self._write("/tkc/true_offset", m.pose_msg(e.truth, ns), ns)
 
     def on_iteration(self, e: Any) -> None:
-        rec = dict(e.record)
         self._status({"event": "iteration", "iteration": e.iteration, "outcome": e.outcome, "step": e.step,
-                      "reason": e.reason, "action": rec.get("action"), "dP": e.estimate.displacement.as_dict(),
+                      "reason": e.reason, "action": e.record.action, "dP": e.estimate.displacement.as_dict(),
                       "norm_mm": e.estimate.displacement.norm_mm})
 
     def on_command(self, e: Any) -> None:
@@ -142,7 +141,7 @@ class BagRecorder(Observer):
                       "error_mm": e.error_mm, "error_deg": e.error_deg})
 
     def on_result(self, e: Any) -> None:
-        self._status({"event": "result", **dict(e.summary)})
+        self._status({"event": "result", **e.summary.to_json()})
 
     def close(self) -> None:
         """Finish the bag (its index and metadata); a ``.mcap`` path gets the finished file."""

@@ -13,6 +13,7 @@ from tkc.demo import Demonstration
 from tkc.errors import ConfigError
 from tkc.geometry import SensorCalibration
 from tkc.interfaces import Demonstrable, GroundTruth, Robot, Sensor
+from tkc.testing import assert_says
 
 
 @pytest.fixture(scope="module")
@@ -44,8 +45,9 @@ def test_calibration_and_context_from_the_config(gear, tmp_path):
     assert ctx.calibration.as_dict() == calib.as_dict()
     own = SensorCalibration()
     assert app.build_context(gear, tmp_path, calibration=own).calibration is own
-    with pytest.raises(ConfigError, match=r"^sensor.calibration holds 3; expected a mapping"):
+    with pytest.raises(ConfigError) as e:
         app.sensor_calibration({"calibration": 3})
+    assert_says(e, key="sensor.calibration", value=3, allowed="a mapping {mm_per_px, center_px, axes, image_size}")
     with pytest.raises(ConfigError, match=r"^seed must be in \[0, 4294967296\), got -1$"):
         app.build_context({**gear, "seed": -1}, tmp_path)
     with pytest.raises(ConfigError, match=r"^seed must be an integer in \[0, 4294967296\), got 'x'$"):

@@ -3,9 +3,10 @@ import json
 import numpy as np
 import pytest
 
-from tkc.demo import Demonstration, check_keypoints
+from tkc.demo import Demonstration, check_demo_meta, check_keypoints
 from tkc.errors import InputError
 from tkc.geometry import SensorCalibration
+from tkc.testing import assert_says
 
 
 def _demo():
@@ -70,3 +71,39 @@ def test_the_gel_calibration_it_was_recorded_with_round_trips_and_is_checked(tmp
             Demonstration.load(tmp_path / "demo")
     _demo().save(tmp_path / "plain")  # none configured: the field is absent
     assert "shape_calibration" not in json.loads((tmp_path / "plain" / "demo.json").read_text())
+
+
+META = {"format": "tkc-demo", "version": 1, "keypoints_uv": [[10, 20]], "gripper_width_mm": 20.0}
+
+
+def test_the_calibration_is_checked_by_its_schema_none_partial_and_full():
+    assert check_demo_meta(dict(META), "d.json")["calibration"] == SensorCalibration()
+    assert check_demo_meta({**META, "calibration": {"mm_per_px": 0.06}}, "d.json")["calibration"].mm_per_px == (0.06, 0.06)
+    full = {"mm_per_px": [0.06, 0.07], "center_px": [150, 110.5], "axes": [[0, 1], [1, 0]], "image_size": [480, 640]}
+    got = check_demo_meta({**META, "calibration": full}, "d.json")["calibration"]
+    assert got == SensorCalibration((0.06, 0.07), (150.0, 110.5), ((0.0, 1.0), (1.0, 0.0)), (480, 640))
+
+
+@pytest.mark.parametrize("cal, key, value, allowed", [
+    ([1, 2], "calibration", [1, 2], "a mapping {mm_per_px, center_px, axes, image_size}"),
+    ({"mm_per_px": 0}, "calibration.mm_per_px[0]", 0, "> 0"),
+    ({"mm_per_px": [0.06, -1]}, "calibration.mm_per_px[1]", -1, "> 0"),
+    ({"mm_per_px": True}, "calibration.mm_per_px", True, "a list of 2 values"),
+    ({"mm_per_px": float("nan")}, "calibration.mm_per_px[0]", "nan", "a finite number"),
+    ({"center_px": [1]}, "calibration.center_px[1]", None, "is required"),
+    ({"center_px": [1, "a"]}, "calibration.center_px[1]", "a", "a number"),
+    ({"axes": [[1, 0], [0]]}, "calibration.axes[1][1]", None, "is required"),
+    ({"axes": [1, 0]}, "calibration.axes[0]", 1, "a list of 2 values"),
+    ({"axes": [[2, 0], [0, 1]]}, "calibration.axes", [[2, 0], [0, 1]], "a 2x2 orthonormal matrix"),
+    ({"image_size": [240.5, 320]}, "calibration.image_size[0]", 240.5, "an integer"),
+    ({"image_size": [240, 0]}, "calibration.image_size[1]", 0, ">= 1"),
+    ({"image_size": [True, 320]}, "calibration.image_size[0]", True, "an integer"),
+    ({"mm_per_pix": 0.06}, "calibration", "'mm_per_pix'", "its options are: mm_per_px, center_px, axes, image_size"),
+])
+def test_a_bad_calibration_names_the_key_the_value_what_is_allowed_and_the_file(cal, key, value, allowed):
+    """The one formatter's sentence (before: a hand checker's, and the orthonormal axes only at load,
+    as a sensor.calibration ConfigError naming no file)."""
+    with pytest.raises(InputError) as e:
+        check_demo_meta({**META, "calibration": cal}, "D/demo.json")
+    kw = {} if value is None else {"value": value}
+    assert_says(e, key=key, allowed=allowed, source="'D/demo.json'", says="re-record the demonstration", **kw)

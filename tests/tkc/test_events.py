@@ -13,6 +13,7 @@ from tkc_testing import compose
 from tkc import events as ev
 from tkc import loop
 from tkc.errors import ConfigError, SafetyError
+from tkc.records import Action, EvalSummary, IterationRecord, Outcome, RunSummary, Status
 
 
 @pytest.fixture(autouse=True)
@@ -64,7 +65,10 @@ def test_a_run_sends_demonstration_captures_estimates_commands_and_result(tmp_pa
         assert e.goal.shape == e.image.shape and e.tau_mm == 0.25
     caps = [e for e in Recorder.events if e.kind == "capture"]
     assert all(c.image is e.image for c, e in zip(caps, est))  # the estimate is of the image captured
-    assert Recorder.events[-1].summary["status"] == "converged"
+    res = Recorder.events[-1].summary
+    assert isinstance(res, RunSummary) and res.status is Status.CONVERGED and res.iterations == n
+    assert all(isinstance(e.record, IterationRecord) for e in Recorder.events if e.kind in ("iteration", "command"))
+    assert [e.record.to_json() for e in Recorder.events if e.kind == "iteration"] == records  # as the run log wrote them
 
 
 @pytest.mark.slow  # closed loop
@@ -73,10 +77,10 @@ def test_a_refused_step_is_sent_with_its_reason(tmp_path):
         loop.run(_cfg(["task=gear", "seed=0", "safety.max_step_mm=0.5"], ["events_testing:Recorder"]), tmp_path / "r",
                  echo=lambda _: None)
     ref = [e for e in Recorder.events if e.kind == "refusal"]
-    assert len(ref) == 1 and "max_step_mm" in ref[0].reason and ref[0].record["action"] == "refused"
+    assert len(ref) == 1 and "max_step_mm" in ref[0].reason and ref[0].record.action is Action.REFUSED
     assert "command" not in _kinds()
     res = Recorder.events[-1]
-    assert res.kind == "result" and res.summary["status"] == "refused" and "max_step_mm" in res.summary["error"]
+    assert res.kind == "result" and res.summary.status is Status.REFUSED and "max_step_mm" in res.summary.error
 
 
 @pytest.mark.slow  # closed loop
@@ -167,3 +171,32 @@ def test_a_failing_sink_stops_the_run_and_a_failing_observer_does_not():
     with pytest.raises(OSError, match="no space"):
         ev.Stream([Full()], ev.Observers([seen])).emit(ev.Capture(1, None))
     assert len(seen.events) == 2  # the observers get nothing the run log could not write
+
+
+def test_the_payloads_are_typed_records_and_json_from_older_callers_is_read_as_the_files_are():
+    from events_testing import fake_estimate
+
+    est = fake_estimate()
+    it = ev.Iteration(0, est, {"iteration": 0, "action": "shift", "command_sent": {"x_mm": 1.0}}, "shift")
+    assert isinstance(it.record, IterationRecord) and it.record.action is Action.SHIFT and it.outcome is Outcome.SHIFT
+    assert it.record.command_sent == {"x_mm": 1.0}
+    assert isinstance(ev.Command(0, est.command).record, IterationRecord)
+    assert ev.Refusal(0, "why", {"iteration": 0, "action": "refused"}).record.action is Action.REFUSED
+    assert isinstance(ev.Result({"status": "converged", "iterations": 2}).summary, RunSummary)
+    assert ev.Result({"kind": "eval", "status": "ok", "n": 3}).summary == EvalSummary(status=Status.OK, n=3)
+    with pytest.raises(ValueError, match="action"):  # a damaged record is refused as iterations.jsonl's would be
+        ev.Iteration(0, est, {"action": "x"}, "shift")
+
+
+def test_observers_get_the_summary_as_it_was_at_the_end_with_the_error():
+    got = []
+
+    class Keep(ev.Observer):
+        def on_result(self, e):
+            got.append(e.summary)
+
+    summary = RunSummary(status=Status.MAX_ITERS, iterations=1)
+    obs = ev.Observers([Keep()], summary=summary)
+    obs.close(SafetyError("a step of 9 mm exceeds safety.max_step_mm=8"))
+    assert got[0] is not summary and summary.status is Status.MAX_ITERS  # a copy: the loop's is untouched
+    assert (got[0].status, got[0].error_type, got[0].iterations) == (Status.REFUSED, "SafetyError", 1)

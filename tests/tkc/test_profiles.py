@@ -10,6 +10,7 @@ from tkc import profiles
 from tkc.errors import ConfigError
 from tkc.geometry import SensorCalibration
 from tkc.settings import validate
+from tkc.testing import assert_says
 from tkc_testing import compose
 
 
@@ -34,9 +35,10 @@ def test_an_unknown_profile_is_one_sentence(capsys, tmp_path):
     from tkc.cli import main
 
     assert main(["run", "sensor.profile=dgit", f"hydra.run.dir={tmp_path / 'r'}"]) == 2
-    assert capsys.readouterr().err.strip().splitlines()[-1] == (
-        "tkc: error: unknown sensor.profile 'dgit'; the profiles are: digit, gelsight_mini (or measure your sensor's "
-        "sensor.calibration with 'tkc calibrate')")
+    last = capsys.readouterr().err.strip().splitlines()[-1]
+    assert last.startswith("tkc: error: sensor.profile must be one of: ")
+    assert_says(last, key="sensor.profile", value="dgit", allowed="one of: digit, gelsight_mini",
+                says="sensor.calibration: 'tkc calibrate'", source="the override sensor.profile=dgit")
 
 
 def test_a_demonstration_of_another_geometry_is_refused():

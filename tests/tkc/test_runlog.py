@@ -34,7 +34,7 @@ def test_the_run_log_writes_the_demo_figures_and_records_of_the_events(tmp_path)
         log.handle(e)
     assert Demonstration.load(tmp_path / "demo").gripper_width_mm == 12.0
     lines = (tmp_path / "iterations.jsonl").read_text().splitlines()
-    assert lines == [json.dumps(r) for r in recs]  # the records as they were sent, one line each
+    assert [json.loads(line) for line in lines] == [{"format": "tkc-iteration", "version": 1, **r} for r in recs]  # as sent
     for r in recs:
         assert (tmp_path / r["image"]).is_file() and (tmp_path / r["matches_figure"]).is_file()
     assert figure_path("images", 3) == "images/iter_003.png"

@@ -4,7 +4,7 @@ from __future__ import annotations
 import pytest
 
 from tkc.errors import InputError
-from tkc.schema import check_calibration, check_format, check_object, field_error
+from tkc.schema import check_format, check_object, field_error
 
 
 def test_field_error_names_file_field_value_and_expectation():
@@ -54,32 +54,3 @@ def test_check_format_refuses_version_0_and_a_newer_version():
         check_format({"format": "tkc-demo", "version": 0}, "d", "tkc-demo", 1, "fix", "demonstration")
     with pytest.raises(InputError, match=r"format version 3, newer than this tkc understands \(1\); upgrade tkc"):
         check_format({"format": "tkc-demo", "version": 3}, "d", "tkc-demo", 1, "fix", "demonstration")
-
-
-def test_check_calibration_accepts_none_partial_and_full_mappings():
-    check_calibration(None, "c")
-    check_calibration({}, "c")
-    check_calibration({"mm_per_px": 0.06}, "c")
-    check_calibration({"mm_per_px": [0.06, 0.07], "center_px": [159.5, 119.5], "axes": [[1, 0], [0, -1]],
-                       "image_size": [240, 320]}, "c")
-
-
-@pytest.mark.parametrize("cal, field", [
-    ([1, 2], '"calibration" holds a list'),
-    ({"mm_per_px": 0}, '"calibration".mm_per_px'),
-    ({"mm_per_px": [0.06, -1]}, '"calibration".mm_per_px'),
-    ({"mm_per_px": True}, '"calibration".mm_per_px'),
-    ({"mm_per_px": float("nan")}, '"calibration".mm_per_px'),
-    ({"center_px": [1]}, '"calibration".center_px'),
-    ({"center_px": [1, "a"]}, '"calibration".center_px'),
-    ({"axes": [[1, 0], [0]]}, '"calibration".axes'),
-    ({"axes": [1, 0]}, '"calibration".axes'),
-    ({"image_size": [240.0, 320]}, '"calibration".image_size'),
-    ({"image_size": [240, 0]}, '"calibration".image_size'),
-    ({"image_size": [True, 320]}, '"calibration".image_size'),
-])
-def test_check_calibration_names_the_bad_key(cal, field):
-    with pytest.raises(InputError) as e:
-        check_calibration(cal, "cal.json")
-    assert str(e.value).startswith("'cal.json': " + field)
-    assert str(e.value).endswith("(re-run 'tkc calibrate')")

@@ -215,7 +215,7 @@ def evaluate(cfg: Settings | Mapping[str, Any], dataset: Dataset, out_dir: str |
     }
     summary = EvalSummary.from_json(summary).to_json()  # checked as every reader reads it; format, version
     atomic_write_text(out / "summary.json", json_text(summary, indent=2))
-    events.summary = summary
+    events.summary = EvalSummary.from_json(summary)
     events.close()
     return summary
 

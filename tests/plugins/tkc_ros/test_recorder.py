@@ -52,7 +52,7 @@ def test_an_event_stream_becomes_one_message_per_event_on_its_topic(tmp_path, ca
     assert [s["event"] for s in status] == ["iteration", "refusal", "result"]
     assert status[0]["outcome"] == "shift" and status[0]["action"] == "shift" and status[0]["norm_mm"] == pytest.approx(d.norm_mm)
     assert status[1] == {"event": "refusal", "iteration": 1, "reason": "a step of 9 mm exceeds safety.max_step_mm"}
-    assert status[2] == {"event": "result", "status": "refused", "residual": None}
+    assert status[2] == {"event": "result", "format": "tkc-run", "version": 1, "status": "refused", "residual": None}
     stamps = [ns for topic in msgs.values() for ns, _ in topic]
     assert msgs["/tkc/estimate"][0][0] == msgs["/tkc/true_offset"][0][0]  # an estimate and its truth: one instant
     assert len(set(stamps)) == len(stamps) - 1  # every other message at its own, increasing time
