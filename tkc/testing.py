@@ -103,7 +103,7 @@ def _fail(msg: str) -> None:
 
 def _token(fragment: str) -> str:
     """A regex of ``fragment`` as a whole token (not part of a longer key, word or number)."""
-    return rf"(?<![\w.]){re.escape(fragment)}(?![\w]|\.\d)"
+    return rf"(?<![\w.-]){re.escape(fragment)}(?![\w]|\.\d)"
 
 
 def assert_says(message: Any, *, key: str | None = None, value: Any = _UNSET, allowed: str | Sequence[str] = (),
@@ -112,8 +112,8 @@ def assert_says(message: Any, *, key: str | None = None, value: Any = _UNSET, al
     and no traceback; the dotted ``key`` it is about (a whole key: ``loop.tau`` is not
     ``loop.tau_mm``); the ``value`` given, as a config writes it (a string as written, quoted or not;
     ``-1``, ``[1, 2]``, ``null``); what is ``allowed`` and the other fragments it ``says`` (each
-    fragment present); ``source``, where the value came from, after ``from`` (``"the override
-    loop.tau_mm=-1"``, a file's path). Returns the message.
+    fragment present); ``source``, where the value came from (``"the override loop.tau_mm=-1"``,
+    a file's path). Returns the message.
 
     Args:
         message: the message, the exception, or pytest's ``ExceptionInfo`` of it.
@@ -129,8 +129,7 @@ def assert_says(message: Any, *, key: str | None = None, value: Any = _UNSET, al
     for part in ([allowed] if isinstance(allowed, str) else list(allowed)) + ([says] if isinstance(says, str) else list(says)):
         assert part in text, f"the message does not say {part!r}: {text!r}"
     if source is not None:
-        assert "from " in text and source in text[text.index("from "):], \
-            f"the message does not say where the value came from ({source!r}): {text!r}"
+        assert source in text, f"the message does not say where the value came from ({source!r}): {text!r}"
     return text
 
 

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from events_testing import Broken, Recorder
 from tkc_testing import compose
+from tkc.testing import assert_says
 
 from tkc import events as ev
 from tkc import loop
@@ -99,13 +100,15 @@ def test_observer_options_come_from_the_viz_node():
     assert obs.label == "top"  # keys the constructor does not take are left out
     obs = ev.build_observer("events_testing:Recorder", {"label": "top", "events_testing:Recorder": {"label": "own"}})
     assert obs.label == "own"
-    with pytest.raises(ConfigError, match="has no option 'colour'"):
+    with pytest.raises(ConfigError) as e:
         ev.build_observer("events_testing:Recorder", {"events_testing:Recorder": {"colour": 1}})
+    assert_says(e, key="events_testing:Recorder", says=["has no option 'colour'", "its options are: ", "label"])
 
 
 def test_unknown_observer_names_the_registered_ones(tmp_path):
-    with pytest.raises(ConfigError, match=r"unknown observer 'nope'.*rerun"):
+    with pytest.raises(ConfigError) as e:
         loop.run(_cfg(["task=gear"], ["nope"]), tmp_path / "r", echo=lambda _: None)
+    assert_says(e, value="nope", says=["unknown observer", "rerun"])
 
 
 def test_the_inlier_mask_is_the_fits_inliers_else_the_pairs_it_was_given():

@@ -12,6 +12,7 @@ import pytest
 from tkc.errors import ConfigError, Interrupted
 from tkc.records import (VERSION, Action, EvalSummary, IterationRecord, Kind, Outcome, RecordError, RunSummary,
                          Status, TrialRecord, failure, read_iterations, read_summary, read_trials, summary_from_json)
+from tkc.testing import assert_says
 from tkc.types import ESTIMATE_KINDS
 
 #: a run folder written by main's code before the types (tkc run task=gear, 3dc0057): records,
@@ -278,5 +279,6 @@ def test_numpy_scalars_are_numbers_as_the_writer_accepts_them():
     rec = IterationRecord.from_json({"iteration": np.int64(2), "timings_s": {"describe": np.float32(0.25)},
                                      "partial": np.bool_(False), "residual_mm": np.float64("nan")})
     assert json.loads(json_text(rec.to_json()))["timings_s"] == {"describe": 0.25}
-    with pytest.raises(RecordError, match="partial must be true or false"):
+    with pytest.raises(RecordError) as e:
         IterationRecord.from_json({"partial": np.float32(1)})
+    assert_says(e, key="partial", value=1.0, allowed="true or false")

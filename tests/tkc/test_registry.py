@@ -9,6 +9,7 @@ import pytest
 from tkc import registry
 from tkc.errors import ConfigError
 from tkc_testing import install_template
+from tkc.testing import assert_says
 
 
 def test_builtins_are_registered_through_entry_points():
@@ -23,13 +24,13 @@ def test_builtins_are_registered_through_entry_points():
 def test_unknown_plugin_lists_available():
     with pytest.raises(ConfigError) as e:
         registry.build("descriptor", {"name": "nope"})
-    msg = str(e.value)
-    assert "unknown descriptor 'nope'" in msg and "sift" in msg
+    assert_says(e, key="descriptor", value="nope", says=["unknown descriptor", "sift"])
 
 
 def test_unknown_option_names_the_valid_ones():
-    with pytest.raises(ConfigError, match="has no option 'bin_sze'.*bin_size"):
+    with pytest.raises(ConfigError) as e:
         registry.build("descriptor", {"name": "sift", "bin_sze": 3})
+    assert_says(e, key="descriptor 'sift'", says=["has no option 'bin_sze'", "its options are: bin_size, stride"])
 
 
 def test_build_sets_name_and_passes_options():

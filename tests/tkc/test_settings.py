@@ -16,6 +16,7 @@ from tkc.cli import main
 from tkc.errors import ConfigError
 from tkc.geometry import SensorCalibration
 from tkc.settings import Range, check_options, plugin_options, validate_node
+from tkc.testing import assert_says
 
 
 def run_cli(capsys, tmp_path, *overrides: str) -> tuple[int, list[str]]:
@@ -295,8 +296,9 @@ def test_settings_give_every_node_below_the_cli_as_a_typed_object():
     assert d.options == s.plugins["descriptor"] and d.as_config() == {"name": "contact", **d.options}
     assert "calibration" not in s.plugin("sensor").options and isinstance(s.calibration, SensorCalibration)
     assert sorted(s.choices) == sorted(registry.KINDS) and s.viz == {"observers": []} and s.dataset is None
-    with pytest.raises(ConfigError, match=r"^the solver config has no 'name'; set solver=NAME \(one of: .*ransac"):
+    with pytest.raises(ConfigError) as e:
         settings.Settings().plugin("solver")
+    assert_says(e, key="solver", says=["has no 'name'", "set solver=NAME", "ransac", "two_point"])
 
 
 def test_a_plugin_choice_gives_its_own_name_option_back_as_configured():
@@ -319,10 +321,12 @@ def test_a_float_must_be_finite_with_or_without_a_range(value):
         settings.check_value("x", value, float)
     with pytest.raises(ConfigError, match=r"^x must be a finite number > 0, got (-?inf|nan)$"):
         settings.check_value("x", value, float, Range(gt=0))
-    with pytest.raises(ConfigError, match=r"^x\[1\] must be a finite number"):
+    with pytest.raises(ConfigError) as e:
         settings.check_value("x", [1.0, value], list[float])
-    with pytest.raises(ConfigError, match=r"^x must be a finite number"):
+    assert_says(e, key="x[1]", value=value, allowed="a finite number")
+    with pytest.raises(ConfigError) as e:
         settings.check_value("x", value, Annotated[float, Range(ge=0)])
+    assert_says(e, key="x", value=value, allowed="a finite number >= 0")
 
 
 def test_a_range_may_allow_infinity_but_never_nan():
@@ -357,7 +361,8 @@ def test_the_core_float_options_are_finite():
     for schema in (settings.LoopConfig, settings.SafetyConfig, settings.EvalConfig, PipelineSettings, ConfidenceSettings):
         for f in dataclasses.fields(schema):
             if f.type in (float, "float"):
-                with pytest.raises(ConfigError, match="must be a finite number"):
+                with pytest.raises(ConfigError) as e:
                     validate_node(schema, {f.name: float("inf")}, "node")
+                assert_says(e, key=f"node.{f.name}", value=float("inf"), allowed="a finite number")
                 checked += 1
     assert checked >= 20

@@ -11,6 +11,7 @@ from tkc.errors import ConfigError
 from tkc.interfaces import Robot
 from tkc.sweep import SweepTable, collect
 from tkc.types import Pose2D
+from tkc.testing import assert_says
 
 
 def _job(root: Path, num: int, task: str, seed: int, **metrics) -> None:
@@ -123,8 +124,9 @@ def test_hardware_is_refused_under_a_parallel_launcher(tmp_path, monkeypatch):
 
     monkeypatch.setattr(app, "build_rig", rig)
     cfg = compose(["task=gear"])
-    with pytest.raises(ConfigError, match="parallel launcher"):
+    with pytest.raises(ConfigError) as e:
         loop.run(cfg, tmp_path / "run", extra={"parallel_launcher": "hydra_plugins.x.JoblibLauncher"})
+    assert_says(e, value="franka", says=["parallel launcher", "JoblibLauncher"])
     assert not arm.connected
     s = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert s["status"] == "error" and s["error_type"] == "ConfigError"

@@ -397,3 +397,19 @@ def test_moved_fields_are_the_goal_moved_by_the_known_warp():
     s = al.score(goal, cur, w, 1)
     assert s.ncc > 0.99 and s.coverage > 0.8
     assert al.score(goal, cur, _inverse_warp(w), 1).ncc < 0.3
+
+
+def test_assert_says_checks_the_facts_of_a_sentence_and_fails_without_them():
+    from tkc.testing import assert_says
+
+    msg = "loop.tau_mm must be > 0, got -1 (from the override loop.tau_mm=-1)"
+    assert assert_says(msg, key="loop.tau_mm", value=-1, allowed="> 0", source="the override loop.tau_mm=-1") == msg
+    assert_says(ValueError("descriptor 'sift' has no option 'strid'"), key="descriptor 'sift'", value="strid")
+    for wrong in ({"key": "loop.tau"}, {"key": "tau_mm"}, {"value": 1}, {"value": -1.5}, {"allowed": ">= 0"},
+                  {"source": "conf/x.yaml"}, {"says": "max_iters"}):
+        with pytest.raises(AssertionError):
+            assert_says(msg, **wrong)
+    with pytest.raises(AssertionError, match="not one sentence"):
+        assert_says("Traceback (most recent call last):\n  ValueError")
+    with pytest.raises(AssertionError, match="the value 0.5"):
+        assert_says("must be > 0, got 10.5", value=0.5)  # a value inside a longer number is not it

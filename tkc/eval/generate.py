@@ -65,8 +65,9 @@ def generate(cfg: Mapping[str, Any], out: str | Path, trials: int, range_mm: flo
     """
     if trials < 1:
         raise ConfigError(f"--trials must be >= 1, got {trials}")
-    if range_mm < 0 or theta_deg < 0:
-        raise ConfigError("--range-mm and --theta-deg are half-ranges and must be >= 0")
+    for flag, v in (("--range-mm", range_mm), ("--theta-deg", theta_deg)):
+        if v < 0:
+            raise ConfigError(f"{flag} must be >= 0, got {v} (--range-mm and --theta-deg are half-ranges)")
     cfg = dict(cfg)
     robot_cfg = dict(cfg["robot"])
     robot_cfg["initial_offset"] = {"x_mm": float(range_mm), "z_mm": float(range_mm), "theta_deg": float(theta_deg)}

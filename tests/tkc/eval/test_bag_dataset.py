@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 
 from tkc.errors import InputError
+from tkc.testing import assert_says
 from tkc.eval.bag_dataset import bag_dataset, read_offsets
 from tkc.types import Pose2D
 
@@ -26,18 +27,22 @@ def test_an_index_column_names_each_rows_image(tmp_path):
 
 
 def test_a_missing_file_says_what_to_give(tmp_path):
-    with pytest.raises(InputError, match=r"offsets CSV '.*nope.csv' does not exist; give a CSV with columns x_mm,z_mm,theta_deg"):
+    with pytest.raises(InputError) as e:
         read_offsets(tmp_path / "nope.csv")
+    assert_says(e, source=str(tmp_path / "nope.csv"), says=["offsets CSV", "does not exist",
+                                                            "give a CSV with columns x_mm,z_mm,theta_deg"])
 
 
 def test_missing_columns_are_named(tmp_path):
-    with pytest.raises(InputError, match=r"lacks column\(s\) z_mm, theta_deg; its columns must be"):
-        read_offsets(_csv(tmp_path, "x_mm\n1\n"))
+    with pytest.raises(InputError) as e:
+        read_offsets(p := _csv(tmp_path, "x_mm\n1\n"))
+    assert_says(e, source=str(p), says=["lacks column(s) z_mm, theta_deg", "its columns must be"])
 
 
 def test_no_rows_is_one_sentence(tmp_path):
-    with pytest.raises(InputError, match="has no rows"):
-        read_offsets(_csv(tmp_path, "x_mm,z_mm,theta_deg\n"))
+    with pytest.raises(InputError) as e:
+        read_offsets(p := _csv(tmp_path, "x_mm,z_mm,theta_deg\n"))
+    assert_says(e, source=str(p), says="has no rows")
 
 
 @pytest.mark.parametrize("text, message", [
@@ -50,18 +55,20 @@ def test_no_rows_is_one_sentence(tmp_path):
 ])
 def test_a_malformed_row_names_its_line_and_column(tmp_path, text, message):
     with pytest.raises(InputError) as e:
-        read_offsets(_csv(tmp_path, text))
-    assert message in str(e.value)
+        read_offsets(p := _csv(tmp_path, text))
+    assert_says(e, source=str(p), says=message)
 
 
 def test_a_binary_file_is_not_a_readable_csv(tmp_path):
     p = tmp_path / "offsets.csv"
     p.write_bytes(b"\xff\xfe\x00\x81" * 10)
-    with pytest.raises(InputError, match="is not a readable CSV file"):
+    with pytest.raises(InputError) as e:
         read_offsets(p)
+    assert_says(e, source=str(p), says="is not a readable CSV file")
 
 
 def test_the_offsets_are_checked_before_the_demo_and_the_bag(tmp_path):
-    with pytest.raises(InputError, match="offsets CSV"):
+    with pytest.raises(InputError) as e:
         bag_dataset(tmp_path / "out", tmp_path / "bag.mcap", tmp_path / "missing.csv", tmp_path / "demo")
+    assert_says(e, source=str(tmp_path / "missing.csv"), says=["offsets CSV", "does not exist"])
     assert not (tmp_path / "out").exists()

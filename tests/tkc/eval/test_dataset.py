@@ -7,6 +7,7 @@ from tkc.demo import Demonstration, read_image
 from tkc.errors import InputError
 from tkc.eval.dataset import COLUMNS, DatasetWriter, read_dataset, write_dataset
 from tkc.types import Pose2D
+from tkc.testing import assert_says
 
 
 def _demo(seed=0, shape=(240, 320, 3)):
@@ -44,20 +45,24 @@ def test_writer_flushes_each_trial(tmp_path):
 
 
 def test_writer_refuses_bad_input(tmp_path):
-    with pytest.raises(InputError, match="source"):
+    with pytest.raises(InputError) as e:
         DatasetWriter(tmp_path / "a", _demo(), source="camera")
+    assert_says(e, key="source", value="camera")
     with DatasetWriter(tmp_path / "b", _demo()) as w:
-        with pytest.raises(InputError, match="differs"):
+        with pytest.raises(InputError) as e:
             w.add(np.zeros((10, 10, 3), np.uint8), Pose2D())
-    with pytest.raises(InputError, match="already holds a dataset"):
+        assert_says(e, says=["differs", "10x10x3", "240x320x3"])
+    with pytest.raises(InputError) as e:
         DatasetWriter(tmp_path / "b", _demo())
+    assert_says(e, value=str(tmp_path / "b"), says="already holds a dataset")
     with DatasetWriter(tmp_path / "b", _demo(), overwrite=True) as w:
         w.add(np.zeros((240, 320, 3), np.uint8), Pose2D())
     assert len(read_dataset(tmp_path / "b")) == 1
     (tmp_path / "c").mkdir()
     (tmp_path / "c" / "x.txt").write_text("x")
-    with pytest.raises(InputError, match="not empty"):
+    with pytest.raises(InputError) as e:
         DatasetWriter(tmp_path / "c", _demo())
+    assert_says(e, value=str(tmp_path / "c"), says="not empty")
 
 
 def _valid(tmp_path):
@@ -81,8 +86,9 @@ def _valid(tmp_path):
 def test_read_rejects_damaged_datasets(tmp_path, damage, message):
     root = _valid(tmp_path)
     damage(root)
-    with pytest.raises(InputError, match=message):
+    with pytest.raises(InputError) as e:
         read_dataset(root)
+    assert_says(e, says=[message, str(root)])  # what is wrong, and in which dataset
 
 
 def test_image_of_another_size_is_reported(tmp_path):
@@ -91,6 +97,7 @@ def test_image_of_another_size_is_reported(tmp_path):
 
     write_image(root / "images" / "000000.png", np.zeros((120, 160, 3), np.uint8))
     ds = read_dataset(root)
-    with pytest.raises(InputError, match="same sensor settings"):
+    with pytest.raises(InputError) as e:
         ds.image(0)
+    assert_says(e, says=["same sensor settings", "000000.png", "120x160x3"])
     assert read_image(root / "demo" / "goal.png").shape == (240, 320, 3)

@@ -8,6 +8,7 @@ import pytest
 from tkc.eval.dataset import read_dataset
 from tkc.eval.evaluate import evaluate, rescore, sample_indices, true_current_uv
 from tkc.eval.metrics import summarize
+from tkc.testing import assert_says
 from tkc_testing import compose
 
 
@@ -87,8 +88,9 @@ def test_two_point_with_three_keypoints_fails_before_matching(tmp_path, syn_data
     from tkc.errors import ConfigError
 
     cfg = _cfg(tmp_path, "solver=two_point", "eval.keypoints_uv=[[100,80],[220,150],[160,60]]")
-    with pytest.raises(ConfigError, match="two_point"):
+    with pytest.raises(ConfigError) as e:
         evaluate(cfg, read_dataset(syn_dataset), tmp_path / "j")
+    assert_says(e, says=["two_point needs exactly 2 keypoints", "3"])
     assert not (tmp_path / "cache").exists()
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 
 from tkc.errors import ConfigError
+from tkc.testing import assert_says
 from tkc.eval import generate as generate_module
 from tkc.eval.generate import generate, renderer_info
 
@@ -18,15 +19,18 @@ def _no_git(monkeypatch):
 
 @pytest.mark.parametrize("trials", [0, -3])
 def test_fewer_than_one_trial_is_refused(tmp_path, trials):
-    with pytest.raises(ConfigError, match=f"--trials must be >= 1, got {trials}"):
+    with pytest.raises(ConfigError) as e:
         generate({}, tmp_path / "out", trials)
+    assert_says(e, key="--trials", value=trials, allowed=">= 1")
     assert not (tmp_path / "out").exists()
 
 
 @pytest.mark.parametrize("kw", [{"range_mm": -1.0}, {"theta_deg": -0.5}])
 def test_negative_half_ranges_are_refused(tmp_path, kw):
-    with pytest.raises(ConfigError, match="--range-mm and --theta-deg are half-ranges and must be >= 0"):
+    with pytest.raises(ConfigError) as e:
         generate({}, tmp_path / "out", 5, **kw)
+    flag = {"range_mm": "--range-mm", "theta_deg": "--theta-deg"}[next(iter(kw))]
+    assert_says(e, key=flag, value=next(iter(kw.values())), allowed=">= 0", says="half-ranges")
 
 
 class Renderer:
