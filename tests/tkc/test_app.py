@@ -25,9 +25,10 @@ def test_compose_resolves_overrides_and_names_a_bad_one_in_a_sentence(gear):
     assert gear["task"]["name"] == "gear" and gear["seed"] == 3 and gear["robot"]["name"] == "sim"
     with pytest.raises(ConfigError) as e:
         app.compose("config", ["task=no_such_task"])
-    assert "no_such_task" in str(e.value) and "\n" not in str(e.value).strip()
-    with pytest.raises(ConfigError, match="is not a folder"):
+    assert_says(e, key="task", value="no_such_task")
+    with pytest.raises(ConfigError) as e:
         app.compose("config", [], config_dir="/no/such/tkc/config/dir")
+    assert_says(e, key="--config-dir", value="/no/such/tkc/config/dir", says="is not a folder")
 
 
 def test_compose_searches_a_config_dir_first(tmp_path):
@@ -99,8 +100,9 @@ def test_a_robot_that_cannot_demonstrate_needs_task_demo(gear):
     with pytest.raises(ConfigError, match=r"^task.demo is not set and robot 'arm' cannot demonstrate by itself; "
                                           r"record a demonstration with 'tkc demo' and pass task.demo=PATH$"):
         app.obtain_demo({"name": "gear"}, None, _Arm(), SensorCalibration())
-    with pytest.raises(ConfigError, match="has no keypoints_uv"):
+    with pytest.raises(ConfigError) as e:
         app.obtain_demo({"name": "t"}, None, _Sim(), SensorCalibration())
+    assert_says(e, value="t", says="has no keypoints_uv")
 
 
 class _Sim(_Arm):

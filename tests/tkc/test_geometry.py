@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from tkc.errors import ConfigError
+from tkc.testing import assert_says
 from tkc.geometry import SensorCalibration, fit_rigid, fit_two_point
 from tkc.types import Pose2D
 
@@ -19,8 +20,12 @@ def test_px_mm_round_trip_and_axes():
 
 
 def test_calibration_rejects_non_orthonormal_axes_and_unknown_keys():
-    with pytest.raises(ConfigError, match="orthonormal"):
+    with pytest.raises(ConfigError) as e:
         SensorCalibration(axes=((2, 0), (0, 1)))
+    assert_says(e, key="sensor.calibration.axes", value=[[2, 0], [0, 1]], allowed="a 2x2 orthonormal matrix")
+    with pytest.raises(ConfigError) as e:  # a config: the same rule, in the schema (the one formatter)
+        SensorCalibration.from_config({"axes": [[1, 0], [0, 2]]})
+    assert_says(e, key="sensor.calibration.axes", value=[[1, 0], [0, 2]], allowed="a 2x2 orthonormal matrix")
     with pytest.raises(ConfigError, match="^sensor.calibration has no option 'mm_per_pix'; its options are: mm_per_px,"):
         SensorCalibration.from_config({"mm_per_pix": 0.1})
     assert SensorCalibration.from_config({"mm_per_px": 0.1}).mm_per_px == (0.1, 0.1)

@@ -186,8 +186,9 @@ def test_a_sensor_without_a_declared_geometry_is_refused_in_one_sentence(cam_sit
     assert mini["profile"] == "gelsight_mini"
     assert validate({"sensor": mini}).calibration == SensorCalibration()
     assert validate({"sensor": {"name": "minicam"}}).calibration == SensorCalibration()
-    with pytest.raises(ConfigError, match="declares no geometry"):
+    with pytest.raises(ConfigError) as e:
         validate({"sensor": {"name": "cam"}})  # a hand-written config node: the same rule
+    assert_says(e, value="cam", says=["declares no geometry", "sensor.profile", "sensor.calibration.mm_per_px"])
 
 
 def test_plugins_check_fails_a_sensor_that_declares_no_geometry(cam_site, monkeypatch):
