@@ -8,6 +8,7 @@ import pytest
 
 from tkc.demo import read_image, write_image
 from tkc.eval.dataset import read_dataset
+from tkc.testing import assert_says
 
 
 def _tkc(args, capsys):
@@ -39,21 +40,21 @@ def test_match_prints_the_displacement_and_writes_figures(tmp_path, monkeypatch,
     assert json.loads(out[: out.rindex("}") + 1])["displacement"]["x_mm"] == pytest.approx(1.0144, abs=5e-3)
 
 
-@pytest.mark.parametrize("args, msg", [
-    (["g.png", "missing.png", "-k", "1,1", "2,2"], "does not exist"),
-    (["g.png", "g.png", "-k", "1,1", "900,2"], "outside"),
-    (["g.png", "g.png", "-k", "1,1", "2,2", "descriptor=nope"], "nope"),
-    (["g.png", "g.png", "-k", "1;1"], "u,v"),
+@pytest.mark.parametrize("args, facts", [
+    (["g.png", "missing.png", "-k", "1,1", "2,2"], dict(value="missing.png", says="does not exist")),
+    (["g.png", "g.png", "-k", "1,1", "900,2"], dict(says=["900", "outside"])),
+    (["g.png", "g.png", "-k", "1,1", "2,2", "descriptor=nope"], dict(key="descriptor", value="nope")),
+    (["g.png", "g.png", "-k", "1;1"], dict(value="1;1", says="u,v")),
 ])
-def test_match_bad_input_is_one_line(tmp_path, monkeypatch, capsys, args, msg):
+def test_match_bad_input_is_one_line(tmp_path, monkeypatch, capsys, args, facts):
     monkeypatch.chdir(tmp_path)
     write_image(tmp_path / "g.png", np.zeros((240, 320, 3), np.uint8))
     try:
         rc, _, err = _tkc(["match", *args], capsys)
     except SystemExit as e:  # argparse's own usage error
         rc, err = e.code, capsys.readouterr().err
-    assert rc == 2 and msg in err, err
-    assert "Traceback" not in err
+    assert rc == 2 and "Traceback" not in err, err
+    assert_says(err.strip().splitlines()[-1], **facts)
 
 
 @pytest.mark.slow  # end-to-end dataset + eval
@@ -80,7 +81,8 @@ def test_dataset_in_the_simulator_then_eval(tmp_path, monkeypatch, capsys):
 def test_eval_without_a_dataset_is_one_line(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     rc, _, err = _tkc(["eval", "dataset=nowhere"], capsys)
-    assert rc == 2 and "no dataset at 'nowhere'" in err and "Traceback" not in err
+    assert rc == 2 and "Traceback" not in err
+    assert_says(err.strip().splitlines()[-1], value="nowhere", says="no dataset at")
 
 
 def test_dataset_refuses_a_real_robot(tmp_path, monkeypatch, capsys):
