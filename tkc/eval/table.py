@@ -162,7 +162,7 @@ def job_rows(dirs: Iterable[str | Path]) -> list[dict[str, Any]]:
             other = [o for o in overrides if (k := o.split("=", 1)[0].lstrip("+~")) != "seed"
                      and k not in choices and k not in CHOICE_GROUPS and not k.startswith(NO_EFFECT)]
             row: dict[str, Any] = {"job": str(p.parent.relative_to(d)) if p.parent != d else p.parent.name,
-                                   "kind": s.get("kind", "run"), "_dir": str(p.parent)}
+                                   "kind": "eval" if isinstance(s, EvalSummary) else "run", "_dir": str(p.parent)}
             plugins = s.get("plugins") if isinstance(s.get("plugins"), dict) else {}
             for g in CHOICE_GROUPS:  # a third-party plugin is named with its class, distribution and version
                 row[g] = (provenance_label(g, plugins[g], choices.get(g)).split("=", 1)[1]
@@ -170,8 +170,8 @@ def job_rows(dirs: Iterable[str | Path]) -> list[dict[str, Any]]:
             for g in sorted(set(choices) - set(CHOICE_GROUPS)):
                 row[g] = choices[g]
             row["config"] = " ".join(o for o in other if not o.startswith("dataset="))
-            if s.get("kind") == "eval":
-                row["dataset"] = s.get("dataset", "")
+            if isinstance(s, EvalSummary):
+                row["dataset"] = s.dataset or ""
             row["seed"] = _seed_of(p.parent, overrides)
             row["overrides"] = " ".join(overrides)
             row["plugins"] = " ".join(f"{k}={p.get('value', '?')}@{p.get('dist', '?')}=={p.get('version', '?')}"
