@@ -108,30 +108,30 @@ def test_one_constructor_for_every_error_summary():
 
 # ---- damaged values ---------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("obj, key", [
-    ({"displacement": {"x_mm": "1.0"}}, "displacement.x_mm must be a number, got '1.0'"),
-    ({"kind": "coarse"}, "kind must be one of full, partial, ambiguous, refused, got 'coarse'"),
-    ({"scores": "x"}, "scores must be a list of numbers"),
-    ({"goal_uv": [[1, 2, 3]]}, "goal_uv[0] must be a [u, v] point"),
-    ({"iteration": True}, "iteration must be an integer, got True"),
-    ([1, 2], "a JSON list [1, 2], not an object"),
-    ({"format": "tkc-run"}, "format must be 'tkc-iteration', got 'tkc-run'"),
-    ({"version": VERSION + 1}, f"version {VERSION + 1}; this one reads up to {VERSION}); upgrade tkc"),
+@pytest.mark.parametrize("obj, facts", [
+    ({"displacement": {"x_mm": "1.0"}}, dict(key="displacement.x_mm", value="1.0", allowed="a number")),
+    ({"kind": "coarse"}, dict(key="kind", value="coarse", allowed="one of full, partial, ambiguous, refused")),
+    ({"scores": "x"}, dict(key="scores", value="x", allowed="a list of numbers")),
+    ({"goal_uv": [[1, 2, 3]]}, dict(key="goal_uv[0]", allowed="a [u, v] point")),
+    ({"iteration": True}, dict(key="iteration", value="True", allowed="an integer")),
+    ([1, 2], dict(value=[1, 2], says="a JSON list [1, 2], not an object")),
+    ({"format": "tkc-run"}, dict(key="format", value="tkc-run", allowed="'tkc-iteration'")),
+    ({"version": VERSION + 1}, dict(value=f"version {VERSION + 1}", says=[f"this one reads up to {VERSION})", "upgrade tkc"])),
 ])
-def test_a_damaged_value_is_named(obj, key):
+def test_a_damaged_value_is_named(obj, facts):
     with pytest.raises(RecordError) as e:
         IterationRecord.from_json(obj)
-    assert key in str(e.value)
+    assert_says(e, **facts)
 
 
-@pytest.mark.parametrize("obj, key", [({"choices": "x"}, "choices must be an object, got 'x'"),
-                                      ({"status": 3}, "status must be one of converged"),
-                                      ({"overrides": [1]}, "overrides must be a list of strings"),
-                                      ({"choices": {"task": ["a"]}}, "choices.task must be a string")])
-def test_a_damaged_summary_is_named(obj, key):
+@pytest.mark.parametrize("obj, facts", [({"choices": "x"}, dict(key="choices", value="x", allowed="an object")),
+                                        ({"status": 3}, dict(key="status", value=3, allowed="one of converged")),
+                                        ({"overrides": [1]}, dict(key="overrides", allowed="a list of strings")),
+                                        ({"choices": {"task": ["a"]}}, dict(key="choices.task", allowed="a string"))])
+def test_a_damaged_summary_is_named(obj, facts):
     with pytest.raises(RecordError) as e:
         summary_from_json(obj)
-    assert key in str(e.value)
+    assert_says(e, **facts)
 
 
 # ---- old run folders ---------------------------------------------------------------------------------
