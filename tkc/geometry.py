@@ -27,8 +27,11 @@ _Size = Annotated[int, Range(ge=1)]
 
 def orthonormal(axes: Any) -> bool:
     """Whether ``axes`` is a 2x2 orthonormal matrix (a rotation or a reflection), to 1e-3."""
-    a = np.asarray(axes, dtype=np.float64)
-    return a.shape == (2, 2) and bool(np.allclose(a @ a.T, np.eye(2), atol=1e-3))
+    try:
+        a = np.asarray(axes, dtype=np.float64)
+    except (TypeError, ValueError):  # ragged or not numbers
+        return False
+    return a.shape == (2, 2) and bool(np.isfinite(a).all() and np.allclose(a @ a.T, np.eye(2), atol=1e-3))
 
 
 #: the rule of ``axes``, checked in the schema pass with every other calibration value
