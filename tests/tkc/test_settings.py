@@ -83,15 +83,17 @@ def test_a_checked_plugin_choice_is_built_without_a_second_check(monkeypatch):
 def test_the_python_api_refuses_the_same_values():
     from tkc_classic.sift import DenseSift
 
-    with pytest.raises(ConfigError, match=r"^descriptor.stride must be in \[1, 64\], got 1000$"):
+    with pytest.raises(ConfigError) as e:
         DenseSift(stride=1000)
+    assert_says(e, key="descriptor.stride", value=1000, allowed="in [1, 64]")
 
 
 def test_loop_settings_combine_the_loop_and_safety_nodes():
     s = settings.LoopSettings.from_config({"tau_mm": 0.1}, {"max_step_mm": 3})
     assert (s.tau_mm, s.max_step_mm, s.max_iters) == (0.1, 3.0, 6)
-    with pytest.raises(ConfigError, match="^safety has no option 'tau_mm'; its options are: max_step_mm, "):
+    with pytest.raises(ConfigError) as e:
         settings.LoopSettings.from_config({}, {"tau_mm": 0.1})
+    assert_says(e, key="safety", says=["has no option 'tau_mm'", "its options are: max_step_mm, "])
 
 
 class ThirdParty:
@@ -103,12 +105,15 @@ class ThirdParty:
 
 def test_a_third_party_plugin_is_checked_from_its_signature():
     assert check_options(ThirdParty, {"cell_px": 4, "gain": 2}, "descriptor") == {"cell_px": 4, "gain": 2.0}
-    with pytest.raises(ConfigError, match=r"^descriptor 'tp' has no option 'cel_px'; its options are: cell_px, gain, mode, limit$"):
+    with pytest.raises(ConfigError) as e:
         check_options(ThirdParty, {"cel_px": 4}, "descriptor", label="descriptor 'tp'")
-    with pytest.raises(ConfigError, match=r"^descriptor.cell_px must be an integer, got 'x'$"):
+    assert_says(e, key="descriptor 'tp'", says=["has no option 'cel_px'", "its options are: cell_px, gain, mode, limit"])
+    with pytest.raises(ConfigError) as e:
         check_options(ThirdParty, {"cell_px": "x"}, "descriptor")
-    with pytest.raises(ConfigError, match=r"^descriptor.limit must be <= 9, got 10$"):
+    assert_says(e, key="descriptor.cell_px", value="x", allowed="an integer")
+    with pytest.raises(ConfigError) as e:
         check_options(ThirdParty, {"limit": 10}, "descriptor")
+    assert_says(e, key="descriptor.limit", value=10, allowed="<= 9")
 
 
 def test_plugin_options_lists_defaults_and_ranges():
@@ -129,8 +134,9 @@ def test_a_registered_node_is_validated_with_its_task_hints():
     try:
         settings.register_node("pipeline", PipelineSettings)
         cfg = {"pipeline": {"extra_keypoints": 2}, "task": {"name": "t", "pipeline": {"extra_keypoints": -1}}}
-        with pytest.raises(ConfigError, match=r"^task.pipeline.extra_keypoints must be >= 0, got -1$"):
+        with pytest.raises(ConfigError) as e:
             settings.validate(cfg)
+        assert_says(e, key="task.pipeline.extra_keypoints", value=-1, allowed=">= 0")
         cfg["task"]["pipeline"] = {"extra_keypoints": 1}
         assert settings.validate(cfg).nodes["pipeline"] == PipelineSettings(2)
     finally:
@@ -317,10 +323,12 @@ def test_an_eval_config_gives_its_node_and_dataset(tmp_path):
 
 @pytest.mark.parametrize("value", [float("inf"), float("-inf"), float("nan")])
 def test_a_float_must_be_finite_with_or_without_a_range(value):
-    with pytest.raises(ConfigError, match=r"^x must be a finite number, got (-?inf|nan)$"):
+    with pytest.raises(ConfigError) as e:
         settings.check_value("x", value, float)
-    with pytest.raises(ConfigError, match=r"^x must be a finite number > 0, got (-?inf|nan)$"):
+    assert_says(e, key="x", value=value, allowed="a finite number")
+    with pytest.raises(ConfigError) as e:
         settings.check_value("x", value, float, Range(gt=0))
+    assert_says(e, key="x", value=value, allowed="a finite number > 0")
     with pytest.raises(ConfigError) as e:
         settings.check_value("x", [1.0, value], list[float])
     assert_says(e, key="x[1]", value=value, allowed="a finite number")
@@ -333,8 +341,9 @@ def test_a_range_may_allow_infinity_but_never_nan():
     inf = float("inf")
     assert settings.check_value("x", inf, float, Range(gt=0, allow_inf=True)) == inf
     assert settings.check_value("x", inf, Annotated[float, Range(allow_inf=True)]) == inf
-    with pytest.raises(ConfigError, match=r"^x must be a finite number > 0, got nan$"):
+    with pytest.raises(ConfigError) as e:
         settings.check_value("x", float("nan"), float, Range(gt=0, allow_inf=True))
+    assert_says(e, key="x", value=float("nan"), allowed="a finite number > 0")
 
     @dataclasses.dataclass
     class Node:
@@ -342,15 +351,17 @@ def test_a_range_may_allow_infinity_but_never_nan():
         step: float = settings.opt(1.0, "a step", gt=0)
 
     assert validate_node(Node, {"limit": inf}, "n").limit == inf
-    with pytest.raises(ConfigError, match=r"^n.step must be a finite number > 0, got inf$"):
+    with pytest.raises(ConfigError) as e:
         validate_node(Node, {"step": inf}, "n")
+    assert_says(e, key="n.step", value=inf, allowed="a finite number > 0")
 
 
 def test_an_integer_given_as_a_huge_float_is_no_integer():
     assert settings.check_value("n", 6.0, int) == 6
     assert settings.check_value("n", 2.0**53, int) == 2**53
-    with pytest.raises(ConfigError, match=r"^n must be an integer, got 1e\+308$"):
+    with pytest.raises(ConfigError) as e:
         settings.check_value("n", 1e308, int)
+    assert_says(e, key="n", value=1e308, allowed="an integer")
 
 
 def test_the_core_float_options_are_finite():
