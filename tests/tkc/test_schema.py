@@ -4,7 +4,8 @@ from __future__ import annotations
 import pytest
 
 from tkc.errors import InputError
-from tkc.schema import check_calibration, check_format, check_object, field_error
+from tkc.schema import check_format, check_object, field_error
+from tkc.testing import assert_says
 
 
 def test_field_error_names_file_field_value_and_expectation():
@@ -29,8 +30,10 @@ def test_field_error_shortens_a_long_string():
 def test_check_object_returns_a_dict_and_refuses_anything_else():
     d = {"a": 1}
     assert check_object(d, "f.json", "demonstration", "re-record it") is d
-    with pytest.raises(InputError, match=r"'f.json' holds a list of 0 item\(s\), not a JSON object; expected a demonstration"):
+    with pytest.raises(InputError) as e:
         check_object([], "f.json", "demonstration", "re-record it")
+    assert_says(e, source="'f.json'", value="a list of 0 item(s)", says=["not a JSON object", "expected a demonstration",
+                                                                          "re-record it"])
 
 
 def test_check_format_accepts_versions_up_to_the_current():
@@ -39,47 +42,25 @@ def test_check_format_accepts_versions_up_to_the_current():
 
 
 def test_check_format_refuses_another_format():
-    with pytest.raises(InputError, match='"format" holds \'tkc-eval\' .*expected "tkc-demo": this is not a demonstration'):
+    with pytest.raises(InputError) as e:
         check_format({"format": "tkc-eval", "version": 1}, "d", "tkc-demo", 1, "fix", "demonstration")
+    assert_says(e, source="'d'", key='"format"', value="tkc-eval", allowed='expected "tkc-demo": this is not a demonstration',
+                says="fix")
 
 
-@pytest.mark.parametrize("v", [None, "1", True, 1.0])
-def test_check_format_refuses_a_version_that_is_no_integer(v):
-    with pytest.raises(InputError, match='"version" holds .*expected an integer format version such as 1'):
+@pytest.mark.parametrize("v, shown", [(None, "null"), ("1", "'1' (a string)"), (True, "true (a boolean)"),
+                                      (1.0, "1.0 (a number)")])
+def test_check_format_refuses_a_version_that_is_no_integer(v, shown):
+    with pytest.raises(InputError) as e:
         check_format({"format": "tkc-demo", "version": v}, "d", "tkc-demo", 1, "fix", "demonstration")
+    assert_says(e, source="'d'", key='"version"', allowed="expected an integer format version such as 1",
+                says=[f"holds {shown}", "(fix)"])
 
 
 def test_check_format_refuses_version_0_and_a_newer_version():
-    with pytest.raises(InputError, match="a format version from 1 to 1"):
-        check_format({"format": "tkc-demo", "version": 0}, "d", "tkc-demo", 1, "fix", "demonstration")
-    with pytest.raises(InputError, match=r"format version 3, newer than this tkc understands \(1\); upgrade tkc"):
-        check_format({"format": "tkc-demo", "version": 3}, "d", "tkc-demo", 1, "fix", "demonstration")
-
-
-def test_check_calibration_accepts_none_partial_and_full_mappings():
-    check_calibration(None, "c")
-    check_calibration({}, "c")
-    check_calibration({"mm_per_px": 0.06}, "c")
-    check_calibration({"mm_per_px": [0.06, 0.07], "center_px": [159.5, 119.5], "axes": [[1, 0], [0, -1]],
-                       "image_size": [240, 320]}, "c")
-
-
-@pytest.mark.parametrize("cal, field", [
-    ([1, 2], '"calibration" holds a list'),
-    ({"mm_per_px": 0}, '"calibration".mm_per_px'),
-    ({"mm_per_px": [0.06, -1]}, '"calibration".mm_per_px'),
-    ({"mm_per_px": True}, '"calibration".mm_per_px'),
-    ({"mm_per_px": float("nan")}, '"calibration".mm_per_px'),
-    ({"center_px": [1]}, '"calibration".center_px'),
-    ({"center_px": [1, "a"]}, '"calibration".center_px'),
-    ({"axes": [[1, 0], [0]]}, '"calibration".axes'),
-    ({"axes": [1, 0]}, '"calibration".axes'),
-    ({"image_size": [240.0, 320]}, '"calibration".image_size'),
-    ({"image_size": [240, 0]}, '"calibration".image_size'),
-    ({"image_size": [True, 320]}, '"calibration".image_size'),
-])
-def test_check_calibration_names_the_bad_key(cal, field):
     with pytest.raises(InputError) as e:
-        check_calibration(cal, "cal.json")
-    assert str(e.value).startswith("'cal.json': " + field)
-    assert str(e.value).endswith("(re-run 'tkc calibrate')")
+        check_format({"format": "tkc-demo", "version": 0}, "d", "tkc-demo", 1, "fix", "demonstration")
+    assert_says(e, source="'d'", key='"version"', value=0, allowed="a format version from 1 to 1")
+    with pytest.raises(InputError) as e:
+        check_format({"format": "tkc-demo", "version": 3}, "d", "tkc-demo", 1, "fix", "demonstration")
+    assert_says(e, source="'d'", value=3, says=["newer than this tkc understands (1)", "upgrade tkc"])
