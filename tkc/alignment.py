@@ -118,7 +118,7 @@ def shrink(x: np.ndarray, scale: int) -> np.ndarray:
     if scale == 1:
         return x
     h, w = x.shape[:2]
-    return cv2.resize(x, (w // scale, h // scale), interpolation=cv2.INTER_AREA)
+    return as_vectors(cv2.resize(x, (w // scale, h // scale), interpolation=cv2.INTER_AREA), x)
 
 
 def rotation_warp(theta_deg: float, center: tuple[float, float], shift: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
@@ -303,6 +303,7 @@ def plan_search(goal: np.ndarray, center_px: tuple[float, float], scale: int, th
     h, w = goal.shape[:2]
     c = goal.shape[2] if goal.ndim == 3 else 1
     g3 = goal.reshape(h, w, c).astype(np.float32)
+    pairs = vector_pairs(goal)
     s = max(1, int(round(max_shift_px / scale)))
     shape = (h + s + 1, w + s + 1)
     fm = _pad_fft(np.ones((h, w), np.float32), shape)  # the current's mask (all valid)
@@ -312,6 +313,8 @@ def plan_search(goal: np.ndarray, center_px: tuple[float, float], scale: int, th
     for th in thetas_deg:
         m = rotation_warp(float(th), center)
         gr = cv2.warpAffine(g3, m, (w, h), flags=cv2.INTER_LINEAR, borderValue=0).reshape(h, w, c)
+        if pairs:  # a vector field turned with the goal: its components turn too
+            gr = rotate_vectors(gr, m[:, :2], pairs)
         mr = cv2.warpAffine(wgt, m, (w, h), flags=cv2.INTER_LINEAR, borderValue=0)
         # corr(a, b)(s) = sum_x a(x) b(x + s)  ->  irfft(conj(A) B)
         fmr = _pad_fft(mr, shape)
@@ -386,6 +389,9 @@ def warp_into_goal(current: np.ndarray, warp: np.ndarray) -> tuple[np.ndarray, n
     flags = cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP
     out = cv2.warpAffine(current, warp, (w, h), flags=flags, borderValue=0)
     valid = cv2.warpAffine(_ones(h, w), warp, (w, h), flags=flags, borderValue=0) > 0.999
+    pairs = vector_pairs(current)
+    if pairs:  # a vector field: its components turned back into the goal's axes (R^T)
+        out = rotate_vectors(out, np.asarray(warp, np.float64)[:2, :2].T, pairs)
     return out, valid
 
 
@@ -605,9 +611,118 @@ def information(goal: np.ndarray, center_px: tuple[float, float], scale: int = 2
     x = (uu + 0.5) * scale - 0.5 - center_px[0]
     y = (vv + 0.5) * scale - 0.5 - center_px[1]
     jr = gx * (-y)[..., None] + gy * x[..., None]
+    for a, b in vector_pairs(goal):  # a vector field: turning it also turns its components (d R^T / d theta)
+        jr[..., a] += g[..., b]
+        jr[..., b] -= g[..., a]
     js = [gx, gy, jr]
     info = np.empty((3, 3))
     for i in range(3):
         for j in range(i, 3):
             info[i, j] = info[j, i] = float((js[i] * js[j]).sum()) * scale * scale  # per full-res pixel
     return info
+
+
+# ---- vector fields (the gel's slopes): warps turn their components too -----------------------------
+
+class VectorField(np.ndarray):
+    """A field ``[H, W, C]`` whose channel ``pairs`` ``(a, b)`` are the ``(u, v)`` components of an
+    in-plane vector (the gel's slopes ``(gx, gy)``, the normals' in-plane part). A rigid motion of
+    the part moves such a field *and* turns each vector by the motion's rotation (NormalFlow,
+    GelSight Mini): :func:`warp_into_goal`, :func:`plan_search`, :func:`information` and
+    :func:`refine_vector_field` do both; a plain array's channels stay scalars. Slices, reshapes,
+    arithmetic and :func:`shrink` keep the pairs."""
+
+    pairs: tuple[tuple[int, int], ...]
+
+    def __new__(cls, a: np.ndarray, pairs: tuple[tuple[int, int], ...]) -> "VectorField":
+        obj = np.asarray(a).view(cls)
+        obj.pairs = tuple((int(i), int(j)) for i, j in pairs)
+        return obj
+
+    def __array_finalize__(self, obj: object) -> None:
+        self.pairs = getattr(obj, "pairs", ())
+
+
+def vector_pairs(x: np.ndarray) -> tuple[tuple[int, int], ...]:
+    """The vector channel pairs of a field (``()`` for a plain array, or one whose channels no
+    longer hold them, e.g. its energy summed over channels)."""
+    pairs = getattr(x, "pairs", ())
+    if not pairs or x.ndim != 3 or max(max(p) for p in pairs) >= x.shape[2]:
+        return ()
+    return pairs
+
+
+def as_vectors(x: np.ndarray, like: np.ndarray) -> np.ndarray:
+    """``x`` with the vector pairs of ``like`` (a field of the same channels), else ``x`` itself."""
+    pairs = vector_pairs(like)
+    return VectorField(x, pairs) if pairs and x.ndim == 3 and x.shape[2] == like.shape[2] else x
+
+
+def rotate_vectors(x: np.ndarray, r: np.ndarray, pairs: tuple[tuple[int, int], ...]) -> np.ndarray:
+    """``x`` ``[H, W, C]`` with each pair's ``(u, v)`` components multiplied by the ``2x2``
+    rotation ``r`` (normalised: a warp's linear part may carry a scale); a new plain array."""
+    r = np.asarray(r, np.float64)
+    r = r / math.sqrt(max(abs(float(np.linalg.det(r))), 1e-20))
+    out = np.array(x, dtype=np.float32, copy=True).view(np.ndarray)
+    src = np.asarray(x)
+    for a, b in pairs:
+        ua, vb = src[..., a], src[..., b]
+        out[..., a] = r[0, 0] * ua + r[0, 1] * vb
+        out[..., b] = r[1, 0] * ua + r[1, 1] * vb
+    return out
+
+
+def refine_vector_field(goal: np.ndarray, current: np.ndarray, warp: np.ndarray, scale: int, iterations: int = 60,
+                        eps_px: float = 5e-3, blur: int = 1) -> np.ndarray | None:
+    """Euclidean inverse-compositional Gauss-Newton with a per-iteration gain, as
+    :func:`refine_field`, for a :class:`VectorField`: the warped current's vectors are turned back
+    into the goal's axes (:func:`warp_into_goal`) and the rotation's Jacobian holds the turn of the
+    goal's own vectors, so the rotation is fitted on the vectors' directions as well as on where
+    they lie. ``goal``, ``current``: ``[h, w, C]`` shrunk by ``scale``; warps full-resolution
+    pixels; None when the overlap is too small or the system is singular."""
+    pairs = vector_pairs(goal) or vector_pairs(current)
+    a = np.array([[1 / scale, 0, 0.5 / scale - 0.5], [0, 1 / scale, 0.5 / scale - 0.5], [0, 0, 1]])
+    w3 = a @ np.vstack([np.asarray(warp, np.float64), [0, 0, 1]]) @ np.linalg.inv(a)
+    g = np.ascontiguousarray(goal, dtype=np.float32).view(np.ndarray)
+    c = np.ascontiguousarray(current, dtype=np.float32).view(np.ndarray)
+    if blur > 1:
+        k = blur | 1
+        g = cv2.GaussianBlur(g, (k, k), 0).reshape(goal.shape)
+        c = cv2.GaussianBlur(c, (k, k), 0).reshape(current.shape)
+    c = VectorField(c, pairs)
+    h, w, ch = g.shape
+    gx = cv2.Sobel(g, cv2.CV_32F, 1, 0, ksize=3).reshape(h, w, ch) / 8.0
+    gy = cv2.Sobel(g, cv2.CV_32F, 0, 1, ksize=3).reshape(h, w, ch) / 8.0
+    ctr = ((w - 1) / 2.0, (h - 1) / 2.0)
+    vv, uu = np.mgrid[0:h, 0:w].astype(np.float32)
+    jr = gx * (-(vv - ctr[1]))[..., None] + gy * (uu - ctr[0])[..., None]
+    for pa, pb in pairs:  # d/dtheta of R(theta)^T g: (a, b) -> (b, -a)
+        jr[..., pa] += g[..., pb]
+        jr[..., pb] -= g[..., pa]
+    sd = np.stack([gx, gy, jr], -1).reshape(h * w, ch, 3)
+    hp = np.einsum("nci,ncj->nij", sd, sd).reshape(h * w, 9)
+    gf = g.reshape(h * w, ch)
+    radius = math.hypot(w, h) / 2.0
+    for _ in range(iterations):
+        cw, valid = warp_into_goal(c, w3[:2])
+        m = valid.reshape(-1)
+        if int(m.sum()) < 0.1 * h * w:
+            return None
+        cf, gm, sdm = cw.reshape(h * w, ch)[m], gf[m], sd[m]
+        cc = float((cf * cf).sum())
+        if cc <= 1e-12:
+            return None
+        r = float((gm * cf).sum()) / cc * cf - gm
+        hess = hp[m].sum(0).reshape(3, 3)
+        b = sdm.reshape(-1, 3).T @ r.reshape(-1)
+        try:
+            dp = np.linalg.solve(hess + np.eye(3) * 1e-9 * max(float(np.trace(hess)), 1e-12), b)
+        except np.linalg.LinAlgError:
+            return None
+        mm = np.vstack([rotation_warp(math.degrees(dp[2]), ctr, (dp[0], dp[1])), [0, 0, 1]])
+        w3 = w3 @ np.linalg.inv(mm)
+        if math.hypot(dp[0], dp[1]) + abs(dp[2]) * radius < eps_px:
+            break
+    if not np.isfinite(w3).all():
+        return None
+    return (np.linalg.inv(a) @ w3 @ a)[:2]

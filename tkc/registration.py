@@ -24,7 +24,7 @@ class Pyramid:
     each computed once on first use: ``pyr[s]`` is the field at ``s`` pixels per cell."""
 
     def __init__(self, full: np.ndarray) -> None:
-        self._levels: dict[int, np.ndarray] = {1: np.asarray(full)}
+        self._levels: dict[int, np.ndarray] = {1: np.asanyarray(full)}  # a VectorField stays one
 
     def __getitem__(self, scale: int) -> np.ndarray:
         s = int(scale)

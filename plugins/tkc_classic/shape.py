@@ -61,6 +61,8 @@ class ShapeDescriptor(ContactDescriptor):
         mask_floor: colour change (levels) below which a slope is zero (0: every pixel).
         integrable: replace the slopes by the gradient of their Poisson integral (curl-free).
         contact_weight: share of the contact field's channel in the field's energy (0: none).
+        vectors: the slopes are registered as vectors (:class:`tkc.alignment.VectorField`: a
+            warp's rotation turns them too); false: as two scalar images (for comparison).
         bin_size, stride, blur_sigma, channels, pooling: the keypoints' dense RootSIFT
             (:class:`~tkc_classic.sift.DenseSift`).
     """
@@ -71,7 +73,7 @@ class ShapeDescriptor(ContactDescriptor):
                  sigma_px: Annotated[float, Range(ge=0)] = 2.0, highpass_px: Annotated[float, Range(gt=0)] = 24.0,
                  window_px: Annotated[float, Range(ge=0)] = 16.0, slope_floor: Annotated[float, Range(gt=0)] = 0.3,
                  mask_floor: Annotated[float, Range(ge=0)] = 0.0, integrable: bool = True,
-                 contact_weight: Annotated[float, Range(ge=0)] = 0.3,
+                 contact_weight: Annotated[float, Range(ge=0)] = 0.3, vectors: bool = True,
                  bin_size: Annotated[int, Range(ge=1, le=32)] = 6, stride: Annotated[int, Range(ge=1, le=64)] = 4,
                  blur_sigma: Annotated[float, Range(ge=0)] = 1.0, channels: Literal["gray", "rgb"] = "rgb",
                  pooling: Literal["opencv", "kornia"] = "opencv") -> None:
@@ -80,7 +82,7 @@ class ShapeDescriptor(ContactDescriptor):
         self.calibration_file, self.kind = calibration, field
         self.sigma_px, self.highpass_px, self.window_px = float(sigma_px), float(highpass_px), float(window_px)
         self.slope_floor, self.mask_floor, self.integrable = float(slope_floor), float(mask_floor), bool(integrable)
-        self.contact_weight = float(contact_weight)
+        self.contact_weight, self.vectors = float(contact_weight), bool(vectors)
         self._calibration = None
 
     def field_for(self, goal: Image, background: Image | None) -> tuple[Any, dict[str, Any]]:
@@ -171,4 +173,7 @@ class ShapeDescriptor(ContactDescriptor):
             c = super().field(image, background)
             e = float((parts[0] ** 2).sum()) / max(float((c ** 2).sum()), 1e-20)
             parts.append(c * math.sqrt(e * self.contact_weight))
-        return np.ascontiguousarray(np.concatenate(parts, -1), dtype=np.float32)
+        out = np.ascontiguousarray(np.concatenate(parts, -1), dtype=np.float32)
+        if self.vectors and self.kind in ("slopes", "slopes_height", "slopes_curvature"):
+            return al.VectorField(out, ((0, 1),))  # (gx, gy): the registration turns them with the warp
+        return out

@@ -135,7 +135,7 @@ def chance_ncc(goal: Pyramid, register: RegisterFn, surrogates: int = CHANCE_SUR
     best = -1.0
     for _ in range(surrogates):
         phase = np.exp(1j * rng.uniform(0.0, 2 * np.pi, f.shape[:2]))[..., None]
-        c = np.fft.irfft2(f * phase, s=g.shape[:2], axes=(0, 1)).astype(np.float32)
+        c = al.as_vectors(np.fft.irfft2(f * phase, s=g.shape[:2], axes=(0, 1)).astype(np.float32), g)
         h = register(Pyramid(c))
         if h is not None:
             best = max(best, h.ncc)
