@@ -49,6 +49,19 @@ def test_smooth_contact_keeps_the_contact_field_whatever_the_texture():
     assert info["field"] == "contact" and "smooth" not in info and fn == d.field
 
 
+def test_with_smooth_shape_a_textured_goal_never_takes_the_smooth_path():
+    img, bg = _frames()
+    asked = []
+    ctx = registry.BuildContext()
+    from tkc.shape import SHARED_CALIBRATION
+
+    ctx.shared[SHARED_CALIBRATION] = lambda: asked.append(1)  # a gel calibration asked for is recorded
+    d = registry.build("descriptor", {"name": "contact", "smooth": "shape"}, ctx)
+    fn, info = d.field_for(img, bg)
+    assert info["field"] == "contact" and "smooth" not in info and fn == d.field and not asked
+    assert not hasattr(fn(img, bg), "pairs")  # a plain field: every stage treats it exactly as before
+
+
 def test_a_smooth_goal_without_a_gel_calibration_falls_back_to_the_contact_field_and_says_why():
     _, bg = _frames()
     d = registry.build("descriptor", {"name": "contact", "smooth": "shape"}, registry.BuildContext())
