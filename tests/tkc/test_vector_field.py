@@ -36,14 +36,16 @@ def _slopes(bumps, warp=None) -> np.ndarray:
 
 
 @pytest.mark.parametrize("theta", [5.0, -5.0])
-def test_a_slope_field_turned_by_five_degrees_is_registered_within_a_tenth_of_that(theta):
+def test_a_slope_field_turned_by_five_degrees_is_registered_to_a_hundredth_of_a_degree(theta):
     truth = al.rotation_warp(theta, CTR, (2.0, -1.5))
     goal, cur = al.VectorField(_slopes(_bumps(0)), PAIRS), al.VectorField(_slopes(_bumps(0), truth), PAIRS)
     w = al.refine_vector_field(goal, cur, al.rotation_warp(0.0, CTR), 1)
     assert w is not None
-    assert abs(al.warp_angle_deg(w) - theta) < 0.3
-    assert np.abs(w[:, 2] - truth[:, 2]).max() < 0.3  # px
-    assert al.score(goal, cur, w).ncc > 0.99
+    assert abs(al.warp_angle_deg(w) - theta) < 0.01
+    assert np.abs(w[:, 2] - truth[:, 2]).max() < 0.05  # px
+    assert al.score(goal, cur, w).ncc > 0.999
+    scalars = al.refine_field(np.asarray(goal), np.asarray(cur), al.rotation_warp(0.0, CTR), 1)
+    assert abs(al.warp_angle_deg(scalars) - theta) > 0.1  # unturned components pull the rotation toward 0
 
 
 def test_warping_a_vector_field_turns_its_components_back_into_the_goals_axes():
