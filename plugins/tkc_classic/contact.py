@@ -16,7 +16,8 @@ reconstructed slopes (:class:`~tkc_classic.shape.ShapeDescriptor`, its defaults)
 gel calibration is available (the simulator's own, or the sensor's ``sensor.calibration_file``).
 One rule for every object, opt-in (``smooth=shape``): by default (``smooth=contact``) the contact
 field is registered whatever the goal, because over 40 stress seeds the relief's shape field
-converged twice with its rotation 2.02 deg off (a false convergence), docs/shape.md.
+converged with its rotation 2.05 deg off once (a false convergence; twice, 2.02 deg, before the slopes
+were registered as vectors), docs/shape.md.
 """
 from __future__ import annotations
 
