@@ -13,6 +13,7 @@ from tkc.demo import Demonstration
 from tkc.errors import ConfigError
 from tkc.geometry import SensorCalibration
 from tkc.interfaces import Demonstrable, GroundTruth, Robot, Sensor
+from tkc.testing import assert_says
 
 
 @pytest.fixture(scope="module")
@@ -24,9 +25,10 @@ def test_compose_resolves_overrides_and_names_a_bad_one_in_a_sentence(gear):
     assert gear["task"]["name"] == "gear" and gear["seed"] == 3 and gear["robot"]["name"] == "sim"
     with pytest.raises(ConfigError) as e:
         app.compose("config", ["task=no_such_task"])
-    assert "no_such_task" in str(e.value) and "\n" not in str(e.value).strip()
-    with pytest.raises(ConfigError, match="is not a folder"):
+    assert_says(e, key="task", value="no_such_task")
+    with pytest.raises(ConfigError) as e:
         app.compose("config", [], config_dir="/no/such/tkc/config/dir")
+    assert_says(e, key="--config-dir", value="/no/such/tkc/config/dir", says="is not a folder")
 
 
 def test_compose_searches_a_config_dir_first(tmp_path):
@@ -44,8 +46,9 @@ def test_calibration_and_context_from_the_config(gear, tmp_path):
     assert ctx.calibration.as_dict() == calib.as_dict()
     own = SensorCalibration()
     assert app.build_context(gear, tmp_path, calibration=own).calibration is own
-    with pytest.raises(ConfigError, match=r"^sensor.calibration holds 3; expected a mapping"):
+    with pytest.raises(ConfigError) as e:
         app.sensor_calibration({"calibration": 3})
+    assert_says(e, key="sensor.calibration", value=3, allowed="a mapping {mm_per_px, center_px, axes, image_size}")
     with pytest.raises(ConfigError, match=r"^seed must be in \[0, 4294967296\), got -1$"):
         app.build_context({**gear, "seed": -1}, tmp_path)
     with pytest.raises(ConfigError, match=r"^seed must be an integer in \[0, 4294967296\), got 'x'$"):
@@ -97,8 +100,9 @@ def test_a_robot_that_cannot_demonstrate_needs_task_demo(gear):
     with pytest.raises(ConfigError, match=r"^task.demo is not set and robot 'arm' cannot demonstrate by itself; "
                                           r"record a demonstration with 'tkc demo' and pass task.demo=PATH$"):
         app.obtain_demo({"name": "gear"}, None, _Arm(), SensorCalibration())
-    with pytest.raises(ConfigError, match="has no keypoints_uv"):
+    with pytest.raises(ConfigError) as e:
         app.obtain_demo({"name": "t"}, None, _Sim(), SensorCalibration())
+    assert_says(e, value="t", says="has no keypoints_uv")
 
 
 class _Sim(_Arm):

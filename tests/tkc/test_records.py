@@ -12,6 +12,7 @@ import pytest
 from tkc.errors import ConfigError, Interrupted
 from tkc.records import (VERSION, Action, EvalSummary, IterationRecord, Kind, Outcome, RecordError, RunSummary,
                          Status, TrialRecord, failure, read_iterations, read_summary, read_trials, summary_from_json)
+from tkc.testing import assert_says
 from tkc.types import ESTIMATE_KINDS
 
 #: a run folder written by main's code before the types (tkc run task=gear, 3dc0057): records,
@@ -107,30 +108,30 @@ def test_one_constructor_for_every_error_summary():
 
 # ---- damaged values ---------------------------------------------------------------------------------
 
-@pytest.mark.parametrize("obj, key", [
-    ({"displacement": {"x_mm": "1.0"}}, "displacement.x_mm must be a number, got '1.0'"),
-    ({"kind": "coarse"}, "kind must be one of full, partial, ambiguous, refused, got 'coarse'"),
-    ({"scores": "x"}, "scores must be a list of numbers"),
-    ({"goal_uv": [[1, 2, 3]]}, "goal_uv[0] must be a [u, v] point"),
-    ({"iteration": True}, "iteration must be an integer, got True"),
-    ([1, 2], "a JSON list [1, 2], not an object"),
-    ({"format": "tkc-run"}, "format must be 'tkc-iteration', got 'tkc-run'"),
-    ({"version": VERSION + 1}, f"version {VERSION + 1}; this one reads up to {VERSION}); upgrade tkc"),
+@pytest.mark.parametrize("obj, facts", [
+    ({"displacement": {"x_mm": "1.0"}}, dict(key="displacement.x_mm", value="1.0", allowed="a number")),
+    ({"kind": "coarse"}, dict(key="kind", value="coarse", allowed="one of full, partial, ambiguous, refused")),
+    ({"scores": "x"}, dict(key="scores", value="x", allowed="a list of numbers")),
+    ({"goal_uv": [[1, 2, 3]]}, dict(key="goal_uv[0]", allowed="a [u, v] point")),
+    ({"iteration": True}, dict(key="iteration", value="True", allowed="an integer")),
+    ([1, 2], dict(value=[1, 2], says="a JSON list [1, 2], not an object")),
+    ({"format": "tkc-run"}, dict(key="format", value="tkc-run", allowed="'tkc-iteration'")),
+    ({"version": VERSION + 1}, dict(value=f"version {VERSION + 1}", says=[f"this one reads up to {VERSION})", "upgrade tkc"])),
 ])
-def test_a_damaged_value_is_named(obj, key):
+def test_a_damaged_value_is_named(obj, facts):
     with pytest.raises(RecordError) as e:
         IterationRecord.from_json(obj)
-    assert key in str(e.value)
+    assert_says(e, **facts)
 
 
-@pytest.mark.parametrize("obj, key", [({"choices": "x"}, "choices must be an object, got 'x'"),
-                                      ({"status": 3}, "status must be one of converged"),
-                                      ({"overrides": [1]}, "overrides must be a list of strings"),
-                                      ({"choices": {"task": ["a"]}}, "choices.task must be a string")])
-def test_a_damaged_summary_is_named(obj, key):
+@pytest.mark.parametrize("obj, facts", [({"choices": "x"}, dict(key="choices", value="x", allowed="an object")),
+                                        ({"status": 3}, dict(key="status", value=3, allowed="one of converged")),
+                                        ({"overrides": [1]}, dict(key="overrides", allowed="a list of strings")),
+                                        ({"choices": {"task": ["a"]}}, dict(key="choices.task", allowed="a string"))])
+def test_a_damaged_summary_is_named(obj, facts):
     with pytest.raises(RecordError) as e:
         summary_from_json(obj)
-    assert key in str(e.value)
+    assert_says(e, **facts)
 
 
 # ---- old run folders ---------------------------------------------------------------------------------
@@ -278,5 +279,6 @@ def test_numpy_scalars_are_numbers_as_the_writer_accepts_them():
     rec = IterationRecord.from_json({"iteration": np.int64(2), "timings_s": {"describe": np.float32(0.25)},
                                      "partial": np.bool_(False), "residual_mm": np.float64("nan")})
     assert json.loads(json_text(rec.to_json()))["timings_s"] == {"describe": 0.25}
-    with pytest.raises(RecordError, match="partial must be true or false"):
+    with pytest.raises(RecordError) as e:
         IterationRecord.from_json({"partial": np.float32(1)})
+    assert_says(e, key="partial", value=1.0, allowed="true or false")
