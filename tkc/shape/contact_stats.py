@@ -7,8 +7,8 @@ tilt of each grasp, and the check that a re-grasp reproduced the demonstrated gr
     why = monitor.mismatch(stats, max_depth_change_mm=0.5, max_tilt_change_deg=5.0)   # "" if reproduced
 
 Units and frames: the press depth is the reconstructed height's peak (mm, positive into the gel);
-the area is the contact's (mm^2, :attr:`tkc.shape.Shape.contact`); the tilt is the face's own slope
-where a face shows one (:func:`face_slope`), else the slope of the plane fitted (least squares, from the upper half of the heights; then pixels more than 2 robust
+the area is the contact's (mm^2, :attr:`tkc.shape.Shape.contact`); the tilt is the slope of the
+plane fitted (least squares, from the upper half of the heights; then pixels more than 2 robust
 sigmas below it, a recess, or above it, the skirt beyond a tilted face's shallow edge, dropped and
 refitted up to 9 times) to the height over the pressed gel (:attr:`tkc.shape.Shape.pressed`: the
 contact and its skirt; a tilted face's shallow side is pressed in less than the contact's threshold), in the gripper frame (``axes`` of the sensor calibration, docs/conventions.md):
