@@ -36,13 +36,6 @@ TILT_SAMPLES = 3000
 #: the plane fit drops pixels more than this many robust sigmas off the plane, up to TILT_ROUNDS times.
 TRIM_SIGMAS = 2.0
 TILT_ROUNDS = 10
-#: the face's tilt from its slopes (:func:`face_slope`): a histogram of the pressed gel's slopes below
-#: FACE_LIMIT (mm/mm; steeper is an edge) in bins of FACE_BIN, blurred by 1.5 bins; its peak, refined to the
-#: mean of the slopes within FACE_NEAR of it, is the face's if at least FACE_MIN_MM2 of gel slope so.
-FACE_BIN = 0.01
-FACE_LIMIT = 0.5
-FACE_NEAR = 0.03
-FACE_MIN_MM2 = 12.0
 
 
 @dataclass(frozen=True)
@@ -131,48 +124,10 @@ def fit_tilt(height_mm: np.ndarray, contact: np.ndarray, mm_per_px: tuple[float,
     return math.degrees(math.atan(gz)), math.degrees(math.atan(gx))
 
 
-def face_slope(normals: np.ndarray, region: np.ndarray, mm_per_px: tuple[float, float]) -> tuple[float, float] | None:
-    """``(gx, gy)`` (mm/mm along u, v) of the tilted face in ``region [H, W]`` of the unit ``normals
-    [H, W, 3]``: the most common gentle slope that is not zero (a zero slope is gel whose colour did not
-    change: a flat face, or the skirt below the mask's floor), or None if fewer than
-    :data:`FACE_MIN_MM2` of the region slope alike (a ball, a flat face, a narrow face: the plane fit then).
-    The slopes come straight from the colour model, so the integrated height's errors (a face showing
-    only its deep half, the skirt beyond its shallow edge) do not flatten the tilt."""
-    import cv2
-
-    n = normals[region]
-    gx, gy = -n[:, 0] / n[:, 2], -n[:, 1] / n[:, 2]
-    keep = ((gx != 0) | (gy != 0)) & (np.abs(gx) < FACE_LIMIT) & (np.abs(gy) < FACE_LIMIT)
-    gx, gy = gx[keep], gy[keep]
-    least = FACE_MIN_MM2 / (mm_per_px[0] * mm_per_px[1])
-    if len(gx) < least:
-        return None
-    nb = int(round(2 * FACE_LIMIT / FACE_BIN))
-    ix = np.clip(((gx + FACE_LIMIT) / FACE_BIN).astype(np.int64), 0, nb - 1)
-    iy = np.clip(((gy + FACE_LIMIT) / FACE_BIN).astype(np.int64), 0, nb - 1)
-    hist = np.bincount(iy * nb + ix, minlength=nb * nb).reshape(nb, nb).astype(np.float32)
-    by, bx = np.unravel_index(int(np.argmax(cv2.GaussianBlur(hist, (0, 0), 1.5))), hist.shape)
-    px, py = -FACE_LIMIT + (bx + 0.5) * FACE_BIN, -FACE_LIMIT + (by + 0.5) * FACE_BIN
-    near = np.zeros(len(gx), bool)
-    for _ in range(3):  # the mean of the slopes near the peak, twice re-centred
-        near = np.hypot(gx - px, gy - py) < FACE_NEAR
-        if not near.any():
-            return None
-        px, py = float(gx[near].mean()), float(gy[near].mean())
-    return (px, py) if near.sum() >= least else None
-
-
 def stats_of(shape: Any, axes: Sequence[Sequence[float]] = ((1.0, 0.0), (0.0, -1.0))) -> ContactStats:
-    """The :class:`ContactStats` of a reconstructed :class:`tkc.shape.Shape`: the tilt is the face's
-    slope (:func:`face_slope`) where a face shows one, else the plane fitted to the height (:func:`fit_tilt`)."""
+    """The :class:`ContactStats` of a reconstructed :class:`tkc.shape.Shape`."""
     pressed = shape.pressed  # the face and its skirt: a tilted face's shallow side
-    region = shape.contact if pressed is None else pressed
-    face = face_slope(shape.normals, region, shape.mm_per_px) if region.any() else None
-    if face is None:
-        tx, tz = fit_tilt(shape.height_mm, region, shape.mm_per_px, axes)
-    else:  # the face's gradient (mm/mm along u, v) in the gripper frame: axes @ grad
-        gx, gz = np.asarray(axes, dtype=np.float64) @ np.asarray(face)
-        tx, tz = math.degrees(math.atan(gz)), math.degrees(math.atan(gx))
+    tx, tz = fit_tilt(shape.height_mm, shape.contact if pressed is None else pressed, shape.mm_per_px, axes)
     return ContactStats(float(shape.depth_mm), float(shape.contact_area_mm2), tx, tz)
 
 
