@@ -12,8 +12,7 @@ from tkc.errors import InputError
 from tkc.registry import BuildContext
 from tkc.shape import SHARED_CALIBRATION, Calibration
 from tkc.shape.contact_stats import (ContactMonitor, ContactStats, calibration_id, calibration_info, drift_corrected,
-                                     face_slope, fit_tilt, for_run, stats_of)
-from tkc.types import Shape
+                                     fit_tilt, for_run, stats_of)
 
 MIRROR = ((1.0, 0.0), (0.0, -1.0))  # image right = +x, image up = +z (the Mini's default)
 
@@ -41,32 +40,6 @@ def test_a_recess_in_the_contact_does_not_tilt_it():
     tx, tz = fit_tilt(hgt, np.ones(hgt.shape, bool), MM_PER_PX, MIRROR)
     assert tx == pytest.approx(2.0, abs=0.05) and abs(tz) < 0.05
     assert fit_tilt(hgt, np.zeros(hgt.shape, bool), MM_PER_PX, MIRROR) == (0.0, 0.0)  # no contact: no tilt
-
-
-def _normals(gx: np.ndarray, gy: np.ndarray) -> np.ndarray:
-    n = np.stack([-gx, -gy, np.ones_like(gx)], -1)
-    return (n / np.linalg.norm(n, axis=-1, keepdims=True)).astype(np.float32)
-
-
-def test_the_tilt_is_the_faces_slope_whatever_its_height_skirt_and_edges():
-    # the deep half of a face tilted 10 deg about x (rising towards +z = image up: dh/dv < 0) in view;
-    # below it gel that changed no colour (slope 0), a skirt sloping every way, and steep edges
-    rng = np.random.default_rng(0)
-    h, w = 120, 160
-    gx, gy = np.zeros((h, w)), np.zeros((h, w))
-    gy[:50] = -math.tan(math.radians(10.0)) + rng.normal(0, 0.01, (50, w))
-    gx[:50] = rng.normal(0, 0.01, (50, w))
-    gx[50:80], gy[50:80] = rng.normal(0, 0.08, (30, w)), rng.normal(0, 0.08, (30, w))  # the skirt
-    gx[:, :6] = 1.5  # an edge
-    shape = Shape(np.zeros((h, w), np.float32), _normals(gx, gy), np.ones((h, w), bool), MM_PER_PX)  # a flat height
-    stats = stats_of(shape, MIRROR)
-    assert stats.tilt_x_deg == pytest.approx(10.0, abs=0.3) and abs(stats.tilt_z_deg) < 0.3
-    assert face_slope(shape.normals, shape.contact, MM_PER_PX) == pytest.approx((0.0, -0.176), abs=0.005)
-    # a face too small (under 12 mm^2 = 3000 px) or slopes that spread (a ball): the plane fit of the height
-    assert face_slope(shape.normals[:20, :100], np.ones((20, 100), bool), MM_PER_PX) is None
-    ball = Shape(_plane(3.0, 0.0), _normals(rng.uniform(-0.4, 0.4, (h, w)), rng.uniform(-0.4, 0.4, (h, w))),
-                 np.ones((h, w), bool), MM_PER_PX)
-    assert stats_of(ball, MIRROR).tilt_x_deg == pytest.approx(3.0, abs=0.01)
 
 
 def test_a_ball_press_gives_its_depth_and_contact_area():
@@ -180,16 +153,14 @@ def _tilted_press(task: str, tilt_deg: tuple[float, float], rng: np.random.Gener
     return r.render(ind, rng), r.render(torch.zeros_like(ind), rng)
 
 
-@pytest.mark.slow  # renders seven tilted presses and the run's 8-press calibration (~40 s)
-def test_a_ten_degree_tilt_reads_within_two_degrees_on_the_block_the_coin_and_parts_showing_their_deep_half():
-    # the tilt is the face's slope where a face shows one (block 10 deg about x read 4.9 with the
-    # plane fit before its trimming was symmetric, 8.5 after); a gear, key or washer tilted about x
-    # shows only its deep half, which the plane through the integrated height read as 0.3, -0.2 and
-    # 3.1 deg (measured now: +10.4, +10.3, +8.9 with tools/tilt_table.py)
+@pytest.mark.slow  # renders four tilted presses and the run's 8-press calibration (~30 s)
+def test_a_ten_degree_tilt_reads_within_two_degrees_on_the_block_and_the_coin():
+    # the plane is fitted to the pressed gel with symmetric trimming: the skirt beyond the tilted
+    # face's shallow edge lies above the face's plane (block 10 deg about x read 4.9 before; with the
+    # 6-press calibration of calibration() it reads 6.3: the slopes' model matters as much)
     rng = np.random.default_rng(3)
     monitor = ContactMonitor(run_calibration(), MIRROR)
-    cases = [(t, tilt) for t in ("block", "coin") for tilt in ((10.0, 0.0), (0.0, 10.0))]
-    cases += [("gear", (10.0, 0.0)), ("key", (10.0, 0.0)), ("washer", (10.0, 0.0))]
-    for task, tilt in cases:
-        stats = monitor.measure(*_tilted_press(task, tilt, rng))[0]
-        assert abs(stats.tilt_x_deg - tilt[0]) < 2.0 and abs(stats.tilt_z_deg - tilt[1]) < 2.0, (task, tilt, stats)
+    for task in ("block", "coin"):
+        for tilt in ((10.0, 0.0), (0.0, 10.0)):
+            stats = monitor.measure(*_tilted_press(task, tilt, rng))[0]
+            assert abs(stats.tilt_x_deg - tilt[0]) < 2.0 and abs(stats.tilt_z_deg - tilt[1]) < 2.0, (task, tilt, stats)
