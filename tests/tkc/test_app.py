@@ -49,10 +49,12 @@ def test_calibration_and_context_from_the_config(gear, tmp_path):
     with pytest.raises(ConfigError) as e:
         app.sensor_calibration({"calibration": 3})
     assert_says(e, key="sensor.calibration", value=3, allowed="a mapping {mm_per_px, center_px, axes, image_size}")
-    with pytest.raises(ConfigError, match=r"^seed must be in \[0, 4294967296\), got -1$"):
+    with pytest.raises(ConfigError) as e:
         app.build_context({**gear, "seed": -1}, tmp_path)
-    with pytest.raises(ConfigError, match=r"^seed must be an integer in \[0, 4294967296\), got 'x'$"):
+    assert_says(e, key="seed", value=-1, allowed="in [0, 4294967296)")
+    with pytest.raises(ConfigError) as e:
         app.build_context({**gear, "seed": "x"}, tmp_path)
+    assert_says(e, key="seed", value="'x'", allowed="an integer in [0, 4294967296)")
 
 
 def test_build_rig_gives_the_simulated_sensor_and_robot_not_yet_connected(gear, tmp_path):
@@ -97,9 +99,10 @@ class _Arm(Robot):
 
 
 def test_a_robot_that_cannot_demonstrate_needs_task_demo(gear):
-    with pytest.raises(ConfigError, match=r"^task.demo is not set and robot 'arm' cannot demonstrate by itself; "
-                                          r"record a demonstration with 'tkc demo' and pass task.demo=PATH$"):
+    with pytest.raises(ConfigError) as e:
         app.obtain_demo({"name": "gear"}, None, _Arm(), SensorCalibration())
+    assert_says(e, key="task.demo", value="'arm'", says=["is not set", "cannot demonstrate", "'tkc demo'",
+                                                         "task.demo=PATH"])
     with pytest.raises(ConfigError) as e:
         app.obtain_demo({"name": "t"}, None, _Sim(), SensorCalibration())
     assert_says(e, value="t", says="has no keypoints_uv")
@@ -157,5 +160,6 @@ def test_build_pipeline_of_settings_is_the_pipeline_of_the_config(tmp_path):
     assert a.settings == b.settings == s.pipeline and a.settings.min_ncc == 0.3  # the task's hint applied
     assert a.confidence == b.confidence == s.confidence
     assert vars(a.descriptor).keys() == vars(b.descriptor).keys()
-    with pytest.raises(ConfigError, match=r"^descriptor.stride must be in \[1, 64\], got 1000$"):
+    with pytest.raises(ConfigError) as e:
         build_pipeline({**cfg, "descriptor": {**cfg["descriptor"], "stride": 1000}})
+    assert_says(e, key="descriptor.stride", value=1000, allowed="in [1, 64]")

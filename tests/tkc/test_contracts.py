@@ -10,6 +10,7 @@ import torch
 
 from tkc import contracts
 from tkc.errors import PluginError
+from tkc.testing import assert_says
 from tkc.types import DenseDescriptors, Pose2D, SolverResult
 
 
@@ -43,8 +44,9 @@ def test_an_old_tuple_is_adapted_with_one_warning_per_class():
 
 
 def test_anything_else_is_a_plugin_error_naming_the_solver():
-    with pytest.raises(PluginError, match=r"solver 'old_fit' \(.*OldSolver\) returned dict .*tkc plugins --check"):
+    with pytest.raises(PluginError) as e:
         contracts.solver_result(OldSolver(), {"pose": Pose2D()})
+    assert_says(e, key="solver", value="'old_fit'", says=["OldSolver", "returned dict", "tkc plugins --check"])
 
 
 def _dense(c=4, h=6, w=8, size=(24, 32)):
@@ -86,9 +88,10 @@ def test_the_pipeline_names_a_channels_last_descriptor():
             return dataclasses.replace(d, desc=d.desc.permute(1, 2, 0))
 
     pipe.descriptor = ChannelsLast()
-    with pytest.raises(PluginError, match=r"descriptor 'sift' \(.*ChannelsLast from tkc-tactile .*\) returned desc "
-                                          r"of shape .*channels last.*tkc plugins --check"):
+    with pytest.raises(PluginError) as e:
         pipe.estimate(image)
+    assert_says(e, key="descriptor", value="'sift'", says=["ChannelsLast from tkc-tactile", "returned desc of shape",
+                                                           "channels last", "tkc plugins --check"])
 
 
 def test_the_pipeline_adapts_an_old_solver_and_uses_its_inliers(capsys):

@@ -53,8 +53,9 @@ def test_background_round_trip_and_size_check(tmp_path):
     d.save(tmp_path / "demo")
     e = Demonstration.load(tmp_path / "demo")
     assert e.background is not None and np.array_equal(e.background, d.background)
-    with pytest.raises(InputError, match="background frame is 120x160x3 but the goal image is 240x320x3"):
+    with pytest.raises(InputError) as e:
         Demonstration(d.image, d.keypoints_uv, 20.0, background=d.image[::2, ::2])
+    assert_says(e, says=["background frame is 120x160x3", "goal image is 240x320x3"])
 
 
 def test_the_gel_calibration_it_was_recorded_with_round_trips_and_is_checked(tmp_path):

@@ -26,8 +26,9 @@ def test_calibration_rejects_non_orthonormal_axes_and_unknown_keys():
     with pytest.raises(ConfigError) as e:  # a config: the same rule, in the schema (the one formatter)
         SensorCalibration.from_config({"axes": [[1, 0], [0, 2]]})
     assert_says(e, key="sensor.calibration.axes", value=[[1, 0], [0, 2]], allowed="a 2x2 orthonormal matrix")
-    with pytest.raises(ConfigError, match="^sensor.calibration has no option 'mm_per_pix'; its options are: mm_per_px,"):
+    with pytest.raises(ConfigError) as e:
         SensorCalibration.from_config({"mm_per_pix": 0.1})
+    assert_says(e, key="sensor.calibration", says=["has no option 'mm_per_pix'", "its options are: mm_per_px,"])
     assert SensorCalibration.from_config({"mm_per_px": 0.1}).mm_per_px == (0.1, 0.1)
 
 

@@ -6,6 +6,7 @@ import pytest
 
 from tkc.errors import InputError
 from tkc.images import images_to_tensor
+from tkc.testing import assert_says
 
 
 def test_a_batch_is_channels_first_in_0_1():
@@ -16,11 +17,12 @@ def test_a_batch_is_channels_first_in_0_1():
     assert t[0, :, 1, 2].tolist() == pytest.approx([1.0, 0.0, 0.2]) and float(t[1].min()) == 1.0
 
 
-@pytest.mark.parametrize("images, message", [
-    ([], r"^no images to describe$"),
-    ([np.zeros((4, 5, 3), np.uint8), np.zeros((4, 6, 3), np.uint8)], r"^images of different sizes in one batch: "),
-    ([np.zeros((4, 5), np.uint8)], r"^expected RGB images of shape \[H, W, 3\], got \(4, 5\)$"),
+@pytest.mark.parametrize("images, facts", [
+    ([], {"says": "no images to describe"}),
+    ([np.zeros((4, 5, 3), np.uint8), np.zeros((4, 6, 3), np.uint8)], {"says": "images of different sizes in one batch"}),
+    ([np.zeros((4, 5), np.uint8)], {"allowed": "RGB images of shape [H, W, 3]", "says": "got (4, 5)"}),
 ])
-def test_a_bad_batch_is_one_sentence(images, message):
-    with pytest.raises(InputError, match=message):
+def test_a_bad_batch_is_one_sentence(images, facts):
+    with pytest.raises(InputError) as e:
         images_to_tensor(images)
+    assert_says(e, **facts)

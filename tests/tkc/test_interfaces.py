@@ -9,6 +9,7 @@ import pytest
 
 from tkc.errors import ConfigError
 from tkc.interfaces import Demonstrable, Device, GroundTruth, KinematicOffset, Robot, Sensor, hardware_devices
+from tkc.testing import assert_says
 
 
 class Cam(Sensor):
@@ -52,9 +53,9 @@ def test_a_hardware_sensor_is_refused_under_a_parallel_launcher(tmp_path):
 
     cfg = compose(["task=gear", "sensor=gelsight_mini", "sensor.device=/dev/tkc-no-such-camera"])
     cfg["sensor"]["calibration"] = compose(["task=gear"])["sensor"]["calibration"]
-    with pytest.raises(ConfigError, match=r"sensor 'gelsight_mini' is real hardware and may not run under the "
-                                          r"parallel launcher"):
+    with pytest.raises(ConfigError) as e:
         loop.run(cfg, tmp_path / "run", extra={"parallel_launcher": "hydra_plugins.x.JoblibLauncher"})
+    assert_says(e, key="sensor", value="'gelsight_mini'", says=["is real hardware", "parallel launcher"])
     s = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert s["status"] == "error" and s["error_type"] == "ConfigError"
     # the same config with the basic launcher gets as far as opening the (missing) camera

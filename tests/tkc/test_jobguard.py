@@ -11,6 +11,7 @@ from hydra.errors import MissingConfigException
 from tkc import jobguard
 from tkc.config import register_plugin_configs
 from tkc.errors import ConfigError
+from tkc.testing import assert_says
 
 
 def _yaml_names(group: str) -> list[str]:
@@ -38,10 +39,11 @@ def test_hydra_errors_raise_through_and_the_environment_is_restored(monkeypatch,
         monkeypatch.delenv(jobguard.FULL_ERROR, raising=False)
     else:
         monkeypatch.setenv(jobguard.FULL_ERROR, before)
-    with pytest.raises(ConfigError, match=r"^config 'nosuch' was not found; check the name$"):
+    with pytest.raises(ConfigError) as e:
         with jobguard.hydra_errors([]):
             assert os.environ[jobguard.FULL_ERROR] == "1"  # Hydra raises instead of printing and exiting 1
             raise MissingConfigException("Could not find 'nosuch'", missing_cfg_file="nosuch")
+    assert_says(e, key="config", value="'nosuch'", says=["was not found", "check the name"])
     assert os.environ.get(jobguard.FULL_ERROR) == before
 
 

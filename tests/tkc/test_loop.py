@@ -12,6 +12,7 @@ from tkc_testing import compose
 
 from tkc import loop
 from tkc.errors import HardwareError, SafetyError
+from tkc.testing import assert_says
 
 
 def _cfg(task, fixed, *more):
@@ -155,8 +156,9 @@ def test_run_takes_settings_and_a_plain_config_is_checked_once(tmp_path, monkeyp
 def test_a_config_refused_on_entry_still_writes_the_summary(tmp_path):
     from tkc.errors import ConfigError
 
-    with pytest.raises(ConfigError, match=r"^loop.tau_mm must be > 0, got -1$"):
+    with pytest.raises(ConfigError) as e:
         loop.run(compose(["task=gear", "loop.tau_mm=-1"]), tmp_path, echo=lambda *_: None)
+    assert_says(e, key="loop.tau_mm", value=-1, allowed="> 0")
     s = json.loads((tmp_path / "summary.json").read_text())
     assert s["status"] == "error" and s["error_type"] == "ConfigError" and "wall_s" in s
     assert not (tmp_path / "iterations.jsonl").exists() and not (tmp_path / "demo").exists()
@@ -242,9 +244,10 @@ def test_check_bounds_refuses_a_non_finite_step(bad):
 
     s = LoopSettings()
     for cmd in (Pose2D(bad, 0.0, 0.0), Pose2D(0.0, bad, 0.0), Pose2D(0.0, 0.0, bad)):
-        with pytest.raises(SafetyError, match=r"refusing a non-finite step \(.*(nan|inf).*\): the estimate holds NaN or "
-                                              r"inf \(a bug in tkc or a plugin\); nothing moved"):
+        with pytest.raises(SafetyError) as e:
             loop.check_bounds(cmd, Pose2D(), s)
+        text = assert_says(e, says=["refusing a non-finite step", "a bug in tkc or a plugin", "nothing moved"])
+        assert re.search(r"\(.*(nan|inf)", text), text
 
 
 def test_a_non_finite_command_past_the_pipeline_never_reaches_the_robot(tmp_path, monkeypatch):

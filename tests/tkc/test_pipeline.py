@@ -12,6 +12,7 @@ from tkc_testing import compose
 
 from tkc import registry
 from tkc.errors import ConfigError, InputError
+from tkc.testing import assert_says
 from tkc.app import build_rig, obtain_demo, sensor_calibration
 from tkc.pipeline import build_pipeline
 
@@ -43,8 +44,9 @@ def test_estimate_recovers_true_offset_gear(offset):
 
 def test_image_of_other_size_is_refused():
     pipe, sensor, robot, demo = _setup(["task=gear"], (0, 0, 0))
-    with pytest.raises(InputError, match="current image is 120x160x3 but the demonstration's goal image is 240x320x3"):
+    with pytest.raises(InputError) as e:
         pipe.estimate(demo.image[::2, ::2])
+    assert_says(e, says=["current image is 120x160x3", "goal image is 240x320x3"])
 
 
 def test_two_point_with_three_keypoints_is_refused():
@@ -170,9 +172,10 @@ def test_a_nan_solver_with_the_contact_stage_is_refused():
 def test_a_descriptor_with_non_finite_goal_descriptors_is_a_config_error():
     pipe, sensor, robot, demo = _setup(["task=gear"], (0, 0, 0))
     pipe.descriptor = _BadDescriptor(pipe.descriptor, math.nan)
-    with pytest.raises(ConfigError, match=r"descriptor 'bad_desc' returned non-finite descriptors \(NaN or inf\) for "
-                                          r"the goal image \(a bug in the descriptor plugin\); pick another descriptor"):
+    with pytest.raises(ConfigError) as e:
         pipe.set_goal(demo)
+    assert_says(e, key="descriptor", value="'bad_desc'", says=["non-finite descriptors", "the goal image",
+                                                               "a bug in the descriptor plugin", "pick another descriptor"])
 
 
 @pytest.mark.parametrize("value, finite", [(math.nan, False), (math.inf, False), (-math.inf, False), (3e38, True)],

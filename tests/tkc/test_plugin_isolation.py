@@ -14,6 +14,7 @@ from tkc_testing import fake_dist
 
 from tkc import registry
 from tkc.errors import ConfigError
+from tkc.testing import assert_says
 
 
 EVIL = '''
@@ -118,9 +119,10 @@ def test_the_winner_of_a_clash_is_explicit(tmp_path, monkeypatch):
     monkeypatch.setenv(registry.PREFER_ENV, "shadow-solvers")
     assert registry.load("solver", "ransac").__name__ == "Evil"
     assert "listed in $TKC_PLUGIN_PREFER" in next(l for l in registry.problems() if "'ransac'" in l)
-    with pytest.raises(ConfigError, match=r"descriptor plugin 'broken_desc' .*from broken-cv 0.1.0.*failed to import"
-                                          r" at .*broken_cv/__init__.py:1: ImportError: libGL"):
+    with pytest.raises(ConfigError) as e:
         registry.load("descriptor", "broken_desc")
+    assert_says(e, key="descriptor plugin", value="'broken_desc'", says=["from broken-cv 0.1.0", "failed to import",
+                                                                         "broken_cv/__init__.py:1", "ImportError: libGL"])
 
 
 def test_two_third_party_distributions_clash_by_name_not_by_path_order(tmp_path, monkeypatch):

@@ -50,10 +50,11 @@ def test_a_demonstration_of_another_geometry_is_refused():
                             "at 320x240 px, 0.0634 mm/px (sensor.profile, sensor.calibration): another sensor's "
                             "geometry; record a demonstration with this sensor, or configure the demonstration's "
                             "(sensor.profile=digit)")
-    with pytest.raises(ConfigError, match=r"recorded at 640x480 px, 0.02 mm/px .* configure the demonstration's "
-                                          r"\(the demonstration's sensor.calibration\)"):
+    with pytest.raises(ConfigError) as e:
         profiles.check_same_sensor(SensorCalibration(mm_per_px=(0.02, 0.02), center_px=(319.5, 239.5),
                                                      image_size=(480, 640)), mini, "d")
+    assert_says(e, says=["recorded at 640x480 px, 0.02 mm/px", "configure the demonstration's",
+                         "(the demonstration's sensor.calibration)"])
 
 
 def test_a_demonstration_of_another_mount_or_centre_is_refused():

@@ -157,8 +157,9 @@ def test_solver_with_nan_only_for_outliers_fails():
             r = super().solve(g, c, s)
             return SolverResult(Pose2D(math.nan, math.nan, math.nan), 0.0) if len(g) > 8 else r
 
-    with pytest.raises(ConformanceError, match="12 pairs with 3 outliers give the non-finite pose"):
+    with pytest.raises(ConformanceError) as e:
         testing.check_solver(NanOnOutliers())
+    testing.assert_says(e, says=["12 pairs with 3 outliers", "non-finite pose"])
 
 
 @pytest.mark.parametrize("value", [math.nan, math.inf])
@@ -382,8 +383,9 @@ def test_a_solver_returning_the_old_tuple_fails_naming_the_contract():
             r = super().solve(g, c, s)
             return r.pose, r.rms
 
-    with pytest.raises(ConformanceError, match=r"returned a tuple .*return tkc.types.SolverResult\(pose, rms, inliers\)"):
+    with pytest.raises(ConformanceError) as e:
         testing.check_solver(Old())
+    testing.assert_says(e, says=["returned a tuple", "return tkc.types.SolverResult(pose, rms, inliers)"])
 
 
 def _inverse_warp(w: np.ndarray) -> np.ndarray:

@@ -7,6 +7,7 @@ import importlib.util
 
 import pytest
 from tkc_testing import REPO
+from tkc.testing import assert_says
 
 
 def _tool():
@@ -38,9 +39,11 @@ def test_the_baselines_own_table_is_read_by_object_and_press(tmp_path):
 
 
 def test_a_folder_without_the_tool_or_a_failing_tool_is_one_sentence(tmp_path):
-    with pytest.raises(SystemExit, match="has no tools/shape_error.py; give a tkc checkout"):
+    with pytest.raises(SystemExit) as e:
         _tool().baseline_rows(_args(tmp_path))
+    assert_says(str(e.value), value=repr(str(tmp_path)), says=["has no tools/shape_error.py", "give a tkc checkout"])
     (tmp_path / "tools").mkdir()
     (tmp_path / "tools" / "shape_error.py").write_text("raise SystemExit('no renderer here')\n")
-    with pytest.raises(SystemExit, match="the baseline's tool failed in .*: no renderer here"):
+    with pytest.raises(SystemExit) as e:
         _tool().baseline_rows(_args(tmp_path))
+    assert_says(str(e.value), value=repr(str(tmp_path)), says=["the baseline's tool failed", "no renderer here"])

@@ -6,6 +6,7 @@ import pytest
 import torch
 
 from tkc.errors import ConfigError
+from tkc.testing import assert_says
 from tkc_dino import bench
 from tkc_dino.descriptor import DinoDescriptor
 from tkc_dino.specs import ViTSpec
@@ -51,8 +52,9 @@ def test_kv_index_is_cls_plus_every_nth_patch():
 
 @pytest.mark.parametrize("bad", [0, -1, 1.5, True, "2"])
 def test_bad_subsample_is_one_sentence(ref, bad):
-    with pytest.raises(ConfigError, match=r"^descriptor.attention_subsample must be (an integer )?>= 1, got (0|-1|1.5|true|'2')$"):
+    with pytest.raises(ConfigError) as e:
         _tiny(ref, layer=3, attention_subsample=bad)
+    assert_says(e, key="descriptor.attention_subsample", value=repr(bad) if isinstance(bad, str) else bad, allowed=">= 1")
 
 
 def test_forward_cost_of_the_papers_configuration():

@@ -6,6 +6,7 @@ import pytest
 import torch
 
 from tkc.errors import ConfigError, InputError
+from tkc.testing import assert_says
 from tkc_classic.argmax import ArgmaxCorrespondence
 from tkc_dino.binning import log_bin
 from tkc_dino.preprocess import cell_centres, resized_size
@@ -71,8 +72,9 @@ def test_argmax_correspondence_finds_the_same_image(make, image):
 
 def test_smaller_than_one_patch(make):
     d = make(load_size=None)
-    with pytest.raises(InputError, match=r"a 6x20 px image becomes 6x20 px for the ViT, smaller than one 8x8 patch"):
+    with pytest.raises(InputError) as e:
         d.describe([np.zeros((6, 20, 3), np.uint8)])
+    assert_says(e, says=["a 6x20 px image becomes 6x20 px for the ViT", "smaller than one 8x8 patch"])
 
 
 @pytest.mark.parametrize(
@@ -95,23 +97,24 @@ def test_single_image_instead_of_list(make):
 
 
 @pytest.mark.parametrize(
-    "options,match",
+    "options,facts",
     [
-        ({"stride": 3}, "stride must divide the patch size 8"),
-        ({"stride": 0}, "stride"),
-        ({"layer": 4}, r"layer must be 0..3"),
-        ({"layer": -1}, r"^descriptor.layer must be in \[0, 11\], got -1$"),
-        ({"facet": "attn"}, "^descriptor.facet must be one of key, query, value, token, got 'attn'$"),
-        ({"dtype": "int8"}, "dtype must be one of fp32, bf16, fp16"),
-        ({"dtype": "fp16"}, "fp16 is for cuda"),
-        ({"device": "tpu"}, "device must be one of cpu, cuda, auto"),
-        ({"load_size": 4}, r"^descriptor.load_size must be in \[8, 4096\], got 4$"),
-        ({"batch_size": 0}, "^descriptor.batch_size must be >= 1, got 0$"),
+        ({"stride": 3}, {"key": "descriptor.stride", "value": 3, "says": "must divide the patch size 8"}),
+        ({"stride": 0}, {"key": "descriptor.stride", "value": 0}),
+        ({"layer": 4}, {"key": "descriptor.layer", "value": 4, "allowed": "0..3"}),
+        ({"layer": -1}, {"key": "descriptor.layer", "value": -1, "allowed": "in [0, 11]"}),
+        ({"facet": "attn"}, {"key": "descriptor.facet", "value": "'attn'", "allowed": "one of key, query, value, token"}),
+        ({"dtype": "int8"}, {"key": "descriptor.dtype", "value": "'int8'", "allowed": "one of fp32, bf16, fp16"}),
+        ({"dtype": "fp16"}, {"says": "fp16 is for cuda"}),
+        ({"device": "tpu"}, {"key": "descriptor.device", "value": "'tpu'", "allowed": "one of cpu, cuda, auto"}),
+        ({"load_size": 4}, {"key": "descriptor.load_size", "value": 4, "allowed": "in [8, 4096]"}),
+        ({"batch_size": 0}, {"key": "descriptor.batch_size", "value": 0, "allowed": ">= 1"}),
     ],
 )
-def test_bad_options(make, options, match):
-    with pytest.raises(ConfigError, match=match):
+def test_bad_options(make, options, facts):
+    with pytest.raises(ConfigError) as e:
         make(**options)
+    assert_says(e, **facts)
 
 
 def test_cuda_requested_without_gpu(make, monkeypatch):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import pytest
 import torch
+from tkc.testing import assert_says
 from tkc_dino.specs import ViTSpec
 from tkc_dino.vit import FACETS, VisionTransformer
 
@@ -87,7 +88,8 @@ def test_attending_to_every_token_by_index_is_the_exact_attention(vit):
 
 
 def test_a_wrong_facet_or_layer_is_one_sentence(vit):
-    with pytest.raises(ValueError, match=r"facet must be one of \('query', 'key', 'value', 'token'\), got 'keys'"):
+    with pytest.raises(ValueError) as e:
         vit.facet(_images(), 0, "keys", 4)
+    assert_says(e, key="facet", value="'keys'", allowed="one of ('query', 'key', 'value', 'token')")
     with pytest.raises(ValueError, match="layer must be in 0..2, got 3"):
         vit.facet(_images(), 3, "key", 4)

@@ -11,6 +11,7 @@ import torch
 
 from tkc import registry
 from tkc.errors import InputError
+from tkc.testing import assert_says
 from tkc_dino import weights as W
 from tkc_dino.descriptor import DinoDescriptor
 from tkc_dino.specs import SPECS
@@ -86,8 +87,9 @@ def test_download_into_cache_with_md5_check(vits8_checkpoint, torch_home, monkey
 
 
 def test_download_with_wrong_checksum_is_refused_and_not_cached(vits8_checkpoint, torch_home):
-    with pytest.raises(InputError, match=r"not the official dino_deitsmall8_pretrain.pth \(MD5 .*expected 230cd5"):
+    with pytest.raises(InputError) as e:
         DinoDescriptor(url=vits8_checkpoint.as_uri())
+    assert_says(e, says=["not the official dino_deitsmall8_pretrain.pth", "(MD5 ", "expected 230cd5"])
     assert not any(torch_home.iterdir())
 
 
@@ -129,15 +131,17 @@ def test_default_download_goes_to_the_official_url(torch_home, monkeypatch):
 
 
 def test_missing_explicit_path(tmp_path):
-    with pytest.raises(InputError, match=r"descriptor.weights=.*nope.pth does not exist.*dino_deitsmall8_pretrain.pth"):
+    with pytest.raises(InputError) as e:
         DinoDescriptor(weights=str(tmp_path / "nope.pth"))
+    assert_says(e, key="descriptor.weights", says=["nope.pth", "does not exist", "dino_deitsmall8_pretrain.pth"])
 
 
 def test_truncated_file(vits8_checkpoint, tmp_path):
     bad = tmp_path / "dino_deitsmall8_pretrain.pth"
     bad.write_bytes(vits8_checkpoint.read_bytes()[: 10_000_000])
-    with pytest.raises(InputError, match=r"10000000 bytes\) is not a readable PyTorch checkpoint, probably truncated"):
+    with pytest.raises(InputError) as e:
         DinoDescriptor(weights=str(bad))
+    assert_says(e, says=["10000000 bytes", "not a readable PyTorch checkpoint", "probably truncated"])
 
 
 def test_not_a_checkpoint(tmp_path):
@@ -163,8 +167,9 @@ def test_missing_and_unexpected_keys_are_named(ref, tmp_path):
     sd["head.weight"] = torch.zeros(10, 384)
     path = tmp_path / "x.pth"
     torch.save(sd, path)
-    with pytest.raises(InputError, match=r"1 missing key\(s\) blocks.11.norm2.weight; 1 unexpected key\(s\) head.weight"):
+    with pytest.raises(InputError) as e:
         DinoDescriptor(weights=str(path))
+    assert_says(e, says=["1 missing key(s) blocks.11.norm2.weight", "1 unexpected key(s) head.weight"])
 
 
 def test_fewer_blocks_is_named(ref, tmp_path):

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from tkc.errors import ConfigError, HardwareError, SafetyError
+from tkc.testing import assert_says
 from tkc.types import Pose2D
 from tkc_franka import robot as robot_mod
 from tkc_franka.robot import FrankaRobot
@@ -65,8 +66,9 @@ def test_grasp_passes_width_force_epsilon_and_checks_success(world):
     assert ("grasp", 0.031, 15.0, 0.002, 0.003) in world.calls
     assert r.gripper_width_mm() == pytest.approx(30.0)
     world.object_width_m = 0.0  # the object slipped out: fingers close completely
-    with pytest.raises(HardwareError, match="did not grasp the object at 31.0 mm .*fingers at 0.0 mm"):
+    with pytest.raises(HardwareError) as e:
         r.grasp(31.0)
+    assert_says(e, says=["did not grasp the object at 31.0 mm", "fingers at 0.0 mm"])
 
 
 def test_hanging_gripper_times_out_and_is_stopped(world):
@@ -89,8 +91,9 @@ def test_release_opens_fully_or_to_a_margin(world):
 
 def test_connection_errors_are_one_sentence(world):
     world.connect_error = fake_franky.NetworkException("Connection timeout")
-    with pytest.raises(HardwareError, match="could not connect to the Franka at 10.0.0.2.*FCI"):
+    with pytest.raises(HardwareError) as e:
         make()
+    assert_says(e, value="10.0.0.2", says=["could not connect to the Franka", "FCI"])
     world.connect_error = fake_franky.IncompatibleVersionException("server version 5, library 10")
     with pytest.raises(HardwareError, match="libfranka 0.9.2"):
         make()

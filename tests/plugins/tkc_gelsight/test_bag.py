@@ -11,6 +11,7 @@ from tkc_gelsight.bag import (COMPRESSED, _storage, check_geometry, corrupt, des
 
 from tkc.errors import InputError
 from tkc.rosbag import IMAGE
+from tkc.testing import assert_says
 
 
 @pytest.fixture(scope="module")
@@ -57,12 +58,14 @@ def test_mono8_becomes_three_equal_channels(ts):
 
 
 def test_an_unread_encoding_and_a_short_message_are_one_sentence(ts):
-    with pytest.raises(InputError, match=r"msg 3: image encoding '16UC1' is not read by tkc; record rgb8, bgr8, mono8"):
+    with pytest.raises(InputError) as e:
         to_bgr(_image(ts, "16UC1", RGB), IMAGE, "msg 3")
+    assert_says(e, value="'16UC1'", source="msg 3", allowed="record rgb8, bgr8, mono8", says="is not read by tkc")
     m = _image(ts, "rgb8", RGB)
     m.data = m.data[:5]
-    with pytest.raises(InputError, match=r"msg 3: the image header says 3x2 px rgb8 \(step 9\) but it holds 5 bytes; the message is corrupt"):
+    with pytest.raises(InputError) as e:
         to_bgr(m, IMAGE, "msg 3")
+    assert_says(e, source="msg 3", says=["3x2 px rgb8 (step 9)", "holds 5 bytes", "corrupt"])
 
 
 def test_a_compressed_png_decodes_and_garbage_is_one_sentence(ts):
@@ -70,8 +73,9 @@ def test_a_compressed_png_decodes_and_garbage_is_one_sentence(ts):
     msg = ts.types[COMPRESSED](header=_header(ts), format="png", data=np.frombuffer(png.tobytes(), np.uint8))
     assert np.array_equal(to_bgr(msg, COMPRESSED, "m"), RGB)
     bad = ts.types[COMPRESSED](header=_header(ts), format="jpeg", data=np.zeros(10, np.uint8))
-    with pytest.raises(InputError, match=r"m: the CompressedImage \(format 'jpeg'\) could not be decoded by OpenCV"):
+    with pytest.raises(InputError) as e:
         to_bgr(bad, COMPRESSED, "m")
+    assert_says(e, source="m: ", says=["CompressedImage (format 'jpeg')", "could not be decoded"])
 
 
 def test_what_is_a_bag(tmp_path):
@@ -89,8 +93,9 @@ def test_a_folder_without_metadata_opens_its_only_storage_file(tmp_path):
     (tmp_path / "run.mcap").write_bytes(b"")
     assert _storage(tmp_path) == tmp_path / "run.mcap"
     (tmp_path / "two.db3").write_bytes(b"")
-    with pytest.raises(InputError, match="has no metadata.yaml and 2 storage files; give one .mcap or .db3 file"):
+    with pytest.raises(InputError) as e:
         _storage(tmp_path)
+    assert_says(e, says=["no metadata.yaml", "2 storage files", "give one .mcap or .db3 file"])
 
 
 def test_the_corrupt_sentence_suggests_mcap_recover_for_mcap_only():
@@ -113,5 +118,6 @@ def test_frames_of_the_sensors_geometry_or_larger_pass(shape):
 
 @pytest.mark.parametrize("shape", [(120, 160, 3), (240, 240, 3)])
 def test_smaller_frames_or_another_aspect_are_refused(shape):
-    with pytest.raises(InputError, match=rf"bag 'b' holds {shape[1]}x{shape[0]} px images, not the 320x240 px geometry"):
+    with pytest.raises(InputError) as e:
         check_geometry(shape, (240, 320), 0.0, "bag 'b'")
+    assert_says(e, source="bag 'b'", says=[f"{shape[1]}x{shape[0]} px images", "not the 320x240 px geometry"])

@@ -11,6 +11,7 @@ from tkc.geometry import SensorCalibration
 from tkc.registry import BuildContext
 from tkc.shape import SHARED_CALIBRATION
 from tkc.shape.contact_stats import calibration_id
+from tkc.testing import assert_says
 from tkc_gelsight.sensor import Digit, GelSightMini
 
 
@@ -33,17 +34,20 @@ def test_a_calibration_file_is_offered_to_the_run(gel):
 
 
 def test_a_missing_corrupt_or_mismatched_file_is_one_sentence(tmp_path, gel):
-    with pytest.raises(InputError, match=r"calibration file '.*nope.json' does not exist; create one with 'tkc shape calibrate'"):
+    with pytest.raises(InputError) as e:
         GelSightMini(device="/nonexistent", calibration_file=str(tmp_path / "nope.json"))
+    assert_says(e, value=str(tmp_path / "nope.json"), says=["does not exist", "'tkc shape calibrate'"])
     bad = tmp_path / "bad.json"
     bad.write_text('{"format": "tkc-shape-calibration", "version": 1, "model": ')
     with pytest.raises(InputError, match="is not valid JSON"):
         GelSightMini(device="/nonexistent", calibration_file=str(bad))
-    with pytest.raises(ConfigError, match=r"was made on 240x320 images but this sensor delivers 480x640 \(sensor.output_size\)"):
+    with pytest.raises(ConfigError) as e:
         GelSightMini(device="/nonexistent", calibration_file=str(gel), output_size=[480, 640])
+    assert_says(e, key="sensor.output_size", says=["made on 240x320 images", "delivers 480x640"])
     ctx = BuildContext(calibration=SensorCalibration(mm_per_px=(0.04, 0.04)))
-    with pytest.raises(ConfigError, match=r"was made at 0.0634 x 0.0634 mm per pixel but sensor.calibration.mm_per_px is 0.04 x 0.04"):
+    with pytest.raises(ConfigError) as e:
         GelSightMini(device="/nonexistent", calibration_file=str(gel), context=ctx)
+    assert_says(e, key="sensor.calibration.mm_per_px", says=["made at 0.0634 x 0.0634 mm per pixel", "is 0.04 x 0.04"])
 
 
 def test_tkc_run_checks_the_file_before_anything_connects(tmp_path, capsys):

@@ -8,6 +8,7 @@ import sys
 import pytest
 
 from tkc.errors import InputError
+from tkc.testing import assert_says
 from tkc_gelsight.replay import ReplaySensor
 
 from .conftest import TOPIC, frames, storage_file, write_bag
@@ -48,9 +49,10 @@ def test_two_image_topics_need_a_choice(tmp_path):
     with Writer(tmp_path / "two", version=8) as w:
         for t in ("/left/image_raw", "/right/image_raw"):
             w.add_connection(t, "sensor_msgs/msg/Image", typestore=ts)
-    with pytest.raises(InputError, match=r"has 2 image topics; choose one with sensor.topic=TOPIC \(its topics: "
-                                         r"/left/image_raw \(sensor_msgs/msg/Image, 0 messages\), /right"):
+    with pytest.raises(InputError) as e:
         first_capture(path=str(tmp_path / "two"))
+    assert_says(e, key="sensor.topic", says=["has 2 image topics", "sensor.topic=TOPIC",
+                                             "/left/image_raw (sensor_msgs/msg/Image, 0 messages)", "/right/image_raw"])
 
 
 @pytest.mark.parametrize("storage", ["mcap", "sqlite3"])

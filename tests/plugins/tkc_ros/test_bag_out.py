@@ -135,5 +135,8 @@ def test_a_bag_path_that_cannot_be_created_is_one_sentence(tmp_path):
     from tkc_ros.recorder import BagRecorder
 
     (tmp_path / "f").write_text("a file")
-    with pytest.raises(ConfigError, match=r"^record.bag '.*/f/x.mcap' cannot be written \(.*\); give a writable path$"):
+    from tkc.testing import assert_says
+
+    with pytest.raises(ConfigError) as e:
         BagRecorder(str(tmp_path / "f" / "x.mcap"))
+    assert_says(e, key="record.bag", value=str(tmp_path / "f" / "x.mcap"), says=["cannot be written (", "give a writable path"])

@@ -11,6 +11,7 @@ from tkc_ros.recorder import TOPICS, BagRecorder, _finite
 
 from tkc import events as ev
 from tkc.errors import ConfigError
+from tkc.testing import assert_says
 from tkc.types import Estimate, Matches, Pose2D
 
 from .test_bag_out import pixels, planar, read_bag
@@ -67,5 +68,6 @@ def test_a_folder_path_is_a_rosbag2_folder(tmp_path):
 
 def test_a_left_over_partial_folder_is_refused(tmp_path):
     (tmp_path / "RUN.mcap.partial").mkdir()
-    with pytest.raises(ConfigError, match=r"record.bag '.*RUN.mcap.partial' already exists; give a new path"):
+    with pytest.raises(ConfigError) as e:
         BagRecorder(str(tmp_path / "RUN.mcap"))
+    assert_says(e, key="record.bag", value=str(tmp_path / "RUN.mcap.partial"), says=["already exists", "give a new path"])

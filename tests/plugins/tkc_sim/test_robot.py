@@ -6,6 +6,7 @@ import pytest
 from tkc.errors import ConfigError
 from tkc.geometry import SensorCalibration
 from tkc.registry import BuildContext, build
+from tkc.testing import assert_says
 from tkc.types import Pose2D
 
 EXACT = {"regrasp_noise": {"x_mm": 0.0, "z_mm": 0.0, "theta_deg": 0.0}}
@@ -63,8 +64,9 @@ def test_a_single_press_depth_is_every_grasps_depth():
 
 
 def test_a_press_depth_range_upside_down_is_one_sentence():
-    with pytest.raises(ConfigError, match=r"robot.press_depth_mm must be \[min, max\] with 0 < min <= max, got \[0.6, 0.4\]"):
+    with pytest.raises(ConfigError) as e:
         _robot(press_depth_mm=[0.6, 0.4])
+    assert_says(e, key="robot.press_depth_mm", value=[0.6, 0.4], allowed="[min, max] with 0 < min <= max")
 
 
 def test_only_the_sensor_of_its_own_world_observes_the_truth(rig):

@@ -13,6 +13,7 @@ from tkc.errors import ConfigError
 from tkc.geometry import SensorCalibration
 from tkc.registry import BuildContext, build
 from tkc.shape import SHARED_CALIBRATION
+from tkc.testing import assert_says
 
 BLOCK = {"kind": "block", "width_mm": 18.0, "height_mm": 30.0, "top_mm": 3.5}
 
@@ -70,5 +71,6 @@ def test_bad_options_are_one_sentence(opts, words):
 
 
 def test_a_task_without_a_simulator_object_says_what_to_give():
-    with pytest.raises(ConfigError, match=r"task 't' has no simulator object \(task.object is null\)"):
+    with pytest.raises(ConfigError) as e:
         build("sensor", {"name": "sim"}, _context(obj=None))
+    assert_says(e, key="task.object", value="'t'", says=["has no simulator object", "is null"])

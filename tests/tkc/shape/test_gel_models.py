@@ -9,6 +9,7 @@ import pytest
 from shape_testing import CALIBRATION, HELD_OUT, MM_PER_PX, calibration, presses
 
 from tkc.errors import ConfigError, InputError
+from tkc.testing import assert_says
 from tkc.shape import Calibration, calibrate, reconstruct
 from tkc.shape.calibration import press_samples
 from tkc.shape.lut import LutModel
@@ -133,5 +134,6 @@ def test_a_damaged_or_unknown_model_section_is_one_sentence(tmp_path, model, exp
 
 def test_an_unknown_model_kind_to_calibrate_is_one_sentence():
     bg, cal, _ = presses()
-    with pytest.raises(ConfigError, match=r"^unknown gel model 'spline'; use one of: lut, mlp, poly$"):
+    with pytest.raises(ConfigError) as e:
         calibrate([("p.png", cal[0].image, 6.0)], bg, MM_PER_PX, model="spline")
+    assert_says(e, value="'spline'", allowed="one of: lut, mlp, poly", says="unknown gel model")

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from tkc.shape.model import PolyModel, features, positions
+from tkc.testing import assert_says
 
 
 def test_features_count_is_colour_monomials_times_position_monomials():
@@ -65,7 +66,8 @@ def test_as_dict_round_trips():
 
 
 def test_from_dict_refuses_coefficients_of_the_wrong_shape_or_not_finite():
-    with pytest.raises(ValueError, match=r"coefficients of shape \(3, 2\) \(expected \(4, 2\), finite\)"):
+    with pytest.raises(ValueError) as e:
         PolyModel.from_dict({"colour_degree": 1, "position_degree": 0, "coef": [[0, 0]] * 3})
+    assert_says(e, says=["coefficients of shape (3, 2)", "expected (4, 2), finite"])
     with pytest.raises(ValueError, match="finite"):
         PolyModel.from_dict({"colour_degree": 1, "position_degree": 0, "coef": [[0, 0]] * 3 + [[float("nan"), 0]]})

@@ -7,6 +7,7 @@ import pytest
 from shape_testing import calibration, presses
 
 from tkc.errors import ConfigError
+from tkc.testing import assert_says
 from tkc.shape import Shape, model, models, reconstruct
 from tkc.shape.reconstruction import PoissonReconstruction
 
@@ -31,5 +32,6 @@ def test_any_object_with_reconstruct_replaces_the_model():
 
 def test_an_unknown_model_is_one_sentence():
     bg, _, held = presses()
-    with pytest.raises(ConfigError, match=r"unknown reconstruction model 'learned'; available: poisson"):
+    with pytest.raises(ConfigError) as e:
         reconstruct(held[0].image, bg, calibration(), using="learned")
+    assert_says(e, value="'learned'", allowed="available: poisson", says="unknown reconstruction model")
