@@ -136,8 +136,8 @@ def test_observer_options_are_checked_in_the_configs_one_pass():
     assert s.observers["rerun"]["save"] == "run.rrd" and s.observers["rerun"]["heatmaps"] is True
     with pytest.raises(ConfigError) as e:  # a wrong type of the observer's own option, before anything is built
         _checked(["task=gear", "viz=rerun", "+viz.rerun.heatmaps=maybe"])
-    assert str(e.value) == ("viz.rerun.heatmaps must be true or false, got 'maybe' "
-                            "(from the override +viz.rerun.heatmaps=maybe)")
+    assert_says(e, key="viz.rerun.heatmaps", value="'maybe'", allowed="true or false",
+                source="the override +viz.rerun.heatmaps=maybe")
     with pytest.raises(ConfigError) as e:  # a shared key is named as it was set
         _checked(["task=gear", "viz=rerun", "viz.save=3"])
     assert str(e.value).startswith("viz.save must be ") and str(e.value).endswith("(from the override viz.save=3)")

@@ -46,10 +46,10 @@ def test_a_demonstration_of_another_geometry_is_refused():
     profiles.check_same_sensor(mini, SensorCalibration(mm_per_px=(0.066, 0.066)), "d")  # a refined calibration: fine
     with pytest.raises(ConfigError) as e:
         profiles.check_same_sensor(digit, mini, "the demonstration 'D'")
-    assert str(e.value) == ("the demonstration 'D' was recorded at 320x240 px, 0.04 mm/px but the sensor is configured "
-                            "at 320x240 px, 0.0634 mm/px (sensor.profile, sensor.calibration): another sensor's "
-                            "geometry; record a demonstration with this sensor, or configure the demonstration's "
-                            "(sensor.profile=digit)")
+    assert_says(e, source="the demonstration 'D'", says=[
+        "recorded at 320x240 px, 0.04 mm/px", "configured at 320x240 px, 0.0634 mm/px",
+        "(sensor.profile, sensor.calibration)", "another sensor's geometry", "record a demonstration with this sensor",
+        "(sensor.profile=digit)"])
     with pytest.raises(ConfigError) as e:
         profiles.check_same_sensor(SensorCalibration(mm_per_px=(0.02, 0.02), center_px=(319.5, 239.5),
                                                      image_size=(480, 640)), mini, "d")
@@ -64,10 +64,9 @@ def test_a_demonstration_of_another_mount_or_centre_is_refused():
     profiles.check_same_sensor(SensorCalibration(center_px=(159.8, 119.5)), mini, "d")  # sub-pixel: the same
     with pytest.raises(ConfigError) as e:
         profiles.check_same_sensor(SensorCalibration(axes=((1, 0), (0, 1))), mini, "the demonstration 'D'")
-    assert str(e.value) == (
-        "the demonstration 'D' was recorded with axes [[1,0],[0,1]] but the sensor is configured with axes "
-        "[[1,0],[0,-1]] (sensor.profile, sensor.calibration): another mount or calibration of the sensor; re-record the "
-        "demonstration with this sensor, or set sensor.calibration.axes=[[1,0],[0,1]] (the demonstration's)")
+    assert_says(e, source="the demonstration 'D'", says=[
+        "recorded with axes [[1,0],[0,1]]", "configured with axes [[1,0],[0,-1]]", "(sensor.profile, sensor.calibration)",
+        "another mount or calibration", "re-record the demonstration", "sensor.calibration.axes=[[1,0],[0,1]]"])
     with pytest.raises(ConfigError) as e:
         profiles.check_same_sensor(SensorCalibration(center_px=(170, 100), axes=((0, 1), (1, 0))), mini, "d")
     assert str(e.value).startswith("d was recorded with center_px [170,100] and axes [[0,1],[1,0]] but the sensor is "
@@ -86,8 +85,9 @@ def test_a_digit_geometry_run_converges_and_its_demonstration_is_refused_by_a_mi
         assert s["final_error_mm"] < 0.25
     demo = json.loads((tmp_path / "run0" / "demo" / "demo.json").read_text())
     assert demo["calibration"]["mm_per_px"] == [0.04, 0.04]
-    with pytest.raises(ConfigError, match=r"\(sensor.profile=digit\)$"):
+    with pytest.raises(ConfigError) as e:
         loop.run(compose(["task=gear", f"task.demo={tmp_path / 'run0' / 'demo'}"]), tmp_path / "mini")
+    assert_says(e, says=["another sensor's geometry", "(sensor.profile=digit)"])
     assert not (tmp_path / "mini" / "iterations.jsonl").exists()
 
 

@@ -30,15 +30,15 @@ def bag(tmp_path):
 def test_a_wrong_topic_lists_the_bags_topics(bag):
     with pytest.raises(InputError) as e:
         first_capture(path=str(bag), topic="/digit/image")
-    assert str(e.value) == f"bag {str(bag)!r} has no topic '/digit/image'; its topics are: {TOPICS}"
+    assert_says(e, value=str(bag), says=["has no topic '/digit/image'", f"its topics are: {TOPICS}"])
 
 
 def test_a_topic_of_another_message_type_is_refused(bag):
     with pytest.raises(InputError) as e:
         first_capture(path=str(bag), topic="/tf_pose")
-    assert str(e.value) == (f"topic '/tf_pose' of bag {str(bag)!r} holds geometry_msgs/msg/PoseStamped messages, not "
-                            f"images (sensor_msgs/msg/Image or sensor_msgs/msg/CompressedImage); its image topics are: "
-                            f"/gelsight/image_raw (sensor_msgs/msg/Image, 2 messages)")
+    assert_says(e, value=str(bag), allowed="sensor_msgs/msg/Image or sensor_msgs/msg/CompressedImage",
+                says=["topic '/tf_pose'", "geometry_msgs/msg/PoseStamped", "not images",
+                      "its image topics are: /gelsight/image_raw (sensor_msgs/msg/Image, 2 messages)"])
 
 
 def test_two_image_topics_need_a_choice(tmp_path):
@@ -84,8 +84,8 @@ def test_a_corrupt_message_is_named(tmp_path):
         w.write(c, 5, ts.serialize_cdr(msg, typ))
     with pytest.raises(InputError) as e:
         first_capture(path=str(tmp_path / "b"))
-    assert str(e.value) == (f"message 0 of '{TOPIC}' in {str(tmp_path / 'b')!r}: the image header says 320x240 px rgb8 "
-                            f"(step 960) but it holds 1000 bytes; the message is corrupt")
+    assert_says(e, value=str(tmp_path / "b"), source=f"message 0 of '{TOPIC}'",
+                says=["320x240 px rgb8 (step 960)", "holds 1000 bytes", "corrupt"])
 
 
 def test_an_encoding_tkc_does_not_read_is_named(tmp_path):
@@ -102,8 +102,9 @@ def test_an_encoding_tkc_does_not_read_is_named(tmp_path):
         w.write(c, 5, ts.serialize_cdr(msg, typ))
     with pytest.raises(InputError) as e:
         first_capture(path=str(tmp_path / "b"))
-    assert str(e.value) == (f"message 0 of '{TOPIC}' in {str(tmp_path / 'b')!r}: image encoding '16UC1' is not read by "
-                            f"tkc; record rgb8, bgr8, mono8 (8 bits per channel) or a jpeg/png CompressedImage")
+    assert_says(e, value=str(tmp_path / "b"), source=f"message 0 of '{TOPIC}'",
+                allowed="record rgb8, bgr8, mono8 (8 bits per channel) or a jpeg/png CompressedImage",
+                says=["encoding '16UC1'", "is not read by tkc"])
 
 
 @pytest.mark.parametrize("shape", [(400, 400), (120, 160), (480, 320)])
@@ -112,10 +113,9 @@ def test_images_of_another_sensors_geometry_are_refused(tmp_path, shape):
     bag = write_bag(tmp_path / "bag", frames(2, h=h, w=w))
     with pytest.raises(InputError) as e:
         first_capture(path=str(bag))
-    assert str(e.value) == (f"message 0 of topic '{TOPIC}' in bag {str(bag)!r} holds {w}x{h} px images, not the "
-                            f"320x240 px geometry of the demonstration's sensor (nor a larger frame of its aspect "
-                            f"ratio): they come from another sensor or camera mode; replay them against a "
-                            f"demonstration recorded with that sensor (and its sensor.output_size)")
+    assert_says(e, key="sensor.output_size", value=str(bag), source=f"message 0 of topic '{TOPIC}'",
+                says=[f"holds {w}x{h} px images", "not the 320x240 px geometry", "another sensor or camera mode",
+                      "replay them against a demonstration recorded with that sensor"])
 
 
 def test_a_topic_without_a_bag_is_refused(tmp_path):

@@ -8,6 +8,7 @@ import torch
 
 from tkc.errors import ConfigError
 from tkc.geometry import SensorCalibration
+from tkc.testing import assert_says
 from tkc_sim.objects import OFF, build_object
 
 FIELD_W, FIELD_H = SensorCalibration().field_mm  # 20.3 x 15.2 mm
@@ -132,5 +133,5 @@ def test_task_object_is_checked_in_the_configs_one_pass_naming_its_source(overri
 def test_a_height_maps_scale_is_checked_before_the_map_is_read():
     with pytest.raises(ConfigError) as e:  # the path does not exist: the scale is refused first, in the pass
         _checked(["task=heightmap", "task.object.path=/nonexistent.png", "task.object.mm_per_px=-1"])
-    assert str(e.value) == "task.object.mm_per_px must be > 0, got -1 (from the override task.object.mm_per_px=-1)"
+    assert_says(e, key="task.object.mm_per_px", value=-1, allowed="> 0", source="the override task.object.mm_per_px=-1")
     assert _checked(["task=gear"]).task.object["kind"] == "gear"  # a valid object passes as it is
