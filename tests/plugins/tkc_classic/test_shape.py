@@ -83,8 +83,9 @@ def test_a_calibration_file_is_used_and_a_real_sensor_without_one_is_told_what_t
                                registry.build("descriptor", {"name": "shape"}, ctx).field(demo.image, demo.background),
                                atol=1e-4)
     bare = registry.build("descriptor", {"name": "shape"}, registry.BuildContext())  # no simulator in the run
-    with pytest.raises(ConfigError, match=r"tkc shape calibrate .*descriptor\.calibration=gel\.json"):
+    with pytest.raises(ConfigError) as e:
         bare.field(demo.image, demo.background)
+    testing.assert_says(e, says=["tkc shape calibrate", "descriptor.calibration=gel.json"])
 
 
 @pytest.mark.slow

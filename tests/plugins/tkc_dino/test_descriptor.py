@@ -119,8 +119,9 @@ def test_bad_options(make, options, facts):
 
 def test_cuda_requested_without_gpu(make, monkeypatch):
     monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
-    with pytest.raises(ConfigError, match="descriptor.device=cuda but this torch .* sees no CUDA GPU"):
+    with pytest.raises(ConfigError) as e:
         make(device="cuda")
+    assert_says(e, key="descriptor.device", says=["descriptor.device=cuda", "sees no CUDA GPU"])
     assert make(device="auto").device == torch.device("cpu")
 
 

@@ -139,8 +139,9 @@ def test_dry_run_with_a_robot_reads_state_but_sends_no_motion(world):
 
 def test_missing_franky_is_a_config_error_with_install_hint(monkeypatch):
     monkeypatch.setitem(sys.modules, "franky", None)
-    with pytest.raises(ConfigError, match="pip install franky-control.*libfranka 0.9.2"):
+    with pytest.raises(ConfigError) as e:
         FrankaRobot(ip="10.0.0.2").connect()
+    assert_says(e, says=["pip install franky-control", "libfranka 0.9.2"])
 
 
 def test_bad_options():

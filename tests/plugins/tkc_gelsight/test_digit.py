@@ -8,6 +8,7 @@ import pytest
 from tkc_testing import compose
 
 from tkc.errors import ConfigError
+from tkc.testing import assert_says
 from tkc_gelsight.sensor import Digit
 
 from .conftest import fake_tree
@@ -18,8 +19,9 @@ def test_a_digit_is_found_by_its_serial_among_two(tmp_path):
                       by_id={"usb-Facebook_DIGIT_D20001-video-index0": "video0",
                              "usb-Facebook_DIGIT_D20002-video-index0": "video2"})
     assert Digit(serial="D20002", **roots).resolve().endswith("video2")
-    with pytest.raises(ConfigError, match="2 cameras match 'DIGIT'.*sensor.serial=SERIAL"):
+    with pytest.raises(ConfigError) as e:
         Digit(**roots).resolve()
+    assert_says(e, key="sensor.serial", says=["2 cameras match 'DIGIT'", "sensor.serial=SERIAL"])
 
 
 def test_a_320x240_stream_is_delivered_unscaled(tmp_path):

@@ -120,8 +120,9 @@ def test_images_of_another_sensors_geometry_are_refused(tmp_path, shape):
 
 def test_a_topic_without_a_bag_is_refused(tmp_path):
     (tmp_path / "pngs").mkdir()
-    with pytest.raises(InputError, match=r"sensor.topic is set but .* is not a ROS 2 bag"):
+    with pytest.raises(InputError) as e:
         first_capture(source=str(tmp_path / "pngs"), topic=TOPIC)
+    assert_says(e, key="sensor.topic", value=str(tmp_path / "pngs"), says=["is set", "is not a ROS 2 bag"])
 
 
 def test_the_cli_prints_the_sentence(tmp_path, bag, capsys):
