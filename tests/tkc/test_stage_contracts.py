@@ -115,16 +115,19 @@ def test_a_stage_returning_garbage_is_named_in_one_sentence(estimator, case):
     default = getattr(ce, kind)
     setattr(ce, kind, STAGES[kind](change))
     try:
-        named = rf"^{kind} 'broken' \([\w.]*test_stage_contracts:{STAGES[kind].__name__}\) {says}"
+        facts = {"key": kind, "value": "'broken'", "says": [f"test_stage_contracts:{STAGES[kind].__name__}",
+                                                            "run 'tkc plugins --check'"]}
         if refused:  # a value: this estimate is refused, nothing to move
             res = ce.estimate(cur)
-            assert res.best is None and not res.verified and "\n" not in res.reason
-            assert res.reason.endswith("; the estimate is refused; run 'tkc plugins --check' to see what its contract asks")
-            assert re.match(named, res.reason), res.reason
+            assert res.best is None and not res.verified
+            text = testing.assert_says(res.reason, **facts, allowed="the estimate is refused; run 'tkc plugins "
+                                                                    "--check' to see what its contract asks")
         else:  # a type or shape: the plugin is broken for every estimate
-            with pytest.raises(PluginError, match=named + r".*; run 'tkc plugins --check'") as e:
+            with pytest.raises(PluginError) as e:
                 ce.estimate(cur)
-            assert not isinstance(e.value, contracts.StageRefused) and "\n" not in str(e.value)
+            assert not isinstance(e.value, contracts.StageRefused)
+            text = testing.assert_says(e, **facts)
+        assert re.search(says, text), text  # what it returned, from which method
     finally:
         setattr(ce, kind, default)
 

@@ -131,11 +131,11 @@ def test_solver_claiming_a_tight_fit_for_a_wrong_motion_fails():
 # ---- non-finite values: a stage returning NaN or inf fails the kit ---------------------------------
 
 @pytest.mark.parametrize("pose,rms,expected", [
-    ((math.nan, math.nan, math.nan), 0.0, r"give the non-finite pose \(nan, nan, nan\) with rms 0.0 mm"),  # was "ok"
-    ((math.nan, 0.0, 0.0), 0.0, r"give the non-finite pose \(nan, 0.0, 0.0\) with rms 0.0 mm"),
-    ((0.0, math.inf, 0.0), 0.0, r"non-finite pose \(0.0, inf, 0.0\)"),
-    ((0.0, 0.0, -math.inf), 0.0, r"non-finite pose \(0.0, 0.0, -inf\)"),
-    ((1.2, -0.7, 4.0), math.nan, r"with rms nan mm"),
+    ((math.nan, math.nan, math.nan), 0.0, "non-finite pose (nan, nan, nan) with rms 0.0 mm"),  # was "ok"
+    ((math.nan, 0.0, 0.0), 0.0, "non-finite pose (nan, 0.0, 0.0) with rms 0.0 mm"),
+    ((0.0, math.inf, 0.0), 0.0, "non-finite pose (0.0, inf, 0.0)"),
+    ((0.0, 0.0, -math.inf), 0.0, "non-finite pose (0.0, 0.0, -inf)"),
+    ((1.2, -0.7, 4.0), math.nan, "with rms nan mm"),
 ], ids=["all-nan", "x-nan", "z-inf", "theta-neg-inf", "rms-nan"])
 def test_solver_returning_non_finite_values_fails(pose, rms, expected):
     class Bad:
@@ -144,8 +144,9 @@ def test_solver_returning_non_finite_values_fails(pose, rms, expected):
         def solve(self, g, c, s):
             return SolverResult(Pose2D(*pose), rms)
 
-    with pytest.raises(ConformanceError, match=expected + r".*: a pose must be finite"):
+    with pytest.raises(ConformanceError) as e:
         testing.check_solver(Bad())
+    testing.assert_says(e, says=[expected, "a pose must be finite"])
 
 
 def test_solver_with_nan_only_for_outliers_fails():
