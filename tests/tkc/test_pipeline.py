@@ -192,8 +192,9 @@ def test_the_descriptor_check_finds_one_non_finite_cell_and_passes_a_sum_that_ov
     if finite:
         assert not torch.isfinite(desc.sum()) and _check_descriptors(d, "mine", "x", "") is None
     else:
-        with pytest.raises(NonFinite, match="descriptor 'mine' returned non-finite descriptors"):
+        with pytest.raises(NonFinite) as e:
             _check_descriptors(d, "mine", "x", "")
+        assert_says(e, key="descriptor", value="'mine'", says="non-finite descriptors")
 
 
 def test_invalid_matches_may_hold_nan():

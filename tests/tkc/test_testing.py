@@ -179,8 +179,10 @@ def test_correspondence_returning_non_finite_locations_fails(value):
             valid = np.r_[False, m.valid_mask[1:]] if self.invalid else m.valid
             return Matches(m.goal_uv, uv, m.scores, None, valid)
 
-    with pytest.raises(ConformanceError, match=r"1 of \d+ valid matches have a non-finite current_uv"):
+    with pytest.raises(ConformanceError) as e:
         testing.check_correspondence(Bad(invalid=False))
+    text = testing.assert_says(e, key="current_uv", says="non-finite")
+    assert re.search(r"\b1 of \d+ valid matches", text), text
     testing.check_correspondence(Bad(invalid=True))  # a match marked invalid may hold NaN
 
 
@@ -195,8 +197,9 @@ def test_descriptor_returning_non_finite_values_fails(field):
                 setattr(d, field, t)
             return out
 
-    with pytest.raises(ConformanceError, match=f"DenseDescriptors.{field} holds non-finite values"):
+    with pytest.raises(ConformanceError) as e:
         testing.check_descriptor(Bad())
+    testing.assert_says(e, key=f"DenseDescriptors.{field}", says="non-finite values")
 
 
 def test_plugins_check_fails_non_finite_plugins(tmp_path, tkc_cli):
