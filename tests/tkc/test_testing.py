@@ -131,11 +131,11 @@ def test_solver_claiming_a_tight_fit_for_a_wrong_motion_fails():
 # ---- non-finite values: a stage returning NaN or inf fails the kit ---------------------------------
 
 @pytest.mark.parametrize("pose,rms,expected", [
-    ((math.nan, math.nan, math.nan), 0.0, r"give the non-finite pose \(nan, nan, nan\) with rms 0.0 mm"),  # was "ok"
-    ((math.nan, 0.0, 0.0), 0.0, r"give the non-finite pose \(nan, 0.0, 0.0\) with rms 0.0 mm"),
-    ((0.0, math.inf, 0.0), 0.0, r"non-finite pose \(0.0, inf, 0.0\)"),
-    ((0.0, 0.0, -math.inf), 0.0, r"non-finite pose \(0.0, 0.0, -inf\)"),
-    ((1.2, -0.7, 4.0), math.nan, r"with rms nan mm"),
+    ((math.nan, math.nan, math.nan), 0.0, "non-finite pose (nan, nan, nan) with rms 0.0 mm"),  # was "ok"
+    ((math.nan, 0.0, 0.0), 0.0, "non-finite pose (nan, 0.0, 0.0) with rms 0.0 mm"),
+    ((0.0, math.inf, 0.0), 0.0, "non-finite pose (0.0, inf, 0.0)"),
+    ((0.0, 0.0, -math.inf), 0.0, "non-finite pose (0.0, 0.0, -inf)"),
+    ((1.2, -0.7, 4.0), math.nan, "with rms nan mm"),
 ], ids=["all-nan", "x-nan", "z-inf", "theta-neg-inf", "rms-nan"])
 def test_solver_returning_non_finite_values_fails(pose, rms, expected):
     class Bad:
@@ -144,8 +144,9 @@ def test_solver_returning_non_finite_values_fails(pose, rms, expected):
         def solve(self, g, c, s):
             return SolverResult(Pose2D(*pose), rms)
 
-    with pytest.raises(ConformanceError, match=expected + r".*: a pose must be finite"):
+    with pytest.raises(ConformanceError) as e:
         testing.check_solver(Bad())
+    testing.assert_says(e, says=[expected, "a pose must be finite"])
 
 
 def test_solver_with_nan_only_for_outliers_fails():
@@ -157,8 +158,9 @@ def test_solver_with_nan_only_for_outliers_fails():
             r = super().solve(g, c, s)
             return SolverResult(Pose2D(math.nan, math.nan, math.nan), 0.0) if len(g) > 8 else r
 
-    with pytest.raises(ConformanceError, match="12 pairs with 3 outliers give the non-finite pose"):
+    with pytest.raises(ConformanceError) as e:
         testing.check_solver(NanOnOutliers())
+    testing.assert_says(e, says=["12 pairs with 3 outliers", "non-finite pose"])
 
 
 @pytest.mark.parametrize("value", [math.nan, math.inf])
@@ -177,8 +179,10 @@ def test_correspondence_returning_non_finite_locations_fails(value):
             valid = np.r_[False, m.valid_mask[1:]] if self.invalid else m.valid
             return Matches(m.goal_uv, uv, m.scores, None, valid)
 
-    with pytest.raises(ConformanceError, match=r"1 of \d+ valid matches have a non-finite current_uv"):
+    with pytest.raises(ConformanceError) as e:
         testing.check_correspondence(Bad(invalid=False))
+    text = testing.assert_says(e, key="current_uv", says="non-finite")
+    assert re.search(r"\b1 of \d+ valid matches", text), text
     testing.check_correspondence(Bad(invalid=True))  # a match marked invalid may hold NaN
 
 
@@ -193,8 +197,9 @@ def test_descriptor_returning_non_finite_values_fails(field):
                 setattr(d, field, t)
             return out
 
-    with pytest.raises(ConformanceError, match=f"DenseDescriptors.{field} holds non-finite values"):
+    with pytest.raises(ConformanceError) as e:
         testing.check_descriptor(Bad())
+    testing.assert_says(e, key=f"DenseDescriptors.{field}", says="non-finite values")
 
 
 def test_plugins_check_fails_non_finite_plugins(tmp_path, tkc_cli):
@@ -382,8 +387,9 @@ def test_a_solver_returning_the_old_tuple_fails_naming_the_contract():
             r = super().solve(g, c, s)
             return r.pose, r.rms
 
-    with pytest.raises(ConformanceError, match=r"returned a tuple .*return tkc.types.SolverResult\(pose, rms, inliers\)"):
+    with pytest.raises(ConformanceError) as e:
         testing.check_solver(Old())
+    testing.assert_says(e, says=["returned a tuple", "return tkc.types.SolverResult(pose, rms, inliers)"])
 
 
 def _inverse_warp(w: np.ndarray) -> np.ndarray:
