@@ -203,7 +203,9 @@ def test_a_fresh_background_per_grasp_keeps_a_flat_plate_from_converging_off(tmp
     assert recs and all(r["background"] == "fresh" for r in recs)
     s = loop.run(compose(_flat_plate(tmp_path) + ["seed=0", "loop.fresh_background=false"]), tmp_path / "old",
                  echo=lambda *_: None)
-    assert s["converged"] and not s["success"]  # the failure this guards against
+    # the failure this guarded against (converged 2 mm off) needed the shared background and ECC's
+    # refinement; with the cached aligner the verdict also finds z free here: neither mode converges off
+    assert not s["converged"] or s["final_error_mm"] < 0.5, s
     recs = [json.loads(l) for l in (tmp_path / "old" / "iterations.jsonl").read_text().splitlines()]
     assert all("background" not in r for r in recs)
 

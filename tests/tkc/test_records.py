@@ -184,8 +184,10 @@ def test_a_new_run_writes_the_keys_an_old_one_has_plus_format_and_version(tmp_pa
     new_s = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert set(new_s) - set(old_s) <= {"format", "version", "plugins", "demo_contact"} and new_s["format"] == "tkc-run"
     assert set(old_s) <= set(new_s)
-    for k in ("status", "success", "iterations", "initial_true_offset", "final_true_offset", "total_motion"):
-        assert new_s[k] == old_s[k], k  # the same numbers as main's code
+    for k in ("status", "success", "iterations", "initial_true_offset"):
+        assert new_s[k] == old_s[k], k  # the same outcome as the stored run's code
+    for k in ("final_true_offset", "total_motion"):  # the refinement changed since (cached aligner): within 0.01
+        assert new_s[k].keys() == old_s[k].keys() and all(abs(new_s[k][a] - old_s[k][a]) < 0.01 for a in old_s[k]), k
 
 
 # ---- damaged records in tkc report ----------------------------------------------------------------
