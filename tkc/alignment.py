@@ -540,10 +540,13 @@ class GoalAligner:
     pixel's Hessian term ``[h*w, 9]``. Each :meth:`align` then costs per iteration one warp of the
     current field (with its validity), a gain, a residual and a 3x3 solve. The gain (per iteration,
     over the pixels the warped current covers) makes it invariant to the current field's contrast,
-    like OpenCV's ECC."""
+    like OpenCV's ECC. For a :class:`VectorField` (the gel's slopes) the warped current's vectors are
+    turned back into the goal's axes and the rotation's Jacobian holds the turn of the goal's own
+    vectors, so the rotation is fitted on the vectors' directions as well as on where they lie."""
 
     def __init__(self, goal: np.ndarray, blur: int = 1) -> None:
-        g = np.ascontiguousarray(goal, dtype=np.float32)
+        self.pairs = vector_pairs(goal)
+        g = np.ascontiguousarray(goal, dtype=np.float32).view(np.ndarray)
         g = g.reshape(*g.shape[:2], -1)
         self.blur = int(blur)
         g = self._blur(g)
@@ -553,6 +556,9 @@ class GoalAligner:
         self.center = ((w - 1) / 2.0, (h - 1) / 2.0)
         vv, uu = np.mgrid[0:h, 0:w].astype(np.float32)
         jr = gx * (-(vv - self.center[1]))[..., None] + gy * (uu - self.center[0])[..., None]
+        for pa, pb in self.pairs:  # d/dtheta of R(theta)^T g: (a, b) -> (b, -a)
+            jr[..., pa] += g[..., pb]
+            jr[..., pb] -= g[..., pa]
         sd = np.stack([gx, gy, jr], -1).reshape(h * w, ch, 3)
         self.sd = np.ascontiguousarray(sd.reshape(h * w * ch, 3), dtype=np.float32)
         # per pixel, as [k, h*w] float32 rows (a masked sum is then one BLAS product): the Hessian
@@ -592,7 +598,7 @@ class GoalAligner:
         no better one: warpAffine resolves 1/32 of a cell, so where the fields differ (another press
         depth) the steps end jittering at about that size over a changing overlap instead of shrinking."""
         h, w, ch = self.shape
-        cur = np.ascontiguousarray(current, dtype=np.float32).reshape(h, w, -1)
+        cur = np.ascontiguousarray(current, dtype=np.float32).view(np.ndarray).reshape(h, w, -1)
         if cur.shape[2] != ch:
             raise ValueError(f"current field has {cur.shape[2]} channels, the goal {ch}")
         cur = _flush(np.array(self._blur(cur).reshape(h, w) if ch == 1 else self._blur(cur), np.float32))
@@ -602,7 +608,10 @@ class GoalAligner:
         hess, n_hess = self.h_all, n_all
         best, best_cost, since = None, math.inf, 0
         for it in range(iterations + 1):
-            cw = cv2.warpAffine(cur, w3[:2], (w, h), flags=flags, borderValue=0).reshape(-1)
+            cw = cv2.warpAffine(cur, w3[:2], (w, h), flags=flags, borderValue=0)
+            if self.pairs:  # its vectors turned back into the goal's axes (R^T)
+                cw = rotate_vectors(cw, w3[:2, :2].T, self.pairs)
+            cw = cw.reshape(-1)
             valid = cv2.warpAffine(ones, w3[:2], (w, h), flags=flags, borderValue=0).reshape(-1) > 0.999
             n = int(np.count_nonzero(valid))
             if n < 0.1 * n_all:
@@ -731,7 +740,7 @@ class VectorField(np.ndarray):
     in-plane vector (the gel's slopes ``(gx, gy)``, the normals' in-plane part). A rigid motion of
     the part moves such a field *and* turns each vector by the motion's rotation (NormalFlow,
     GelSight Mini): :func:`warp_into_goal`, :func:`plan_search`, :func:`information` and
-    :func:`refine_vector_field` do both; a plain array's channels stay scalars. Slices, reshapes,
+    :class:`GoalAligner` do both; a plain array's channels stay scalars. Slices, reshapes,
     arithmetic and :func:`shrink` keep the pairs."""
 
     pairs: tuple[tuple[int, int], ...]
@@ -772,59 +781,3 @@ def rotate_vectors(x: np.ndarray, r: np.ndarray, pairs: tuple[tuple[int, int], .
         out[..., a] = r[0, 0] * ua + r[0, 1] * vb
         out[..., b] = r[1, 0] * ua + r[1, 1] * vb
     return out
-
-
-def refine_vector_field(goal: np.ndarray, current: np.ndarray, warp: np.ndarray, scale: int, iterations: int = 60,
-                        eps_px: float = 5e-3, blur: int = 1) -> np.ndarray | None:
-    """Euclidean inverse-compositional Gauss-Newton with a per-iteration gain, as
-    :func:`refine_field`, for a :class:`VectorField`: the warped current's vectors are turned back
-    into the goal's axes (:func:`warp_into_goal`) and the rotation's Jacobian holds the turn of the
-    goal's own vectors, so the rotation is fitted on the vectors' directions as well as on where
-    they lie. ``goal``, ``current``: ``[h, w, C]`` shrunk by ``scale``; warps full-resolution
-    pixels; None when the overlap is too small or the system is singular."""
-    pairs = vector_pairs(goal) or vector_pairs(current)
-    a = np.array([[1 / scale, 0, 0.5 / scale - 0.5], [0, 1 / scale, 0.5 / scale - 0.5], [0, 0, 1]])
-    w3 = a @ np.vstack([np.asarray(warp, np.float64), [0, 0, 1]]) @ np.linalg.inv(a)
-    g = np.ascontiguousarray(goal, dtype=np.float32).view(np.ndarray)
-    c = np.ascontiguousarray(current, dtype=np.float32).view(np.ndarray)
-    if blur > 1:
-        k = blur | 1
-        g = cv2.GaussianBlur(g, (k, k), 0).reshape(goal.shape)
-        c = cv2.GaussianBlur(c, (k, k), 0).reshape(current.shape)
-    c = VectorField(c, pairs)
-    h, w, ch = g.shape
-    gx = cv2.Sobel(g, cv2.CV_32F, 1, 0, ksize=3).reshape(h, w, ch) / 8.0
-    gy = cv2.Sobel(g, cv2.CV_32F, 0, 1, ksize=3).reshape(h, w, ch) / 8.0
-    ctr = ((w - 1) / 2.0, (h - 1) / 2.0)
-    vv, uu = np.mgrid[0:h, 0:w].astype(np.float32)
-    jr = gx * (-(vv - ctr[1]))[..., None] + gy * (uu - ctr[0])[..., None]
-    for pa, pb in pairs:  # d/dtheta of R(theta)^T g: (a, b) -> (b, -a)
-        jr[..., pa] += g[..., pb]
-        jr[..., pb] -= g[..., pa]
-    sd = np.stack([gx, gy, jr], -1).reshape(h * w, ch, 3)
-    hp = np.einsum("nci,ncj->nij", sd, sd).reshape(h * w, 9)
-    gf = g.reshape(h * w, ch)
-    radius = math.hypot(w, h) / 2.0
-    for _ in range(iterations):
-        cw, valid = warp_into_goal(c, w3[:2])
-        m = valid.reshape(-1)
-        if int(m.sum()) < 0.1 * h * w:
-            return None
-        cf, gm, sdm = cw.reshape(h * w, ch)[m], gf[m], sd[m]
-        cc = float((cf * cf).sum())
-        if cc <= 1e-12:
-            return None
-        r = float((gm * cf).sum()) / cc * cf - gm
-        hess = hp[m].sum(0).reshape(3, 3)
-        b = sdm.reshape(-1, 3).T @ r.reshape(-1)
-        try:
-            dp = np.linalg.solve(hess + np.eye(3) * 1e-9 * max(float(np.trace(hess)), 1e-12), b)
-        except np.linalg.LinAlgError:
-            return None
-        mm = np.vstack([rotation_warp(math.degrees(dp[2]), ctr, (dp[0], dp[1])), [0, 0, 1]])
-        w3 = w3 @ np.linalg.inv(mm)
-        if math.hypot(dp[0], dp[1]) + abs(dp[2]) * radius < eps_px:
-            break
-    if not np.isfinite(w3).all():
-        return None
-    return (np.linalg.inv(a) @ w3 @ a)[:2]

@@ -39,7 +39,7 @@ def _slopes(bumps, warp=None) -> np.ndarray:
 def test_a_slope_field_turned_by_five_degrees_is_registered_to_a_hundredth_of_a_degree(theta):
     truth = al.rotation_warp(theta, CTR, (2.0, -1.5))
     goal, cur = al.VectorField(_slopes(_bumps(0)), PAIRS), al.VectorField(_slopes(_bumps(0), truth), PAIRS)
-    w = al.refine_vector_field(goal, cur, al.rotation_warp(0.0, CTR), 1)
+    w = al.refine_scaled(goal, cur, al.rotation_warp(0.0, CTR), 1)
     assert w is not None
     assert abs(al.warp_angle_deg(w) - theta) < 0.01
     assert np.abs(w[:, 2] - truth[:, 2]).max() < 0.05  # px
