@@ -112,13 +112,13 @@ def _run(cfg: Settings | Mapping[str, Any], run_dir: str | Path, extra: Mapping[
     except KeyboardInterrupt as e:  # Ctrl-C, SIGTERM, SIGHUP: the sensor and robot are already released (with-block)
         kept = _records(run_dir)
         err = Interrupted.of(e, f" during iteration {kept}; {kept} record(s) kept in {str(run_dir)!r}")
-        summary.update(**_failed(err))
+        summary.update(**_failed(err), iterations=kept)  # a record cut short by the signal is not counted
         raise err from None
     except Exception as e:  # a bug or the environment: the reason in summary.json, the traceback in error.txt
         if disk_full(e):  # one sentence naming the folder and what was kept (summary.json only if it fits)
             kept = _records(run_dir)
             err = disk_full_error(run_dir, f"{kept} record(s) kept", "choose another hydra.run.dir")
-            summary.update(**_failed(err, error_type="DiskFull"))
+            summary.update(**_failed(err, error_type="DiskFull"), iterations=kept)
             raise err from None
         tb = record_failure(run_dir, e)
         msg = (f"the run failed with {describe_exception(e)}"
@@ -251,14 +251,15 @@ def _execute(pipeline: Pipeline, sensor: Sensor, robot: Robot, demo: Demonstrati
         if s.fresh_background:
             rec.background = ("fresh" if background is not None else
                               "demonstration (the open-finger frame showed contact)" if frame is not None else "demonstration")
-        summary.iterations = i + 1
         summary.last_estimate = _rounded(d)
 
         def decided(outcome: Outcome, reason: str | None = None) -> IterationRecord:
-            """The record with its action, sent as the Iteration event; returns that record (a copy)."""
+            """The record with its action, sent as the Iteration event (and counted in the summary then,
+            so a signal before it leaves the count equal to the records kept); returns that record (a copy)."""
             rec.action = outcome.action
             sent = copy.deepcopy(rec)
             events.emit(ev.Iteration(i, est, sent, outcome, truth, kind, reason))
+            summary.iterations = i + 1
             return sent
 
         if contact:

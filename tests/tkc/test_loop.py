@@ -117,6 +117,29 @@ def test_robot_error_stops_loop_and_keeps_the_record(tmp_path, monkeypatch):
     assert (tmp_path / "demo" / "demo.json").is_file() and (tmp_path / "images" / "iter_000.png").is_file()
 
 
+def test_a_signal_between_an_estimate_and_its_record_leaves_the_summary_counting_the_records_kept(tmp_path, monkeypatch):
+    """A SIGTERM (KeyboardInterrupt) after iteration 1's estimate but before its record is written:
+    summary.json counts the records in iterations.jsonl (before: it counted the cut iteration too)."""
+    from tkc_sim.robot import SimRobot
+
+    from tkc.errors import Interrupted
+
+    real, calls = SimRobot.true_press, []
+
+    def press(self):
+        calls.append(1)
+        if len(calls) == 2:  # iteration 1, between its estimate and its record
+            raise KeyboardInterrupt
+        return real(self)
+
+    monkeypatch.setattr(SimRobot, "true_press", press)
+    with pytest.raises(Interrupted):
+        loop.run(_cfg("gear", (3.0, 2.0, 0.0)), tmp_path, echo=lambda *_: None)
+    recs = (tmp_path / "iterations.jsonl").read_text().splitlines()
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert len(recs) == 1 and s["iterations"] == 1 and s["status"] == "interrupted"
+
+
 @pytest.mark.slow  # closed loop (three runs)
 def test_seed_makes_runs_reproducible(tmp_path):
     a = loop.run(compose(["task=gear", "seed=7"]), tmp_path / "a", echo=lambda *_: None)
