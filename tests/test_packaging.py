@@ -25,6 +25,18 @@ def test_every_package_directory_is_listed():
             assert name in listed, f"package {name} ({init.parent}) is missing from pyproject's packages list"
 
 
+def test_no_folder_on_the_tests_pythonpath_shadows_a_first_party_package():
+    """pytest puts ``pythonpath`` on sys.path; a folder there named like a package (tests/'s own
+    ``tkc/``) becomes that package's namespace under an editable install, and ``tkc.shape`` or
+    ``tkc.eval`` then import from the tests (every simulator test failed so)."""
+    cfg = tomllib.loads((REPO / "pyproject.toml").read_text())
+    tool = cfg["tool"]
+    packages = {p.split(".")[0] for p in tool["setuptools"]["packages"]}
+    for entry in tool["pytest"]["ini_options"]["pythonpath"]:
+        clash = sorted(d.name for d in (REPO / entry).iterdir() if d.is_dir() and d.name in packages)
+        assert not clash, f"pythonpath entry {entry!r} holds folders named like packages: {clash}"
+
+
 @pytest.mark.slow  # subprocess: builds and installs the wheel
 def test_wheel_install_runs(tmp_path):
     wheel_dir, target = tmp_path / "wheel", tmp_path / "site"

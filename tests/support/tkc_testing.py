@@ -1,4 +1,4 @@
-"""Test helpers importable from any test module (tests/ is on pytest's pythonpath)."""
+"""Test helpers importable from any test module (tests/support is on pytest's pythonpath: not tests/, whose tkc/ would shadow an editable install's tkc.shape and tkc.eval)."""
 from __future__ import annotations
 
 import os
