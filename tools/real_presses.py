@@ -6,6 +6,7 @@ sphere fit above 30 % of the peak of each held-out press whose whole cap is in v
 
     python tools/real_presses.py                          # poly, lut and mlp, balanced
     python tools/real_presses.py --models lut --no-balance
+    python tools/real_presses.py --models poly --height-gain   # without and with the height gain
 """
 from __future__ import annotations
 
@@ -29,7 +30,7 @@ def presses(folder: Path):
     return [(f.name, read_image(f), float(re.search(r"ball([\d.]+)mm", f.name)[1])) for f in files]
 
 
-def held_out_errors(model: str, balance: bool, folder: Path = GELSLAM) -> list[tuple[str, float]]:
+def held_out_errors(model: str, balance: bool, folder: Path = GELSLAM, height_gain: bool = False) -> list[tuple[str, float]]:
     """``[(file, diameter / ball - 1)]`` over the three folds."""
     from tkc.demo import read_image
     from tkc.shape import calibrate, reconstruct
@@ -41,7 +42,8 @@ def held_out_errors(model: str, balance: bool, folder: Path = GELSLAM) -> list[t
     ps = presses(folder)
     out = []
     for fold in range(3):
-        calib = calibrate([p for i, p in enumerate(ps) if i % 3 != fold], bg, MM_PER_PX, balance=balance, model=model)
+        calib = calibrate([p for i, p in enumerate(ps) if i % 3 != fold], bg, MM_PER_PX, balance=balance, model=model,
+                          height_gain=height_gain)
         for name, img, ball in (p for i, p in enumerate(ps) if i % 3 == fold):
             c, _ = find_circle(img, bg)
             if c is None or in_view(c, img.shape[:2]) < 0.99:
@@ -55,15 +57,16 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--models", nargs="+", default=["poly", "lut", "mlp"])
     p.add_argument("--no-balance", action="store_true")
+    p.add_argument("--height-gain", action="store_true", help="each model also with the height gain (tkc.shape.scale), side by side")
     p.add_argument("--data", default=str(GELSLAM), help="folder of ball*mm_*.png presses and background.png")
     a = p.parse_args(argv)
     if not Path(a.data).is_dir():
         sys.exit(f"real_presses.py: error: no presses at {a.data!r}; give --data DIR")
-    for m in a.models:
+    for m, gain in ((m, g) for m in a.models for g in ((False, True) if a.height_gain else (False,))):
         t = time.process_time()
-        e = held_out_errors(m, not a.no_balance, Path(a.data))
+        e = held_out_errors(m, not a.no_balance, Path(a.data), gain)
         err = np.array([v for _, v in e])
-        print(f"{m}: {len(err)} held out, median |error| {100 * np.median(np.abs(err)):.1f} %, "
+        print(f"{m}{' + height gain' if gain else ''}: {len(err)} held out, median |error| {100 * np.median(np.abs(err)):.1f} %, "
               f"{int((np.abs(err) < 0.05).sum())} within 5 %, worst {100 * err[np.argmax(np.abs(err))]:+.1f} % "
               f"({time.process_time() - t:.0f} s CPU)", flush=True)
         print("   " + " ".join(f"{n.removesuffix('.png')}:{100 * v:+.0f}" for n, v in e), flush=True)

@@ -16,8 +16,9 @@ import numpy as np
 
 from tkc import registry
 from tkc.errors import ConfigError
-from tkc.shape.calibration import Calibration, calibrate
+from tkc.shape.calibration import Calibration
 from tkc.shape.reconstruction import PoissonReconstruction, Shape
+from tkc.shape.scale import calibrate
 
 GROUP = "tkc.reconstruction"
 #: key of ``BuildContext.shared`` under which a sensor plugin may offer its gel calibration: a

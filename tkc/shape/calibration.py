@@ -6,7 +6,8 @@ File (JSON, format ``tkc-shape-calibration`` version 1)::
     {"format": "tkc-shape-calibration", "version": 1, "created": ISO time,
      "ball_mm": [D, ...], "mm_per_px": [su, sv], "image_size": [H, W],
      "background_signature": 4x4x3 mean RGB of the background (another sensor's frames differ),
-     "model": {"kind": "poly" | "lut" | "mlp", ...}, "presses": [{"file", "ball_mm", "circle" | "reason"}], "fit": {...}}
+     "model": {"kind": "poly" | "lut" | "mlp", ...}, "height_gain": k (slopes x k; optional, 1),
+     "presses": [{"file", "ball_mm", "circle" | "reason"}], "fit": {...}}
 """
 from __future__ import annotations
 
@@ -91,6 +92,7 @@ class Calibration:
     fit: dict[str, Any] = field(default_factory=dict)
     created: str = ""
     source: str = ""  # where it came from: the file it was loaded from, or "simulator"
+    height_gain: float = 1.0  #: every slope is scaled by this (:mod:`tkc.shape.scale`; files without it: 1)
 
     def check_frame(self, image: np.ndarray, what: str) -> None:
         if tuple(image.shape[:2]) != tuple(self.image_size):
@@ -109,7 +111,7 @@ class Calibration:
         return {"format": FORMAT, "version": VERSION, "created": self.created,
                 "ball_mm": self.ball_mm, "mm_per_px": list(self.mm_per_px), "image_size": list(self.image_size),
                 "background_signature": np.round(self.background_signature, 2).tolist(),
-                "model": self.model.as_dict(), "presses": [p.as_dict() for p in self.presses], "fit": self.fit}
+                "model": self.model.as_dict(), "height_gain": self.height_gain, "presses": [p.as_dict() for p in self.presses], "fit": self.fit}
 
     def save(self, path: str | Path) -> Path:
         return atomic_write_text(path, json.dumps(self.as_dict(), indent=1))
@@ -144,9 +146,12 @@ class Calibration:
                 raise ValueError(f"unknown model kind {kind!r}, this tkc reads {', '.join(sorted(MODEL_KINDS))}")
             model = MODEL_KINDS[kind].from_dict(d["model"])
             balls = [float(v) for v in d.get("ball_mm", [])]
+            gain = float(d.get("height_gain", 1.0))
+            if not (math.isfinite(gain) and 0 < gain <= 10):
+                raise ValueError(f"height_gain {gain} out of range (0, 10]")
         except (KeyError, TypeError, ValueError, AttributeError) as e:
             raise InputError(f"calibration file {str(p)!r} is damaged ({type(e).__name__}: {e}); {redo}") from None
-        return cls(model, mm, size, balls, sig, [], dict(d.get("fit", {})), str(d.get("created", "")), str(p))
+        return cls(model, mm, size, balls, sig, [], dict(d.get("fit", {})), str(d.get("created", "")), str(p), gain)
 
 
 def sphere_slopes(du_px: np.ndarray, dv_px: np.ndarray, ball_mm: float, mm_per_px: tuple[float, float]) -> np.ndarray:
@@ -226,11 +231,12 @@ def balance_weights(xy: np.ndarray, grad: np.ndarray, grid: int = BALANCE_GRID) 
     return w
 
 
-def calibrate(presses: Sequence[tuple[str, np.ndarray, float]], background: np.ndarray,
-              mm_per_px: tuple[float, float], seed: int = 0, colour_degree: int = 3,
+def calibrate_slopes(presses: Sequence[tuple[str, np.ndarray, float]], background: np.ndarray,
+                     mm_per_px: tuple[float, float], seed: int = 0, colour_degree: int = 3,
               position_degree: int = 3, inner: float = INNER, balance: bool = False,
               model: str = DEFAULT_MODEL) -> Calibration:
-    """Fit a calibration from ``(name, image, ball_mm)`` presses and their no-contact ``background``.
+    """Fit the colour -> slope model from ``(name, image, ball_mm)`` presses and their no-contact
+    ``background`` (height gain 1: :func:`tkc.shape.calibrate` measures the gain after this).
 
     ``model``: the colour -> slope model's kind (:data:`MODEL_KINDS`: ``poly``, the polynomial of
     ``colour_degree`` x ``position_degree``; ``lut``, a lookup table; ``mlp``, a small MLP).

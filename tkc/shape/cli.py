@@ -63,7 +63,8 @@ def _press(spec: str, default_mm: float | None) -> tuple[Path, float]:
 def calibrate_main(argv: Sequence[str]) -> int:
     # import-inside: torch (through tkc.demo) and scipy load after the arguments are read
     from tkc.demo import read_image, write_image
-    from tkc.shape.calibration import calibrate, circles_picture, contact_sheet
+    from tkc.shape.calibration import circles_picture, contact_sheet
+    from tkc.shape.scale import calibrate
 
     p = _parser("tkc shape calibrate")
     p.add_argument("presses", nargs="+", metavar="PRESS.png[@D]", help="ball presses (PATH@D: a ball of D mm)")
@@ -77,6 +78,9 @@ def calibrate_main(argv: Sequence[str]) -> int:
                         "a border count as much as the middle's; docs/shape.md)")
     p.add_argument("--model", default="poly", choices=("poly", "lut", "mlp"),
                    help="the colour -> slope model: poly (default), lut (a lookup table) or mlp (a small MLP); docs/shape.md")
+    p.add_argument("--height-gain", action="store_true",
+                   help="scale the slopes so that the presses' own reconstructed spheres have their ball's diameter "
+                        "(the fit shrinks slopes; docs/shape.md)")
     a = p.parse_args(list(argv))
     mm = _mm_per_px(a.mm_per_px)
     out = Path(a.out)
@@ -87,7 +91,7 @@ def calibrate_main(argv: Sequence[str]) -> int:
     for spec in a.presses:
         path, ball = _press(spec, a.ball_mm)
         presses.append((path.name, read_image(path), ball))
-    calib = calibrate(presses, bg, mm, balance=a.balance, model=a.model)
+    calib = calibrate(presses, bg, mm, balance=a.balance, model=a.model, height_gain=a.height_gain)
     pictures = [circles_picture(img, bg, r) for (_, img, _), r in zip(presses, calib.presses)]
     write_image(pic, contact_sheet(pictures))
     for r in calib.presses:
@@ -102,6 +106,9 @@ def calibrate_main(argv: Sequence[str]) -> int:
     f = calib.fit
     print(f"used {used} of {len(calib.presses)} presses ({f['contact_samples']} contact pixels); slope residual RMS "
           f"{f['slope_rms_contact']:.3f} in the contact, {f['slope_rms_flat']:.3f} on the flat gel")
+    if "height_gain" in f:
+        print(f"height gain {calib.height_gain:.3f} from {f.get('height_gain_presses', 0)} presses wholly in view"
+              + (f" ({f['height_gain_note']})" if "height_gain_note" in f else ""))
     print(f"wrote {out} and the circles found to {pic} (check them)")
     return 0
 

@@ -45,13 +45,16 @@ def real_contact(height_mm: np.ndarray, mm_per_px: tuple[float, float]) -> np.nd
 
 
 def slopes(image: np.ndarray, background: np.ndarray, calibration: Calibration) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(gx, gy, mask)``: the model's slopes where the colour changes, zero elsewhere."""
+    """``(gx, gy, mask)``: the model's slopes (times the calibration's height gain) where the colour
+    changes, zero elsewhere."""
     h, w = image.shape[:2]
     mag = colour_change(image, background)
     mask = cv2.dilate((mag > MASK_FLOOR).astype(np.uint8), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (5, 5))) > 0
     idx = np.flatnonzero(mask)
     diff = (image.astype(np.float32) - background.astype(np.float32)).reshape(-1, 3)[idx]
     g = calibration.model.predict_factored(diff, idx, h, w)
+    if calibration.height_gain != 1.0:
+        g = g * np.float32(calibration.height_gain)
     gx = np.zeros(h * w, np.float32)
     gy = np.zeros(h * w, np.float32)
     gx[idx], gy[idx] = g[:, 0], g[:, 1]

@@ -45,6 +45,16 @@ def test_calibrate_then_reconstruct(tmp_path, capsys):
     assert (tmp_path / "h.png").is_file()
 
 
+def test_calibrate_with_the_height_gain_prints_and_stores_it(tmp_path, capsys):
+    names = _files(tmp_path)
+    assert main(["shape", "calibrate", "--mm-per-px", "0.0634", "--background", str(tmp_path / "bg.png"), *names,
+                 "--out", str(tmp_path / "gel.json"), "--height-gain"]) == 0
+    written = json.loads((tmp_path / "gel.json").read_text())
+    gain = written["height_gain"]
+    assert gain != 1.0 and written["fit"]["height_gain"] == round(gain, 4)
+    assert f"height gain {gain:.3f} from {written['fit']['height_gain_presses']} presses wholly in view" in capsys.readouterr().out
+
+
 def test_a_press_without_ball_diameter_is_one_sentence(tmp_path, capsys):
     _files(tmp_path)
     assert main(["shape", "calibrate", "--mm-per-px", "0.0634", "--background", str(tmp_path / "bg.png"),

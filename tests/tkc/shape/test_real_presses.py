@@ -26,6 +26,26 @@ def _presses():
     return [(f.name, read_image(f), float(re.search(r"ball([\d.]+)mm", f.name)[1])) for f in files]
 
 
+def _held_out_errors(**options) -> list[float]:
+    bg = read_image(GELSLAM / "background.png")
+    presses = _presses()
+    errors = []
+    for fold in range(3):
+        calib = calibrate([p for i, p in enumerate(presses) if i % 3 != fold], bg, MM_PER_PX, balance=True, **options)
+        for name, img, ball in (p for i, p in enumerate(presses) if i % 3 == fold):
+            c, _ = find_circle(img, bg)
+            if in_view(c, img.shape[:2]) >= 0.99:
+                errors.append(fit_sphere(reconstruct(img, bg, calib).height_mm, MM_PER_PX)[0] / ball - 1)
+    return errors
+
+
+def test_the_height_gain_brings_held_out_real_spheres_closer_to_their_ball():
+    # measured: median |error| 4.5 % -> 3.8 %, within 5 %: 13 -> 15 of 24 (tools/real_presses.py --height-gain)
+    plain, gained = np.abs(_held_out_errors()), np.abs(_held_out_errors(height_gain=True))
+    assert len(plain) == len(gained) >= 20
+    assert np.median(gained) < np.median(plain) and np.mean(gained < 0.05) > np.mean(plain < 0.05)
+
+
 def test_real_presses_calibrate_and_held_out_presses_give_the_ball():
     # three folds: every press is held out once, calibrated on the other two thirds (balanced:
     # presses near a border weigh as much as the middle's)
