@@ -641,9 +641,8 @@ class GoalAligner:
                 break
             # b = SD^T r with r = gain * current - goal over the overlap
             bvec = (gc / cc) * (sd.T @ cf).astype(np.float64) - sdg
-            try:
-                dp = np.linalg.solve(hess + np.eye(3) * 1e-9 * max(float(np.trace(hess)), 1e-12), bvec)
-            except np.linalg.LinAlgError:
+            dp = _solve3(hess, bvec)
+            if dp is None:
                 return best
             w3 = w3 @ _inverse_motion(dp, cu, cv_)
             if not np.isfinite(w3).all():
@@ -656,6 +655,24 @@ class GoalAligner:
 
 
 PATIENCE = 4  #: iterations without a better misfit after which an alignment stops
+
+
+def _solve3(hess: np.ndarray, b: np.ndarray) -> tuple[float, float, float] | None:
+    """``(hess + 1e-9 trace I)^-1 b`` for the 3x3 Gauss-Newton system by its adjugate (Cramer's
+    rule, in Python floats: ``np.linalg.solve``'s call costs ~25 us, a tenth of an iteration at
+    the 4-px grid), or None where the regularised matrix is singular."""
+    (a, b_, c), (d, e, f), (g, h, i) = hess.tolist()
+    r = 1e-9 * max(a + e + i, 1e-12)
+    a, e, i = a + r, e + r, i + r
+    x, y, z = float(b[0]), float(b[1]), float(b[2])
+    c0, c1, c2 = e * i - f * h, f * g - d * i, d * h - e * g
+    det = a * c0 + b_ * c1 + c * c2
+    if not (math.isfinite(det) and det != 0.0):
+        return None
+    inv = 1.0 / det
+    return ((c0 * x + (c * h - b_ * i) * y + (b_ * f - c * e) * z) * inv,
+            (c1 * x + (a * i - c * g) * y + (c * d - a * f) * z) * inv,
+            (c2 * x + (b_ * g - a * h) * y + (a * e - b_ * d) * z) * inv)
 
 
 def _flush(x: np.ndarray) -> np.ndarray:

@@ -228,3 +228,16 @@ def test_the_aligner_returns_none_on_too_little_overlap():
     assert al.refine_scaled(goal, goal, far, 2) is None
     flat = np.zeros_like(goal)  # no contrast in the current: nothing to align
     assert al.refine_scaled(goal, flat, al.rotation_warp(0.0, CENTER), 2) is None
+
+
+def test_the_aligners_3x3_solve_equals_numpys_regularised_solve():
+    from tkc.alignment import _solve3
+
+    rng = np.random.default_rng(0)
+    for _ in range(200):  # Gauss-Newton Hessians: symmetric, positive definite, rotation rows ~100x larger
+        m = rng.normal(size=(3, 3)) + 3 * np.eye(3)
+        h, b = (m @ m.T) * np.array([1.0, 1.0, 100.0])[:, None] * np.array([1.0, 1.0, 100.0]), rng.normal(size=3)
+        want = np.linalg.solve(h + np.eye(3) * 1e-9 * np.trace(h), b)
+        assert np.allclose(_solve3(h, b), want, rtol=1e-9, atol=0)
+    assert _solve3(np.full((3, 3), np.nan), np.ones(3)) is None
+    assert _solve3(np.array([[1, 2, 3], [2, 4, 6], [3, 6, 9.0]]) * 1e300, np.ones(3)) is None  # the determinant overflows
