@@ -69,8 +69,9 @@ def main(argv: list[str] | None = None) -> int:
         cfg0, demo, shots, ctx = scene(task, a.images, a.seed, a.extra)
         sift = cfg0["descriptor"]["name"] == "sift"
         configs = {"default": [], SLOW: ["descriptor.pooling=kornia"], ROUND1: ["pipeline.contact=false", "descriptor.pooling=kornia"]}
-        if not sift:
-            configs = {"default": [], ROUND1: ["pipeline.contact=false"]}
+        if not sift:  # round 1 described the keypoints on three colour planes
+            rgb = ["descriptor.channels=rgb"] if cfg0["descriptor"].get("channels") == "gray" else []
+            configs = {"default": [], ROUND1: ["pipeline.contact=false", *rgb]}
         pipes = {}
         for name, ov in configs.items():
             from tkc.app import compose
