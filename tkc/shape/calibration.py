@@ -233,8 +233,8 @@ def balance_weights(xy: np.ndarray, grad: np.ndarray, grid: int = BALANCE_GRID) 
 
 def calibrate_slopes(presses: Sequence[tuple[str, np.ndarray, float]], background: np.ndarray,
                      mm_per_px: tuple[float, float], seed: int = 0, colour_degree: int = 3,
-              position_degree: int = 3, inner: float = INNER, balance: bool = False,
-              model: str = DEFAULT_MODEL) -> Calibration:
+                     position_degree: int = 3, inner: float = INNER, balance: bool = False,
+                     model: str = DEFAULT_MODEL) -> Calibration:
     """Fit the colour -> slope model from ``(name, image, ball_mm)`` presses and their no-contact
     ``background`` (height gain 1: :func:`tkc.shape.calibrate` measures the gain after this).
 

@@ -14,7 +14,6 @@ from typing import Any, Sequence
 import numpy as np
 
 from tkc.shape.calibration import Calibration, calibrate_slopes, in_view
-from tkc.shape.circles import find_circle
 from tkc.shape.metrics import fit_sphere
 from tkc.shape.reconstruction import PoissonReconstruction
 
@@ -42,12 +41,9 @@ def with_height_gain(calibration: Calibration, presses: Sequence[tuple[str, np.n
     """``calibration`` with its :attr:`~Calibration.height_gain` measured on ``presses`` (module doc);
     ``fit`` records the gain, the presses it came from and their spread."""
     base = replace(calibration, height_gain=1.0)
-    used = {p.name for p in calibration.presses if p.circle is not None}
     gains = []
-    for name, image, ball in presses:
-        if name not in used:
-            continue
-        c, _ = find_circle(image, background)
+    for (_, image, ball), result in zip(presses, calibration.presses):  # one result per press, in order
+        c = result.circle  # found by the fit; None: not used
         if c is None or in_view(c, image.shape[:2]) < WHOLE_IN_VIEW:
             continue
         k = press_gain(PoissonReconstruction().reconstruct(image, background, base).height_mm, float(ball), calibration.mm_per_px)
