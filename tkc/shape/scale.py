@@ -38,8 +38,12 @@ def press_gain(height_mm: np.ndarray, ball_mm: float, mm_per_px: tuple[float, fl
 
 def with_height_gain(calibration: Calibration, presses: Sequence[tuple[str, np.ndarray, float]],
                      background: np.ndarray) -> Calibration:
-    """``calibration`` with its :attr:`~Calibration.height_gain` measured on ``presses`` (module doc);
+    """``calibration`` with its :attr:`~Calibration.height_gain` measured on ``presses`` (module doc),
+    the ``(name, image, ball_mm)`` presses it was fitted on, in the same order (empty: a gain of 1);
     ``fit`` records the gain, the presses it came from and their spread."""
+    if presses and len(presses) != len(calibration.presses):
+        raise ValueError(f"{len(presses)} presses given, the calibration was fitted on {len(calibration.presses)}: "
+                         f"give the presses it was fitted on, in the same order")
     base = replace(calibration, height_gain=1.0)
     gains = []
     for (_, image, ball), result in zip(presses, calibration.presses):  # one result per press, in order

@@ -62,6 +62,12 @@ def test_no_press_wholly_in_view_keeps_a_gain_of_one_and_says_why():
     assert cal.height_gain == 1.0 and "no press wholly in view" in cal.fit["height_gain_note"]
 
 
+def test_presses_other_than_the_fitted_ones_are_refused():
+    bg, named = _named()
+    with pytest.raises(ValueError, match="the calibration was fitted on 6"):
+        with_height_gain(calibration(), named[:2], bg)
+
+
 def test_the_gain_round_trips_and_a_file_without_it_reads_as_one(tmp_path):
     bg, named = _named()
     cal = with_height_gain(calibration(), named, bg)
