@@ -714,14 +714,6 @@ def aligner(goal: np.ndarray, blur: int = 1) -> GoalAligner:
     return made
 
 
-def refine_field(goal: np.ndarray, current: np.ndarray, warp: np.ndarray, scale: int, iterations: int = 60,
-                 eps_px: float = STOP_PX, blur: int = 1) -> np.ndarray | None:
-    """:func:`refine_scaled` for ``[h, w, C]`` fields with the goal's side computed for this call
-    only (:class:`GoalAligner`); ``warp`` and the result are full-resolution; None when the overlap
-    is too small or the system is singular."""
-    return GoalAligner(goal, blur).refine(current, warp, scale, iterations, eps_px)
-
-
 def information(goal: np.ndarray, center_px: tuple[float, float], scale: int = 2) -> np.ndarray:
     """Gauss-Newton information ``J^T J`` (3x3) of aligning the goal contact, per unit noise variance.
 

@@ -44,7 +44,7 @@ def test_a_slope_field_turned_by_five_degrees_is_registered_to_a_hundredth_of_a_
     assert abs(al.warp_angle_deg(w) - theta) < 0.01
     assert np.abs(w[:, 2] - truth[:, 2]).max() < 0.05  # px
     assert al.score(goal, cur, w).ncc > 0.999
-    scalars = al.refine_field(np.asarray(goal), np.asarray(cur), al.rotation_warp(0.0, CTR), 1)
+    scalars = al.refine_scaled(np.asarray(goal), np.asarray(cur), al.rotation_warp(0.0, CTR), 1)
     assert abs(al.warp_angle_deg(scalars) - theta) > 0.1  # unturned components pull the rotation toward 0
 
 

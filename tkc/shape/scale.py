@@ -67,7 +67,7 @@ def with_height_gain(calibration: Calibration, presses: Sequence[tuple[str, np.n
 
 
 def calibrate(presses: Sequence[tuple[str, np.ndarray, float]], background: np.ndarray,
-              mm_per_px: tuple[float, float], **options: Any) -> Calibration:
+              mm_per_px: tuple[float, float], height_gain: bool = False, **options: Any) -> Calibration:
     """The gel calibration of ``(name, image, ball_mm)`` presses and their no-contact ``background``:
     the colour -> slope fit (:func:`tkc.shape.calibration.calibrate_slopes`, whose keyword
     ``options`` these are) and, with ``height_gain=True``, its height gain (:func:`with_height_gain`).
@@ -75,6 +75,5 @@ def calibrate(presses: Sequence[tuple[str, np.ndarray, float]], background: np.n
     error of 4.5 % to 3.8 % (13 -> 15 of 24 within 5 %), but on the simulator's gel it measures 0.982
     and makes the objects' heights and tilts slightly worse (median contact RMS 102 -> 104.5 µm, a
     10 deg tilt of the coin read 8.0 instead of 8.1 deg): docs/shape.md."""
-    gain = options.pop("height_gain", False)
     cal = calibrate_slopes(presses, background, mm_per_px, **options)
-    return with_height_gain(cal, presses, background) if gain else cal
+    return with_height_gain(cal, presses, background) if height_gain else cal
